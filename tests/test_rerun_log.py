@@ -1,0 +1,322 @@
+"""wmr_mj.rerun_log: the .rrd read back holds both plants, the blueprint and the exact series; writes are atomic."""
+
+import re
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from wmr_mj import atomic, rerun_log
+from wmr_mj.params import RobotParams
+from wmr_mj.resources import model_path
+from wmr_mj.rerun_log import read_series, write_recording
+from wmr_mj.result import COMPLETED, DIVERGED, INTERRUPTED, Result
+
+DT = 1e-3
+DURATION = 2.0
+
+
+def make_result(plant, seed, status=COMPLETED, cause="", duration=DURATION, normal_force=True):
+    """A seeded random run in the shape the runner produces (N rows; NaN normal force when not modelled)."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration / DT)) + 1
+    t = np.arange(n) * DT
+    states = np.column_stack((
+        t + 0.05 * rng.standard_normal(n), np.sin(0.5 * t) + 0.5 * t + 1, rng.uniform(-np.pi, np.pi, n),
+        np.cumsum(rng.standard_normal(n)) * 0.01, np.cumsum(rng.standard_normal(n)) * 0.01,
+        rng.standard_normal(n), rng.standard_normal(n),
+    ))
+    reference = np.column_stack((t, np.sin(0.5 * t) + 0.5 * t + 1, np.ones(n), 0.25 * np.cos(0.5 * t) + 0.5))
+
+    def pair():
+        return rng.standard_normal((n, 2))
+
+    return Result(
+        plant=plant, controller="irl_do", dt=DT, control_period=1, tracking_offset=0.2, time=t, states=states,
+        inputs=pair(), commanded=pair(), velocity=rng.standard_normal((n, 3)), reference=reference,
+        reference_acceleration=pair(), slip_longitudinal=pair(), slip_lateral=rng.standard_normal(n),
+        normal_force=pair() + 44.0 if normal_force else np.full((n, 2), np.nan),
+        wheel_contact=(rng.random((n, 2)) > 0.1).astype(float), disturbance=pair(),
+        signals={"zeta": rng.standard_normal((n, 4)), "e_p": pair(), "critic_weights": rng.standard_normal((n, 9)),
+                 "actor_weights": rng.standard_normal((n, 9)), "d_hat": pair(), "d_true": pair(),
+                 "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3))},
+        status=status, cause=cause, end_time=float(t[-1]),
+    )
+
+
+class Recording:
+    """One .rrd read back: its temporal columns (``read_series``), static components, the blueprint."""
+
+    def __init__(self, path):
+        self.path = path
+        reader = RrdReader(path)
+        self.chunks = reader.stream().to_chunks()
+        self.blueprints = reader.blueprints()
+        self.blueprint_chunks = [c.to_record_batch() for c in reader.stream(store=self.blueprints[0]).to_chunks()]
+
+    @property
+    def entities(self):
+        return {c.entity_path for c in self.chunks}
+
+    def column(self, entity, component):
+        return read_series(self.path, entity, component)
+
+    def static(self, entity, component):
+        """The last static value of a component (a list: one entry per instance)."""
+        for chunk in self.chunks:
+            batch = chunk.to_record_batch()
+            if chunk.entity_path == entity and chunk.is_static and component in batch.schema.names:
+                return batch.column(component).to_pylist()[-1]
+        raise AssertionError(f"{entity} has no static {component}")
+
+    def blueprint_values(self, component):
+        return [v for b in self.blueprint_chunks if component in b.schema.names for v in b.column(component).to_pylist()]
+
+
+@pytest.fixture(scope="module")
+def two_plants():
+    return [make_result("mujoco", seed=1), make_result("analytic", seed=2, status=DIVERGED, cause="singular",
+                                                      duration=1.5, normal_force=False)]
+
+
+@pytest.fixture(scope="module")
+def recording(two_plants, tmp_path_factory):
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    assert write_recording(path, two_plants) == path
+    return Recording(path)
+
+
+def test_each_plant_has_its_own_subtree(recording):
+    for plant in ("mujoco", "analytic"):
+        for entity in ("robot", "robot/wheel_left/spin", "reference/target", "top_view/m", "top_view/path_p",
+                       "tracking/position_error", "torques/applied", "torques/commanded", "signals/critic_weights",
+                       "signals/d_hat", "slip/longitudinal", "slip/lateral", "contact/wheel_contact"):
+            assert f"/{plant}/{entity}" in recording.entities
+    roots = {e.split("/")[1] for e in recording.entities if e.count("/") >= 2}
+    assert roots == {"mujoco", "analytic"}
+
+
+def test_blueprint_is_embedded_with_the_dashboard(recording):
+    assert [b.application_id for b in recording.blueprints] == ["wmr-mj"]
+    names = {n for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
+    assert {"robots 3D", "top view (x right, y up)", "position error", "wheel torque", "critic weights W1",
+            "actor weights W2", "d_hat vs d", "longitudinal slip", "normal force", "status"} <= names
+    tabs = {n for names in recording.blueprint_values("ContainerBlueprint:display_name") for n in names}
+    assert {"tracking", "torques", "learning", "observer", "slip & contact", "controller"} <= tabs
+    queries = [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
+    assert ("/mujoco/tracking/position_error", "/analytic/tracking/position_error") in queries
+    assert ("/", "/mujoco/robot/**", "/analytic/robot/**", "/mujoco/reference/**", "/analytic/reference/**") in queries
+    assert ("/mujoco/top_view/**", "/analytic/top_view/**") in queries
+    assert ("/mujoco/signals/d_hat", "/mujoco/signals/d_true", "/analytic/signals/d_hat", "/analytic/signals/d_true") in queries
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_logged_position_error_gives_the_results_metrics(recording, two_plants, index):
+    result = two_plants[index]
+    times, error = recording.column(f"/{result.plant}/tracking/position_error", "Scalars:scalars")
+    assert len(times) == len(result.time)
+    np.testing.assert_allclose(times, result.time, atol=1e-9)
+    np.testing.assert_array_equal(error[:, 0], result.position_error)
+    after = times >= 0.5
+    rms_log = np.sqrt(np.mean(error[after, 0] ** 2))
+    rms_result = np.sqrt(np.mean(result.position_error[result.time >= 0.5] ** 2))
+    assert rms_log == rms_result
+
+
+def test_every_signal_component_is_a_named_series(recording, two_plants):
+    result = two_plants[0]
+    for name, values in result.signals.items():
+        _, logged = recording.column(f"/mujoco/signals/{name}", "Scalars:scalars")
+        np.testing.assert_array_equal(logged, values)
+    names = recording.static("/mujoco/signals/critic_weights", "SeriesLines:names")
+    assert names == [f"mujoco critic_weights[{i}]" for i in range(9)]
+    assert recording.static("/mujoco/signals/kappa_det", "SeriesLines:names") == ["mujoco kappa_det"]
+    # A signal the dashboard does not know gets its own plot in the "controller" tab.
+    assert ("/mujoco/signals/novelty", "/analytic/signals/novelty") in [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
+
+
+def test_torques_slip_and_contact_are_logged_at_full_rate(recording, two_plants):
+    result = two_plants[0]
+    for entity, expected in (("torques/applied", result.inputs), ("torques/commanded", result.commanded),
+                             ("torques/disturbance", result.disturbance), ("slip/longitudinal", result.slip_longitudinal),
+                             ("slip/lateral", result.slip_lateral[:, None]), ("contact/normal_force", result.normal_force),
+                             ("contact/wheel_contact", result.wheel_contact)):
+        _, logged = recording.column(f"/mujoco/{entity}", "Scalars:scalars")
+        np.testing.assert_array_equal(logged, expected)
+
+
+def test_series_a_plant_does_not_model_are_left_out(recording):
+    assert "/mujoco/contact/normal_force" in recording.entities
+    assert "/analytic/contact/normal_force" not in recording.entities
+
+
+def test_robot_pose_is_decimated_and_keeps_the_last_sample(recording, two_plants):
+    result = two_plants[1]  # 1.5 s at 1 ms, 100 Hz: rows 0, 10, ..., 1500
+    times, translation = recording.column("/analytic/robot", "Transform3D:translation")
+    expected_rows = np.arange(0, len(result.time), 10)
+    assert expected_rows[-1] == len(result.time) - 1
+    np.testing.assert_allclose(times, result.time[expected_rows], atol=1e-9)
+    np.testing.assert_allclose(translation[:, :2], result.states[expected_rows, :2], atol=1e-5)
+    np.testing.assert_allclose(translation[:, 2], RobotParams().wheel_radius, rtol=1e-6)
+    _, quaternion = recording.column("/analytic/robot", "Transform3D:quaternion")
+    yaw = 2 * np.arctan2(quaternion[:, 2], quaternion[:, 3])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (yaw - result.states[expected_rows, 2]))), 0, atol=1e-5)
+    _, spin = recording.column("/analytic/robot/wheel_left/spin", "Transform3D:quaternion")
+    np.testing.assert_allclose(2 * np.arctan2(spin[:, 1], spin[:, 3]),
+                               np.angle(np.exp(1j * result.states[expected_rows, 4])), atol=1e-5)
+
+
+def test_a_non_finite_last_row_is_not_drawn_but_kept_in_the_series(tmp_path):
+    result = make_result("mujoco", seed=5, status=DIVERGED, cause="non_finite", duration=0.1)
+    result.states[-1, :] = np.nan
+    recording = Recording(write_recording(tmp_path / "nan.rrd", [result]))
+    times, translation = recording.column("/mujoco/robot", "Transform3D:translation")
+    np.testing.assert_allclose(times, result.time[[0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 99]], atol=1e-9)
+    assert np.isfinite(translation).all()
+    _, error = recording.column("/mujoco/tracking/position_error", "Scalars:scalars")
+    assert len(error) == len(result.time) and np.isnan(error[-1, 0]) and np.isfinite(error[:-1]).all()
+
+
+def test_pose_rate_sets_the_decimation(tmp_path, two_plants):
+    path = write_recording(tmp_path / "slow.rrd", two_plants[:1], pose_rate=20.0)
+    times, _ = Recording(path).column("/mujoco/robot", "Transform3D:translation")
+    np.testing.assert_allclose(times, np.arange(0, 2001, 50) * DT, atol=1e-9)
+
+
+def test_series_stride_keeps_every_kth_and_the_last_row(tmp_path):
+    result = make_result("mujoco", seed=3, duration=0.2055)
+    path = write_recording(tmp_path / "strided.rrd", [result], series_stride=10)
+    times, error = Recording(path).column("/mujoco/tracking/position_error", "Scalars:scalars")
+    rows = np.append(np.arange(0, len(result.time), 10), len(result.time) - 1)
+    np.testing.assert_allclose(times, result.time[rows], atol=1e-9)
+    np.testing.assert_array_equal(error[:, 0], result.position_error[rows])
+
+
+def test_drawing_uses_the_robot_params(tmp_path, two_plants):
+    params = RobotParams(half_track=0.45, wheel_radius=0.2, com_offset=0.1)
+    recording = Recording(write_recording(tmp_path / "wide.rrd", two_plants[:1], params=params))
+    np.testing.assert_allclose(recording.static("/mujoco/robot/wheel_right", "Transform3D:translation"), [[0, -0.45, 0]])
+    np.testing.assert_allclose(recording.static("/mujoco/robot/wheel_left", "Transform3D:translation"), [[0, 0.45, 0]])
+    assert recording.static("/mujoco/robot/wheel_left/spin", "Cylinders3D:radii") == pytest.approx([0.2])
+    markers = recording.static("/mujoco/robot/markers", "Points3D:positions")
+    np.testing.assert_allclose(markers, [[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]], atol=1e-7)
+
+
+def test_visual_shape_matches_the_model_file():
+    geoms = {g.get("name"): g for g in ET.parse(model_path("wmr.xml")).iter("geom")}
+
+    def floats(name, attribute):
+        return [float(v) for v in geoms[name].get(attribute).split()]
+
+    assert floats("chassis_visual", "size") == pytest.approx(rerun_log.CHASSIS_HALF_SIZE)
+    assert floats("chassis_visual", "pos") == pytest.approx(rerun_log.CHASSIS_CENTRE)
+    assert floats("caster_visual", "size") == pytest.approx([rerun_log.CASTER_RADIUS])
+    assert floats("caster_visual", "pos")[0] == pytest.approx(rerun_log.CASTER_X)
+    wheel_class = next(d for d in ET.parse(model_path("wmr.xml")).iter("default") if d.get("class") == "wheel_visual")
+    assert float(wheel_class.find("geom").get("size").split()[1]) == pytest.approx(rerun_log.WHEEL_HALF_WIDTH)
+
+
+def test_a_diverged_run_gets_its_status_text_at_the_end_time(recording, two_plants):
+    (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/analytic/status"]
+    assert batch.column(rerun_log.TIMELINE).cast("int64").to_numpy() * 1e-9 == pytest.approx([two_plants[1].end_time], abs=1e-9)
+    assert batch.column("TextLog:text").to_pylist() == [["analytic: diverged at t = 1.500 s (singular)"]]
+    assert batch.column("TextLog:level").to_pylist() == [["ERROR"]]
+    assert "/mujoco/status" not in recording.entities
+
+
+def test_an_interrupted_run_gets_a_warning(tmp_path):
+    result = make_result("mujoco", seed=6, status=INTERRUPTED, cause="interrupted", duration=0.05)
+    recording = Recording(write_recording(tmp_path / "stopped.rrd", [result]))
+    (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/mujoco/status"]
+    assert batch.column("TextLog:level").to_pylist() == [["WARN"]]
+    assert batch.column("TextLog:text").to_pylist() == [["mujoco: interrupted at t = 0.050 s (interrupted)"]]
+
+
+def _fail_on_the_fifth_send(monkeypatch, error):
+    calls = []
+    original = rr.RecordingStream.send_columns
+
+    def failing(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 5:
+            raise error
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(rr.RecordingStream, "send_columns", failing)
+    return calls
+
+
+@pytest.mark.parametrize("error", [OSError("disk full"), KeyboardInterrupt()])
+def test_a_failing_write_keeps_the_existing_file_and_leaves_no_partial(tmp_path, monkeypatch, two_plants, error):
+    path = tmp_path / "run.rrd"
+    write_recording(path, two_plants[:1])
+    before = path.read_bytes()
+    calls = _fail_on_the_fifth_send(monkeypatch, error)
+    with pytest.raises(type(error)):
+        write_recording(path, two_plants)
+    assert len(calls) == 5
+    assert [p.name for p in tmp_path.iterdir()] == ["run.rrd"]
+    assert path.read_bytes() == before
+
+
+def test_a_failing_first_write_leaves_nothing(tmp_path, monkeypatch, two_plants):
+    _fail_on_the_fifth_send(monkeypatch, OSError("disk full"))
+    with pytest.raises(OSError):
+        write_recording(tmp_path / "run.rrd", two_plants)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failing_rename_leaves_no_partial(tmp_path, monkeypatch, two_plants):
+    def refuse(source, destination):
+        raise PermissionError(f"cannot replace {destination}")
+
+    monkeypatch.setattr(atomic.os, "replace", refuse)
+    with pytest.raises(PermissionError):
+        write_recording(tmp_path / "run.rrd", two_plants[:1])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_disabled_rerun_is_an_error_not_an_empty_file(tmp_path, monkeypatch, two_plants):
+    monkeypatch.setenv("RERUN", "off")
+    with pytest.raises(RuntimeError, match="disabled"):
+        write_recording(tmp_path / "run.rrd", two_plants[:1])
+    assert list(tmp_path.iterdir()) == []
+
+
+def _short(plant):
+    return make_result(plant, seed=4, duration=0.01)
+
+
+def _truncated_signal():
+    result = _short("mujoco")
+    result.signals["zeta"] = result.signals["zeta"][:-1]
+    return result
+
+
+@pytest.mark.parametrize("results, kwargs, field", [
+    ([], {}, "results"),
+    ([_short("mujoco"), _short("mujoco")], {}, "repeat"),
+    ([_short("mu joco")], {}, "plant name"),
+    ([_short("a/b")], {}, "plant name"),
+    ([_truncated_signal()], {}, "signals['zeta']"),
+    ([_short("mujoco")], {"pose_rate": 0.0}, "pose_rate"),
+    ([_short("mujoco")], {"series_stride": 0}, "series_stride"),
+    ([_short("mujoco")], {"series_stride": 2.5}, "series_stride"),
+])
+def test_bad_arguments_raise_value_error_naming_them(tmp_path, results, kwargs, field):
+    with pytest.raises(ValueError, match=re.escape(field)):
+        write_recording(tmp_path / "run.rrd", results, **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_reading_an_absent_series_is_a_value_error(recording):
+    with pytest.raises(ValueError, match="entity"):
+        read_series(recording.path, "/analytic/contact/normal_force")
+
+
+def test_missing_folders_are_created(tmp_path):
+    path = write_recording(tmp_path / "out" / "deeper" / "run.rrd", [_short("mujoco")])
+    assert [p.name for p in path.parent.iterdir()] == ["run.rrd"]
+    assert read_series(path, "/mujoco/tracking/position_error")[0].size == len(_short("mujoco").time)

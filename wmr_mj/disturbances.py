@@ -1,0 +1,124 @@
+"""Input disturbances tau_d(t) of eq (4), a catalog of callables returning (right, left) [N m].
+
+Each disturbance returns the same preallocated array from every call (a plant calls it once per
+physics step); copy the value to keep it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wmr_mj.schema import check_fields
+
+
+@dataclass
+class NoDisturbance:
+    """tau_d = 0."""
+
+    _out: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self._out
+
+
+@dataclass
+class ConstantDisturbance:
+    """tau_d = ``value`` for all t."""
+
+    value: tuple[float, float] = (1.0, 1.0)
+    _out: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._out = np.array(self.value, dtype=float)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self._out
+
+
+@dataclass
+class PaperSinusoid:
+    """Section 4.1: d = [bias + amplitude sin(w t); bias + amplitude cos(w t)], w = 0.2 rad/s by default."""
+
+    bias: float = 1.0
+    amplitude: float = 1.0
+    frequency: float = 0.2
+    _out: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+
+    def __call__(self, t: float) -> np.ndarray:
+        wt = self.frequency * t
+        self._out[0] = self.bias + self.amplitude * math.sin(wt)
+        self._out[1] = self.bias + self.amplitude * math.cos(wt)
+        return self._out
+
+
+@dataclass
+class StepDisturbance:
+    """tau_d = ``value`` from ``start`` [s] on (a load change or a push), zero before."""
+
+    value: tuple[float, float] = (1.0, 1.0)
+    start: float = 5.0
+    _on: np.ndarray = field(init=False, repr=False)
+    _off: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+
+    def __post_init__(self) -> None:
+        self._on = np.array(self.value, dtype=float)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self._on if t >= self.start else self._off
+
+
+@dataclass
+class SeededNoise:
+    """Band-limited noise: an Ornstein-Uhlenbeck process per wheel, drawn once from ``seed``.
+
+    The process has standard deviation ``std`` [N m] and correlation time ``correlation_time`` [s];
+    it is sampled on a grid of ``grid_step`` [s] up to ``duration`` and linearly interpolated, so
+    the value at a time does not depend on how often it is asked. Past ``duration`` it holds.
+    """
+
+    std: float = 0.5
+    correlation_time: float = 0.5
+    duration: float = 60.0
+    seed: int = 0
+    grid_step: float = 0.01
+    _grid: np.ndarray = field(init=False, repr=False)
+    _out: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+
+    def __post_init__(self) -> None:
+        check_fields([
+            ("std", self.std >= 0, f"got {self.std} (expected >= 0 N m)"),
+            ("correlation_time", self.correlation_time > 0, f"got {self.correlation_time} (expected > 0 s)"),
+            ("grid_step", self.grid_step > 0, f"got {self.grid_step} (expected > 0 s)"),
+            ("duration", self.duration >= 0, f"got {self.duration} (expected >= 0 s)"),
+        ])
+        rng = np.random.default_rng(self.seed)
+        n = int(math.ceil(self.duration / self.grid_step)) + 2
+        decay = math.exp(-self.grid_step / self.correlation_time)
+        kick = self.std * math.sqrt(1.0 - decay * decay)
+        grid = np.empty((n, 2))
+        grid[0] = self.std * rng.standard_normal(2)
+        shocks = kick * rng.standard_normal((n - 1, 2))
+        for k in range(1, n):
+            grid[k] = decay * grid[k - 1] + shocks[k - 1]
+        self._grid = grid
+
+    def __call__(self, t: float) -> np.ndarray:
+        position = min(max(t, 0.0) / self.grid_step, self._grid.shape[0] - 1.000001)
+        k = int(position)
+        frac = position - k
+        self._out[:] = (1.0 - frac) * self._grid[k] + frac * self._grid[k + 1]
+        return self._out
+
+
+Disturbance = NoDisturbance | ConstantDisturbance | PaperSinusoid | StepDisturbance | SeededNoise
+
+DISTURBANCES: dict[str, type] = {
+    "none": NoDisturbance,
+    "constant": ConstantDisturbance,
+    "paper_sinusoid": PaperSinusoid,
+    "step": StepDisturbance,
+    "noise": SeededNoise,
+}

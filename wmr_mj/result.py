@@ -1,0 +1,86 @@
+"""The record of one closed-loop run: time series as numpy arrays plus how the run ended."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STATE_NAMES = ("x", "y", "theta", "phi_right", "phi_left", "phi_dot_right", "phi_dot_left")
+INPUT_NAMES = ("tau_right", "tau_left")
+
+COMPLETED = "completed"
+DIVERGED = "diverged"
+INTERRUPTED = "interrupted"
+
+
+@dataclass
+class Result:
+    """Time series of one run of one plant under one controller (python-control style).
+
+    Row k of every series is the instant ``time[k]``; ``inputs[k]`` and ``commanded[k]`` are the
+    torques held from ``time[k]`` to ``time[k+1]`` (the last row repeats the last torque).
+
+    Attributes
+    ----------
+    plant, controller : names of the plant and controller.
+    dt : physics step [s]; ``control_period`` : physics steps per controller call.
+    tracking_offset : L of the controller's tracked point ahead of M [m].
+    time : (N,) [s].
+    states : (N, 7) x, y, theta, wheel angles, wheel rates (``STATE_NAMES``).
+    inputs : (N, 2) torque actually applied after saturation [N m].
+    commanded : (N, 2) torque the controller asked for [N m].
+    velocity : (N, 3) xdot, ydot of M and yaw rate, world frame.
+    reference : (N, 4) target position and velocity (world frame).
+    reference_acceleration : (N, 2) target acceleration.
+    slip_longitudinal : (N, 2); slip_lateral : (N,); normal_force : (N, 2); wheel_contact : (N, 2)
+        the plant's truth signals (NaN where a plant does not model them).
+    disturbance : (N, 2) the input disturbance tau_d of eq (4) acting over each step [N m].
+    signals : controller signals by name, each (N, size).
+    status : "completed", "diverged" or "interrupted"; cause : why it stopped early ("" if completed).
+    end_time : time of the last recorded row [s].
+    """
+
+    plant: str
+    controller: str
+    dt: float
+    control_period: int
+    tracking_offset: float
+    time: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    commanded: np.ndarray
+    velocity: np.ndarray
+    reference: np.ndarray
+    reference_acceleration: np.ndarray
+    slip_longitudinal: np.ndarray
+    slip_lateral: np.ndarray
+    normal_force: np.ndarray
+    wheel_contact: np.ndarray
+    disturbance: np.ndarray
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    status: str = COMPLETED
+    cause: str = ""
+    end_time: float = 0.0
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(N, 3) x, y, theta of M."""
+        return self.states[:, :3]
+
+    @property
+    def tracked_point(self) -> np.ndarray:
+        """(N, 2) world position of the tracked point P, a distance L ahead of M."""
+        theta = self.states[:, 2]
+        offset = self.tracking_offset
+        return self.states[:, :2] + offset * np.column_stack((np.cos(theta), np.sin(theta)))
+
+    @property
+    def position_error(self) -> np.ndarray:
+        """(N,) distance from the tracked point to the target [m]."""
+        return np.linalg.norm(self.reference[:, :2] - self.tracked_point, axis=1)
+
+    @property
+    def diverged(self) -> bool:
+        """Whether the run ended in a divergence."""
+        return self.status == DIVERGED

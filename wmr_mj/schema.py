@@ -1,0 +1,280 @@
+"""Typed reading of plain YAML data into frozen dataclasses, with one error line per problem.
+
+A dataclass's type hints are the schema: every public field is a key, its annotation the expected
+type, its default the default. Supported annotations: bool, int, float (ints accepted), str,
+``Literal[...]``, ``tuple[T, ...]`` and fixed ``tuple[T1, T2]`` (from YAML lists), ``X | None``,
+nested dataclasses (from mappings), and ``Annotated[T, section]`` where ``section`` is any object
+with a ``build(value, path, problems)`` method, such as a ``Catalog``: a section such as
+``trajectory: {type: circle, radius: 2.0}`` names a catalog entry (a dataclass) and sets its
+fields; keys common to every entry of a section belong to the catalog's ``common`` dataclass, and
+``fixed`` entry fields are filled in by the caller (e.g. a seed) and may not be set in a file. Range checks live in each dataclass's ``__post_init__``
+(a ``ValueError`` there becomes an error line for that section). Nothing is evaluated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+import types
+import typing
+from typing import Annotated, Any, Literal, Protocol, get_args, get_origin, get_type_hints
+
+
+Problems = list[tuple[str, str]]
+
+
+class FieldErrors(ValueError):
+    """Raised by a dataclass's ``__post_init__`` with one (field name, message) pair per problem."""
+
+    def __init__(self, problems: Problems):
+        super().__init__("; ".join(f"{name}: {msg}" for name, msg in problems))
+        self.problems = problems
+
+
+def check_fields(checks: list[tuple[str, bool, str]]) -> None:
+    """Raise ``FieldErrors`` for every (field, ok, message) whose ``ok`` is False."""
+    failed = [(name, msg) for name, ok, msg in checks if not ok]
+    if failed:
+        raise FieldErrors(failed)
+
+
+class Section(Protocol):
+    """A custom reader for one field (see ``Annotated`` above)."""
+
+    def build(self, value: Any, path: str, problems: Problems) -> Any: ...
+
+
+def public_fields(cls: type) -> list[dataclasses.Field]:
+    """The fields of dataclass ``cls`` that a scenario may set (init fields not starting with '_')."""
+    return [f for f in dataclasses.fields(cls) if f.init and not f.name.startswith("_")]
+
+
+def describe(annotation: Any) -> str:
+    """Human text for what an annotation expects."""
+    origin = get_origin(annotation)
+    if origin is Annotated:
+        return "a mapping with a 'type' key"
+    if annotation is float:
+        return "a number"
+    if annotation is int:
+        return "a whole number"
+    if annotation is bool:
+        return "true or false"
+    if annotation is str:
+        return "a string"
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in get_args(annotation))
+    if origin is tuple:
+        args = get_args(annotation)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {describe(args[0])}s"
+        return f"a list of {len(args)} items ({', '.join(describe(a) for a in args)})"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join("null" if a is type(None) else describe(a) for a in get_args(annotation))
+    if dataclasses.is_dataclass(annotation):
+        return "a mapping"
+    return str(annotation)
+
+
+def convert(annotation: Any, value: Any, path: str, problems: Problems) -> Any:
+    """Convert YAML ``value`` to ``annotation``; append to ``problems`` and return None on failure."""
+    origin = get_origin(annotation)
+    if origin is Annotated:
+        return annotation.__metadata__[0].build(value, path, problems)
+
+    def bad() -> None:
+        problems.append((path, f"got {value!r} (expected {describe(annotation)})"))
+
+    if origin in (typing.Union, types.UnionType):
+        args = get_args(annotation)
+        if value is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            trial: list[tuple[str, str]] = []
+            converted = convert(arg, value, path, trial)
+            if not trial:
+                return converted
+        bad()
+        return None
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        bad()
+        return None
+    if annotation is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        bad()
+        return None
+    if annotation is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            number = float(value)
+            if math.isfinite(number):
+                return number
+        bad()
+        return None
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        bad()
+        return None
+    if origin is Literal:
+        if value in get_args(annotation) and type(value) in {type(a) for a in get_args(annotation)}:
+            return value
+        bad()
+        return None
+    if origin is tuple:
+        args = get_args(annotation)
+        if not isinstance(value, list):
+            bad()
+            return None
+        if len(args) == 2 and args[1] is Ellipsis:
+            items = [convert(args[0], v, f"{path}[{i}]", problems) for i, v in enumerate(value)]
+        elif len(value) != len(args):
+            bad()
+            return None
+        else:
+            items = [convert(a, v, f"{path}[{i}]", problems) for i, (a, v) in enumerate(zip(args, value))]
+        return tuple(items)
+    if dataclasses.is_dataclass(annotation):
+        return build(annotation, value, path, problems)
+    raise TypeError(f"schema: unsupported annotation {annotation!r} at {path}")
+
+
+def build(cls: type, data: Any, path: str, problems: Problems) -> Any:
+    """Build dataclass ``cls`` from mapping ``data`` (None = all defaults); record problems.
+
+    Returns the instance, or None if any problem was found inside it.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        problems.append((path or "(top level)", f"got {data!r} (expected a mapping)"))
+        return None
+    hints = get_type_hints(cls, include_extras=True)
+    known = {f.name: f for f in public_fields(cls)}
+    before = len(problems)
+    for key in data:
+        if key not in known:
+            where = f"{path}.{key}" if path else str(key)
+            expected = ", ".join(known) if known else "no keys"
+            problems.append((where, f"unknown key (expected one of: {expected})"))
+    kwargs = {}
+    for name, f in known.items():
+        where = f"{path}.{name}" if path else name
+        if name in data:
+            kwargs[name] = convert(hints[name], data[name], where, problems)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            problems.append((where, f"missing (expected {describe(hints[name])})"))
+    if len(problems) > before:
+        return None
+    try:
+        return cls(**kwargs)
+    except FieldErrors as err:
+        problems.extend((f"{path}.{name}" if path else name, msg) for name, msg in err.problems)
+    except ValueError as err:
+        problems.append((path or "(top level)", str(err)))
+    return None
+
+
+def to_plain(obj: Any) -> Any:
+    """The inverse of ``build``: a dataclass tree as plain dicts/lists (for summaries).
+
+    Objects with a ``to_plain()`` method (catalog selections) describe themselves.
+    """
+    if hasattr(obj, "to_plain") and not isinstance(obj, type):
+        return obj.to_plain()
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_plain(getattr(obj, f.name)) for f in public_fields(type(obj))}
+    if isinstance(obj, (tuple, list)):
+        return [to_plain(v) for v in obj]
+    return obj
+
+
+@dataclass(frozen=True)
+class Selection:
+    """A resolved catalog section: the entry's name, its parameters, and the section's common keys."""
+
+    type: str
+    params: Any
+    common: Any = None
+
+    def to_plain(self) -> dict[str, Any]:
+        """As written in a scenario file, every default filled in."""
+        out: dict[str, Any] = {"type": self.type}
+        if self.common is not None:
+            out.update(to_plain(self.common))
+        out.update(to_plain(self.params))
+        return out
+
+
+@dataclass(frozen=True)
+class Catalog:
+    """The entries one section may choose from.
+
+    Attributes
+    ----------
+    entries : type name -> parameter dataclass.
+    default : type used when the section (or its ``type``) is absent.
+    common : dataclass of keys shared by all entries, or None.
+    fixed : entry fields the scenario fills in (not settable in a file).
+    """
+
+    entries: dict[str, type]
+    default: str
+    common: type | None = None
+    fixed: frozenset[str] = field(default_factory=frozenset)
+
+    def default_selection(self) -> "Selection":
+        """The selection of an absent section: the default entry with its defaults."""
+        return Selection(self.default, self.entries[self.default](), self.common() if self.common else None)
+
+    def build(self, value: Any, path: str, problems: Problems) -> "Selection | None":
+        """Read one section; record problems and return None if there are any."""
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            problems.append((path, f"got {value!r} (expected a mapping with a 'type' key)"))
+            return None
+        kind = value.get("type", self.default)
+        if kind not in self.entries:
+            problems.append((f"{path}.type", f"got {kind!r} (expected one of: {', '.join(self.entries)})"))
+            return None
+        entry = self.entries[kind]
+        common_names = {f.name for f in public_fields(self.common)} if self.common else set()
+        entry_data, common_data = {}, {}
+        for key, item in value.items():
+            if key == "type":
+                continue
+            if key in self.fixed:
+                problems.append((f"{path}.{key}", "set by the scenario (seed and duration come from its top level)"))
+            elif key in common_names:
+                common_data[key] = item
+            else:
+                entry_data[key] = item
+        before = len(problems)
+        settable = _settable(entry, self.fixed)
+        params = build(settable, entry_data, path, problems)
+        common = build(self.common, common_data, path, problems) if self.common else None
+        if len(problems) > before:
+            return None
+        if settable is not entry:
+            try:
+                params = entry(**{f.name: getattr(params, f.name) for f in public_fields(settable)})
+            except ValueError as err:
+                problems.append((path, str(err)))
+                return None
+        return Selection(kind, params, common)
+
+
+def _settable(entry: type, fixed: frozenset[str]) -> type:
+    """``entry`` without its ``fixed`` fields, so that the schema neither asks for nor accepts them."""
+    if not fixed & {f.name for f in public_fields(entry)}:
+        return entry
+    keep = [(f.name, f.type, f) for f in dataclasses.fields(entry) if f.init and not f.name.startswith("_") and f.name not in fixed]
+    shadow = dataclasses.make_dataclass(entry.__name__, keep, frozen=True)
+    shadow.__module__ = entry.__module__
+    return shadow

@@ -1,0 +1,130 @@
+"""Reference trajectories of the target point T: the paper's curve (38) and a small catalog.
+
+Each trajectory is a frozen dataclass whose ``sample(t)`` returns a ``ReferenceSample`` with the
+position, velocity and acceleration of T in closed form (no numeric differentiation, no expression
+evaluation), and whose ``heading(t)`` is the direction of its velocity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.interface import ReferenceSample
+from wmr_mj.schema import check_fields
+
+
+def _sample(x: float, y: float, vx: float, vy: float, ax: float, ay: float) -> ReferenceSample:
+    return ReferenceSample(np.array([x, y]), np.array([vx, vy]), np.array([ax, ay]))
+
+
+@dataclass(frozen=True)
+class PaperCurve:
+    """Eq (38): x = speed * t, y = amplitude * sin(frequency * t) + slope * t + offset.
+
+    The defaults are the paper's: x = t, y = sin(0.5 t) + 0.5 t + 1.
+    """
+
+    speed: float = 1.0
+    amplitude: float = 1.0
+    frequency: float = 0.5
+    slope: float = 0.5
+    offset: float = 1.0
+
+    def sample(self, t: float) -> ReferenceSample:
+        """Position, velocity and acceleration of T at time ``t`` [s]."""
+        w = self.frequency
+        s, c = math.sin(w * t), math.cos(w * t)
+        return _sample(
+            self.speed * t, self.amplitude * s + self.slope * t + self.offset,
+            self.speed, self.amplitude * w * c + self.slope,
+            0.0, -self.amplitude * w * w * s,
+        )
+
+
+@dataclass(frozen=True)
+class Line:
+    """Straight line from ``start`` along ``heading`` [rad] at constant ``speed`` [m/s]."""
+
+    start: tuple[float, float] = (0.0, 0.0)
+    heading: float = 0.0
+    speed: float = 0.5
+
+    def sample(self, t: float) -> ReferenceSample:
+        """Position, velocity and acceleration of T at time ``t`` [s]."""
+        vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
+        return _sample(self.start[0] + vx * t, self.start[1] + vy * t, vx, vy, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Circle about ``center`` of ``radius`` [m], traversed at ``speed`` [m/s] (negative: clockwise),
+    starting at polar angle ``phase`` [rad]."""
+
+    center: tuple[float, float] = (0.0, 0.0)
+    radius: float = 2.0
+    speed: float = 0.5
+    phase: float = -math.pi / 2
+
+    def __post_init__(self) -> None:
+        check_fields([("radius", self.radius > 0, f"got {self.radius} (expected > 0 m)"),
+                      ("speed", self.speed != 0, "got 0 (expected a non-zero speed in m/s)")])
+
+    def sample(self, t: float) -> ReferenceSample:
+        """Position, velocity and acceleration of T at time ``t`` [s]."""
+        w = self.speed / self.radius
+        angle = self.phase + w * t
+        c, s = math.cos(angle), math.sin(angle)
+        rad = self.radius
+        return _sample(
+            self.center[0] + rad * c, self.center[1] + rad * s,
+            -rad * w * s, rad * w * c,
+            -rad * w * w * c, -rad * w * w * s,
+        )
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """Lemniscate of Gerono about ``center``: x = A sin(w t), y = (B/2) sin(2 w t).
+
+    ``half_length`` is A [m], ``half_width`` B/2 [m], ``period`` 2 pi / w [s].
+    """
+
+    center: tuple[float, float] = (0.0, 0.0)
+    half_length: float = 3.0
+    half_width: float = 1.5
+    period: float = 60.0
+
+    def __post_init__(self) -> None:
+        check_fields([(name, getattr(self, name) > 0, f"got {getattr(self, name)} (expected > 0)")
+                      for name in ("half_length", "half_width", "period")])
+
+    def sample(self, t: float) -> ReferenceSample:
+        """Position, velocity and acceleration of T at time ``t`` [s]."""
+        w = 2.0 * math.pi / self.period
+        a, h = self.half_length, self.half_width
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        return _sample(
+            self.center[0] + a * s1, self.center[1] + h * s2,
+            a * w * c1, 2 * h * w * c2,
+            -a * w * w * s1, -4 * h * w * w * s2,
+        )
+
+
+Trajectory = PaperCurve | Line | Circle | FigureEight
+
+TRAJECTORIES: dict[str, type] = {
+    "paper_curve": PaperCurve,
+    "line": Line,
+    "circle": Circle,
+    "figure_eight": FigureEight,
+}
+
+
+def heading(trajectory: Trajectory, t: float) -> float:
+    """Direction of the reference velocity at ``t`` [rad] (e.g. to start a robot aligned with it)."""
+    v = trajectory.sample(t).velocity
+    return math.atan2(v[1], v[0])
