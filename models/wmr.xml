@@ -2,12 +2,23 @@
   Differential-drive WMR of Table 1 (paper, section 2), Menagerie style.
   Frame of body "base": origin at the axle midpoint M, x forward, y left, z up.
   Platform mass mG = 10 kg at G, a = 0.2 m ahead of M; yaw inertia IG = 4 kg m^2.
-  Roll/pitch inertias are not in Table 1: 1.6 and 2.4 kg m^2 are those of a uniform
-  plate with the same yaw inertia (Ixx + Iyy = Izz) and a 1 x 0.8 m footprint ratio.
+  Roll/pitch inertias are not in Table 1: 1.6 and 2.4 kg m^2 (0.4 IG and 0.6 IG) are those of a
+  uniform plate with the same yaw inertia (Ixx + Iyy = Izz) and a 1 x 0.8 m footprint ratio;
+  wmr_mj.plants.mujoco keeps these ratios when IG is overridden.
   Wheels: mW = 2 kg, IW = 0.1 kg m^2 about the spin axis, ID = 0.05 kg m^2 about diameters,
   at y = -b (right) and +b (left), b = 0.3 m, radius r = 0.15 m.
   Collision wheels are spheres (cylinders bounce on a plane: shared/notes/mujoco.md);
-  cylinders are kept for the visuals. The caster is frictionless (condim 1) and massless.
+  cylinders are kept for the visuals. The caster is frictionless (condim 1) and massless, 0.45 m
+  ahead of M: the centre of mass (0.143 m ahead of M) is inside the support triangle; static
+  loads 46.9 N per wheel and 43.6 N on the caster.
+  Robot collision geoms have contype 2 / conaffinity 1: they touch the floor (contype 1) but never
+  each other, whatever b and r are set to.
+  Contact parameters (why: docs/mujoco_plant.md):
+    solref 0.004 1: time constant 4 ms (>= 2 timesteps at 1 ms), critically damped;
+    solimp 0 0.99 0.0003 0.5 1: impedance rising linearly from 0 at first touch to 0.99 at
+      0.3 mm penetration. dmin = 0 removes the hopping of sliding wheels: in the notes' open-loop
+      profile at mu <= 0.2, 54-82 % of steps airborne and 1.8 kN spikes with the usual dmin 0.95,
+      none and <= 56 N with this. Static sag 0.15 mm.
 -->
 <mujoco model="wmr">
   <compiler angle="radian" autolimits="true"/>
@@ -22,10 +33,12 @@
         </default>
       </default>
       <default class="collision">
-        <geom group="3" density="0" mass="0" solref="0.004 1" solimp="0.95 0.99 0.001 0.5 2"/>
+        <geom group="3" density="0" mass="0" contype="2" conaffinity="1"
+              solref="0.004 1" solimp="0 0.99 0.0003 0.5 1"/>
         <default class="wheel">
-          <!-- priority 1 beats the floor (priority 0): the plant sets this friction each step
-               to min(wheel, surface under the wheel), see wmr_mj/terrain.py -->
+          <!-- priority 1 beats the floor (priority 0), so this geom alone sets the contact's friction,
+               solref and solimp; the plant sets its sliding friction to min(wheel, surface under the
+               wheel) (wmr_mj/terrain.py) -->
           <geom type="sphere" size="0.15" condim="3" priority="1" friction="1 0.005 0.0001"/>
         </default>
         <default class="caster">
@@ -34,6 +47,7 @@
         </default>
       </default>
       <default class="drive">
+        <!-- +-10 N m: wmr_mj.plants.base.DEFAULT_TORQUE_LIMIT; the plant sets its own limit here -->
         <motor gear="1" ctrlrange="-10 10"/>
       </default>
     </default>
@@ -69,6 +83,11 @@
   </actuator>
 
   <sensor>
+    <!-- The two wheel contact sensors come first and adjacent: the plant reads them as one block.
+         Each gives found (number of contacts, 0 or 1) and the force (normal, tangent 1, tangent 2)
+         of the wheel's contact, in the contact frame. -->
+    <contact name="wheel_right_contact" geom1="wheel_right" num="1" data="found force" reduce="mindist"/>
+    <contact name="wheel_left_contact" geom1="wheel_left" num="1" data="found force" reduce="mindist"/>
     <jointpos name="wheel_right_angle" joint="wheel_right"/>
     <jointpos name="wheel_left_angle" joint="wheel_left"/>
     <jointvel name="wheel_right_rate" joint="wheel_right"/>

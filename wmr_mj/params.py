@@ -1,15 +1,28 @@
 """Table 1 of the paper and the wheel-coordinate dynamics terms of eq (4), derived and as printed.
 
 Conventions used everywhere in wmr-mj: the robot frame has x forward and y to the left; the right
-wheel sits at y = -b and the left at y = +b; wheel rates are positive when rolling forward, so
-forward speed v = r (phi_R + phi_L) / 2 and yaw rate w = r (phi_R - phi_L) / (2 b) (eqs 2-3).
-The lateral slip delta is a displacement of M along +y of the robot frame.
+wheel sits at y = -b and the left at y = +b; wheel rates are positive when rolling forward. The
+wheel centres move forward at r phi_R' + mu_R' and r phi_L' + mu_L' (mu' = longitudinal slip
+velocity), so forward speed v = r (phi_R' + phi_L') / 2 + (mu_R' + mu_L') / 2 and yaw rate
+w = r (phi_R' - phi_L') / (2 b) + (mu_R' - mu_L') / (2 b) (eqs 2-3). The lateral slip delta is a
+displacement of M along +y of the robot frame, so u = delta' is the lateral velocity of M.
 
-Derivation of the ``derived`` variant (Newton-Euler about M, projected on the wheel coordinates):
-total mass m = mG + 2 mW, yaw inertia about M  I_M = IG + mG a^2 + 2 mW b^2 + 2 ID, and
-    tau_R,L = IW phi_R,L'' + (r/2) [m (v' - w u) - mG a w^2] +- (r/(2b)) [I_M w' + mG a (u' + v w)]
-with u = delta' the lateral velocity of M. Collecting terms gives eq (4) with the extra slip
-Coriolis term B(w)/r mu' that the paper omits (see ``SlipTerms``).
+Derivation of the ``derived`` variant (Newton-Euler of the whole robot about M, projected on the
+wheel coordinates). Total mass m = mG + 2 mW with its centre c = mG a / m ahead of M; yaw inertia
+about M  I_M = IG + mG a^2 + 2 mW b^2 + 2 ID. In the rotating robot frame the ground forces
+F_R, F_L (forward, at the wheels) and the lateral force (at the axle, no moment about M) satisfy
+    F_R + F_L = m (v' - w u - c w^2) = m (v' - w u) - mG a w^2          (forward)
+    b (F_R - F_L) = I_M w' + m c (u' + v w) = I_M w' + mG a (u' + v w)  (yaw about M)
+and each wheel spins by IW phi'' = tau - r F. Eliminating F_R, F_L:
+    tau_R,L = IW phi_R,L'' + (r/2) [m (v' - w u) - mG a w^2] +- (r/(2b)) [I_M w' + mG a (u' + v w)].
+Substituting (2)-(3) and collecting: the phi'' terms give M; the w^2 and v w terms give
+mG a r/(2b) w (r phi_L' + mu_L', -(r phi_R' + mu_R')) = B(w) (nu + mu'/r), i.e. B with c_B =
+mG a r^2/(2b) and an extra slip Coriolis term B(w)/r mu' the paper omits; the mu'' terms give
+Q = (M - IW I)/r; -(r/2) m w u gives C(w) = -(m r/2) w [1, 1]^T; the u' term gives
+G = mG a r/(2b) [1, -1]^T. Here w is the full yaw rate of eq (3), slip included.
+The spinning wheels' gyroscopic moment acts about the robot's x axis (roll) and so does not enter
+the planar equations. Numbers for Table 1 and every difference from the printed formulas:
+``docs/model_differences.md``.
 """
 
 from __future__ import annotations
@@ -22,7 +35,7 @@ import numpy as np
 ModelVariant = Literal["derived", "printed"]
 MODEL_VARIANTS: tuple[str, ...] = ("derived", "printed")
 
-# J maps (phi_R, phi_L) rates to the skew pattern of B in eq (4): B = c_B * w * J.
+# The pattern of B in eq (4): B(w) = c_B * w * SKEW (skew-symmetric, so B does no work).
 SKEW = np.array([[0.0, 1.0], [-1.0, 0.0]])
 
 
@@ -54,8 +67,12 @@ class RobotParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not np.isfinite(value) or value < 0.0 or (value == 0.0 and f.name != "com_offset"):
-                raise ValueError(f"RobotParams.{f.name} = {value!r}: expected a positive number")
+            # a = 0 (G on the axle) is a valid robot; every other Table 1 entry must be positive.
+            lowest_ok = f.name == "com_offset"
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not numeric or not np.isfinite(value) or value < 0.0 or (value == 0.0 and not lowest_ok):
+                expected = "a number >= 0" if lowest_ok else "a positive number"
+                raise ValueError(f"RobotParams.{f.name} = {value!r}: expected {expected}")
 
     @property
     def total_mass(self) -> float:
@@ -75,10 +92,15 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class SlipTerms:
-    """Coefficients of the slip terms of eq (4): Q mu'' + B(w)/r * k_mu mu' + C(w) delta' + G delta''.
+    """Coefficients of the slip terms of eq (4): Q mu'' + slip_coriolis * B(w)/r mu' + C(w) delta' + G delta''.
 
-    ``c_coefficient`` gives C(w) = c_coefficient * w * [1, 1]^T. ``slip_coriolis`` is 1.0 in the
-    derived model (the Coriolis force of the slip velocity, B(w)/r mu') and 0.0 as printed.
+    Attributes
+    ----------
+    q : Q, (2, 2) [kg m].
+    c_coefficient : C(w) = c_coefficient * w * [1, 1]^T [kg m].
+    g : G, (2,) [kg m].
+    slip_coriolis : 1.0 in the derived model (the Coriolis force of the slip velocity,
+        B(w)/r mu') and 0.0 as printed (the paper has no such term).
     """
 
     q: np.ndarray  # (2, 2)
@@ -113,7 +135,12 @@ def wheel_dynamics(params: RobotParams, variant: str = "derived") -> WheelDynami
     """The eq (4) terms of ``params`` for ``variant`` ("derived" or "printed").
 
     The printed variant copies the paper's formulas verbatim; its differences from the derivation
-    are listed in the README (model differences table).
+    are listed in the README (model differences table, ``docs/model_differences.md``).
+
+    Raises
+    ------
+    ValueError
+        If ``variant`` is not one of ``MODEL_VARIANTS``.
     """
     mg, ig = params.m_platform, params.i_platform
     mw, iw, i_d = params.m_wheel, params.i_wheel_spin, params.i_wheel_diameter
@@ -130,15 +157,16 @@ def wheel_dynamics(params: RobotParams, variant: str = "derived") -> WheelDynami
             coriolis_coefficient=mg * a * r**2 / (2 * b),
             slip=SlipTerms(
                 q=np.array([[q1, q2], [q2, q1]]),
-                # -m w u r/2: the centripetal term of the lateral velocity u = delta' (sign: u is +y)
+                # (r/2) m (-w u): the rotating-frame part of the forward acceleration, u = delta' along +y
                 c_coefficient=-m * r / 2,
                 g=mg * a * r / (2 * b) * np.array([1.0, -1.0]),
                 slip_coriolis=1.0,
             ),
         )
     if variant == "printed":
-        # Paper, after eq (4), verbatim: m11 with 2 mW r^2, B without a, Q's second term over b (not b^2),
-        # C with + sign and mG; the slip Coriolis term absent.
+        # Paper, after eq (4), verbatim: m11 with 2 mW r^2 (derived: mW r^2), B without a, Q without
+        # its mW r and with the second term over b (not b^2), C with + sign and mG (derived: -m);
+        # the slip Coriolis term B(w)/r mu' absent.
         m11 = mg * (r**2 / 4 + a**2 * r**2 / (4 * b**2)) + r**2 / (4 * b**2) * (ig + 2 * i_d) + 2 * mw * r**2 + iw
         m12 = mg * (r**2 / 4 - a**2 * r**2 / (4 * b**2)) - r**2 / (4 * b**2) * (ig + 2 * i_d)
         q1 = mg * r / 4 * (1 + a**2 / b**2) + r / (4 * b) * (ig + 2 * i_d)

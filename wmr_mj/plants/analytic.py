@@ -1,0 +1,248 @@
+"""The paper's analytic WMR model, eqs (1)-(4) with slip, as a fixed-step plant.
+
+State: x_M, y_M, theta (eq 1), the wheel angles phi_R, phi_L and rates nu = (phi_R', phi_L').
+Inputs held over a step: the saturated wheel torque tau and the input disturbance tau_d(t) of
+eq (4), sampled at the start of the step (as the MuJoCo plant holds its controls). The slip signals
+(``wmr_mj.slip``) are functions of time sampled at the integrator's stage times. A floor slope
+(``wmr_mj.terrain.Slope``) adds the generalized wheel torques of the in-plane gravity acting at G
+on the platform and at the wheel centres on the wheels.
+
+Integrator: classical fourth-order Runge-Kutta at ``dt``. With the inputs held, the right-hand
+side is smooth within a step (the slip sources are C1 in time), so RK4 converges at fourth order:
+at dt = 1 ms its position error over 5 s is far below MuJoCo's own modelling differences
+(``tests/test_analytic_plant.py`` checks it against dt/10 and the order against dt/2).
+
+Observation: ``truth`` slip is the slip source's velocities (mu_R', mu_L', delta'); the normal
+forces are NaN (the planar model of the paper has no vertical dynamics and Table 1 has no caster
+position, so no load distribution to estimate); ``wheel_contact`` is 1.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from wmr_mj.params import MODEL_VARIANTS, RobotParams, WheelDynamics, wheel_dynamics
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, Sensed, Truth
+from wmr_mj.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
+from wmr_mj.terrain import Slope
+
+Rates = tuple[float, float, float, float, float]
+
+
+def _make_equations(
+    dynamics: WheelDynamics, params: RobotParams, slope: Slope, row1_uses_displacement: bool
+) -> tuple[Callable[..., tuple[float, float, float]], Callable[..., Rates]]:
+    """The kinematics (1)-(3) and the full right-hand side with (4), as closures over plain floats.
+
+    The per-step path evaluates the right-hand side four times per step, 60,000 times per
+    simulated minute: constants are bound once here and the 2x2 solve of (4) is written out with
+    the precomputed inverse of the constant M.
+    """
+    r, b = params.wheel_radius, params.half_track
+    half_r, r_over_2b, inv_2b = 0.5 * r, r / (2.0 * b), 1.0 / (2.0 * b)
+    (m11, m12), (m21, m22) = dynamics.inertia.tolist()
+    det = m11 * m22 - m12 * m21
+    inv11, inv12, inv21, inv22 = m22 / det, -m12 / det, -m21 / det, m11 / det
+    c_b = dynamics.coriolis_coefficient
+    c_slip = dynamics.slip.slip_coriolis * c_b / r
+    (q11, q12), (q21, q22) = dynamics.slip.q.tolist()
+    c_c = dynamics.slip.c_coefficient
+    g_r, g_l = dynamics.slip.g.tolist()
+    gx, gy = slope.downhill_acceleration().tolist()
+    # Generalized wheel torques of the in-plane gravity (virtual work through eqs 2-3): the
+    # platform at G = (a, 0) moves by (r/2, +-r a/(2b)) per unit phi_R,L', each wheel centre by
+    # (r, 0) for its own wheel and not at all for the other's.
+    slope_axial = r * (0.5 * params.m_platform + params.m_wheel)
+    slope_yaw = r * params.m_platform * params.com_offset / (2.0 * b)
+
+    def kinematics(c: float, s: float, nu_r: float, nu_l: float, slip: SlipSample) -> tuple[float, float, float]:
+        """World velocity (x_M', y_M', theta') of eqs (1)-(3) at heading cos, sin = ``c``, ``s``."""
+        beta = half_r * (nu_r + nu_l) + 0.5 * (slip[0] + slip[1])
+        omega = r_over_2b * (nu_r - nu_l) + inv_2b * (slip[0] - slip[1])
+        # Eq (1) as printed has delta in its first row where delta' belongs (second row: delta').
+        lateral_row1 = slip[6] if row1_uses_displacement else slip[2]
+        return beta * c - lateral_row1 * s, beta * s + slip[2] * c, omega
+
+    def rates(theta: float, nu_r: float, nu_l: float, f_r: float, f_l: float, slip: SlipSample) -> Rates:
+        """(x_M', y_M', theta', nu_R', nu_L') for net wheel torque f = tau - tau_d."""
+        c, s = math.cos(theta), math.sin(theta)
+        x_dot, y_dot, omega = kinematics(c, s, nu_r, nu_l, slip)
+        g_fwd, g_lat = gx * c + gy * s, gy * c - gx * s
+        mu_r, mu_l, delta_rate, acc_r, acc_l, delta_acc = slip[:6]
+        # Eq (4) solved for nu': M nu' = tau - tau_d + tau_slope - B(w)(nu + k mu'/r)
+        #                                 - Q mu'' - C(w) delta' - G delta''.
+        cw = c_b * omega
+        kw = c_slip * omega
+        cd = c_c * omega * delta_rate
+        rhs_r = (f_r + slope_axial * g_fwd + slope_yaw * g_lat - cw * nu_l - kw * mu_l
+                 - q11 * acc_r - q12 * acc_l - cd - g_r * delta_acc)
+        rhs_l = (f_l + slope_axial * g_fwd - slope_yaw * g_lat + cw * nu_r + kw * mu_r
+                 - q21 * acc_r - q22 * acc_l - cd - g_l * delta_acc)
+        return x_dot, y_dot, omega, inv11 * rhs_r + inv12 * rhs_l, inv21 * rhs_r + inv22 * rhs_l
+
+    return kinematics, rates
+
+
+def _positive(name: str, value: Any, allow_inf: bool) -> float:
+    """``value`` as a float > 0 (inf only if ``allow_inf``), else ValueError naming ``name``."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not number > 0.0 or (math.isinf(number) and not allow_inf):
+        expected = "a positive number (inf for none)" if allow_inf else "a positive finite number"
+        raise ValueError(f"AnalyticPlant: {name} = {value!r}: expected {expected}")
+    return number
+
+
+class AnalyticPlant:
+    """Eqs (1)-(4) of the paper integrated by RK4, behind the ``Plant`` protocol.
+
+    Parameters
+    ----------
+    params : Table 1 parameters.
+    variant : "derived" (the default: every term derived, see ``wmr_mj.params``) or "printed"
+        (the paper's M, B, Q, C, G and eq (1) verbatim).
+    dt : physics step [s].
+    torque_limit : symmetric saturation of each wheel torque [N m] (inf for none).
+    input_disturbance : tau_d(t) of eq (4), a callable returning (right, left) [N m], sampled at
+        the start of each step; None for zero. Positive tau_d opposes positive torque.
+    slip : a ``wmr_mj.slip.SlipSource``; None for pure rolling.
+    slope : floor inclination; its in-plane gravity acts on the whole robot.
+
+    Attributes
+    ----------
+    name : "analytic".
+    dynamics : the eq (4) terms integrated.
+    """
+
+    name = "analytic"
+
+    def __init__(
+        self,
+        params: RobotParams = RobotParams(),
+        variant: str = "derived",
+        dt: float = 0.001,
+        torque_limit: float = DEFAULT_TORQUE_LIMIT,
+        input_disturbance: Callable[[float], Any] | None = None,
+        slip: SlipSource | None = None,
+        slope: Slope = Slope(),
+    ) -> None:
+        if not isinstance(params, RobotParams):
+            raise ValueError(f"AnalyticPlant: params = {params!r}: expected a RobotParams")
+        if variant not in MODEL_VARIANTS:
+            raise ValueError(f"AnalyticPlant: variant = {variant!r}: expected one of {', '.join(MODEL_VARIANTS)}")
+        if input_disturbance is not None and not callable(input_disturbance):
+            raise ValueError(f"AnalyticPlant: input_disturbance = {input_disturbance!r}: expected a callable t -> (2,) or None")
+        if slip is not None and not callable(getattr(slip, "sample", None)):
+            raise ValueError(f"AnalyticPlant: slip = {slip!r}: expected an object with sample(t) -> SlipSample, or None")
+        if not isinstance(slope, Slope):
+            raise ValueError(f"AnalyticPlant: slope = {slope!r}: expected a wmr_mj.terrain.Slope")
+        self.params = params
+        self.variant = variant
+        self.dt = _positive("dt", dt, allow_inf=False)
+        self.torque_limit = _positive("torque_limit", torque_limit, allow_inf=True)
+        self.slope = slope
+        self.dynamics = wheel_dynamics(params, variant)
+        self._disturbance = input_disturbance
+        self._slip: SlipSource = slip if slip is not None else NoSlip()
+        self._kinematics, self._rates = _make_equations(self.dynamics, params, slope, variant == "printed")
+        # One buffer behind every changing array of the observation (they are views into it), so
+        # publishing a step is a single slice assignment.
+        self._buffer = buf = np.zeros(14)
+        self._observation = Observation(
+            Sensed(0.0, buf[0:3], buf[3:6], buf[6:8], buf[8:10], buf[10:12]),
+            Truth(buf[12:14], 0.0, np.full(2, np.nan), np.ones(2)),
+        )
+        self.reset(np.zeros(3))
+
+    def reset(self, pose: np.ndarray) -> Observation:
+        """Place M at ``pose`` = (x, y, theta) with the wheels at rest, time 0."""
+        try:
+            x, y, theta = (float(v) for v in pose)
+        except (TypeError, ValueError):
+            raise ValueError(f"AnalyticPlant.reset: pose = {pose!r}: expected (x, y, theta)") from None
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
+            raise ValueError(f"AnalyticPlant.reset: pose = {pose!r}: expected finite values")
+        self._steps = 0
+        self._state = (x, y, theta, 0.0, 0.0, 0.0, 0.0)
+        self._slip_now = self._slip.sample(0.0)
+        self._publish(0.0, 0.0, 0.0)
+        return self._observation
+
+    def step(self, torque: np.ndarray) -> Observation:
+        """Apply (right, left) wheel torque, saturated to ``torque_limit``, for one ``dt``."""
+        try:
+            tau_r, tau_l = torque
+            tau_r, tau_l = float(tau_r), float(tau_l)
+        except (TypeError, ValueError):
+            raise ValueError(f"AnalyticPlant.step: torque = {torque!r}: expected (right, left) [N m]") from None
+        if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
+            raise ValueError(f"AnalyticPlant.step: torque = {torque!r}: expected finite values")
+        limit = self.torque_limit
+        tau_r = min(max(tau_r, -limit), limit)
+        tau_l = min(max(tau_l, -limit), limit)
+        h = self.dt
+        t0 = self._steps * h
+        t1 = (self._steps + 1) * h
+        f_r, f_l = tau_r, tau_l
+        if self._disturbance is not None:
+            d = self._disturbance(t0)
+            f_r -= float(d[0])
+            f_l -= float(d[1])
+        rates = self._rates
+        slip0 = self._slip_now
+        slip_mid = self._slip.sample(t0 + 0.5 * h)
+        slip1 = self._slip.sample(t1)
+        x, y, th, ph_r, ph_l, nu_r, nu_l = self._state
+        hh = 0.5 * h
+        x1, y1, w1, a1r, a1l = rates(th, nu_r, nu_l, f_r, f_l, slip0)
+        n2r, n2l = nu_r + hh * a1r, nu_l + hh * a1l
+        x2, y2, w2, a2r, a2l = rates(th + hh * w1, n2r, n2l, f_r, f_l, slip_mid)
+        n3r, n3l = nu_r + hh * a2r, nu_l + hh * a2l
+        x3, y3, w3, a3r, a3l = rates(th + hh * w2, n3r, n3l, f_r, f_l, slip_mid)
+        n4r, n4l = nu_r + h * a3r, nu_l + h * a3l
+        x4, y4, w4, a4r, a4l = rates(th + h * w3, n4r, n4l, f_r, f_l, slip1)
+        h6 = h / 6.0
+        self._state = (
+            x + h6 * (x1 + 2.0 * (x2 + x3) + x4),
+            y + h6 * (y1 + 2.0 * (y2 + y3) + y4),
+            th + h6 * (w1 + 2.0 * (w2 + w3) + w4),
+            ph_r + h6 * (nu_r + 2.0 * (n2r + n3r) + n4r),
+            ph_l + h6 * (nu_l + 2.0 * (n2l + n3l) + n4l),
+            nu_r + h6 * (a1r + 2.0 * (a2r + a3r) + a4r),
+            nu_l + h6 * (a1l + 2.0 * (a2l + a3l) + a4l),
+        )
+        self._steps += 1
+        self._slip_now = slip1
+        self._publish(t1, tau_r, tau_l)
+        return self._observation
+
+    def wheel_acceleration(
+        self, theta: float, wheel_rate: np.ndarray, net_torque: np.ndarray, slip: SlipSample = ZERO_SLIP
+    ) -> np.ndarray:
+        """nu' = (phi_R'', phi_L'') of eq (4) at one instant, without saturation.
+
+        Parameters
+        ----------
+        theta : heading [rad] (enters through the slope torques).
+        wheel_rate : (2,) nu [rad/s].
+        net_torque : (2,) tau - tau_d [N m].
+        slip : slip signals at that instant.
+        """
+        *_, acc_r, acc_l = self._rates(float(theta), float(wheel_rate[0]), float(wheel_rate[1]),
+                                       float(net_torque[0]), float(net_torque[1]), slip)
+        return np.array([acc_r, acc_l])
+
+    def _publish(self, t: float, tau_r: float, tau_l: float) -> None:
+        """Write the current state into the (shared) observation."""
+        x, y, th, ph_r, ph_l, nu_r, nu_l = self._state
+        slip = self._slip_now
+        x_dot, y_dot, omega = self._kinematics(math.cos(th), math.sin(th), nu_r, nu_l, slip)
+        self._buffer[:] = (x, y, th, x_dot, y_dot, omega, ph_r, ph_l, nu_r, nu_l, tau_r, tau_l, slip[0], slip[1])
+        self._observation.sensed.time = t
+        self._observation.truth.slip_lateral = slip[2]

@@ -1,0 +1,442 @@
+"""The MuJoCo plant: the Table 1 robot of ``models/`` on a ``Terrain``, behind the ``Plant`` interface.
+
+Physics choices (measured in ``docs/mujoco_plant.md``):
+
+- Friction: one floor plane; the wheel geoms have a higher ``priority`` than the floor, so each
+  wheel's own geom friction is the contact's friction. Before every step the plant sets it to
+  ``terrain.pair_friction(wheel, ground point)`` (the smaller of wheel and surface), the ground
+  point being the wheel centre projected on the floor at the state the step starts from, which is
+  the state MuJoCo's collision detection uses. A wheel crossing a patch edge therefore has exactly
+  one contact whose friction switches at one step. Patches are drawn as visual-only boxes.
+- Slope: the floor stays the world plane z = 0 and gravity is tilted by ``Slope.angle`` towards
+  ``Slope.downhill_heading``. Poses and velocities are then in floor-plane coordinates with no
+  transformation, and the in-plane gravity is exactly ``Slope.downhill_acceleration()`` (what the
+  analytic plant applies). A viewer shows a level floor with tilted gravity.
+- Input disturbance tau_d of eq (4) (M nu' + ... + tau_d = tau) enters as the generalized force
+  -tau_d(t) on the two wheel joints, t the time at the start of the step.
+
+Timing of the observation after ``step``: pose, velocities, wheel states and slip describe the
+new state (read from qpos/qvel); normal force and contact describe the contact that acted during
+the step just taken (MuJoCo computes contact forces at the state the step starts from).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from wmr_mj.params import RobotParams
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, Sensed, Truth
+from wmr_mj.resources import model_path as shipped_model_path
+from wmr_mj.terrain import Terrain
+
+WHEELS = ("wheel_right", "wheel_left")  # body, joint and collision geom names, in (right, left) order
+MOTORS = ("right", "left")
+CONTACT_SENSORS = ("wheel_right_contact", "wheel_left_contact")
+CONTACT_SENSOR_SIZE = 4  # found, normal force, tangent force 1, tangent force 2
+
+# Roll and pitch inertia of the platform as fractions of its yaw inertia IG (not in Table 1: the
+# plate of models/wmr.xml, Ixx + Iyy = Izz); kept when IG is overridden.
+PLATFORM_ROLL_FRACTION = 0.4
+PLATFORM_PITCH_FRACTION = 0.6
+
+# Settling time at construction: the contact time constant is 4 ms, so 0.3 s is ~75 of them.
+SETTLE_TIME = 0.3
+
+# One flat buffer holds every array of the Observation (the arrays are views into it), so a step
+# writes all of them with one slice assignment. Layout:
+_POSE, _VELOCITY, _ANGLE, _RATE, _TORQUE = slice(0, 3), slice(3, 6), slice(6, 8), slice(8, 10), slice(10, 12)
+_SLIP, _NORMAL, _CONTACT = slice(12, 14), slice(14, 16), slice(16, 18)
+_BUFFER_SIZE = 18
+_RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
+_TWO_PI = 2.0 * math.pi
+_INF = math.inf
+
+
+def _yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
+    return (math.cos(0.5 * theta), 0.0, 0.0, math.sin(0.5 * theta))
+
+
+def _quaternion_product(p, q) -> tuple[float, float, float, float]:
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    )
+
+
+def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
+    """Write Table 1 (with overrides) into ``spec``; return the caster's distance ahead of M.
+
+    Raises
+    ------
+    ValueError
+        If the centre of mass is not strictly inside the wheel-wheel-caster support triangle, or
+        the wheel inertias are not those of a rigid body.
+    """
+    r, b = params.wheel_radius, params.half_track
+    if 2.0 * params.i_wheel_diameter < params.i_wheel_spin:
+        # Any rigid body: two principal moments sum to at least the third (thin disc: equality).
+        raise ValueError(
+            f"params.i_wheel_diameter = {params.i_wheel_diameter!r}: a rigid wheel needs 2 ID >= IW "
+            f"(IW = {params.i_wheel_spin!r})"
+        )
+    base = spec.body("base")
+    base.pos = [0.0, 0.0, r]
+    base.mass = params.m_platform
+    base.ipos = [params.com_offset, 0.0, 0.0]
+    base.inertia = [
+        PLATFORM_ROLL_FRACTION * params.i_platform,
+        PLATFORM_PITCH_FRACTION * params.i_platform,
+        params.i_platform,
+    ]
+    for side, name in zip((-1.0, 1.0), WHEELS):
+        wheel = spec.body(name)
+        wheel.pos = [0.0, side * b, 0.0]
+        wheel.mass = params.m_wheel
+        wheel.inertia = [params.i_wheel_diameter, params.i_wheel_spin, params.i_wheel_diameter]
+        spec.geom(name).size = [r, 0.0, 0.0]
+        visual = spec.geom(f"{name}_visual")
+        visual.size = [r, visual.size[1], 0.0]
+    # The caster keeps its place ahead of M and touches the floor whatever r is.
+    caster_ahead = 0.0
+    for name in ("caster", "caster_visual"):
+        caster = spec.geom(name)
+        caster_ahead = caster.pos[0]
+        caster.pos = [caster_ahead, 0.0, caster.size[0] - r]
+    com_ahead = params.m_platform * params.com_offset / params.total_mass
+    if not 0.0 < com_ahead < caster_ahead:
+        raise ValueError(
+            f"params.com_offset = {params.com_offset!r}: the centre of mass ({com_ahead:.3f} m ahead of M) "
+            f"must lie strictly between the axle and the caster ({caster_ahead:.3f} m ahead of M)"
+        )
+    return caster_ahead
+
+
+def _add_patch_visuals(spec: mujoco.MjSpec, terrain: Terrain) -> None:
+    """Thin visual-only boxes for the friction patches (contype 0: they never collide)."""
+    for i, patch in enumerate(terrain.patches):
+        (x0, x1), (y0, y1) = patch.x_range, patch.y_range
+        shade = min(patch.friction, 1.0)  # low friction drawn pale blue, like ice
+        geom = spec.worldbody.add_geom()
+        geom.name = f"friction_patch_{i}"
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        # Later patches drawn slightly lower: the first listed wins where they overlap (Terrain rule).
+        thickness = 1e-4 * (len(terrain.patches) - i)
+        geom.size = [max(0.5 * (x1 - x0), 1e-6), max(0.5 * (y1 - y0), 1e-6), thickness]
+        geom.pos = [0.5 * (x0 + x1), 0.5 * (y0 + y1), thickness]
+        geom.contype = 0
+        geom.conaffinity = 0
+        geom.group = 1
+        geom.rgba = [0.55 + 0.35 * shade, 0.75 + 0.1 * shade, 0.95 - 0.5 * shade, 0.6]
+
+
+def _contact_time_constant(model: mujoco.MjModel) -> float:
+    """Smallest positive solref time constant of the geoms that can collide [s]."""
+    collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    time_constants = model.geom_solref[collides, 0]
+    positive = time_constants[time_constants > 0.0]
+    return float(positive.min()) if positive.size else _INF
+
+
+class MujocoPlant:
+    """The Table 1 WMR simulated by MuJoCo on a configurable terrain (``Plant`` protocol).
+
+    Parameters
+    ----------
+    terrain : floor friction, per-wheel friction, friction patches and slope.
+    params : Table 1 parameters; written into the compiled model (masses, inertias, G, +-b, r).
+    dt : physics step [s]; at most half the contact time constant (4 ms in models/wmr.xml).
+    torque_limit : symmetric saturation of each wheel torque [N m] (> 0; ``math.inf`` for none).
+    input_disturbance : tau_d(t) of eq (4) -> (2,) [N m] (right, left), or None.
+    model_path : MJCF scene to load (default: the shipped ``models/scene.xml``). It must hold the
+        body ``base`` (free joint ``root``), wheel bodies/joints/geoms ``wheel_right``/``wheel_left``,
+        motors ``right``/``left``, the ``caster`` geom and the two wheel contact sensors.
+
+    Attributes
+    ----------
+    name : "mujoco".
+    dt, torque_limit, terrain, params : as given.
+    observation : the one ``Observation`` that ``reset`` and ``step`` update and return.
+    model, data : the compiled ``MjModel`` and its ``MjData``, for audits (mass matrix, contacts);
+        stepping ``data`` by hand bypasses the friction rule and the observation.
+
+    Raises
+    ------
+    ValueError
+        On an argument out of range; the message names it.
+    """
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        terrain: Terrain = Terrain(),
+        params: RobotParams = RobotParams(),
+        dt: float = 0.001,
+        torque_limit: float = DEFAULT_TORQUE_LIMIT,
+        input_disturbance: Callable[[float], np.ndarray] | None = None,
+        model_path: str | Path | None = None,
+    ) -> None:
+        if not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.terrain.Terrain")
+        if not isinstance(params, RobotParams):
+            raise ValueError(f"params = {params!r}: expected a wmr_mj.params.RobotParams")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt = {dt!r}: expected a positive time step [s]")
+        if not (isinstance(torque_limit, (int, float)) and torque_limit > 0.0):
+            raise ValueError(f"torque_limit = {torque_limit!r}: expected a positive torque [N m] or math.inf")
+        if input_disturbance is not None and not callable(input_disturbance):
+            raise ValueError(f"input_disturbance = {input_disturbance!r}: expected a function of time or None")
+        path = Path(model_path) if model_path is not None else shipped_model_path()
+        if not path.is_file():
+            raise ValueError(f"model_path = {str(path)!r}: no such MJCF file")
+
+        self.terrain = terrain
+        self.params = params
+        self.dt = float(dt)
+        self.torque_limit = float(torque_limit)
+        self._disturbance = input_disturbance
+
+        spec = mujoco.MjSpec.from_file(str(path))
+        _apply_params(spec, params)
+        _add_patch_visuals(spec, terrain)
+        spec.option.timestep = self.dt
+        limited = math.isfinite(self.torque_limit)
+        for motor in MOTORS:
+            actuator = spec.actuator(motor)
+            actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE if limited else mujoco.mjtLimited.mjLIMITED_FALSE
+            if limited:
+                actuator.ctrlrange = [-self.torque_limit, self.torque_limit]
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        model, data = self.model, self.data
+
+        time_constant = _contact_time_constant(model)
+        if self.dt > 0.5 * time_constant:
+            raise ValueError(
+                f"dt = {dt!r}: expected <= {0.5 * time_constant:g} s, half the contact time constant "
+                f"{time_constant:g} s (MuJoCo would silently clamp the time constant to 2 dt, a softer "
+                f"contact than the model states)"
+            )
+
+        # Slope by tilted gravity: the floor plane stays z = 0 (see module docstring).
+        gravity = float(np.linalg.norm(model.opt.gravity))
+        slope = terrain.slope
+        downhill = slope.downhill_acceleration(gravity)
+        self._tilted_gravity = np.array([downhill[0], downhill[1], -slope.normal_acceleration(gravity)])
+        model.opt.gravity[:] = self._tilted_gravity
+
+        # Bind names to indices once; the per-step path relies on this layout (qpos: root 0-6, wheels
+        # 7, 8; qvel: root 0-5, wheels 6, 7; ctrl: right, left).
+        root = model.joint("root")
+        if root.type[0] != mujoco.mjtJoint.mjJNT_FREE or root.qposadr[0] != 0 or root.dofadr[0] != 0:
+            raise ValueError(f"model_path = {str(path)!r}: expected the free joint 'root' to come first")
+        wheel_qpos = tuple(int(model.joint(name).qposadr[0]) for name in WHEELS)
+        wheel_dofs = tuple(int(model.joint(name).dofadr[0]) for name in WHEELS)
+        if wheel_qpos != (7, 8) or wheel_dofs != (_RIGHT_DOF, _LEFT_DOF) or (model.nq, model.nv) != (9, 8):
+            raise ValueError(f"model_path = {str(path)!r}: expected the wheel joints right after 'root' and no other joint")
+        if tuple(model.actuator(name).id for name in MOTORS) != (0, 1):
+            raise ValueError(f"model_path = {str(path)!r}: expected the motors 'right', 'left' first")
+        adr = [int(model.sensor(name).adr[0]) for name in CONTACT_SENSORS]
+        if adr[1] != adr[0] + CONTACT_SENSOR_SIZE or any(model.sensor(n).dim[0] != CONTACT_SENSOR_SIZE for n in CONTACT_SENSORS):
+            raise ValueError(f"model_path = {str(path)!r}: expected the two wheel contact sensors adjacent, 'found force' each")
+        self._wheel_geoms = tuple(model.geom(name).id for name in WHEELS)
+
+        # Persistent views into MjData (each attribute access of the bindings builds a new view).
+        self._qpos = data.qpos
+        self._qvel = data.qvel
+        self._ctrl = data.ctrl
+        self._qfrc_applied = data.qfrc_applied
+        self._contact_block = data.sensordata[adr[0] : adr[0] + 2 * CONTACT_SENSOR_SIZE]
+        self._geom_friction = model.geom_friction
+        self._step = mujoco.mj_step
+
+        self._half_track = params.half_track
+        self._radius = params.wheel_radius
+        self._has_patches = bool(terrain.patches)
+        if not self._has_patches:
+            for wheel, geom in enumerate(self._wheel_geoms):
+                self._geom_friction[geom, 0] = terrain.pair_friction(wheel, 0.0, 0.0)
+        self._friction = [float(self._geom_friction[g, 0]) for g in self._wheel_geoms]
+        floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        if floor >= 0:  # for anyone inspecting the model; the wheels' priority makes it inert
+            self._geom_friction[floor, 0] = terrain.floor_friction
+
+        self._buffer = np.zeros(_BUFFER_SIZE)
+        buf = self._buffer
+        self.observation = Observation(
+            Sensed(0.0, buf[_POSE], buf[_VELOCITY], buf[_ANGLE], buf[_RATE], buf[_TORQUE]),
+            Truth(buf[_SLIP], 0.0, buf[_NORMAL], buf[_CONTACT]),
+        )
+        self._sensed = self.observation.sensed
+        self._truth = self.observation.truth
+        self._steps = 0
+        self._theta = 0.0
+        self._torque = (0.0, 0.0)
+        self._ground = (0.0, 0.0, 0.0, 0.0)  # right x, y, left x, y of the wheels' ground points
+        self._settled_height, self._settled_tilt = self._settle()
+        self.reset(np.zeros(3))
+
+    # ------------------------------------------------------------------ setup helpers
+
+    def _settle(self) -> tuple[float, tuple[float, float, float, float]]:
+        """Height of M and tilt quaternion of the robot at rest on the floor (heading 0).
+
+        Run with only the floor-normal part of gravity so the robot does not roll off a slope; the
+        tilt is the small pitch from unequal wheel and caster sag.
+        """
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        model.opt.gravity[:] = (0.0, 0.0, self._tilted_gravity[2])
+        for _ in range(int(round(SETTLE_TIME / self.dt))):
+            mujoco.mj_step(model, data)
+        model.opt.gravity[:] = self._tilted_gravity
+        w, x, y, z = data.qpos[3:7].tolist()
+        heading = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+        tilt = _quaternion_product(_yaw_quaternion(-heading), (w, x, y, z))
+        return float(data.qpos[2]), tilt
+
+    def _set_friction(self, wheel: int, value: float) -> None:
+        if value != self._friction[wheel]:
+            self._geom_friction[self._wheel_geoms[wheel], 0] = value
+            self._friction[wheel] = value
+
+    def _update_friction(self) -> None:
+        """Friction rule at each wheel's ground point (state at the start of the coming step)."""
+        xr, yr, xl, yl = self._ground
+        terrain = self.terrain
+        self._set_friction(0, terrain.pair_friction(0, xr, yr))
+        self._set_friction(1, terrain.pair_friction(1, xl, yl))
+
+    # ------------------------------------------------------------------ Plant interface
+
+    def reset(self, pose: np.ndarray) -> Observation:
+        """Place M at ``pose`` = (x, y, theta) in the floor plane, at rest on the floor, time 0.
+
+        The robot starts at its settled sag and pitch (computed at construction), so there is no
+        drop transient. Returns the plant's one ``Observation``.
+        """
+        x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
+        if not all(math.isfinite(v) for v in (x, y, theta)):
+            raise ValueError(f"pose = {pose!r}: expected finite (x, y, theta)")
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        self._qpos[0:3] = (x, y, self._settled_height)
+        self._qpos[3:7] = _quaternion_product(_yaw_quaternion(theta), self._settled_tilt)
+        self._steps = 0
+        self._theta = theta
+        self._torque = (0.0, 0.0)
+        self._observe()  # ground points of the initial state, for the friction rule
+        if self._has_patches:
+            self._update_friction()
+        # Contact forces of the initial state (once per reset; steps never call mj_forward).
+        mujoco.mj_forward(model, data)
+        self._observe()
+        return self.observation
+
+    def step(self, torque: np.ndarray) -> Observation:
+        """Apply (right, left) wheel torque, saturated to +-``torque_limit``, for one ``dt``."""
+        tau_r = float(torque[0])
+        tau_l = float(torque[1])
+        if not (-_INF < tau_r < _INF and -_INF < tau_l < _INF):
+            raise ValueError(f"torque = {torque!r}: expected two finite wheel torques [N m]")
+        limit = self.torque_limit
+        tau_r = limit if tau_r > limit else (-limit if tau_r < -limit else tau_r)
+        tau_l = limit if tau_l > limit else (-limit if tau_l < -limit else tau_l)
+        ctrl = self._ctrl
+        ctrl[0] = tau_r
+        ctrl[1] = tau_l
+        self._torque = (tau_r, tau_l)
+        if self._disturbance is not None:
+            # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d.
+            tau_d = self._disturbance(self._steps * self.dt)
+            qfrc = self._qfrc_applied
+            qfrc[_RIGHT_DOF] = -float(tau_d[0])
+            qfrc[_LEFT_DOF] = -float(tau_d[1])
+        if self._has_patches:
+            self._update_friction()
+        self._step(self.model, self.data)
+        self._steps += 1
+        self._observe()
+        return self.observation
+
+    # ------------------------------------------------------------------ observation
+
+    def _observe(self) -> None:
+        """Fill the observation from qpos/qvel (new state) and the contact sensors (last step)."""
+        px, py, _, qw, qx, qy, qz, phi_r, phi_l = self._qpos.tolist()
+        vx, vy, _, bx, by, bz, rate_r, rate_l = self._qvel.tolist()
+        found_r, normal_r, _, _, found_l, normal_l, _, _ = self._contact_block.tolist()
+        b = self._half_track
+
+        # Entries of the base rotation R (columns x_b, y_b, z_b) from the quaternion (w, x, y, z);
+        # only those used below.
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+        # Heading theta: the body x axis e = x_b projected on the floor, kept continuous.
+        planar = r00 * r00 + r10 * r10  # |e_xy|^2
+        norm = math.sqrt(planar)
+        turn = math.atan2(r10, r00) - self._theta
+        if turn > math.pi:
+            turn -= _TWO_PI
+        elif turn < -math.pi:
+            turn += _TWO_PI
+        theta = self._theta + turn
+        self._theta = theta
+        # The free joint's angular velocity (bx, by, bz) is in the body frame, w = R (bx, by, bz).
+        # theta' = (e_x e_y' - e_y e_x') / |e_xy|^2 with e' = w x e; using w . e = bx and |e| = 1 this is
+        # (r21 by + r22 bz) / |e_xy|^2 (= bz on level ground).
+        yaw_rate = (r21 * by + r22 * bz) / planar
+        hx, hy = r00 / norm, r10 / norm  # heading in the floor plane; lateral (+y robot) is (-hy, hx)
+
+        # Wheel centres sit at M -+ b y_b and move at v_M -+ b (w x y_b); w x y_b = R (-bz, 0, bx)
+        # = -bz x_b + bx z_b, whose component along h is -(bz |e_xy|^2 + bx r20 r22) / |e_xy|
+        # (x_b . z_b = 0). On level ground it is -w_z: the right wheel is the outer one when turning left.
+        forward = vx * hx + vy * hy
+        spin_forward = -(bz * planar + bx * r20 * r22) / norm
+        radius = self._radius
+        slip_r = forward - b * spin_forward - radius * rate_r
+        slip_l = forward + b * spin_forward - radius * rate_l
+        self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
+
+        self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
+        self._truth.slip_lateral = vy * hx - vx * hy
+        tau_r, tau_l = self._torque
+        self._buffer[:] = (
+            px, py, theta,
+            vx, vy, yaw_rate,
+            phi_r, phi_l,
+            rate_r, rate_l,
+            tau_r, tau_l,
+            slip_r, slip_l,
+            normal_r, normal_l,
+            1.0 if found_r > 0.0 else 0.0, 1.0 if found_l > 0.0 else 0.0,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ audits
+
+    def wheel_contact_forces(self) -> np.ndarray:
+        """Contact force of each wheel during the last step, (2, 3): right, left x (normal, tangent 1, tangent 2) [N].
+
+        Zero for a wheel without contact. For tests and audits; not on the per-step path.
+        """
+        block = self._contact_block.reshape(2, CONTACT_SENSOR_SIZE)
+        return block[:, 1:].copy()
+
+    def wheel_friction(self) -> tuple[float, float]:
+        """Sliding friction currently set on the (right, left) wheel contact."""
+        return (self._friction[0], self._friction[1])
