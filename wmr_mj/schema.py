@@ -90,6 +90,10 @@ def convert(annotation: Any, value: Any, path: str, problems: Problems) -> Any:
         args = get_args(annotation)
         if value is None and type(None) in args:
             return None
+        present = [a for a in args if a is not type(None)]
+        if len(present) == 1 and (dataclasses.is_dataclass(present[0]) or get_origin(present[0]) is tuple):
+            # A given optional section: its own problems name the fields inside it.
+            return convert(present[0], value, path, problems)
         for arg in args:
             if arg is type(None):
                 continue
@@ -169,15 +173,31 @@ def build(cls: type, data: Any, path: str, problems: Problems) -> Any:
             kwargs[name] = convert(hints[name], data[name], where, problems)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             problems.append((where, f"missing (expected {describe(hints[name])})"))
-    if len(problems) > before:
+    failed = [name for name in kwargs if kwargs[name] is None and data[name] is not None]
+    if failed or any(not msg.startswith("unknown key") for _, msg in problems[before:]):
         return None
     try:
-        return cls(**kwargs)
+        value = cls(**kwargs)
     except FieldErrors as err:
         problems.extend((f"{path}.{name}" if path else name, msg) for name, msg in err.problems)
+        return None
     except ValueError as err:
-        problems.append((path or "(top level)", str(err)))
-    return None
+        problems.append(locate_error(cls, err, path))
+        return None
+    return value if len(problems) == before else None
+
+
+def locate_error(cls: type, err: ValueError, path: str) -> tuple[str, str]:
+    """Attach a constructor's ValueError to the field its message starts with, if it names one.
+
+    Constructors in wmr-mj word their errors ``name = value: expected ...`` (optionally
+    ``Class.name = ...``); such a message is reported at ``path.name``.
+    """
+    message = str(err)
+    head = message.split(" = ", 1)[0].strip().rsplit(".", 1)[-1]
+    if " = " in message and head in {f.name for f in public_fields(cls)}:
+        return (f"{path}.{head}" if path else head, message)
+    return (path or "(top level)", message)
 
 
 def to_plain(obj: Any) -> Any:
@@ -278,3 +298,28 @@ def _settable(entry: type, fixed: frozenset[str]) -> type:
     shadow = dataclasses.make_dataclass(entry.__name__, keep, frozen=True)
     shadow.__module__ = entry.__module__
     return shadow
+
+
+def signature_dataclass(func: Any, exclude: frozenset[str] = frozenset(), name: str | None = None) -> type:
+    """A frozen dataclass whose fields are the keyword parameters of ``func`` (defaults and hints kept).
+
+    Lets a constructor's own signature be the schema of its settings, so no list of parameters is
+    written twice. Parameters in ``exclude`` (those the caller supplies, e.g. a model) are left out;
+    every other parameter must have a default and a type hint.
+    """
+    import inspect
+
+    hints = get_type_hints(func, include_extras=True)
+    specs = []
+    for param in inspect.signature(func).parameters.values():
+        if param.name in ("self", *exclude):
+            continue
+        if param.default is inspect.Parameter.empty or param.name not in hints:
+            raise TypeError(f"signature_dataclass: {func.__qualname__}({param.name}) needs a default and a type hint")
+        default = param.default
+        if isinstance(default, (list, dict, set)):
+            raise TypeError(f"signature_dataclass: {func.__qualname__}({param.name}) has a mutable default")
+        specs.append((param.name, hints[param.name], field(default=default)))
+    cls = dataclasses.make_dataclass(name or f"{func.__qualname__.split('.')[0]}Settings", specs, frozen=True)
+    cls.__module__ = __name__
+    return cls

@@ -1,0 +1,412 @@
+"""Error coordinates of the paper's tracking problem, eqs (5)-(16), with an optional look-ahead point.
+
+The robot tracks with a point P a distance L ahead of the axle midpoint M (L = 0 is the paper's
+eq (5), where P = M). With the target T of the reference,
+
+    e = R(theta) (p_T - p_P),                  R(theta) = [[cos, sin], [-sin, cos]]      (5)
+    e' = kappa nu + xi1,                       nu = (phi_R', phi_L')                      (6)
+    kappa = [[(e2/b - 1) r/2, -(e2/b + 1) r/2], [-(e1+L) r/(2b), (e1+L) r/(2b)]]
+    xi1 = R(theta) p_T'                        (no slip: the slip terms of (6) are dropped)
+    zeta1 = e,  zeta2 = e' + lambda e
+    zeta2' = E zeta2 - lambda E zeta1 + Z tau + d                                        (15)
+    Z = kappa M^-1,  E = -kappa M^-1 B(w) kappa^-1,                                       (12), (14)
+    d = -Z tau_d + kappa' nu + xi1' + lambda e' - E xi1                                   (14)
+
+(the last line is (14) with xi2 = -M^-1 tau_d, the no-slip case; ``model_disturbance`` evaluates it
+as -Z tau_d - kappa M^-1 B nu + kappa' nu + xi1' + lambda e' - E e', which is the same with the exact
+inverse and stays the d that closes (15) when E uses the damped one). det(kappa) = -r^2 (e1 + L)/(2b):
+with L = 0 the goal e = 0 is singular; with L > 0 only the line e1 = -L is (target on the axle line).
+
+Near that line kappa is replaced by a damped (Tikhonov) inverse, ``kappa^T (kappa kappa^T + delta^2 I)^-1``,
+which bounds only the ill-conditioned direction and is the exact inverse away from it; the
+damping ``delta^2`` rises smoothly from 0 at ``|det| = det_threshold`` to ``damping`` at det = 0.
+The paper's plain inverse is the option ``singularity="none"``, which raises a fault instead.
+
+Everything in the per-step path (``TrackingLayer.update``) is scalar Python arithmetic written out
+for the 2x2 algebra, writing into preallocated arrays: no allocation, no general solver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+SingularityHandling = Literal["damped", "none"]
+VelocitySource = Literal["pose", "wheels"]
+SINGULARITY_HANDLINGS = ("damped", "none")
+VELOCITY_SOURCES = ("pose", "wheels")
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """The model a controller believes in: eq (4) without slip, M nu' + B(w) nu + tau_d = tau.
+
+    Attributes
+    ----------
+    wheel_radius : r [m].
+    half_track : b, half the distance between the wheels [m].
+    inertia : M as ((m11, m12), (m21, m22)) [kg m^2], symmetric positive definite.
+    coriolis_coefficient : c_B with B(w) = c_B w [[0, 1], [-1, 0]] [kg m^2].
+    """
+
+    wheel_radius: float
+    half_track: float
+    inertia: tuple[tuple[float, float], tuple[float, float]]
+    coriolis_coefficient: float
+
+    def __post_init__(self) -> None:
+        for name in ("wheel_radius", "half_track"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"NominalModel.{name} = {value!r}: expected a positive finite number")
+        if not math.isfinite(self.coriolis_coefficient):
+            raise ValueError(f"NominalModel.coriolis_coefficient = {self.coriolis_coefficient!r}: expected a finite number")
+        m = np.asarray(self.inertia, dtype=float)
+        if m.shape != (2, 2) or not np.all(np.isfinite(m)):
+            raise ValueError(f"NominalModel.inertia = {self.inertia!r}: expected a finite 2x2 matrix")
+        if abs(m[0, 1] - m[1, 0]) > 1e-12 * abs(m).max() or np.linalg.eigvalsh(m).min() <= 0.0:
+            raise ValueError(f"NominalModel.inertia = {self.inertia!r}: expected a symmetric positive definite matrix")
+        # Store as plain nested tuples of floats so that the dataclass stays hashable and frozen.
+        object.__setattr__(self, "inertia", ((float(m[0, 0]), float(m[0, 1])), (float(m[1, 0]), float(m[1, 1]))))
+
+    @classmethod
+    def from_arrays(cls, wheel_radius: float, half_track: float, inertia: np.ndarray,
+                    coriolis_coefficient: float) -> "NominalModel":
+        """Build from a (2, 2) inertia array (e.g. ``wheel_dynamics(params).inertia``)."""
+        m = np.asarray(inertia, dtype=float)
+        return cls(float(wheel_radius), float(half_track), ((m[0, 0], m[0, 1]), (m[1, 0], m[1, 1])),
+                   float(coriolis_coefficient))
+
+    @property
+    def inertia_matrix(self) -> np.ndarray:
+        """M as a new (2, 2) array."""
+        return np.array(self.inertia)
+
+
+class TrackingLayer:
+    """Per-step error coordinates, kappa, E, Z and their (damped) inverses for one tracking point.
+
+    Parameters
+    ----------
+    model : the nominal model (r, b, M, c_B).
+    look_ahead : L >= 0, distance of the tracking point P ahead of M [m]; 0 is the paper.
+    lam : lambda > 0 of zeta2 = e' + lambda e (eq 12 leaves it open) [1/s].
+    det_threshold : |det kappa| below which kappa counts as near-singular [m^2].
+    damping : delta^2 of the damped inverse at det = 0 [m^2] (used when ``singularity="damped"``).
+    singularity : "damped" (default) or "none" (the paper's plain inverse; near-singular steps then
+        set ``fault = "singular"`` and the inverses are frozen at their last regular value, so that
+        nothing non-finite is ever produced).
+    velocity_source : how e' is obtained. "pose" (default): from the sensed planar velocity, the
+        true derivative of e also under slip; "wheels": eq (6) from the encoder rates, kappa nu + xi1,
+        which drops the slip terms of xi1.
+
+    Attributes (valid after ``update``)
+    ----------
+    e : (2,) e_p of eq (5) for the point P [m]; its norm is the position error of P.
+    e_dot : (2,) e' [m/s].
+    zeta : (4,) (zeta1, zeta2).
+    kappa, kappa_inv, z, z_inv, e_matrix : (2, 2) kappa, its (damped) inverse, Z = kappa M^-1,
+        Z^-1 = M kappa^-1 (damped), and E of eq (14).
+    kappa_det : det kappa (undamped) [m^2].
+    near_singular : whether |det kappa| < det_threshold at the last update.
+    near_singular_steps : how many updates since ``reset`` were near-singular.
+    xi1 : (2,) reference velocity in the robot frame, R(theta) p_T'.
+    yaw_rate : w of eq (3) from the wheel rates [rad/s].
+    fault : None, or "singular" (only with ``singularity="none"``).
+    """
+
+    def __init__(self, model: NominalModel, look_ahead: float = 0.0, lam: float = 1.0,
+                 det_threshold: float = 2e-3, damping: float = 1e-4,
+                 singularity: SingularityHandling = "damped", velocity_source: VelocitySource = "pose"):
+        if not isinstance(model, NominalModel):
+            raise ValueError(f"model = {model!r}: expected a NominalModel")
+        if not (math.isfinite(look_ahead) and look_ahead >= 0.0):
+            raise ValueError(f"look_ahead = {look_ahead!r}: expected a finite number >= 0")
+        if not (math.isfinite(lam) and lam > 0.0):
+            raise ValueError(f"lam = {lam!r}: expected a positive finite number")
+        if not (math.isfinite(det_threshold) and det_threshold > 0.0):
+            raise ValueError(f"det_threshold = {det_threshold!r}: expected a positive finite number")
+        if not (math.isfinite(damping) and damping > 0.0):
+            raise ValueError(f"damping = {damping!r}: expected a positive finite number")
+        if singularity not in SINGULARITY_HANDLINGS:
+            raise ValueError(f"singularity = {singularity!r}: expected one of {SINGULARITY_HANDLINGS}")
+        if velocity_source not in VELOCITY_SOURCES:
+            raise ValueError(f"velocity_source = {velocity_source!r}: expected one of {VELOCITY_SOURCES}")
+        self.model = model
+        self.look_ahead = float(look_ahead)
+        self.lam = float(lam)
+        self.det_threshold = float(det_threshold)
+        self.damping = float(damping)
+        self.singularity = singularity
+        self.velocity_source = velocity_source
+
+        (m11, m12), (m21, m22) = model.inertia
+        det_m = m11 * m22 - m12 * m21
+        self._m = (m11, m12, m21, m22)
+        self._m_inv = (m22 / det_m, -m12 / det_m, -m21 / det_m, m11 / det_m)
+        # M^-1 J with J = [[0, 1], [-1, 0]]: B(w) = c_B w J, so M^-1 B = c_B w (M^-1 J).
+        a, b_, c, d = self._m_inv
+        self._m_inv_j = (-b_, a, -d, c)
+
+        self.e = np.zeros(2)
+        self.e_dot = np.zeros(2)
+        self.zeta = np.zeros(4)
+        self.kappa = np.zeros((2, 2))
+        self.kappa_inv = np.zeros((2, 2))
+        self.z = np.zeros((2, 2))
+        self.z_inv = np.zeros((2, 2))
+        self.e_matrix = np.zeros((2, 2))
+        self.xi1 = np.zeros(2)
+        self.kappa_det = 0.0
+        self.yaw_rate = 0.0
+        self.near_singular = False
+        self.near_singular_steps = 0
+        self.fault: str | None = None
+        # Scalars of the last update, reused by model_disturbance without re-reading arrays.
+        self._last: tuple = ()
+        self._inv = (0.0, 0.0, 0.0, 0.0)
+
+    def reset(self) -> None:
+        """Clear the near-singular counter and the fault."""
+        self.near_singular_steps = 0
+        self.near_singular = False
+        self.fault = None
+        self._inv = (0.0, 0.0, 0.0, 0.0)
+
+    def update(self, pose: np.ndarray, velocity: np.ndarray, wheel_rate: np.ndarray,
+               ref_position: np.ndarray, ref_velocity: np.ndarray) -> None:
+        """Recompute every attribute from one sample.
+
+        Parameters
+        ----------
+        pose : (3,) x_M, y_M, theta.
+        velocity : (3,) x_M', y_M', theta' (world frame; used when ``velocity_source="pose"``).
+        wheel_rate : (2,) phi_R', phi_L'.
+        ref_position, ref_velocity : (2,) p_T and p_T' of the target.
+        """
+        x, y, th = pose.tolist()
+        nu_r, nu_l = wheel_rate.tolist()
+        xt, yt = ref_position.tolist()
+        vxt, vyt = ref_velocity.tolist()
+        r, b, L, lam = self.model.wheel_radius, self.model.half_track, self.look_ahead, self.lam
+        c, s = math.cos(th), math.sin(th)
+        dx = xt - x - L * c
+        dy = yt - y - L * s
+        e1 = c * dx + s * dy
+        e2 = -s * dx + c * dy
+        xi1 = c * vxt + s * vyt
+        xi2 = -s * vxt + c * vyt
+        v = 0.5 * r * (nu_r + nu_l)
+        w = 0.5 * r / b * (nu_r - nu_l)
+        if self.velocity_source == "wheels":
+            # Eq (6) without slip: e' = kappa nu + xi1 = (w e2 - v, -w (e1 + L)) + R p_T'.
+            ed1 = w * e2 - v + xi1
+            ed2 = -w * (e1 + L) + xi2
+        else:
+            # Differentiate (5) with the measured motion: e' = w_m J e + R (p_T' - p_P'),
+            # p_P' = p_M' + L w_m (-sin, cos).  Equal to (6) when there is no slip.
+            xd, yd, wm = velocity.tolist()
+            pdx = vxt - xd + L * wm * s
+            pdy = vyt - yd - L * wm * c
+            ed1 = wm * e2 + c * pdx + s * pdy
+            ed2 = -wm * e1 - s * pdx + c * pdy
+
+        # kappa of (6) with the look-ahead; det = -r^2 (e1 + L) / (2b).
+        k11 = (e2 / b - 1.0) * 0.5 * r
+        k12 = -(e2 / b + 1.0) * 0.5 * r
+        k21 = -(e1 + L) * 0.5 * r / b
+        k22 = -k21
+        det = k11 * k22 - k12 * k21
+        near = abs(det) < self.det_threshold
+        self.near_singular = near
+        if near:
+            self.near_singular_steps += 1
+        if near and self.singularity == "none":
+            # The paper's plain inverse is unusable here: raise the fault, keep the last regular inverse.
+            self.fault = "singular"
+            i11, i12, i21, i22 = self._inv
+        elif near:
+            ratio = det / self.det_threshold
+            delta2 = self.damping * (1.0 - ratio * ratio)
+            # kappa^T (kappa kappa^T + delta^2 I)^-1, written out for 2x2.
+            a11 = k11 * k11 + k12 * k12 + delta2
+            a12 = k11 * k21 + k12 * k22
+            a22 = k21 * k21 + k22 * k22 + delta2
+            det_a = a11 * a22 - a12 * a12
+            b11, b12, b22 = a22 / det_a, -a12 / det_a, a11 / det_a
+            i11 = k11 * b11 + k21 * b12
+            i12 = k11 * b12 + k21 * b22
+            i21 = k12 * b11 + k22 * b12
+            i22 = k12 * b12 + k22 * b22
+        else:
+            i11, i12, i21, i22 = k22 / det, -k12 / det, -k21 / det, k11 / det
+        self._inv = (i11, i12, i21, i22)
+
+        mi11, mi12, mi21, mi22 = self._m_inv
+        z11 = k11 * mi11 + k12 * mi21
+        z12 = k11 * mi12 + k12 * mi22
+        z21 = k21 * mi11 + k22 * mi21
+        z22 = k21 * mi12 + k22 * mi22
+        m11, m12, m21, m22 = self._m
+        zi11 = m11 * i11 + m12 * i21
+        zi12 = m11 * i12 + m12 * i22
+        zi21 = m21 * i11 + m22 * i21
+        zi22 = m21 * i12 + m22 * i22
+        # E = -kappa M^-1 B kappa^-1 = -c_B w kappa (M^-1 J) kappa^-1.
+        j11, j12, j21, j22 = self._m_inv_j
+        g = -self.model.coriolis_coefficient * w
+        t11 = k11 * j11 + k12 * j21
+        t12 = k11 * j12 + k12 * j22
+        t21 = k21 * j11 + k22 * j21
+        t22 = k21 * j12 + k22 * j22
+        e11 = g * (t11 * i11 + t12 * i21)
+        e12 = g * (t11 * i12 + t12 * i22)
+        e21 = g * (t21 * i11 + t22 * i21)
+        e22 = g * (t21 * i12 + t22 * i22)
+
+        self.e[0] = e1
+        self.e[1] = e2
+        self.e_dot[0] = ed1
+        self.e_dot[1] = ed2
+        zeta = self.zeta
+        zeta[0] = e1
+        zeta[1] = e2
+        zeta[2] = ed1 + lam * e1
+        zeta[3] = ed2 + lam * e2
+        self.xi1[0] = xi1
+        self.xi1[1] = xi2
+        _write(self.kappa, k11, k12, k21, k22)
+        _write(self.kappa_inv, i11, i12, i21, i22)
+        _write(self.z, z11, z12, z21, z22)
+        _write(self.z_inv, zi11, zi12, zi21, zi22)
+        _write(self.e_matrix, e11, e12, e21, e22)
+        self.kappa_det = det
+        self.yaw_rate = w
+        self._last = (c, s, ed1, ed2, xi1, xi2, nu_r, nu_l, w, g, t11, t12, t21, t22,
+                      e11, e12, e21, e22, z11, z12, z21, z22)
+
+    def model_disturbance(self, ref_acceleration: np.ndarray, tau_d: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The lumped d of (14) for the last update if the plant were the nominal model, no slip.
+
+        d = -Z tau_d - kappa M^-1 B nu + kappa' nu + xi1' + lambda e' - E e', with
+        xi1' = w J xi1 + R(theta) p_T'' and kappa' from e'. With the exact inverse this is (14)'s
+        -Z tau_d + kappa' nu + xi1' + lambda e' - E xi1; written this way it is also the d that closes
+        (15) where E uses the damped inverse. Written into ``out`` (2,) and returned.
+        """
+        (c, s, ed1, ed2, xi1, xi2, nu_r, nu_l, w, g, t11, t12, t21, t22,
+         e11, e12, e21, e22, z11, z12, z21, z22) = self._last
+        axt, ayt = ref_acceleration.tolist()
+        td1, td2 = tau_d.tolist()
+        rb = 0.5 * self.model.wheel_radius / self.model.half_track
+        lam = self.lam
+        # kappa' nu: row 1 of kappa changes with e2' (entries +-e2' r/(2b)), row 2 with e1'.
+        kd_nu1 = ed2 * rb * (nu_r - nu_l)
+        kd_nu2 = -ed1 * rb * (nu_r - nu_l)
+        xid1 = w * xi2 + c * axt + s * ayt
+        xid2 = -w * xi1 - s * axt + c * ayt
+        # -kappa M^-1 B nu = g (kappa M^-1 J) nu with g = -c_B w.
+        out[0] = (-(z11 * td1 + z12 * td2) + g * (t11 * nu_r + t12 * nu_l) + kd_nu1 + xid1 + lam * ed1
+                  - (e11 * ed1 + e12 * ed2))
+        out[1] = (-(z21 * td1 + z22 * td2) + g * (t21 * nu_r + t22 * nu_l) + kd_nu2 + xid2 + lam * ed2
+                  - (e21 * ed1 + e22 * ed2))
+        return out
+
+
+def _write(dst: np.ndarray, a: float, b: float, c: float, d: float) -> None:
+    dst[0, 0] = a
+    dst[0, 1] = b
+    dst[1, 0] = c
+    dst[1, 1] = d
+
+
+@dataclass(frozen=True)
+class RunCoordinates:
+    """Error coordinates along a recorded run (see ``coordinates_along_run``), arrays over N samples.
+
+    Attributes
+    ----------
+    zeta : (N, 4).
+    e_matrix, z, kappa : (N, 2, 2).
+    kappa_det : (N,).
+    """
+
+    zeta: np.ndarray
+    e_matrix: np.ndarray
+    z: np.ndarray
+    kappa: np.ndarray
+    kappa_det: np.ndarray
+
+
+def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.ndarray, wheel_rate: np.ndarray,
+                          ref_position: np.ndarray, ref_velocity: np.ndarray) -> RunCoordinates:
+    """Apply ``layer.update`` to each sample of a recorded run (arrays with a leading axis N).
+
+    ``layer`` keeps the look-ahead, lambda and singularity handling of the controller being
+    analysed (its counter and fault are reset first and left as the run leaves them).
+    """
+    pose, velocity, wheel_rate, ref_position, ref_velocity = (
+        np.asarray(a, dtype=float) for a in (pose, velocity, wheel_rate, ref_position, ref_velocity))
+    n = pose.shape[0]
+    for name, arr, width in (("pose", pose, 3), ("velocity", velocity, 3), ("wheel_rate", wheel_rate, 2),
+                             ("ref_position", ref_position, 2), ("ref_velocity", ref_velocity, 2)):
+        if arr.shape != (n, width):
+            raise ValueError(f"{name}: expected shape ({n}, {width}), got {arr.shape}")
+    zeta, e_matrix = np.empty((n, 4)), np.empty((n, 2, 2))
+    z, kappa, det = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty(n)
+    layer.reset()
+    for k in range(n):
+        layer.update(pose[k], velocity[k], wheel_rate[k], ref_position[k], ref_velocity[k])
+        zeta[k] = layer.zeta
+        e_matrix[k] = layer.e_matrix
+        z[k] = layer.z
+        kappa[k] = layer.kappa
+        det[k] = layer.kappa_det
+    return RunCoordinates(zeta, e_matrix, z, kappa, det)
+
+
+def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: np.ndarray, velocity: np.ndarray,
+                                 wheel_rate: np.ndarray, ref_position: np.ndarray, ref_velocity: np.ndarray,
+                                 torque: np.ndarray) -> np.ndarray:
+    """The true lumped d of (15) along a recorded run, as the observer of a controller sees it.
+
+    d is whatever closes (15) for the nominal E and Z the controller uses:
+    ``d = zeta2' - E zeta2 + lambda E zeta1 - Z tau``, with zeta2' from finite differences of the
+    recorded zeta2. This holds for any plant (slip, model mismatch, tau_d all land in d), which is
+    why it differences zeta2 rather than evaluating (14) (``TrackingLayer.model_disturbance``
+    evaluates (14) for the nominal no-slip plant).
+
+    Parameters
+    ----------
+    layer : a TrackingLayer configured like the controller (model, L, lambda, singularity handling).
+    time : (N,) sample times [s], strictly increasing.
+    pose, velocity : (N, 3) sensed pose and velocity of M at each sample.
+    wheel_rate : (N, 2).
+    ref_position, ref_velocity : (N, 2) the reference sample given to the controller at each time.
+    torque : (N, 2) torque applied from sample k to sample k+1.
+
+    Returns
+    -------
+    (N, 2) d at the interval midpoints ``(t_k + t_k+1)/2`` for k < N-1; the last row repeats the one before.
+    """
+    time = np.asarray(time, dtype=float)
+    torque = np.asarray(torque, dtype=float)
+    n = time.shape[0]
+    if n < 2 or time.ndim != 1 or np.any(np.diff(time) <= 0.0):
+        raise ValueError("time: expected a strictly increasing (N,) array with N >= 2")
+    if torque.shape != (n, 2):
+        raise ValueError(f"torque: expected shape ({n}, 2), got {torque.shape}")
+    run = coordinates_along_run(layer, pose, velocity, wheel_rate, ref_position, ref_velocity)
+    lam = layer.lam
+    # Forward difference over [t_k, t_k+1], where tau_k was held; the model terms are averaged over
+    # the interval's two ends, so d is second-order accurate at the midpoint.
+    zeta2_dot = np.diff(run.zeta[:, 2:], axis=0) / np.diff(time)[:, None]
+    drift = np.einsum("nij,nj->ni", run.e_matrix, run.zeta[:, 2:] - lam * run.zeta[:, :2])
+    drift_mid = 0.5 * (drift[1:] + drift[:-1])
+    z_mid = 0.5 * (run.z[1:] + run.z[:-1])
+    d = np.empty((n, 2))
+    d[:-1] = zeta2_dot - drift_mid - np.einsum("nij,nj->ni", z_mid, torque[:-1])
+    d[-1] = d[-2]
+    return d

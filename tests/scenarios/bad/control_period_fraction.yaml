@@ -1,0 +1,3 @@
+# expect: control_period
+name: bad
+control_period: 2.5

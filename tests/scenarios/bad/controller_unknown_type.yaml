@@ -1,0 +1,3 @@
+# expect: controller.type
+name: bad
+controller: {type: pid}

@@ -1,0 +1,3 @@
+# expect: disturbance.injection
+name: bad
+disturbance: {type: paper_sinusoid, injection: wheels}

@@ -1,0 +1,3 @@
+# expect: expect.rms_error
+name: bad
+expect: {rms_error: -0.01}

@@ -1,0 +1,3 @@
+# expect: plants
+name: bad
+plants: [analytic, analytic]

@@ -1,0 +1,3 @@
+# expect: robot.table1.m_platform
+name: bad
+robot: {table1: {m_platform: -10}}

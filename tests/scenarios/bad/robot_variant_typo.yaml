@@ -1,0 +1,3 @@
+# expect: robot.controller_model
+name: bad
+robot: {controller_model: printd}

@@ -1,0 +1,3 @@
+# expect: terrain
+name: bad
+terrain: slippery

@@ -1,0 +1,4 @@
+# expect: slip.type
+name: bad
+plants: [analytic]
+slip: {type: replay}

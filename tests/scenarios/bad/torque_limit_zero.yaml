@@ -1,0 +1,3 @@
+# expect: torque_limit
+name: bad
+torque_limit: 0

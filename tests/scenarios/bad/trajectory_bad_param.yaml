@@ -1,0 +1,3 @@
+# expect: trajectory.radius
+name: bad
+trajectory: {type: circle, radius: 0}

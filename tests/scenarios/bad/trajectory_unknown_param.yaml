@@ -1,0 +1,3 @@
+# expect: trajectory.amplitude
+name: bad
+trajectory: {type: line, amplitude: 2}

@@ -1,0 +1,3 @@
+# expect: plants[1]
+name: bad
+plants: [mujoco, gazebo]

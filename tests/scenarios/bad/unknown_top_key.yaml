@@ -1,0 +1,3 @@
+# expect: durration
+name: bad
+durration: 10

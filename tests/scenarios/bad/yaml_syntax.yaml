@@ -1,0 +1,3 @@
+# expect: line
+name: bad
+duration: [1, 2

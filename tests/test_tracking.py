@@ -1,0 +1,182 @@
+"""The tracking layer (eqs 5-16 with a look-ahead point) checked against a simulated analytic-plant run."""
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.tracking import NominalModel, TrackingLayer, coordinates_along_run, lumped_disturbance_along_run
+from wmr_mj.disturbances import PaperSinusoid
+from wmr_mj.params import RobotParams, wheel_dynamics
+from wmr_mj.plants.analytic import AnalyticPlant
+from wmr_mj.trajectories import PaperCurve
+
+PARAMS = RobotParams()
+DT = 0.001
+
+
+def derived_model() -> NominalModel:
+    dynamics = wheel_dynamics(PARAMS, "derived")
+    return NominalModel.from_arrays(PARAMS.wheel_radius, PARAMS.half_track, dynamics.inertia,
+                                    dynamics.coriolis_coefficient)
+
+
+@pytest.fixture(scope="module")
+def open_loop_run():
+    """3 s of a smooth open-loop torque profile from the paper's pose: the target (38) starts
+    behind the robot and passes the axle line (det kappa = 0) during the run."""
+    disturbance = PaperSinusoid()
+    plant = AnalyticPlant(PARAMS, "derived", dt=DT, torque_limit=math.inf, input_disturbance=disturbance)
+    trajectory = PaperCurve()
+    obs = plant.reset(np.array([0.75, 1.0, 0.0]))
+    n = 3000
+    rec = {name: np.empty((n, width)) for name, width in
+           (("pose", 3), ("velocity", 3), ("wheel_rate", 2), ("ref_position", 2), ("ref_velocity", 2),
+            ("ref_acceleration", 2), ("torque", 2), ("tau_d", 2))}
+    for k in range(n):
+        t = k * DT
+        ref = trajectory.sample(t)
+        torque = np.array([2.0 + math.sin(3.0 * t), 1.5 * math.cos(2.0 * t)])
+        for name, value in (("pose", obs.sensed.pose), ("velocity", obs.sensed.velocity),
+                            ("wheel_rate", obs.sensed.wheel_rate), ("ref_position", ref.position),
+                            ("ref_velocity", ref.velocity), ("ref_acceleration", ref.acceleration),
+                            ("torque", torque), ("tau_d", disturbance(t))):
+            rec[name][k] = value
+        obs = plant.step(torque)
+    rec["time"] = np.arange(n) * DT
+    return rec
+
+
+def per_sample(layer, rec, k):
+    layer.update(rec["pose"][k], rec["velocity"][k], rec["wheel_rate"][k], rec["ref_position"][k],
+                 rec["ref_velocity"][k])
+
+
+@pytest.mark.parametrize("look_ahead", [0.0, 0.2])
+def test_determinant_and_geometry(look_ahead):
+    rng = np.random.default_rng(1)
+    layer = TrackingLayer(derived_model(), look_ahead=look_ahead, lam=2.0)
+    r, b = PARAMS.wheel_radius, PARAMS.half_track
+    for _ in range(20):
+        pose = rng.uniform(-2, 2, 3)
+        target = rng.uniform(-2, 2, 2)
+        layer.update(pose, rng.normal(size=3), rng.normal(size=2), target, rng.normal(size=2))
+        e1 = layer.e[0]
+        assert layer.kappa_det == pytest.approx(-r**2 * (e1 + look_ahead) / (2 * b), rel=1e-12, abs=1e-15)
+        assert np.linalg.det(layer.kappa) == pytest.approx(layer.kappa_det, rel=1e-9, abs=1e-15)
+        point = pose[:2] + look_ahead * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        assert np.linalg.norm(layer.e) == pytest.approx(np.linalg.norm(target - point), rel=1e-12)
+
+
+def test_error_derivative_matches_kappa_nu_plus_xi1(open_loop_run):
+    rec = open_loop_run
+    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=2.0)
+    n = rec["time"].size
+    e, predicted, dets = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    for k in range(n):
+        per_sample(layer, rec, k)
+        e[k] = layer.e
+        predicted[k] = layer.kappa @ rec["wheel_rate"][k] + layer.xi1
+        dets[k] = layer.kappa_det
+        assert np.allclose(layer.e_dot, predicted[k], atol=1e-12)   # "pose" source = eq (6) without slip
+    assert dets.min() < 0.0 < dets.max(), "the run should cross the singular line e1 = -L"
+    finite_difference = np.gradient(e, rec["time"], axis=0)[2:-2]
+    scale = np.abs(predicted).max()
+    assert np.abs(finite_difference - predicted[2:-2]).max() < 1e-5 * scale
+
+
+def test_zeta2_dynamics_close_eq15(open_loop_run):
+    """FD of zeta2 against E zeta2 - lambda E zeta1 + Z tau + d, d from (14) with tau_d, the
+    singular crossing included (d is the one that closes (15) for the damped E)."""
+    rec = open_loop_run
+    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=2.0)
+    n = rec["time"].size
+    zeta2, rhs, d = np.empty((n, 2)), np.empty((n, 2)), np.empty(2)
+    for k in range(n):
+        per_sample(layer, rec, k)
+        layer.model_disturbance(rec["ref_acceleration"][k], rec["tau_d"][k], d)
+        zeta2[k] = layer.zeta[2:]
+        rhs[k] = (layer.e_matrix @ (layer.zeta[2:] - layer.lam * layer.zeta[:2])
+                  + layer.z @ rec["torque"][k] + d)
+    assert layer.near_singular_steps > 0
+    finite_difference = np.gradient(zeta2, rec["time"], axis=0)[2:-2]
+    assert np.abs(finite_difference - rhs[2:-2]).max() < 1e-4 * np.abs(rhs).max()
+
+
+def test_lumped_disturbance_along_run_equals_eq14(open_loop_run):
+    rec = open_loop_run
+    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=2.0)
+    measured = lumped_disturbance_along_run(layer, rec["time"], rec["pose"], rec["velocity"], rec["wheel_rate"],
+                                            rec["ref_position"], rec["ref_velocity"], rec["torque"])
+    n = rec["time"].size
+    model = np.empty((n, 2))
+    for k in range(n):
+        per_sample(layer, rec, k)
+        layer.model_disturbance(rec["ref_acceleration"][k], rec["tau_d"][k], model[k])
+    midpoint = 0.5 * (model[1:] + model[:-1])
+    assert np.abs(measured[:-1] - midpoint).max() < 1e-5 * np.abs(model).max()
+
+
+def test_wheel_and_pose_velocity_sources_agree_without_slip(open_loop_run):
+    rec = open_loop_run
+    pose_layer = TrackingLayer(derived_model(), look_ahead=0.1, lam=1.0, velocity_source="pose")
+    wheel_layer = TrackingLayer(derived_model(), look_ahead=0.1, lam=1.0, velocity_source="wheels")
+    args = (rec["pose"], rec["velocity"], rec["wheel_rate"], rec["ref_position"], rec["ref_velocity"])
+    a, b = coordinates_along_run(pose_layer, *args), coordinates_along_run(wheel_layer, *args)
+    assert np.allclose(a.zeta, b.zeta, atol=1e-10)
+
+
+def test_damped_inverse_is_exact_outside_the_band_bounded_inside_and_counted():
+    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=1.0, det_threshold=2e-3, damping=1e-4)
+    zero3, zero2 = np.zeros(3), np.zeros(2)
+    norms = []
+    offsets = np.linspace(-0.2, 0.2, 401)        # target x relative to M: e1 + L
+    for x_rel in offsets:
+        layer.update(zero3, zero3, np.array([1.0, 0.5]), np.array([x_rel, 0.05]), zero2)
+        assert np.all(np.isfinite(layer.kappa_inv)) and np.all(np.isfinite(layer.e_matrix))
+        if not layer.near_singular:
+            assert np.allclose(layer.kappa_inv @ layer.kappa, np.eye(2), atol=1e-9)
+            assert np.allclose(layer.z_inv @ layer.z, np.eye(2), atol=1e-9)
+        norms.append(np.abs(layer.kappa_inv).max())
+    threshold_offset = 2e-3 * 2 * PARAMS.half_track / PARAMS.wheel_radius**2
+    inside = np.abs(offsets) < threshold_offset
+    assert layer.near_singular_steps == inside.sum() > 0
+    # bounded by the damping (1 / (2 delta) for the small singular value), continuous at the band edge
+    assert max(norms) < 1.0 / math.sqrt(1e-4)
+    edge = np.argmax(inside)
+    assert norms[edge] == pytest.approx(norms[edge - 1], rel=0.1)
+    assert layer.fault is None
+
+
+def test_paper_plain_inverse_faults_at_the_singular_line_without_non_finite_values():
+    layer = TrackingLayer(derived_model(), look_ahead=0.0, lam=1.0, singularity="none")
+    zero3, zero2 = np.zeros(3), np.zeros(2)
+    layer.update(zero3, zero3, np.array([1.0, 0.5]), np.array([0.5, 0.1]), zero2)
+    assert layer.fault is None
+    layer.update(zero3, zero3, np.array([1.0, 0.5]), np.array([0.0, 0.1]), zero2)   # e1 = 0: det = 0
+    assert layer.kappa_det == 0.0
+    assert layer.fault == "singular"
+    assert np.all(np.isfinite(layer.kappa_inv)) and np.all(np.isfinite(layer.e_matrix))
+    layer.reset()
+    assert layer.fault is None and layer.near_singular_steps == 0
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"look_ahead": -0.1}, "look_ahead"), ({"lam": 0.0}, "lam"), ({"det_threshold": 0.0}, "det_threshold"),
+    ({"damping": -1.0}, "damping"), ({"singularity": "pinv"}, "singularity"),
+    ({"velocity_source": "imu"}, "velocity_source"),
+])
+def test_bad_arguments_raise_value_error(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        TrackingLayer(derived_model(), **kwargs)
+
+
+def test_nominal_model_validation():
+    with pytest.raises(ValueError, match="inertia"):
+        NominalModel(0.15, 0.3, ((1.0, 2.0), (2.0, 1.0)), 0.0)      # not positive definite
+    with pytest.raises(ValueError, match="wheel_radius"):
+        NominalModel(0.0, 0.3, ((1.0, 0.0), (0.0, 1.0)), 0.0)
+    with pytest.raises(ValueError, match="shape"):
+        lumped_disturbance_along_run(TrackingLayer(derived_model()), np.arange(3.0), np.zeros((3, 3)),
+                                     np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((2, 2)), np.zeros((3, 2)),
+                                     np.zeros((3, 2)))

@@ -1,0 +1,205 @@
+"""The ``wmr-mj`` command: run, check, list and audit scenarios headlessly.
+
+Exit status: 0 completed (or all checks passed), 1 internal error or a failed check, 2 bad input,
+3 a run diverged (its files are still written), 130 interrupted by Ctrl-C (files still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Sequence
+
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+
+class _Progress:
+    """A one-line progress bar on a terminal; silent when stderr is not a terminal."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label, self.stream = label, stream
+        self.active = stream.isatty()
+        self.last = -1
+
+    def __call__(self, fraction: float) -> None:
+        if not self.active:
+            return
+        percent = int(100 * fraction)
+        if percent == self.last:
+            return
+        self.last = percent
+        filled = percent // 4
+        self.stream.write(f"\r{self.label:<24} [{'#' * filled}{'.' * (25 - filled)}] {percent:3d}%")
+        if percent >= 100:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="wmr-mj", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run one scenario on its plants, write an .rrd and a summary JSON")
+    run.add_argument("scenario", help="path to a scenario YAML file or the name of a shipped scenario")
+    run.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
+                     help="run only this plant (repeatable; default: the scenario's plants)")
+    run.add_argument("--out", type=Path, help="Rerun recording to write (default: out/NAME.rrd)")
+    run.add_argument("--summary", type=Path, help="summary JSON to write (default: beside the recording)")
+    run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
+                     help="override a scenario field, e.g. --set controller.lookahead=0.3 (repeatable)")
+
+    check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
+    check.add_argument("scenarios", nargs="+", help="scenario files or shipped names")
+    check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
+    check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
+
+    sub.add_parser("list", help="list the shipped scenarios")
+    audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
+    audit.add_argument("--model", help="MJCF file to audit (default: the shipped scene)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    from wmr_mj.scenario import ScenarioError
+
+    try:
+        if args.command == "list":
+            return _list()
+        if args.command == "audit":
+            from wmr_mj import audit
+
+            return audit.main(["--model", args.model] if args.model else [])
+        if args.command == "run":
+            return _run(args)
+        return _check(args)
+    except ScenarioError as err:
+        for line in err.lines:
+            print(line, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("wmr-mj: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
+        traceback.print_exc()
+        print("wmr-mj: internal error (the traceback above is a bug report)", file=sys.stderr)
+        return EXIT_ERROR
+
+
+def _overrides(items: list[str]) -> dict:
+    from wmr_mj.scenario import ScenarioError, parse_override
+
+    pairs, problems = {}, []
+    for item in items:
+        try:
+            key, value = parse_override(item)
+        except ScenarioError as err:
+            problems.extend(err.lines)
+            continue
+        pairs[key] = value
+    if problems:
+        raise ScenarioError(problems)
+    return pairs
+
+
+def _list() -> int:
+    from wmr_mj.resources import scenario_dir
+    from wmr_mj.scenario import ScenarioError, load
+
+    for path in sorted(scenario_dir().glob("*.yaml")):
+        try:
+            scenario = load(str(path))
+        except ScenarioError as err:
+            print(f"{path.stem:<24} INVALID: {err.lines[0]}")
+            continue
+        summary = scenario.description.strip().splitlines()[0] if scenario.description.strip() else ""
+        print(f"{scenario.name:<24} {'+'.join(scenario.plants):<16} {summary}")
+    return EXIT_OK
+
+
+def _execute(scenario, plants, out, summary_path, write_rrd: bool):
+    from wmr_mj.experiment import run_scenario
+    from wmr_mj.summary import write_outputs
+
+    started = time.perf_counter()
+    outcome = run_scenario(scenario, plants=plants, progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"))
+    wall = time.perf_counter() - started
+    written = write_outputs(outcome, rrd_path=out if write_rrd else None, summary_path=summary_path)
+    return outcome, wall, written
+
+
+def _run(args) -> int:
+    from wmr_mj.scenario import load
+
+    scenario = load(args.scenario, _overrides(args.overrides))
+    out = args.out or Path("out") / f"{scenario.name}.rrd"
+    summary = args.summary or out.with_suffix(".json")
+    outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
+    _print_metrics(outcome)
+    simulated = sum(r.end_time for r in outcome.results.values())
+    print(f"wall time {wall:.1f} s for {simulated:.1f} s simulated ({wall / max(simulated, 1e-9):.2f} s per simulated s)")
+    for path in written:
+        print(f"wrote {path}")
+    if not args.no_rrd:
+        print(f"open it with: rerun {out}")
+    return _status_code(outcome)
+
+
+def _status_code(outcome) -> int:
+    statuses = {r.status for r in outcome.results.values()}
+    if "interrupted" in statuses:
+        return EXIT_INTERRUPTED
+    if "diverged" in statuses:
+        return EXIT_DIVERGED
+    return EXIT_OK
+
+
+def _fmt(value: float, digits: int = 4) -> str:
+    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}g}"
+
+
+def _print_metrics(outcome) -> None:
+    header = f"{'plant':<9} {'status':<22} {'rms [m]':>9} {'max [m]':>9} {'|tau| [Nm]':>10} {'cost':>9} {'slip [m/s]':>10}"
+    print(header)
+    for plant, m in outcome.metrics.items():
+        status = m.status if not m.cause else f"{m.status}:{m.cause}@{m.end_time:.2f}s"
+        print(f"{plant:<9} {status:<22} {_fmt(m.rms_error):>9} {_fmt(m.max_error):>9} {_fmt(m.max_torque):>10} "
+              f"{_fmt(m.cost):>9} {_fmt(m.max_slip):>10}")
+
+
+def _check(args) -> int:
+    from wmr_mj.scenario import ScenarioError, load
+
+    overrides = _overrides(args.overrides)
+    scenarios, problems = [], []
+    for name in args.scenarios:
+        try:
+            scenarios.append(load(name, overrides))
+        except ScenarioError as err:
+            problems.extend(err.lines)
+    if problems:
+        raise ScenarioError(problems)
+    failed = 0
+    print(f"{'scenario':<24} {'plant':<9} {'metric':<11} {'bound':<18} {'measured':<22} pass")
+    for scenario in scenarios:
+        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
+        summary = out.with_suffix(".json") if out else None
+        outcome, wall, _ = _execute(scenario, None, out, summary, out is not None)
+        for plant, rows in outcome.checks.items():
+            for row in rows:
+                failed += not row.passed
+                print(f"{scenario.name:<24} {plant:<9} {row.metric:<11} {row.bound:<18} {row.measured:<22} "
+                      f"{'ok' if row.passed else 'FAIL'}")
+        print(f"{scenario.name:<24} wall time {wall:.1f} s")
+    print(f"{failed} bound(s) violated" if failed else "all bounds met")
+    return EXIT_ERROR if failed else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
