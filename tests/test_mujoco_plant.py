@@ -298,6 +298,7 @@ def test_default_model_is_table_1():
         (lambda: MujocoPlant(params=RobotParams(i_wheel_diameter=0.01)), "i_wheel_diameter"),
         (lambda: MujocoPlant().step(np.array([np.nan, 0.0])), "torque"),
         (lambda: MujocoPlant().reset(np.array([0.0, np.inf, 0.0])), "pose"),
+        (lambda: MujocoPlant().reset(np.array([0.0, 1.0])), "pose"),
     ],
 )
 def test_bad_arguments_raise_value_error_naming_the_argument(build, name):

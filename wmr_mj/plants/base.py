@@ -15,8 +15,9 @@ from typing import Protocol
 
 import numpy as np
 
-# Default symmetric wheel-torque limit [N m]. A wheel carries ~44 N, so at mu = 1 it transmits about
-# 6.6 N m before sliding: above that MuJoCo slips where the analytic (no-slip) plant does not.
+# Default symmetric wheel-torque limit [N m]. A wheel carries 46.9 N at rest (MuJoCo, docs/mujoco_plant.md),
+# so at mu = 1 it transmits about 7.0 N m before sliding: above that MuJoCo slips where the analytic
+# (no-slip) plant does not.
 DEFAULT_TORQUE_LIMIT = 10.0
 
 

@@ -324,9 +324,10 @@ class MujocoPlant:
         The robot starts at its settled sag and pitch (computed at construction), so there is no
         drop transient. Returns the plant's one ``Observation``.
         """
-        x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
-        if not all(math.isfinite(v) for v in (x, y, theta)):
+        values = np.asarray(pose, dtype=float).ravel()
+        if values.size != 3 or not np.all(np.isfinite(values)):
             raise ValueError(f"pose = {pose!r}: expected finite (x, y, theta)")
+        x, y, theta = values.tolist()
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
         self._qpos[0:3] = (x, y, self._settled_height)
