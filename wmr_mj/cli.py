@@ -1,4 +1,4 @@
-"""The ``wmr-mj`` command: run, check, list and audit scenarios headlessly.
+"""The ``wmr-mj`` command: run, check, list, audit scenarios headlessly, and print their schema.
 
 Exit status: 0 completed (or all checks passed), 1 internal error or a failed check, 2 bad input,
 3 a run diverged (its files are still written), 130 interrupted by Ctrl-C (files still written).
@@ -59,6 +59,7 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
 
     sub.add_parser("list", help="list the shipped scenarios")
+    sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
     audit.add_argument("--model", help="MJCF file to audit (default: the shipped scene)")
     return parser
@@ -72,6 +73,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "list":
             return _list()
+        if args.command == "schema":
+            from wmr_mj.scenario import reference_table
+
+            print(reference_table())
+            return EXIT_OK
         if args.command == "audit":
             from wmr_mj import audit
 

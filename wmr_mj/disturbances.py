@@ -26,7 +26,12 @@ class NoDisturbance:
 
 @dataclass
 class ConstantDisturbance:
-    """tau_d = ``value`` for all t."""
+    """A constant input disturbance.
+
+    Attributes
+    ----------
+    value : (right, left) tau_d [N m].
+    """
 
     value: tuple[float, float] = (1.0, 1.0)
     _out: np.ndarray = field(init=False, repr=False)
@@ -40,7 +45,14 @@ class ConstantDisturbance:
 
 @dataclass
 class PaperSinusoid:
-    """Section 4.1: d = [bias + amplitude sin(w t); bias + amplitude cos(w t)], w = 0.2 rad/s by default."""
+    """Section 4.1: d = [bias + amplitude sin(w t); bias + amplitude cos(w t)].
+
+    Attributes
+    ----------
+    bias : [N m] (paper: 1).
+    amplitude : [N m] (paper: 1).
+    frequency : w [rad/s] (paper: 0.2).
+    """
 
     bias: float = 1.0
     amplitude: float = 1.0
@@ -56,7 +68,13 @@ class PaperSinusoid:
 
 @dataclass
 class StepDisturbance:
-    """tau_d = ``value`` from ``start`` [s] on (a load change or a push), zero before."""
+    """A step: zero, then a constant from a start time on (a load change or a push).
+
+    Attributes
+    ----------
+    value : (right, left) tau_d after the step [N m].
+    start : time of the step [s].
+    """
 
     value: tuple[float, float] = (1.0, 1.0)
     start: float = 5.0
@@ -74,9 +92,16 @@ class StepDisturbance:
 class SeededNoise:
     """Band-limited noise: an Ornstein-Uhlenbeck process per wheel, drawn once from ``seed``.
 
-    The process has standard deviation ``std`` [N m] and correlation time ``correlation_time`` [s];
-    it is sampled on a grid of ``grid_step`` [s] up to ``duration`` and linearly interpolated, so
-    the value at a time does not depend on how often it is asked. Past ``duration`` it holds.
+    It is sampled on a grid up to ``duration`` and linearly interpolated, so the value at a time
+    does not depend on how often it is asked. Past ``duration`` it holds.
+
+    Attributes
+    ----------
+    std : standard deviation [N m].
+    correlation_time : [s].
+    duration : length of the drawn series [s] (in a scenario: its duration).
+    seed : of the draw (in a scenario: its seed).
+    grid_step : spacing of the drawn samples [s].
     """
 
     std: float = 0.5

@@ -14,16 +14,14 @@ from typing import Callable
 import numpy as np
 
 from controllers.interface import Controller
-from wmr_mj.plants.base import Plant
+from wmr_mj.plants.base import LAYOUT, SIZE, Plant
 from wmr_mj.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.trajectories import Trajectory
 
-# Column layout of the per-step record: name -> width, in order.
-_BASE_COLUMNS = (
-    ("pose", 3), ("wheel_angle", 2), ("wheel_rate", 2), ("applied", 2), ("commanded", 2),
-    ("velocity", 3), ("reference", 4), ("reference_acceleration", 2), ("slip_longitudinal", 2),
-    ("slip_lateral", 1), ("normal_force", 2), ("wheel_contact", 2), ("disturbance", 2),
-)
+# Column layout of the per-step record: the plant's observation buffer (plants.base.LAYOUT), then
+# these, then the controller's signals.
+_OBS = slice(0, SIZE)
+_RUNNER_COLUMNS = (("commanded", 2), ("reference", 4), ("reference_acceleration", 2), ("disturbance", 2))
 
 
 @dataclass(frozen=True)
@@ -79,32 +77,29 @@ def simulate(
         raise ValueError(f"duration = {duration!r}: expected a positive number of seconds")
     dt = plant.dt
     n_steps = int(round(duration / dt))
-    columns = _BASE_COLUMNS + tuple(controller.signal_sizes.items())
-    slices: dict[str, slice] = {}
-    start = 0
-    for name, width in columns:
+    slices = dict(LAYOUT)
+    start = SIZE
+    for name, width in _RUNNER_COLUMNS + tuple(controller.signal_sizes.items()):
         slices[name] = slice(start, start + width)
         start += width
     record = np.full((n_steps + 1, start), np.nan)
-    signal_start = slices[_BASE_COLUMNS[-1][0]].stop
-    signal_view = record[:, signal_start:]
+    signal_view = record[:, slices[_RUNNER_COLUMNS[-1][0]].stop:]
+    s_cmd, s_dist, s_acc = slices["commanded"], slices["disturbance"], slices["reference_acceleration"]
+    s_pos = slice(slices["reference"].start, slices["reference"].start + 2)
+    s_vel = slice(s_pos.stop, slices["reference"].stop)
 
     controller.reset(seed)
     obs = plant.reset(np.asarray(initial_pose, dtype=float))
-    sensed, truth = obs.sensed, obs.truth
+    values, sensed, pose = obs.values, obs.sensed, obs.sensed.pose
     tau = np.zeros(2)
     saturated_steps = 0
     saturation_limit = int(math.ceil(limits.max_saturation_time / dt))
     offset = controller.tracking_offset
     torque_limit = plant.torque_limit
     progress_every = max(1, n_steps // 100)
-    s_pose, s_angle, s_rate = slices["pose"], slices["wheel_angle"], slices["wheel_rate"]
-    s_applied, s_cmd, s_vel = slices["applied"], slices["commanded"], slices["velocity"]
-    s_ref, s_acc = slices["reference"], slices["reference_acceleration"]
-    s_slip, s_lat, s_normal = slices["slip_longitudinal"], slices["slip_lateral"], slices["normal_force"]
-    s_contact, s_dist = slices["wheel_contact"], slices["disturbance"]
 
     status, cause, last = COMPLETED, "", n_steps
+    k = 0
     try:
         for k in range(n_steps + 1):
             t = k * dt
@@ -112,18 +107,10 @@ def simulate(
             if k % control_period == 0:
                 tau = np.asarray(controller(t, sensed, ref), dtype=float)
             row = record[k]
-            pose = sensed.pose
-            row[s_pose] = pose
-            row[s_angle] = sensed.wheel_angle
-            row[s_rate] = sensed.wheel_rate
-            row[s_vel] = sensed.velocity
-            row[s_ref.start:s_ref.start + 2] = ref.position
-            row[s_ref.start + 2:s_ref.stop] = ref.velocity
+            row[_OBS] = values
+            row[s_pos] = ref.position
+            row[s_vel] = ref.velocity
             row[s_acc] = ref.acceleration
-            row[s_slip] = truth.slip_longitudinal
-            row[s_lat] = truth.slip_lateral
-            row[s_normal] = truth.normal_force
-            row[s_contact] = truth.wheel_contact
             row[s_cmd] = tau
             if disturbance is not None:
                 row[s_dist] = disturbance(t)
@@ -142,12 +129,9 @@ def simulate(
                 status, cause, last = DIVERGED, "position_error", k
                 break
             if k == n_steps:
-                row[s_applied] = np.clip(tau, -torque_limit, torque_limit)
                 break
-            obs = plant.step(tau)
-            sensed, truth = obs.sensed, obs.truth
-            row[s_applied] = sensed.applied_torque
-            if max(abs(tau[0]), abs(tau[1])) > torque_limit:
+            plant.step(tau)
+            if abs(tau[0]) > torque_limit or abs(tau[1]) > torque_limit:
                 saturated_steps += 1
                 if saturated_steps > saturation_limit:
                     status, cause, last = DIVERGED, "saturation", k
@@ -157,19 +141,20 @@ def simulate(
             if progress is not None and k % progress_every == 0:
                 progress(k / n_steps)
     except KeyboardInterrupt:
-        status, cause = INTERRUPTED, "interrupted"
-        last = max(0, k - 1)
+        status, cause, last = INTERRUPTED, "interrupted", max(0, k - 1)
     if progress is not None:
         progress(1.0)
 
     rows = record[: last + 1]
-    if status != COMPLETED:
-        # The last row's torque was not applied (the run stopped before stepping).
-        rows[-1, s_applied] = rows[-1, s_cmd]
 
     def cols(name: str) -> np.ndarray:
         return rows[:, slices[name]].copy()
 
+    # Row k holds the observation at t_k, whose applied torque is that of the step before; the
+    # torque held over [t_k, t_k+1] is the next row's. The last row's is the saturated command.
+    applied = np.empty((last + 1, 2))
+    applied[:-1] = rows[1:, slices["applied_torque"]]
+    applied[-1] = np.clip(rows[-1, s_cmd], -torque_limit, torque_limit)
     return Result(
         plant=plant.name,
         controller=controller.name,
@@ -178,13 +163,13 @@ def simulate(
         tracking_offset=offset,
         time=np.arange(last + 1) * dt,
         states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
-        inputs=cols("applied"),
+        inputs=applied,
         commanded=cols("commanded"),
         velocity=cols("velocity"),
         reference=cols("reference"),
         reference_acceleration=cols("reference_acceleration"),
         slip_longitudinal=cols("slip_longitudinal"),
-        slip_lateral=cols("slip_lateral")[:, 0],
+        slip_lateral=rows[:, slices["slip_lateral"].start].copy(),
         normal_force=cols("normal_force"),
         wheel_contact=cols("wheel_contact"),
         disturbance=cols("disturbance") if disturbance is not None else np.zeros((last + 1, 2)),

@@ -8,9 +8,10 @@ parameters. Every problem found is reported as one line ``FILE: field.path: what
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 import yaml
 
@@ -20,7 +21,7 @@ from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
 from wmr_mj.runner import DivergenceLimits
-from wmr_mj.schema import build, check_fields, to_plain
+from wmr_mj.schema import attribute_docs, build, check_fields, describe, public_fields, to_plain
 from wmr_mj.terrain import Terrain
 
 
@@ -48,7 +49,14 @@ class Robot:
 
 @dataclass(frozen=True)
 class Diverges:
-    """The expected failure of a scenario that documents one: cause and the time window it happens in."""
+    """The expected failure of a scenario that documents one: cause and the time window it happens in.
+
+    Attributes
+    ----------
+    cause : why the run must stop: ``singular`` (the controller's kappa), ``non_finite`` (NaN/inf state
+        or torque), ``position_error`` (beyond ``limits.max_position_error``), ``saturation``.
+    between : [earliest, latest] time of the stop [s].
+    """
 
     cause: Literal["singular", "non_finite", "position_error", "saturation"]
     between: tuple[float, float]
@@ -89,7 +97,24 @@ class Expect:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One study, fully resolved (every default filled in)."""
+    """One study, fully resolved (every default filled in).
+
+    Attributes
+    ----------
+    name : identifier (default: the file name without .yaml); names the output files.
+    description : what the scenario studies, first line shown by ``wmr-mj list``.
+    duration : simulated time [s].
+    dt : physics step of both plants [s] (MuJoCo needs dt <= half the contact time constant, 2 ms).
+    control_period : physics steps per controller call (the torque is held in between).
+    plants : plants to run, each an independent closed loop with the same controller and seed.
+    seed : seed of every random draw (controller probing, noise disturbance).
+    torque_limit : symmetric saturation of each wheel torque [N m].
+    initial_pose : x, y [m], theta [rad] of M at t = 0 (default: the paper's q(0), section 4.1).
+    trajectory : the reference of the target point (eq 38 by default).
+    disturbance : the input disturbance (the paper's sinusoid of section 4.1 by default).
+    controller : the controller and its settings.
+    slip : slip signals of the analytic plant (MuJoCo's slip comes from contact).
+    """
 
     name: str
     description: str = ""
@@ -213,3 +238,54 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not key or any(not part for part in key.split(".")):
         raise ScenarioError([f"--set {text}: expected a dotted field path before '='"])
     return key, value
+
+
+def reference_table() -> str:
+    """Markdown table of every scenario field: path, what it expects, default, meaning (the README's reference)."""
+    rows = ["| field | expects | default | meaning |", "|---|---|---|---|"]
+
+    def fmt(value: Any) -> str:
+        if value is dataclasses.MISSING:
+            return "required"
+        text = yaml.safe_dump(to_plain(value), default_flow_style=True, width=1000).strip()
+        return "`" + text.removesuffix("...").strip() + "`"
+
+    def row(path: str, hint: Any, default: Any, meaning: str) -> None:
+        rows.append(f"| `{path}` | {describe(hint)} | {fmt(default)} | {meaning.replace('|', '&#124;')} |")
+
+    def walk(cls: type, prefix: str) -> None:
+        hints = get_type_hints(cls, include_extras=True)
+        docs = attribute_docs(cls)
+        for f in public_fields(cls):
+            path, hint, default = f"{prefix}{f.name}", hints[f.name], _default(f)
+            if get_origin(hint) is Annotated:
+                catalog = hint.__metadata__[0]
+                choices = ", ".join(f"`{k}`" for k in catalog.entries)
+                rows.append(f"| `{path}.type` | one of {choices} | `{catalog.default}` | {docs.get(f.name, '')} |")
+                if catalog.common is not None:
+                    walk(catalog.common, f"{path}.")
+                for kind, entry in catalog.entries.items():
+                    entry_docs, entry_hints = attribute_docs(entry), get_type_hints(entry)
+                    for g in public_fields(entry):
+                        if g.name not in catalog.fixed:
+                            row(f"{path}.{g.name}", entry_hints[g.name], _default(g),
+                                f"(`{kind}`) {entry_docs.get(g.name, '')}".strip())
+                continue
+            if dataclasses.is_dataclass(hint) and default is not dataclasses.MISSING:
+                walk(hint, f"{path}.")
+                continue
+            row(path, hint, default, docs.get(f.name, ""))
+            inner = [a for a in (*get_args(hint), *(get_args(a) for a in get_args(hint))) if dataclasses.is_dataclass(a)]
+            for section in inner:
+                walk(section, f"{path}[]." if get_origin(hint) is tuple else f"{path}.")
+
+    walk(Scenario, "")
+    return "\n".join(rows)
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING

@@ -14,6 +14,7 @@ fields; keys common to every entry of a section belong to the catalog's ``common
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from dataclasses import dataclass, field
 import types
@@ -68,7 +69,7 @@ def describe(annotation: Any) -> str:
     if origin is tuple:
         args = get_args(annotation)
         if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {describe(args[0])}s"
+            return f"a list, each {describe(args[0])}"
         return f"a list of {len(args)} items ({', '.join(describe(a) for a in args)})"
     if origin in (typing.Union, types.UnionType):
         return " or ".join("null" if a is type(None) else describe(a) for a in get_args(annotation))
@@ -307,8 +308,6 @@ def signature_dataclass(func: Any, exclude: frozenset[str] = frozenset(), name: 
     written twice. Parameters in ``exclude`` (those the caller supplies, e.g. a model) are left out;
     every other parameter must have a default and a type hint.
     """
-    import inspect
-
     hints = get_type_hints(func, include_extras=True)
     specs = []
     for param in inspect.signature(func).parameters.values():
@@ -323,3 +322,30 @@ def signature_dataclass(func: Any, exclude: frozenset[str] = frozenset(), name: 
     cls = dataclasses.make_dataclass(name or f"{func.__qualname__.split('.')[0]}Settings", specs, frozen=True)
     cls.__module__ = __name__
     return cls
+
+
+def attribute_docs(cls: type) -> dict[str, str]:
+    """Field descriptions from the numpydoc ``Attributes`` section of ``cls``'s docstring.
+
+    An entry is ``name : text`` (or ``a, b : text`` for several fields) with indented continuation lines.
+    """
+    doc = inspect.getdoc(cls) or ""
+    if "Attributes\n----------" not in doc:
+        return {}
+    section = doc.split("Attributes\n----------", 1)[1]
+    docs: dict[str, str] = {}
+    current: list[str] = []
+    for line in section.splitlines():
+        if line and not line.startswith(" ") and " : " in line:
+            names, _, text = line.partition(" : ")
+            current = [n.strip() for n in names.split(",")]
+            for name in current:
+                docs[name] = text.strip()
+        elif line.startswith(" ") and current:
+            for name in current:
+                docs[name] += " " + line.strip()
+        elif not line.strip():
+            continue
+        else:
+            break
+    return docs

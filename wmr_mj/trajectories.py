@@ -25,6 +25,14 @@ class PaperCurve:
     """Eq (38): x = speed * t, y = amplitude * sin(frequency * t) + slope * t + offset.
 
     The defaults are the paper's: x = t, y = sin(0.5 t) + 0.5 t + 1.
+
+    Attributes
+    ----------
+    speed : x velocity [m/s].
+    amplitude : of the sine in y [m].
+    frequency : of the sine [rad/s].
+    slope : y drift per second [m/s].
+    offset : y at t = 0 [m].
     """
 
     speed: float = 1.0
@@ -46,7 +54,14 @@ class PaperCurve:
 
 @dataclass(frozen=True)
 class Line:
-    """Straight line from ``start`` along ``heading`` [rad] at constant ``speed`` [m/s]."""
+    """Straight line at constant speed.
+
+    Attributes
+    ----------
+    start : position at t = 0 [m].
+    heading : direction [rad] from +x.
+    speed : [m/s].
+    """
 
     start: tuple[float, float] = (0.0, 0.0)
     heading: float = 0.0
@@ -60,8 +75,15 @@ class Line:
 
 @dataclass(frozen=True)
 class Circle:
-    """Circle about ``center`` of ``radius`` [m], traversed at ``speed`` [m/s] (negative: clockwise),
-    starting at polar angle ``phase`` [rad]."""
+    """Circle traversed at constant speed.
+
+    Attributes
+    ----------
+    center : [m].
+    radius : [m].
+    speed : along the circle [m/s], negative for clockwise.
+    phase : polar angle of the start point about the centre [rad].
+    """
 
     center: tuple[float, float] = (0.0, 0.0)
     radius: float = 2.0
@@ -87,9 +109,14 @@ class Circle:
 
 @dataclass(frozen=True)
 class FigureEight:
-    """Lemniscate of Gerono about ``center``: x = A sin(w t), y = (B/2) sin(2 w t).
+    """Lemniscate of Gerono: x = A sin(w t), y = (B/2) sin(2 w t) about a centre.
 
-    ``half_length`` is A [m], ``half_width`` B/2 [m], ``period`` 2 pi / w [s].
+    Attributes
+    ----------
+    center : [m].
+    half_length : A, half the extent along x [m].
+    half_width : B/2, half the extent along y [m].
+    period : time of one figure eight, 2 pi / w [s].
     """
 
     center: tuple[float, float] = (0.0, 0.0)

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from wmr_mj.params import MODEL_VARIANTS, RobotParams, WheelDynamics, wheel_dynamics
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, Sensed, Truth
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation
 from wmr_mj.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
 from wmr_mj.terrain import Slope
 
@@ -151,13 +151,10 @@ class AnalyticPlant:
         self._disturbance = input_disturbance
         self._slip: SlipSource = slip if slip is not None else NoSlip()
         self._kinematics, self._rates = _make_equations(self.dynamics, params, slope, variant == "printed")
-        # One buffer behind every changing array of the observation (they are views into it), so
-        # publishing a step is a single slice assignment.
-        self._buffer = buf = np.zeros(14)
-        self._observation = Observation(
-            Sensed(0.0, buf[0:3], buf[3:6], buf[6:8], buf[8:10], buf[10:12]),
-            Truth(buf[12:14], 0.0, np.full(2, np.nan), np.ones(2)),
-        )
+        # Publishing a step is one slice assignment into the observation's flat buffer (its first 15
+        # entries; normal forces stay NaN, contact 1: this model has no vertical dynamics).
+        self._observation = Observation()
+        self._buffer = self._observation.values
         self.reset(np.zeros(3))
 
     def reset(self, pose: np.ndarray) -> Observation:
@@ -243,6 +240,6 @@ class AnalyticPlant:
         x, y, th, ph_r, ph_l, nu_r, nu_l = self._state
         slip = self._slip_now
         x_dot, y_dot, omega = self._kinematics(math.cos(th), math.sin(th), nu_r, nu_l, slip)
-        self._buffer[:] = (x, y, th, x_dot, y_dot, omega, ph_r, ph_l, nu_r, nu_l, tau_r, tau_l, slip[0], slip[1])
+        self._buffer[:15] = (x, y, th, x_dot, y_dot, omega, ph_r, ph_l, nu_r, nu_l, tau_r, tau_l,
+                             slip[0], slip[1], slip[2])
         self._observation.sensed.time = t
-        self._observation.truth.slip_lateral = slip[2]

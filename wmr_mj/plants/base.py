@@ -21,20 +21,32 @@ import numpy as np
 DEFAULT_TORQUE_LIMIT = 10.0
 
 
-def _zeros(n: int) -> np.ndarray:
-    return np.zeros(n)
+# Layout of ``Observation.values``, the flat buffer behind every array of an observation. A plant
+# publishes a step with one slice assignment into it, and the runner records it with one copy.
+LAYOUT = {
+    "pose": slice(0, 3),
+    "velocity": slice(3, 6),
+    "wheel_angle": slice(6, 8),
+    "wheel_rate": slice(8, 10),
+    "applied_torque": slice(10, 12),
+    "slip_longitudinal": slice(12, 14),
+    "slip_lateral": slice(14, 15),
+    "normal_force": slice(15, 17),
+    "wheel_contact": slice(17, 19),
+}
+SIZE = 19
 
 
 @dataclass
 class Sensed:
     """Encoder and localisation signals (see ``controllers.signals.SensedSignals``)."""
 
-    time: float = 0.0
-    pose: np.ndarray = field(default_factory=lambda: _zeros(3))
-    velocity: np.ndarray = field(default_factory=lambda: _zeros(3))
-    wheel_angle: np.ndarray = field(default_factory=lambda: _zeros(2))
-    wheel_rate: np.ndarray = field(default_factory=lambda: _zeros(2))
-    applied_torque: np.ndarray = field(default_factory=lambda: _zeros(2))
+    time: float
+    pose: np.ndarray
+    velocity: np.ndarray
+    wheel_angle: np.ndarray
+    wheel_rate: np.ndarray
+    applied_torque: np.ndarray
 
 
 @dataclass
@@ -49,28 +61,39 @@ class Truth:
     wheel_contact : (2,) right, left: 1.0 if the wheel touches the ground, else 0.0.
     """
 
-    slip_longitudinal: np.ndarray = field(default_factory=lambda: _zeros(2))
-    slip_lateral: float = 0.0
-    normal_force: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
-    wheel_contact: np.ndarray = field(default_factory=lambda: np.ones(2))
+    slip_longitudinal: np.ndarray
+    lateral: np.ndarray = field(repr=False)  # (1,) view holding slip_lateral
+    normal_force: np.ndarray
+    wheel_contact: np.ndarray
+
+    @property
+    def slip_lateral(self) -> float:
+        """Velocity of M along the axle [m/s]."""
+        return float(self.lateral[0])
 
 
-@dataclass
 class Observation:
-    """One observation of a plant: ``sensed`` for controllers, ``truth`` for loggers."""
+    """One observation of a plant: ``sensed`` for controllers, ``truth`` for loggers.
 
-    sensed: Sensed = field(default_factory=Sensed)
-    truth: Truth = field(default_factory=Truth)
+    Every array is a view into ``values`` (``LAYOUT``); a new observation starts at rest at the
+    origin with NaN normal forces (unknown) and both wheels in contact.
+    """
+
+    def __init__(self, values: np.ndarray | None = None):
+        if values is None:
+            values = np.zeros(SIZE)
+            values[LAYOUT["normal_force"]] = np.nan
+            values[LAYOUT["wheel_contact"]] = 1.0
+        self.values = values
+        v = {name: values[part] for name, part in LAYOUT.items()}
+        self.sensed = Sensed(0.0, v["pose"], v["velocity"], v["wheel_angle"], v["wheel_rate"], v["applied_torque"])
+        self.truth = Truth(v["slip_longitudinal"], v["slip_lateral"], v["normal_force"], v["wheel_contact"])
 
     def copy(self) -> "Observation":
         """A deep copy that later steps do not change."""
-        s, t = self.sensed, self.truth
-        return Observation(
-            Sensed(s.time, s.pose.copy(), s.velocity.copy(), s.wheel_angle.copy(),
-                   s.wheel_rate.copy(), s.applied_torque.copy()),
-            Truth(t.slip_longitudinal.copy(), t.slip_lateral, t.normal_force.copy(),
-                  t.wheel_contact.copy()),
-        )
+        twin = Observation(self.values.copy())
+        twin.sensed.time = self.sensed.time
+        return twin
 
 
 class Plant(Protocol):

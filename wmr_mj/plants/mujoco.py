@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from wmr_mj.params import RobotParams
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, Sensed, Truth
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation
 from wmr_mj.resources import model_path as shipped_model_path
 from wmr_mj.terrain import Terrain
 
@@ -47,11 +47,6 @@ PLATFORM_PITCH_FRACTION = 0.6
 # Settling time at construction: the contact time constant is 4 ms, so 0.3 s is ~75 of them.
 SETTLE_TIME = 0.3
 
-# One flat buffer holds every array of the Observation (the arrays are views into it), so a step
-# writes all of them with one slice assignment. Layout:
-_POSE, _VELOCITY, _ANGLE, _RATE, _TORQUE = slice(0, 3), slice(3, 6), slice(6, 8), slice(8, 10), slice(10, 12)
-_SLIP, _NORMAL, _CONTACT = slice(12, 14), slice(14, 16), slice(16, 18)
-_BUFFER_SIZE = 18
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
 _TWO_PI = 2.0 * math.pi
 _INF = math.inf
@@ -270,14 +265,9 @@ class MujocoPlant:
         if floor >= 0:  # for anyone inspecting the model; the wheels' priority makes it inert
             self._geom_friction[floor, 0] = terrain.floor_friction
 
-        self._buffer = np.zeros(_BUFFER_SIZE)
-        buf = self._buffer
-        self.observation = Observation(
-            Sensed(0.0, buf[_POSE], buf[_VELOCITY], buf[_ANGLE], buf[_RATE], buf[_TORQUE]),
-            Truth(buf[_SLIP], 0.0, buf[_NORMAL], buf[_CONTACT]),
-        )
+        self.observation = Observation()
+        self._buffer = self.observation.values
         self._sensed = self.observation.sensed
-        self._truth = self.observation.truth
         self._steps = 0
         self._theta = 0.0
         self._torque = (0.0, 0.0)
@@ -415,7 +405,6 @@ class MujocoPlant:
         self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
-        self._truth.slip_lateral = vy * hx - vx * hy
         tau_r, tau_l = self._torque
         self._buffer[:] = (
             px, py, theta,
@@ -424,6 +413,7 @@ class MujocoPlant:
             rate_r, rate_l,
             tau_r, tau_l,
             slip_r, slip_l,
+            vy * hx - vx * hy,
             normal_r, normal_l,
             1.0 if found_r > 0.0 else 0.0, 1.0 if found_l > 0.0 else 0.0,
         )  # fmt: skip

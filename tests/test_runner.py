@@ -1,0 +1,109 @@
+"""The closed loop: timing conventions, divergence detection, interruption, determinism."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+import pytest
+
+from controllers.interface import ReferenceSample
+from wmr_mj.plants.analytic import AnalyticPlant
+from wmr_mj.runner import DivergenceLimits, simulate
+from wmr_mj.trajectories import Line
+
+
+class ScriptedController:
+    """Open-loop torque from a function of time; counts its calls; may fault or raise at a time."""
+
+    name = "scripted"
+    tracking_offset = 0.0
+
+    def __init__(self, torque_of_time, fault_at=None, interrupt_at=None):
+        self.torque_of_time = torque_of_time
+        self.fault_at, self.interrupt_at = fault_at, interrupt_at
+        self.signal_sizes = OrderedDict((("time_seen", 1), ("calls", 1)))
+        self.fault = None
+        self.calls = 0
+        self.last_t = 0.0
+
+    def reset(self, seed):
+        self.calls, self.fault = 0, None
+
+    def __call__(self, t, sensed, reference: ReferenceSample):
+        self.calls += 1
+        self.last_t = t
+        if self.fault_at is not None and t >= self.fault_at:
+            self.fault = "singular"
+        if self.interrupt_at is not None and t >= self.interrupt_at:
+            raise KeyboardInterrupt
+        return np.asarray(self.torque_of_time(t), dtype=float)
+
+    def write_signals(self, out):
+        out[0] = self.last_t
+        out[1] = self.calls
+
+
+def run(controller, duration=0.5, period=1, plant=None, limits=DivergenceLimits(), trajectory=Line(speed=0.0)):
+    plant = plant or AnalyticPlant()
+    return simulate(plant, controller, trajectory, np.zeros(3), duration, control_period=period, limits=limits)
+
+
+def test_rows_count_steps_and_inputs_are_the_torque_held_over_each_step():
+    result = run(ScriptedController(lambda t: (1.0 if t < 0.2 else -1.0, 0.5)), duration=0.5)
+    assert result.status == "completed"
+    assert result.time.shape == (501,)
+    np.testing.assert_allclose(np.diff(result.time), 1e-3, rtol=0, atol=1e-15)
+    # inputs[k] is what acted from time[k] to time[k+1]: the switch lands on row 200 exactly.
+    assert result.inputs[199, 0] == 1.0 and result.inputs[200, 0] == -1.0
+    np.testing.assert_array_equal(result.inputs, result.commanded)
+
+
+def test_control_period_holds_the_torque_between_calls():
+    controller = ScriptedController(lambda t: (t, 0.0))
+    result = run(controller, duration=0.1, period=5)
+    assert controller.calls == 21  # rows 0, 5, ..., 100
+    held = result.commanded[:, 0]
+    np.testing.assert_array_equal(held[0:5], held[0])
+    assert held[5] == pytest.approx(0.005)
+
+
+def test_saturation_is_recorded_and_a_long_one_ends_the_run():
+    result = run(ScriptedController(lambda t: (50.0, 50.0)), duration=2.0,
+                 limits=DivergenceLimits(max_saturation_time=0.3), trajectory=Line(speed=2.0))
+    assert result.status == "diverged" and result.cause == "saturation"
+    assert result.end_time == pytest.approx(0.3, abs=2e-3)
+    assert np.all(result.inputs == 10.0) and np.all(result.commanded == 50.0)
+
+
+def test_runaway_error_ends_the_run_with_its_time():
+    result = run(ScriptedController(lambda t: (-3.0, -3.0)), duration=5.0,
+                 limits=DivergenceLimits(max_position_error=1.0))
+    assert result.status == "diverged" and result.cause == "position_error"
+    assert result.position_error[-1] > 1.0 and result.position_error[-2] <= 1.0
+
+
+def test_non_finite_torque_stops_before_it_reaches_the_plant():
+    result = run(ScriptedController(lambda t: (np.nan if t > 0.1 else 0.0, 0.0)))
+    assert result.status == "diverged" and result.cause == "non_finite"
+    assert np.all(np.isfinite(result.states))
+
+
+def test_controller_fault_names_the_cause():
+    result = run(ScriptedController(lambda t: (0.0, 0.0), fault_at=0.25))
+    assert (result.status, result.cause) == ("diverged", "singular")
+    assert result.end_time == pytest.approx(0.25)
+
+
+def test_ctrl_c_keeps_what_was_recorded():
+    result = run(ScriptedController(lambda t: (1.0, 1.0), interrupt_at=0.3))
+    assert result.status == "interrupted"
+    assert 0.28 <= result.end_time < 0.3
+    assert np.all(np.isfinite(result.states))
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="control_period"):
+        run(ScriptedController(lambda t: (0, 0)), period=0)
+    with pytest.raises(ValueError, match="duration"):
+        run(ScriptedController(lambda t: (0, 0)), duration=0.0)
