@@ -1,4 +1,5 @@
-"""wmr_mj.rerun_log: the .rrd read back holds both plants, the blueprint and the exact series; writes are atomic."""
+"""wmr_mj.rerun_log: the .rrd read back holds both plants, the blueprint, the exact series and the terrain;
+writes are atomic."""
 
 import re
 import xml.etree.ElementTree as ET
@@ -13,6 +14,7 @@ from wmr_mj.params import RobotParams
 from wmr_mj.resources import model_path
 from wmr_mj.rerun_log import read_series, write_recording
 from wmr_mj.result import COMPLETED, DIVERGED, INTERRUPTED, Result
+from wmr_mj.terrain import FrictionPatch, Slope, Terrain
 
 DT = 1e-3
 DURATION = 2.0
@@ -304,6 +306,7 @@ def _truncated_signal():
     ([_short("mujoco")], {"pose_rate": 0.0}, "pose_rate"),
     ([_short("mujoco")], {"series_stride": 0}, "series_stride"),
     ([_short("mujoco")], {"series_stride": 2.5}, "series_stride"),
+    ([_short("mujoco")], {"terrain": "ice"}, "terrain"),
 ])
 def test_bad_arguments_raise_value_error_naming_them(tmp_path, results, kwargs, field):
     with pytest.raises(ValueError, match=re.escape(field)):
@@ -320,3 +323,85 @@ def test_missing_folders_are_created(tmp_path):
     path = write_recording(tmp_path / "out" / "deeper" / "run.rrd", [_short("mujoco")])
     assert [p.name for p in path.parent.iterdir()] == ["run.rrd"]
     assert read_series(path, "/mujoco/tracking/position_error")[0].size == len(_short("mujoco").time)
+
+
+# ------------------------------------------------------------------ terrain
+
+# Two overlapping patches (ice first, so it wins where they overlap) on a slope.
+TERRAIN = Terrain(floor_friction=0.9, wheel_friction=(0.8, 1.0),
+                  patches=(FrictionPatch(x_range=(1.0, 2.0), y_range=(-1.0, 0.5), friction=0.05),
+                           FrictionPatch(x_range=(1.5, 4.0), y_range=(0.0, 3.0), friction=0.6)),
+                  slope=Slope(angle=0.05, downhill_heading=0.7))
+
+
+@pytest.fixture(scope="module")
+def terrain_recording(two_plants, tmp_path_factory):
+    path = tmp_path_factory.mktemp("terrain") / "run.rrd"
+    return Recording(write_recording(path, two_plants, terrain=TERRAIN))
+
+
+def assert_boxes_cover_the_patches(centres, half_sizes, terrain):
+    """Each drawn box spans exactly its patch's x and y range (float32 storage: 1e-6 m)."""
+    centres, half_sizes = np.asarray(centres)[:, :2], np.asarray(half_sizes)[:, :2]
+    expected = np.array([(patch.x_range, patch.y_range) for patch in terrain.patches])  # (n, axis, min/max)
+    np.testing.assert_allclose(centres - half_sizes, expected[:, :, 0], atol=1e-6)
+    np.testing.assert_allclose(centres + half_sizes, expected[:, :, 1], atol=1e-6)
+
+
+def rgba(packed):
+    """Rerun's packed 0xRRGGBBAA colours -> (n, 4) integers."""
+    return np.array([[(c >> shift) & 0xFF for shift in (24, 16, 8, 0)] for c in packed])
+
+
+def test_patches_are_translucent_slabs_on_the_floor_in_3d(terrain_recording):
+    patches = "/terrain/patches"
+    centres = np.array(terrain_recording.static(patches, "Boxes3D:centers"))
+    half_sizes = np.array(terrain_recording.static(patches, "Boxes3D:half_sizes"))
+    assert_boxes_cover_the_patches(centres, half_sizes, TERRAIN)
+    np.testing.assert_allclose(centres[:, 2] - half_sizes[:, 2], 0.0, atol=1e-9)  # resting on the floor z = 0
+    tops = centres[:, 2] + half_sizes[:, 2]
+    assert tops[0] > tops[1] > 0.0  # the first listed (the one that wins) is drawn on top
+    assert terrain_recording.static(patches, "Boxes3D:labels") == ["mu = 0.05", "mu = 0.6"]
+    colours = rgba(terrain_recording.static(patches, "Boxes3D:colors"))
+    assert (colours[:, 3] < 255).all()
+    assert colours[0, 2] > colours[1, 2]  # ice is bluer than grip
+    assert "/terrain/**" in [q for query in terrain_recording.blueprint_values("ViewContents:query") for q in query]
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "analytic"])
+def test_each_top_view_outlines_the_patches(terrain_recording, plant):
+    patches = f"/{plant}/top_view/terrain/patches"  # below the y-flip of /<p>/top_view: world coordinates
+    assert_boxes_cover_the_patches(terrain_recording.static(patches, "Boxes2D:centers"),
+                                   terrain_recording.static(patches, "Boxes2D:half_sizes"), TERRAIN)
+    assert terrain_recording.static(patches, "Boxes2D:labels") == ["mu = 0.05", "mu = 0.6"]
+
+
+def test_the_slope_is_an_arrow_pointing_downhill_in_both_views(terrain_recording):
+    downhill = np.array([np.cos(0.7), np.sin(0.7)])
+    (vector_3d,) = terrain_recording.static("/terrain/downhill", "Arrows3D:vectors")
+    np.testing.assert_allclose(vector_3d, [*(rerun_log.DOWNHILL_ARROW_LENGTH * downhill), 0.0], atol=1e-6)
+    (label,) = terrain_recording.static("/terrain/downhill", "Arrows3D:labels")
+    assert "2.86 deg" in label and "gravity" in label
+    for plant in ("mujoco", "analytic"):
+        (vector_2d,) = terrain_recording.static(f"/{plant}/top_view/terrain/downhill", "Arrows2D:vectors")
+        np.testing.assert_allclose(vector_2d, rerun_log.DOWNHILL_ARROW_LENGTH * downhill, atol=1e-6)
+    assert terrain_recording.static("/terrain", "slope_angle") == pytest.approx([0.05])
+    assert terrain_recording.static("/terrain", "floor_friction") == pytest.approx([0.9])
+
+
+def test_a_negative_slope_angle_points_the_arrow_the_other_way(tmp_path):
+    terrain = Terrain(slope=Slope(angle=-0.1, downhill_heading=0.0))
+    recording = Recording(write_recording(tmp_path / "uphill.rrd", [_short("mujoco")], terrain=terrain))
+    (vector,) = recording.static("/terrain/downhill", "Arrows3D:vectors")
+    np.testing.assert_allclose(vector, [-rerun_log.DOWNHILL_ARROW_LENGTH, 0.0, 0.0], atol=1e-6)
+
+
+def test_level_ground_without_patches_draws_no_patch_or_arrow(tmp_path):
+    recording = Recording(write_recording(tmp_path / "plain.rrd", [_short("mujoco")], terrain=Terrain()))
+    terrain_entities = {e for e in recording.entities if "terrain" in e}
+    assert terrain_entities == {"/terrain"}
+    assert recording.static("/terrain", "floor_friction") == pytest.approx([1.0])
+
+
+def test_without_a_terrain_nothing_of_it_is_logged(recording):
+    assert not [e for e in recording.entities if "terrain" in e]

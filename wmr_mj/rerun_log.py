@@ -5,6 +5,9 @@ than one ``log`` call per sample) on the timeline ``sim_time`` (a duration, seco
 one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analytic``)::
 
     /                               ViewCoordinates RIGHT_HAND_Z_UP (world: x, y on the floor)
+    /terrain                        AnyValues: floor and wheel friction, slope (only with a terrain)
+    /terrain/patches                Boxes3D (static): friction patches, translucent, labelled "mu = ..."
+    /terrain/downhill               Arrows3D (static): downhill direction, only on a slope
     /<p>                            AnyValues: controller, dt, control period, L, status, cause
     /<p>/robot                      Transform3D over time: M at (x, y, r), yaw theta
     /<p>/robot/chassis, caster      Boxes3D, Ellipsoids3D (static, robot frame at M)
@@ -18,12 +21,17 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
                                     the children keep true world coordinates
         .../reference, path_m, path_p   LineStrips2D (static): T, M and P paths
         .../target, m, p                Points2D over time
+        .../terrain/patches, downhill   Boxes2D, Arrows2D (static): the terrain's patches and slope
     /<p>/tracking/position_error    Scalars |p_T - p_P| (``Result.position_error``)
     /<p>/torques/applied, commanded, disturbance    Scalars (right, left) [N m]
     /<p>/slip/longitudinal, lateral                 Scalars [m/s]
     /<p>/contact/normal_force, wheel_contact        Scalars
     /<p>/signals/<name>             Scalars, one series per component of each controller signal
     /<p>/status                     TextLog at the end time if the run did not complete
+
+A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-plane
+coordinates, the MuJoCo plant keeps its floor at z = 0 and tilts gravity, the analytic plant applies
+the in-plane part of gravity; so the floor is drawn level and the logged poses need no transform.
 
 Series that are NaN throughout (a plant that does not model them) are not logged. The 3D pose,
 the moving markers and the drawn paths are decimated to ``pose_rate`` (100 Hz by default, every
@@ -50,6 +58,7 @@ from rerun.chunk import RrdReader
 from wmr_mj.atomic import atomic_path
 from wmr_mj.params import RobotParams
 from wmr_mj.result import COMPLETED, DIVERGED, Result
+from wmr_mj.terrain import Terrain
 
 TIMELINE = "sim_time"
 DEFAULT_POSE_RATE = 100.0  # [Hz] of the decimated 3D pose: smooth playback, 1/10 of the 1 ms rows
@@ -83,6 +92,18 @@ _TRACKED_POINT_COLOUR = (255, 200, 0)
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
 _WHEELS = (("wheel_right", -1.0), ("wheel_left", 1.0))
 
+# Terrain drawing. Patch colours run from ice (friction 0) to dry ground (friction >= 1).
+_ICE_COLOUR = np.array((150, 200, 255))
+_GRIP_COLOUR = np.array((190, 150, 90))
+_PATCH_ALPHA_3D = 90  # translucent: the robot's wheels stay visible on the patch
+_PATCH_ALPHA_2D = 220  # a 2D box is an outline only
+# Height of the top of the first patch [m]; later ones are lower, so where patches overlap the one
+# drawn on top is the first listed, the one that wins (wmr_mj.terrain.Terrain).
+PATCH_THICKNESS = 0.002
+_PATCH_DRAW_ORDER = 5.0  # below the paths (LineStrips2D default 20) and markers (Points2D 30)
+DOWNHILL_ARROW_LENGTH = 1.0  # [m], drawn from the world origin
+_DOWNHILL_COLOUR = (150, 40, 160)
+
 
 @dataclass(frozen=True)
 class _Series:
@@ -102,6 +123,7 @@ def write_recording(
     recording_name: str | None = None,
     pose_rate: float = DEFAULT_POSE_RATE,
     series_stride: int = 1,
+    terrain: Terrain | None = None,
 ) -> Path:
     """Write ``results`` (one per plant) to a single ``.rrd`` with an embedded blueprint.
 
@@ -120,6 +142,9 @@ def write_recording(
     pose_rate : rate [Hz] of the decimated 3D pose, markers and drawn paths.
     series_stride : log every ``series_stride``-th row of the time series (and the last row);
         1 (the default) logs every row, so metrics computed from the file equal the Result's.
+    terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
+        Its friction patches are drawn (static) in the 3D view and in every plant's top view,
+        labelled with their friction; a non-zero slope as an arrow pointing downhill.
 
     Returns
     -------
@@ -130,15 +155,18 @@ def write_recording(
     ------
     ValueError
         For no results, duplicate or unusable plant names, series whose length differs from
-        ``time``, a non-positive ``pose_rate`` or ``series_stride`` < 1.
+        ``time``, a non-positive ``pose_rate``, ``series_stride`` < 1 or a ``terrain`` that is
+        not a ``Terrain``.
     RuntimeError
         If Rerun logging is switched off (environment variable ``RERUN=off``).
     """
     path = Path(path)
     results = list(results)
     _check_arguments(results, pose_rate, series_stride)
+    if terrain is not None and not isinstance(terrain, Terrain):
+        raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.terrain.Terrain or None")
     series = {result.plant: _time_series(result) for result in results}
-    blueprint = _blueprint([result.plant for result in results], series)
+    blueprint = _blueprint([result.plant for result in results], series, terrain is not None)
 
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not rec.is_enabled():
@@ -151,12 +179,16 @@ def write_recording(
             rec.save(partial, default_blueprint=blueprint)
             rec.send_recording_name(recording_name or path.stem)
             rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            if terrain is not None:
+                _log_terrain(rec, terrain)
             for index, result in enumerate(results):
                 colour = _PLANT_COLOURS[index % len(_PLANT_COLOURS)]
                 pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
                 _log_run_info(rec, result)
                 _log_robot(rec, result, params, pose_rows, colour)
                 _log_top_view(rec, result, pose_rows, colour)
+                if terrain is not None:
+                    _log_terrain_top_view(rec, result.plant, terrain)
                 _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
                 _log_status(rec, result)
             rec.flush()
@@ -257,7 +289,7 @@ def _time_series(result: Result) -> list[_Series]:
     return [s for s in base + signals if s.values.size and not np.all(np.isnan(s.values))]
 
 
-def _blueprint(plants: list[str], series: dict[str, list[_Series]]) -> rrb.Blueprint:
+def _blueprint(plants: list[str], series: dict[str, list[_Series]], with_terrain: bool) -> rrb.Blueprint:
     """The dashboard: 3D and top view on the left, the time-series tabs on the right."""
     panels: dict[str, dict[str, list[str]]] = {tab: {} for tab in TABS}
     for plant in plants:
@@ -271,7 +303,8 @@ def _blueprint(plants: list[str], series: dict[str, list[_Series]]) -> rrb.Bluep
     ]
     scene = rrb.Spatial3DView(
         name="robots 3D", origin="/",
-        contents=["/"] + [f"/{p}/robot/**" for p in plants] + [f"/{p}/reference/**" for p in plants],
+        contents=["/"] + [f"/{p}/robot/**" for p in plants] + [f"/{p}/reference/**" for p in plants]
+        + (["/terrain/**"] if with_terrain else []),
     )
     top_view = rrb.Spatial2DView(name="top view (x right, y up)", origin="/",
                                  contents=[f"/{p}/top_view/**" for p in plants])
@@ -393,6 +426,74 @@ def _log_time_series(rec: rr.RecordingStream, result: Result, series: list[_Seri
         entity = f"/{result.plant}/{s.entity}"
         rec.log(entity, rr.SeriesLines(names=[f"{result.plant} {label}" for label in s.labels]), static=True)
         rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
+
+
+def _patch_colours(terrain: Terrain, alpha: int) -> np.ndarray:
+    """(n, 4) RGBA of the patches: ice blue at friction 0 to ground brown at friction >= 1."""
+    grip = np.array([min(patch.friction, 1.0) for patch in terrain.patches])[:, None]
+    rgb = np.rint((1.0 - grip) * _ICE_COLOUR + grip * _GRIP_COLOUR)
+    return np.column_stack((rgb, np.full(len(rgb), alpha))).astype(np.uint8)
+
+
+def _patch_extents(terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 2) centres and half sizes of the patches in the floor plane [m]."""
+    ranges = np.array([(patch.x_range, patch.y_range) for patch in terrain.patches], dtype=float)  # (n, 2, 2)
+    return ranges.mean(axis=2), 0.5 * (ranges[:, :, 1] - ranges[:, :, 0])
+
+
+def _patch_labels(terrain: Terrain) -> list[str]:
+    return [f"mu = {patch.friction:g}" for patch in terrain.patches]
+
+
+def _downhill(terrain: Terrain) -> tuple[np.ndarray, str] | None:
+    """Unit vector of steepest descent in the floor plane and its label; None on level ground."""
+    slope = terrain.slope
+    if slope.angle == 0.0:
+        return None
+    # The direction the plants accelerate in: along the heading, against it for a negative angle.
+    in_plane = slope.downhill_acceleration()
+    label = (f"downhill, slope {np.degrees(abs(slope.angle)):.2f} deg "
+             "(floor drawn level: the plants tilt gravity)")
+    return in_plane / np.linalg.norm(in_plane), label
+
+
+def _log_terrain(rec: rr.RecordingStream, terrain: Terrain) -> None:
+    """The terrain in the 3D scene: a summary, translucent patch slabs and the downhill arrow."""
+    rec.log("/terrain", rr.AnyValues(floor_friction=terrain.floor_friction,
+                                     wheel_friction_right=terrain.wheel_friction[0],
+                                     wheel_friction_left=terrain.wheel_friction[1],
+                                     slope_angle=terrain.slope.angle,
+                                     downhill_heading=terrain.slope.downhill_heading), static=True)
+    if terrain.patches:
+        centres, half_sizes = _patch_extents(terrain)
+        count = len(terrain.patches)
+        tops = PATCH_THICKNESS * (count - np.arange(count)) / count
+        rec.log("/terrain/patches", rr.Boxes3D(
+            centers=np.column_stack((centres, 0.5 * tops)), half_sizes=np.column_stack((half_sizes, 0.5 * tops)),
+            colors=_patch_colours(terrain, _PATCH_ALPHA_3D), fill_mode=rr.components.FillMode.Solid,
+            labels=_patch_labels(terrain), show_labels=True), static=True)
+    downhill = _downhill(terrain)
+    if downhill is not None:
+        direction, label = downhill
+        rec.log("/terrain/downhill", rr.Arrows3D(
+            origins=[(0.0, 0.0, PATCH_THICKNESS)], vectors=[(*(DOWNHILL_ARROW_LENGTH * direction), 0.0)],
+            colors=[_DOWNHILL_COLOUR], radii=0.01, labels=[label], show_labels=True), static=True)
+
+
+def _log_terrain_top_view(rec: rr.RecordingStream, plant: str, terrain: Terrain) -> None:
+    """The patches (outlined rectangles) and the downhill arrow below one plant's top view."""
+    root = f"/{plant}/top_view/terrain"
+    if terrain.patches:
+        centres, half_sizes = _patch_extents(terrain)
+        rec.log(f"{root}/patches", rr.Boxes2D(
+            centers=centres, half_sizes=half_sizes, colors=_patch_colours(terrain, _PATCH_ALPHA_2D),
+            labels=_patch_labels(terrain), show_labels=True, draw_order=_PATCH_DRAW_ORDER), static=True)
+    downhill = _downhill(terrain)
+    if downhill is not None:
+        direction, label = downhill
+        rec.log(f"{root}/downhill", rr.Arrows2D(
+            origins=[(0.0, 0.0)], vectors=[DOWNHILL_ARROW_LENGTH * direction], colors=[_DOWNHILL_COLOUR],
+            radii=0.01, labels=[label], show_labels=True, draw_order=_PATCH_DRAW_ORDER), static=True)
 
 
 def _log_status(rec: rr.RecordingStream, result: Result) -> None:

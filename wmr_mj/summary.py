@@ -76,7 +76,7 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> 
         from wmr_mj.rerun_log import write_recording
 
         written.append(write_recording(rrd_path, list(outcome.results.values()), outcome.scenario.robot.table1,
-                                       recording_name=outcome.scenario.name))
+                                       recording_name=outcome.scenario.name, terrain=outcome.scenario.terrain))
     if summary_path is not None:
         text = json.dumps(summary_dict(outcome), indent=2, sort_keys=False, allow_nan=False) + "\n"
         written.append(write_text(summary_path, text))
