@@ -1,0 +1,462 @@
+"""Online integral-reinforcement-learning actor-critic (paper eqs 19-31) for xdot = f(x) + G(x) u.
+
+The learner knows the input map G(x), the cost r(x, u) = Q(x) + u^T R u (19) and a basis phi
+(``controllers.basis``); it never evaluates the drift f. Its caller steps it once per control
+period with the state it measured and the input that was actually applied over the period that
+just ended, and applies what it returns::
+
+    u = learner.update(x, None, None)          # first call after reset: starts the record
+    for k in range(n_steps):
+        u_applied = saturate(u)                # whatever the caller does to the input...
+        x = plant_step(x, u_applied, h)
+        u = learner.update(x, u_applied, h)    # ...it reports what was applied
+
+What is learned, per step (the consistent completed form; see the options for the printed one):
+
+* the window [t - T, t] slides one step at a time: (29) is a continuous-time law written for every
+  t, and a residual per step (rather than one per window, accumulate-and-reset) gives it T/h times
+  as many equations and no learning delay of up to T. The record is a ring buffer of T/h rows of
+  phi and cumulative integrals, so a window's integrals are one subtraction;
+* sigma = phi(x(t)) - phi(x(t-T)) - int_{t-T}^t grad(phi) G (u_applied - u_actor) dt and
+  rho = int_{t-T}^t Q(x) + u_actor^T R u_actor dt. The value of the actor's policy satisfies
+  V(x(t)) - V(x(t-T)) = -rho + int grad(V) G (u_applied - u_actor), so the residual
+  e = rho + W1^T sigma (27-28) vanishes at the answer whatever is added to the actor's input
+  (probing, saturation by the caller, the one-step hold of the input);
+* critic (29): W1' = -alpha1 sigma / (1 + sigma^T sigma)^2 * e, normalised gradient descent on e^2/2;
+* actor (30): u_actor = -1/2 R^-1 G^T grad(phi)^T W2, tuned by W2' = -alpha2 F2 (W2 - W1).
+
+Integrals over each step are trapezoidal (input held over the step, state at both ends). The
+critic law is integrated exactly over the step with sigma and rho held (it is linear in W1 with
+a rank-one matrix: the residual decays by exp(-alpha1 h s / (1 + s)^2), s = sigma^T sigma), so
+it is stable at any gain; forward Euler, an option, needs alpha1 h s / (1 + s)^2 < 2, which holds
+for every s only if alpha1 h < 8. The actor law is forward Euler, after the critic step, with the
+new W1 (stable for alpha2 h |eig(F2)| < 2).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Literal
+
+import numpy as np
+
+from controllers.basis import PolynomialBasis
+from controllers.probing import MultiSineProbe
+
+BellmanForm = Literal["consistent", "printed"]
+ActorLaw = Literal["pull_to_critic", "paper_31"]
+CriticIntegrator = Literal["exponential", "euler"]
+BELLMAN_FORMS: tuple[str, ...] = ("consistent", "printed")
+ACTOR_LAWS: tuple[str, ...] = ("pull_to_critic", "paper_31")
+CRITIC_INTEGRATORS: tuple[str, ...] = ("exponential", "euler")
+
+MatrixOrFunction = np.ndarray | Callable[[np.ndarray], np.ndarray]
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ValueError(f"{name}: expected one of {allowed}, got {value!r}")
+    return value
+
+
+def _positive_definite(name: str, matrix: np.ndarray, size: int) -> np.ndarray:
+    matrix = np.atleast_2d(np.asarray(matrix, dtype=float))
+    if matrix.shape == (1, 1) and size > 1:
+        matrix = matrix[0, 0] * np.eye(size)
+    if matrix.shape != (size, size):
+        raise ValueError(f"{name}: expected a scalar or a ({size}, {size}) matrix, got shape {matrix.shape}")
+    if not np.allclose(matrix, matrix.T) or np.linalg.eigvalsh(0.5 * (matrix + matrix.T)).min() <= 0:
+        raise ValueError(f"{name}: expected a symmetric positive-definite matrix")
+    return matrix
+
+
+def _gain_matrix(name: str, value, size: int) -> np.ndarray | float:
+    """A scalar stays a scalar (cheaper per step); a matrix must be (size, size)."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        if not array > 0:
+            raise ValueError(f"{name}: expected a positive scalar or a ({size}, {size}) matrix, got {value}")
+        return float(array)
+    if array.shape != (size, size):
+        raise ValueError(f"{name}: expected a positive scalar or a ({size}, {size}) matrix, got shape {array.shape}")
+    return array
+
+
+class IRLActorCritic:
+    """Online IRL actor-critic for a control-affine system with unknown drift.
+
+    Parameters
+    ----------
+    basis : PolynomialBasis
+        phi(x) and its Jacobian (``controllers.basis``); its size K sets the weights.
+    input_matrix : ndarray, shape (n, m), or callable x -> ndarray (n, m)
+        G(x). A callable may return the same array each call (it is read, not kept).
+    state_cost : ndarray, shape (n, n), or callable x -> float
+        Q(x) of (19): a positive-definite matrix (Q(x) = x^T Q x) or a function.
+    input_cost : float or ndarray, shape (m, m)
+        R of (19), symmetric positive definite.
+    window : float
+        T [s], the integral-reinforcement interval of (23)-(29).
+    critic_gain : float
+        alpha1 of (29), >= 0 (0 freezes the critic).
+    actor_gain : float
+        alpha2 of (31), >= 0 (0 freezes the actor).
+    critic_weights : array_like, shape (K,)
+        W1(0).
+    actor_weights : array_like, shape (K,), optional
+        W2(0); default a copy of ``critic_weights``.
+    actor_law : {"pull_to_critic", "paper_31"}, default "pull_to_critic"
+        "pull_to_critic": W2' = -alpha2 F2 (W2 - W1), the form public implementations of
+        Vamvoudakis-Lewis 2010 use. "paper_31": (31) with the sizes made to fit, see Notes.
+    actor_metric : float or ndarray (K, K), default 1.0
+        F2 of (31).
+    actor_drive : float or ndarray (K, K), optional
+        F1 of (31), used by "paper_31" only; default equal to F2.
+    bellman_form : {"consistent", "printed"}, default "consistent"
+        Sign convention of the residual, see Notes.
+    probe : MultiSineProbe, optional
+        Probing signal added to the actor's input (persistence of excitation); its
+        ``stop_time`` switches it off. ``reset(seed)`` reseeds it.
+    probe_correction : bool, default True
+        Subtract int grad(phi) G (u_applied - u_actor) from sigma. False is the ablation: the
+        learner then treats the applied input as if it were its own policy's.
+    critic_integrator : {"exponential", "euler"}, default "exponential"
+        Exact step of (29) with sigma and rho held over the step, or forward Euler.
+
+    Attributes
+    ----------
+    critic_weights, actor_weights : ndarray, shape (K,)
+        W1 and W2, updated in place.
+    bellman_residual : float
+        e of the last step (0 until the first full window).
+    sigma : ndarray, shape (K,)
+        The regressor of the last update (corrected phi difference, see Notes).
+    actor_input : ndarray, shape (m,)
+        u_actor (30) at the last state.
+    probe_signal : ndarray, shape (m,)
+        The probe added to it at the last state (zeros without a probe).
+    time : float
+        Sum of the steps ``h`` since reset [s].
+    signal_sizes : dict of str to int
+        Names and lengths of the signals ``write_signals`` writes, in order.
+
+    Notes
+    -----
+    Printed vs consistent forms (equation numbers are the paper's):
+
+    * ``bellman_form``. (24) and (27) read int_t^{t+T} r + W^T phi(x(t)) - W^T phi(x(t+T)); with
+      the true value V(t) - V(t+T) = int r, so that residual is 2 int r, not 0, and (25)'s
+      reversed limits of p do not agree with (24). (29) integrates over the causal window
+      [t-T, t] with (25)'s Delta phi = phi(start) - phi(end) = -(phi(t) - phi(t-T)).
+      "consistent" uses v = sigma (phi(t) - phi(t-T), corrected), residual rho + W1^T sigma,
+      zero at the answer. "printed" uses v = -sigma as (25) and (29) print it: gradient
+      descent then drives W1 toward minus the value (a negative-definite "value").
+    * ``actor_law="paper_31"``: (31) is W2' = -alpha2 (F2 W2 - F1 Delta phi^T W1)
+      - alpha2/4 D1 W2 Delta phi^T W1 / (1 + Delta phi^T Delta phi)^2. With the paper's
+      F1 = 10 eye(9), F1 Delta phi^T W1 is a 9x9 matrix and cannot be added to F2 W2; the
+      product of that size that fits is F1 W1, used here (so F1 = F2 makes the first bracket
+      the pull-to-critic law). D1 is not defined in the paper: it is Vamvoudakis-Lewis 2010's
+      D1 = grad(phi) G R^-1 G^T grad(phi)^T at the current state. Delta phi is (25)'s sign,
+      -sigma, with which the printed -1/4 term has the sign of Vamvoudakis-Lewis 2010.
+    """
+
+    def __init__(self, basis: PolynomialBasis, input_matrix: MatrixOrFunction,
+                 state_cost: MatrixOrFunction, input_cost, window: float, critic_gain: float,
+                 actor_gain: float, critic_weights, actor_weights=None, *,
+                 actor_law: ActorLaw = "pull_to_critic", actor_metric=1.0, actor_drive=None,
+                 bellman_form: BellmanForm = "consistent", probe: MultiSineProbe | None = None,
+                 probe_correction: bool = True, critic_integrator: CriticIntegrator = "exponential"):
+        if not isinstance(basis, PolynomialBasis):
+            raise ValueError(f"basis: expected a controllers.basis basis, got {type(basis).__name__}")
+        self.basis = basis
+        n, k = basis.n_states, basis.n_terms
+        self.n_states, self.n_terms = n, k
+
+        if callable(input_matrix):
+            self._input_matrix_fn = input_matrix
+            g_sample = np.asarray(input_matrix(np.zeros(n)), dtype=float)
+            self._input_matrix = None
+        else:
+            self._input_matrix_fn = None
+            g_sample = self._input_matrix = np.array(input_matrix, dtype=float)
+        if g_sample.ndim != 2 or g_sample.shape[0] != n:
+            raise ValueError(f"input_matrix: expected shape ({n}, m), got {g_sample.shape}")
+        m = self.n_inputs = g_sample.shape[1]
+
+        if callable(state_cost):
+            self._state_cost_fn, self._state_cost_matrix = state_cost, None
+        else:
+            self._state_cost_fn = None
+            self._state_cost_matrix = _positive_definite("state_cost", state_cost, n)
+        self.input_cost = _positive_definite("input_cost", input_cost, m)
+        # u_actor = -1/2 R^-1 (G^T grad(phi)^T W2), eq (30): the constant factor once
+        self._neg_half_rinv = -0.5 * np.linalg.inv(self.input_cost)
+
+        if not window > 0:
+            raise ValueError(f"window: expected T > 0 [s], got {window}")
+        if not critic_gain >= 0:
+            raise ValueError(f"critic_gain: expected alpha1 >= 0, got {critic_gain}")
+        if not actor_gain >= 0:
+            raise ValueError(f"actor_gain: expected alpha2 >= 0, got {actor_gain}")
+        self.window, self.critic_gain, self.actor_gain = float(window), float(critic_gain), float(actor_gain)
+
+        self.actor_law = _choice("actor_law", actor_law, ACTOR_LAWS)
+        self.bellman_form = _choice("bellman_form", bellman_form, BELLMAN_FORMS)
+        self.critic_integrator = _choice("critic_integrator", critic_integrator, CRITIC_INTEGRATORS)
+        self.actor_metric = _gain_matrix("actor_metric", actor_metric, k)
+        self.actor_drive = _gain_matrix("actor_drive", actor_metric if actor_drive is None else actor_drive, k)
+        if probe is not None and (not isinstance(probe, MultiSineProbe) or probe.n_inputs != m):
+            raise ValueError(f"probe: expected a MultiSineProbe with n_inputs = {m}")
+        self.probe = probe
+        self.probe_correction = bool(probe_correction)
+
+        self._initial_critic = self._weights("critic_weights", critic_weights)
+        self._initial_actor = (self._initial_critic.copy() if actor_weights is None
+                               else self._weights("actor_weights", actor_weights))
+        self.critic_weights = self._initial_critic.copy()
+        self.actor_weights = self._initial_actor.copy()
+
+        # Per-step buffers: the update path allocates no arrays of its own.
+        # The current record row: [phi (K) | cumulative correction integral (K) | cumulative cost];
+        # its time is kept beside it in a plain list (cheaper to scan than array elements)
+        self._current = np.zeros(2 * k + 1)
+        self._phi, self._cumulative = self._current[:k], self._current[k:2 * k + 1]
+        self._correction = self._current[k:2 * k]
+        self._grad = np.zeros((k, n))
+        self._grad_t = self._grad.T
+        # (grad(phi) G)^T at the previous and the current state, as two halves of one block so that
+        # the step's correction integral is one product; ``_half`` is the current one
+        self._grad_g_t_pair = np.zeros((2 * m, k))
+        self._actor_input_pair = np.zeros((2, m))
+        self._deviation = np.zeros((2, m))
+        self._deviation_flat = self._deviation.reshape(-1)
+        self.probe_signal = np.zeros(m)
+        self._command = np.zeros(m)
+        self._m_buf, self._n_buf = np.empty(m), np.empty(n)
+        self._k_buf, self._k_buf2 = np.empty(k), np.empty(k)
+        self.sigma = np.zeros(k)
+        self._window_diff = np.empty(2 * k + 1)
+        self._diff_phi, self._diff_correction = self._window_diff[:k], self._window_diff[k:2 * k]
+        self._control_phi, self._control_grad = np.empty(k), np.zeros((k, n))
+        self._control_grad_g_t = np.empty((m, k))
+        self._control_out = np.empty(m)
+        self.signal_sizes = {"critic_weights": k, "actor_weights": k, "bellman_residual": 1,
+                             "actor_input": m, "probe_signal": m}
+        self.reset()
+
+    def _weights(self, name: str, value) -> np.ndarray:
+        weights = np.array(value, dtype=float).reshape(-1)
+        if weights.shape != (self.n_terms,) or not np.all(np.isfinite(weights)):
+            raise ValueError(f"{name}: expected {self.n_terms} finite weights, got shape {np.shape(value)}")
+        return weights
+
+    @property
+    def actor_input(self) -> np.ndarray:
+        """u_actor (30) at the last state given to ``update``, shape (m,) (a view)."""
+        return self._actor_input_pair[self._half]
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restore W1(0), W2(0), clear the record and the time.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Redraws the probe from this seed (without it the probe keeps its frequencies and phases).
+        """
+        self.critic_weights[:] = self._initial_critic
+        self.actor_weights[:] = self._initial_actor
+        if self.probe is not None and seed is not None:
+            self.probe.reset(seed)
+        self.time = 0.0
+        self.bellman_residual = 0.0
+        self.sigma.fill(0.0)
+        self.probe_signal.fill(0.0)
+        self._current.fill(0.0)
+        self._actor_input_pair.fill(0.0)
+        self._half = 0
+        self._started = False
+        self._cost_rate_prev = 0.0
+        # ring buffer of record rows; grown if a smaller step ever needs more rows per window
+        self._ring = np.empty((16, self._current.size))
+        self._ring_times = [0.0] * 16
+        self._head = 0      # next row to write
+        self._count = 0     # rows held, the oldest at (head - count) mod capacity
+
+    def _input_matrix_at(self, x: np.ndarray) -> np.ndarray:
+        return self._input_matrix if self._input_matrix_fn is None else self._input_matrix_fn(x)
+
+    def _actor(self, grad_g_t: np.ndarray, out: np.ndarray) -> np.ndarray:
+        # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2; keeps G^T grad(phi)^T W2 in _m_buf
+        np.dot(grad_g_t, self.actor_weights, out=self._m_buf)
+        return np.dot(self._neg_half_rinv, self._m_buf, out=out)
+
+    def _state_cost(self, x: np.ndarray) -> float:
+        if self._state_cost_fn is not None:
+            return float(self._state_cost_fn(x))
+        return float(np.dot(x, np.dot(self._state_cost_matrix, x, out=self._n_buf)))
+
+    def control(self, x: np.ndarray) -> np.ndarray:
+        """The actor's input (30) at ``x``, without probing; changes no state of the learner.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            An internal buffer, overwritten by the next call.
+        """
+        x = self._state(x)
+        self.basis.fill(x, self._control_phi, self._control_grad)
+        np.dot(self._input_matrix_at(x).T, self._control_grad.T, out=self._control_grad_g_t)
+        return self._actor(self._control_grad_g_t, self._control_out)
+
+    def value(self, x: np.ndarray) -> float:
+        """The critic's value estimate W1^T phi(x) (26)."""
+        self.basis.fill(self._state(x), self._control_phi, self._control_grad)
+        return float(self.critic_weights @ self._control_phi)
+
+    def _state(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n_states,):
+            raise ValueError(f"x: expected shape ({self.n_states},), got {x.shape}")
+        return x
+
+    def update(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:
+        """Learn from the step that just ended and return the input for the next one.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            The state now, at the end of the step.
+        u_applied : ndarray, shape (m,), or None
+            The input that was actually held over the step that just ended (after any saturation
+            by the caller). Ignored on the first call after ``reset``, which only starts the record.
+        h : float or None
+            Length of that step [s], > 0. Ignored on the first call after ``reset``.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            u_actor(x) + probe(t): what to apply over the next step. u_actor is evaluated with
+            the actor weights from before this step's learning update (the residual needs it
+            before the update). An internal buffer, overwritten by the next call.
+        """
+        x = self._state(x)
+        m = self.n_inputs
+        half = self._half = 1 - self._half if self._started else 0
+        grad_g_t = self._grad_g_t_pair[half * m:(half + 1) * m]
+        self.basis.fill(x, self._phi, self._grad)
+        np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
+        u_actor = self._actor(grad_g_t, self._actor_input_pair[half])
+        # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
+        cost_rate = self._state_cost(x) - 0.5 * float(np.dot(u_actor, self._m_buf))
+        if self._started:
+            if h is None or not h > 0:
+                raise ValueError(f"h: expected a step > 0 [s], got {h}")
+            u_applied = np.asarray(u_applied, dtype=float)
+            if u_applied.shape != (m,):
+                raise ValueError(f"u_applied: expected shape ({m},), got {u_applied.shape}")
+            self.time += h
+            if self.probe_correction:
+                # trapezoid of grad(phi) G (u_applied - u_actor(x(t))) over the step, input held:
+                # both ends in one product of the (previous | current) block
+                np.subtract(self._actor_input_pair, u_applied, out=self._deviation)
+                self._deviation *= -0.5 * h
+                self._correction += np.dot(self._deviation_flat, self._grad_g_t_pair, out=self._k_buf)
+            self._cumulative[-1] += 0.5 * h * (self._cost_rate_prev + cost_rate)
+        start = self._record()
+        if start is not None:
+            self._learn(start, h, grad_g_t, u_actor)
+        self._started = True
+        self._cost_rate_prev = cost_rate
+        if self.probe is None:
+            self._command[:] = u_actor
+        else:
+            self.probe_signal[:] = self.probe(self.time)
+            np.add(u_actor, self.probe_signal, out=self._command)
+        return self._command
+
+    def _record(self) -> int | None:
+        """Append the current row to the ring; return the window start row (None if not yet full).
+
+        The window start is the latest recorded instant at least T before now; older rows are
+        dropped as the window slides, one step at a time.
+        """
+        capacity = len(self._ring_times)
+        if self._count == capacity:
+            oldest = (self._head - self._count) % capacity
+            self._ring = np.concatenate([np.roll(self._ring, -oldest, axis=0), np.empty_like(self._ring)])
+            self._ring_times = self._ring_times[oldest:] + self._ring_times[:oldest] + [0.0] * capacity
+            self._head, capacity = self._count, 2 * capacity
+        times = self._ring_times
+        self._ring[self._head] = self._current
+        times[self._head] = self.time
+        self._head = (self._head + 1) % capacity
+        self._count += 1
+        # tolerance against the round-off of summed steps, far below any step
+        horizon = self.time - self.window + 1e-9 * self.window
+        oldest = (self._head - self._count) % capacity
+        while self._count > 1 and times[(oldest + 1) % capacity] <= horizon:
+            oldest = (oldest + 1) % capacity
+            self._count -= 1
+        return oldest if times[oldest] <= horizon else None
+
+    def _learn(self, start: int, h: float, grad_g_t: np.ndarray, u_actor: np.ndarray) -> None:
+        np.subtract(self._current, self._ring[start], out=self._window_diff)
+        if self.probe_correction:
+            sigma = np.subtract(self._diff_phi, self._diff_correction, out=self.sigma)
+        else:
+            sigma = self.sigma
+            sigma[:] = self._diff_phi
+        rho = self._window_diff[-1]
+        # the critic's regressor v: sigma (consistent), or (25)'s phi(t-T) - phi(t) = -sigma (printed)
+        regressor = sigma if self.bellman_form == "consistent" else np.negative(sigma, out=self._k_buf2)
+        critic = self.critic_weights
+        s = float(np.dot(regressor, regressor))
+        residual = rho + float(np.dot(critic, regressor))
+        self.bellman_residual = residual
+        if s > 0.0 and self.critic_gain > 0.0:
+            normalised_gain = self.critic_gain / ((1.0 + s) * (1.0 + s))  # no OverflowError on divergence
+            if self.critic_integrator == "exponential":
+                # exact solution over the step of W1' = -a v (v^T W1 + rho) / (1+s)^2, v and rho held
+                step = residual * -math.expm1(-h * normalised_gain * s) / s
+            else:
+                step = h * normalised_gain * residual
+            critic -= np.multiply(regressor, step, out=self._k_buf)
+        if self.actor_gain > 0.0:
+            self._actor_step(h, s, grad_g_t, u_actor)
+
+    def _actor_step(self, h: float, s: float, grad_g_t: np.ndarray, u_actor: np.ndarray) -> None:
+        actor, critic, buf = self.actor_weights, self.critic_weights, self._k_buf
+        if self.actor_law == "pull_to_critic":
+            # W2' = -alpha2 F2 (W2 - W1)
+            np.subtract(actor, critic, out=buf)
+            self._apply_metric(self.actor_metric, buf)
+        else:
+            # (31): W2' = -alpha2 (F2 W2 - F1 W1) - alpha2/4 D1 W2 dphi^T W1 / (1 + s)^2 with (25)'s
+            # dphi = -sigma; D1 W2 = grad(phi) G R^-1 G^T grad(phi)^T W2 = -2 grad(phi) G u_actor
+            buf[:] = actor
+            self._apply_metric(self.actor_metric, buf)
+            drive = self._k_buf2
+            drive[:] = critic
+            self._apply_metric(self.actor_drive, drive)
+            buf -= drive
+            paper_dphi_w1 = -float(np.dot(self.sigma, critic))
+            np.dot(u_actor, grad_g_t, out=drive)
+            drive *= -0.5 * paper_dphi_w1 / ((1.0 + s) * (1.0 + s))
+            buf += drive
+        buf *= h * self.actor_gain
+        actor -= buf
+
+    def _apply_metric(self, metric, vector: np.ndarray) -> None:
+        if isinstance(metric, float):
+            vector *= metric
+        else:
+            vector[:] = metric @ vector
+
+    def write_signals(self, out: np.ndarray) -> None:
+        """Write the signals of ``signal_sizes``, concatenated in order, into ``out``."""
+        k, m = self.n_terms, self.n_inputs
+        out[:k] = self.critic_weights
+        out[k:2 * k] = self.actor_weights
+        out[2 * k] = self.bellman_residual
+        out[2 * k + 1:2 * k + 1 + m] = self.actor_input
+        out[2 * k + 1 + m:2 * k + 1 + 2 * m] = self.probe_signal

@@ -1,0 +1,91 @@
+"""Seeded probing signals that keep an online learner's regressor persistently exciting.
+
+Without excitation the integral Bellman residual (eqs 27-29) stops carrying information once the
+state settles and the critic stalls. A probe n(t) is added to the actor's input; the learner
+removes its effect from the residual (see ``controllers.irl``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class MultiSineProbe:
+    """Sum of sines with seeded frequencies and phases, one independent set per input channel.
+
+    n_c(t) = amplitude_c * sqrt(2 / n_tones) * sum_j sin(omega_cj t + psi_cj)   for t < stop_time,
+    n_c(t) = 0                                                                   afterwards.
+
+    With distinct frequencies each channel has RMS ``amplitude_c``. The band is cut into
+    ``n_tones`` bins of equal log-width; each channel draws one frequency log-uniformly in each
+    bin and each tone's phase uniformly in [0, 2 pi), all from ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    n_inputs : int
+        Number of input channels m.
+    amplitude : float or array_like, shape (n_inputs,)
+        RMS of each channel while on.
+    n_tones : int, default 12
+        Tones per channel.
+    frequency_band : (float, float), default (0.1, 10.0)
+        Lowest and highest angular frequency [rad/s].
+    stop_time : float, default inf
+        Time [s] from which the probe is zero.
+    seed : int, default 0
+        Seed of the frequencies and phases; ``reset`` draws them again.
+
+    Attributes
+    ----------
+    frequencies, phases : ndarray, shape (n_inputs, n_tones)
+    signal : ndarray, shape (n_inputs,)
+        The last value returned (a view, overwritten by the next call).
+    """
+
+    def __init__(self, n_inputs: int, amplitude, n_tones: int = 12,
+                 frequency_band: tuple[float, float] = (0.1, 10.0), stop_time: float = math.inf,
+                 seed: int = 0):
+        if int(n_inputs) != n_inputs or n_inputs < 1:
+            raise ValueError(f"n_inputs: expected an integer >= 1, got {n_inputs}")
+        if int(n_tones) != n_tones or n_tones < 1:
+            raise ValueError(f"n_tones: expected an integer >= 1, got {n_tones}")
+        low, high = (float(v) for v in frequency_band)
+        if not 0.0 < low <= high:
+            raise ValueError(f"frequency_band: expected 0 < low <= high [rad/s], got {frequency_band}")
+        amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (int(n_inputs),)).copy()
+        if np.any(amplitude < 0) or not np.all(np.isfinite(amplitude)):
+            raise ValueError(f"amplitude: expected finite values >= 0, got {amplitude}")
+        if not stop_time >= 0.0:
+            raise ValueError(f"stop_time: expected >= 0 [s], got {stop_time}")
+        self.n_inputs, self.n_tones = int(n_inputs), int(n_tones)
+        self.frequency_band = (low, high)
+        self.stop_time = float(stop_time)
+        self._scaled_amplitude = amplitude * math.sqrt(2.0 / self.n_tones)
+        self.signal = np.zeros(self.n_inputs)
+        self._angles = np.empty((self.n_inputs, self.n_tones))
+        self.reset(seed)
+
+    def reset(self, seed: int) -> None:
+        """Draw the frequencies and phases from ``seed``."""
+        rng = np.random.default_rng(seed)
+        # stratified: one tone drawn log-uniformly in each of n_tones equal log-width bins, so that
+        # no seed leaves a part of the band empty
+        edges = np.linspace(*np.log(self.frequency_band), self.n_tones + 1)
+        self.frequencies = np.exp(rng.uniform(edges[:-1], edges[1:], (self.n_inputs, self.n_tones)))
+        self.phases = rng.uniform(0.0, 2.0 * np.pi, (self.n_inputs, self.n_tones))
+        self.signal.fill(0.0)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """The probe at time ``t`` [s], shape (n_inputs,), written into ``signal``."""
+        if t >= self.stop_time:
+            self.signal.fill(0.0)
+            return self.signal
+        angles = self._angles
+        np.multiply(self.frequencies, t, out=angles)
+        angles += self.phases
+        np.sin(angles, out=angles)
+        np.sum(angles, axis=1, out=self.signal)
+        self.signal *= self._scaled_amplitude
+        return self.signal
