@@ -73,8 +73,7 @@ def main() -> None:
     def closed_loop(name: str):
         def run() -> None:
             results[name] = simulate(build.plant(scenario, name), build.controller(scenario), build.trajectory(scenario),
-                                     scenario.initial_pose, args.seconds, seed=scenario.seed,
-                                     disturbance=build.disturbance(scenario))
+                                     scenario.initial_pose, args.seconds, seed=scenario.seed)
         return run
 
     cases = [

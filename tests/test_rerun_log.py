@@ -36,7 +36,8 @@ def make_result(plant, seed, status=COMPLETED, cause="", duration=DURATION, norm
         return rng.standard_normal((n, 2))
 
     return Result(
-        plant=plant, controller="irl_do", dt=DT, control_period=1, tracking_offset=0.2, time=t, states=states,
+        plant=plant, controller="irl_do", dt=DT, control_period=1, tracking_offset=0.2, torque_limit=10.0, time=t,
+        states=states,
         inputs=pair(), commanded=pair(), velocity=rng.standard_normal((n, 3)), reference=reference,
         reference_acceleration=pair(), slip_longitudinal=pair(), slip_lateral=rng.standard_normal(n),
         normal_force=pair() + 44.0 if normal_force else np.full((n, 2), np.nan),

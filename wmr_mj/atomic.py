@@ -8,28 +8,52 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
+# mkstemp creates files 0600; outputs get what an ordinary open() would give. Read once: setting
+# the umask to read it is process-wide and would race with other threads later.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+@contextlib.contextmanager
+def atomic_paths(*targets: str | Path) -> Iterator[list[Path]]:
+    """Yield temporary paths beside ``targets``; when the body succeeds, rename each onto its target.
+
+    The renames happen together after the body, so files written together (a recording and its
+    summary) are replaced together. If the body raises, the temporary files are removed and the
+    targets are left as they were. Each file is fsynced before its rename and its folder after.
+    """
+    temps: list[Path] = []
+    try:
+        for target in map(Path, targets):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+            os.close(fd)
+            os.chmod(name, 0o666 & ~_UMASK)
+            temps.append(Path(name))
+        yield temps
+        for tmp, target in zip(temps, map(Path, targets)):
+            with open(tmp, "rb+") as handle:
+                os.fsync(handle.fileno())
+            os.replace(tmp, target)
+            _fsync_folder(target.parent)
+    finally:
+        for tmp in temps:
+            tmp.unlink(missing_ok=True)
+
 
 @contextlib.contextmanager
 def atomic_path(target: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; on success rename it onto ``target``.
-
-    If the body raises, the temporary file is removed and ``target`` (if it existed) is left as it
-    was. The folder of ``target`` is created if needed.
-    """
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    # mkstemp creates 0600; give the file the permissions an ordinary open() would.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    try:
+    """``atomic_paths`` for one file."""
+    with atomic_paths(target) as (tmp,):
         yield tmp
-        os.replace(tmp, target)
+
+
+def _fsync_folder(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
     finally:
-        tmp.unlink(missing_ok=True)
+        os.close(fd)
 
 
 def write_text(target: str | Path, text: str) -> Path:

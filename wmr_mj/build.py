@@ -10,10 +10,12 @@ import numpy as np
 from controllers.interface import Controller
 from controllers.tracking import NominalModel
 from wmr_mj import catalogs
-from wmr_mj.params import wheel_dynamics
+from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import Plant
 from wmr_mj.result import Result
-from wmr_mj.scenario import Scenario
+from wmr_mj.schema import Problems, locate_error
+from wmr_mj.scenario import Scenario, ScenarioError
+from wmr_mj.terrain import Terrain
 from wmr_mj.slip import NoSlip, ReplayedSlip, SlipSource
 from wmr_mj.trajectories import Trajectory
 
@@ -72,3 +74,37 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
                              torque_limit=scenario.torque_limit, input_disturbance=disturbance(scenario),
                              slip=slip_source(scenario, mujoco_result), slope=scenario.terrain.slope)
     raise ValueError(f"plant {name!r}: expected mujoco or analytic")
+
+
+def checked(scenario: Scenario, source: str) -> Scenario:
+    """``scenario`` if its plants and controller can be built from it; else ScenarioError, one line per problem.
+
+    The schema checks each field alone; the plants and the controller check what depends on
+    several (a time step against MuJoCo's contact time constant, Table 1 values against the
+    model's support polygon, controller gains against the nominal model). They are built here
+    once so that such a problem is bad input (exit 2), not a crash in the middle of a run.
+    """
+    problems: Problems = []
+    for name in scenario.plants:
+        try:
+            plant(scenario, name, mujoco_result=None)
+        except ValueError as err:
+            if scenario.slip.type == "replay" and name == "analytic":
+                continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
+            problems.append(_locate(err, f"plants ({name})"))
+    try:
+        controller(scenario)
+    except ValueError as err:
+        problems.append(locate_error(type(scenario.controller.params), err, "controller"))
+    if problems:
+        raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
+    return scenario
+
+
+def _locate(err: ValueError, fallback: str) -> tuple[str, str]:
+    """The scenario field a plant's ValueError is about (its message starts with the argument name)."""
+    for cls, prefix in ((Scenario, ""), (RobotParams, "robot.table1"), (Terrain, "terrain")):
+        path, message = locate_error(cls, err, prefix)
+        if path != (prefix or "(top level)"):
+            return path, message
+    return fallback, str(err)

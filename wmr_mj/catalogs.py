@@ -1,4 +1,4 @@
-"""The catalogs that scenario sections choose from by their ``type`` key, and cross-section checks."""
+"""The catalogs that scenario sections choose from by their ``type`` key, and checks across sections."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from controllers.interface import Controller
 from controllers.kanayama import KanayamaController
 from controllers.tracking import NominalModel
 from wmr_mj.disturbances import DISTURBANCES
-from wmr_mj.schema import Catalog, Problems, locate_error, signature_dataclass
+from wmr_mj.schema import Catalog, Problems, signature_dataclass
 from wmr_mj.slip import NoSlip, PrescribedSlip
 from wmr_mj.trajectories import TRAJECTORIES
 
@@ -66,11 +66,4 @@ def cross_check(scenario: Any) -> Problems:
     if scenario.slip.type != "none" and "analytic" not in scenario.plants:
         problems.append(("slip.type", f"{scenario.slip.type} slip drives the analytic plant only "
                                       "(expected plants to include analytic, or slip: none)"))
-    # The controller's constructor checks the ranges of its own settings: try it on the nominal model.
-    from wmr_mj.build import controller
-
-    try:
-        controller(scenario)
-    except ValueError as err:
-        problems.append(locate_error(type(scenario.controller.params), err, "controller"))
     return problems

@@ -51,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--summary", type=Path, help="summary JSON to write (default: beside the recording)")
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
-                     help="override a scenario field, e.g. --set controller.lookahead=0.3 (repeatable)")
+                     help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
 
     check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
     check.add_argument("scenarios", nargs="+", help="scenario files or shipped names")
@@ -81,6 +81,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "audit":
             from wmr_mj import audit
 
+            if args.model and not Path(args.model).is_file():
+                print(f"{args.model}: (file): not found (expected an MJCF scene file)", file=sys.stderr)
+                return EXIT_BAD_INPUT
             return audit.main(["--model", args.model] if args.model else [])
         if args.command == "run":
             return _run(args)
@@ -114,6 +117,14 @@ def _overrides(items: list[str]) -> dict:
     return pairs
 
 
+def _load(name: str, overrides: dict):
+    """Load a scenario and check that its plants and controller can be built (else ScenarioError)."""
+    from wmr_mj.build import checked
+    from wmr_mj.scenario import load, resolve_path
+
+    return checked(load(name, overrides), str(resolve_path(name)))
+
+
 def _list() -> int:
     from wmr_mj.resources import scenario_dir
     from wmr_mj.scenario import ScenarioError, load
@@ -141,15 +152,20 @@ def _execute(scenario, plants, out, summary_path, write_rrd: bool):
 
 
 def _run(args) -> int:
-    from wmr_mj.scenario import load
+    from wmr_mj.scenario import ScenarioError
 
-    scenario = load(args.scenario, _overrides(args.overrides))
+    scenario = _load(args.scenario, _overrides(args.overrides))
+    missing = [p for p in args.plant or () if p not in scenario.plants]
+    if missing:
+        raise ScenarioError([f"--plant {p}: not among the scenario's plants ({', '.join(scenario.plants)})"
+                             for p in missing])
     out = args.out or Path("out") / f"{scenario.name}.rrd"
     summary = args.summary or out.with_suffix(".json")
     outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
     _print_metrics(outcome)
     simulated = sum(r.end_time for r in outcome.results.values())
-    print(f"wall time {wall:.1f} s for {simulated:.1f} s simulated ({wall / max(simulated, 1e-9):.2f} s per simulated s)")
+    pace = f" ({wall / simulated:.3f} s per simulated s)" if simulated > 0 else ""
+    print(f"wall time {wall:.1f} s for {simulated:.1f} s simulated{pace}")
     for path in written:
         print(f"wrote {path}")
     if not args.no_rrd:
@@ -180,13 +196,13 @@ def _print_metrics(outcome) -> None:
 
 
 def _check(args) -> int:
-    from wmr_mj.scenario import ScenarioError, load
+    from wmr_mj.scenario import ScenarioError
 
     overrides = _overrides(args.overrides)
     scenarios, problems = [], []
     for name in args.scenarios:
         try:
-            scenarios.append(load(name, overrides))
+            scenarios.append(_load(name, overrides))
         except ScenarioError as err:
             problems.extend(err.lines)
     if problems:

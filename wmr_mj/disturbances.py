@@ -1,7 +1,9 @@
 """Input disturbances tau_d(t) of eq (4), a catalog of callables returning (right, left) [N m].
 
 Each disturbance returns the same preallocated array from every call (a plant calls it once per
-physics step); copy the value to keep it.
+physics step); copy the value to keep it. The buffers take no part in equality, so two
+disturbances with the same parameters compare equal, and ``dataclasses.replace`` gives a copy
+with buffers of its own.
 """
 
 from __future__ import annotations
@@ -14,17 +16,21 @@ import numpy as np
 from wmr_mj.schema import check_fields
 
 
-@dataclass
+def _buffer() -> np.ndarray:
+    return field(default_factory=lambda: np.zeros(2), init=False, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
 class NoDisturbance:
     """tau_d = 0."""
 
-    _out: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+    _out: np.ndarray = _buffer()
 
     def __call__(self, t: float) -> np.ndarray:
         return self._out
 
 
-@dataclass
+@dataclass(frozen=True)
 class ConstantDisturbance:
     """A constant input disturbance.
 
@@ -34,16 +40,16 @@ class ConstantDisturbance:
     """
 
     value: tuple[float, float] = (1.0, 1.0)
-    _out: np.ndarray = field(init=False, repr=False)
+    _out: np.ndarray = _buffer()
 
     def __post_init__(self) -> None:
-        self._out = np.array(self.value, dtype=float)
+        self._out[:] = self.value
 
     def __call__(self, t: float) -> np.ndarray:
         return self._out
 
 
-@dataclass
+@dataclass(frozen=True)
 class PaperSinusoid:
     """Section 4.1: d = [bias + amplitude sin(w t); bias + amplitude cos(w t)].
 
@@ -57,7 +63,7 @@ class PaperSinusoid:
     bias: float = 1.0
     amplitude: float = 1.0
     frequency: float = 0.2
-    _out: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+    _out: np.ndarray = _buffer()
 
     def __call__(self, t: float) -> np.ndarray:
         wt = self.frequency * t
@@ -66,7 +72,7 @@ class PaperSinusoid:
         return self._out
 
 
-@dataclass
+@dataclass(frozen=True)
 class StepDisturbance:
     """A step: zero, then a constant from a start time on (a load change or a push).
 
@@ -78,17 +84,17 @@ class StepDisturbance:
 
     value: tuple[float, float] = (1.0, 1.0)
     start: float = 5.0
-    _on: np.ndarray = field(init=False, repr=False)
-    _off: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+    _on: np.ndarray = _buffer()
+    _off: np.ndarray = _buffer()
 
     def __post_init__(self) -> None:
-        self._on = np.array(self.value, dtype=float)
+        self._on[:] = self.value
 
     def __call__(self, t: float) -> np.ndarray:
         return self._on if t >= self.start else self._off
 
 
-@dataclass
+@dataclass(frozen=True)
 class SeededNoise:
     """Band-limited noise: an Ornstein-Uhlenbeck process per wheel, drawn once from ``seed``.
 
@@ -100,7 +106,7 @@ class SeededNoise:
     std : standard deviation [N m].
     correlation_time : [s].
     duration : length of the drawn series [s] (in a scenario: its duration).
-    seed : of the draw (in a scenario: its seed).
+    seed : of the draw, >= 0 (in a scenario: its seed).
     grid_step : spacing of the drawn samples [s].
     """
 
@@ -109,8 +115,8 @@ class SeededNoise:
     duration: float = 60.0
     seed: int = 0
     grid_step: float = 0.01
-    _grid: np.ndarray = field(init=False, repr=False)
-    _out: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
+    _grid: np.ndarray = field(default=None, init=False, repr=False, compare=False)
+    _out: np.ndarray = _buffer()
 
     def __post_init__(self) -> None:
         check_fields([
@@ -118,6 +124,7 @@ class SeededNoise:
             ("correlation_time", self.correlation_time > 0, f"got {self.correlation_time} (expected > 0 s)"),
             ("grid_step", self.grid_step > 0, f"got {self.grid_step} (expected > 0 s)"),
             ("duration", self.duration >= 0, f"got {self.duration} (expected >= 0 s)"),
+            ("seed", self.seed >= 0, f"got {self.seed} (expected a whole number >= 0)"),
         ])
         rng = np.random.default_rng(self.seed)
         n = int(math.ceil(self.duration / self.grid_step)) + 2
@@ -128,7 +135,7 @@ class SeededNoise:
         shocks = kick * rng.standard_normal((n - 1, 2))
         for k in range(1, n):
             grid[k] = decay * grid[k - 1] + shocks[k - 1]
-        self._grid = grid
+        object.__setattr__(self, "_grid", grid)
 
     def __call__(self, t: float) -> np.ndarray:
         position = min(max(t, 0.0) / self.grid_step, self._grid.shape[0] - 1.000001)

@@ -53,13 +53,12 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
             duration=scenario.duration,
             control_period=scenario.control_period,
             seed=scenario.seed,
-            disturbance=build.disturbance(scenario),
             limits=scenario.limits,
             progress=progress_factory(name) if progress_factory else None,
         )
         results[name] = result
         if result.status == "interrupted":
             break
-    measured = {name: metrics.compute(r, scenario.expect.after, scenario.torque_limit) for name, r in results.items()}
+    measured = {name: metrics.compute(r, scenario.expect.after) for name, r in results.items()}
     checks = {name: metrics.check(m, scenario.expect) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks)

@@ -17,14 +17,18 @@ class Metrics:
     ----------
     status, cause, end_time : how the run ended.
     after : start of the evaluation window [s].
-    rms_error, max_error : position error of the tracked point over [after, end] [m] (NaN if the
+    rms_error, max_error : position error of the tracked point P over [after, end] [m] (NaN if the
         run ended before ``after``).
-    final_error : position error at the last row [m].
+    rms_error_axle : the same RMS for M itself (equal to ``rms_error`` when L = 0), so that
+        controllers tracking different points compare on one point too.
+    final_error : position error of P at the last row [m].
     max_torque : largest |applied torque| over the run [N m].
-    saturated_fraction : fraction of steps with a commanded torque beyond the limit.
-    cost : accumulated cost of eq (19), integral of zeta^T Q zeta + tau^T R tau (Q = I, R = I as in
-        section 4.1) over [after, end] (NaN without a zeta signal).
+    saturated_fraction : fraction of steps with an applied torque at the limit.
+    cost : accumulated cost of eq (19) over [after, end]: the sum over steps of
+        (zeta^T Q zeta + tau^T R tau) dt with Q = I, R = I (section 4.1) and tau the applied torque
+        held over the step (NaN without a zeta signal).
     max_slip : largest |longitudinal slip velocity| of either wheel over [after, end] [m/s].
+    min_normal_force : smallest wheel normal force over [after, end] [N] (NaN where not modelled).
     """
 
     status: str
@@ -33,43 +37,57 @@ class Metrics:
     after: float
     rms_error: float
     max_error: float
+    rms_error_axle: float
     final_error: float
     max_torque: float
     saturated_fraction: float
     cost: float
     max_slip: float
+    min_normal_force: float
 
     def to_dict(self) -> dict:
         """Plain-data form (NaN kept as float NaN; JSON writers turn it into null)."""
         return asdict(self)
 
 
-def compute(result: Result, after: float = 0.0, torque_limit: float = np.inf) -> Metrics:
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
+
+
+def _nanmax(x: np.ndarray) -> float:
+    finite = x[np.isfinite(x)]
+    return float(np.max(finite)) if finite.size else float("nan")
+
+
+def compute(result: Result, after: float = 0.0) -> Metrics:
     """Metrics of ``result`` over the window starting at ``after`` [s]."""
     window = result.time >= after - 0.5 * result.dt
     error = result.position_error
+    axle_error = np.linalg.norm(result.reference[:, :2] - result.states[:, :2], axis=1)
     tail = error[window]
-    nan = float("nan")
-    rms = float(np.sqrt(np.mean(tail**2))) if tail.size else nan
-    peak = float(np.max(tail)) if tail.size else nan
+    steps = window.copy()
+    steps[-1] = False  # the last row starts no step
     zeta = result.signals.get("zeta")
-    cost = nan
-    if zeta is not None and window.any():
-        integrand = np.sum(zeta[window] ** 2, axis=1) + np.sum(result.inputs[window] ** 2, axis=1)
+    cost = float("nan")
+    if zeta is not None and steps.any():
+        integrand = np.sum(zeta[steps] ** 2, axis=1) + np.sum(result.inputs[steps] ** 2, axis=1)
         cost = float(np.sum(integrand) * result.dt)
-    slip = np.abs(result.slip_longitudinal[window])
+    applied = np.abs(result.inputs[:-1])
+    at_limit = np.any(applied >= result.torque_limit * (1.0 - 1e-12), axis=1)
     return Metrics(
         status=result.status,
         cause=result.cause,
         end_time=float(result.end_time),
         after=float(after),
-        rms_error=rms,
-        max_error=peak,
+        rms_error=_rms(tail),
+        max_error=float(np.max(tail)) if tail.size else float("nan"),
+        rms_error_axle=_rms(axle_error[window]),
         final_error=float(error[-1]),
-        max_torque=float(np.max(np.abs(result.inputs))),
-        saturated_fraction=float(np.mean(np.any(np.abs(result.commanded) > torque_limit, axis=1))),
+        max_torque=_nanmax(np.abs(result.inputs)),
+        saturated_fraction=float(np.mean(at_limit)) if at_limit.size else 0.0,
         cost=cost,
-        max_slip=float(np.max(slip)) if slip.size else nan,
+        max_slip=_nanmax(np.abs(result.slip_longitudinal[window])),
+        min_normal_force=-_nanmax(-result.normal_force[window]),
     )
 
 

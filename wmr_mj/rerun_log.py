@@ -127,7 +127,7 @@ def write_recording(
 ) -> Path:
     """Write ``results`` (one per plant) to a single ``.rrd`` with an embedded blueprint.
 
-    The file is written to a temporary name in the same directory (``wmr_mj.atomic``), fsync'ed
+    The file is written to a temporary name in the same directory (``wmr_mj.atomic``), fsynced
     and renamed when complete, so a failure (or Ctrl-C) leaves ``path`` as it was and no temporary
     file behind. No viewer is spawned; open the file with ``rerun FILE.rrd``.
 
@@ -161,6 +161,24 @@ def write_recording(
         If Rerun logging is switched off (environment variable ``RERUN=off``).
     """
     path = Path(path)
+    with atomic_path(path) as partial:
+        save_recording(partial, results, params, application_id, recording_name or path.stem, pose_rate,
+                       series_stride, terrain)
+    return path
+
+
+def save_recording(
+    path: str | os.PathLike,
+    results: Sequence[Result],
+    params: RobotParams = RobotParams(),
+    application_id: str = "wmr-mj",
+    recording_name: str | None = None,
+    pose_rate: float = DEFAULT_POSE_RATE,
+    series_stride: int = 1,
+    terrain: Terrain | None = None,
+) -> None:
+    """``write_recording`` without the atomic rename: write straight to ``path`` (a temporary file of the caller's)."""
+    path = Path(path)
     results = list(results)
     _check_arguments(results, pose_rate, series_stride)
     if terrain is not None and not isinstance(terrain, Terrain):
@@ -174,30 +192,26 @@ def write_recording(
     # Only sim_time: the wall-clock and tick timelines would make files differ between runs.
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
-    with atomic_path(path) as partial:
-        try:
-            rec.save(partial, default_blueprint=blueprint)
-            rec.send_recording_name(recording_name or path.stem)
-            rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    try:
+        rec.save(path, default_blueprint=blueprint)
+        rec.send_recording_name(recording_name or path.stem)
+        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        if terrain is not None:
+            _log_terrain(rec, terrain)
+        for index, result in enumerate(results):
+            colour = _PLANT_COLOURS[index % len(_PLANT_COLOURS)]
+            pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
+            _log_run_info(rec, result)
+            _log_robot(rec, result, params, pose_rows, colour)
+            _log_top_view(rec, result, pose_rows, colour)
             if terrain is not None:
-                _log_terrain(rec, terrain)
-            for index, result in enumerate(results):
-                colour = _PLANT_COLOURS[index % len(_PLANT_COLOURS)]
-                pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
-                _log_run_info(rec, result)
-                _log_robot(rec, result, params, pose_rows, colour)
-                _log_top_view(rec, result, pose_rows, colour)
-                if terrain is not None:
-                    _log_terrain_top_view(rec, result.plant, terrain)
-                _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
-                _log_status(rec, result)
-            rec.flush()
-        finally:
-            # Close the file before atomic_path renames it (or removes it after a failure).
-            rec.disconnect()
-        with open(partial, "rb") as written:
-            os.fsync(written.fileno())
-    return path
+                _log_terrain_top_view(rec, result.plant, terrain)
+            _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
+            _log_status(rec, result)
+        rec.flush()
+    finally:
+        # Close the file before the caller renames it (or removes it after a failure).
+        rec.disconnect()
 
 
 def read_series(

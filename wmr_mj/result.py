@@ -6,9 +6,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-STATE_NAMES = ("x", "y", "theta", "phi_right", "phi_left", "phi_dot_right", "phi_dot_left")
-INPUT_NAMES = ("tau_right", "tau_left")
-
 COMPLETED = "completed"
 DIVERGED = "diverged"
 INTERRUPTED = "interrupted"
@@ -18,14 +15,17 @@ INTERRUPTED = "interrupted"
 class Result:
     """Time series of one run of one plant under one controller (python-control style).
 
-    Row k of every series is the instant ``time[k]``; ``inputs[k]`` and ``commanded[k]`` are the
-    torques held from ``time[k]`` to ``time[k+1]`` (the last row repeats the last torque).
+    Row k of every series is the instant ``time[k]``. The per-step series (``inputs``,
+    ``commanded``, ``normal_force``, ``wheel_contact``, ``disturbance``) describe the step from
+    ``time[k]`` to ``time[k+1]``; their last row is NaN (no step followed it), and so are the
+    controller's signals there (the controller is not called at the final instant).
 
     Attributes
     ----------
     plant, controller : names of the plant and controller.
     dt : physics step [s]; ``control_period`` : physics steps per controller call.
     tracking_offset : L of the controller's tracked point ahead of M [m].
+    torque_limit : the plant's symmetric wheel-torque saturation [N m].
     time : (N,) [s].
     states : (N, 7) x, y, theta, wheel angles, wheel rates (``STATE_NAMES``).
     inputs : (N, 2) torque actually applied after saturation [N m].
@@ -46,6 +46,7 @@ class Result:
     dt: float
     control_period: int
     tracking_offset: float
+    torque_limit: float
     time: np.ndarray
     states: np.ndarray
     inputs: np.ndarray
@@ -79,8 +80,3 @@ class Result:
     def position_error(self) -> np.ndarray:
         """(N,) distance from the tracked point to the target [m]."""
         return np.linalg.norm(self.reference[:, :2] - self.tracked_point, axis=1)
-
-    @property
-    def diverged(self) -> bool:
-        """Whether the run ended in a divergence."""
-        return self.status == DIVERGED

@@ -16,12 +16,16 @@ import numpy as np
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
 from wmr_mj.result import COMPLETED, DIVERGED, INTERRUPTED, Result
-from wmr_mj.trajectories import Trajectory
+from wmr_mj.schema import check_fields
+from wmr_mj.trajectories import Trajectory, sample_views
 
 # Column layout of the per-step record: the plant's observation buffer (plants.base.LAYOUT), then
 # these, then the controller's signals.
 _OBS = slice(0, SIZE)
-_RUNNER_COLUMNS = (("commanded", 2), ("reference", 4), ("reference_acceleration", 2), ("disturbance", 2))
+_RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
+# Observation entries that describe the step just taken: row k+1 holds what acted from t_k to t_k+1.
+_PER_STEP = ("applied_torque", "normal_force", "wheel_contact", "disturbance")
+MAX_STEPS = 2_000_000  # a record of ~100 columns: ~1.6 GB
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,22 @@ class DivergenceLimits:
     max_position_error: float = 20.0
     max_saturation_time: float = 5.0
 
+    def __post_init__(self) -> None:
+        check_fields([(name, getattr(self, name) > 0, f"got {getattr(self, name)} (expected > 0)")
+                      for name in ("max_position_error", "max_saturation_time")])
+
+
+def step_count(duration: float, dt: float) -> int:
+    """Number of physics steps in ``duration``; raises ValueError unless it is a whole multiple of ``dt``."""
+    if not (duration > 0 and dt > 0):
+        raise ValueError(f"duration = {duration!r}, dt = {dt!r}: expected positive numbers of seconds")
+    steps = round(duration / dt)
+    if abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration = {duration!r}: expected a whole multiple of dt = {dt!r} s")
+    if steps > MAX_STEPS:
+        raise ValueError(f"duration = {duration!r}: {steps} steps of {dt!r} s exceed the {MAX_STEPS} a run may record")
+    return int(steps)
+
 
 def simulate(
     plant: Plant,
@@ -46,7 +66,6 @@ def simulate(
     duration: float,
     control_period: int = 1,
     seed: int = 0,
-    disturbance: Callable[[float], np.ndarray] | None = None,
     limits: DivergenceLimits = DivergenceLimits(),
     progress: Callable[[float], None] | None = None,
 ) -> Result:
@@ -56,124 +75,145 @@ def simulate(
     ----------
     plant : a reset-able plant (MuJoCo or analytic).
     controller : the controller; it is ``reset(seed)`` before the run.
-    trajectory : the reference, sampled at every controller call.
+    trajectory : the reference, sampled at every step (and given to every controller call).
     initial_pose : (x, y, theta) of M at t = 0.
-    duration : simulated time [s].
+    duration : simulated time [s], a whole multiple of ``plant.dt``.
     control_period : physics steps per controller call (>= 1).
     seed : seed handed to the controller's reset.
-    disturbance : the plant's input disturbance, if any, only to record it beside the run.
-    limits : divergence criteria.
+    limits : divergence criteria: runaway position error of the tracked point, saturation of the
+        applied torque for longer than allowed, a non-finite state or command, a controller fault.
     progress : called with the completed fraction about a hundred times per run.
 
     Returns
     -------
     Result
-        Truncated at the last step reached; ``status`` says how the run ended. A Ctrl-C during the
+        Truncated at the last complete row; ``status`` says how the run ended. A Ctrl-C during the
         run ends it with status "interrupted" and keeps what was recorded.
     """
     if control_period < 1 or int(control_period) != control_period:
         raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
-    if not duration > 0:
-        raise ValueError(f"duration = {duration!r}: expected a positive number of seconds")
     dt = plant.dt
-    n_steps = int(round(duration / dt))
+    n_steps = step_count(duration, dt)
     slices = dict(LAYOUT)
-    start = SIZE
-    for name, width in _RUNNER_COLUMNS + tuple(controller.signal_sizes.items()):
-        slices[name] = slice(start, start + width)
-        start += width
-    record = np.full((n_steps + 1, start), np.nan)
-    signal_view = record[:, slices[_RUNNER_COLUMNS[-1][0]].stop:]
-    s_cmd, s_dist, s_acc = slices["commanded"], slices["disturbance"], slices["reference_acceleration"]
-    s_pos = slice(slices["reference"].start, slices["reference"].start + 2)
-    s_vel = slice(s_pos.stop, slices["reference"].stop)
+    width = SIZE
+    for name, size in _RUNNER_COLUMNS + tuple(controller.signal_sizes.items()):
+        slices[name] = slice(width, width + size)
+        width += size
+    record = np.full((n_steps + 1, width), np.nan)
+    signal_view = record[:, SIZE + sum(size for _, size in _RUNNER_COLUMNS):]
+    s_cmd, s_ref = slices["commanded"], slices["reference"]
+    reference_buffer = np.zeros(6)
+    reference = sample_views(reference_buffer)
+    sample_into = trajectory.sample_into
 
     controller.reset(seed)
     obs = plant.reset(np.asarray(initial_pose, dtype=float))
-    values, sensed, pose = obs.values, obs.sensed, obs.sensed.pose
+    values, sensed = obs.values, obs.sensed
+    applied = sensed.applied_torque
     tau = np.zeros(2)
     saturated_steps = 0
-    saturation_limit = int(math.ceil(limits.max_saturation_time / dt))
+    saturation_limit = int(math.ceil(limits.max_saturation_time / dt - 1e-9))
+    at_limit = plant.torque_limit * (1.0 - 1e-12)
     offset = controller.tracking_offset
-    torque_limit = plant.torque_limit
+    max_error = limits.max_position_error
     progress_every = max(1, n_steps // 100)
 
-    status, cause, last = COMPLETED, "", n_steps
-    k = 0
+    status, cause = COMPLETED, ""
+    complete = -1  # last row whose observation, reference and command are all written
     try:
         for k in range(n_steps + 1):
             t = k * dt
-            ref = trajectory.sample(t)
-            if k % control_period == 0:
-                tau = np.asarray(controller(t, sensed, ref), dtype=float)
             row = record[k]
             row[_OBS] = values
-            row[s_pos] = ref.position
-            row[s_vel] = ref.velocity
-            row[s_acc] = ref.acceleration
-            row[s_cmd] = tau
-            if disturbance is not None:
-                row[s_dist] = disturbance(t)
-            controller.write_signals(signal_view[k])
-
-            if controller.fault is not None:
-                status, cause, last = DIVERGED, controller.fault, k
-                break
-            ex = ref.position[0] - pose[0] - offset * math.cos(pose[2])
-            ey = ref.position[1] - pose[1] - offset * math.sin(pose[2])
+            sample_into(t, reference_buffer)
+            row[s_ref] = reference_buffer
+            x, y, theta = values[0], values[1], values[2]
+            ex = reference_buffer[0] - x - offset * math.cos(theta)
+            ey = reference_buffer[1] - y - offset * math.sin(theta)
             error = math.hypot(ex, ey)
-            if not (math.isfinite(error) and math.isfinite(tau[0]) and math.isfinite(tau[1])):
-                status, cause, last = DIVERGED, "non_finite", k
+            if not math.isfinite(error):
+                status, cause = DIVERGED, "non_finite"
+                complete = k
                 break
-            if error > limits.max_position_error:
-                status, cause, last = DIVERGED, "position_error", k
+            if error > max_error:
+                status, cause = DIVERGED, "position_error"
+                complete = k
                 break
             if k == n_steps:
+                complete = k
                 break
+            if k % control_period == 0:
+                tau = np.asarray(controller(t, sensed, reference), dtype=float)
+                controller.write_signals(signal_view[k])
+                if controller.fault is not None:
+                    status, cause = DIVERGED, controller.fault
+                    complete = k
+                    break
+            else:
+                signal_view[k] = signal_view[k - 1]
+            row[s_cmd] = tau
+            if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+                status, cause = DIVERGED, "non_finite"
+                complete = k
+                break
+            complete = k
             plant.step(tau)
-            if abs(tau[0]) > torque_limit or abs(tau[1]) > torque_limit:
+            if abs(applied[0]) >= at_limit or abs(applied[1]) >= at_limit:
                 saturated_steps += 1
                 if saturated_steps > saturation_limit:
-                    status, cause, last = DIVERGED, "saturation", k
+                    status, cause = DIVERGED, "saturation"
+                    record[k + 1, _OBS] = values
+                    sample_into(t + dt, reference_buffer)
+                    record[k + 1, s_ref] = reference_buffer
+                    complete = k + 1
                     break
             else:
                 saturated_steps = 0
             if progress is not None and k % progress_every == 0:
                 progress(k / n_steps)
     except KeyboardInterrupt:
-        status, cause, last = INTERRUPTED, "interrupted", max(0, k - 1)
+        status, cause = INTERRUPTED, "interrupted"
     if progress is not None:
         progress(1.0)
+    return _result(plant, controller, record, slices, max(complete, 0), control_period, status, cause)
 
+
+def _result(plant: Plant, controller: Controller, record: np.ndarray, slices: dict[str, slice], last: int,
+            control_period: int, status: str, cause: str) -> Result:
+    """Cut the record at row ``last`` and sort it into a ``Result``."""
     rows = record[: last + 1]
+    # The observation at t_k reports what acted over the step before; shift those entries so that
+    # row k describes the step from t_k to t_k+1 (NaN for the last row: no step followed it).
+    shifted = {}
+    for name in _PER_STEP:
+        column = np.full((last + 1, slices[name].stop - slices[name].start), np.nan)
+        column[:-1] = rows[1:, slices[name]]
+        shifted[name] = column
 
     def cols(name: str) -> np.ndarray:
         return rows[:, slices[name]].copy()
 
-    # Row k holds the observation at t_k, whose applied torque is that of the step before; the
-    # torque held over [t_k, t_k+1] is the next row's. The last row's is the saturated command.
-    applied = np.empty((last + 1, 2))
-    applied[:-1] = rows[1:, slices["applied_torque"]]
-    applied[-1] = np.clip(rows[-1, s_cmd], -torque_limit, torque_limit)
+    dt = plant.dt
     return Result(
         plant=plant.name,
         controller=controller.name,
         dt=dt,
         control_period=int(control_period),
-        tracking_offset=offset,
+        tracking_offset=controller.tracking_offset,
+        torque_limit=plant.torque_limit,
         time=np.arange(last + 1) * dt,
         states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
-        inputs=applied,
+        inputs=shifted["applied_torque"],
         commanded=cols("commanded"),
         velocity=cols("velocity"),
-        reference=cols("reference"),
-        reference_acceleration=cols("reference_acceleration"),
+        reference=rows[:, slices["reference"].start:slices["reference"].start + 4].copy(),
+        reference_acceleration=rows[:, slices["reference"].start + 4:slices["reference"].stop].copy(),
         slip_longitudinal=cols("slip_longitudinal"),
         slip_lateral=rows[:, slices["slip_lateral"].start].copy(),
-        normal_force=cols("normal_force"),
-        wheel_contact=cols("wheel_contact"),
-        disturbance=cols("disturbance") if disturbance is not None else np.zeros((last + 1, 2)),
-        signals={name: cols(name) for name, _ in controller.signal_sizes.items()},
+        normal_force=shifted["normal_force"],
+        wheel_contact=shifted["wheel_contact"],
+        disturbance=shifted["disturbance"],
+        signals={name: cols(name) for name in controller.signal_sizes},
         status=status,
         cause=cause,
         end_time=last * dt,

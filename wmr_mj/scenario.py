@@ -9,6 +9,7 @@ parameters. Every problem found is reported as one line ``FILE: field.path: what
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
@@ -20,7 +21,7 @@ from wmr_mj.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
-from wmr_mj.runner import DivergenceLimits
+from wmr_mj.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.schema import attribute_docs, build, check_fields, describe, public_fields, to_plain
 from wmr_mj.terrain import Terrain
 
@@ -136,8 +137,12 @@ class Scenario:
 
     def __post_init__(self) -> None:
         check_fields([
-            ("name", bool(self.name.strip()), "empty (expected a short identifier)"),
-            ("duration", self.duration > 0, f"got {self.duration} (expected > 0 s)"),
+            ("name", re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", self.name) is not None,
+             f"got {self.name!r} (expected letters, digits, '_', '-', '.'; it names the output files)"),
+            ("seed", self.seed >= 0, f"got {self.seed} (expected a whole number >= 0)"),
+            ("duration", self.duration > 0 and _whole_steps(self.duration, self.dt),
+             f"got {self.duration} (expected > 0 s, a whole multiple of dt = {self.dt} s, at most "
+             f"{MAX_STEPS} steps)"),
             ("dt", 0 < self.dt <= 0.01, f"got {self.dt} (expected 0 < dt <= 0.01 s)"),
             ("control_period", self.control_period >= 1, f"got {self.control_period} (expected a whole number >= 1)"),
             ("plants", bool(self.plants) and len(set(self.plants)) == len(self.plants),
@@ -150,6 +155,14 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain data (what a file with every default written out holds)."""
         return to_plain(self)
+
+
+def _whole_steps(duration: float, dt: float) -> bool:
+    try:
+        step_count(duration, dt)
+    except ValueError:
+        return False
+    return True
 
 
 def parse(data: Any, source: str = "<scenario>") -> Scenario:
@@ -204,12 +217,12 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "(file)"
         raise ScenarioError([f"{source}: {where}: not valid YAML ({getattr(err, 'problem', err)})"]) from None
-    if overrides:
-        if not isinstance(data, dict):
-            data = {}
-        for dotted, value in overrides.items():
-            _set_dotted(data, dotted, value)
-    if isinstance(data, dict) and "name" not in data:
+    if not isinstance(data, dict):
+        kind = "an empty file" if data is None else f"a {type(data).__name__}"
+        raise ScenarioError([f"{source}: (top level): got {kind} (expected a mapping of scenario fields)"])
+    for dotted, value in (overrides or {}).items():
+        _set_dotted(data, dotted, value)
+    if "name" not in data:
         data = {"name": path.stem, **data}
     return parse(data, source)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import re
 from dataclasses import dataclass, field
 import types
 import typing
@@ -191,13 +192,14 @@ def build(cls: type, data: Any, path: str, problems: Problems) -> Any:
 def locate_error(cls: type, err: ValueError, path: str) -> tuple[str, str]:
     """Attach a constructor's ValueError to the field its message starts with, if it names one.
 
-    Constructors in wmr-mj word their errors ``name = value: expected ...`` (optionally
-    ``Class.name = ...``); such a message is reported at ``path.name``.
+    Constructors in wmr-mj word their errors ``name = value: expected ...`` or ``name: expected ...``
+    (optionally prefixed, ``Class.name = ...``); such a message is reported at ``path.name``.
     """
     message = str(err)
-    head = message.split(" = ", 1)[0].strip().rsplit(".", 1)[-1]
-    if " = " in message and head in {f.name for f in public_fields(cls)}:
-        return (f"{path}.{head}" if path else head, message)
+    head = re.split(r" = |: ", message, maxsplit=1)[0]
+    name = re.split(r"[\s.:]+", head.strip())[-1]
+    if name in {f.name for f in public_fields(cls)}:
+        return (f"{path}.{name}" if path else name, message)
     return (path or "(top level)", message)
 
 
@@ -261,7 +263,7 @@ class Catalog:
             problems.append((path, f"got {value!r} (expected a mapping with a 'type' key)"))
             return None
         kind = value.get("type", self.default)
-        if kind not in self.entries:
+        if not isinstance(kind, str) or kind not in self.entries:
             problems.append((f"{path}.type", f"got {kind!r} (expected one of: {', '.join(self.entries)})"))
             return None
         entry = self.entries[kind]

@@ -15,7 +15,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from wmr_mj.atomic import write_text
+from wmr_mj.atomic import atomic_paths
 
 PACKAGES = ("wmr-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pyyaml")
 
@@ -70,14 +70,21 @@ def summary_dict(outcome) -> dict[str, Any]:
 
 
 def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> list[Path]:
-    """Write the Rerun recording and the summary JSON of ``outcome``; return the paths written."""
-    written = []
-    if rrd_path is not None:
-        from wmr_mj.rerun_log import write_recording
+    """Write the Rerun recording and the summary JSON of ``outcome``; return the paths written.
 
-        written.append(write_recording(rrd_path, list(outcome.results.values()), outcome.scenario.robot.table1,
-                                       recording_name=outcome.scenario.name, terrain=outcome.scenario.terrain))
-    if summary_path is not None:
-        text = json.dumps(summary_dict(outcome), indent=2, sort_keys=False, allow_nan=False) + "\n"
-        written.append(write_text(summary_path, text))
-    return written
+    Both are written to temporary files first and renamed together at the end, so an interruption
+    never leaves a new recording beside an old summary.
+    """
+    from wmr_mj.rerun_log import save_recording
+
+    targets = [p for p in (rrd_path, summary_path) if p is not None]
+    with atomic_paths(*targets) as temps:
+        partial = dict(zip(targets, temps))
+        if rrd_path is not None:
+            scenario = outcome.scenario
+            save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
+                           recording_name=scenario.name, terrain=scenario.terrain)
+        if summary_path is not None:
+            text = json.dumps(summary_dict(outcome), indent=2, allow_nan=False) + "\n"
+            partial[summary_path].write_text(text)
+    return [Path(p) for p in targets]

@@ -1,8 +1,9 @@
 """Reference trajectories of the target point T: the paper's curve (38) and a small catalog.
 
-Each trajectory is a frozen dataclass whose ``sample(t)`` returns a ``ReferenceSample`` with the
-position, velocity and acceleration of T in closed form (no numeric differentiation, no expression
-evaluation), and whose ``heading(t)`` is the direction of its velocity.
+Each trajectory is a frozen dataclass giving the position, velocity and acceleration of T in closed
+form (no numeric differentiation, no expression evaluation): ``sample(t)`` as a new
+``ReferenceSample``, ``sample_into(t, out)`` into a preallocated (6,) array (the runner's per-step
+path, with a ``ReferenceSample`` of views into it).
 """
 
 from __future__ import annotations
@@ -16,12 +17,29 @@ from controllers.interface import ReferenceSample
 from wmr_mj.schema import check_fields
 
 
-def _sample(x: float, y: float, vx: float, vy: float, ax: float, ay: float) -> ReferenceSample:
-    return ReferenceSample(np.array([x, y]), np.array([vx, vy]), np.array([ax, ay]))
+class _Sampled:
+    """``sample`` and ``sample_into`` from a trajectory's ``values(t)`` = (x, y, vx, vy, ax, ay)."""
+
+    def values(self, t: float) -> tuple[float, float, float, float, float, float]:
+        raise NotImplementedError
+
+    def sample(self, t: float) -> ReferenceSample:
+        """Position, velocity and acceleration of T at time ``t`` [s]."""
+        x, y, vx, vy, ax, ay = self.values(t)
+        return ReferenceSample(np.array([x, y]), np.array([vx, vy]), np.array([ax, ay]))
+
+    def sample_into(self, t: float, out: np.ndarray) -> None:
+        """Write (x, y, vx, vy, ax, ay) at time ``t`` into ``out``."""
+        out[:] = self.values(t)
+
+
+def sample_views(out: np.ndarray) -> ReferenceSample:
+    """A ``ReferenceSample`` whose arrays are views into the (6,) buffer that ``sample_into`` fills."""
+    return ReferenceSample(out[0:2], out[2:4], out[4:6])
 
 
 @dataclass(frozen=True)
-class PaperCurve:
+class PaperCurve(_Sampled):
     """Eq (38): x = speed * t, y = amplitude * sin(frequency * t) + slope * t + offset.
 
     The defaults are the paper's: x = t, y = sin(0.5 t) + 0.5 t + 1.
@@ -41,11 +59,11 @@ class PaperCurve:
     slope: float = 0.5
     offset: float = 1.0
 
-    def sample(self, t: float) -> ReferenceSample:
-        """Position, velocity and acceleration of T at time ``t`` [s]."""
+    def values(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """(x, y, vx, vy, ax, ay) of T at time ``t`` [s]."""
         w = self.frequency
         s, c = math.sin(w * t), math.cos(w * t)
-        return _sample(
+        return (
             self.speed * t, self.amplitude * s + self.slope * t + self.offset,
             self.speed, self.amplitude * w * c + self.slope,
             0.0, -self.amplitude * w * w * s,
@@ -53,7 +71,7 @@ class PaperCurve:
 
 
 @dataclass(frozen=True)
-class Line:
+class Line(_Sampled):
     """Straight line at constant speed.
 
     Attributes
@@ -67,14 +85,14 @@ class Line:
     heading: float = 0.0
     speed: float = 0.5
 
-    def sample(self, t: float) -> ReferenceSample:
-        """Position, velocity and acceleration of T at time ``t`` [s]."""
+    def values(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """(x, y, vx, vy, ax, ay) of T at time ``t`` [s]."""
         vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
-        return _sample(self.start[0] + vx * t, self.start[1] + vy * t, vx, vy, 0.0, 0.0)
+        return (self.start[0] + vx * t, self.start[1] + vy * t, vx, vy, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
-class Circle:
+class Circle(_Sampled):
     """Circle traversed at constant speed.
 
     Attributes
@@ -94,13 +112,13 @@ class Circle:
         check_fields([("radius", self.radius > 0, f"got {self.radius} (expected > 0 m)"),
                       ("speed", self.speed != 0, "got 0 (expected a non-zero speed in m/s)")])
 
-    def sample(self, t: float) -> ReferenceSample:
-        """Position, velocity and acceleration of T at time ``t`` [s]."""
+    def values(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """(x, y, vx, vy, ax, ay) of T at time ``t`` [s]."""
         w = self.speed / self.radius
         angle = self.phase + w * t
         c, s = math.cos(angle), math.sin(angle)
         rad = self.radius
-        return _sample(
+        return (
             self.center[0] + rad * c, self.center[1] + rad * s,
             -rad * w * s, rad * w * c,
             -rad * w * w * c, -rad * w * w * s,
@@ -108,7 +126,7 @@ class Circle:
 
 
 @dataclass(frozen=True)
-class FigureEight:
+class FigureEight(_Sampled):
     """Lemniscate of Gerono: x = A sin(w t), y = (B/2) sin(2 w t) about a centre.
 
     Attributes
@@ -128,13 +146,13 @@ class FigureEight:
         check_fields([(name, getattr(self, name) > 0, f"got {getattr(self, name)} (expected > 0)")
                       for name in ("half_length", "half_width", "period")])
 
-    def sample(self, t: float) -> ReferenceSample:
-        """Position, velocity and acceleration of T at time ``t`` [s]."""
+    def values(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """(x, y, vx, vy, ax, ay) of T at time ``t`` [s]."""
         w = 2.0 * math.pi / self.period
         a, h = self.half_length, self.half_width
         s1, c1 = math.sin(w * t), math.cos(w * t)
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
-        return _sample(
+        return (
             self.center[0] + a * s1, self.center[1] + h * s2,
             a * w * c1, 2 * h * w * c2,
             -a * w * w * s1, -4 * h * w * w * s2,
@@ -149,9 +167,3 @@ TRAJECTORIES: dict[str, type] = {
     "circle": Circle,
     "figure_eight": FigureEight,
 }
-
-
-def heading(trajectory: Trajectory, t: float) -> float:
-    """Direction of the reference velocity at ``t`` [rad] (e.g. to start a robot aligned with it)."""
-    v = trajectory.sample(t).velocity
-    return math.atan2(v[1], v[0])

@@ -168,6 +168,7 @@ class AnalyticPlant:
         self._steps = 0
         self._state = (x, y, theta, 0.0, 0.0, 0.0, 0.0)
         self._slip_now = self._slip.sample(0.0)
+        self._buffer[19:21] = 0.0
         self._publish(0.0, 0.0, 0.0)
         return self._observation
 
@@ -189,8 +190,11 @@ class AnalyticPlant:
         f_r, f_l = tau_r, tau_l
         if self._disturbance is not None:
             d = self._disturbance(t0)
-            f_r -= float(d[0])
-            f_l -= float(d[1])
+            d_r, d_l = float(d[0]), float(d[1])
+            f_r -= d_r
+            f_l -= d_l
+            self._buffer[19] = d_r
+            self._buffer[20] = d_l
         rates = self._rates
         slip0 = self._slip_now
         slip_mid = self._slip.sample(t0 + 0.5 * h)

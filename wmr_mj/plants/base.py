@@ -33,13 +33,14 @@ LAYOUT = {
     "slip_lateral": slice(14, 15),
     "normal_force": slice(15, 17),
     "wheel_contact": slice(17, 19),
+    "disturbance": slice(19, 21),
 }
-SIZE = 19
+SIZE = 21
 
 
 @dataclass
 class Sensed:
-    """Encoder and localisation signals (see ``controllers.signals.SensedSignals``)."""
+    """Encoder and localisation signals (see ``controllers.interface.SensedSignals``)."""
 
     time: float
     pose: np.ndarray
@@ -59,12 +60,17 @@ class Truth:
     slip_lateral : velocity of M along the axle (+y of the robot frame) [m/s].
     normal_force : (2,) right, left wheel normal force [N] (NaN where the plant does not model it).
     wheel_contact : (2,) right, left: 1.0 if the wheel touches the ground, else 0.0.
+    disturbance : (2,) right, left input disturbance tau_d of eq (4) that acted over the last step [N m].
+
+    Like ``Sensed.applied_torque``, normal force, contact and disturbance describe the step just
+    taken (MuJoCo solves the contact at the state the step starts from).
     """
 
     slip_longitudinal: np.ndarray
     lateral: np.ndarray = field(repr=False)  # (1,) view holding slip_lateral
     normal_force: np.ndarray
     wheel_contact: np.ndarray
+    disturbance: np.ndarray
 
     @property
     def slip_lateral(self) -> float:
@@ -87,7 +93,8 @@ class Observation:
         self.values = values
         v = {name: values[part] for name, part in LAYOUT.items()}
         self.sensed = Sensed(0.0, v["pose"], v["velocity"], v["wheel_angle"], v["wheel_rate"], v["applied_torque"])
-        self.truth = Truth(v["slip_longitudinal"], v["slip_lateral"], v["normal_force"], v["wheel_contact"])
+        self.truth = Truth(v["slip_longitudinal"], v["slip_lateral"], v["normal_force"], v["wheel_contact"],
+                           v["disturbance"])
 
     def copy(self) -> "Observation":
         """A deep copy that later steps do not change."""

@@ -250,6 +250,10 @@ class MujocoPlant:
         self._qvel = data.qvel
         self._ctrl = data.ctrl
         self._qfrc_applied = data.qfrc_applied
+        # MuJoCo answers a non-finite or huge acceleration by resetting the state (mjWARN_BADQACC):
+        # the robot would teleport with finite numbers. Counted here, reported as a NaN pose.
+        self._warning_counts = data.warning.number
+        self._bad_acceleration = int(mujoco.mjtWarning.mjWARN_BADQACC)
         self._contact_block = data.sensordata[adr[0] : adr[0] + 2 * CONTACT_SENSOR_SIZE]
         self._geom_friction = model.geom_friction
         self._step = mujoco.mj_step
@@ -271,6 +275,7 @@ class MujocoPlant:
         self._steps = 0
         self._theta = 0.0
         self._torque = (0.0, 0.0)
+        self._tau_d = (0.0, 0.0)
         self._ground = (0.0, 0.0, 0.0, 0.0)  # right x, y, left x, y of the wheels' ground points
         self._settled_height, self._settled_tilt = self._settle()
         self.reset(np.zeros(3))
@@ -325,6 +330,7 @@ class MujocoPlant:
         self._steps = 0
         self._theta = theta
         self._torque = (0.0, 0.0)
+        self._tau_d = (0.0, 0.0)
         self._observe()  # ground points of the initial state, for the friction rule
         if self._has_patches:
             self._update_friction()
@@ -349,14 +355,19 @@ class MujocoPlant:
         if self._disturbance is not None:
             # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d.
             tau_d = self._disturbance(self._steps * self.dt)
+            d_r, d_l = float(tau_d[0]), float(tau_d[1])
             qfrc = self._qfrc_applied
-            qfrc[_RIGHT_DOF] = -float(tau_d[0])
-            qfrc[_LEFT_DOF] = -float(tau_d[1])
+            qfrc[_RIGHT_DOF] = -d_r
+            qfrc[_LEFT_DOF] = -d_l
+            self._tau_d = (d_r, d_l)
         if self._has_patches:
             self._update_friction()
+        resets = self._warning_counts[self._bad_acceleration]
         self._step(self.model, self.data)
         self._steps += 1
         self._observe()
+        if self._warning_counts[self._bad_acceleration] != resets:
+            self._buffer[0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
         return self.observation
 
     # ------------------------------------------------------------------ observation
@@ -416,6 +427,7 @@ class MujocoPlant:
             vy * hx - vx * hy,
             normal_r, normal_l,
             1.0 if found_r > 0.0 else 0.0, 1.0 if found_l > 0.0 else 0.0,
+            *self._tau_d,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ audits

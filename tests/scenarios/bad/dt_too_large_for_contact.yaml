@@ -1,0 +1,4 @@
+# expect: dt
+name: bad
+dt: 0.005
+plants: [mujoco]

@@ -1,0 +1,3 @@
+# expect: duration
+name: bad
+duration: 0.0105

@@ -1,0 +1,3 @@
+# expect: limits.max_position_error
+name: bad
+limits: {max_position_error: -1}

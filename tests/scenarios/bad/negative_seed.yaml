@@ -1,0 +1,3 @@
+# expect: seed
+name: bad
+seed: -1

@@ -1,0 +1,3 @@
+# expect: trajectory.type
+name: bad
+trajectory: {type: [circle]}
