@@ -1,0 +1,98 @@
+"""The wmr-mj command end to end: outputs, exit codes, bound checks, reproducibility."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmr_mj import cli
+from wmr_mj.rerun_log import read_series
+
+SHORT = str(Path(__file__).parent / "scenarios" / "short_line.yaml")
+# Too little torque to follow a fast reference: the tracking error runs away at ~0.23 s.
+RUNAWAY = ["--set", "torque_limit=0.3", "--set", "trajectory.speed=2.0", "--set", "limits.max_position_error=0.5"]
+
+
+def run(*args: str) -> int:
+    return cli.main(list(args))
+
+
+def test_run_writes_a_recording_whose_errors_give_the_summary_metrics(tmp_path, capsys):
+    rrd, summary = tmp_path / "out.rrd", tmp_path / "out.json"
+    assert run("run", SHORT, "--out", str(rrd), "--summary", str(summary)) == cli.EXIT_OK
+    assert f"rerun {rrd}" in capsys.readouterr().out
+    report = json.loads(summary.read_text())
+    metrics = report["runs"]["analytic"]["metrics"]
+    assert report["scenario"]["name"] == "short_line"
+    assert report["scenario"]["controller"]["type"] == "kanayama"
+    assert report["provenance"]["packages"]["mujoco"]
+    times, error = read_series(rrd, "/analytic/tracking/position_error")
+    window = times >= report["scenario"]["expect"]["after"] - 1e-9
+    assert np.sqrt(np.mean(error[window, 0] ** 2)) == pytest.approx(metrics["rms_error"], rel=1e-12)
+    assert np.max(error[window, 0]) == pytest.approx(metrics["max_error"], rel=1e-12)
+
+
+def test_same_scenario_and_seed_give_identical_summaries(tmp_path):
+    texts = []
+    for name in ("a", "b"):
+        summary = tmp_path / f"{name}.json"
+        assert run("run", SHORT, "--no-rrd", "--summary", str(summary), "--set", "disturbance.type=noise") == 0
+        texts.append(summary.read_text())
+    assert texts[0] == texts[1]
+    other = tmp_path / "c.json"
+    run("run", SHORT, "--no-rrd", "--summary", str(other), "--set", "disturbance.type=noise", "--set", "seed=1")
+    assert other.read_text() != texts[0]
+
+
+def test_a_diverged_run_exits_3_and_still_writes_its_files(tmp_path):
+    rrd, summary = tmp_path / "d.rrd", tmp_path / "d.json"
+    assert run("run", SHORT, *RUNAWAY, "--out", str(rrd), "--summary", str(summary)) == cli.EXIT_DIVERGED
+    metrics = json.loads(summary.read_text())["runs"]["analytic"]["metrics"]
+    assert (metrics["status"], metrics["cause"]) == ("diverged", "position_error")
+    assert 0.1 < metrics["end_time"] < 0.4
+    assert rrd.stat().st_size > 0
+    times, _ = read_series(rrd, "/analytic/tracking/position_error")
+    assert times[-1] == pytest.approx(metrics["end_time"])
+
+
+def test_check_passes_and_a_broken_gain_makes_it_fail(capsys):
+    assert run("check", SHORT) == cli.EXIT_OK
+    assert "all bounds met" in capsys.readouterr().out
+    assert run("check", SHORT, "--set", "controller.k_y=0.01", "--set", "controller.k_theta=0.01") == cli.EXIT_ERROR
+    out = capsys.readouterr().out
+    assert "FAIL" in out and "rms_error" in out
+
+
+@pytest.mark.parametrize(
+    "expectation, passes",
+    [
+        ("{cause: position_error, between: [0.1, 0.4]}", True),
+        ("{cause: saturation, between: [0.1, 0.4]}", False),  # another cause
+        ("{cause: position_error, between: [1.0, 2.0]}", False),  # another time
+    ],
+)
+def test_a_diverges_expectation_checks_cause_and_time(expectation, passes, capsys):
+    status = run("check", SHORT, *RUNAWAY, "--set", f"expect.diverges={expectation}", "--set", "expect.after=0")
+    assert status == (cli.EXIT_OK if passes else cli.EXIT_ERROR), capsys.readouterr().out
+
+
+def test_a_run_expected_to_diverge_fails_its_check_when_it_completes():
+    status = run("check", SHORT, "--set", "expect.diverges={cause: singular, between: [0, 4]}")
+    assert status == cli.EXIT_ERROR
+
+
+def test_list_names_every_shipped_scenario(capsys):
+    from wmr_mj.resources import scenario_dir
+
+    assert run("list") == 0
+    out = capsys.readouterr().out
+    for path in scenario_dir().glob("*.yaml"):
+        assert path.stem in out
+
+
+def test_plant_not_in_the_scenario_is_bad_input(capsys):
+    assert run("run", SHORT, "--plant", "mujoco", "--no-rrd") == cli.EXIT_BAD_INPUT
+    assert "--plant mujoco" in capsys.readouterr().err
