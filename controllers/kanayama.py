@@ -16,8 +16,9 @@ Inner loop: computed torque on the nominal eq (4) with a PI on the wheel-rate er
     tau = M (nu_c' + k_p (nu_c - nu) + k_i integral (nu_c - nu)) + B(w) nu,
 
 where nu_c are the wheel rates of (v_c, w_c) (eqs 2-3 without slip) and nu_c' their backward
-difference over the control period. The integral rejects tau_d; it is frozen while the applied
-torque differs from the command (saturation), so it does not wind up.
+difference over the control period. The integral rejects tau_d; it is frozen while the torque is
+saturated (here, by scaling the vector onto ``torque_limit`` as the composite does, or by the
+plant: the applied torque differs from the command), so it does not wind up.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from collections import OrderedDict
 import numpy as np
 
 from controllers.interface import ReferenceSample, SensedSignals
+from controllers.irl_do import scale_to_limit
 from controllers.tracking import NominalModel
 
 
@@ -42,6 +44,7 @@ class KanayamaController:
     k_theta : heading gain [1/m].
     k_p : wheel-rate proportional gain [1/s].
     k_i : wheel-rate integral gain [1/s^2].
+    torque_limit : |tau| per wheel [N m], enforced by scaling the torque vector (inf: none).
 
     The defaults give the lateral loop a natural frequency of 2 v_r rad/s at damping 0.7 (about
     2.2-2.8 rad/s on the paper's curve, v_r = 1.1-1.4 m/s) and a rate-error loop
@@ -52,7 +55,7 @@ class KanayamaController:
     tracking_offset = 0.0
 
     def __init__(self, model: NominalModel, k_x: float = 2.0, k_y: float = 4.0, k_theta: float = 2.8,
-                 k_p: float = 20.0, k_i: float = 100.0):
+                 k_p: float = 20.0, k_i: float = 100.0, torque_limit: float = 5.0):
         if not isinstance(model, NominalModel):
             raise ValueError(f"model = {model!r}: expected a NominalModel")
         for name, value in (("k_x", k_x), ("k_y", k_y), ("k_theta", k_theta), ("k_p", k_p)):
@@ -60,6 +63,9 @@ class KanayamaController:
                 raise ValueError(f"{name} = {value!r}: expected a positive finite gain")
         if not (math.isfinite(k_i) and k_i >= 0.0):
             raise ValueError(f"k_i = {k_i!r}: expected a finite gain >= 0")
+        if not torque_limit > 0.0:
+            raise ValueError(f"torque_limit = {torque_limit!r}: expected a positive torque [N m] (inf for none)")
+        self.torque_limit = float(torque_limit)
         self.model = model
         self.k_x, self.k_y, self.k_theta, self.k_p, self.k_i = k_x, k_y, k_theta, k_p, k_i
         (m11, m12), (m21, m22) = model.inertia
@@ -78,6 +84,7 @@ class KanayamaController:
         self._previous_command: tuple[float, float] | None = None
         self._previous_time = 0.0
         self._last_torque = (0.0, 0.0)
+        self._saturated = False
         self._heading_ref = None
         self._signals = [0.0] * 11
         self._torque[:] = 0.0
@@ -117,8 +124,9 @@ class KanayamaController:
             acc_r = (nu_cr - self._previous_command[0]) / h
             acc_l = (nu_cl - self._previous_command[1]) / h
             applied_r, applied_l = sensed.applied_torque.tolist()
-            # Integrate the rate error over the last period unless the last command was clipped.
-            if abs(applied_r - self._last_torque[0]) < 1e-9 and abs(applied_l - self._last_torque[1]) < 1e-9:
+            # Integrate the rate error over the last period unless the last command was saturated.
+            if (not self._saturated and abs(applied_r - self._last_torque[0]) < 1e-9
+                    and abs(applied_l - self._last_torque[1]) < 1e-9):
                 self._integral[0] += h * (self._previous_command[0] - self._previous_rate[0])
                 self._integral[1] += h * (self._previous_command[1] - self._previous_rate[1])
         self._previous_command = (nu_cr, nu_cl)
@@ -133,6 +141,8 @@ class KanayamaController:
         tau_l = m21 * a_r + m22 * a_l - cw * nu_r
         self._torque[0] = tau_r
         self._torque[1] = tau_l
+        self._saturated = scale_to_limit(self._torque, self.torque_limit)
+        tau_r, tau_l = self._torque.tolist()
         self._last_torque = (tau_r, tau_l)
         self._signals = [ex, ey, eth, v_c, w_c, nu_cr, nu_cl, self._integral[0], self._integral[1], tau_r, tau_l]
         return self._torque

@@ -80,6 +80,12 @@ class NominalModel:
         return cls(float(wheel_radius), float(half_track), ((m[0, 0], m[0, 1]), (m[1, 0], m[1, 1])),
                    float(coriolis_coefficient))
 
+    @classmethod
+    def from_dynamics(cls, wheel_radius: float, half_track: float, dynamics) -> "NominalModel":
+        """Build from any object with ``inertia`` (2, 2) and ``coriolis_coefficient`` attributes
+        (``wmr_mj.params.wheel_dynamics(params, variant)`` returns one)."""
+        return cls.from_arrays(wheel_radius, half_track, dynamics.inertia, dynamics.coriolis_coefficient)
+
     @property
     def inertia_matrix(self) -> np.ndarray:
         """M as a new (2, 2) array."""
@@ -410,3 +416,58 @@ def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: n
     d[:-1] = zeta2_dot - drift_mid - np.einsum("nij,nj->ni", z_mid, torque[:-1])
     d[-1] = d[-2]
     return d
+
+
+class LumpedInputDisturbance:
+    """The paper's disturbance read as the lumped d of (15), injected through a torque input.
+
+    A plant takes an input disturbance tau_d of eq (4), which enters (15) as -Z tau_d. To make a
+    given d_p(t) appear additively in zeta2' (the "lumped" reading of section 4.1), this callable
+    returns tau_d = -Z^-1 d_p(t), with Z = kappa M^-1 of the true model at the plant's current
+    state. Z does not depend on L or lambda (e1 + L and e2 are the target's coordinates relative
+    to M), so one injector serves every controller. Near the axle line Z^-1 is the damped inverse
+    of ``TrackingLayer``, so the injected torque stays bounded (by |M| / (2 sqrt(damping)) |d_p|).
+
+    Use: give it as the plant's ``input_disturbance`` and ``bind`` it to the plant's observation
+    (plants return one ``Observation`` object, updated in place, and sample tau_d at the start of a
+    step, when that observation describes the state the step starts from)::
+
+        injector = LumpedInputDisturbance(model, PaperSinusoid(), trajectory.sample)
+        plant = AnalyticPlant(params, input_disturbance=injector)
+        injector.bind(plant.reset(pose).sensed)
+
+    Parameters
+    ----------
+    model : the true model (the plant's r, b, M, c_B).
+    disturbance : d_p(t) -> (2,).
+    reference : t -> ReferenceSample, the trajectory the run tracks.
+    det_threshold, damping : of the damped inverse (``TrackingLayer``).
+    """
+
+    def __init__(self, model: NominalModel, disturbance, reference, det_threshold: float = 2e-3,
+                 damping: float = 1e-4):
+        if not callable(disturbance) or not callable(reference):
+            raise ValueError("disturbance, reference: expected callables of time")
+        self._layer = TrackingLayer(model, look_ahead=0.0, lam=1.0, det_threshold=det_threshold, damping=damping)
+        self._disturbance = disturbance
+        self._reference = reference
+        self._sensed = None
+        self._out = np.zeros(2)
+
+    def bind(self, sensed) -> None:
+        """Read the plant's state from ``sensed`` (an object with pose, velocity, wheel_rate)."""
+        self._sensed = sensed
+
+    def __call__(self, t: float) -> np.ndarray:
+        """tau_d(t) = -Z^-1 d_p(t) at the bound state, (2,) (the same array every call)."""
+        if self._sensed is None:
+            raise ValueError("LumpedInputDisturbance: call bind(plant observation.sensed) before stepping")
+        sensed = self._sensed
+        reference = self._reference(t)
+        layer = self._layer
+        layer.update(sensed.pose, sensed.velocity, sensed.wheel_rate, reference.position, reference.velocity)
+        d1, d2 = np.asarray(self._disturbance(t), dtype=float).tolist()
+        zi = layer.z_inv
+        self._out[0] = -(zi[0, 0] * d1 + zi[0, 1] * d2)
+        self._out[1] = -(zi[1, 0] * d1 + zi[1, 1] * d2)
+        return self._out

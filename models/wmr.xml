@@ -48,7 +48,7 @@
       </default>
       <default class="drive">
         <!-- +-10 N m: wmr_mj.plants.base.DEFAULT_TORQUE_LIMIT; the plant sets its own limit here -->
-        <motor gear="1" ctrlrange="-10 10"/>
+        <motor gear="1" ctrlrange="-5 5"/>
       </default>
     </default>
   </default>

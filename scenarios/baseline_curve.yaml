@@ -1,14 +1,17 @@
 name: baseline_curve
 description: |
-  Classical baseline on the paper's curve (38): Kanayama kinematic tracking of M with a computed-torque
-  PI wheel-rate loop, paper disturbance tau_d and initial pose, both plants at friction 1.
+  Classical baseline on the paper's scenario: Kanayama kinematic tracking of M with a computed-torque
+  PI wheel-rate loop (controllers/kanayama.py), paper pose, curve (38), paper tau_d, 5 N m limit.
 duration: 60.0
 plants: [mujoco, analytic]
 controller:
   type: kanayama
-trajectory:
-  type: paper_curve
-disturbance:
-  type: paper_sinusoid
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [0.75, 1.0, 0.0]
 expect:
+  # measured: RMS 0.46 / 0.32 mm, max 0.71 / 0.41 mm (MuJoCo / analytic); issue-4 target 2 cm RMS
   after: 30.0
+  rms_error: 0.002
+  max_error: 0.003
+  max_torque: 5.0

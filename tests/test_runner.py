@@ -93,11 +93,11 @@ def test_saturation_is_recorded_and_a_long_one_ends_the_run():
                  limits=DivergenceLimits(max_saturation_time=0.3), trajectory=Line(speed=2.0))
     assert result.status == "diverged" and result.cause == "saturation"
     assert result.end_time == pytest.approx(0.3, abs=2e-3)
-    assert np.all(result.inputs[:-1] == 10.0) and np.all(result.commanded[:-1] == 50.0)
+    assert np.all(result.inputs[:-1] == result.torque_limit) and np.all(result.commanded[:-1] == 50.0)
 
 
 def test_saturation_exactly_at_the_limit_counts():
-    result = run(ScriptedController(lambda t: (10.0, -10.0)), duration=1.0,
+    result = run(ScriptedController(lambda t: (10.0, -10.0)), duration=1.0, plant=AnalyticPlant(torque_limit=10.0),
                  limits=DivergenceLimits(max_saturation_time=0.2))
     assert (result.status, result.cause) == ("diverged", "saturation")
     assert result.end_time == pytest.approx(0.201, abs=1e-9)  # the first step past 0.2 s at the limit

@@ -5,20 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from controllers.tracking import NominalModel, TrackingLayer, coordinates_along_run, lumped_disturbance_along_run
+from controllers.tracking import (LumpedInputDisturbance, NominalModel, TrackingLayer, coordinates_along_run,
+                                  lumped_disturbance_along_run)
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.trajectories import PaperCurve
 
 PARAMS = RobotParams()
+MODEL = NominalModel.from_dynamics(PARAMS.wheel_radius, PARAMS.half_track, wheel_dynamics(PARAMS, "derived"))
 DT = 0.001
 
 
-def derived_model() -> NominalModel:
-    dynamics = wheel_dynamics(PARAMS, "derived")
-    return NominalModel.from_arrays(PARAMS.wheel_radius, PARAMS.half_track, dynamics.inertia,
-                                    dynamics.coriolis_coefficient)
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +53,7 @@ def per_sample(layer, rec, k):
 @pytest.mark.parametrize("look_ahead", [0.0, 0.2])
 def test_determinant_and_geometry(look_ahead):
     rng = np.random.default_rng(1)
-    layer = TrackingLayer(derived_model(), look_ahead=look_ahead, lam=2.0)
+    layer = TrackingLayer(MODEL, look_ahead=look_ahead, lam=2.0)
     r, b = PARAMS.wheel_radius, PARAMS.half_track
     for _ in range(20):
         pose = rng.uniform(-2, 2, 3)
@@ -70,7 +68,7 @@ def test_determinant_and_geometry(look_ahead):
 
 def test_error_derivative_matches_kappa_nu_plus_xi1(open_loop_run):
     rec = open_loop_run
-    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=2.0)
+    layer = TrackingLayer(MODEL, look_ahead=0.2, lam=2.0)
     n = rec["time"].size
     e, predicted, dets = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     for k in range(n):
@@ -89,7 +87,7 @@ def test_zeta2_dynamics_close_eq15(open_loop_run):
     """FD of zeta2 against E zeta2 - lambda E zeta1 + Z tau + d, d from (14) with tau_d, the
     singular crossing included (d is the one that closes (15) for the damped E)."""
     rec = open_loop_run
-    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=2.0)
+    layer = TrackingLayer(MODEL, look_ahead=0.2, lam=2.0)
     n = rec["time"].size
     zeta2, rhs, d = np.empty((n, 2)), np.empty((n, 2)), np.empty(2)
     for k in range(n):
@@ -105,7 +103,7 @@ def test_zeta2_dynamics_close_eq15(open_loop_run):
 
 def test_lumped_disturbance_along_run_equals_eq14(open_loop_run):
     rec = open_loop_run
-    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=2.0)
+    layer = TrackingLayer(MODEL, look_ahead=0.2, lam=2.0)
     measured = lumped_disturbance_along_run(layer, rec["time"], rec["pose"], rec["velocity"], rec["wheel_rate"],
                                             rec["ref_position"], rec["ref_velocity"], rec["torque"])
     n = rec["time"].size
@@ -119,15 +117,15 @@ def test_lumped_disturbance_along_run_equals_eq14(open_loop_run):
 
 def test_wheel_and_pose_velocity_sources_agree_without_slip(open_loop_run):
     rec = open_loop_run
-    pose_layer = TrackingLayer(derived_model(), look_ahead=0.1, lam=1.0, velocity_source="pose")
-    wheel_layer = TrackingLayer(derived_model(), look_ahead=0.1, lam=1.0, velocity_source="wheels")
+    pose_layer = TrackingLayer(MODEL, look_ahead=0.1, lam=1.0, velocity_source="pose")
+    wheel_layer = TrackingLayer(MODEL, look_ahead=0.1, lam=1.0, velocity_source="wheels")
     args = (rec["pose"], rec["velocity"], rec["wheel_rate"], rec["ref_position"], rec["ref_velocity"])
     a, b = coordinates_along_run(pose_layer, *args), coordinates_along_run(wheel_layer, *args)
     assert np.allclose(a.zeta, b.zeta, atol=1e-10)
 
 
 def test_damped_inverse_is_exact_outside_the_band_bounded_inside_and_counted():
-    layer = TrackingLayer(derived_model(), look_ahead=0.2, lam=1.0, det_threshold=2e-3, damping=1e-4)
+    layer = TrackingLayer(MODEL, look_ahead=0.2, lam=1.0, det_threshold=2e-3, damping=1e-4)
     zero3, zero2 = np.zeros(3), np.zeros(2)
     norms = []
     offsets = np.linspace(-0.2, 0.2, 401)        # target x relative to M: e1 + L
@@ -149,7 +147,7 @@ def test_damped_inverse_is_exact_outside_the_band_bounded_inside_and_counted():
 
 
 def test_paper_plain_inverse_faults_at_the_singular_line_without_non_finite_values():
-    layer = TrackingLayer(derived_model(), look_ahead=0.0, lam=1.0, singularity="none")
+    layer = TrackingLayer(MODEL, look_ahead=0.0, lam=1.0, singularity="none")
     zero3, zero2 = np.zeros(3), np.zeros(2)
     layer.update(zero3, zero3, np.array([1.0, 0.5]), np.array([0.5, 0.1]), zero2)
     assert layer.fault is None
@@ -168,7 +166,7 @@ def test_paper_plain_inverse_faults_at_the_singular_line_without_non_finite_valu
 ])
 def test_bad_arguments_raise_value_error(kwargs, word):
     with pytest.raises(ValueError, match=word):
-        TrackingLayer(derived_model(), **kwargs)
+        TrackingLayer(MODEL, **kwargs)
 
 
 def test_nominal_model_validation():
@@ -177,6 +175,41 @@ def test_nominal_model_validation():
     with pytest.raises(ValueError, match="wheel_radius"):
         NominalModel(0.0, 0.3, ((1.0, 0.0), (0.0, 1.0)), 0.0)
     with pytest.raises(ValueError, match="shape"):
-        lumped_disturbance_along_run(TrackingLayer(derived_model()), np.arange(3.0), np.zeros((3, 3)),
+        lumped_disturbance_along_run(TrackingLayer(MODEL), np.arange(3.0), np.zeros((3, 3)),
                                      np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((2, 2)), np.zeros((3, 2)),
                                      np.zeros((3, 2)))
+
+
+def test_lumped_reading_of_the_disturbance_appears_additively_in_zeta2():
+    """The injector's torque makes the lumped d of (15) equal the no-disturbance d plus d_p(t)."""
+    trajectory = PaperCurve()
+    paper = PaperSinusoid()
+    injector = LumpedInputDisturbance(MODEL, paper, trajectory.sample)
+    plant = AnalyticPlant(PARAMS, "derived", dt=DT, torque_limit=math.inf, input_disturbance=injector)
+    obs = plant.reset(np.array([-1.0, 1.0, 0.6]))     # target ahead and faster: kappa stays regular
+    injector.bind(obs.sensed)
+    layer = TrackingLayer(MODEL, look_ahead=0.2, lam=2.0)
+    n = 600      # 0.6 s: the injected torque (-Z^-1 d_p, 3-5 N m here) soon drives the robot off
+    rec = {name: np.empty((n, w)) for name, w in (("pose", 3), ("velocity", 3), ("wheel_rate", 2),
+                                                   ("ref_position", 2), ("ref_velocity", 2), ("torque", 2))}
+    without_tau_d, expected = np.empty((n, 2)), np.empty((n, 2))
+    for k in range(n):
+        t = k * DT
+        ref = trajectory.sample(t)
+        torque = np.array([0.5 + 0.5 * math.sin(2.0 * t), 0.5])
+        for name, value in (("pose", obs.sensed.pose), ("velocity", obs.sensed.velocity),
+                            ("wheel_rate", obs.sensed.wheel_rate), ("ref_position", ref.position),
+                            ("ref_velocity", ref.velocity), ("torque", torque)):
+            rec[name][k] = value
+        per_sample(layer, {key: val for key, val in rec.items()}, k)
+        assert not layer.near_singular
+        layer.model_disturbance(ref.acceleration, np.zeros(2), without_tau_d[k])
+        expected[k] = paper(t)
+        obs = plant.step(torque)
+    measured = lumped_disturbance_along_run(layer, np.arange(n) * DT, rec["pose"], rec["velocity"], rec["wheel_rate"],
+                                            rec["ref_position"], rec["ref_velocity"], rec["torque"])
+    injected = measured[:-1] - 0.5 * (without_tau_d[1:] + without_tau_d[:-1])
+    # tau_d is held over a step from its start: compare with d_p at the step start
+    assert np.abs(injected - expected[:-1]).max() < 0.02 * np.abs(expected).max()
+    with pytest.raises(ValueError, match="bind"):
+        LumpedInputDisturbance(MODEL, paper, trajectory.sample)(0.0)

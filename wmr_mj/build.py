@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 
 from controllers.interface import Controller
-from controllers.tracking import NominalModel
+from controllers.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj import catalogs
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import Plant
@@ -34,17 +34,27 @@ def trajectory(scenario: Scenario) -> Trajectory:
 
 
 def disturbance(scenario: Scenario) -> Callable[[float], np.ndarray]:
-    """A fresh input-disturbance callable (seeded noise takes the scenario's seed and duration)."""
+    """A fresh disturbance signal d(t) (seeded noise takes the scenario's seed and duration)."""
     params = scenario.disturbance.params
     if {"seed", "duration"} <= {f.name for f in dataclasses.fields(params)}:
         return dataclasses.replace(params, seed=scenario.seed, duration=scenario.duration)
     return dataclasses.replace(params)
 
 
+def true_model(scenario: Scenario, plant_name: str) -> NominalModel:
+    """The model a plant really follows: the analytic plant's variant, or the derived one for MuJoCo
+    (the audit shows MuJoCo is the derived model to 1e-15)."""
+    params = scenario.robot.table1
+    variant = scenario.robot.analytic_model if plant_name == "analytic" else "derived"
+    dynamics = wheel_dynamics(params, variant)
+    return NominalModel.from_arrays(params.wheel_radius, params.half_track, dynamics.inertia,
+                                    dynamics.coriolis_coefficient)
+
+
 def controller(scenario: Scenario) -> Controller:
     """The scenario's controller on its nominal model."""
-    entry = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
-    return entry(nominal_model(scenario), scenario.controller.params)
+    make = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
+    return make(nominal_model(scenario), scenario.controller.params, scenario.torque_limit)
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
@@ -60,20 +70,34 @@ def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
 
 
 def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) -> Plant:
-    """Plant ``name`` ("mujoco" or "analytic") of the scenario, with its own disturbance instance."""
+    """Plant ``name`` ("mujoco" or "analytic") of the scenario, with its own disturbance instance.
+
+    With ``disturbance.injection: lumped`` the signal is the lumped d of eq (15), turned into the
+    input torque -Z^-1 d at the plant's state (``controllers.tracking.LumpedInputDisturbance``).
+    """
     params = scenario.robot.table1
+    signal = disturbance(scenario)
+    injector = None
+    if scenario.disturbance.common.injection == "lumped":
+        injector = LumpedInputDisturbance(true_model(scenario, name), signal, trajectory(scenario).sample)
+        signal = injector
     if name == "mujoco":
         from wmr_mj.plants.mujoco import MujocoPlant
 
-        return MujocoPlant(terrain=scenario.terrain, params=params, dt=scenario.dt,
-                           torque_limit=scenario.torque_limit, input_disturbance=disturbance(scenario))
-    if name == "analytic":
+        built = MujocoPlant(terrain=scenario.terrain, params=params, dt=scenario.dt,
+                            torque_limit=scenario.torque_limit, input_disturbance=signal)
+    elif name == "analytic":
         from wmr_mj.plants.analytic import AnalyticPlant
 
-        return AnalyticPlant(params=params, variant=scenario.robot.analytic_model, dt=scenario.dt,
-                             torque_limit=scenario.torque_limit, input_disturbance=disturbance(scenario),
-                             slip=slip_source(scenario, mujoco_result), slope=scenario.terrain.slope)
-    raise ValueError(f"plant {name!r}: expected mujoco or analytic")
+        built = AnalyticPlant(params=params, variant=scenario.robot.analytic_model, dt=scenario.dt,
+                              torque_limit=scenario.torque_limit, input_disturbance=signal,
+                              slip=slip_source(scenario, mujoco_result), slope=scenario.terrain.slope)
+    else:
+        raise ValueError(f"plant {name!r}: expected mujoco or analytic")
+    if injector is not None:
+        # Plants update one observation in place: the injector reads the state each step starts from.
+        injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)
+    return built
 
 
 def checked(scenario: Scenario, source: str) -> Scenario:

@@ -59,6 +59,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         results[name] = result
         if result.status == "interrupted":
             break
-    measured = {name: metrics.compute(r, scenario.expect.after) for name, r in results.items()}
-    checks = {name: metrics.check(m, scenario.expect) for name, m in measured.items()}
+    bounds = {name: scenario.expect.for_plant(name) for name in results}
+    measured = {name: metrics.compute(r, bounds[name].after) for name, r in results.items()}
+    checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks)

@@ -102,7 +102,7 @@ class Check:
 
 
 def check(metrics: Metrics, expect) -> list[Check]:
-    """Compare ``metrics`` with a scenario's ``Expect`` (see ``wmr_mj.scenario.Expect``)."""
+    """Compare ``metrics`` with a plant's bounds (``wmr_mj.scenario.Bounds``)."""
     rows: list[Check] = []
     if expect.diverges is not None:
         low, high = expect.diverges.between

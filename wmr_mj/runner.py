@@ -39,7 +39,7 @@ class DivergenceLimits:
     """
 
     max_position_error: float = 20.0
-    max_saturation_time: float = 5.0
+    max_saturation_time: float = 10.0
 
     def __post_init__(self) -> None:
         check_fields([(name, getattr(self, name) > 0, f"got {getattr(self, name)} (expected > 0)")

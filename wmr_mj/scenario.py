@@ -68,13 +68,14 @@ class Diverges:
 
 
 @dataclass(frozen=True)
-class Expect:
+class Bounds:
     """Bounds a run must meet (each None = not checked). Errors are of the tracked point.
 
     Attributes
     ----------
     after : start of the window over which error and cost bounds apply [s].
-    rms_error, max_error : position error bounds over [after, end] [m].
+    rms_error : bound on the RMS position error over [after, end] [m].
+    max_error : bound on the largest position error over [after, end] [m].
     max_torque : bound on the largest |applied torque| over the whole run [N m].
     cost : bound on the accumulated cost of eq (19) over [after, end].
     diverges : the run must diverge with this cause inside this window (and then the other bounds
@@ -94,6 +95,26 @@ class Expect:
              f"got {getattr(self, name)} (expected a number >= 0)")
             for name in ("after", "rms_error", "max_error", "max_torque", "cost")
         ])
+
+
+@dataclass(frozen=True)
+class Expect(Bounds):
+    """Bounds a run must meet (each None = not checked), for every plant unless a plant has its own.
+
+    Attributes
+    ----------
+    mujoco : bounds for the MuJoCo run only, replacing the shared ones (e.g. a slip failure
+        that the no-slip analytic plant does not have).
+    analytic : bounds for the analytic run only, replacing the shared ones.
+    """
+
+    mujoco: Bounds | None = None
+    analytic: Bounds | None = None
+
+    def for_plant(self, plant: str) -> Bounds:
+        """The bounds that apply to ``plant``'s run."""
+        own = getattr(self, plant)
+        return own if own is not None else self
 
 
 @dataclass(frozen=True)
@@ -148,8 +169,10 @@ class Scenario:
             ("plants", bool(self.plants) and len(set(self.plants)) == len(self.plants),
              f"got {list(self.plants)} (expected a non-empty list of mujoco, analytic without repeats)"),
             ("torque_limit", self.torque_limit > 0, f"got {self.torque_limit} (expected > 0 N m)"),
-            ("expect.after", not self.duration > 0 or self.expect.after < self.duration,
-             f"got {self.expect.after} (expected a start time before the duration {self.duration} s)"),
+            *((f"expect.{prefix}after", not self.duration > 0 or bounds.after < self.duration,
+               f"got {bounds.after} (expected a start time before the duration {self.duration} s)")
+              for prefix, bounds in (("", self.expect), ("mujoco.", self.expect.mujoco),
+                                     ("analytic.", self.expect.analytic)) if bounds is not None),
         ])
 
     def to_dict(self) -> dict[str, Any]:

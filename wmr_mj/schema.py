@@ -79,8 +79,12 @@ def describe(annotation: Any) -> str:
     return str(annotation)
 
 
-def convert(annotation: Any, value: Any, path: str, problems: Problems) -> Any:
-    """Convert YAML ``value`` to ``annotation``; append to ``problems`` and return None on failure."""
+def convert(annotation: Any, value: Any, path: str, problems: Problems, allow_infinite: bool = False) -> Any:
+    """Convert YAML ``value`` to ``annotation``; append to ``problems`` and return None on failure.
+
+    Floats must be finite unless ``allow_infinite`` (YAML ``.inf``: "never" or "none" where a field
+    says so, e.g. a probe that is never switched off).
+    """
     origin = get_origin(annotation)
     if origin is Annotated:
         return annotation.__metadata__[0].build(value, path, problems)
@@ -95,12 +99,12 @@ def convert(annotation: Any, value: Any, path: str, problems: Problems) -> Any:
         present = [a for a in args if a is not type(None)]
         if len(present) == 1 and (dataclasses.is_dataclass(present[0]) or get_origin(present[0]) is tuple):
             # A given optional section: its own problems name the fields inside it.
-            return convert(present[0], value, path, problems)
+            return convert(present[0], value, path, problems, allow_infinite)
         for arg in args:
             if arg is type(None):
                 continue
             trial: list[tuple[str, str]] = []
-            converted = convert(arg, value, path, trial)
+            converted = convert(arg, value, path, trial, allow_infinite)
             if not trial:
                 return converted
         bad()
@@ -118,7 +122,7 @@ def convert(annotation: Any, value: Any, path: str, problems: Problems) -> Any:
     if annotation is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             number = float(value)
-            if math.isfinite(number):
+            if math.isfinite(number) or (allow_infinite and not math.isnan(number)):
                 return number
         bad()
         return None
@@ -172,7 +176,9 @@ def build(cls: type, data: Any, path: str, problems: Problems) -> Any:
     for name, f in known.items():
         where = f"{path}.{name}" if path else name
         if name in data:
-            kwargs[name] = convert(hints[name], data[name], where, problems)
+            default = f.default if isinstance(f.default, float) else None
+            infinite = f.metadata.get("allow_infinite", default is not None and math.isinf(default))
+            kwargs[name] = convert(hints[name], data[name], where, problems, infinite)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             problems.append((where, f"missing (expected {describe(hints[name])})"))
     failed = [name for name in kwargs if kwargs[name] is None and data[name] is not None]
@@ -331,6 +337,14 @@ def attribute_docs(cls: type) -> dict[str, str]:
 
     An entry is ``name : text`` (or ``a, b : text`` for several fields) with indented continuation lines.
     """
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):  # a subclass adds to (and may override) its bases' entries
+        if dataclasses.is_dataclass(klass):
+            docs.update(_own_attribute_docs(klass))
+    return docs
+
+
+def _own_attribute_docs(cls: type) -> dict[str, str]:
     doc = inspect.getdoc(cls) or ""
     if "Attributes\n----------" not in doc:
         return {}

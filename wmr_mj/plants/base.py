@@ -15,10 +15,11 @@ from typing import Protocol
 
 import numpy as np
 
-# Default symmetric wheel-torque limit [N m]. A wheel carries 46.9 N at rest (MuJoCo, docs/mujoco_plant.md),
-# so at mu = 1 it transmits about 7.0 N m before sliding: above that MuJoCo slips where the analytic
-# (no-slip) plant does not.
-DEFAULT_TORQUE_LIMIT = 10.0
+# Default symmetric wheel-torque limit [N m]. A wheel carries 46.9 N at rest (MuJoCo,
+# docs/mujoco_plant.md), so at mu = 1 it transmits about 7.0 N m before sliding; 5 N m keeps the
+# start-up turn of the paper's scenario from sliding and lifting the wheels (at 6 N m they slide at
+# up to 3.9 m/s with 3 kN normal-force spikes: docs/wmr_controllers.md).
+DEFAULT_TORQUE_LIMIT = 5.0
 
 
 # Layout of ``Observation.values``, the flat buffer behind every array of an observation. A plant

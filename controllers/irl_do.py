@@ -1,0 +1,403 @@
+"""The paper's composite tracking controller tau = u_r + u_d (eq 17) on the WMR error system (15)-(16).
+
+* ``controllers.tracking.TrackingLayer`` turns the sensed pose, velocity and wheel rates and the
+  reference into zeta, kappa, E, Z (eqs 5-16) for a tracking point L ahead of M.
+* u_r: the IRL actor-critic of ``controllers.irl`` (eqs 19-31) on zeta' = F(zeta) + G(zeta) u_r with
+  the state-dependent input map G = [0; Z(zeta)] handed over each step.
+* u_d: the nonlinear disturbance observer of ``controllers.observer`` (eqs 32-33, rho = l [0 I] zeta)
+  with the compensation u_d = -Z^-1 d_hat (37) through the damped inverse of the tracking layer.
+
+Both learner and observer are told the torque actually applied over the last step
+(``sensed.applied_torque``, after the plant's saturation and this controller's own): the observer
+the whole of it, the learner its u_r part, applied - u_d. The torque is saturated here, before the
+plant, by scaling the vector (u_R, u_L) onto ``torque_limit``: per-wheel clipping would turn a
+forward command into a turn (and the reverse), and it is what made runs through the singular
+crossing fail (see docs/wmr_controllers.md).
+
+Options where the paper is silent or inconsistent (defaults first; the reasons are in the doc):
+
+* ``observer_model``: "lumped" -- the paper: the observer knows F(zeta) = [zeta2 - lam zeta1;
+  E (zeta2 - lam zeta1)] and estimates all of the lumped d of (14), which contains the reference
+  feed-forward, lam e' and kappa' nu; "known_terms" -- the completed form: every term of (14) that
+  the nominal model and the reference determine (``TrackingLayer.model_disturbance`` with
+  tau_d = 0) is moved into F, and the observer estimates only the rest (-Z tau_d, slip, model
+  error). d_hat, logged, is the estimate of the whole lumped d in both cases.
+* ``observer_input``: "full" (the applied torque) or "compensation_only" (eq (33) as printed,
+  which cancels u_r; only with "lumped").
+* ``learner_state_scale`` s0: the learner works on zeta / s0 with G / s0, Q and R / s0^2. The
+  weights, the value and the control are the same as unscaled, but the regressor is s0^-2 larger:
+  with zeta at millimetres the paper's normalised critic law (29) hardly moves (its step is
+  ~ alpha1 |sigma|^2), and this rescales it without touching the law. 1 is the paper.
+* ``learn_after``: a named frozen phase -- the learner integrates but its gains are zero before
+  this time. 0 (no frozen phase) is the default and the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from controllers.basis import QuadraticBasis, paper_basis
+from controllers.interface import ReferenceSample, SensedSignals
+from controllers.irl import ACTOR_LAWS, BELLMAN_FORMS, ActorLaw, BellmanForm, IRLActorCritic
+from controllers.observer import OBSERVER_INPUTS, DisturbanceObserver, ObserverInput
+from controllers.probing import MultiSineProbe
+from controllers.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, NominalModel, SingularityHandling,
+                                  TrackingLayer, VelocitySource)
+from controllers.weights_io import WeightSet
+
+ObserverModel = Literal["lumped", "known_terms"]
+OBSERVER_MODELS = ("lumped", "known_terms")
+
+_DISTURBANCE_MAP = np.vstack((np.zeros((2, 2)), np.eye(2)))   # G_d = [0; I] of (16)
+
+
+@dataclass(frozen=True)
+class IrlDoSettings:
+    """Every setting of the composite controller; section 4.1 of the paper where it gives one.
+
+    Attributes
+    ----------
+    look_ahead : L [m], tracking point ahead of M (the paper: 0, singular at the goal).
+    lam : lambda of zeta2 = e' + lambda e [1/s] (not given by the paper).
+    window : T, the IRL interval [s] (not given).
+    critic_gain, actor_gain : alpha1 = 1.2, alpha2 = 10 (section 4.1).
+    actor_metric : F2 = 10 (section 4.1: F1 = F2 = 10 eye(9)).
+    actor_law, bellman_form : see ``controllers.irl.IRLActorCritic``.
+    state_cost, input_cost : Q = q I, R = r I of (19) (section 4.1: eye(4), eye(2)).
+    learner_state_scale : s0 (module docstring), 1 = the paper.
+    learning : False freezes the weights (critic and actor gains 0, no probe).
+    learn_after : time before which the gains are zero (a named frozen phase) [s].
+    probe_amplitude : RMS per wheel of the seeded multi-sine probe [N m] (0: none; the paper has none).
+    probe_band : its angular-frequency band [rad/s].
+    probe_stop : time the probe is switched off [s].
+    disturbance_observer : False removes u_d (for the "observer off" comparison).
+    observer_gain : l of rho = l [0 I] zeta [1/s] (not given).
+    observer_model, observer_input : module docstring.
+    singularity, det_threshold, damping, velocity_source : see ``controllers.tracking.TrackingLayer``.
+    torque_limit : |tau| per wheel, enforced by scaling the torque vector [N m] (inf: none).
+    """
+
+    look_ahead: float = 0.3
+    lam: float = 2.0
+    window: float = 0.05
+    critic_gain: float = 1.2
+    actor_gain: float = 10.0
+    actor_metric: float = 10.0
+    actor_law: ActorLaw = "pull_to_critic"
+    bellman_form: BellmanForm = "consistent"
+    state_cost: float = 1.0
+    input_cost: float = 1.0
+    learner_state_scale: float = 1.0
+    learning: bool = True
+    learn_after: float = 0.0
+    probe_amplitude: float = 0.0
+    probe_band: tuple[float, float] = (1.0, 10.0)
+    probe_stop: float = math.inf
+    disturbance_observer: bool = True
+    observer_gain: float = 200.0
+    observer_model: ObserverModel = "lumped"
+    observer_input: ObserverInput = "full"
+    singularity: SingularityHandling = "damped"
+    det_threshold: float = 2e-3
+    damping: float = 1e-4
+    velocity_source: VelocitySource = "pose"
+    torque_limit: float = 5.0
+
+    def __post_init__(self) -> None:
+        positive = ("window", "actor_metric", "state_cost", "input_cost", "learner_state_scale",
+                    "observer_gain", "torque_limit", "det_threshold", "damping")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
+                raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected a positive number")
+        for name in ("critic_gain", "actor_gain", "probe_amplitude", "learn_after", "probe_stop"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value >= 0):
+                raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected a number >= 0")
+        for name, allowed in (("actor_law", ACTOR_LAWS), ("bellman_form", BELLMAN_FORMS),
+                              ("observer_model", OBSERVER_MODELS), ("observer_input", OBSERVER_INPUTS),
+                              ("singularity", SINGULARITY_HANDLINGS), ("velocity_source", VELOCITY_SOURCES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"IrlDoSettings.{name} = {getattr(self, name)!r}: expected one of {allowed}")
+        if self.observer_input == "compensation_only" and self.observer_model != "lumped":
+            raise ValueError("IrlDoSettings.observer_input = 'compensation_only' is eq (33) as printed and "
+                             "needs observer_model = 'lumped'")
+        low, high = self.probe_band
+        if not 0 < low <= high:
+            raise ValueError(f"IrlDoSettings.probe_band = {self.probe_band!r}: expected 0 < low <= high [rad/s]")
+
+    @property
+    def frozen(self) -> bool:
+        """True when nothing can move the weights: the controller then skips the learner."""
+        return not self.learning or (self.critic_gain == 0.0 and self.actor_gain == 0.0 and self.probe_amplitude == 0.0)
+
+
+def scale_to_limit(torque: np.ndarray, limit: float) -> bool:
+    """Scale the (right, left) torque vector in place so that neither wheel exceeds ``limit``.
+
+    Unlike per-wheel clipping this keeps the direction, i.e. the ratio of drive to turn.
+    Returns whether it scaled.
+    """
+    right, left = torque.tolist()
+    peak = max(abs(right), abs(left))
+    if peak > limit:
+        scale = limit / peak
+        # min/max keep the larger entry at exactly +-limit despite the rounding of the product
+        torque[0] = min(max(right * scale, -limit), limit)
+        torque[1] = min(max(left * scale, -limit), limit)
+        return True
+    return False
+
+
+def paper_settings(**changes) -> IrlDoSettings:
+    """The controller as printed wherever the printed form can be computed: L = 0 (eq 5) with the
+    plain inverse of kappa, the observer fed u_d only (33), the printed Bellman signs (25)-(29), the
+    full actor law (31), section 4.1's gains. The torque limit stays the robot's (5 N m).
+
+    With L = 0, kappa is singular at the goal: from the paper's pose the target passes the axle
+    line at about 2 s and the run faults ("singular"). (With the consistent forms instead, the
+    controller keeps the target 0.27 m or more away and never meets the line: RMS 0.8 m.)
+    ``changes`` override fields.
+    """
+    printed = IrlDoSettings(look_ahead=0.0, singularity="none", observer_input="compensation_only",
+                            bellman_form="printed", actor_law="paper_31")
+    return replace(printed, **changes)
+
+
+def learning_settings(**changes) -> IrlDoSettings:
+    """The learning configuration of the issue-4 study (docs/wmr_controllers.md), not the paper's:
+    the learner on zeta / 0.01 with alpha1 = 1e4 (the normalised law (29) then moves at
+    centimetre errors), the observer on the known terms of (14) with l = 500 (its lag otherwise
+    biases the Bellman residual), and a 0.1 N m multi-sine probe in 1-10 rad/s kept on (learning
+    stops when excitation stops). ``changes`` override fields.
+    """
+    study = IrlDoSettings(learner_state_scale=0.01, critic_gain=1e4, observer_model="known_terms",
+                          observer_gain=500.0, probe_amplitude=0.1, probe_band=(1.0, 10.0))
+    return replace(study, **changes)
+
+
+class IrlDoController:
+    """tau = u_r + u_d of eq (17) for the WMR (module docstring).
+
+    Parameters
+    ----------
+    model : the nominal model (r, b, M, c_B).
+    settings : ``IrlDoSettings``.
+    critic_weights : W1(0); default the paper's ones(9).
+    actor_weights : W2(0); default None: the paper's rand(9), drawn from the seed at each ``reset``.
+    basis : the value basis; default the paper's 9-term ``paper_basis()``.
+    name : identifier for the runner and the logs.
+    """
+
+    def __init__(self, model: NominalModel, settings: IrlDoSettings = IrlDoSettings(),
+                 critic_weights: np.ndarray | None = None, actor_weights: np.ndarray | None = None,
+                 basis: QuadraticBasis | None = None, name: str = "irl_do"):
+        if not isinstance(settings, IrlDoSettings):
+            raise ValueError(f"settings = {settings!r}: expected an IrlDoSettings")
+        self.settings = settings
+        self.name = name
+        self.tracking_offset = settings.look_ahead
+        self.basis = paper_basis() if basis is None else basis
+        if self.basis.n_states != 4:
+            raise ValueError(f"basis: expected a basis in the 4 states of zeta, got {self.basis.n_states}")
+        k = self.basis.n_terms
+        self._initial_critic = np.ones(k) if critic_weights is None else self._weights("critic_weights", critic_weights)
+        self._initial_actor = None if actor_weights is None else self._weights("actor_weights", actor_weights)
+        s = settings
+        self.layer = TrackingLayer(model, look_ahead=s.look_ahead, lam=s.lam, det_threshold=s.det_threshold,
+                                   damping=s.damping, singularity=s.singularity, velocity_source=s.velocity_source)
+        s0 = s.learner_state_scale
+        self._s0_inv = 1.0 / s0
+        self._learner_g = np.zeros((4, 2))        # G / s0 for the learner, lower block refreshed each step
+        self._observer_g = np.zeros((4, 2))       # G = [0; Z] for the observer
+        self._observer_f = np.zeros(4)            # F (and the known terms of d) for the observer
+        self._beta = np.zeros((2, 2))              # -Z^-1 (damped)
+        self._x = np.zeros(4)
+        probe = None
+        if s.learning and s.probe_amplitude > 0.0:
+            probe = MultiSineProbe(2, s.probe_amplitude, frequency_band=s.probe_band, stop_time=s.probe_stop)
+        self.learner = IRLActorCritic(
+            self.basis, self._learner_input_matrix, s.state_cost * np.eye(4), s.input_cost / s0**2 * np.eye(2),
+            s.window, s.critic_gain if s.learning else 0.0, s.actor_gain if s.learning else 0.0,
+            self._initial_critic, actor_law=s.actor_law, actor_metric=s.actor_metric,
+            bellman_form=s.bellman_form, probe=probe)
+        self._gains = (self.learner.critic_gain, self.learner.actor_gain)
+        self.observer = None
+        if s.disturbance_observer:
+            self.observer = DisturbanceObserver(
+                self._observer_drift, self._observer_input_matrix, _DISTURBANCE_MAP, _DISTURBANCE_MAP.T,
+                s.observer_gain, observer_input=s.observer_input, compensation_gain=self._compensation_gain)
+        self._fast_frozen = s.frozen and isinstance(self.basis, QuadraticBasis)
+        self._known = np.zeros(2)
+        self.d_hat = np.zeros(2)
+        self.u_r = np.zeros(2)
+        self.u_d = np.zeros(2)
+        self.torque = np.zeros(2)
+        self._u_r_applied = np.zeros(2)
+        self.fault: str | None = None
+        self.signal_sizes: dict[str, int] = OrderedDict((
+            ("zeta", 4), ("e_p", 2), ("kappa_det", 1), ("near_singular_steps", 1),
+            ("critic_weights", k), ("actor_weights", k), ("bellman_residual", 1),
+            ("d_hat", 2), ("u_r", 2), ("u_d", 2), ("probe", 2), ("torque", 2)))
+        self.reset(0)
+
+    # -- callables handed to the library: they return buffers refreshed by __call__ ------------
+    def _learner_input_matrix(self, x: np.ndarray) -> np.ndarray:
+        return self._learner_g
+
+    def _observer_input_matrix(self, x: np.ndarray) -> np.ndarray:
+        return self._observer_g
+
+    def _observer_drift(self, x: np.ndarray) -> np.ndarray:
+        return self._observer_f
+
+    def _compensation_gain(self, x: np.ndarray) -> np.ndarray:
+        return self._beta
+
+    def _weights(self, name: str, value) -> np.ndarray:
+        weights = np.array(value, dtype=float).reshape(-1)
+        if weights.shape != (self.basis.n_terms,) or not np.all(np.isfinite(weights)):
+            raise ValueError(f"{name}: expected {self.basis.n_terms} finite weights, got shape {np.shape(value)}")
+        return weights
+
+    def reset(self, seed: int) -> None:
+        """Restore W1(0), W2(0) (the paper's rand(9) drawn from ``seed`` unless given), clear the
+        observer, the learner's record and the counters; the probe is redrawn from ``seed``."""
+        rng = np.random.default_rng(seed)
+        actor = rng.random(self.basis.n_terms) if self._initial_actor is None else self._initial_actor
+        self.learner.reset(seed)
+        self.learner.actor_weights[:] = actor
+        self.learner.critic_gain, self.learner.actor_gain = self._gains
+        self._learning_on = self.settings.learn_after <= 0.0
+        if not self._learning_on:
+            self.learner.critic_gain = self.learner.actor_gain = 0.0
+        self._frozen_policy = self._policy_rows(actor) if self._fast_frozen else None
+        if self.observer is not None:
+            self.observer.reset()
+        self.layer.reset()
+        self.fault = None
+        self._t_prev: float | None = None
+        for buf in (self.d_hat, self.u_r, self.u_d, self.torque, self._known):
+            buf.fill(0.0)
+        self._bellman = math.nan if self._fast_frozen else 0.0
+
+    def _policy_rows(self, actor: np.ndarray) -> tuple[float, ...]:
+        """The frozen actor (30) for a quadratic basis: u_r = -R^-1 Z^T (P[2:] zeta), P from W2."""
+        rows = self.basis.weights_to_matrix(actor)[2:] / self.settings.input_cost
+        return tuple(rows.reshape(-1).tolist())
+
+    def __call__(self, t: float, sensed: SensedSignals, reference: ReferenceSample) -> np.ndarray:
+        """Wheel torques (right, left) [N m] for the period starting at ``t``."""
+        layer = self.layer
+        layer.update(sensed.pose, sensed.velocity, sensed.wheel_rate, reference.position, reference.velocity)
+        if layer.fault is not None:
+            # The paper's plain inverse met det(kappa) = 0: stop acting, let the runner end the run.
+            self.fault = layer.fault
+            self.torque.fill(0.0)
+            return self.torque
+        h = None if self._t_prev is None else t - self._t_prev
+        if h is not None and not h > 0.0:
+            raise ValueError(f"t = {t!r}: expected a time after the previous call ({self._t_prev!r})")
+        s = self.settings
+        zeta = layer.zeta
+        z1, z2, z3, z4 = zeta.tolist()
+        (z11, z12), (z21, z22) = layer.z.tolist()
+        applied = sensed.applied_torque
+        ud_r = ud_l = 0.0
+
+        # u_d: observer (32)-(33) and compensation (37).
+        if self.observer is not None:
+            lam = s.lam
+            (e11, e12), (e21, e22) = layer.e_matrix.tolist()
+            ed1, ed2 = z3 - lam * z1, z4 - lam * z2              # e' = zeta2 - lambda zeta1
+            known1 = known2 = 0.0
+            if s.observer_model == "known_terms":
+                known1, known2 = layer.model_disturbance(reference.acceleration, _ZERO2, self._known).tolist()
+            f = self._observer_f
+            f[0] = ed1
+            f[1] = ed2
+            f[2] = e11 * ed1 + e12 * ed2 + known1
+            f[3] = e21 * ed1 + e22 * ed2 + known2
+            g = self._observer_g
+            g[2, 0] = z11
+            g[2, 1] = z12
+            g[3, 0] = z21
+            g[3, 1] = z22
+            np.negative(layer.z_inv, out=self._beta)
+            d1, d2 = self.observer.update(zeta, None if h is None else applied, h).tolist()
+            d1 += known1
+            d2 += known2
+            self.d_hat[0] = d1
+            self.d_hat[1] = d2
+            (zi11, zi12), (zi21, zi22) = layer.z_inv.tolist()
+            ud_r = -(zi11 * d1 + zi12 * d2)
+            ud_l = -(zi21 * d1 + zi22 * d2)
+
+        # u_r: actor (30), learning (29), (31) from the u_r part of the applied torque.
+        if self._fast_frozen:
+            p = self._frozen_policy
+            g1 = p[0] * z1 + p[1] * z2 + p[2] * z3 + p[3] * z4
+            g2 = p[4] * z1 + p[5] * z2 + p[6] * z3 + p[7] * z4
+            ur_r = -(z11 * g1 + z21 * g2)
+            ur_l = -(z12 * g1 + z22 * g2)
+        else:
+            if not self._learning_on and t >= s.learn_after:
+                self._learning_on = True
+                self.learner.critic_gain, self.learner.actor_gain = self._gains
+            s0_inv = self._s0_inv
+            np.multiply(zeta, s0_inv, out=self._x)
+            np.multiply(layer.z, s0_inv, out=self._learner_g[2:])
+            if h is None:
+                command = self.learner.update(self._x, None, None)
+            else:
+                # What reached the u_r channel last step: the applied torque minus the u_d then.
+                np.subtract(applied, self.u_d, out=self._u_r_applied)
+                command = self.learner.update(self._x, self._u_r_applied, h)
+            ur_r, ur_l = command.tolist()
+            self._bellman = self.learner.bellman_residual
+        self.u_r[0] = ur_r
+        self.u_r[1] = ur_l
+        self.u_d[0] = ud_r
+        self.u_d[1] = ud_l
+
+        tau = self.torque
+        tau[0] = ur_r + ud_r
+        tau[1] = ur_l + ud_l
+        if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+            self.fault = "non_finite"
+            tau.fill(0.0)
+        else:
+            scale_to_limit(tau, s.torque_limit)
+        self._t_prev = t
+        return tau
+
+    def weight_set(self) -> WeightSet:
+        """The current W1, W2 with the basis labels and L, lambda (for ``controllers.weights_io``)."""
+        return WeightSet(self.learner.critic_weights.copy(), self.learner.actor_weights.copy(), self.basis.labels,
+                         {"look_ahead": self.settings.look_ahead, "lam": self.settings.lam})
+
+    def write_signals(self, out: np.ndarray) -> None:
+        """Write the signals of ``signal_sizes`` (concatenated, in order) into ``out``."""
+        layer, learner = self.layer, self.learner
+        k = self.basis.n_terms
+        out[0:4] = layer.zeta
+        out[4:6] = layer.e
+        out[6] = layer.kappa_det
+        out[7] = layer.near_singular_steps
+        out[8:8 + k] = learner.critic_weights
+        out[8 + k:8 + 2 * k] = learner.actor_weights
+        i = 8 + 2 * k
+        out[i] = self._bellman
+        out[i + 1:i + 3] = self.d_hat
+        out[i + 3:i + 5] = self.u_r
+        out[i + 5:i + 7] = self.u_d
+        out[i + 7:i + 9] = learner.probe_signal
+        out[i + 9:i + 11] = self.torque
+
+
+_ZERO2 = np.zeros(2)

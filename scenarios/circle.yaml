@@ -1,0 +1,17 @@
+name: circle
+description: |
+  The completed controller (reference weights, L = 0.3 m) on a circle of radius 2 m at 0.5 m/s,
+  starting on the circle facing along it, with the paper's tau_d.
+duration: 60.0
+plants: [mujoco, analytic]
+controller:
+  type: reference
+trajectory: {type: circle, radius: 2.0, speed: 0.5}
+disturbance: {type: paper_sinusoid}
+initial_pose: [0.0, -2.0, 0.0]
+expect:
+  # measured: RMS 0.35 / 0.35 mm, max 0.46 / 0.44 mm (MuJoCo / analytic)
+  after: 30.0
+  rms_error: 0.002
+  max_error: 0.003
+  max_torque: 5.0
