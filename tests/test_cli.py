@@ -96,3 +96,17 @@ def test_list_names_every_shipped_scenario(capsys):
 def test_plant_not_in_the_scenario_is_bad_input(capsys):
     assert run("run", SHORT, "--plant", "mujoco", "--no-rrd") == cli.EXIT_BAD_INPUT
     assert "--plant mujoco" in capsys.readouterr().err
+
+
+def test_weights_saved_by_one_run_reproduce_it_when_loaded_frozen_in_another(tmp_path):
+    weights = tmp_path / "lqr.npz"
+    common = ["--set", "duration=1.0", "--set", "expect.after=0.5", "--plant", "analytic", "--no-rrd"]
+    assert run("run", "paper_curve_lookahead", *common, "--summary", str(tmp_path / "a.json"),
+               "--set", f"controller.save_weights={weights}") == 0
+    saved = tmp_path / "lqr_analytic.npz"
+    assert saved.exists()
+    assert run("run", "paper_curve_lookahead", *common, "--summary", str(tmp_path / "b.json"),
+               "--set", "controller.type=irl_do", "--set", "controller.learning=false",
+               "--set", f"controller.initial_weights={saved}") == 0
+    first, second = (json.loads((tmp_path / f"{n}.json").read_text())["runs"]["analytic"]["metrics"] for n in "ab")
+    assert first == second

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Literal, get_type_hints
 
 from controllers.basis import paper_basis
@@ -111,6 +112,9 @@ def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller
     settings = params.settings(torque_limit)
     if params.initial_weights is None:
         return IrlDoController(model, settings)
+    if not Path(params.initial_weights).is_file():
+        raise ValueError(f"initial_weights = {params.initial_weights!r}: no such file (expected an .npz "
+                         "written by save_weights)")
     weights = load_weights(params.initial_weights, paper_basis().labels)
     return IrlDoController(model, settings, weights.critic, weights.actor)
 

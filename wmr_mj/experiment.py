@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Sequence
 
+from controllers.weights_io import save_weights
 from wmr_mj import build, metrics
 from wmr_mj.result import Result
 from wmr_mj.runner import simulate
@@ -45,9 +47,10 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     results: dict[str, Result] = {}
     for name in plant_order(scenario, plants):
         plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
+        controller = build.controller(scenario)
         result = simulate(
             plant,
-            build.controller(scenario),
+            controller,
             build.trajectory(scenario),
             initial_pose=scenario.initial_pose,
             duration=scenario.duration,
@@ -57,6 +60,10 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
             progress=progress_factory(name) if progress_factory else None,
         )
         results[name] = result
+        target = getattr(scenario.controller.params, "save_weights", None)
+        if target is not None:
+            path = Path(target)
+            save_weights(path.with_name(f"{path.stem}_{name}.npz"), controller.weight_set())
         if result.status == "interrupted":
             break
     bounds = {name: scenario.expect.for_plant(name) for name in results}

@@ -1,0 +1,3 @@
+# expect: controller.actor_law
+name: bad
+controller: {type: irl_do, actor_law: newton}
