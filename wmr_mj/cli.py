@@ -43,12 +43,13 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="wmr-mj", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="run one scenario on its plants, write an .rrd and a summary JSON")
-    run.add_argument("scenario", help="path to a scenario YAML file or the name of a shipped scenario")
+    run = sub.add_parser("run", help="run scenarios on their plants, write an .rrd and a summary JSON for each")
+    run.add_argument("scenarios", nargs="+", metavar="SCENARIO",
+                     help="path to a scenario YAML file or the name of a shipped scenario")
     run.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
                      help="run only this plant (repeatable; default: the scenario's plants)")
-    run.add_argument("--out", type=Path, help="Rerun recording to write (default: out/NAME.rrd)")
-    run.add_argument("--summary", type=Path, help="summary JSON to write (default: beside the recording)")
+    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: out/NAME.rrd)")
+    run.add_argument("--summary", type=Path, help="summary JSON to write, one scenario only (default: beside the recording)")
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                      help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
@@ -154,26 +155,41 @@ def _execute(scenario, plants, out, summary_path, write_rrd: bool):
 def _run(args) -> int:
     from wmr_mj.scenario import ScenarioError
 
-    scenario = _load(args.scenario, _overrides(args.overrides))
-    missing = [p for p in args.plant or () if p not in scenario.plants]
-    if missing:
-        raise ScenarioError([f"--plant {p}: not among the scenario's plants ({', '.join(scenario.plants)})"
-                             for p in missing])
-    out = args.out or Path("out") / f"{scenario.name}.rrd"
-    summary = args.summary or out.with_suffix(".json")
-    outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
-    _print_metrics(outcome)
-    simulated = sum(r.end_time for r in outcome.results.values())
-    pace = f" ({wall / simulated:.3f} s per simulated s)" if simulated > 0 else ""
-    print(f"wall time {wall:.1f} s for {simulated:.1f} s simulated{pace}")
-    for path in written:
-        print(f"wrote {path}")
-    if not args.no_rrd:
-        print(f"open it with: rerun {out}")
-    return _status_code(outcome)
+    if len(args.scenarios) > 1 and (args.out or args.summary):
+        raise ScenarioError(["--out, --summary: name the files of one scenario (expected one SCENARIO with them)"])
+    overrides = _overrides(args.overrides)
+    scenarios, problems = [], []
+    for name in args.scenarios:
+        try:
+            scenario = _load(name, overrides)
+        except ScenarioError as err:
+            problems.extend(err.lines)
+            continue
+        problems.extend(f"--plant {p}: not among the plants of {scenario.name} ({', '.join(scenario.plants)})"
+                        for p in args.plant or () if p not in scenario.plants)
+        scenarios.append(scenario)
+    if problems:
+        raise ScenarioError(problems)
+    codes = []
+    for scenario in scenarios:
+        out = args.out or Path("out") / f"{scenario.name}.rrd"
+        summary = args.summary or out.with_suffix(".json")
+        outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
+        print(f"== {scenario.name}")
+        _print_metrics(outcome)
+        simulated = sum(r.end_time for r in outcome.results.values())
+        pace = f" ({wall / simulated:.3f} s per simulated s)" if simulated > 0 else ""
+        print(f"wall time {wall:.1f} s for {simulated:.1f} s simulated{pace}")
+        for path in written:
+            print(f"wrote {path}")
+        if not args.no_rrd:
+            print(f"open it with: rerun {out}")
+        codes.append(_status_code(outcome))
+    return max(codes)
 
 
 def _status_code(outcome) -> int:
+    """130 if a run was interrupted, else 3 if one diverged, else 0 (the worst status wins)."""
     statuses = {r.status for r in outcome.results.values()}
     if "interrupted" in statuses:
         return EXIT_INTERRUPTED
