@@ -211,13 +211,24 @@ def test_learning_returns_weights_started_20_percent_away():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured: 7 of 12 starts 20-50% away end within 10% in 60 s (docs/wmr_controllers.md)")
-@pytest.mark.parametrize("fraction", [0.2, 0.35, 0.5])
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_learning_returns_weights_started_20_to_50_percent_away(fraction, seed):
-    result, distance = learning_run(fraction, seed)
-    rms = metrics.compute(result, after=30.0).rms_error
-    assert distance <= 0.10 and rms <= 0.02, f"W2 ended {distance:.3f} from the reference, RMS {rms * 1e3:.1f} mm"
+def test_learning_sweep_of_starts_20_to_50_percent_away():
+    """Local convergence over 12 starts (20/35/50% away, seeds 0-3). Measured: 7 of 12 end within
+    10% on all nine weights and 11 of 12 on the seven that set the control (docs/wmr_controllers.md);
+    every run tracks within 2 cm. Held with a margin of one start each, as a regression guard."""
+    control = [i for i, label in enumerate(paper_basis().labels) if "z2" in label]  # terms with a zeta2 gradient
+    within_all, within_control = 0, 0
+    for fraction in (0.2, 0.35, 0.5):
+        for seed in range(4):
+            settings = learning_settings()
+            reference, start = perturbed_reference(settings, fraction, seed)
+            result = paper_run(IrlDoController(MODEL, settings, start, start), pose=aligned_pose(settings.look_ahead))
+            assert result.status == "completed"
+            assert metrics.compute(result, after=30.0).rms_error <= 0.02
+            w2 = final(result.signals["actor_weights"])
+            within_all += relative_distance(w2, reference) <= 0.10
+            within_control += relative_distance(w2[control], reference[control]) <= 0.10
+    assert within_all >= 6, within_all
+    assert within_control >= 10, within_control
 
 
 @pytest.mark.slow

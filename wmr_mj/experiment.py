@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
+from controllers.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import save_weights
 from wmr_mj import build, metrics
 from wmr_mj.result import Result
@@ -34,6 +35,13 @@ def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list
     return sorted(chosen, key=lambda p: p != "mujoco")
 
 
+def _duration(scenario: Scenario, plant: str, mujoco_result: Result | None) -> float:
+    """The scenario's duration; an analytic run replaying MuJoCo's slip stops where MuJoCo's run ended."""
+    if plant == "analytic" and scenario.slip.type == "replay" and mujoco_result is not None:
+        return min(scenario.duration, max(mujoco_result.end_time, scenario.dt))
+    return scenario.duration
+
+
 def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
                  progress_factory: Callable[[str], Callable[[float], None]] | None = None) -> Outcome:
     """Run ``scenario`` on each plant (default: all of its plants) and check its ``expect`` bounds.
@@ -53,12 +61,13 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
             controller,
             build.trajectory(scenario),
             initial_pose=scenario.initial_pose,
-            duration=scenario.duration,
+            duration=_duration(scenario, name, results.get("mujoco")),
             control_period=scenario.control_period,
             seed=scenario.seed,
             limits=scenario.limits,
             progress=progress_factory(name) if progress_factory else None,
         )
+        _add_true_lumped_disturbance(result, controller)
         results[name] = result
         target = getattr(scenario.controller.params, "save_weights", None)
         if target is not None:
@@ -70,3 +79,21 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     measured = {name: metrics.compute(r, bounds[name].after) for name, r in results.items()}
     checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks)
+
+
+def _add_true_lumped_disturbance(result: Result, controller) -> None:
+    """Add ``signals["d_true"]``: the lumped d of (15) the run really had, for the controller's E and Z.
+
+    It is what the observer's ``d_hat`` estimates (``controllers.tracking.lumped_disturbance_along_run``,
+    from finite differences of zeta2 along the record, at the midpoint of each step). Only for
+    controllers built on the tracking layer, and runs of at least two rows.
+    """
+    layer = getattr(controller, "layer", None)
+    if not isinstance(layer, TrackingLayer) or result.time.size < 2:
+        return
+    twin = TrackingLayer(layer.model, look_ahead=layer.look_ahead, lam=layer.lam, det_threshold=layer.det_threshold,
+                         damping=layer.damping, singularity=layer.singularity, velocity_source=layer.velocity_source)
+    reference = result.reference
+    result.signals["d_true"] = lumped_disturbance_along_run(
+        twin, result.time, result.pose, result.velocity, result.states[:, 5:7], reference[:, :2], reference[:, 2:4],
+        result.inputs)

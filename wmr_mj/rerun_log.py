@@ -115,55 +115,18 @@ class _Series:
     panel: tuple[str, str]
 
 
-def write_recording(
-    path: str | os.PathLike,
-    results: Sequence[Result],
-    params: RobotParams = RobotParams(),
-    application_id: str = "wmr-mj",
-    recording_name: str | None = None,
-    pose_rate: float = DEFAULT_POSE_RATE,
-    series_stride: int = 1,
-    terrain: Terrain | None = None,
-) -> Path:
-    """Write ``results`` (one per plant) to a single ``.rrd`` with an embedded blueprint.
+def write_recording(path: str | os.PathLike, results: Sequence[Result], **options) -> Path:
+    """Write ``results`` to ``path`` whole or not at all, and return ``path``.
 
-    The file is written to a temporary name in the same directory (``wmr_mj.atomic``), fsynced
-    and renamed when complete, so a failure (or Ctrl-C) leaves ``path`` as it was and no temporary
-    file behind. No viewer is spawned; open the file with ``rerun FILE.rrd``.
-
-    Parameters
-    ----------
-    path : destination file; missing folders are created.
-    results : one ``Result`` per plant; plant names must be distinct words (letters, digits, _ -),
-        they name the subtrees.
-    params : robot geometry used for drawing (r, b, a).
-    application_id : Rerun application id (the blueprint is stored for this id).
-    recording_name : name shown in the viewer; defaults to the file's stem.
-    pose_rate : rate [Hz] of the decimated 3D pose, markers and drawn paths.
-    series_stride : log every ``series_stride``-th row of the time series (and the last row);
-        1 (the default) logs every row, so metrics computed from the file equal the Result's.
-    terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
-        Its friction patches are drawn (static) in the 3D view and in every plant's top view,
-        labelled with their friction; a non-zero slope as an arrow pointing downhill.
-
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    ValueError
-        For no results, duplicate or unusable plant names, series whose length differs from
-        ``time``, a non-positive ``pose_rate``, ``series_stride`` < 1 or a ``terrain`` that is
-        not a ``Terrain``.
-    RuntimeError
-        If Rerun logging is switched off (environment variable ``RERUN=off``).
+    ``save_recording`` into a temporary file in the same directory (``wmr_mj.atomic``), fsynced and
+    renamed when complete, so a failure (or Ctrl-C) leaves ``path`` as it was and no temporary file
+    behind; missing folders are created. ``options`` are those of ``save_recording``; the recording
+    name defaults to the file's stem.
     """
     path = Path(path)
+    options.setdefault("recording_name", path.stem)
     with atomic_path(path) as partial:
-        save_recording(partial, results, params, application_id, recording_name or path.stem, pose_rate,
-                       series_stride, terrain)
+        save_recording(partial, results, **options)
     return path
 
 
@@ -177,7 +140,36 @@ def save_recording(
     series_stride: int = 1,
     terrain: Terrain | None = None,
 ) -> None:
-    """``write_recording`` without the atomic rename: write straight to ``path`` (a temporary file of the caller's)."""
+    """Write ``results`` (one per plant) straight to ``path``, a single ``.rrd`` with an embedded blueprint.
+
+    ``write_recording`` wraps it in an atomic write; call this one to write into a temporary file of
+    your own (``wmr_mj.summary`` renames a recording and its summary together). No viewer is
+    spawned; open the file with ``rerun FILE.rrd``.
+
+    Parameters
+    ----------
+    path : destination file.
+    results : one ``Result`` per plant; plant names must be distinct words (letters, digits, _ -),
+        they name the subtrees.
+    params : robot geometry used for drawing (r, b, a).
+    application_id : Rerun application id (the blueprint is stored for this id).
+    recording_name : name shown in the viewer; defaults to the file's stem.
+    pose_rate : rate [Hz] of the decimated 3D pose, markers and drawn paths.
+    series_stride : log every ``series_stride``-th row of the time series (and the last row);
+        1 (the default) logs every row, so metrics computed from the file equal the Result's.
+    terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
+        Its friction patches are drawn (static) in the 3D view and in every plant's top view,
+        labelled with their friction; a non-zero slope as an arrow pointing downhill.
+
+    Raises
+    ------
+    ValueError
+        For no results, duplicate or unusable plant names, series whose length differs from
+        ``time``, a non-positive ``pose_rate``, ``series_stride`` < 1 or a ``terrain`` that is
+        not a ``Terrain``.
+    RuntimeError
+        If Rerun logging is switched off (environment variable ``RERUN=off``).
+    """
     path = Path(path)
     results = list(results)
     _check_arguments(results, pose_rate, series_stride)

@@ -79,6 +79,18 @@ def describe(annotation: Any) -> str:
     return str(annotation)
 
 
+def _scalar(kind: type, value: Any, allow_infinite: bool) -> Any:
+    """``value`` as a bool, int, float or str, or None if it is not one (YAML's bools are not numbers)."""
+    if isinstance(value, bool):
+        return value if kind is bool else None
+    if kind is int:
+        return value if isinstance(value, int) else None
+    if kind is float and isinstance(value, (int, float)):
+        number = float(value)
+        return number if math.isfinite(number) or (allow_infinite and not math.isnan(number)) else None
+    return value if kind is str and isinstance(value, str) else None
+
+
 def convert(annotation: Any, value: Any, path: str, problems: Problems, allow_infinite: bool = False) -> Any:
     """Convert YAML ``value`` to ``annotation``; append to ``problems`` and return None on failure.
 
@@ -109,28 +121,11 @@ def convert(annotation: Any, value: Any, path: str, problems: Problems, allow_in
                 return converted
         bad()
         return None
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        bad()
-        return None
-    if annotation is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        bad()
-        return None
-    if annotation is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            number = float(value)
-            if math.isfinite(number) or (allow_infinite and not math.isnan(number)):
-                return number
-        bad()
-        return None
-    if annotation is str:
-        if isinstance(value, str):
-            return value
-        bad()
-        return None
+    if annotation in (bool, int, float, str):
+        converted = _scalar(annotation, value, allow_infinite)
+        if converted is None:
+            bad()
+        return converted
     if origin is Literal:
         if value in get_args(annotation) and type(value) in {type(a) for a in get_args(annotation)}:
             return value
