@@ -44,7 +44,7 @@ def test_same_scenario_and_seed_give_identical_summaries(tmp_path):
     assert texts[0] == texts[1]
     other = tmp_path / "c.json"
     run("run", SHORT, "--no-rrd", "--summary", str(other), "--set", "disturbance.type=noise", "--set", "seed=1")
-    assert other.read_text() != texts[0]
+    assert json.loads(other.read_text())["runs"] != json.loads(texts[0])["runs"]  # the seed draws the noise
 
 
 def test_a_diverged_run_exits_3_and_still_writes_its_files(tmp_path):
@@ -88,9 +88,10 @@ def test_list_names_every_shipped_scenario(capsys):
     from wmr_mj.resources import scenario_dir
 
     assert run("list") == 0
-    out = capsys.readouterr().out
-    for path in scenario_dir().glob("*.yaml"):
-        assert path.stem in out
+    lines = capsys.readouterr().out.splitlines()
+    shipped = sorted(path.stem for path in scenario_dir().glob("*.yaml"))
+    assert [line.split()[0] for line in lines] == shipped
+    assert not any("INVALID" in line for line in lines)
 
 
 def test_plant_not_in_the_scenario_is_bad_input(capsys):
@@ -110,3 +111,29 @@ def test_weights_saved_by_one_run_reproduce_it_when_loaded_frozen_in_another(tmp
                "--set", f"controller.initial_weights={saved}") == 0
     first, second = (json.loads((tmp_path / f"{n}.json").read_text())["runs"]["analytic"]["metrics"] for n in "ab")
     assert first == second
+
+
+def test_the_resolved_scenario_of_a_summary_runs_again_to_the_same_numbers(tmp_path):
+    """Every default filled in, infinities and the noise section included: summary -> file -> same run."""
+    first = tmp_path / "first.json"
+    assert run("run", SHORT, "--no-rrd", "--summary", str(first), "--set", "disturbance.type=noise",
+               "--set", "controller={type: irl_do}", "--set", "duration=1.0", "--set", "expect.after=0.5") == 0
+    report = json.loads(first.read_text())
+    assert report["scenario"]["controller"]["probe_stop"] == ".inf"
+    assert "seed" not in report["scenario"]["disturbance"]
+    again = tmp_path / "again.yaml"
+    again.write_text(json.dumps(report["scenario"]))
+    second = tmp_path / "second.json"
+    assert run("run", str(again), "--no-rrd", "--summary", str(second)) == 0
+    assert json.loads(second.read_text())["runs"] == report["runs"]
+    assert json.loads(second.read_text())["scenario"] == report["scenario"]
+
+
+def test_outputs_that_cannot_be_written_are_bad_input_before_anything_runs(tmp_path, capsys):
+    same = tmp_path / "x.json"
+    assert run("run", SHORT, "--out", str(same), "--summary", str(same)) == cli.EXIT_BAD_INPUT
+    assert run("run", SHORT, "--summary", str(tmp_path)) == cli.EXIT_BAD_INPUT
+    assert run("run", SHORT, "--no-rrd", "--out", str(tmp_path / "r.rrd")) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 3 and "two different files" in err[0] and "is a folder" in err[1] and "--no-rrd" in err[2]
+    assert list(tmp_path.iterdir()) == []

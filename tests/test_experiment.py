@@ -42,7 +42,6 @@ def test_replayed_slip_reproduces_the_mujoco_run_in_a_low_friction_turn():
                   disturbance={"type": "none"})
     with_slip = run_scenario(scenario(slip={"type": "replay"}, **common))
     without = run_scenario(scenario(**common))
-    gap = {name: np.linalg.norm(o.results["mujoco"].pose[-1, :2] - o.results["analytic"].pose[-1, :2])
-           for name, o in (("replay", with_slip), ("none", without))}
-    assert with_slip.results["mujoco"].slip_longitudinal.max() > 0.05  # it really slid
-    assert gap["replay"] < 0.5 * gap["none"], gap
+    gap = {name: o.metrics["analytic"].gap_to_mujoco for name, o in (("replay", with_slip), ("none", without))}
+    assert np.abs(with_slip.results["mujoco"].slip_longitudinal).max() > 0.5  # it really slid
+    assert gap["none"] > 0.3 and gap["replay"] < 0.002, gap   # measured: 0.75 m and 0.44 mm

@@ -1,6 +1,8 @@
 """The project's own wiring: the CI script runs exactly what the README tells a user to run."""
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -19,9 +21,14 @@ def test_ci_runs_the_readme_test_command():
 
 
 def test_controllers_never_import_the_simulator():
-    pattern = re.compile(r"^\s*(import|from)\s+(mujoco|wmr_mj)\b", re.M)
-    offenders = [p.name for p in (ROOT / "controllers").rglob("*.py") if pattern.search(p.read_text())]
-    assert offenders == []
+    """Importing every controllers module loads neither mujoco nor wmr_mj (whatever the import spelling)."""
+    modules = sorted(f"controllers.{p.stem}" for p in (ROOT / "controllers").glob("*.py") if p.stem != "__init__")
+    code = ("import importlib, sys\n"
+            f"for name in {modules!r}: importlib.import_module(name)\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'wmr_mj')))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
 
 
 def test_readme_field_reference_is_the_generated_one():

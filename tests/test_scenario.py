@@ -18,7 +18,7 @@ SHIPPED = sorted(scenario_dir().glob("*.yaml"))
 
 
 def expected_field(path: Path) -> str:
-    first = path.read_text().splitlines()[0]
+    first = path.read_bytes().split(b"\n", 1)[0].decode("utf-8")
     assert first.startswith("# expect: "), f"{path.name}: first line must be '# expect: FIELD'"
     return first.removeprefix("# expect: ").strip()
 
@@ -28,15 +28,17 @@ def test_there_are_at_least_fifteen_malformed_files():
 
 
 @pytest.mark.parametrize("path", BAD, ids=lambda p: p.stem)
-def test_malformed_file_exits_2_with_one_line_naming_the_field(path, capsys):
-    status = cli.main(["run", str(path), "--no-rrd", "--summary", str(path.with_suffix(".never.json"))])
+def test_malformed_file_exits_2_with_one_line_naming_the_field(path, capsys, tmp_path):
+    summary = tmp_path / "never.json"
+    status = cli.main(["run", str(path), "--no-rrd", "--summary", str(summary)])
     captured = capsys.readouterr()
     assert status == cli.EXIT_BAD_INPUT
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1, lines
     assert lines[0].startswith(f"{path}: {expected_field(path)}"), lines[0]
+    assert "expected" in lines[0], f"the message says what was expected: {lines[0]}"
     assert "Traceback" not in captured.err
-    assert not path.with_suffix(".never.json").exists()
+    assert not summary.exists()
 
 
 def test_several_problems_in_one_file_give_one_line_each(tmp_path):
@@ -66,7 +68,8 @@ def test_the_real_command_exits_2_without_a_traceback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "wmr_mj.cli", "run", str(bad), "--no-rrd"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    assert proc.stderr.strip() == f"{bad}: trajectry: unknown key (expected one of: " + proc.stderr.split("expected one of: ")[1].strip()
+    assert len(proc.stderr.splitlines()) == 1
+    assert proc.stderr.startswith(f"{bad}: trajectry: unknown key (expected one of: name, description, duration, ")
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -78,14 +81,24 @@ def test_shipped_scenario_resolves_and_round_trips(path):
     assert again == scenario
 
 
-def test_overrides_reach_nested_fields():
-    base = {"name": "o", "trajectory": {"type": "circle"}}
-    path = Path(__file__).parent / "scenarios" / "override_base.yaml"
-    path.write_text(yaml.safe_dump(base))
-    try:
-        scenario = load(str(path), {"trajectory.radius": 3.5, "terrain.floor_friction": 0.3, "seed": 7})
-    finally:
-        path.unlink()
+def test_problems_in_several_sections_give_a_line_each(tmp_path):
+    bad = tmp_path / "sections.yaml"
+    bad.write_text("name: s\n"
+                   "controller: {type: kanayama, k_q: 1}\n"
+                   "robot: {table1: {m_wheel: -1}}\n"
+                   "disturbance: {type: noise, std: -1, correlation_time: 0}\n"
+                   "terrain: {patches: [{x_range: [1, 0], y_range: [0, 1], friction: 0.1}]}\n")
+    with pytest.raises(ScenarioError) as err:
+        load(str(bad))
+    fields = sorted(line.split(": ")[1] for line in err.value.lines)
+    assert fields == ["controller.k_q", "disturbance.correlation_time", "disturbance.std",
+                      "robot.table1.m_wheel", "terrain.patches[0].x_range"], err.value.lines
+
+
+def test_overrides_reach_nested_fields(tmp_path):
+    path = tmp_path / "override_base.yaml"
+    path.write_text(yaml.safe_dump({"name": "o", "trajectory": {"type": "circle"}}))
+    scenario = load(str(path), {"trajectory.radius": 3.5, "terrain.floor_friction": 0.3, "seed": 7})
     assert scenario.trajectory.params.radius == 3.5
     assert scenario.terrain.floor_friction == 0.3
     assert scenario.seed == 7

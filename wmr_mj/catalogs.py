@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable, Literal, get_type_hints
 
 from controllers.basis import paper_basis
@@ -62,60 +63,79 @@ def _kanayama_entry() -> tuple[type, Callable[..., Controller]]:
 
 PRESETS = {"completed": IrlDoSettings(), "paper": paper_settings(), "learning": learning_settings()}
 _SCENARIO_SET = frozenset({"torque_limit"})  # IrlDoSettings fields that come from the scenario
+# The controller-section fields whose absence means "the preset's value".
+PRESET_FIELDS = frozenset(f.name for f in dataclasses.fields(IrlDoSettings)) - _SCENARIO_SET
+# What the reference mode does not use: its weights are the LQR solution and never learn.
+_LEARNING_ONLY = frozenset({"initial_weights", "learning", "learn_after", "window", "critic_gain", "actor_gain", "actor_metric",
+                            "actor_law", "bellman_form", "learner_state_scale", "probe_amplitude", "probe_band",
+                            "probe_stop"})
+_SECTION_DOC = """{title}
+
+    Attributes
+    ----------
+    preset : base settings: ``completed`` (the consistent, singularity-free forms, the default),
+        ``paper`` (everything as printed where computable: L = 0, plain inverse, (31), (33)),
+        ``learning`` (the online-learning study configuration); the other keys override it.
+    initial_weights : .npz file of W1, W2 (``save_weights`` of an earlier run) to start from;
+        with ``learning: false`` they stay frozen. Relative to the working directory.
+    save_weights : .npz path the final weights are written to after each plant's run (``_<plant>``
+        is added to its stem). Relative to the working directory.
+"""
 
 
-def _irl_do_section() -> type:
-    """The ``controller`` section of the IRL+DO types: a preset, overrides of any of its
-    ``IrlDoSettings`` fields, and weight files. Absent fields take the preset's value, so the
-    resolved section lists every setting."""
+def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -> type:
+    """A ``controller`` section of the IRL+DO types: a preset, overrides of its ``IrlDoSettings``
+    fields (less ``omit``), and weight files. Absent fields take the preset's value, so the
+    resolved section lists every setting. Infinity is accepted where the preset's value is one."""
     hints = get_type_hints(IrlDoSettings)
     specs: list = [
         ("preset", Literal["completed", "paper", "learning"], field(default="completed")),
         ("initial_weights", str | None, field(default=None)),
         ("save_weights", str | None, field(default=None)),
     ]
+    specs = [spec for spec in specs if spec[0] not in omit]
     for f in dataclasses.fields(IrlDoSettings):
-        if f.name not in _SCENARIO_SET:
-            specs.append((f.name, hints[f.name] | None, field(default=None, metadata={"allow_infinite": True})))
+        if f.name not in _SCENARIO_SET | omit:
+            infinite = f.name == "learn_after" or any(
+                isinstance(getattr(p, f.name), float) and math.isinf(getattr(p, f.name)) for p in PRESETS.values())
+            specs.append((f.name, hints[f.name] | None, field(default=None, metadata={"allow_infinite": infinite})))
+    given = [spec[0] for spec in specs if spec[0] in {f.name for f in dataclasses.fields(IrlDoSettings)}]
 
     def __post_init__(self) -> None:
         preset = PRESETS[self.preset]
-        for f in dataclasses.fields(IrlDoSettings):
-            if f.name not in _SCENARIO_SET and getattr(self, f.name) is None:
-                object.__setattr__(self, f.name, getattr(preset, f.name))
+        for key in given:
+            if getattr(self, key) is None:
+                object.__setattr__(self, key, getattr(preset, key))
         self.settings(preset.torque_limit)  # IrlDoSettings checks the ranges
 
     def settings(self, torque_limit: float) -> IrlDoSettings:
-        return IrlDoSettings(torque_limit=torque_limit, **{f.name: getattr(self, f.name)
-                                                           for f in dataclasses.fields(IrlDoSettings)
-                                                           if f.name not in _SCENARIO_SET})
+        return dataclasses.replace(PRESETS[self.preset], torque_limit=torque_limit,
+                                   **{key: getattr(self, key) for key in given})
 
-    section = dataclasses.make_dataclass("IrlDoSection", specs, frozen=True,
+    section = dataclasses.make_dataclass(name, specs, frozen=True,
                                          namespace={"__post_init__": __post_init__, "settings": settings})
     section.__module__ = __name__
-    section.__doc__ = ("The IRL+DO controller (controllers.irl_do) with its settings.\n\n"
-                       "    Attributes\n    ----------\n"
-                       "    preset : base settings: ``completed`` (the consistent, singularity-free forms, the default),\n"
-                       "        ``paper`` (everything as printed where computable: L = 0, plain inverse, (31), (33)),\n"
-                       "        ``learning`` (the online-learning study configuration); other keys override it.\n"
-                       "    initial_weights : .npz file of W1, W2 (``save_weights`` of an earlier run) to start from;\n"
-                       "        with ``learning: false`` they stay frozen.\n"
-                       "    save_weights : .npz path to write the final weights to (``_<plant>`` is added to its stem).\n"
-                       + IrlDoSettings.__doc__.split("----------\n", 1)[1])
+    kept = "\n".join(line for line in _SECTION_DOC.format(title=title).splitlines()
+                      if not any(line.strip().startswith(f"{key} :") for key in omit))
+    section.__doc__ = kept + "\n" + IrlDoSettings.__doc__.split("----------\n", 1)[1]
     return section
 
 
-IrlDoSection = _irl_do_section()
+IrlDoSection = _irl_do_section("IrlDoSection", "The IRL+DO controller (controllers.irl_do) with its settings.")
+ReferenceSection = _irl_do_section(
+    "ReferenceSection", "The reference mode: IRL+DO with W1 = W2 frozen at the LQR solution (controllers.lqr_reference).",
+    _LEARNING_ONLY)
 
 
 def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller:
     settings = params.settings(torque_limit)
     if params.initial_weights is None:
         return IrlDoController(model, settings)
-    if not Path(params.initial_weights).is_file():
-        raise ValueError(f"initial_weights = {params.initial_weights!r}: no such file (expected an .npz "
-                         "written by save_weights)")
-    weights = load_weights(params.initial_weights, paper_basis().labels)
+    try:
+        weights = load_weights(params.initial_weights, paper_basis().labels)
+    except (OSError, KeyError, zipfile.BadZipFile, ValueError) as err:
+        raise ValueError(f"initial_weights = {params.initial_weights!r}: cannot be used ({err}; expected an .npz "
+                         "written by save_weights for the paper basis)") from None
     return IrlDoController(model, settings, weights.critic, weights.actor)
 
 
@@ -124,7 +144,7 @@ def _reference(model: NominalModel, params: Any, torque_limit: float) -> Control
 
 
 _KANAYAMA = _kanayama_entry()
-CONTROLLER = Catalog({"irl_do": IrlDoSection, "reference": IrlDoSection, "kanayama": _KANAYAMA[0]},
+CONTROLLER = Catalog({"irl_do": IrlDoSection, "reference": ReferenceSection, "kanayama": _KANAYAMA[0]},
                      default="irl_do")
 CONTROLLER_FACTORIES: dict[str, Callable[[NominalModel, Any, float], Controller]] = {
     "irl_do": _irl_do, "reference": _reference, "kanayama": _KANAYAMA[1],

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 import traceback
@@ -82,10 +83,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "audit":
             from wmr_mj import audit
 
-            if args.model and not Path(args.model).is_file():
-                print(f"{args.model}: (file): not found (expected an MJCF scene file)", file=sys.stderr)
+            if args.model and not (Path(args.model).is_file() and Path(args.model).suffix == ".xml"):
+                print(f"{args.model}: (file): not an .xml file (expected an MJCF scene file)", file=sys.stderr)
                 return EXIT_BAD_INPUT
-            return audit.main(["--model", args.model] if args.model else [])
+            try:
+                return audit.main(["--model", args.model] if args.model else [])
+            except ValueError as err:  # MuJoCo could not compile it, or it is not the wmr.xml layout
+                print(f"{args.model}: (file): {err}", file=sys.stderr)
+                return EXIT_BAD_INPUT
         if args.command == "run":
             return _run(args)
         return _check(args)
@@ -157,6 +162,8 @@ def _run(args) -> int:
 
     if len(args.scenarios) > 1 and (args.out or args.summary):
         raise ScenarioError(["--out, --summary: name the files of one scenario (expected one SCENARIO with them)"])
+    if args.no_rrd and args.out:
+        raise ScenarioError(["--out: names a recording that --no-rrd says not to write (expected one of the two)"])
     overrides = _overrides(args.overrides)
     scenarios, problems = [], []
     for name in args.scenarios:
@@ -170,10 +177,15 @@ def _run(args) -> int:
         scenarios.append(scenario)
     if problems:
         raise ScenarioError(problems)
-    codes = []
+    targets = []
     for scenario in scenarios:
         out = args.out or Path("out") / f"{scenario.name}.rrd"
-        summary = args.summary or out.with_suffix(".json")
+        targets.append((scenario, out, args.summary or out.with_suffix(".json")))
+    problems = [line for _, out, summary in targets for line in _output_problems(out, summary, not args.no_rrd)]
+    if problems:
+        raise ScenarioError(problems)
+    codes = []
+    for scenario, out, summary in targets:
         outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
         print(f"== {scenario.name}")
         _print_metrics(outcome)
@@ -185,7 +197,27 @@ def _run(args) -> int:
         if not args.no_rrd:
             print(f"open it with: rerun {out}")
         codes.append(_status_code(outcome))
+        if codes[-1] == EXIT_INTERRUPTED:
+            break
     return max(codes)
+
+
+def _output_problems(rrd: Path, summary: Path, write_rrd: bool) -> list[str]:
+    """What would make writing the outputs fail after the simulation: checked before it starts."""
+    paths = [("--summary", summary)] + ([("--out", rrd)] if write_rrd else [])
+    problems = []
+    if write_rrd and rrd.resolve() == summary.resolve():
+        problems.append(f"--out, --summary: both name {rrd} (expected two different files)")
+    for option, path in paths:
+        if path.is_dir():
+            problems.append(f"{option} {path}: is a folder (expected a file name)")
+            continue
+        folder = path.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not (folder.is_dir() and os.access(folder, os.W_OK | os.X_OK)):
+            problems.append(f"{option} {path}: {folder} is not a writable folder (expected somewhere files can be written)")
+    return problems
 
 
 def _status_code(outcome) -> int:
@@ -221,6 +253,9 @@ def _check(args) -> int:
             scenarios.append(_load(name, overrides))
         except ScenarioError as err:
             problems.extend(err.lines)
+    if args.out_dir:
+        problems.extend(line for scenario in scenarios for line in _output_problems(
+            args.out_dir / f"{scenario.name}.rrd", args.out_dir / f"{scenario.name}.json", True))
     if problems:
         raise ScenarioError(problems)
     failed = 0
@@ -229,6 +264,9 @@ def _check(args) -> int:
         out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
         summary = out.with_suffix(".json") if out else None
         outcome, wall, _ = _execute(scenario, None, out, summary, out is not None)
+        if _status_code(outcome) == EXIT_INTERRUPTED:
+            print(f"{scenario.name:<24} interrupted: the remaining scenarios were not checked")
+            return EXIT_INTERRUPTED
         for plant, rows in outcome.checks.items():
             for row in rows:
                 failed += not row.passed

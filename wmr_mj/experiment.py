@@ -76,7 +76,8 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         if result.status == "interrupted":
             break
     bounds = {name: scenario.expect.for_plant(name) for name in results}
-    measured = {name: metrics.compute(r, bounds[name].after) for name, r in results.items()}
+    measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"))
+                for name, r in results.items()}
     checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks)
 

@@ -29,6 +29,8 @@ class Metrics:
         held over the step (NaN without a zeta signal).
     max_slip : largest |longitudinal slip velocity| of either wheel over [after, end] [m/s].
     min_normal_force : smallest wheel normal force over [after, end] [N] (NaN where not modelled).
+    gap_to_mujoco : largest distance between M of this run and M of the MuJoCo run of the same
+        scenario over [after, end] [m] (NaN for the MuJoCo run itself or without one).
     """
 
     status: str
@@ -44,6 +46,7 @@ class Metrics:
     cost: float
     max_slip: float
     min_normal_force: float
+    gap_to_mujoco: float
 
     def to_dict(self) -> dict:
         """Plain-data form (NaN kept as float NaN; JSON writers turn it into null)."""
@@ -59,8 +62,9 @@ def _nanmax(x: np.ndarray) -> float:
     return float(np.max(finite)) if finite.size else float("nan")
 
 
-def compute(result: Result, after: float = 0.0) -> Metrics:
-    """Metrics of ``result`` over the window starting at ``after`` [s]."""
+def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) -> Metrics:
+    """Metrics of ``result`` over the window starting at ``after`` [s]; ``mujoco``, the MuJoCo run of
+    the same scenario, for the gap between the two paths."""
     window = result.time >= after - 0.5 * result.dt
     error = result.position_error
     axle_error = np.linalg.norm(result.reference[:, :2] - result.states[:, :2], axis=1)
@@ -88,7 +92,18 @@ def compute(result: Result, after: float = 0.0) -> Metrics:
         cost=cost,
         max_slip=_nanmax(np.abs(result.slip_longitudinal[window])),
         min_normal_force=-_nanmax(-result.normal_force[window]),
+        gap_to_mujoco=_gap(result, mujoco, window),
     )
+
+
+def _gap(result: Result, mujoco: Result | None, window: np.ndarray) -> float:
+    """Largest distance between the two runs' M over the rows both have in ``window``."""
+    if mujoco is None or mujoco is result:
+        return float("nan")
+    rows = min(result.time.size, mujoco.time.size)
+    both = window[:rows]
+    gap = np.linalg.norm(result.states[:rows, :2] - mujoco.states[:rows, :2], axis=1)[both]
+    return _nanmax(gap)
 
 
 @dataclass(frozen=True)
@@ -113,11 +128,17 @@ def check(metrics: Metrics, expect) -> list[Check]:
         return rows
     rows.append(Check("status", "completed", metrics.status if not metrics.cause else f"{metrics.status} ({metrics.cause})",
                       metrics.status == "completed"))
-    for name, unit in (("rms_error", "m"), ("max_error", "m"), ("max_torque", "N m"), ("cost", "")):
-        bound = getattr(expect, name)
+    for name, bound_name, unit in (("rms_error", "rms_error", "m"), ("max_error", "max_error", "m"),
+                                   ("saturated_fraction", "max_saturated_fraction", ""),
+                                   ("max_torque", "max_torque", "N m"), ("cost", "cost", ""),
+                                   ("gap_to_mujoco", "max_gap_to_mujoco", "m")):
+        bound = getattr(expect, bound_name)
         if bound is None:
             continue
         value = getattr(metrics, name)
         rows.append(Check(name, f"<= {bound:g} {unit}".rstrip(), f"{value:.4g} {unit}".rstrip(),
                           bool(np.isfinite(value) and value <= bound)))
+    if expect.min_rms_error is not None:
+        rows.append(Check("rms_error", f">= {expect.min_rms_error:g} m (fails)", f"{metrics.rms_error:.4g} m",
+                          bool(np.isfinite(metrics.rms_error) and metrics.rms_error >= expect.min_rms_error)))
     return rows

@@ -73,48 +73,62 @@ class Bounds:
 
     Attributes
     ----------
-    after : start of the window over which error and cost bounds apply [s].
+    after : start of the window over which error, gap and cost bounds apply [s].
     rms_error : bound on the RMS position error over [after, end] [m].
     max_error : bound on the largest position error over [after, end] [m].
+    min_rms_error : the run must NOT track: its RMS error over [after, end] is at least this [m]
+        (a documented failure that neither diverges nor tracks).
+    max_saturated_fraction : bound on the fraction of steps with a wheel torque at the limit.
     max_torque : bound on the largest |applied torque| over the whole run [N m].
     cost : bound on the accumulated cost of eq (19) over [after, end].
+    max_gap_to_mujoco : bound on the largest distance between M of this run and M of the MuJoCo
+        run of the same scenario over [after, end] [m] (analytic plant only).
     diverges : the run must diverge with this cause inside this window (and then the other bounds
         are not checked); absent = the run must complete.
     """
 
-    after: float = 0.0
+    after: float | None = None
     rms_error: float | None = None
     max_error: float | None = None
+    min_rms_error: float | None = None
+    max_saturated_fraction: float | None = None
     max_torque: float | None = None
     cost: float | None = None
+    max_gap_to_mujoco: float | None = None
     diverges: Diverges | None = None
 
     def __post_init__(self) -> None:
         check_fields([
-            (name, getattr(self, name) is None or getattr(self, name) >= 0,
-             f"got {getattr(self, name)} (expected a number >= 0)")
-            for name in ("after", "rms_error", "max_error", "max_torque", "cost")
+            (f.name, getattr(self, f.name) is None or getattr(self, f.name) >= 0,
+             f"got {getattr(self, f.name)} (expected a number >= 0)")
+            for f in dataclasses.fields(Bounds) if f.name != "diverges"
         ])
 
 
 @dataclass(frozen=True)
 class Expect(Bounds):
-    """Bounds a run must meet (each None = not checked), for every plant unless a plant has its own.
+    """Bounds every plant's run must meet; ``mujoco`` / ``analytic`` add to or override them for one plant.
 
     Attributes
     ----------
-    mujoco : bounds for the MuJoCo run only, replacing the shared ones (e.g. a slip failure
-        that the no-slip analytic plant does not have).
-    analytic : bounds for the analytic run only, replacing the shared ones.
+    after : start of the window over which error, gap and cost bounds apply [s].
+    mujoco : bounds for the MuJoCo run: each field given here replaces the shared one (e.g. a slip
+        failure that the no-slip analytic plant does not have: ``diverges``).
+    analytic : bounds for the analytic run, likewise.
     """
 
+    after: float = 0.0
     mujoco: Bounds | None = None
     analytic: Bounds | None = None
 
     def for_plant(self, plant: str) -> Bounds:
-        """The bounds that apply to ``plant``'s run."""
+        """The bounds that apply to ``plant``'s run: the shared ones with the plant's own on top."""
+        shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(Bounds)}
         own = getattr(self, plant)
-        return own if own is not None else self
+        if own is not None:
+            shared.update({f.name: getattr(own, f.name) for f in dataclasses.fields(Bounds)
+                           if getattr(own, f.name) is not None})
+        return Bounds(**shared)
 
 
 @dataclass(frozen=True)
@@ -169,7 +183,7 @@ class Scenario:
             ("plants", bool(self.plants) and len(set(self.plants)) == len(self.plants),
              f"got {list(self.plants)} (expected a non-empty list of mujoco, analytic without repeats)"),
             ("torque_limit", self.torque_limit > 0, f"got {self.torque_limit} (expected > 0 N m)"),
-            *((f"expect.{prefix}after", not self.duration > 0 or bounds.after < self.duration,
+            *((f"expect.{prefix}after", not self.duration > 0 or (bounds.after or 0.0) < self.duration,
                f"got {bounds.after} (expected a start time before the duration {self.duration} s)")
               for prefix, bounds in (("", self.expect), ("mujoco.", self.expect.mujoco),
                                      ("analytic.", self.expect.analytic)) if bounds is not None),
@@ -231,15 +245,21 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
     path = resolve_path(name_or_path)
     source = str(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise ScenarioError([f"{source}: (file): cannot read ({err.strerror or err}; expected a readable YAML file)"]) from None
+    except UnicodeDecodeError:
+        raise ScenarioError([f"{source}: (file): not UTF-8 text (expected a YAML file)"]) from None
     try:
         data = yaml.safe_load(text)
+        repeated = _repeated_keys(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "(file)"
         raise ScenarioError([f"{source}: {where}: not valid YAML ({getattr(err, 'problem', err)})"]) from None
+    if repeated:
+        raise ScenarioError([f"{source}: line {line}: {key}: given twice (expected each key once; YAML would keep "
+                             "the last silently)" for line, key in repeated])
     if not isinstance(data, dict):
         kind = "an empty file" if data is None else f"a {type(data).__name__}"
         raise ScenarioError([f"{source}: (top level): got {kind} (expected a mapping of scenario fields)"])
@@ -248,6 +268,25 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
     if "name" not in data:
         data = {"name": path.stem, **data}
     return parse(data, source)
+
+
+def _repeated_keys(text: str) -> list[tuple[int, str]]:
+    """(line, key) of every mapping key given twice, from the node tree (no object is constructed)."""
+    repeated: list[tuple[int, str]] = []
+    stack = [yaml.compose(text, Loader=yaml.SafeLoader)]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, yaml.MappingNode):
+            seen: set[str] = set()
+            for key, value in node.value:
+                if isinstance(key, yaml.ScalarNode):
+                    if key.value in seen:
+                        repeated.append((key.start_mark.line + 1, key.value))
+                    seen.add(key.value)
+                stack.append(value)
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+    return sorted(repeated)
 
 
 def _set_dotted(data: dict, dotted: str, value: Any) -> None:
@@ -283,6 +322,8 @@ def reference_table() -> str:
     def fmt(value: Any) -> str:
         if value is dataclasses.MISSING:
             return "required"
+        if value == "preset":
+            return "from `preset`"
         text = yaml.safe_dump(to_plain(value), default_flow_style=True, width=1000).strip()
         return "`" + text.removesuffix("...").strip() + "`"
 
@@ -303,9 +344,15 @@ def reference_table() -> str:
                 for kind, entry in catalog.entries.items():
                     entry_docs, entry_hints = attribute_docs(entry), get_type_hints(entry)
                     for g in public_fields(entry):
-                        if g.name not in catalog.fixed:
-                            row(f"{path}.{g.name}", entry_hints[g.name], _default(g),
-                                f"(`{kind}`) {entry_docs.get(g.name, '')}".strip())
+                        if g.name in catalog.fixed:
+                            continue
+                        default = _default(g)
+                        meaning = entry_docs.get(g.name, "")
+                        if default is None and kind in ("irl_do", "reference") and g.name in catalogs.PRESET_FIELDS:
+                            default, meaning = "preset", f"{meaning} Absent: the preset's value."
+                        row(f"{path}.{g.name}", entry_hints[g.name], default, f"(`{kind}`) {meaning}".strip())
+                        if dataclasses.is_dataclass(entry_hints[g.name]):
+                            walk(entry_hints[g.name], f"{path}.{g.name}.")
                 continue
             if dataclasses.is_dataclass(hint) and default is not dataclasses.MISSING:
                 walk(hint, f"{path}.")

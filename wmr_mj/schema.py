@@ -24,6 +24,8 @@ from typing import Annotated, Any, Literal, Protocol, get_args, get_origin, get_
 
 
 Problems = list[tuple[str, str]]
+# Infinity spelled as text (JSON has no infinity: summaries write it so); YAML's own .inf is a float.
+INFINITIES = {".inf": math.inf, "-.inf": -math.inf, "inf": math.inf, "-inf": -math.inf}
 
 
 class FieldErrors(ValueError):
@@ -85,6 +87,8 @@ def _scalar(kind: type, value: Any, allow_infinite: bool) -> Any:
         return value if kind is bool else None
     if kind is int:
         return value if isinstance(value, int) else None
+    if kind is float and allow_infinite and value in INFINITIES:
+        return INFINITIES[value]
     if kind is float and isinstance(value, (int, float)):
         number = float(value)
         return number if math.isfinite(number) or (allow_infinite and not math.isnan(number)) else None
@@ -179,15 +183,19 @@ def build(cls: type, data: Any, path: str, problems: Problems) -> Any:
     failed = [name for name in kwargs if kwargs[name] is None and data[name] is not None]
     if failed or any(not msg.startswith("unknown key") for _, msg in problems[before:]):
         return None
+    value = construct(cls, kwargs, path, problems)
+    return value if len(problems) == before else None
+
+
+def construct(cls: type, kwargs: dict[str, Any], path: str, problems: Problems) -> Any:
+    """``cls(**kwargs)``, its ValueErrors recorded as problems (one per field for ``FieldErrors``)."""
     try:
-        value = cls(**kwargs)
+        return cls(**kwargs)
     except FieldErrors as err:
         problems.extend((f"{path}.{name}" if path else name, msg) for name, msg in err.problems)
-        return None
     except ValueError as err:
         problems.append(locate_error(cls, err, path))
-        return None
-    return value if len(problems) == before else None
+    return None
 
 
 def locate_error(cls: type, err: ValueError, path: str) -> tuple[str, str]:
@@ -225,13 +233,14 @@ class Selection:
     type: str
     params: Any
     common: Any = None
+    fixed: frozenset[str] = field(default_factory=frozenset, compare=False, repr=False)
 
     def to_plain(self) -> dict[str, Any]:
-        """As written in a scenario file, every default filled in."""
+        """As written in a scenario file, every default filled in (fields the scenario fills in left out)."""
         out: dict[str, Any] = {"type": self.type}
         if self.common is not None:
             out.update(to_plain(self.common))
-        out.update(to_plain(self.params))
+        out.update({k: v for k, v in to_plain(self.params).items() if k not in self.fixed})
         return out
 
 
@@ -254,7 +263,8 @@ class Catalog:
 
     def default_selection(self) -> "Selection":
         """The selection of an absent section: the default entry with its defaults."""
-        return Selection(self.default, self.entries[self.default](), self.common() if self.common else None)
+        return Selection(self.default, self.entries[self.default](), self.common() if self.common else None,
+                         self.fixed)
 
     def build(self, value: Any, path: str, problems: Problems) -> "Selection | None":
         """Read one section; record problems and return None if there are any."""
@@ -274,7 +284,7 @@ class Catalog:
             if key == "type":
                 continue
             if key in self.fixed:
-                problems.append((f"{path}.{key}", "set by the scenario (seed and duration come from its top level)"))
+                problems.append((f"{path}.{key}", f"set by the scenario (expected {key} at the top level of the file)"))
             elif key in common_names:
                 common_data[key] = item
             else:
@@ -286,12 +296,11 @@ class Catalog:
         if len(problems) > before:
             return None
         if settable is not entry:
-            try:
-                params = entry(**{f.name: getattr(params, f.name) for f in public_fields(settable)})
-            except ValueError as err:
-                problems.append((path, str(err)))
+            params = construct(entry, {f.name: getattr(params, f.name) for f in public_fields(settable)}, path,
+                               problems)
+            if params is None:
                 return None
-        return Selection(kind, params, common)
+        return Selection(kind, params, common, self.fixed)
 
 
 def _settable(entry: type, fixed: frozenset[str]) -> type:

@@ -46,8 +46,10 @@ def _git_commit() -> str | None:
 
 
 def _clean(value: Any) -> Any:
-    """JSON-safe: NaN and infinities become null, tuples lists."""
+    """JSON-safe: NaN becomes null, infinities the strings ".inf" / "-.inf" (which scenarios read back), tuples lists."""
     if isinstance(value, float):
+        if math.isinf(value):
+            return ".inf" if value > 0 else "-.inf"
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {str(k): _clean(v) for k, v in value.items()}

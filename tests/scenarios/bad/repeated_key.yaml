@@ -1,0 +1,4 @@
+# expect: line 4
+name: bad
+duration: 10
+duration: 20
