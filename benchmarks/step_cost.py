@@ -1,13 +1,23 @@
 """Cost per simulated step of each layer, as ratios to a bare ``mujoco.mj_step``, measured in one run.
 
-    python benchmarks/step_cost.py [--seconds 5] [--controller irl_do] [--profile]
+    python benchmarks/step_cost.py [--seconds 5] [--controller irl_do] [--preset learning] [--profile]
 
-Every case simulates the same number of 1 ms steps; each is timed as the best of ``--repeats``
-runs (these machines are shared and noisy: compare the ratios of one run, not absolute times).
-``--profile`` adds the top entries of a cProfile of the MuJoCo closed loop.
+Every case simulates the same number of 1 ms steps. Each is timed ``--repeats`` times, the cases
+taking turns (so that a slow spell of a shared machine spreads over all of them), and its best
+time is kept: compare the ratios of one run, not absolute times. Building a plant and a controller
+(MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
+out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
+entries of a cProfile of the MuJoCo closed loop.
 """
 
 from __future__ import annotations
+
+import os
+
+# The per-step numpy calls are far too small for BLAS threads, but OpenBLAS's idle workers spin
+# for ~0.1 s after any larger call (the LQR solve of a controller's setup), taking a second core
+# and making the timings of a loaded machine noisy. Set before numpy is imported.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
 import cProfile
@@ -27,68 +37,93 @@ from wmr_mj.runner import simulate
 from wmr_mj.scenario import parse
 
 
-def best_of(repeats: int, fn) -> float:
-    """Smallest wall time of ``repeats`` calls of ``fn``."""
-    times = []
+def best_times(repeats: int, cases: dict) -> dict:
+    """Smallest wall time of each case over ``repeats`` rounds in which every case runs once.
+
+    ``cases`` maps a label to a function that builds what the case needs and returns the
+    function to time.
+    """
+    best = dict.fromkeys(cases, float("inf"))
     for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for label, prepare in cases.items():
+            run = prepare()
+            start = time.perf_counter()
+            run()
+            best[label] = min(best[label], time.perf_counter() - start)
+    return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per case")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--controller", default="irl_do", help="controller type of the closed loops")
+    parser.add_argument("--preset", default=None,
+                        help="preset of an IRL+DO controller type (completed, paper, learning); default its own")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of the MuJoCo closed loop")
     args = parser.parse_args()
 
-    scenario = parse({"name": "benchmark", "duration": args.seconds, "controller": {"type": args.controller},
+    controller = {"type": args.controller}
+    if args.preset is not None:
+        controller["preset"] = args.preset
+    scenario = parse({"name": "benchmark", "duration": args.seconds, "controller": controller,
                       "expect": {"after": 0.0}}, "benchmark")
     steps = int(round(args.seconds / scenario.dt))
+    loop_label = args.controller if args.preset is None else f"{args.controller}, {args.preset}"
 
     model = mujoco.MjModel.from_xml_path(str(model_path()))
     data = mujoco.MjData(model)
 
-    def bare() -> None:
-        mujoco.mj_resetData(model, data)
-        data.ctrl[:] = (1.0, 0.9)
-        for _ in range(steps):
-            mujoco.mj_step(model, data)
+    def bare():
+        def run() -> None:
+            mujoco.mj_resetData(model, data)
+            data.ctrl[:] = (1.0, 0.9)
+            for _ in range(steps):
+                mujoco.mj_step(model, data)
+        return run
 
     def plant_only(name: str):
         plant = build.plant(scenario, name)
         torque = np.array([1.0, 0.9])
 
-        def run() -> None:
-            plant.reset(np.array(scenario.initial_pose))
-            for _ in range(steps):
-                plant.step(torque)
-        return run
+        def prepare():
+            def run() -> None:
+                plant.reset(np.array(scenario.initial_pose))
+                for _ in range(steps):
+                    plant.step(torque)
+            return run
+        return prepare
 
     results = {}
 
     def closed_loop(name: str):
-        def run() -> None:
-            results[name] = simulate(build.plant(scenario, name), build.controller(scenario), build.trajectory(scenario),
-                                     scenario.initial_pose, args.seconds, seed=scenario.seed)
-        return run
+        def prepare():
+            plant, control, trajectory = build.plant(scenario, name), build.controller(scenario), build.trajectory(scenario)
 
-    cases = [
-        ("bare mj_step", bare),
-        ("MujocoPlant.step", plant_only("mujoco")),
-        ("AnalyticPlant.step", plant_only("analytic")),
-        (f"MuJoCo closed loop ({args.controller})", closed_loop("mujoco")),
-        (f"analytic closed loop ({args.controller})", closed_loop("analytic")),
-    ]
-    timings = {label: best_of(args.repeats, fn) for label, fn in cases}
+            def run() -> None:
+                results[name] = simulate(plant, control, trajectory, scenario.initial_pose, args.seconds,
+                                         seed=scenario.seed)
+            return run
+        return prepare
+
+    cases = {
+        "bare mj_step": bare,
+        "MujocoPlant.step": plant_only("mujoco"),
+        "AnalyticPlant.step": plant_only("analytic"),
+        f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
+        f"analytic closed loop ({loop_label})": closed_loop("analytic"),
+    }
+    timings = best_times(args.repeats, cases)
+    for name, result in results.items():
+        # a run that stopped early would be timed over fewer steps than it is divided by
+        if result.status != "completed":
+            raise SystemExit(f"the {name} closed loop ended {result.status} ({result.cause}) at "
+                             f"{result.end_time:g} s: its cost per step would be wrong")
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
         both = [results["mujoco"], results["analytic"]]
-        timings["Rerun logging (both plants, per plant-step)"] = best_of(
-            args.repeats, lambda: write_recording(target, both)) / 2
+        logging = best_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
+        timings["Rerun logging (both plants, per plant-step)"] = logging["log"] / 2
 
     base = timings["bare mj_step"] / steps
     print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, best of {args.repeats}")
@@ -99,7 +134,7 @@ def main() -> None:
 
     if args.profile:
         profiler = cProfile.Profile()
-        profiler.runcall(closed_loop("mujoco"))
+        profiler.runcall(closed_loop("mujoco")())
         out = io.StringIO()
         pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(12)
         print(out.getvalue())

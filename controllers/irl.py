@@ -70,6 +70,17 @@ def _positive_definite(name: str, matrix: np.ndarray, size: int) -> np.ndarray:
     return matrix
 
 
+def _diagonal(matrix: np.ndarray | None) -> np.ndarray | None:
+    """The diagonal of ``matrix`` if nothing is off it, else None.
+
+    A diagonal matrix times a vector is the elementwise product, to the bit (each row of the
+    matrix product has one non-zero term), for one cheaper numpy call.
+    """
+    if matrix is None or np.any(matrix - np.diag(np.diag(matrix))):
+        return None
+    return np.diag(matrix).copy()
+
+
 def _gain_matrix(name: str, value, size: int) -> np.ndarray | float:
     """A scalar stays a scalar (cheaper per step); a matrix must be (size, size)."""
     array = np.asarray(value, dtype=float)
@@ -127,6 +138,8 @@ class IRLActorCritic:
     ----------
     critic_weights, actor_weights : ndarray, shape (K,)
         W1 and W2, updated in place.
+    weights : ndarray, shape (2K,)
+        W1 then W2: a view of the same memory, for copying both at once.
     bellman_residual : float
         e of the last step (0 until the first full window).
     sigma : ndarray, shape (K,)
@@ -191,6 +204,8 @@ class IRLActorCritic:
         self.input_cost = _positive_definite("input_cost", input_cost, m)
         # u_actor = -1/2 R^-1 (G^T grad(phi)^T W2), eq (30): the constant factor once
         self._neg_half_rinv = -0.5 * np.linalg.inv(self.input_cost)
+        self._neg_half_rinv_diagonal = _diagonal(self._neg_half_rinv)
+        self._state_cost_diagonal = _diagonal(self._state_cost_matrix)
 
         if not window > 0:
             raise ValueError(f"window: expected T > 0 [s], got {window}")
@@ -213,8 +228,10 @@ class IRLActorCritic:
         self._initial_critic = self._weights("critic_weights", critic_weights)
         self._initial_actor = (self._initial_critic.copy() if actor_weights is None
                                else self._weights("actor_weights", actor_weights))
-        self.critic_weights = self._initial_critic.copy()
-        self.actor_weights = self._initial_actor.copy()
+        # W1 and W2 as the two rows of one block, so that a signal row takes both with one copy
+        self._weight_block = np.array([self._initial_critic, self._initial_actor])
+        self.critic_weights, self.actor_weights = self._weight_block
+        self.weights = self._weight_block.reshape(-1)
 
         # Per-step buffers: the update path allocates no arrays of its own.
         # The current record row: [phi (K) | cumulative correction integral (K) | cumulative cost];
@@ -228,6 +245,8 @@ class IRLActorCritic:
         # the step's correction integral is one product; ``_half`` is the current one
         self._grad_g_t_pair = np.zeros((2 * m, k))
         self._actor_input_pair = np.zeros((2, m))
+        self._grad_g_t_halves = (self._grad_g_t_pair[:m], self._grad_g_t_pair[m:])
+        self._actor_input_halves = tuple(self._actor_input_pair)
         self._deviation = np.zeros((2, m))
         self._deviation_flat = self._deviation.reshape(-1)
         self.probe_signal = np.zeros(m)
@@ -288,11 +307,15 @@ class IRLActorCritic:
     def _actor(self, grad_g_t: np.ndarray, out: np.ndarray) -> np.ndarray:
         # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2; keeps G^T grad(phi)^T W2 in _m_buf
         np.dot(grad_g_t, self.actor_weights, out=self._m_buf)
+        if self._neg_half_rinv_diagonal is not None:
+            return np.multiply(self._neg_half_rinv_diagonal, self._m_buf, out=out)
         return np.dot(self._neg_half_rinv, self._m_buf, out=out)
 
     def _state_cost(self, x: np.ndarray) -> float:
         if self._state_cost_fn is not None:
             return float(self._state_cost_fn(x))
+        if self._state_cost_diagonal is not None:
+            return float(np.dot(x, np.multiply(self._state_cost_diagonal, x, out=self._n_buf)))
         return float(np.dot(x, np.dot(self._state_cost_matrix, x, out=self._n_buf)))
 
     def control(self, x: np.ndarray) -> np.ndarray:
@@ -340,20 +363,36 @@ class IRLActorCritic:
             before the update). An internal buffer, overwritten by the next call.
         """
         x = self._state(x)
-        m = self.n_inputs
-        half = self._half = 1 - self._half if self._started else 0
-        grad_g_t = self._grad_g_t_pair[half * m:(half + 1) * m]
-        self.basis.fill(x, self._phi, self._grad)
-        np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
-        u_actor = self._actor(grad_g_t, self._actor_input_pair[half])
-        # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
-        cost_rate = self._state_cost(x) - 0.5 * float(np.dot(u_actor, self._m_buf))
         if self._started:
             if h is None or not h > 0:
                 raise ValueError(f"h: expected a step > 0 [s], got {h}")
             u_applied = np.asarray(u_applied, dtype=float)
-            if u_applied.shape != (m,):
-                raise ValueError(f"u_applied: expected shape ({m},), got {u_applied.shape}")
+            if u_applied.shape != (self.n_inputs,):
+                raise ValueError(f"u_applied: expected shape ({self.n_inputs},), got {u_applied.shape}")
+        return self.advance(x, u_applied, h)
+
+    def advance(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:
+        """``update`` without argument checks, for per-step loops whose arguments are known good.
+
+        Parameters
+        ----------
+        x : ndarray of float, shape (n,)
+        u_applied : ndarray of float, shape (m,); ignored on the first call after ``reset``
+        h : float > 0; ignored on the first call after ``reset``
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            As ``update``.
+        """
+        half = self._half = 1 - self._half if self._started else 0
+        grad_g_t = self._grad_g_t_halves[half]
+        self.basis.fill(x, self._phi, self._grad)
+        np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
+        u_actor = self._actor(grad_g_t, self._actor_input_halves[half])
+        # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
+        cost_rate = self._state_cost(x) - 0.5 * float(np.dot(u_actor, self._m_buf))
+        if self._started:
             self.time += h
             if self.probe_correction:
                 # trapezoid of grad(phi) G (u_applied - u_actor(x(t))) over the step, input held:
@@ -380,23 +419,24 @@ class IRLActorCritic:
         The window start is the latest recorded instant at least T before now; older rows are
         dropped as the window slides, one step at a time.
         """
-        capacity = len(self._ring_times)
-        if self._count == capacity:
-            oldest = (self._head - self._count) % capacity
+        capacity, head, count = len(self._ring_times), self._head, self._count
+        if count == capacity:
+            oldest = (head - count) % capacity
             self._ring = np.concatenate([np.roll(self._ring, -oldest, axis=0), np.empty_like(self._ring)])
             self._ring_times = self._ring_times[oldest:] + self._ring_times[:oldest] + [0.0] * capacity
-            self._head, capacity = self._count, 2 * capacity
-        times = self._ring_times
-        self._ring[self._head] = self._current
-        times[self._head] = self.time
-        self._head = (self._head + 1) % capacity
-        self._count += 1
+            head, capacity = count, 2 * capacity
+        times, now = self._ring_times, self.time
+        self._ring[head] = self._current
+        times[head] = now
+        head = (head + 1) % capacity
+        count += 1
         # tolerance against the round-off of summed steps, far below any step
-        horizon = self.time - self.window + 1e-9 * self.window
-        oldest = (self._head - self._count) % capacity
-        while self._count > 1 and times[(oldest + 1) % capacity] <= horizon:
+        horizon = now - self.window + 1e-9 * self.window
+        oldest = (head - count) % capacity
+        while count > 1 and times[(oldest + 1) % capacity] <= horizon:
             oldest = (oldest + 1) % capacity
-            self._count -= 1
+            count -= 1
+        self._head, self._count = head, count
         return oldest if times[oldest] <= horizon else None
 
     def _learn(self, start: int, h: float, grad_g_t: np.ndarray, u_actor: np.ndarray) -> None:
@@ -455,8 +495,7 @@ class IRLActorCritic:
     def write_signals(self, out: np.ndarray) -> None:
         """Write the signals of ``signal_sizes``, concatenated in order, into ``out``."""
         k, m = self.n_terms, self.n_inputs
-        out[:k] = self.critic_weights
-        out[k:2 * k] = self.actor_weights
+        out[:2 * k] = self.weights
         out[2 * k] = self.bellman_residual
         out[2 * k + 1:2 * k + 1 + m] = self.actor_input
         out[2 * k + 1 + m:2 * k + 1 + 2 * m] = self.probe_signal

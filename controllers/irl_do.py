@@ -35,6 +35,7 @@ Options where the paper is silent or inconsistent (defaults first; the reasons a
 from __future__ import annotations
 
 import math
+import struct
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Literal
@@ -137,21 +138,29 @@ class IrlDoSettings:
         return not self.learning or (self.critic_gain == 0.0 and self.actor_gain == 0.0 and self.probe_amplitude == 0.0)
 
 
-def scale_to_limit(torque: np.ndarray, limit: float) -> bool:
-    """Scale the (right, left) torque vector in place so that neither wheel exceeds ``limit``.
+def scaled_to_limit(right: float, left: float, limit: float) -> tuple[float, float]:
+    """The (right, left) torque scaled so that neither wheel exceeds ``limit`` (unchanged if neither does).
 
     Unlike per-wheel clipping this keeps the direction, i.e. the ratio of drive to turn.
-    Returns whether it scaled.
     """
-    right, left = torque.tolist()
     peak = max(abs(right), abs(left))
     if peak > limit:
         scale = limit / peak
         # min/max keep the larger entry at exactly +-limit despite the rounding of the product
-        torque[0] = min(max(right * scale, -limit), limit)
-        torque[1] = min(max(left * scale, -limit), limit)
-        return True
-    return False
+        return min(max(right * scale, -limit), limit), min(max(left * scale, -limit), limit)
+    return right, left
+
+
+def scale_to_limit(torque: np.ndarray, limit: float) -> bool:
+    """Scale the (right, left) torque vector in place so that neither wheel exceeds ``limit``.
+
+    Returns whether it scaled (see ``scaled_to_limit``).
+    """
+    right, left = torque.tolist()
+    if not max(abs(right), abs(left)) > limit:
+        return False
+    torque[:] = scaled_to_limit(right, left, limit)
+    return True
 
 
 def paper_settings(**changes) -> IrlDoSettings:
@@ -213,11 +222,21 @@ class IrlDoController:
                                    damping=s.damping, singularity=s.singularity, velocity_source=s.velocity_source)
         s0 = s.learner_state_scale
         self._s0_inv = 1.0 / s0
-        self._learner_g = np.zeros((4, 2))        # G / s0 for the learner, lower block refreshed each step
-        self._observer_g = np.zeros((4, 2))       # G = [0; Z] for the observer
-        self._observer_f = np.zeros(4)            # F (and the known terms of d) for the observer
-        self._beta = np.zeros((2, 2))              # -Z^-1 (damped)
-        self._x = np.zeros(4)
+        # What the library reads each call, as views of two buffers that __call__ fills with one
+        # struct write each (measured: 0.16 us, against 0.74 us for the element writes): the
+        # observer's F (with the known terms of d), G = [0; Z] and beta = -Z^-1 (damped); the
+        # learner's zeta / s0, G / s0 and the u_r part of the torque applied over the last step.
+        self._observer_inputs = np.zeros(16)
+        self._observer_f = self._observer_inputs[:4]
+        self._observer_g = self._observer_inputs[4:12].reshape(4, 2)
+        self._beta = self._observer_inputs[12:].reshape(2, 2)
+        self._learner_inputs = np.zeros(14)
+        self._x = self._learner_inputs[:4]
+        self._learner_g = self._learner_inputs[4:12].reshape(4, 2)
+        self._u_r_applied = self._learner_inputs[12:]
+        self._observer_memory, self._learner_memory = memoryview(self._observer_inputs), memoryview(self._learner_inputs)
+        self._pack_observer_inputs = struct.Struct("16d").pack_into
+        self._pack_learner_inputs = struct.Struct("14d").pack_into
         probe = None
         if s.learning and s.probe_amplitude > 0.0:
             probe = MultiSineProbe(2, s.probe_amplitude, frequency_band=s.probe_band, stop_time=s.probe_stop)
@@ -234,11 +253,14 @@ class IrlDoController:
                 s.observer_gain, observer_input=s.observer_input, compensation_gain=self._compensation_gain)
         self._fast_frozen = s.frozen and isinstance(self.basis, QuadraticBasis)
         self._known = np.zeros(2)
-        self.d_hat = np.zeros(2)
-        self.u_r = np.zeros(2)
-        self.u_d = np.zeros(2)
-        self.torque = np.zeros(2)
-        self._u_r_applied = np.zeros(2)
+        self._known_terms = s.observer_model == "known_terms"
+        # d_hat, u_r, u_d, the learner's probe and tau (the last five signals of ``signal_sizes``)
+        # as views of one block, written once per call and copied once into the signal row (the
+        # probe's slot has no attribute here: it is the learner's ``probe_signal``)
+        self._outputs = np.zeros(10)
+        self.d_hat, self.u_r, self.u_d, _, self.torque = (self._outputs[i:i + 2] for i in range(0, 10, 2))
+        self._outputs_memory = memoryview(self._outputs)
+        self._pack_outputs = struct.Struct("10d").pack_into
         self.fault: str | None = None
         self.signal_sizes: dict[str, int] = OrderedDict((
             ("zeta", 4), ("e_p", 2), ("kappa_det", 1), ("near_singular_steps", 1),
@@ -282,8 +304,8 @@ class IrlDoController:
         self.layer.reset()
         self.fault = None
         self._t_prev: float | None = None
-        for buf in (self.d_hat, self.u_r, self.u_d, self.torque, self._known):
-            buf.fill(0.0)
+        self._outputs.fill(0.0)
+        self._known.fill(0.0)
         self._bellman = math.nan if self._fast_frozen else 0.0
 
     def _policy_rows(self, actor: np.ndarray) -> tuple[float, ...]:
@@ -308,7 +330,7 @@ class IrlDoController:
         z1, z2, z3, z4 = zeta.tolist()
         (z11, z12), (z21, z22) = layer.z.tolist()
         applied = sensed.applied_torque
-        ud_r = ud_l = 0.0
+        d1 = d2 = ud_r = ud_l = 0.0
 
         # u_d: observer (32)-(33) and compensation (37).
         if self.observer is not None:
@@ -316,25 +338,18 @@ class IrlDoController:
             (e11, e12), (e21, e22) = layer.e_matrix.tolist()
             ed1, ed2 = z3 - lam * z1, z4 - lam * z2              # e' = zeta2 - lambda zeta1
             known1 = known2 = 0.0
-            if s.observer_model == "known_terms":
+            if self._known_terms:
                 known1, known2 = layer.model_disturbance(reference.acceleration, _ZERO2, self._known).tolist()
-            f = self._observer_f
-            f[0] = ed1
-            f[1] = ed2
-            f[2] = e11 * ed1 + e12 * ed2 + known1
-            f[3] = e21 * ed1 + e22 * ed2 + known2
-            g = self._observer_g
-            g[2, 0] = z11
-            g[2, 1] = z12
-            g[3, 0] = z21
-            g[3, 1] = z22
-            np.negative(layer.z_inv, out=self._beta)
-            d1, d2 = self.observer.update(zeta, None if h is None else applied, h).tolist()
+            (zi11, zi12), (zi21, zi22) = layer.z_inv.tolist()
+            self._pack_observer_inputs(
+                self._observer_memory, 0,
+                ed1, ed2, e11 * ed1 + e12 * ed2 + known1, e21 * ed1 + e22 * ed2 + known2,  # F of (16), + known d
+                0.0, 0.0, 0.0, 0.0, z11, z12, z21, z22,                                    # G = [0; Z]
+                -zi11, -zi12, -zi21, -zi22)                                                # beta of (36)
+            # advance: zeta and the buffers are this controller's, the applied torque the plant's (2,)
+            d1, d2 = self.observer.advance(zeta, applied, h).tolist()
             d1 += known1
             d2 += known2
-            self.d_hat[0] = d1
-            self.d_hat[1] = d2
-            (zi11, zi12), (zi21, zi22) = layer.z_inv.tolist()
             ud_r = -(zi11 * d1 + zi12 * d2)
             ud_l = -(zi21 * d1 + zi22 * d2)
 
@@ -350,31 +365,27 @@ class IrlDoController:
                 self._learning_on = True
                 self.learner.critic_gain, self.learner.actor_gain = self._gains
             s0_inv = self._s0_inv
-            np.multiply(zeta, s0_inv, out=self._x)
-            np.multiply(layer.z, s0_inv, out=self._learner_g[2:])
-            if h is None:
-                command = self.learner.update(self._x, None, None)
-            else:
-                # What reached the u_r channel last step: the applied torque minus the u_d then.
-                np.subtract(applied, self.u_d, out=self._u_r_applied)
-                command = self.learner.update(self._x, self._u_r_applied, h)
+            # What reached the u_r channel last step: the applied torque minus the u_d then.
+            (applied_r, applied_l), (ud_r_then, ud_l_then) = applied.tolist(), self.u_d.tolist()
+            self._pack_learner_inputs(
+                self._learner_memory, 0,
+                z1 * s0_inv, z2 * s0_inv, z3 * s0_inv, z4 * s0_inv,                            # zeta / s0
+                0.0, 0.0, 0.0, 0.0, z11 * s0_inv, z12 * s0_inv, z21 * s0_inv, z22 * s0_inv,    # G / s0
+                applied_r - ud_r_then, applied_l - ud_l_then)                                   # u_r applied
+            command = self.learner.advance(self._x, self._u_r_applied, h)
             ur_r, ur_l = command.tolist()
             self._bellman = self.learner.bellman_residual
-        self.u_r[0] = ur_r
-        self.u_r[1] = ur_l
-        self.u_d[0] = ud_r
-        self.u_d[1] = ud_l
 
-        tau = self.torque
-        tau[0] = ur_r + ud_r
-        tau[1] = ur_l + ud_l
-        if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+        tau_r, tau_l = ur_r + ud_r, ur_l + ud_l
+        if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
             self.fault = "non_finite"
-            tau.fill(0.0)
+            tau_r = tau_l = 0.0
         else:
-            scale_to_limit(tau, s.torque_limit)
+            tau_r, tau_l = scaled_to_limit(tau_r, tau_l, s.torque_limit)
+        probe_r, probe_l = self.learner.probe_signal.tolist()
+        self._pack_outputs(self._outputs_memory, 0, d1, d2, ur_r, ur_l, ud_r, ud_l, probe_r, probe_l, tau_r, tau_l)
         self._t_prev = t
-        return tau
+        return self.torque
 
     def weight_set(self) -> WeightSet:
         """The current W1, W2 with the basis labels and L, lambda (for ``controllers.weights_io``)."""
@@ -389,15 +400,10 @@ class IrlDoController:
         out[4:6] = layer.e
         out[6] = layer.kappa_det
         out[7] = layer.near_singular_steps
-        out[8:8 + k] = learner.critic_weights
-        out[8 + k:8 + 2 * k] = learner.actor_weights
+        out[8:8 + 2 * k] = learner.weights       # W1 then W2
         i = 8 + 2 * k
         out[i] = self._bellman
-        out[i + 1:i + 3] = self.d_hat
-        out[i + 3:i + 5] = self.u_r
-        out[i + 5:i + 7] = self.u_d
-        out[i + 7:i + 9] = learner.probe_signal
-        out[i + 9:i + 11] = self.torque
+        out[i + 1:i + 11] = self._outputs     # d_hat, u_r, u_d, probe, torque
 
 
 _ZERO2 = np.zeros(2)

@@ -62,6 +62,30 @@ def compensation_gain(input_matrix: np.ndarray, disturbance_matrix: np.ndarray,
     return -np.linalg.pinv(z, rcond=1e-10)
 
 
+def _single_entry(row: np.ndarray) -> tuple[int | None, float] | None:
+    """(column, value) of the one non-zero entry of ``row``, (None, 0.0) if it is all zero, None if it has more."""
+    (nonzero,) = np.nonzero(row)
+    if nonzero.size > 1:
+        return None
+    return (None, 0.0) if nonzero.size == 0 else (int(nonzero[0]), float(row[nonzero[0]]))
+
+
+def _selection_form(selection: np.ndarray, disturbance_matrix: np.ndarray | None):
+    """(state picked by each row of P, (column, value) of each picked row of G_d), or None.
+
+    The selection form (see ``DisturbanceObserver``) needs each row of P to pick one state and
+    G_d constant with at most one non-zero entry in each picked row (P = [0 I], G_d = [0; I]).
+    """
+    if disturbance_matrix is None:
+        return None
+    picks = [_single_entry(row) for row in selection]
+    if any(pick is None or pick[0] is None for pick in picks):
+        return None
+    rows = tuple(column for column, _ in picks)
+    entries = [_single_entry(disturbance_matrix[r]) for r in rows]
+    return None if None in entries else (rows, entries)
+
+
 def _constant_or_function(value: MatrixOrFunction, zero_state: np.ndarray):
     """(array or None, function or None, a sample value at x = 0 for shape checks)."""
     if callable(value):
@@ -112,6 +136,16 @@ class DisturbanceObserver:
     Integration over a step of length h, input held: eta advances with F(x) and G_u(x) u averaged
     over the step's two ends (trapezoid, both states measured) and G_d d_hat at the step's start
     (explicit Euler), so the estimation error obeys e_{k+1} = (I - h l P G_d) e_k up to O(h^2).
+
+    Selection form: when each row of P has a single non-zero entry (P = [0 I] of the paper's error
+    system) and G_d is constant with at most one non-zero entry in each row P picks (G_d = [0; I]),
+    h(x) = l P reads only p entries of the bracket of (33), and every product there but G_u u and
+    beta d_hat is one multiplication. The observer recognises this at construction and then keeps
+    eta, d_hat and G_d d_hat + F/2 on the p picked rows in Python floats, in the same order of
+    operations as the matrix form, and leaves to numpy only the products with general entries
+    (the same BLAS calls as the matrix form, whose multiply-adds are fused and so cannot be
+    reproduced in Python 3.11): the results are bit for bit those of the matrix form, at 4 numpy
+    calls per update instead of 17 (measured: 3.8 us against 6.8 us).
     """
 
     def __init__(self, drift: MatrixOrFunction, input_matrix: MatrixOrFunction,
@@ -168,6 +202,13 @@ class DisturbanceObserver:
         self._drift_buf = np.zeros(n)
         self._p_buf = np.zeros(p)
         self.signal_sizes = {"disturbance_estimate": p, "compensation": m}
+        form = _selection_form(selection, self._disturbance)
+        self._rows = None if form is None else form[0]
+        if form is not None:
+            # the selection form (Notes): per picked row r_i, l P[i, r_i] and the entry of G_d[r_i]
+            self._disturbance_entries = form[1]
+            self._row_gains = tuple(float(self._gain_selection[i, r]) for i, r in enumerate(self._rows))
+            self._initial_list = initial.tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -210,19 +251,78 @@ class DisturbanceObserver:
         x = np.asarray(x, dtype=float)
         if x.shape != (self.n_states,):
             raise ValueError(f"x: expected shape ({self.n_states},), got {x.shape}")
-        half_drift = np.multiply(self._drift_at(x), 0.5, out=self._half_drift)
-        g_u = self._input if self._input_fn is None else self._input_fn(x)
-        g_d = self._disturbance if self._disturbance_fn is None else self._disturbance_fn(x)
-        estimate = self.disturbance_estimate
         if self._started:
             if h is None or not h > 0:
                 raise ValueError(f"h: expected a step > 0 [s], got {h}")
             if self.observer_input == "full":
-                u = np.asarray(u_applied, dtype=float)
-                if u.shape != (self.n_inputs,):
-                    raise ValueError(f"u_applied: expected shape ({self.n_inputs},), got {u.shape}")
-            else:
-                u = self.compensation    # (33) as printed: only u_d, computed at the step's start
+                u_applied = np.asarray(u_applied, dtype=float)
+                if u_applied.shape != (self.n_inputs,):
+                    raise ValueError(f"u_applied: expected shape ({self.n_inputs},), got {u_applied.shape}")
+        return self.advance(x, u_applied, h)
+
+    def advance(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:
+        """``update`` without argument checks, for per-step loops whose arguments are known good.
+
+        Parameters
+        ----------
+        x : ndarray of float, shape (n,)
+        u_applied : ndarray of float, shape (m,), or None (as in ``update``)
+        h : float > 0, or None on the first call after ``reset``
+
+        Returns
+        -------
+        ndarray, shape (p,)
+            d_hat, as ``update``.
+        """
+        if not self._started:
+            u = None
+        elif self.observer_input == "full":
+            u = u_applied
+        else:
+            u = self.compensation    # (33) as printed: only u_d, computed at the step's start
+        if self._rows is not None:
+            self._update_selected(x, u, h)
+        else:
+            self._update_matrix(x, u, h)
+        return self.disturbance_estimate
+
+    def _update_selected(self, x: np.ndarray, u: np.ndarray | None, h: float | None) -> None:
+        """``update`` in the selection form (Notes): the p picked rows in Python floats."""
+        xs = x.tolist()
+        drift = self._drift_at(x).tolist()
+        g_u = self._input if self._input_fn is None else self._input_fn(x)
+        eta, estimate = [], []
+        if u is not None:
+            # eta' = -l P [G_d d_hat + F + G_u u] on the picked rows, in the order of
+            # ``_update_matrix``; G_u u at both ends by the same BLAS products, so the same rounding
+            before = np.dot(self._input_prev, u, out=self._bracket).tolist()
+            now = np.dot(g_u, u, out=self._n_buf).tolist()
+            for r, gain, carried, eta_r in zip(self._rows, self._row_gains, self._carried_rows, self._eta_list):
+                eta_r -= gain * (((before[r] + now[r]) * 0.5 + carried) + 0.5 * drift[r]) * h
+                eta.append(eta_r)
+                estimate.append(gain * xs[r] + eta_r)
+            self.time += h
+        else:
+            # choose eta so that d_hat = initial_estimate at the first state
+            for r, gain, initial in zip(self._rows, self._row_gains, self._initial_list):
+                eta.append(initial - gain * xs[r])
+                estimate.append(initial)
+            self._started = True
+        self._eta_list = eta
+        self.disturbance_estimate[:] = estimate
+        np.dot(self._beta_at(x, g_u, self._disturbance), self.disturbance_estimate, out=self.compensation)
+        # G_d d_hat + F / 2 on the picked rows: at most one entry of G_d per row, so exact as a product
+        self._carried_rows = [0.5 * drift[r] + (0.0 if k is None else entry * estimate[k])
+                              for r, (k, entry) in zip(self._rows, self._disturbance_entries)]
+        self._input_prev[:] = g_u
+
+    def _update_matrix(self, x: np.ndarray, u: np.ndarray | None, h: float | None) -> None:
+        """``update`` for any P and G_d, in numpy."""
+        half_drift = np.multiply(self._drift_at(x), 0.5, out=self._half_drift)
+        g_u = self._input if self._input_fn is None else self._input_fn(x)
+        g_d = self._disturbance if self._disturbance_fn is None else self._disturbance_fn(x)
+        estimate = self.disturbance_estimate
+        if u is not None:
             # eta' = -l P [G_d d_hat + F + G_u u], F and G_u u by the trapezoid over the step
             bracket = self._bracket
             np.dot(self._input_prev, u, out=bracket)
@@ -245,7 +345,6 @@ class DisturbanceObserver:
         np.dot(g_d, estimate, out=self._carried)
         self._carried += half_drift
         self._input_prev[:] = g_u
-        return estimate
 
     def write_signals(self, out: np.ndarray) -> None:
         """Write d_hat then u_d (the ``signal_sizes`` order) into ``out``."""

@@ -29,6 +29,7 @@ for the 2x2 algebra, writing into preallocated arrays: no allocation, no general
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Literal
 
@@ -38,6 +39,12 @@ SingularityHandling = Literal["damped", "none"]
 VelocitySource = Literal["pose", "wheels"]
 SINGULARITY_HANDLINGS = ("damped", "none")
 VELOCITY_SOURCES = ("pose", "wheels")
+
+# TrackingLayer's array attributes, in the order of its flat buffer: (slice, shape) each.
+_LAYOUT = ((slice(0, 4), (4,)), (slice(4, 6), (2,)), (slice(6, 8), (2,)), (slice(8, 10), (2,)),
+           (slice(10, 14), (2, 2)), (slice(14, 18), (2, 2)), (slice(18, 22), (2, 2)), (slice(22, 26), (2, 2)),
+           (slice(26, 30), (2, 2)))
+_VALUES = 30
 
 
 @dataclass(frozen=True)
@@ -157,15 +164,15 @@ class TrackingLayer:
         a, b_, c, d = self._m_inv
         self._m_inv_j = (-b_, a, -d, c)
 
-        self.e = np.zeros(2)
-        self.e_dot = np.zeros(2)
-        self.zeta = np.zeros(4)
-        self.kappa = np.zeros((2, 2))
-        self.kappa_inv = np.zeros((2, 2))
-        self.z = np.zeros((2, 2))
-        self.z_inv = np.zeros((2, 2))
-        self.e_matrix = np.zeros((2, 2))
-        self.xi1 = np.zeros(2)
+        # Every array attribute is a view into one flat buffer, so that an update publishes its 30
+        # numbers with one write, by struct straight into the buffer's memory (numpy's assignment
+        # from a tuple inspects each element first). Measured: 2.5 us per update, against 3.4 us
+        # writing the arrays element by element.
+        self._values = np.zeros(_VALUES)
+        self._values_memory = memoryview(self._values)
+        self._pack_values = struct.Struct(f"{_VALUES}d").pack_into
+        (self.zeta, self.e, self.e_dot, self.xi1, self.kappa, self.kappa_inv, self.z, self.z_inv,
+         self.e_matrix) = (self._values[part].reshape(shape) for part, shape in _LAYOUT)
         self.kappa_det = 0.0
         self.yaw_rate = 0.0
         self.near_singular = False
@@ -273,22 +280,12 @@ class TrackingLayer:
         e21 = g * (t21 * i11 + t22 * i21)
         e22 = g * (t21 * i12 + t22 * i22)
 
-        self.e[0] = e1
-        self.e[1] = e2
-        self.e_dot[0] = ed1
-        self.e_dot[1] = ed2
-        zeta = self.zeta
-        zeta[0] = e1
-        zeta[1] = e2
-        zeta[2] = ed1 + lam * e1
-        zeta[3] = ed2 + lam * e2
-        self.xi1[0] = xi1
-        self.xi1[1] = xi2
-        _write(self.kappa, k11, k12, k21, k22)
-        _write(self.kappa_inv, i11, i12, i21, i22)
-        _write(self.z, z11, z12, z21, z22)
-        _write(self.z_inv, zi11, zi12, zi21, zi22)
-        _write(self.e_matrix, e11, e12, e21, e22)
+        self._pack_values(self._values_memory, 0,
+                          e1, e2, ed1 + lam * e1, ed2 + lam * e2,     # zeta
+                          e1, e2, ed1, ed2, xi1, xi2,                  # e, e', xi1
+                          k11, k12, k21, k22, i11, i12, i21, i22,      # kappa, kappa^-1
+                          z11, z12, z21, z22, zi11, zi12, zi21, zi22,  # Z, Z^-1
+                          e11, e12, e21, e22)                          # E
         self.kappa_det = det
         self.yaw_rate = w
         self._last = (c, s, ed1, ed2, xi1, xi2, nu_r, nu_l, w, g, t11, t12, t21, t22,
@@ -319,13 +316,6 @@ class TrackingLayer:
         out[1] = (-(z21 * td1 + z22 * td2) + g * (t21 * nu_r + t22 * nu_l) + kd_nu2 + xid2 + lam * ed2
                   - (e21 * ed1 + e22 * ed2))
         return out
-
-
-def _write(dst: np.ndarray, a: float, b: float, c: float, d: float) -> None:
-    dst[0, 0] = a
-    dst[0, 1] = b
-    dst[1, 0] = c
-    dst[1, 1] = d
 
 
 @dataclass(frozen=True)

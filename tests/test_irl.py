@@ -337,6 +337,26 @@ def test_write_signals_follows_signal_sizes():
     np.testing.assert_array_equal(out, expected)
 
 
+def test_advance_is_update_without_the_checks():
+    checked, x, command = stepped_learner()
+    unchecked, _, _ = stepped_learner()
+    for _ in range(60):
+        applied = command
+        x = x + STEP * vl_rate(x, float(applied[0]))
+        command = checked.update(x, applied, STEP).copy()
+        np.testing.assert_array_equal(unchecked.advance(x, applied, STEP), command)
+    np.testing.assert_array_equal(unchecked.weights, checked.weights)
+    assert unchecked.bellman_residual == checked.bellman_residual
+
+
+def test_weights_view_holds_critic_then_actor():
+    learner, x, command = stepped_learner()
+    one_more_step(learner, x, command)
+    np.testing.assert_array_equal(learner.weights, np.concatenate([learner.critic_weights, learner.actor_weights]))
+    learner.critic_weights[0] = 7.0
+    assert learner.weights[0] == 7.0
+
+
 def test_reset_restores_initial_weights_and_time():
     learner, _, _ = stepped_learner()
     learner.reset(seed=2)

@@ -11,7 +11,8 @@ import pytest
 
 from controllers.basis import paper_basis
 from controllers.interface import ReferenceSample
-from controllers.irl_do import IrlDoController, IrlDoSettings, learning_settings, paper_settings, scale_to_limit
+from controllers.irl_do import (IrlDoController, IrlDoSettings, learning_settings, paper_settings, scale_to_limit,
+                               scaled_to_limit)
 from controllers.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
 from controllers.tracking import NominalModel, TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import load_weights, save_weights
@@ -79,6 +80,9 @@ def test_saturation_keeps_the_direction_and_the_exact_limit():
     assert torque[0] == 5.0 and torque[1] == pytest.approx(-5.0 / 3.0)
     small = np.array([1.0, 2.0])
     assert not scale_to_limit(small, 5.0) and np.all(small == [1.0, 2.0])
+    right, left = scaled_to_limit(-3.0, 9.0, 5.0)
+    assert left == 5.0 and right == pytest.approx(-5.0 / 3.0)
+    assert scaled_to_limit(1.0, -2.0, 5.0) == (1.0, -2.0)
 
 
 def test_observer_is_told_the_applied_torque_when_the_plant_clips():

@@ -153,6 +153,49 @@ def test_estimate_starts_at_the_initial_estimate_and_reset_restores_it():
     np.testing.assert_array_equal(out, np.concatenate([observer.disturbance_estimate, observer.compensation]))
 
 
+def estimate_history(disturbance_matrix, **options):
+    """d_hat and u_d over 2000 steps of seeded random states and inputs."""
+    arguments = dict(drift=drift, input_matrix=input_matrix, compensation_gain=inverse_z_gain)
+    arguments.update(options)
+    observer = DisturbanceObserver(arguments.pop("drift"), arguments.pop("input_matrix"), disturbance_matrix,
+                                   SELECTION, 10.0, **arguments)
+    rng = np.random.default_rng(3)
+    z = np.array([0.5, -0.3, 0.2, 0.1])
+    observer.update(z, None, None)
+    history = np.empty((2000, 4))
+    for k in range(2000):
+        z = z + 1e-3 * rng.standard_normal(4)
+        observer.update(z, rng.standard_normal(2), STEP)
+        observer.write_signals(history[k])
+    return history
+
+
+@pytest.mark.parametrize("options", [
+    dict(), dict(observer_input="compensation_only"), dict(compensation_gain=None),
+    dict(drift=np.arange(16.0).reshape(4, 4) / 10.0), dict(input_matrix=input_matrix(np.zeros(4))),
+], ids=["full", "compensation_only", "default_beta", "drift_matrix", "constant_input_matrix"])
+def test_selection_form_is_the_matrix_form_bit_for_bit(options):
+    """P = [0 I] with a constant G_d = [0; I] takes the selection form; the same G_d handed over as a
+    function of the state takes the general matrix form."""
+    selection_form = estimate_history(DISTURBANCE_MAP, **options)
+    matrix_form = estimate_history(lambda z: DISTURBANCE_MAP, **options)
+    assert np.abs(selection_form).max() > 0.1
+    np.testing.assert_array_equal(selection_form, matrix_form)
+
+
+def test_advance_is_update_without_the_checks():
+    checked, unchecked = (DisturbanceObserver(drift, input_matrix, DISTURBANCE_MAP, SELECTION, 5.0)
+                          for _ in range(2))
+    z = np.array([0.5, -0.3, 0.2, 0.1])
+    for k in range(50):
+        u, h = (None, None) if k == 0 else (np.array([np.sin(k), 0.5]), STEP)
+        np.testing.assert_array_equal(unchecked.advance(z, u, h), checked.update(z, u, h))
+        np.testing.assert_array_equal(unchecked.compensation, checked.compensation)
+        z = z + 0.01 * np.array([1.0, -0.5, 0.3, 0.2])
+    with pytest.raises(ValueError, match="u_applied"):
+        checked.update(z, np.zeros(3), STEP)
+
+
 @pytest.mark.parametrize("change, message", [
     (dict(gain=0.0), "gain"),
     (dict(selection=np.ones(4)), "selection"),

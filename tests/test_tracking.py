@@ -45,6 +45,23 @@ def open_loop_run():
     return rec
 
 
+def test_update_rewrites_the_same_arrays_in_place(open_loop_run):
+    """Callers keep references to zeta, Z, E, ... between updates (the controller does)."""
+    layer = TrackingLayer(MODEL, look_ahead=0.2, lam=2.0)
+    names = ("zeta", "e", "e_dot", "xi1", "kappa", "kappa_inv", "z", "z_inv", "e_matrix")
+    held = {name: getattr(layer, name) for name in names}
+    per_sample(layer, open_loop_run, 10)
+    first = {name: held[name].copy() for name in names}
+    per_sample(layer, open_loop_run, 2000)
+    for name in names:
+        assert getattr(layer, name) is held[name]
+        assert not np.array_equal(held[name], first[name]), name
+    zeta = layer.zeta
+    np.testing.assert_array_equal(zeta[:2], layer.e)
+    np.testing.assert_array_equal(zeta[2:], layer.e_dot + layer.lam * layer.e)
+    np.testing.assert_allclose(layer.kappa_inv @ layer.kappa, np.eye(2), atol=1e-9)
+
+
 def per_sample(layer, rec, k):
     layer.update(rec["pose"][k], rec["velocity"][k], rec["wheel_rate"][k], rec["ref_position"][k],
                  rec["ref_velocity"][k])

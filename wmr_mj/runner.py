@@ -54,7 +54,8 @@ def step_count(duration: float, dt: float) -> int:
     if abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration = {duration!r}: expected a whole multiple of dt = {dt!r} s")
     if steps > MAX_STEPS:
-        raise ValueError(f"duration = {duration!r}: {steps} steps of {dt!r} s exceed the {MAX_STEPS} a run may record")
+        raise ValueError(f"duration = {duration!r}: expected at most {MAX_STEPS} steps of {dt!r} s (a run's record), "
+                         f"got {steps}")
     return int(steps)
 
 
@@ -109,7 +110,10 @@ def simulate(
     controller.reset(seed)
     obs = plant.reset(np.asarray(initial_pose, dtype=float))
     values, sensed = obs.values, obs.sensed
-    applied = sensed.applied_torque
+    # Scalars read through memoryviews come out as Python floats (numpy indexing makes numpy
+    # scalars, whose arithmetic in the checks below is several times slower)
+    observed, referenced = memoryview(values), memoryview(reference_buffer)
+    applied_right = LAYOUT["applied_torque"].start
     tau = np.zeros(2)
     saturated_steps = 0
     saturation_limit = int(math.ceil(limits.max_saturation_time / dt - 1e-9))
@@ -127,9 +131,9 @@ def simulate(
             row[_OBS] = values
             sample_into(t, reference_buffer)
             row[s_ref] = reference_buffer
-            x, y, theta = values[0], values[1], values[2]
-            ex = reference_buffer[0] - x - offset * math.cos(theta)
-            ey = reference_buffer[1] - y - offset * math.sin(theta)
+            x, y, theta = observed[0], observed[1], observed[2]
+            ex = referenced[0] - x - offset * math.cos(theta)
+            ey = referenced[1] - y - offset * math.sin(theta)
             error = math.hypot(ex, ey)
             if not math.isfinite(error):
                 status, cause = DIVERGED, "non_finite"
@@ -158,7 +162,7 @@ def simulate(
                 break
             complete = k
             plant.step(tau)
-            if abs(applied[0]) >= at_limit or abs(applied[1]) >= at_limit:
+            if abs(observed[applied_right]) >= at_limit or abs(observed[applied_right + 1]) >= at_limit:
                 saturated_steps += 1
                 if saturated_steps > saturation_limit:
                     status, cause = DIVERGED, "saturation"

@@ -20,6 +20,7 @@ position, so no load distribution to estimate); ``wheel_contact`` is 1.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from typing import Any
 
@@ -151,10 +152,13 @@ class AnalyticPlant:
         self._disturbance = input_disturbance
         self._slip: SlipSource = slip if slip is not None else NoSlip()
         self._kinematics, self._rates = _make_equations(self.dynamics, params, slope, variant == "printed")
-        # Publishing a step is one slice assignment into the observation's flat buffer (its first 15
-        # entries; normal forces stay NaN, contact 1: this model has no vertical dynamics).
+        # Publishing a step is one write into the observation's flat buffer (its first 15 entries;
+        # normal forces stay NaN, contact 1: this model has no vertical dynamics), by struct straight
+        # into the buffer's memory: numpy's assignment from a tuple inspects each element first.
         self._observation = Observation()
         self._buffer = self._observation.values
+        self._buffer_memory = memoryview(self._buffer)
+        self._pack_state = struct.Struct("15d").pack_into
         self.reset(np.zeros(3))
 
     def reset(self, pose: np.ndarray) -> Observation:
@@ -244,6 +248,6 @@ class AnalyticPlant:
         x, y, th, ph_r, ph_l, nu_r, nu_l = self._state
         slip = self._slip_now
         x_dot, y_dot, omega = self._kinematics(math.cos(th), math.sin(th), nu_r, nu_l, slip)
-        self._buffer[:15] = (x, y, th, x_dot, y_dot, omega, ph_r, ph_l, nu_r, nu_l, tau_r, tau_l,
-                             slip[0], slip[1], slip[2])
+        self._pack_state(self._buffer_memory, 0, x, y, th, x_dot, y_dot, omega, ph_r, ph_l, nu_r, nu_l,
+                         tau_r, tau_l, slip[0], slip[1], slip[2])
         self._observation.sensed.time = t

@@ -23,6 +23,7 @@ the step just taken (MuJoCo computes contact forces at the state the step starts
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from pathlib import Path
 
@@ -30,7 +31,7 @@ import mujoco
 import numpy as np
 
 from wmr_mj.params import RobotParams
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, SIZE, Observation
 from wmr_mj.resources import model_path as shipped_model_path
 from wmr_mj.terrain import Terrain
 
@@ -80,7 +81,7 @@ def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
     if 2.0 * params.i_wheel_diameter < params.i_wheel_spin:
         # Any rigid body: two principal moments sum to at least the third (thin disc: equality).
         raise ValueError(
-            f"params.i_wheel_diameter = {params.i_wheel_diameter!r}: a rigid wheel needs 2 ID >= IW "
+            f"params.i_wheel_diameter = {params.i_wheel_diameter!r}: expected 2 ID >= IW of a rigid wheel "
             f"(IW = {params.i_wheel_spin!r})"
         )
     base = spec.body("base")
@@ -109,8 +110,8 @@ def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
     com_ahead = params.m_platform * params.com_offset / params.total_mass
     if not 0.0 < com_ahead < caster_ahead:
         raise ValueError(
-            f"params.com_offset = {params.com_offset!r}: the centre of mass ({com_ahead:.3f} m ahead of M) "
-            f"must lie strictly between the axle and the caster ({caster_ahead:.3f} m ahead of M)"
+            f"params.com_offset = {params.com_offset!r}: expected the centre of mass ({com_ahead:.3f} m ahead "
+            f"of M) strictly between the axle and the caster ({caster_ahead:.3f} m ahead of M)"
         )
     return caster_ahead
 
@@ -271,6 +272,10 @@ class MujocoPlant:
 
         self.observation = Observation()
         self._buffer = self.observation.values
+        # struct writes the observation's doubles straight into its buffer; numpy's assignment from
+        # a tuple inspects each element first (measured: ~0.25 us more per step)
+        self._buffer_memory = memoryview(self._buffer)
+        self._pack_observation = struct.Struct(f"{SIZE}d").pack_into
         self._sensed = self.observation.sensed
         self._steps = 0
         self._theta = 0.0
@@ -384,8 +389,6 @@ class MujocoPlant:
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
         r10 = 2.0 * (qx * qy + qw * qz)
         r20 = 2.0 * (qx * qz - qw * qy)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
 
@@ -413,11 +416,15 @@ class MujocoPlant:
         radius = self._radius
         slip_r = forward - b * spin_forward - radius * rate_r
         slip_l = forward + b * spin_forward - radius * rate_l
-        self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
+        if self._has_patches:  # only the friction rule reads the ground points (wheels at M -+ b y_b)
+            r01 = 2.0 * (qx * qy - qw * qz)
+            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+            self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque
-        self._buffer[:] = (
+        self._pack_observation(
+            self._buffer_memory, 0,
             px, py, theta,
             vx, vy, yaw_rate,
             phi_r, phi_l,
