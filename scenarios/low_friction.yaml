@@ -14,9 +14,11 @@ disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
   mujoco:
-    # measured: the tracked point 20 m behind at 12.94 s
-    diverges: {cause: position_error, between: [11.0, 15.0]}
+    # measured: 20 m behind at 12.94 s; with the start moved by 1e-15..1e-9 m it is lost by
+    # saturation at 11.15 s or 20 m behind at 13.21 s (the sliding start-up is chaotic)
+    diverges: {cause: [position_error, saturation], between: [10.0, 15.0]}
   analytic:
+    # measured: RMS 0.59 mm, max 2.1 mm (the no-slip plant is paper_curve_lookahead's run)
     after: 30.0
     rms_error: 0.002
-    max_error: 0.005
+    max_error: 0.006

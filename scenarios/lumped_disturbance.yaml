@@ -3,8 +3,8 @@ description: |
   The paper's "random disturbance" read as the lumped d of (15) instead of tau_d of (4): injected
   as the torque -Z^-1 d at the plant's state, it needs 3-14 N m, beyond the 5 N m limit. The
   completed controller (reference weights) saturates: on MuJoCo the wheels slide and the run
-  diverges; the analytic plant does not diverge but does not track either (RMS 1.57 m over the last
-  half): its bound records that failure, it is not a target.
+  diverges; the analytic plant does not diverge but does not track either (RMS 1.36 m over the last
+  half): its bound says it must not track.
 duration: 60.0
 plants: [mujoco, analytic]
 controller:
@@ -14,9 +14,10 @@ disturbance: {type: paper_sinusoid, injection: lumped}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
   mujoco:
-    # measured: 10 s at the limit by 10.68 s
-    diverges: {cause: saturation, between: [9.5, 12.0]}
+    # measured: 10 s at the limit by 10.68 s; with the start moved by 1e-15..1e-9 m, saturation at
+    # 10.00-11.96 s or 20 m off at 10.41 s (sliding wheels: chaotic)
+    diverges: {cause: [saturation, position_error], between: [9.0, 13.0]}
   analytic:
-    # measured: RMS 1.57 m, max 5.6 m over 30-60 s
+    # measured: RMS 1.36 m, max 3.30 m over 30-60 s; the bound records the failure (it must not track)
     after: 30.0
-    rms_error: 2.0
+    min_rms_error: 1.0

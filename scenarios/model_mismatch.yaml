@@ -12,8 +12,8 @@ trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
-  # measured: RMS 6.6 / 6.7 mm, max 27 / 32 mm (MuJoCo / analytic); issue-4 target 1 cm RMS
+  # measured: RMS 6.6 / 6.7 mm, max 27 / 32 mm (MuJoCo / analytic); the bound is the issue-4 target
+  # for the reference mode, 1 cm RMS (1.5x the measured value)
   after: 30.0
   rms_error: 0.01
   max_error: 0.05
-  max_torque: 5.0

@@ -12,8 +12,11 @@ trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
-  # measured: RMS 0.60 / 0.59 mm, max 2.2 / 2.1 mm (MuJoCo / analytic); issue-4 target 1 cm RMS
+  # measured: RMS 0.60 / 0.59 mm, max 2.2 / 2.1 mm, at the limit 11.9 / 11.0% of the steps (the
+  # start-up), paths 0.16 mm apart (MuJoCo / analytic); bounds 2.5-3.5x; issue-4 target 1 cm RMS
   after: 30.0
   rms_error: 0.002
-  max_error: 0.005
-  max_torque: 5.0
+  max_error: 0.006
+  max_saturated_fraction: 0.2
+  analytic:
+    max_gap_to_mujoco: 0.0005

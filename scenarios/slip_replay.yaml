@@ -15,8 +15,10 @@ disturbance: {type: none}
 initial_pose: [0.0, -1.0, 0.0]
 slip: {type: replay}
 expect:
-  # measured over 10-20 s: RMS 1.09 / 1.37 mm, max 1.22 / 1.51 mm (MuJoCo / analytic)
+  # measured over 10-20 s: RMS 1.09 / 1.37 mm, max 1.22 / 1.51 mm (MuJoCo / analytic), the paths
+  # 0.29 mm apart (without the replay: 0.76 m apart, and this check fails); bounds about 3x
   after: 10.0
   rms_error: 0.003
   max_error: 0.004
-  max_torque: 5.0
+  analytic:
+    max_gap_to_mujoco: 0.001

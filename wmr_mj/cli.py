@@ -259,7 +259,7 @@ def _check(args) -> int:
     if problems:
         raise ScenarioError(problems)
     failed = 0
-    print(f"{'scenario':<24} {'plant':<9} {'metric':<11} {'bound':<18} {'measured':<22} pass")
+    print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
     for scenario in scenarios:
         out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
         summary = out.with_suffix(".json") if out else None
@@ -270,7 +270,7 @@ def _check(args) -> int:
         for plant, rows in outcome.checks.items():
             for row in rows:
                 failed += not row.passed
-                print(f"{scenario.name:<24} {plant:<9} {row.metric:<11} {row.bound:<18} {row.measured:<22} "
+                print(f"{scenario.name:<24} {plant:<9} {row.metric:<18} {row.bound:<28} {row.measured:<22} "
                       f"{'ok' if row.passed else 'FAIL'}")
         print(f"{scenario.name:<24} wall time {wall:.1f} s")
     print(f"{failed} bound(s) violated" if failed else "all bounds met")

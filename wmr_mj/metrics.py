@@ -122,7 +122,8 @@ def check(metrics: Metrics, expect) -> list[Check]:
     if expect.diverges is not None:
         low, high = expect.diverges.between
         rows.append(Check("status", "diverged", metrics.status, metrics.status == "diverged"))
-        rows.append(Check("cause", expect.diverges.cause, metrics.cause or "-", metrics.cause == expect.diverges.cause))
+        causes = expect.diverges.causes
+        rows.append(Check("cause", " or ".join(causes), metrics.cause or "-", metrics.cause in causes))
         rows.append(Check("end_time", f"in [{low:g}, {high:g}] s", f"{metrics.end_time:.3f} s",
                           metrics.status == "diverged" and low <= metrics.end_time <= high))
         return rows

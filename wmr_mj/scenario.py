@@ -48,6 +48,9 @@ class Robot:
     controller_model: Literal["derived", "printed"] = "derived"
 
 
+Cause = Literal["singular", "non_finite", "position_error", "saturation"]
+
+
 @dataclass(frozen=True)
 class Diverges:
     """The expected failure of a scenario that documents one: cause and the time window it happens in.
@@ -55,12 +58,18 @@ class Diverges:
     Attributes
     ----------
     cause : why the run must stop: ``singular`` (the controller's kappa), ``non_finite`` (NaN/inf state
-        or torque), ``position_error`` (beyond ``limits.max_position_error``), ``saturation``.
+        or torque), ``position_error`` (beyond ``limits.max_position_error``), ``saturation``; or a
+        list of them, any of which will do (a sliding robot that is lost may first hit either limit).
     between : [earliest, latest] time of the stop [s].
     """
 
-    cause: Literal["singular", "non_finite", "position_error", "saturation"]
+    cause: Cause | tuple[Cause, ...]
     between: tuple[float, float]
+
+    @property
+    def causes(self) -> tuple[str, ...]:
+        """The accepted causes."""
+        return self.cause if isinstance(self.cause, tuple) else (self.cause,)
 
     def __post_init__(self) -> None:
         check_fields([("between", 0 <= self.between[0] <= self.between[1],

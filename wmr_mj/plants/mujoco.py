@@ -84,6 +84,9 @@ def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
             f"params.i_wheel_diameter = {params.i_wheel_diameter!r}: expected 2 ID >= IW of a rigid wheel "
             f"(IW = {params.i_wheel_spin!r})"
         )
+    missing = [name for name in ("base", *WHEELS) if spec.body(name) is None]
+    if missing:
+        raise ValueError(f"model_path: no body {', '.join(missing)} (expected the layout of models/wmr.xml)")
     base = spec.body("base")
     base.pos = [0.0, 0.0, r]
     base.mass = params.m_platform
