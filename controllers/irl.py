@@ -42,6 +42,7 @@ import numpy as np
 
 from controllers.basis import PolynomialBasis
 from controllers.probing import MultiSineProbe
+from controllers.stepping import checked_step
 
 BellmanForm = Literal["consistent", "printed"]
 ActorLaw = Literal["pull_to_critic", "paper_31"]
@@ -362,13 +363,7 @@ class IRLActorCritic:
             the actor weights from before this step's learning update (the residual needs it
             before the update). An internal buffer, overwritten by the next call.
         """
-        x = self._state(x)
-        if self._started:
-            if h is None or not h > 0:
-                raise ValueError(f"h: expected a step > 0 [s], got {h}")
-            u_applied = np.asarray(u_applied, dtype=float)
-            if u_applied.shape != (self.n_inputs,):
-                raise ValueError(f"u_applied: expected shape ({self.n_inputs},), got {u_applied.shape}")
+        x, u_applied = checked_step(x, u_applied, h, self.n_states, self.n_inputs, self._started)
         return self.advance(x, u_applied, h)
 
     def advance(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:

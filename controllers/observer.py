@@ -21,6 +21,8 @@ from typing import Callable, Literal
 
 import numpy as np
 
+from controllers.stepping import checked_step
+
 ObserverInput = Literal["full", "compensation_only"]
 OBSERVER_INPUTS: tuple[str, ...] = ("full", "compensation_only")
 
@@ -248,16 +250,8 @@ class DisturbanceObserver:
         ndarray, shape (p,)
             d_hat, the ``disturbance_estimate`` buffer. ``compensation`` holds u_d = beta(x) d_hat.
         """
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.n_states,):
-            raise ValueError(f"x: expected shape ({self.n_states},), got {x.shape}")
-        if self._started:
-            if h is None or not h > 0:
-                raise ValueError(f"h: expected a step > 0 [s], got {h}")
-            if self.observer_input == "full":
-                u_applied = np.asarray(u_applied, dtype=float)
-                if u_applied.shape != (self.n_inputs,):
-                    raise ValueError(f"u_applied: expected shape ({self.n_inputs},), got {u_applied.shape}")
+        x, u_applied = checked_step(x, u_applied, h, self.n_states, self.n_inputs, self._started,
+                                    needs_input=self.observer_input == "full")
         return self.advance(x, u_applied, h)
 
     def advance(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:
