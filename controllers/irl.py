@@ -338,10 +338,7 @@ class IRLActorCritic:
         return float(self.critic_weights @ self._control_phi)
 
     def _state(self, x) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.n_states,):
-            raise ValueError(f"x: expected shape ({self.n_states},), got {x.shape}")
-        return x
+        return checked_step(x, None, None, self.n_states, self.n_inputs, started=False)[0]
 
     def update(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:
         """Learn from the step that just ended and return the input for the next one.
