@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from wmr_mj.plants.mujoco import MujocoPlant
-from wmr_mj.terrain import Terrain
+from wmr_mj.plants.terrain import Terrain
 
 FRICTIONS = (1.0, 0.5, 0.2, 0.05)
 # The notes' open-loop profile (shared/notes/paper.md): straight, spin turn, coast.

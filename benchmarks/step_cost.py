@@ -30,11 +30,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wmr_mj import build
+from wmr_mj.scenario import build
 from wmr_mj.resources import model_path
-from wmr_mj.rerun_log import write_recording
-from wmr_mj.runner import simulate
-from wmr_mj.scenario import parse
+from wmr_mj.outputs.rerun_log import write_recording
+from wmr_mj.run.runner import simulate
+from wmr_mj.scenario.definition import parse
 
 
 def best_times(repeats: int, cases: dict) -> dict:

@@ -9,8 +9,8 @@ import pytest
 from wmr_mj.disturbances import ConstantDisturbance
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.slip import PrescribedSlip, RateProfile, SlipSample
-from wmr_mj.terrain import Slope
+from wmr_mj.plants.slip import PrescribedSlip, RateProfile, SlipSample
+from wmr_mj.plants.terrain import Slope
 
 PARAMS = RobotParams()
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmr_mj.experiment import plant_order, run_scenario
-from wmr_mj.scenario import parse
+from wmr_mj.run.experiment import plant_order, run_scenario
+from wmr_mj.scenario.definition import parse
 
 
 def scenario(**fields):

@@ -11,16 +11,16 @@ import pytest
 
 from controllers.basis import paper_basis
 from controllers.interface import ReferenceSample
-from controllers.irl_do import (IrlDoController, IrlDoSettings, learning_settings, paper_settings, scale_to_limit,
+from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_settings, paper_settings, scale_to_limit,
                                scaled_to_limit)
-from controllers.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
-from controllers.tracking import NominalModel, TrackingLayer, lumped_disturbance_along_run
+from controllers.wmr.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
+from controllers.wmr.tracking import NominalModel, TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import load_weights, save_weights
-from wmr_mj import metrics
+from wmr_mj.run import metrics
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.runner import simulate
+from wmr_mj.run.runner import simulate
 from wmr_mj.trajectories import Circle, PaperCurve
 
 PARAMS = RobotParams()

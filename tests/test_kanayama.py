@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from controllers.interface import ReferenceSample
-from controllers.kanayama import KanayamaController
-from controllers.tracking import NominalModel
-from wmr_mj import metrics
+from controllers.wmr.kanayama import KanayamaController
+from controllers.wmr.tracking import NominalModel
+from wmr_mj.run import metrics
 from wmr_mj.disturbances import ConstantDisturbance, PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.runner import simulate
+from wmr_mj.run.runner import simulate
 from wmr_mj.trajectories import Circle, PaperCurve
 
 PARAMS = RobotParams()

@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 from controllers.basis import QuadraticBasis, paper_basis
-from controllers.irl_do import IrlDoSettings
-from controllers.lqr_reference import (linearised_zeta_system, lqr_solution, reference_controller, reference_weights,
+from controllers.wmr.irl_do import IrlDoSettings
+from controllers.wmr.lqr_reference import (linearised_zeta_system, lqr_solution, reference_controller, reference_weights,
                                        relative_distance)
-from controllers.tracking import NominalModel
-from wmr_mj import metrics
+from controllers.wmr.tracking import NominalModel
+from wmr_mj.run import metrics
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.runner import simulate
+from wmr_mj.run.runner import simulate
 from wmr_mj.trajectories import PaperCurve
 
 PARAMS = RobotParams()

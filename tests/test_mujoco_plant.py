@@ -11,7 +11,7 @@ import pytest
 
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.mujoco import MujocoPlant
-from wmr_mj.terrain import FrictionPatch, Slope, Terrain
+from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 
 GRAVITY = 9.81
 # The notes' open-loop profile (shared/notes/paper.md): straight, spin turn, coast.

@@ -15,8 +15,8 @@ from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.base import Observation
 from wmr_mj.plants.mujoco import MujocoPlant
-from wmr_mj.slip import ReplayedSlip
-from wmr_mj.terrain import Slope, Terrain
+from wmr_mj.plants.slip import ReplayedSlip
+from wmr_mj.plants.terrain import Slope, Terrain
 
 HEADINGS = (0.0, 0.4, 1.9, -2.6, math.pi)
 

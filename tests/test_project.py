@@ -22,7 +22,8 @@ def test_ci_runs_the_readme_test_command():
 
 def test_controllers_never_import_the_simulator():
     """Importing every controllers module loads neither mujoco nor wmr_mj (whatever the import spelling)."""
-    modules = sorted(f"controllers.{p.stem}" for p in (ROOT / "controllers").glob("*.py") if p.stem != "__init__")
+    modules = sorted("controllers." + ".".join(p.relative_to(ROOT / "controllers").with_suffix("").parts)
+                     for p in (ROOT / "controllers").rglob("*.py") if p.stem != "__init__")
     code = ("import importlib, sys\n"
             f"for name in {modules!r}: importlib.import_module(name)\n"
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'wmr_mj')))")
@@ -32,7 +33,7 @@ def test_controllers_never_import_the_simulator():
 
 
 def test_readme_field_reference_is_the_generated_one():
-    from wmr_mj.scenario import reference_table
+    from wmr_mj.scenario.definition import reference_table
 
     text = (ROOT / "README.md").read_text()
     block = text.split("<!-- schema:begin -->", 1)[1].split("<!-- schema:end -->", 1)[0]

@@ -1,4 +1,4 @@
-"""wmr_mj.rerun_log: the .rrd read back holds both plants, the blueprint, the exact series and the terrain;
+"""wmr_mj.outputs.rerun_log: the .rrd read back holds both plants, the blueprint, the exact series and the terrain;
 writes are atomic."""
 
 import re
@@ -9,12 +9,13 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from wmr_mj import atomic, rerun_log
+from wmr_mj.outputs import atomic
+from wmr_mj.outputs import rerun_log
 from wmr_mj.params import RobotParams
 from wmr_mj.resources import model_path
-from wmr_mj.rerun_log import read_series, write_recording
-from wmr_mj.result import COMPLETED, DIVERGED, INTERRUPTED, Result
-from wmr_mj.terrain import FrictionPatch, Slope, Terrain
+from wmr_mj.outputs.rerun_log import read_series, write_recording
+from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
+from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 
 DT = 1e-3
 DURATION = 2.0

@@ -11,7 +11,7 @@ import yaml
 
 from wmr_mj import cli
 from wmr_mj.resources import scenario_dir
-from wmr_mj.scenario import ScenarioError, load, parse
+from wmr_mj.scenario.definition import ScenarioError, load, parse
 
 BAD = sorted((Path(__file__).parent / "scenarios" / "bad").glob("*.yaml"))
 SHIPPED = sorted(scenario_dir().glob("*.yaml"))

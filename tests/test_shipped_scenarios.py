@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import pytest
 
-from wmr_mj.experiment import run_scenario
+from wmr_mj.run.experiment import run_scenario
 from wmr_mj.resources import scenario_dir
-from wmr_mj.scenario import load
+from wmr_mj.scenario.definition import load
 
 SHIPPED = sorted(p.stem for p in scenario_dir().glob("*.yaml"))
 

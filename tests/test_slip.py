@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from wmr_mj.slip import ZERO_SLIP, NoSlip, PrescribedSlip, RateProfile, ReplayedSlip
+from wmr_mj.plants.slip import ZERO_SLIP, NoSlip, PrescribedSlip, RateProfile, ReplayedSlip
 
 
 def check_consistent(source, times: np.ndarray, step: float = 1e-6, tolerance: float = 1e-6) -> None:

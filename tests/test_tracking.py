@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.tracking import (LumpedInputDisturbance, NominalModel, TrackingLayer, coordinates_along_run,
+from controllers.wmr.tracking import (LumpedInputDisturbance, NominalModel, TrackingLayer, coordinates_along_run,
                                   lumped_disturbance_along_run)
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics

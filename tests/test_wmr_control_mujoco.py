@@ -2,16 +2,16 @@
 
 import numpy as np
 
-from controllers.irl_do import IrlDoSettings
-from controllers.kanayama import KanayamaController
-from controllers.lqr_reference import reference_controller
-from controllers.tracking import NominalModel
-from wmr_mj import metrics
+from controllers.wmr.irl_do import IrlDoSettings
+from controllers.wmr.kanayama import KanayamaController
+from controllers.wmr.lqr_reference import reference_controller
+from controllers.wmr.tracking import NominalModel
+from wmr_mj.run import metrics
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.mujoco import MujocoPlant
-from wmr_mj.runner import simulate
-from wmr_mj.terrain import Terrain
+from wmr_mj.run.runner import simulate
+from wmr_mj.plants.terrain import Terrain
 from wmr_mj.trajectories import PaperCurve
 
 PARAMS = RobotParams()

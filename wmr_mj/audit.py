@@ -29,7 +29,7 @@ from wmr_mj.params import MODEL_VARIANTS, RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.base import Plant
 from wmr_mj.plants.mujoco import MujocoPlant
-from wmr_mj.terrain import Terrain
+from wmr_mj.plants.terrain import Terrain
 
 # Relative error allowed between MuJoCo's projected mass matrix (and identified c_B) and the
 # derived terms. The projection is exact algebra on the model's own inertias (measured 1e-16 on

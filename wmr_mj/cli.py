@@ -70,13 +70,13 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     args = _parser().parse_args(argv)
-    from wmr_mj.scenario import ScenarioError
+    from wmr_mj.scenario.definition import ScenarioError
 
     try:
         if args.command == "list":
             return _list()
         if args.command == "schema":
-            from wmr_mj.scenario import reference_table
+            from wmr_mj.scenario.definition import reference_table
 
             print(reference_table())
             return EXIT_OK
@@ -108,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _overrides(items: list[str]) -> dict:
-    from wmr_mj.scenario import ScenarioError, parse_override
+    from wmr_mj.scenario.definition import ScenarioError, parse_override
 
     pairs, problems = {}, []
     for item in items:
@@ -125,15 +125,15 @@ def _overrides(items: list[str]) -> dict:
 
 def _load(name: str, overrides: dict):
     """Load a scenario and check that its plants and controller can be built (else ScenarioError)."""
-    from wmr_mj.build import checked
-    from wmr_mj.scenario import load, resolve_path
+    from wmr_mj.scenario.build import checked
+    from wmr_mj.scenario.definition import load, resolve_path
 
     return checked(load(name, overrides), str(resolve_path(name)))
 
 
 def _list() -> int:
     from wmr_mj.resources import scenario_dir
-    from wmr_mj.scenario import ScenarioError, load
+    from wmr_mj.scenario.definition import ScenarioError, load
 
     for path in sorted(scenario_dir().glob("*.yaml")):
         try:
@@ -147,8 +147,8 @@ def _list() -> int:
 
 
 def _execute(scenario, plants, out, summary_path, write_rrd: bool):
-    from wmr_mj.experiment import run_scenario
-    from wmr_mj.summary import write_outputs
+    from wmr_mj.run.experiment import run_scenario
+    from wmr_mj.outputs.summary import write_outputs
 
     started = time.perf_counter()
     outcome = run_scenario(scenario, plants=plants, progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"))
@@ -158,7 +158,7 @@ def _execute(scenario, plants, out, summary_path, write_rrd: bool):
 
 
 def _run(args) -> int:
-    from wmr_mj.scenario import ScenarioError
+    from wmr_mj.scenario.definition import ScenarioError
 
     if len(args.scenarios) > 1 and (args.out or args.summary):
         raise ScenarioError(["--out, --summary: name the files of one scenario (expected one SCENARIO with them)"])
@@ -244,7 +244,7 @@ def _print_metrics(outcome) -> None:
 
 
 def _check(args) -> int:
-    from wmr_mj.scenario import ScenarioError
+    from wmr_mj.scenario.definition import ScenarioError
 
     overrides = _overrides(args.overrides)
     scenarios, problems = [], []

@@ -3,8 +3,8 @@
 State: x_M, y_M, theta (eq 1), the wheel angles phi_R, phi_L and rates nu = (phi_R', phi_L').
 Inputs held over a step: the saturated wheel torque tau and the input disturbance tau_d(t) of
 eq (4), sampled at the start of the step (as the MuJoCo plant holds its controls). The slip signals
-(``wmr_mj.slip``) are functions of time sampled at the integrator's stage times. A floor slope
-(``wmr_mj.terrain.Slope``) adds the generalized wheel torques of the in-plane gravity acting at G
+(``wmr_mj.plants.slip``) are functions of time sampled at the integrator's stage times. A floor slope
+(``wmr_mj.plants.terrain.Slope``) adds the generalized wheel torques of the in-plane gravity acting at G
 on the platform and at the wheel centres on the wheels.
 
 Integrator: classical fourth-order Runge-Kutta at ``dt``. With the inputs held, the right-hand
@@ -28,8 +28,8 @@ import numpy as np
 
 from wmr_mj.params import MODEL_VARIANTS, RobotParams, WheelDynamics, wheel_dynamics
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation
-from wmr_mj.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
-from wmr_mj.terrain import Slope
+from wmr_mj.plants.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
+from wmr_mj.plants.terrain import Slope
 
 Rates = tuple[float, float, float, float, float]
 
@@ -112,7 +112,7 @@ class AnalyticPlant:
     torque_limit : symmetric saturation of each wheel torque [N m] (inf for none).
     input_disturbance : tau_d(t) of eq (4), a callable returning (right, left) [N m], sampled at
         the start of each step; None for zero. Positive tau_d opposes positive torque.
-    slip : a ``wmr_mj.slip.SlipSource``; None for pure rolling.
+    slip : a ``wmr_mj.plants.slip.SlipSource``; None for pure rolling.
     slope : floor inclination; its in-plane gravity acts on the whole robot.
 
     Attributes
@@ -142,7 +142,7 @@ class AnalyticPlant:
         if slip is not None and not callable(getattr(slip, "sample", None)):
             raise ValueError(f"AnalyticPlant: slip = {slip!r}: expected an object with sample(t) -> SlipSample, or None")
         if not isinstance(slope, Slope):
-            raise ValueError(f"AnalyticPlant: slope = {slope!r}: expected a wmr_mj.terrain.Slope")
+            raise ValueError(f"AnalyticPlant: slope = {slope!r}: expected a wmr_mj.plants.terrain.Slope")
         self.params = params
         self.variant = variant
         self.dt = _positive("dt", dt, allow_inf=False)

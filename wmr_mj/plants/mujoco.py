@@ -33,7 +33,7 @@ import numpy as np
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, SIZE, Observation
 from wmr_mj.resources import model_path as shipped_model_path
-from wmr_mj.terrain import Terrain
+from wmr_mj.plants.terrain import Terrain
 
 WHEELS = ("wheel_right", "wheel_left")  # body, joint and collision geom names, in (right, left) order
 MOTORS = ("right", "left")
@@ -185,7 +185,7 @@ class MujocoPlant:
         model_path: str | Path | None = None,
     ) -> None:
         if not isinstance(terrain, Terrain):
-            raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.terrain.Terrain")
+            raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain")
         if not isinstance(params, RobotParams):
             raise ValueError(f"params = {params!r}: expected a wmr_mj.params.RobotParams")
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):

@@ -15,8 +15,8 @@ import numpy as np
 
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
-from wmr_mj.result import COMPLETED, DIVERGED, INTERRUPTED, Result
-from wmr_mj.schema import check_fields
+from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
+from wmr_mj.scenario.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
 # Column layout of the per-step record: the plant's observation buffer (plants.base.LAYOUT), then

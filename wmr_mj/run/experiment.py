@@ -6,12 +6,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
-from controllers.tracking import TrackingLayer, lumped_disturbance_along_run
+from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import save_weights
-from wmr_mj import build, metrics
-from wmr_mj.result import Result
-from wmr_mj.runner import simulate
-from wmr_mj.scenario import Scenario
+from wmr_mj.scenario import build
+from wmr_mj.run import metrics
+from wmr_mj.run.result import Result
+from wmr_mj.run.runner import simulate
+from wmr_mj.scenario.definition import Scenario
 
 
 @dataclass
@@ -85,7 +86,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
 def _add_true_lumped_disturbance(result: Result, controller) -> None:
     """Add ``signals["d_true"]``: the lumped d of (15) the run really had, for the controller's E and Z.
 
-    It is what the observer's ``d_hat`` estimates (``controllers.tracking.lumped_disturbance_along_run``,
+    It is what the observer's ``d_hat`` estimates (``controllers.wmr.tracking.lumped_disturbance_along_run``,
     from finite differences of zeta2 along the record, at the midpoint of each step). Only for
     controllers built on the tracking layer, and runs of at least two rows.
     """

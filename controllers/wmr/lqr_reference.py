@@ -26,8 +26,8 @@ import numpy as np
 import scipy.linalg
 
 from controllers.basis import paper_basis
-from controllers.irl_do import IrlDoController, IrlDoSettings
-from controllers.tracking import NominalModel
+from controllers.wmr.irl_do import IrlDoController, IrlDoSettings
+from controllers.wmr.tracking import NominalModel
 
 
 @dataclass(frozen=True)

@@ -55,10 +55,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
-from wmr_mj.atomic import atomic_path
+from wmr_mj.outputs.atomic import atomic_path
 from wmr_mj.params import RobotParams
-from wmr_mj.result import COMPLETED, DIVERGED, Result
-from wmr_mj.terrain import Terrain
+from wmr_mj.run.result import COMPLETED, DIVERGED, Result
+from wmr_mj.plants.terrain import Terrain
 
 TIMELINE = "sim_time"
 DEFAULT_POSE_RATE = 100.0  # [Hz] of the decimated 3D pose: smooth playback, 1/10 of the 1 ms rows
@@ -98,7 +98,7 @@ _GRIP_COLOUR = np.array((190, 150, 90))
 _PATCH_ALPHA_3D = 90  # translucent: the robot's wheels stay visible on the patch
 _PATCH_ALPHA_2D = 220  # a 2D box is an outline only
 # Height of the top of the first patch [m]; later ones are lower, so where patches overlap the one
-# drawn on top is the first listed, the one that wins (wmr_mj.terrain.Terrain).
+# drawn on top is the first listed, the one that wins (wmr_mj.plants.terrain.Terrain).
 PATCH_THICKNESS = 0.002
 _PATCH_DRAW_ORDER = 5.0  # below the paths (LineStrips2D default 20) and markers (Points2D 30)
 DOWNHILL_ARROW_LENGTH = 1.0  # [m], drawn from the world origin
@@ -118,7 +118,7 @@ class _Series:
 def write_recording(path: str | os.PathLike, results: Sequence[Result], **options) -> Path:
     """Write ``results`` to ``path`` whole or not at all, and return ``path``.
 
-    ``save_recording`` into a temporary file in the same directory (``wmr_mj.atomic``), fsynced and
+    ``save_recording`` into a temporary file in the same directory (``wmr_mj.outputs.atomic``), fsynced and
     renamed when complete, so a failure (or Ctrl-C) leaves ``path`` as it was and no temporary file
     behind; missing folders are created. ``options`` are those of ``save_recording``; the recording
     name defaults to the file's stem.
@@ -143,7 +143,7 @@ def save_recording(
     """Write ``results`` (one per plant) straight to ``path``, a single ``.rrd`` with an embedded blueprint.
 
     ``write_recording`` wraps it in an atomic write; call this one to write into a temporary file of
-    your own (``wmr_mj.summary`` renames a recording and its summary together). No viewer is
+    your own (``wmr_mj.outputs.summary`` renames a recording and its summary together). No viewer is
     spawned; open the file with ``rerun FILE.rrd``.
 
     Parameters
@@ -174,7 +174,7 @@ def save_recording(
     results = list(results)
     _check_arguments(results, pose_rate, series_stride)
     if terrain is not None and not isinstance(terrain, Terrain):
-        raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.terrain.Terrain or None")
+        raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
     series = {result.plant: _time_series(result) for result in results}
     blueprint = _blueprint([result.plant for result in results], series, terrain is not None)
 

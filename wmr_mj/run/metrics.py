@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from wmr_mj.result import Result
+from wmr_mj.run.result import Result
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ class Check:
 
 
 def check(metrics: Metrics, expect) -> list[Check]:
-    """Compare ``metrics`` with a plant's bounds (``wmr_mj.scenario.Bounds``)."""
+    """Compare ``metrics`` with a plant's bounds (``wmr_mj.scenario.definition.Bounds``)."""
     rows: list[Check] = []
     if expect.diverges is not None:
         low, high = expect.diverges.between

@@ -29,8 +29,8 @@ from collections import OrderedDict
 import numpy as np
 
 from controllers.interface import ReferenceSample, SensedSignals
-from controllers.irl_do import scale_to_limit
-from controllers.tracking import NominalModel
+from controllers.wmr.irl_do import scale_to_limit
+from controllers.wmr.tracking import NominalModel
 
 
 class KanayamaController:

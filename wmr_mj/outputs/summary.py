@@ -15,7 +15,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from wmr_mj.atomic import atomic_paths
+from wmr_mj.outputs.atomic import atomic_paths
 
 PACKAGES = ("wmr-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pyyaml")
 
@@ -32,7 +32,7 @@ def provenance() -> dict[str, Any]:
 
 
 def _git_commit() -> str | None:
-    source = Path(__file__).resolve().parent.parent
+    source = Path(__file__).resolve().parents[2]
     try:
         out = subprocess.run(["git", "-C", str(source), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=5, check=False)
@@ -77,7 +77,7 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> 
     Both are written to temporary files first and renamed together at the end, so an interruption
     never leaves a new recording beside an old summary.
     """
-    from wmr_mj.rerun_log import save_recording
+    from wmr_mj.outputs.rerun_log import save_recording
 
     targets = [p for p in (rrd_path, summary_path) if p is not None]
     with atomic_paths(*targets) as temps:

@@ -10,14 +10,14 @@ from typing import Any, Callable, Literal, get_type_hints
 
 from controllers.basis import paper_basis
 from controllers.interface import Controller
-from controllers.irl_do import IrlDoController, IrlDoSettings, learning_settings, paper_settings
-from controllers.kanayama import KanayamaController
-from controllers.lqr_reference import reference_controller
-from controllers.tracking import NominalModel
+from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, learning_settings, paper_settings
+from controllers.wmr.kanayama import KanayamaController
+from controllers.wmr.lqr_reference import reference_controller
+from controllers.wmr.tracking import NominalModel
 from controllers.weights_io import load_weights
 from wmr_mj.disturbances import DISTURBANCES
-from wmr_mj.schema import Catalog, Problems, signature_dataclass
-from wmr_mj.slip import NoSlip, PrescribedSlip
+from wmr_mj.scenario.schema import Catalog, Problems, signature_dataclass
+from wmr_mj.plants.slip import NoSlip, PrescribedSlip
 from wmr_mj.trajectories import TRAJECTORIES
 
 
@@ -121,9 +121,9 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     return section
 
 
-IrlDoSection = _irl_do_section("IrlDoSection", "The IRL+DO controller (controllers.irl_do) with its settings.")
+IrlDoSection = _irl_do_section("IrlDoSection", "The IRL+DO controller (controllers.wmr.irl_do) with its settings.")
 ReferenceSection = _irl_do_section(
-    "ReferenceSection", "The reference mode: IRL+DO with W1 = W2 frozen at the LQR solution (controllers.lqr_reference).",
+    "ReferenceSection", "The reference mode: IRL+DO with W1 = W2 frozen at the LQR solution (controllers.wmr.lqr_reference).",
     _LEARNING_ONLY)
 
 

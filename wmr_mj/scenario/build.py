@@ -8,15 +8,15 @@ from typing import Callable
 import numpy as np
 
 from controllers.interface import Controller
-from controllers.tracking import LumpedInputDisturbance, NominalModel
-from wmr_mj import catalogs
+from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
+from wmr_mj.scenario import catalogs
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import Plant
-from wmr_mj.result import Result
-from wmr_mj.schema import Problems, locate_error
-from wmr_mj.scenario import Scenario, ScenarioError
-from wmr_mj.terrain import Terrain
-from wmr_mj.slip import NoSlip, ReplayedSlip, SlipSource
+from wmr_mj.run.result import Result
+from wmr_mj.scenario.schema import Problems, locate_error
+from wmr_mj.scenario.definition import Scenario, ScenarioError
+from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
 from wmr_mj.trajectories import Trajectory
 
 
@@ -73,7 +73,7 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
     """Plant ``name`` ("mujoco" or "analytic") of the scenario, with its own disturbance instance.
 
     With ``disturbance.injection: lumped`` the signal is the lumped d of eq (15), turned into the
-    input torque -Z^-1 d at the plant's state (``controllers.tracking.LumpedInputDisturbance``).
+    input torque -Z^-1 d at the plant's state (``controllers.wmr.tracking.LumpedInputDisturbance``).
     """
     params = scenario.robot.table1
     signal = disturbance(scenario)

@@ -1,6 +1,6 @@
 """The paper's composite tracking controller tau = u_r + u_d (eq 17) on the WMR error system (15)-(16).
 
-* ``controllers.tracking.TrackingLayer`` turns the sensed pose, velocity and wheel rates and the
+* ``controllers.wmr.tracking.TrackingLayer`` turns the sensed pose, velocity and wheel rates and the
   reference into zeta, kappa, E, Z (eqs 5-16) for a tracking point L ahead of M.
 * u_r: the IRL actor-critic of ``controllers.irl`` (eqs 19-31) on zeta' = F(zeta) + G(zeta) u_r with
   the state-dependent input map G = [0; Z(zeta)] handed over each step.
@@ -47,7 +47,7 @@ from controllers.interface import ReferenceSample, SensedSignals
 from controllers.irl import ACTOR_LAWS, BELLMAN_FORMS, ActorLaw, BellmanForm, IRLActorCritic
 from controllers.observer import OBSERVER_INPUTS, DisturbanceObserver, ObserverInput
 from controllers.probing import MultiSineProbe
-from controllers.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, NominalModel, SingularityHandling,
+from controllers.wmr.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, NominalModel, SingularityHandling,
                                   TrackingLayer, VelocitySource)
 from controllers.weights_io import WeightSet
 
@@ -79,7 +79,7 @@ class IrlDoSettings:
     disturbance_observer : False removes u_d (for the "observer off" comparison).
     observer_gain : l of rho = l [0 I] zeta [1/s] (not given).
     observer_model, observer_input : module docstring.
-    singularity, det_threshold, damping, velocity_source : see ``controllers.tracking.TrackingLayer``.
+    singularity, det_threshold, damping, velocity_source : see ``controllers.wmr.tracking.TrackingLayer``.
     torque_limit : |tau| per wheel, enforced by scaling the torque vector [N m] (inf: none).
     """
 

@@ -1,0 +1,1 @@
+"""What leaves the process: the Rerun recording, the summary JSON, atomic file writes."""
