@@ -98,7 +98,7 @@ def main() -> None:
 
     def closed_loop(name: str):
         def prepare():
-            plant, control, trajectory = build.plant(scenario, name), build.controller(scenario), build.trajectory(scenario)
+            plant, control, trajectory = build.plant(scenario, name), build.controller(scenario, name), build.trajectory(scenario)
 
             def run() -> None:
                 results[name] = simulate(plant, control, trajectory, scenario.initial_pose, args.seconds,

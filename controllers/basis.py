@@ -278,3 +278,14 @@ def paper_basis(state_names: Sequence[str] | None = ("z1a", "z1b", "z2a", "z2b")
     input enters through zeta2 only (G_u = [0; Z], eq 16) it cannot change the actor (30).
     """
     return QuadraticBasis(4, drop=[(0, 1)], state_names=state_names)
+
+
+def full_error_basis(state_names: Sequence[str] | None = ("z1a", "z1b", "z2a", "z2b")) -> QuadraticBasis:
+    """All 10 quadratic terms of the 4-state error system: the paper's 9 and zeta1a * zeta1b.
+
+    The added term cannot change the actor (``paper_basis``), but a critic needs it to hold the
+    value of a policy that couples the two channels (any policy away from e = 0, where kappa(e)
+    and E mix them): without it a least-squares evaluation bends z1a^2 and z1b^2 to make up and
+    comes out not positive definite.
+    """
+    return QuadraticBasis(4, state_names=state_names)

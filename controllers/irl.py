@@ -31,6 +31,13 @@ a rank-one matrix: the residual decays by exp(-alpha1 h s / (1 + s)^2), s = sigm
 it is stable at any gain; forward Euler, an option, needs alpha1 h s / (1 + s)^2 < 2, which holds
 for every s only if alpha1 h < 8. The actor law is forward Euler, after the critic step, with the
 new W1 (stable for alpha2 h |eig(F2)| < 2).
+
+``critic_law="least_squares"`` replaces (29) by off-policy batch least squares
+(``controllers.least_squares``): the step integrals of grad(phi) G u_applied,
+grad(phi) G R^-1 G^T grad(phi)^T and Q(x) are summed over non-overlapping windows of length T;
+each closed window enters one Gram, and the current actor is evaluated from all of it once per
+window. The evaluation replaces W1 only when it passes the conditioning gate and P(W1) > 0, and
+the actor law runs only once a first evaluation was accepted: before that no weight moves.
 """
 
 from __future__ import annotations
@@ -41,12 +48,15 @@ from typing import Callable, Literal
 import numpy as np
 
 from controllers.basis import PolynomialBasis
+from controllers.least_squares import OffPolicyGram
 from controllers.probing import MultiSineProbe
 from controllers.stepping import checked_step
 
 BellmanForm = Literal["consistent", "printed"]
 ActorLaw = Literal["pull_to_critic", "paper_31"]
 CriticIntegrator = Literal["exponential", "euler"]
+CriticLaw = Literal["gradient", "least_squares"]
+CRITIC_LAWS: tuple[str, ...] = ("gradient", "least_squares")
 BELLMAN_FORMS: tuple[str, ...] = ("consistent", "printed")
 ACTOR_LAWS: tuple[str, ...] = ("pull_to_critic", "paper_31")
 CRITIC_INTEGRATORS: tuple[str, ...] = ("exponential", "euler")
@@ -134,6 +144,19 @@ class IRLActorCritic:
         learner then treats the applied input as if it were its own policy's.
     critic_integrator : {"exponential", "euler"}, default "exponential"
         Exact step of (29) with sigma and rho held over the step, or forward Euler.
+    critic_law : {"gradient", "least_squares"}, default "gradient"
+        "gradient": the normalised law (29), the paper's. "least_squares": off-policy batch least
+        squares over non-overlapping windows of length ``window`` (module docstring); it needs
+        ``actor_law="pull_to_critic"``, ``bellman_form="consistent"`` and the probe correction,
+        and ignores ``critic_gain`` (the evaluation is a solve, not a rate) except that 0 freezes it.
+    forgetting_time : float, default inf
+        least_squares: time constant tau [s] of the Gram's forgetting, factor exp(-T / tau) per
+        window (inf keeps every window: the all-data Gram).
+    conditioning_gate : float, default 1e-6
+        least_squares: an evaluation is accepted only if lambda_min / lambda_max of its normal
+        matrix, equilibrated to a unit diagonal, exceeds this.
+    positive_definite_check : bool, default True
+        least_squares, quadratic bases: accept an evaluation only if its P is positive definite.
 
     Attributes
     ----------
@@ -179,7 +202,9 @@ class IRLActorCritic:
                  actor_gain: float, critic_weights, actor_weights=None, *,
                  actor_law: ActorLaw = "pull_to_critic", actor_metric=1.0, actor_drive=None,
                  bellman_form: BellmanForm = "consistent", probe: MultiSineProbe | None = None,
-                 probe_correction: bool = True, critic_integrator: CriticIntegrator = "exponential"):
+                 probe_correction: bool = True, critic_integrator: CriticIntegrator = "exponential",
+                 critic_law: CriticLaw = "gradient", forgetting_time: float = math.inf,
+                 conditioning_gate: float = 1e-6, positive_definite_check: bool = True):
         if not isinstance(basis, PolynomialBasis):
             raise ValueError(f"basis: expected a controllers.basis basis, got {type(basis).__name__}")
         self.basis = basis
@@ -225,6 +250,10 @@ class IRLActorCritic:
             raise ValueError(f"probe: expected a MultiSineProbe with n_inputs = {m}")
         self.probe = probe
         self.probe_correction = bool(probe_correction)
+        self.critic_law = _choice("critic_law", critic_law, CRITIC_LAWS)
+        self._gram = None
+        if self.critic_law == "least_squares":
+            self._gram = self._least_squares_gram(forgetting_time, conditioning_gate, positive_definite_check)
 
         self._initial_critic = self._weights("critic_weights", critic_weights)
         self._initial_actor = (self._initial_critic.copy() if actor_weights is None
@@ -262,7 +291,33 @@ class IRLActorCritic:
         self._control_out = np.empty(m)
         self.signal_sizes = {"critic_weights": k, "actor_weights": k, "bellman_residual": 1,
                              "actor_input": m, "probe_signal": m}
+        if self._gram is not None:
+            # the window sums of the least-squares critic: int grad(phi) G u_applied, the D integral,
+            # int Q; the step's D increment from both ends of the (previous | current) block
+            self._window_start_phi = np.zeros(k)
+            self._window_input = np.zeros(k)
+            self._window_d = np.zeros((k, k))
+            self._d_step = np.zeros((k, k))
+            self._weighted_pair = np.zeros((2 * m, k))
+            self._held_input = np.zeros(2 * m)
+            self._a = np.zeros(k)
+            # R^-1 at both ends of the step, times h/2 (recomputed only when h changes)
+            self._rinv_pair = np.kron(np.eye(2), np.linalg.inv(self.input_cost))
+            self._scaled_rinv_pair = np.empty_like(self._rinv_pair)
+            self._rinv_pair_half_h = math.nan
+            self.signal_sizes.update({"critic_conditioning": 2, "critic_gate": 1, "critic_evaluations": 2})
         self.reset()
+
+    def _least_squares_gram(self, forgetting_time: float, gate: float, positive_definite_check: bool) -> OffPolicyGram:
+        if self.actor_law != "pull_to_critic" or self.bellman_form != "consistent" or not self.probe_correction:
+            raise ValueError("critic_law = 'least_squares': expected actor_law = 'pull_to_critic', "
+                             "bellman_form = 'consistent' and probe_correction = True")
+        if not forgetting_time > 0:
+            raise ValueError(f"forgetting_time: expected tau > 0 [s] (inf: no forgetting), got {forgetting_time}")
+        if not 0.0 < gate < 1.0:
+            raise ValueError(f"conditioning_gate: expected a ratio in (0, 1), got {gate}")
+        to_matrix = getattr(self.basis, "weights_to_matrix", None) if positive_definite_check else None
+        return OffPolicyGram(self.n_terms, math.exp(-self.window / forgetting_time), gate, to_matrix)
 
     def _weights(self, name: str, value) -> np.ndarray:
         weights = np.array(value, dtype=float).reshape(-1)
@@ -301,6 +356,20 @@ class IRLActorCritic:
         self._ring_times = [0.0] * 16
         self._head = 0      # next row to write
         self._count = 0     # rows held, the oldest at (head - count) mod capacity
+        if self._gram is not None:
+            self._gram.reset()
+            self._clear_window()
+            self._actor_on = False
+            self.critic_gate = 0.0
+
+    def _clear_window(self, state_cost: float = 0.0) -> None:
+        """Start a new window at the current state (whose state cost is ``state_cost``)."""
+        self._window_start_phi[:] = self._phi
+        self._window_input.fill(0.0)
+        self._window_d.fill(0.0)
+        self._window_cost = 0.0
+        self._window_elapsed = 0.0
+        self._state_cost_prev = state_cost
 
     def _input_matrix_at(self, x: np.ndarray) -> np.ndarray:
         return self._input_matrix if self._input_matrix_fn is None else self._input_matrix_fn(x)
@@ -382,8 +451,12 @@ class IRLActorCritic:
         self.basis.fill(x, self._phi, self._grad)
         np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
         u_actor = self._actor(grad_g_t, self._actor_input_halves[half])
+        state_cost = self._state_cost(x)
+        if self._gram is not None:
+            self._least_squares_step(x, u_applied, h, state_cost)
+            return self._probed(u_actor)
         # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
-        cost_rate = self._state_cost(x) - 0.5 * float(np.dot(u_actor, self._m_buf))
+        cost_rate = state_cost - 0.5 * float(np.dot(u_actor, self._m_buf))
         if self._started:
             self.time += h
             if self.probe_correction:
@@ -398,12 +471,61 @@ class IRLActorCritic:
             self._learn(start, h, grad_g_t, u_actor)
         self._started = True
         self._cost_rate_prev = cost_rate
+        return self._probed(u_actor)
+
+    def _probed(self, u_actor: np.ndarray) -> np.ndarray:
         if self.probe is None:
             self._command[:] = u_actor
         else:
             self.probe_signal[:] = self.probe(self.time)
             np.add(u_actor, self.probe_signal, out=self._command)
         return self._command
+
+    def _least_squares_step(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None,
+                            state_cost: float) -> None:
+        """Add the step to the window sums; at the end of a window, evaluate the actor (module docstring)."""
+        if not self._started:
+            self._started = True
+            self._clear_window(state_cost)
+            return
+        self.time += h
+        half_h = 0.5 * h
+        if half_h != self._rinv_pair_half_h:
+            np.multiply(self._rinv_pair, half_h, out=self._scaled_rinv_pair)
+            self._rinv_pair_half_h = half_h
+        m, pair = self.n_inputs, self._grad_g_t_pair
+        held = self._held_input
+        np.multiply(u_applied, half_h, out=held[:m])
+        held[m:] = held[:m]
+        # trapezoids over the step with the input held: both ends of the (previous | current) block
+        self._window_input += np.dot(held, pair, out=self._k_buf)
+        weighted = np.dot(self._scaled_rinv_pair, pair, out=self._weighted_pair)
+        self._window_d += np.dot(pair.T, weighted, out=self._d_step)
+        self._window_cost += half_h * (self._state_cost_prev + state_cost)
+        self._state_cost_prev = state_cost
+        self._window_elapsed += h
+        # tolerance against the round-off of summed steps, far below any step
+        if self._window_elapsed >= self.window * (1.0 - 1e-9):
+            self._close_window(state_cost)
+        if self._actor_on and self.actor_gain > 0.0:
+            self._actor_step(h, 0.0, self._grad_g_t_halves[self._half], self.actor_input)
+
+    def _close_window(self, state_cost: float) -> None:
+        gram = self._gram
+        a = np.subtract(self._phi, self._window_start_phi, out=self._a)
+        a -= self._window_input
+        r = gram.window_sums(a, self._window_d, self._window_cost)
+        self.bellman_residual = gram.residual(r, self.critic_weights, self.actor_weights, self.sigma)
+        # (29)'s normalisation: the residual and its misfit grow like |a|, so far windows (a
+        # start-up transient the basis cannot represent) weigh like 1/|a|^2 against near ones
+        gram.add(r, 1.0 / (1.0 + float(np.dot(a, a))) ** 2)
+        if gram.windows and self.critic_gain > 0.0:
+            critic = gram.evaluate(self.actor_weights)
+            self.critic_gate = 0.0 if critic is None else 1.0
+            if critic is not None:
+                self.critic_weights[:] = critic
+                self._actor_on = True
+        self._clear_window(state_cost)
 
     def _record(self) -> int | None:
         """Append the current row to the ring; return the window start row (None if not yet full).
@@ -491,3 +613,31 @@ class IRLActorCritic:
         out[2 * k] = self.bellman_residual
         out[2 * k + 1:2 * k + 1 + m] = self.actor_input
         out[2 * k + 1 + m:2 * k + 1 + 2 * m] = self.probe_signal
+        if self._gram is not None:
+            self.write_least_squares_signals(out[2 * k + 1 + 2 * m:])
+
+    @property
+    def accepted_evaluations(self) -> int:
+        """Least-squares critic: evaluations accepted since ``reset`` (0 for the gradient law)."""
+        return 0 if self._gram is None else self._gram.accepted
+
+    def evaluate_policy(self, actor_weights) -> np.ndarray | None:
+        """Least-squares critic: the value weights of the policy (30) of ``actor_weights``, from every
+        window recorded so far (off-policy: whatever input was applied); None if the gate or the
+        positive-definiteness check rejects them. Changes no state of the learner."""
+        if self._gram is None:
+            raise ValueError("evaluate_policy: needs critic_law = 'least_squares'")
+        return self._gram.solve(self._weights("actor_weights", actor_weights), np.empty(2))
+
+    def least_squares_fixed_point(self) -> np.ndarray | None:
+        """The batch least-squares fixed point of the windows recorded so far, from the current actor
+        (``OffPolicyGram.fixed_point``); None for the gradient law or when it has none."""
+        return None if self._gram is None else self._gram.fixed_point(self.actor_weights)
+
+    def write_least_squares_signals(self, out: np.ndarray) -> None:
+        """critic_conditioning (2), critic_gate, critic_evaluations (accepted, rejected) into ``out``."""
+        gram = self._gram
+        out[0:2] = gram.eigenvalues
+        out[2] = self.critic_gate
+        out[3] = gram.accepted
+        out[4] = gram.rejected

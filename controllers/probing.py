@@ -18,6 +18,11 @@ class MultiSineProbe:
     n_c(t) = amplitude_c * sqrt(2 / n_tones) * sum_j sin(omega_cj t + psi_cj)   for t < stop_time,
     n_c(t) = 0                                                                   afterwards.
 
+    With ``mixing`` (an n_inputs x n_modes matrix) the sums are drawn per mode and the input is
+    mixing @ n_modes(t): for a differential drive, mixing = [[1, 1], [1, -1]] gives a common mode
+    (both wheels alike: drive) and a differential mode (turn) with their own amplitudes, so that
+    the weaker lateral channel can be excited harder than the longitudinal one.
+
     With distinct frequencies each channel has RMS ``amplitude_c``. The band is cut into
     ``n_tones`` bins of equal log-width; each channel draws one frequency log-uniformly in each
     bin and each tone's phase uniformly in [0, 2 pi), all from ``numpy.random.default_rng(seed)``.
@@ -26,8 +31,8 @@ class MultiSineProbe:
     ----------
     n_inputs : int
         Number of input channels m.
-    amplitude : float or array_like, shape (n_inputs,)
-        RMS of each channel while on.
+    amplitude : float or array_like, shape (n_inputs,) or (n_modes,)
+        RMS of each channel (of each mode, with ``mixing``) while on.
     n_tones : int, default 12
         Tones per channel.
     frequency_band : (float, float), default (0.1, 10.0)
@@ -36,17 +41,19 @@ class MultiSineProbe:
         Time [s] from which the probe is zero.
     seed : int, default 0
         Seed of the frequencies and phases; ``reset`` draws them again.
+    mixing : array_like, shape (n_inputs, n_modes), optional
+        Maps the modes' sums onto the inputs (default: one mode per input, the identity).
 
     Attributes
     ----------
-    frequencies, phases : ndarray, shape (n_inputs, n_tones)
+    frequencies, phases : ndarray, shape (n_modes, n_tones)
     signal : ndarray, shape (n_inputs,)
         The last value returned (a view, overwritten by the next call).
     """
 
     def __init__(self, n_inputs: int, amplitude, n_tones: int = 12,
                  frequency_band: tuple[float, float] = (0.1, 10.0), stop_time: float = math.inf,
-                 seed: int = 0):
+                 seed: int = 0, mixing=None):
         if int(n_inputs) != n_inputs or n_inputs < 1:
             raise ValueError(f"n_inputs: expected an integer >= 1, got {n_inputs}")
         if int(n_tones) != n_tones or n_tones < 1:
@@ -54,17 +61,28 @@ class MultiSineProbe:
         low, high = (float(v) for v in frequency_band)
         if not 0.0 < low <= high:
             raise ValueError(f"frequency_band: expected 0 < low <= high [rad/s], got {frequency_band}")
-        amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (int(n_inputs),)).copy()
+        self.mixing = None
+        n_modes = int(n_inputs)
+        if mixing is not None:
+            self.mixing = np.array(mixing, dtype=float)
+            if self.mixing.ndim != 2 or self.mixing.shape[0] != n_inputs or not np.all(np.isfinite(self.mixing)):
+                raise ValueError(f"mixing: expected a finite ({n_inputs}, n_modes) matrix, got shape {self.mixing.shape}")
+            n_modes = self.mixing.shape[1]
+        try:
+            amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (n_modes,)).copy()
+        except ValueError:
+            raise ValueError(f"amplitude: expected a scalar or {n_modes} values, got {amplitude!r}") from None
         if np.any(amplitude < 0) or not np.all(np.isfinite(amplitude)):
             raise ValueError(f"amplitude: expected finite values >= 0, got {amplitude}")
         if not stop_time >= 0.0:
             raise ValueError(f"stop_time: expected >= 0 [s], got {stop_time}")
-        self.n_inputs, self.n_tones = int(n_inputs), int(n_tones)
+        self.n_inputs, self.n_modes, self.n_tones = int(n_inputs), n_modes, int(n_tones)
         self.frequency_band = (low, high)
         self.stop_time = float(stop_time)
         self._scaled_amplitude = amplitude * math.sqrt(2.0 / self.n_tones)
         self.signal = np.zeros(self.n_inputs)
-        self._angles = np.empty((self.n_inputs, self.n_tones))
+        self._modes = self.signal if self.mixing is None else np.zeros(n_modes)
+        self._angles = np.empty((n_modes, self.n_tones))
         self.reset(seed)
 
     def reset(self, seed: int) -> None:
@@ -73,8 +91,8 @@ class MultiSineProbe:
         # stratified: one tone drawn log-uniformly in each of n_tones equal log-width bins, so that
         # no seed leaves a part of the band empty
         edges = np.linspace(*np.log(self.frequency_band), self.n_tones + 1)
-        self.frequencies = np.exp(rng.uniform(edges[:-1], edges[1:], (self.n_inputs, self.n_tones)))
-        self.phases = rng.uniform(0.0, 2.0 * np.pi, (self.n_inputs, self.n_tones))
+        self.frequencies = np.exp(rng.uniform(edges[:-1], edges[1:], (self.n_modes, self.n_tones)))
+        self.phases = rng.uniform(0.0, 2.0 * np.pi, (self.n_modes, self.n_tones))
         self.signal.fill(0.0)
 
     def __call__(self, t: float) -> np.ndarray:
@@ -86,6 +104,9 @@ class MultiSineProbe:
         np.multiply(self.frequencies, t, out=angles)
         angles += self.phases
         np.sin(angles, out=angles)
-        np.sum(angles, axis=1, out=self.signal)
-        self.signal *= self._scaled_amplitude
+        modes = self._modes
+        np.add.reduce(angles, axis=1, out=modes)   # np.sum's wrapper costs more than the sum here
+        modes *= self._scaled_amplitude
+        if self.mixing is not None:
+            np.dot(self.mixing, modes, out=self.signal)
         return self.signal

@@ -9,7 +9,7 @@ duration: 60.0
 plants: [mujoco, analytic]
 controller:
   type: irl_do
-  preset: learning
+  preset: learning_gradient
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]

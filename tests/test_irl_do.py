@@ -11,7 +11,7 @@ import pytest
 
 from controllers.basis import paper_basis
 from controllers.interface import ReferenceSample
-from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_settings, paper_settings, scale_to_limit,
+from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, paper_settings, scale_to_limit,
                                scaled_to_limit)
 from controllers.wmr.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
 from controllers.wmr.tracking import NominalModel, TrackingLayer, lumped_disturbance_along_run
@@ -162,7 +162,7 @@ def test_reset_reproduces_a_run_and_draws_the_paper_actor_from_the_seed():
 
 def test_weights_saved_after_a_run_load_as_frozen_weights_elsewhere(tmp_path):
     """Learn on the paper curve, save, evaluate frozen on a circle: the loaded weights are applied unchanged."""
-    settings = learning_settings()
+    settings = learning_gradient_settings()
     learner = IrlDoController(MODEL, settings)
     paper_run(learner, duration=3.0)
     path = save_weights(tmp_path / "learned", learner.weight_set())
@@ -197,7 +197,7 @@ def perturbed_reference(settings, fraction, seed):
 
 
 def learning_run(fraction, seed):
-    settings = learning_settings()
+    settings = learning_gradient_settings()
     reference, start = perturbed_reference(settings, fraction, seed)
     controller = IrlDoController(MODEL, settings, start, start)
     result = paper_run(controller, pose=aligned_pose(settings.look_ahead))
@@ -206,7 +206,7 @@ def learning_run(fraction, seed):
 
 
 def test_learning_returns_weights_started_20_percent_away():
-    """Issue 4 (local convergence), study configuration ``learning_settings()``: W2 started 20% from
+    """Issue 4 (local convergence), study configuration ``learning_gradient_settings()``: W2 started 20% from
     the reference (seed 1) ends within 10% of it after 60 s and the run tracks within 2 cm."""
     result, distance = learning_run(0.2, seed=1)
     assert result.status == "completed"
@@ -223,7 +223,7 @@ def test_learning_sweep_of_starts_20_to_50_percent_away():
     within_all, within_control = 0, 0
     for fraction in (0.2, 0.35, 0.5):
         for seed in range(4):
-            settings = learning_settings()
+            settings = learning_gradient_settings()
             reference, start = perturbed_reference(settings, fraction, seed)
             result = paper_run(IrlDoController(MODEL, settings, start, start), pose=aligned_pose(settings.look_ahead))
             assert result.status == "completed"
@@ -240,7 +240,7 @@ def test_learning_sweep_of_starts_20_to_50_percent_away():
 @pytest.mark.parametrize("pose", ["paper", "aligned"])
 def test_learning_from_the_paper_initial_weights(pose):
     """Issue 4 item 6: from W1 = ones(9), W2 = rand(9), 60 s: W2 within 10% and RMS <= 2 cm."""
-    settings = learning_settings()
+    settings = learning_gradient_settings()
     reference = reference_weights(lqr_solution(MODEL, settings.look_ahead, settings.lam), paper_basis())
     result = paper_run(IrlDoController(MODEL, settings), pose=PAPER_POSE if pose == "paper" else aligned_pose(settings.look_ahead))
     distance = relative_distance(final(result.signals["actor_weights"]), reference)

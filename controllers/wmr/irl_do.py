@@ -42,9 +42,9 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.basis import QuadraticBasis, paper_basis
+from controllers.basis import QuadraticBasis, full_error_basis, paper_basis
 from controllers.interface import ReferenceSample, SensedSignals
-from controllers.irl import ACTOR_LAWS, BELLMAN_FORMS, ActorLaw, BellmanForm, IRLActorCritic
+from controllers.irl import ACTOR_LAWS, BELLMAN_FORMS, CRITIC_LAWS, ActorLaw, BellmanForm, CriticLaw, IRLActorCritic
 from controllers.observer import OBSERVER_INPUTS, DisturbanceObserver, ObserverInput
 from controllers.probing import MultiSineProbe
 from controllers.wmr.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, NominalModel, SingularityHandling,
@@ -53,6 +53,12 @@ from controllers.weights_io import WeightSet
 
 ObserverModel = Literal["lumped", "known_terms"]
 OBSERVER_MODELS = ("lumped", "known_terms")
+ValueBasis = Literal["paper", "full"]
+VALUE_BASES = ("paper", "full")
+ProbeMode = Literal["per_wheel", "common_differential"]
+PROBE_MODES = ("per_wheel", "common_differential")
+# (u_R, u_L) = common + differential, common - differential: drive and turn as separate probe modes
+_COMMON_DIFFERENTIAL = np.array([[1.0, 1.0], [1.0, -1.0]])
 
 _DISTURBANCE_MAP = np.vstack((np.zeros((2, 2)), np.eye(2)))   # G_d = [0; I] of (16)
 
@@ -66,14 +72,29 @@ class IrlDoSettings:
     look_ahead : L [m], tracking point ahead of M (the paper: 0, singular at the goal).
     lam : lambda of zeta2 = e' + lambda e [1/s] (not given by the paper).
     window : T, the IRL interval [s] (not given).
-    critic_gain, actor_gain : alpha1 = 1.2, alpha2 = 10 (section 4.1).
+    critic_law : "gradient" (the normalised law (29), the paper's) or "least_squares" (off-policy
+        batch least squares over all recorded windows, ``controllers.least_squares``).
+    critic_gain, actor_gain : alpha1 = 1.2, alpha2 = 10 (section 4.1). alpha1 is unused by
+        "least_squares" except that 0 freezes the critic.
     actor_metric : F2 = 10 (section 4.1: F1 = F2 = 10 eye(9)).
     actor_law, bellman_form : see ``controllers.irl.IRLActorCritic``.
     state_cost, input_cost : Q = q I, R = r I of (19) (section 4.1: eye(4), eye(2)).
     learner_state_scale : s0 (module docstring), 1 = the paper.
     learning : False freezes the weights (critic and actor gains 0, no probe).
     learn_after : time before which the gains are zero (a named frozen phase) [s].
-    probe_amplitude : RMS per wheel of the seeded multi-sine probe [N m] (0: none; the paper has none).
+    forgetting_time : least_squares: time constant of the Gram's forgetting [s] (inf: all data).
+    conditioning_gate : least_squares: smallest accepted lambda_min / lambda_max of the equilibrated
+        normal matrix.
+    positive_definite_check : least_squares: accept an evaluation only if its P is positive definite.
+    value_basis : "paper" (the 9 terms of section 4.1, ``controllers.basis.paper_basis``) or "full"
+        (all 10 quadratic terms, ``full_error_basis``): the added zeta1a*zeta1b does not change the
+        actor but lets a least-squares critic hold the value of a coupled policy. W(0) is the
+        paper's either way (its ones(9) / rand(9) on the paper's terms, 0 on the added one).
+    probe_amplitude : RMS of the seeded multi-sine probe [N m] per wheel, or of its common mode with
+        ``probe_mode = "common_differential"`` (0: none; the paper has none).
+    probe_mode : "per_wheel" (an independent multi-sine per wheel) or "common_differential" (one for
+        drive, u_R = u_L, and one for turn, u_R = -u_L).
+    probe_differential_amplitude : RMS of the differential mode [N m] ("common_differential" only).
     probe_band : its angular-frequency band [rad/s].
     probe_stop : time the probe is switched off [s].
     disturbance_observer : False removes u_d (for the "observer off" comparison).
@@ -86,6 +107,7 @@ class IrlDoSettings:
     look_ahead: float = 0.3
     lam: float = 2.0
     window: float = 0.05
+    critic_law: CriticLaw = "gradient"
     critic_gain: float = 1.2
     actor_gain: float = 10.0
     actor_metric: float = 10.0
@@ -96,7 +118,13 @@ class IrlDoSettings:
     learner_state_scale: float = 1.0
     learning: bool = True
     learn_after: float = 0.0
+    forgetting_time: float = math.inf
+    conditioning_gate: float = 1e-6
+    positive_definite_check: bool = True
+    value_basis: ValueBasis = "paper"
     probe_amplitude: float = 0.0
+    probe_mode: ProbeMode = "per_wheel"
+    probe_differential_amplitude: float = 0.0
     probe_band: tuple[float, float] = (1.0, 10.0)
     probe_stop: float = math.inf
     disturbance_observer: bool = True
@@ -111,16 +139,23 @@ class IrlDoSettings:
 
     def __post_init__(self) -> None:
         positive = ("window", "actor_metric", "state_cost", "input_cost", "learner_state_scale",
-                    "observer_gain", "torque_limit", "det_threshold", "damping")
+                    "observer_gain", "torque_limit", "det_threshold", "damping", "forgetting_time")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
                 raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected a positive number")
-        for name in ("critic_gain", "actor_gain", "probe_amplitude", "learn_after", "probe_stop"):
+        for name in ("critic_gain", "actor_gain", "probe_amplitude", "probe_differential_amplitude", "learn_after",
+                     "probe_stop"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0):
                 raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected a number >= 0")
-        for name, allowed in (("actor_law", ACTOR_LAWS), ("bellman_form", BELLMAN_FORMS),
+        if not (isinstance(self.conditioning_gate, (int, float)) and 0.0 < self.conditioning_gate < 1.0):
+            raise ValueError(f"IrlDoSettings.conditioning_gate = {self.conditioning_gate!r}: expected a ratio in (0, 1)")
+        if self.critic_law == "least_squares" and (self.actor_law, self.bellman_form) != ("pull_to_critic", "consistent"):
+            raise ValueError("IrlDoSettings.critic_law = 'least_squares' needs actor_law = 'pull_to_critic' and "
+                             "bellman_form = 'consistent'")
+        for name, allowed in (("critic_law", CRITIC_LAWS), ("probe_mode", PROBE_MODES), ("value_basis", VALUE_BASES),
+                              ("actor_law", ACTOR_LAWS), ("bellman_form", BELLMAN_FORMS),
                               ("observer_model", OBSERVER_MODELS), ("observer_input", OBSERVER_INPUTS),
                               ("singularity", SINGULARITY_HANDLINGS), ("velocity_source", VELOCITY_SOURCES)):
             if getattr(self, name) not in allowed:
@@ -135,7 +170,8 @@ class IrlDoSettings:
     @property
     def frozen(self) -> bool:
         """True when nothing can move the weights: the controller then skips the learner."""
-        return not self.learning or (self.critic_gain == 0.0 and self.actor_gain == 0.0 and self.probe_amplitude == 0.0)
+        return not self.learning or (self.critic_gain == 0.0 and self.actor_gain == 0.0 and self.probe_amplitude == 0.0
+                                     and self.probe_differential_amplitude == 0.0)
 
 
 def scaled_to_limit(right: float, left: float, limit: float) -> tuple[float, float]:
@@ -163,6 +199,11 @@ def scale_to_limit(torque: np.ndarray, limit: float) -> bool:
     return True
 
 
+def value_basis(settings: IrlDoSettings) -> QuadraticBasis:
+    """The basis ``settings.value_basis`` names."""
+    return paper_basis() if settings.value_basis == "paper" else full_error_basis()
+
+
 def paper_settings(**changes) -> IrlDoSettings:
     """The controller as printed wherever the printed form can be computed: L = 0 (eq 5) with the
     plain inverse of kappa, the observer fed u_d only (33), the printed Bellman signs (25)-(29), the
@@ -179,6 +220,21 @@ def paper_settings(**changes) -> IrlDoSettings:
 
 
 def learning_settings(**changes) -> IrlDoSettings:
+    """Online learning that converges (docs/wmr_controllers.md, "Least-squares critic"): the
+    off-policy least-squares critic over 0.2 s windows of the learner on zeta / 0.01, the actor
+    pulled toward it at alpha2 F2 = 5 1/s, the observer on the known terms of (14) with l = 500,
+    and a multi-sine probe in 1-10 rad/s with a common (drive) mode of 0.1 N m and a differential
+    (turn) mode three times stronger, kept on: the lateral channel's input gain is 2.75x weaker.
+    ``changes`` override fields.
+    """
+    study = IrlDoSettings(critic_law="least_squares", window=0.2, learner_state_scale=0.01, actor_gain=5.0,
+                          actor_metric=1.0, observer_model="known_terms", observer_gain=500.0,
+                          probe_amplitude=0.1, probe_mode="common_differential", probe_differential_amplitude=0.3,
+                          probe_band=(1.0, 10.0), value_basis="full")
+    return replace(study, **changes)
+
+
+def learning_gradient_settings(**changes) -> IrlDoSettings:
     """The learning configuration of the issue-4 study (docs/wmr_controllers.md), not the paper's:
     the learner on zeta / 0.01 with alpha1 = 1e4 (the normalised law (29) then moves at
     centimetre errors), the observer on the known terms of (14) with l = 500 (its lag otherwise
@@ -197,9 +253,10 @@ class IrlDoController:
     ----------
     model : the nominal model (r, b, M, c_B).
     settings : ``IrlDoSettings``.
-    critic_weights : W1(0); default the paper's ones(9).
-    actor_weights : W2(0); default None: the paper's rand(9), drawn from the seed at each ``reset``.
-    basis : the value basis; default the paper's 9-term ``paper_basis()``.
+    critic_weights : W1(0); default the paper's ones(9) on the paper's terms (0 on any other).
+    actor_weights : W2(0); default None: the paper's rand(9) on the paper's terms (0 on any
+        other), drawn from the seed at each ``reset``.
+    basis : the value basis; default ``settings.value_basis``.
     name : identifier for the runner and the logs.
     """
 
@@ -211,11 +268,19 @@ class IrlDoController:
         self.settings = settings
         self.name = name
         self.tracking_offset = settings.look_ahead
-        self.basis = paper_basis() if basis is None else basis
+        self.basis = value_basis(settings) if basis is None else basis
         if self.basis.n_states != 4:
             raise ValueError(f"basis: expected a basis in the 4 states of zeta, got {self.basis.n_states}")
         k = self.basis.n_terms
-        self._initial_critic = np.ones(k) if critic_weights is None else self._weights("critic_weights", critic_weights)
+        # where the paper's 9 terms sit in this basis (all of it if it has none of their labels)
+        labels = self.basis.labels
+        paper_labels = paper_basis().labels
+        self._paper_terms = ([labels.index(label) for label in paper_labels]
+                             if set(paper_labels) <= set(labels) else list(range(k)))
+        if critic_weights is None:
+            critic_weights = np.zeros(k)
+            critic_weights[self._paper_terms] = 1.0
+        self._initial_critic = self._weights("critic_weights", critic_weights)
         self._initial_actor = None if actor_weights is None else self._weights("actor_weights", actor_weights)
         s = settings
         self.layer = TrackingLayer(model, look_ahead=s.look_ahead, lam=s.lam, det_threshold=s.det_threshold,
@@ -238,13 +303,18 @@ class IrlDoController:
         self._pack_observer_inputs = struct.Struct("16d").pack_into
         self._pack_learner_inputs = struct.Struct("14d").pack_into
         probe = None
-        if s.learning and s.probe_amplitude > 0.0:
+        if s.learning and s.probe_mode == "common_differential" and (s.probe_amplitude > 0.0 or
+                                                                       s.probe_differential_amplitude > 0.0):
+            probe = MultiSineProbe(2, (s.probe_amplitude, s.probe_differential_amplitude), frequency_band=s.probe_band,
+                                   stop_time=s.probe_stop, mixing=_COMMON_DIFFERENTIAL)
+        elif s.learning and s.probe_amplitude > 0.0:
             probe = MultiSineProbe(2, s.probe_amplitude, frequency_band=s.probe_band, stop_time=s.probe_stop)
         self.learner = IRLActorCritic(
             self.basis, self._learner_input_matrix, s.state_cost * np.eye(4), s.input_cost / s0**2 * np.eye(2),
             s.window, s.critic_gain if s.learning else 0.0, s.actor_gain if s.learning else 0.0,
             self._initial_critic, actor_law=s.actor_law, actor_metric=s.actor_metric,
-            bellman_form=s.bellman_form, probe=probe)
+            bellman_form=s.bellman_form, probe=probe, critic_law=s.critic_law, forgetting_time=s.forgetting_time,
+            conditioning_gate=s.conditioning_gate, positive_definite_check=s.positive_definite_check)
         self._gains = (self.learner.critic_gain, self.learner.actor_gain)
         self.observer = None
         if s.disturbance_observer:
@@ -266,6 +336,9 @@ class IrlDoController:
             ("zeta", 4), ("e_p", 2), ("kappa_det", 1), ("near_singular_steps", 1),
             ("critic_weights", k), ("actor_weights", k), ("bellman_residual", 1),
             ("d_hat", 2), ("u_r", 2), ("u_d", 2), ("probe", 2), ("torque", 2)))
+        self._least_squares = s.critic_law == "least_squares" and not self._fast_frozen
+        if self._least_squares:
+            self.signal_sizes.update(critic_conditioning=2, critic_gate=1, critic_evaluations=2)
         self.reset(0)
 
     # -- callables handed to the library: they return buffers refreshed by __call__ ------------
@@ -291,7 +364,10 @@ class IrlDoController:
         """Restore W1(0), W2(0) (the paper's rand(9) drawn from ``seed`` unless given), clear the
         observer, the learner's record and the counters; the probe is redrawn from ``seed``."""
         rng = np.random.default_rng(seed)
-        actor = rng.random(self.basis.n_terms) if self._initial_actor is None else self._initial_actor
+        actor = self._initial_actor
+        if actor is None:
+            actor = np.zeros(self.basis.n_terms)
+            actor[self._paper_terms] = rng.random(len(self._paper_terms))
         self.learner.reset(seed)
         self.learner.actor_weights[:] = actor
         self.learner.critic_gain, self.learner.actor_gain = self._gains
@@ -404,6 +480,8 @@ class IrlDoController:
         i = 8 + 2 * k
         out[i] = self._bellman
         out[i + 1:i + 11] = self._outputs     # d_hat, u_r, u_d, probe, torque
+        if self._least_squares:
+            learner.write_least_squares_signals(out[i + 11:])
 
 
 _ZERO2 = np.zeros(2)

@@ -25,8 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg
 
-from controllers.basis import paper_basis
-from controllers.wmr.irl_do import IrlDoController, IrlDoSettings
+from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, value_basis
 from controllers.wmr.tracking import NominalModel
 
 
@@ -131,6 +130,31 @@ def reference_controller(model: NominalModel, settings: IrlDoSettings = IrlDoSet
     frozen = replace(settings, learning=False)
     solution = lqr_solution(model, frozen.look_ahead, frozen.lam, frozen.state_cost * np.eye(4),
                             frozen.input_cost * np.eye(2), yaw_rate)
-    basis = paper_basis()
+    basis = value_basis(frozen)
     weights = reference_weights(solution, basis)
     return IrlDoController(model, frozen, weights, weights, basis=basis, name="reference")
+
+
+def learning_distances(controller: IrlDoController) -> dict[str, float]:
+    """How far a learning run's weights ended from the answers, as relative distances (NaN where undefined).
+
+    * ``weight_distance``: final actor weights from the reference weights (LQR of the linearised
+      zeta-system for the controller's nominal model, L, lambda, Q, R, in its basis);
+    * ``fixed_point_distance``: the batch least-squares fixed point of the run's own recorded
+      windows (least-squares critic only) from the reference weights;
+    * ``weight_distance_to_fixed_point``: final actor weights from that fixed point, over the
+      norm of the reference weights (so that it reads in the same percentage points).
+    """
+    s = controller.settings
+    solution = lqr_solution(controller.layer.model, s.look_ahead, s.lam, s.state_cost * np.eye(4),
+                            s.input_cost * np.eye(2))
+    reference = reference_weights(solution, controller.basis)
+    actor = controller.learner.actor_weights
+    fixed_point = controller.learner.least_squares_fixed_point()
+    scale = float(np.linalg.norm(reference))
+    return {
+        "weight_distance": relative_distance(actor, reference),
+        "fixed_point_distance": math.nan if fixed_point is None else relative_distance(fixed_point, reference),
+        "weight_distance_to_fixed_point": (math.nan if fixed_point is None
+                                           else float(np.linalg.norm(actor - fixed_point)) / scale),
+    }

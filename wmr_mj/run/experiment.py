@@ -6,6 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
+from controllers.wmr.irl_do import IrlDoController
+from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import save_weights
 from wmr_mj.scenario import build
@@ -54,9 +56,10 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     progress_factory : given a plant name, returns a progress callback for its run.
     """
     results: dict[str, Result] = {}
+    learning: dict[str, dict[str, float]] = {}
     for name in plant_order(scenario, plants):
         plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
-        controller = build.controller(scenario)
+        controller = build.controller(scenario, name)
         result = simulate(
             plant,
             controller,
@@ -70,6 +73,8 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         )
         _add_true_lumped_disturbance(result, controller)
         results[name] = result
+        if isinstance(controller, IrlDoController) and not controller.settings.frozen:
+            learning[name] = learning_distances(controller)
         target = getattr(scenario.controller.params, "save_weights", None)
         if target is not None:
             path = Path(target)
@@ -77,7 +82,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         if result.status == "interrupted":
             break
     bounds = {name: scenario.expect.for_plant(name) for name in results}
-    measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"))
+    measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"), learning.get(name))
                 for name, r in results.items()}
     checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks)

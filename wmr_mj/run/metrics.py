@@ -31,6 +31,11 @@ class Metrics:
     min_normal_force : smallest wheel normal force over [after, end] [N] (NaN where not modelled).
     gap_to_mujoco : largest distance between M of this run and M of the MuJoCo run of the same
         scenario over [after, end] [m] (NaN for the MuJoCo run itself or without one).
+    cost_feedback : J_r, the part of (19) the weights decide: the sum over steps in [after, end] of
+        (zeta^T zeta + u_r^T u_r) dt (Q = I, R = I), u_r the optimal-control part of the torque
+        (NaN without a u_r signal). ``cost`` is dominated by the torque that cancels tau_d.
+    weight_distance, fixed_point_distance, weight_distance_to_fixed_point : of a learning
+        controller, see ``controllers.wmr.lqr_reference.learning_distances`` (NaN otherwise).
     """
 
     status: str
@@ -47,6 +52,10 @@ class Metrics:
     max_slip: float
     min_normal_force: float
     gap_to_mujoco: float
+    cost_feedback: float = float("nan")
+    weight_distance: float = float("nan")
+    fixed_point_distance: float = float("nan")
+    weight_distance_to_fixed_point: float = float("nan")
 
     def to_dict(self) -> dict:
         """Plain-data form (NaN kept as float NaN; JSON writers turn it into null)."""
@@ -62,9 +71,11 @@ def _nanmax(x: np.ndarray) -> float:
     return float(np.max(finite)) if finite.size else float("nan")
 
 
-def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) -> Metrics:
+def compute(result: Result, after: float = 0.0, mujoco: Result | None = None,
+            learning: dict[str, float] | None = None) -> Metrics:
     """Metrics of ``result`` over the window starting at ``after`` [s]; ``mujoco``, the MuJoCo run of
-    the same scenario, for the gap between the two paths."""
+    the same scenario, for the gap between the two paths; ``learning``, the weight distances of a
+    learning controller at the end of the run (``Metrics`` fields of that name)."""
     window = result.time >= after - 0.5 * result.dt
     error = result.position_error
     axle_error = np.linalg.norm(result.reference[:, :2] - result.states[:, :2], axis=1)
@@ -72,10 +83,13 @@ def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) ->
     steps = window.copy()
     steps[-1] = False  # the last row starts no step
     zeta = result.signals.get("zeta")
-    cost = float("nan")
+    cost = cost_feedback = float("nan")
     if zeta is not None and steps.any():
-        integrand = np.sum(zeta[steps] ** 2, axis=1) + np.sum(result.inputs[steps] ** 2, axis=1)
-        cost = float(np.sum(integrand) * result.dt)
+        state_cost = np.sum(zeta[steps] ** 2, axis=1)
+        cost = float(np.sum(state_cost + np.sum(result.inputs[steps] ** 2, axis=1)) * result.dt)
+        u_r = result.signals.get("u_r")
+        if u_r is not None:
+            cost_feedback = float(np.sum(state_cost + np.sum(u_r[steps] ** 2, axis=1)) * result.dt)
     applied = np.abs(result.inputs[:-1])
     at_limit = np.any(applied >= result.torque_limit * (1.0 - 1e-12), axis=1)
     return Metrics(
@@ -93,6 +107,8 @@ def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) ->
         max_slip=_nanmax(np.abs(result.slip_longitudinal[window])),
         min_normal_force=-_nanmax(-result.normal_force[window]),
         gap_to_mujoco=_gap(result, mujoco, window),
+        cost_feedback=cost_feedback,
+        **(learning or {}),
     )
 
 
@@ -132,7 +148,9 @@ def check(metrics: Metrics, expect) -> list[Check]:
     for name, bound_name, unit in (("rms_error", "rms_error", "m"), ("max_error", "max_error", "m"),
                                    ("saturated_fraction", "max_saturated_fraction", ""),
                                    ("max_torque", "max_torque", "N m"), ("cost", "cost", ""),
-                                   ("gap_to_mujoco", "max_gap_to_mujoco", "m")):
+                                   ("gap_to_mujoco", "max_gap_to_mujoco", "m"),
+                                   ("weight_distance", "max_weight_distance", ""),
+                                   ("weight_distance_to_fixed_point", "max_weight_distance_to_fixed_point", "")):
         bound = getattr(expect, bound_name)
         if bound is None:
             continue

@@ -51,10 +51,17 @@ def true_model(scenario: Scenario, plant_name: str) -> NominalModel:
                                     dynamics.coriolis_coefficient)
 
 
-def controller(scenario: Scenario) -> Controller:
-    """The scenario's controller on its nominal model."""
+def controller(scenario: Scenario, plant: str | None = None) -> Controller:
+    """The scenario's controller on its nominal model, for the run on ``plant``: a ``{plant}`` in its
+    ``initial_weights`` names that plant's file (``save_weights`` writes one per plant)."""
     make = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
-    return make(nominal_model(scenario), scenario.controller.params, scenario.torque_limit)
+    params = scenario.controller.params
+    weights = getattr(params, "initial_weights", None)
+    if weights is not None and "{plant}" in weights:
+        if plant is None:
+            raise ValueError(f"initial_weights = {weights!r}: a {{plant}} placeholder needs the plant the run is for")
+        params = dataclasses.replace(params, initial_weights=weights.replace("{plant}", plant))
+    return make(nominal_model(scenario), params, scenario.torque_limit)
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
@@ -116,10 +123,11 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             if scenario.slip.type == "replay" and name == "analytic":
                 continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
             problems.append(_locate(err, f"plants ({name})"))
-    try:
-        controller(scenario)
-    except ValueError as err:
-        problems.append(locate_error(type(scenario.controller.params), err, "controller"))
+    for name in scenario.plants:
+        try:
+            controller(scenario, name)
+        except ValueError as err:
+            problems.append(locate_error(type(scenario.controller.params), err, "controller"))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
     return scenario

@@ -8,9 +8,9 @@ import zipfile
 from dataclasses import dataclass, field
 from typing import Any, Callable, Literal, get_type_hints
 
-from controllers.basis import paper_basis
 from controllers.interface import Controller
-from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, learning_settings, paper_settings
+from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, learning_settings,
+                                    paper_settings, value_basis)
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
 from controllers.wmr.tracking import NominalModel
@@ -61,13 +61,16 @@ def _kanayama_entry() -> tuple[type, Callable[..., Controller]]:
     return settings, make
 
 
-PRESETS = {"completed": IrlDoSettings(), "paper": paper_settings(), "learning": learning_settings()}
+PRESETS = {"completed": IrlDoSettings(), "paper": paper_settings(), "learning": learning_settings(),
+           "learning_gradient": learning_gradient_settings()}
 _SCENARIO_SET = frozenset({"torque_limit"})  # IrlDoSettings fields that come from the scenario
 # The controller-section fields whose absence means "the preset's value".
 PRESET_FIELDS = frozenset(f.name for f in dataclasses.fields(IrlDoSettings)) - _SCENARIO_SET
 # What the reference mode does not use: its weights are the LQR solution and never learn.
-_LEARNING_ONLY = frozenset({"initial_weights", "learning", "learn_after", "window", "critic_gain", "actor_gain", "actor_metric",
-                            "actor_law", "bellman_form", "learner_state_scale", "probe_amplitude", "probe_band",
+_LEARNING_ONLY = frozenset({"initial_weights", "learning", "learn_after", "window", "critic_law", "critic_gain",
+                            "actor_gain", "actor_metric", "actor_law", "bellman_form", "learner_state_scale",
+                            "forgetting_time", "conditioning_gate", "positive_definite_check",
+                            "probe_amplitude", "probe_mode", "probe_differential_amplitude", "probe_band",
                             "probe_stop"})
 _SECTION_DOC = """{title}
 
@@ -75,9 +78,12 @@ _SECTION_DOC = """{title}
     ----------
     preset : base settings: ``completed`` (the consistent, singularity-free forms, the default),
         ``paper`` (everything as printed where computable: L = 0, plain inverse, (31), (33)),
-        ``learning`` (the online-learning study configuration); the other keys override it.
+        ``learning`` (online learning with the least-squares critic), ``learning_gradient`` (the
+        earlier study configuration on the gradient law (29)); the other keys override it.
     initial_weights : .npz file of W1, W2 (``save_weights`` of an earlier run) to start from;
-        with ``learning: false`` they stay frozen. Relative to the working directory.
+        with ``learning: false`` they stay frozen. Relative to the working directory. A
+        ``{{plant}}`` in the name is replaced by the plant of the run (``weights_{{plant}}.npz``
+        reads what ``save_weights: weights.npz`` wrote for that plant).
     save_weights : .npz path the final weights are written to after each plant's run (``_<plant>``
         is added to its stem). Relative to the working directory.
 """
@@ -89,7 +95,7 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     resolved section lists every setting. Infinity is accepted where the preset's value is one."""
     hints = get_type_hints(IrlDoSettings)
     specs: list = [
-        ("preset", Literal["completed", "paper", "learning"], field(default="completed")),
+        ("preset", Literal["completed", "paper", "learning", "learning_gradient"], field(default="completed")),
         ("initial_weights", str | None, field(default=None)),
         ("save_weights", str | None, field(default=None)),
     ]
@@ -132,7 +138,7 @@ def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller
     if params.initial_weights is None:
         return IrlDoController(model, settings)
     try:
-        weights = load_weights(params.initial_weights, paper_basis().labels)
+        weights = load_weights(params.initial_weights, value_basis(settings).labels)
     except (OSError, KeyError, zipfile.BadZipFile, ValueError) as err:
         raise ValueError(f"initial_weights = {params.initial_weights!r}: cannot be used ({err}; expected an .npz "
                          "written by save_weights for the paper basis)") from None

@@ -92,6 +92,10 @@ class Bounds:
     cost : bound on the accumulated cost of eq (19) over [after, end].
     max_gap_to_mujoco : bound on the largest distance between M of this run and M of the MuJoCo
         run of the same scenario over [after, end] [m] (analytic plant only).
+    max_weight_distance : bound on the relative distance of the final actor weights from the LQR
+        reference weights (a learning IRL+DO controller).
+    max_weight_distance_to_fixed_point : bound on their distance from the batch least-squares fixed
+        point of the run's own recorded windows, over the norm of the reference weights.
     diverges : the run must diverge with this cause inside this window (and then the other bounds
         are not checked); absent = the run must complete.
     """
@@ -104,6 +108,8 @@ class Bounds:
     max_torque: float | None = None
     cost: float | None = None
     max_gap_to_mujoco: float | None = None
+    max_weight_distance: float | None = None
+    max_weight_distance_to_fixed_point: float | None = None
     diverges: Diverges | None = None
 
     def __post_init__(self) -> None:

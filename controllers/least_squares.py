@@ -1,0 +1,171 @@
+"""Off-policy least-squares policy evaluation for the IRL critic: one Gram of every recorded window.
+
+For xdot = f(x) + G(x) u with the value basis phi, the target policy of actor weights W2,
+u_pi = -1/2 R^-1 G^T grad(phi)^T W2 (eq 30), and ANY input u actually applied, the value
+V_pi = W1^T phi satisfies over a window [t - T, t] (the off-policy form of the Bellman
+equation (23); Jiang & Jiang 2012, paper ref [28], with G known):
+
+    e(W1; W2) = q + 1/4 W2^T D W2 + W1^T (a - 1/2 D W2) = 0,
+    a = phi(x(t)) - phi(x(t - T)) - int grad(phi) G u dt,
+    D = int grad(phi) G R^-1 G^T grad(phi)^T dt   (K x K, symmetric),   q = int Q(x) dt.
+
+e is linear in the window sums r = [a; vech D; q] (K + K(K+1)/2 + 1 numbers) for every W2: a
+window recorded under one actor evaluates every later one. So the whole record is one Gram
+Gamma = sum_j w_j r_j r_j^T (optionally with forgetting; the caller chooses w_j), and the evaluation of the current
+actor is the weighted least-squares solution
+
+    sigma_j = M(W2) r_j = a_j - 1/2 D_j W2,   rho_j = m(W2)^T r_j = q_j + 1/4 W2^T D_j W2,
+    S = M Gamma M^T,  c = M Gamma m,  W1 = -S^-1 c                                   (Vrabie 2009, ref [23])
+
+which replaces the gradient law (29). It is accepted only when S is well conditioned (the gate:
+the smallest over the largest eigenvalue of S equilibrated to a unit diagonal, so that the
+test measures collinearity of the regressors and not the units of the basis terms) and, for a
+quadratic basis, when W1 is a positive-definite P: a spurious non-PD fixed point is rejected.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class OffPolicyGram:
+    """The Gram of off-policy window sums and the policy evaluation it gives.
+
+    Parameters
+    ----------
+    n_terms : int
+        K, the basis size.
+    forgetting : float
+        Factor in (0, 1] applied to the Gram before each new window (1: keep everything).
+    gate : float
+        Smallest accepted ratio lambda_min / lambda_max of the equilibrated S, in (0, 1).
+    to_matrix : callable W -> (n, n) ndarray, optional
+        The basis's map from weights to P (V = x^T P x); given, an evaluation is accepted only if P
+        is positive definite.
+
+    Attributes
+    ----------
+    windows : int
+        Windows added since ``reset``.
+    eigenvalues : ndarray, shape (2,)
+        Smallest and largest eigenvalue of the equilibrated S at the last evaluation (NaN before).
+    accepted, rejected : int
+        Evaluations that passed or failed the gate and the positive-definiteness check.
+    """
+
+    def __init__(self, n_terms: int, forgetting: float, gate: float, to_matrix=None):
+        if not 0.0 < forgetting <= 1.0:
+            raise ValueError(f"forgetting: expected a factor in (0, 1], got {forgetting}")
+        if not 0.0 < gate < 1.0:
+            raise ValueError(f"gate: expected a ratio in (0, 1), got {gate}")
+        k = self.n_terms = int(n_terms)
+        self.forgetting, self.gate, self._to_matrix = float(forgetting), float(gate), to_matrix
+        rows, cols = np.triu_indices(k)
+        self._pairs = len(rows)
+        size = self.size = k + self._pairs + 1
+        self._rows, self._cols = rows, cols
+        # vech(D) holds D_ij once (i <= j): the rows of D W2 that use it, and the W2 entry each needs
+        off_diagonal = rows != cols
+        pair_index = np.arange(self._pairs)
+        self._m_rows = np.concatenate((rows, cols[off_diagonal]))
+        self._m_cols = k + np.concatenate((pair_index, pair_index[off_diagonal]))
+        self._m_partner = np.concatenate((cols, rows[off_diagonal]))
+        # W2^T D W2 = sum_ij W2_i W2_j D_ij: off-diagonal pairs count twice
+        self._pair_multiplicity = np.where(off_diagonal, 2.0, 1.0)
+        self.gram = np.zeros((size, size))
+        self._map = np.zeros((k, size))
+        self._map[:, :k] = np.eye(k)
+        self._cost_map = np.zeros(size)
+        self._cost_map[-1] = 1.0
+        self._r = np.zeros(size)
+        self.eigenvalues = np.full(2, math.nan)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every window and the counts."""
+        self.gram.fill(0.0)
+        self.windows = self.accepted = self.rejected = 0
+        self.eigenvalues.fill(math.nan)
+
+    def window_sums(self, a: np.ndarray, d: np.ndarray, q: float) -> np.ndarray:
+        """r = [a; vech D; q] of one window (an internal buffer)."""
+        k = self.n_terms
+        r = self._r
+        r[:k] = a
+        r[k:-1] = d[self._rows, self._cols]
+        r[-1] = q
+        return r
+
+    def add(self, r: np.ndarray, weight: float) -> None:
+        """Gamma <- forgetting * Gamma + weight r r^T."""
+        if self.forgetting < 1.0:
+            self.gram *= self.forgetting
+        self.gram += weight * np.outer(r, r)
+        self.windows += 1
+
+    def residual(self, r: np.ndarray, critic: np.ndarray, actor: np.ndarray, sigma: np.ndarray) -> float:
+        """e(W1; W2) of the window sums ``r`` (zero at the value of the actor's policy); its regressor
+        sigma(W2) = M(W2) r is written into ``sigma``."""
+        self._build_maps(actor)
+        np.dot(self._map, r, out=sigma)
+        return float(self._cost_map @ r + critic @ sigma)
+
+    def _build_maps(self, actor: np.ndarray) -> None:
+        self._map[self._m_rows, self._m_cols] = -0.5 * actor[self._m_partner]
+        k = self.n_terms
+        self._cost_map[k:-1] = 0.25 * self._pair_multiplicity * actor[self._rows] * actor[self._cols]
+
+    def evaluate(self, actor: np.ndarray) -> np.ndarray | None:
+        """The critic weights of the actor's policy, or None if the gate or the PD check rejects them.
+
+        Updates ``eigenvalues`` and the counts.
+        """
+        critic = self.solve(actor, self.eigenvalues)
+        if critic is None:
+            self.rejected += 1
+        else:
+            self.accepted += 1
+        return critic
+
+    def fixed_point(self, actor: np.ndarray, iterations: int = 100, tolerance: float = 1e-12) -> np.ndarray | None:
+        """Policy iteration on the Gram as it stands, from ``actor``: the weights W with W = evaluate(W).
+
+        This is where the learner heads with the data it has (the batch least-squares fixed point);
+        None if an evaluation on the way is rejected or it does not settle in ``iterations``.
+        """
+        weights = np.array(actor, dtype=float)
+        scratch = np.empty(2)
+        for _ in range(iterations):
+            critic = self.solve(weights, scratch)
+            if critic is None:
+                return None
+            change = float(np.linalg.norm(critic - weights))
+            weights = critic
+            if change <= tolerance * float(np.linalg.norm(weights)):
+                return weights
+        return None
+
+    def solve(self, actor: np.ndarray, eigenvalues: np.ndarray) -> np.ndarray | None:
+        """``evaluate`` without the counts: the equilibrated S's extreme eigenvalues go to ``eigenvalues``."""
+        self._build_maps(actor)
+        gram_map = self.gram @ self._map.T               # Gamma M^T, (size, K)
+        s = self._map @ gram_map
+        c = gram_map.T @ self._cost_map
+        diagonal = np.diag(s)
+        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(s)):
+            eigenvalues.fill(math.nan)
+            return None
+        scale = 1.0 / np.sqrt(diagonal)
+        equilibrated = s * np.outer(scale, scale)
+        spectrum = np.linalg.eigvalsh(equilibrated)
+        eigenvalues[:] = spectrum[0], spectrum[-1]
+        if not spectrum[0] > self.gate * spectrum[-1]:
+            return None
+        # the equilibrated system is the well-scaled one to solve
+        critic = -scale * np.linalg.solve(equilibrated, scale * c)
+        if not np.all(np.isfinite(critic)) or (
+                self._to_matrix is not None and np.linalg.eigvalsh(self._to_matrix(critic))[0] <= 0.0):
+            return None
+        return critic

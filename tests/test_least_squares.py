@@ -1,0 +1,198 @@
+"""The off-policy least-squares critic on problems with known answers (issue 8, item 3).
+
+The linearised zeta-system of the WMR (``controllers.wmr.lqr_reference``) is the learner's own
+problem with the nonlinearity removed: its ARE weights are the reference weights of every WMR
+scenario. The learner knows G only; the plant is an exact zero-order hold at 1 ms.
+"""
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from scipy.linalg import expm, solve_continuous_lyapunov
+
+from controllers.basis import QuadraticBasis, full_error_basis, paper_basis
+from controllers.irl import IRLActorCritic
+from controllers.least_squares import OffPolicyGram
+from controllers.probing import MultiSineProbe
+from controllers.wmr.lqr_reference import linearised_zeta_system, lqr_solution, reference_weights, relative_distance
+from controllers.wmr.tracking import NominalModel
+from wmr_mj.params import RobotParams, wheel_dynamics
+
+STEP = 1e-3
+SCALE = 0.01            # the learner works on zeta / s0 with G / s0 and R / s0^2, as on the robot
+PARAMS = RobotParams()
+MODEL = NominalModel.from_dynamics(PARAMS.wheel_radius, PARAMS.half_track, wheel_dynamics(PARAMS, "derived"))
+A, B = linearised_zeta_system(MODEL, 0.3, 2.0)
+ANSWER = reference_weights(lqr_solution(MODEL, 0.3, 2.0), paper_basis())
+DRIVE_TURN = [[1.0, 1.0], [1.0, -1.0]]
+
+
+def zero_order_hold(a, b, h):
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = a, b
+    transition = expm(block * h)
+    return transition[:n, :n], transition[:n, n:]
+
+
+AD, BD = zero_order_hold(A, B, STEP)
+
+
+def zeta_learner(basis=None, critic=None, actor=None, seed=0, **options):
+    basis = paper_basis() if basis is None else basis
+    probe = MultiSineProbe(2, (0.1, 0.3), frequency_band=(1.0, 10.0), seed=seed, mixing=DRIVE_TURN)
+    actor = np.random.default_rng(seed).random(basis.n_terms) if actor is None else actor
+    critic = np.ones(basis.n_terms) if critic is None else critic
+    settings = dict(window=0.2, critic_gain=1.0, actor_gain=5.0, critic_law="least_squares")
+    settings.update(options)
+    return IRLActorCritic(basis, B / SCALE, np.eye(4), np.eye(2) / SCALE**2, critic_weights=critic,
+                          actor_weights=actor, probe=probe, **settings)
+
+
+def run_zeta(learner, duration, unseen_rms=0.0, noise=0.0, seed=0, every=1000):
+    """Closed loop on the linearised zeta-system; returns the weights and the accepted evaluations
+    every ``every`` steps."""
+    rng = np.random.default_rng(seed + 1000)
+    unseen = MultiSineProbe(2, unseen_rms, frequency_band=(1.0, 10.0), seed=seed + 100)
+    zeta = np.array([0.0, 0.0, 0.5, 0.2])
+    command = learner.update(zeta / SCALE, None, None)
+    history = []
+    for k in range(int(round(duration / STEP))):
+        applied = command.copy()
+        zeta = AD @ zeta + BD @ (applied + unseen(k * STEP))
+        measured = zeta + noise * rng.standard_normal(4) if noise else zeta
+        command = learner.update(measured / SCALE, applied, STEP)
+        if (k + 1) % every == 0:
+            history.append((learner.critic_weights.copy(), learner.actor_weights.copy(), learner.accepted_evaluations))
+    return history
+
+
+@lru_cache(maxsize=None)
+def learned_from_the_paper_start():
+    learner = zeta_learner()
+    return learner, run_zeta(learner, 15.0)
+
+
+def test_linear_zeta_system_is_learned_from_the_paper_initial_weights():
+    """W1 = ones(9), W2 = rand(9) (seed 0), only G known: both within 1e-3 of the ARE weights at 15 s."""
+    learner, _ = learned_from_the_paper_start()
+    assert relative_distance(np.ones(9), ANSWER) > 0.8
+    assert relative_distance(learner.critic_weights, ANSWER) <= 1e-3
+    assert relative_distance(learner.actor_weights, ANSWER) <= 1e-3
+
+
+def test_no_weight_moves_before_the_gate_opens():
+    _, history = learned_from_the_paper_start()
+    opened = next(i for i, (_, _, accepted) in enumerate(history) if accepted > 0)
+    assert opened >= 2, "the gate was open within the first 2 s"
+    initial_actor = np.random.default_rng(0).random(9)
+    for critic, actor, _ in history[:opened]:
+        assert np.array_equal(critic, np.ones(9))
+        assert np.array_equal(actor, initial_actor)
+
+
+@pytest.mark.parametrize("policy", ["decoupled_slow", "decoupled_fast", "coupled"])
+def test_recorded_windows_evaluate_another_policy_to_its_lyapunov_value(policy):
+    """Off-policy identity: 20 s recorded under one policy plus the probe, learning off, evaluate
+    another stabilising policy B to the solution of its Lyapunov equation (full 10-term basis)."""
+    basis = full_error_basis()
+    recording = zeta_learner(basis, actor=basis.matrix_to_weights(lqr_solution(MODEL, 0.3, 2.0).p), critic_gain=0.0,
+                             actor_gain=0.0)
+    run_zeta(recording, 20.0, every=20000)
+    p_b = {"decoupled_slow": np.diag([0.3, 0.3, 2.0, 5.0]),
+           "decoupled_fast": np.diag([0.2, 0.2, 4.0, 10.0]),
+           "coupled": np.array([[0.3, 0.0, 0.05, 0.1], [0.0, 0.3, -0.1, 0.02],
+                                [0.05, -0.1, 3.0, -1.0], [0.1, 0.02, -1.0, 9.0]])}[policy]
+    gain = B.T @ p_b                                   # u = -R^-1 B^T P_B zeta, eq (30), R = I
+    closed_loop = A - B @ gain
+    assert np.linalg.eigvals(closed_loop).real.max() < 0
+    value = solve_continuous_lyapunov(closed_loop.T, -(np.eye(4) + gain.T @ gain))
+    evaluated = recording.evaluate_policy(basis.matrix_to_weights(p_b))
+    assert evaluated is not None
+    assert relative_distance(evaluated, basis.matrix_to_weights(0.5 * (value + value.T))) <= 1e-6
+
+
+# --- the Vamvoudakis-Lewis (2010) converse-HJB example (as in test_irl) -------------------------
+VL_ANSWER = np.array([0.5, 0.0, 1.0])     # x1^2, x1 x2, x2^2: V* = x1^2/2 + x2^2
+
+
+def vl_rate(x, u):
+    c = np.cos(2.0 * x[0]) + 2.0
+    return np.array([-x[0] + x[1], -0.5 * x[0] - 0.5 * x[1] * (1.0 - c * c) + c * u])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_nonlinear_converse_hjb_example_within_1e_3_at_10_s(seed):
+    g = np.zeros((2, 1))
+
+    def input_matrix(x):
+        g[1, 0] = np.cos(2.0 * x[0]) + 2.0
+        return g
+
+    learner = IRLActorCritic(QuadraticBasis(2), input_matrix, np.eye(2), 1.0, window=0.1, critic_gain=1.0,
+                             actor_gain=5.0, critic_weights=np.ones(3), critic_law="least_squares",
+                             probe=MultiSineProbe(1, 1.0, seed=seed))
+    x = np.array([1.0, -1.0])
+    command = learner.update(x, None, None)
+    for _ in range(10000):
+        u = float(command[0])
+        k1 = vl_rate(x, u)
+        k2 = vl_rate(x + 0.5 * STEP * k1, u)
+        k3 = vl_rate(x + 0.5 * STEP * k2, u)
+        k4 = vl_rate(x + STEP * k3, u)
+        applied = command.copy()
+        x = x + STEP / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        command = learner.update(x, applied, STEP)
+    assert relative_distance(learner.critic_weights, VL_ANSWER) <= 1e-3
+    assert relative_distance(learner.actor_weights, VL_ANSWER) <= 1e-3
+
+
+def test_an_evaluation_that_is_not_positive_definite_is_rejected():
+    """A Gram poisoned so that its least-squares answer is P = diag(1, -1) is refused, and counted."""
+    gram = OffPolicyGram(3, 1.0, 1e-9, QuadraticBasis(2).weights_to_matrix)
+    rng = np.random.default_rng(0)
+    poisoned = np.array([1.0, 0.0, -1.0])
+    for _ in range(40):
+        a = rng.standard_normal(3)
+        d = np.zeros((3, 3))                      # the policy of W2 = 0 applies no input
+        gram.add(gram.window_sums(a, d, -float(poisoned @ a)), 1.0)
+    assert gram.solve(np.zeros(3), np.empty(2)) is None
+    assert gram.evaluate(np.zeros(3)) is None and gram.rejected == 1 and gram.accepted == 0
+    healthy = OffPolicyGram(3, 1.0, 1e-9, QuadraticBasis(2).weights_to_matrix)
+    for _ in range(40):
+        a = rng.standard_normal(3)
+        healthy.add(healthy.window_sums(a, np.zeros((3, 3)), -float(VL_ANSWER @ a)), 1.0)
+    assert relative_distance(healthy.evaluate(np.zeros(3)), VL_ANSWER) <= 1e-12 and healthy.accepted == 1
+
+
+def test_an_ill_conditioned_gram_keeps_the_gate_closed():
+    gram = OffPolicyGram(3, 1.0, 1e-6)
+    a = np.array([1.0, 2.0, 3.0])
+    for scale in (1.0, 2.0, 3.0):                 # every window along one direction: rank one
+        gram.add(gram.window_sums(scale * a, np.zeros((3, 3)), -scale), 1.0)
+    assert gram.evaluate(np.zeros(3)) is None
+    assert gram.eigenvalues[0] <= 1e-6 * gram.eigenvalues[1]
+
+
+@pytest.mark.slow
+def test_unseen_input_and_measurement_noise_leave_the_weights_close():
+    """An input the learner does not see (3% of the probe) and 10 um noise on zeta: <= 10% at 30 s, 5% at 60 s."""
+    learner = zeta_learner()
+    history = run_zeta(learner, 60.0, unseen_rms=0.003, noise=1e-5, every=30000)
+    at_30, at_60 = history
+    assert relative_distance(at_30[1], ANSWER) <= 0.10
+    assert relative_distance(at_60[1], ANSWER) <= 0.05
+
+
+def test_common_and_differential_modes_mix_into_the_wheels():
+    probe = MultiSineProbe(2, (0.1, 0.3), seed=3, mixing=DRIVE_TURN)
+    times = np.arange(0.0, 200.0, 0.01)
+    samples = np.array([probe(t).copy() for t in times])
+    drive, turn = 0.5 * (samples[:, 0] + samples[:, 1]), 0.5 * (samples[:, 0] - samples[:, 1])
+    assert np.sqrt(np.mean(drive**2)) == pytest.approx(0.1, rel=0.05)
+    assert np.sqrt(np.mean(turn**2)) == pytest.approx(0.3, rel=0.05)
+    with pytest.raises(ValueError, match="mixing"):
+        MultiSineProbe(2, 0.1, mixing=[[1.0, 1.0]])
+    with pytest.raises(ValueError, match="amplitude"):
+        MultiSineProbe(2, (0.1, 0.2, 0.3), mixing=DRIVE_TURN)
