@@ -1,23 +1,17 @@
 name: paper_curve_learning
 description: |
-  Online learning from the paper's W(0) (ones(9), rand(9)) with the study configuration that learns
-  locally (learner on zeta/0.01, alpha1 = 1e4, observer on the known terms of (14) with l = 500, a
-  0.1 N m multi-sine probe kept on; docs/wmr_controllers.md). It documents a failure: from the paper's
-  pose the weights never approach the LQR solution and the tracked point falls more than 8 m behind
-  (the successful start-up transient of paper_curve_lookahead peaks at 5.2 m), on both plants.
+  Online learning with the off-policy least-squares critic from the paper's W(0) (W1 = ones(9),
+  W2 = rand(9) from the seed) and the paper's pose q(0) = (0.75, 1, 0): curve (38), the paper's
+  tau_d, friction 1, 60 s. The learned weights are used from t = 0 and saved for
+  paper_curve_learning_frozen. Measured over seeds 0-7 in docs/wmr_controllers.md.
 duration: 60.0
 plants: [mujoco, analytic]
 controller:
   type: irl_do
-  preset: learning_gradient
+  preset: learning
+  save_weights: learned/paper_curve_learning.npz
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
-limits: {max_position_error: 8.0}
 expect:
-  mujoco:
-    # measured: 8 m at 16.28 s
-    diverges: {cause: position_error, between: [14.0, 19.0]}
-  analytic:
-    # measured: 8 m at 29.76 s
-    diverges: {cause: position_error, between: [27.0, 33.0]}
+  after: 30.0

@@ -141,7 +141,7 @@ def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller
         weights = load_weights(params.initial_weights, value_basis(settings).labels)
     except (OSError, KeyError, zipfile.BadZipFile, ValueError) as err:
         raise ValueError(f"initial_weights = {params.initial_weights!r}: cannot be used ({err}; expected an .npz "
-                         "written by save_weights for the paper basis)") from None
+                         "written by save_weights for this controller's value basis)") from None
     return IrlDoController(model, settings, weights.critic, weights.actor)
 
 

@@ -1,0 +1,15 @@
+name: learning_asymmetric_friction
+description: |
+  Online learning (least-squares critic, paper W(0)) with the left tyre at friction 0.1 and the right at 1,
+  starting on the curve.
+duration: 60.0
+plants: [mujoco, analytic]
+controller:
+  type: irl_do
+  preset: learning
+terrain: {wheel_friction: [1.0, 0.1]}
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]
+expect:
+  after: 30.0

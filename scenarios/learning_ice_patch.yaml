@@ -1,0 +1,17 @@
+name: learning_ice_patch
+description: |
+  Online learning (least-squares critic, paper W(0)) across the 6 m band of wet ice (friction 0.02)
+  at x = 36..42 m of ice_patch, starting on the curve; 80 s.
+duration: 80.0
+plants: [mujoco, analytic]
+controller:
+  type: irl_do
+  preset: learning
+terrain:
+  patches:
+    - {x_range: [36.0, 42.0], y_range: [-100.0, 100.0], friction: 0.02}
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]
+expect:
+  after: 30.0

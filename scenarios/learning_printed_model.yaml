@@ -1,0 +1,15 @@
+name: learning_printed_model
+description: |
+  Online learning (least-squares critic, paper W(0)) with the printed M and B of eq (4) as the
+  controller's nominal model while both plants are the derived robot; starting on the curve.
+duration: 60.0
+plants: [mujoco, analytic]
+robot: {controller_model: printed, analytic_model: derived}
+controller:
+  type: irl_do
+  preset: learning
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]
+expect:
+  after: 30.0
