@@ -7,9 +7,10 @@ held in between (the control step is a whole multiple of the physics step, as in
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Generator
 
 import numpy as np
 
@@ -91,99 +92,168 @@ def simulate(
         Truncated at the last complete row; ``status`` says how the run ended. A Ctrl-C during the
         run ends it with status "interrupted" and keeps what was recorded.
     """
-    if control_period < 1 or int(control_period) != control_period:
-        raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
-    dt = plant.dt
-    n_steps = step_count(duration, dt)
-    slices = dict(LAYOUT)
-    width = SIZE
-    for name, size in _RUNNER_COLUMNS + tuple(controller.signal_sizes.items()):
-        slices[name] = slice(width, width + size)
-        width += size
-    record = np.full((n_steps + 1, width), np.nan)
-    signal_view = record[:, SIZE + sum(size for _, size in _RUNNER_COLUMNS):]
-    s_cmd, s_ref = slices["commanded"], slices["reference"]
-    reference_buffer = np.zeros(6)
-    reference = sample_views(reference_buffer)
-    sample_into = trajectory.sample_into
-
     controller.reset(seed)
-    obs = plant.reset(np.asarray(initial_pose, dtype=float))
-    values, sensed = obs.values, obs.sensed
-    # Scalars read through memoryviews come out as Python floats (numpy indexing makes numpy
-    # scalars, whose arithmetic in the checks below is several times slower)
-    observed, referenced = memoryview(values), memoryview(reference_buffer)
-    applied_right = LAYOUT["applied_torque"].start
-    tau = np.zeros(2)
-    saturated_steps = 0
-    saturation_limit = int(math.ceil(limits.max_saturation_time / dt - 1e-9))
-    at_limit = plant.torque_limit * (1.0 - 1e-12)
-    offset = controller.tracking_offset
-    max_error = limits.max_position_error
-    progress_every = max(1, n_steps // 100)
-
-    status, cause = COMPLETED, ""
-    complete = -1  # last row whose observation, reference and command are all written
+    loop = ClosedLoop(plant, trajectory, initial_pose, duration, control_period, controller.tracking_offset, limits,
+                      controller.signal_sizes, progress)
+    sensed, reference, signals, dt = loop.sensed, loop.reference, loop.signals, plant.dt
+    write_signals = controller.write_signals
+    steps = loop.steps()
+    send = steps.send
     try:
-        for k in range(n_steps + 1):
-            t = k * dt
-            row = record[k]
-            row[_OBS] = values
-            sample_into(t, reference_buffer)
-            row[s_ref] = reference_buffer
-            x, y, theta = observed[0], observed[1], observed[2]
-            ex = referenced[0] - x - offset * math.cos(theta)
-            ey = referenced[1] - y - offset * math.sin(theta)
-            error = math.hypot(ex, ey)
-            if not math.isfinite(error):
-                status, cause = DIVERGED, "non_finite"
-                complete = k
-                break
-            if error > max_error:
-                status, cause = DIVERGED, "position_error"
-                complete = k
-                break
-            if k == n_steps:
-                complete = k
-                break
-            if k % control_period == 0:
-                tau = np.asarray(controller(t, sensed, reference), dtype=float)
-                controller.write_signals(signal_view[k])
-                if controller.fault is not None:
-                    status, cause = DIVERGED, controller.fault
+        k = next(steps)
+        while True:
+            tau = controller(k * dt, sensed, reference)
+            write_signals(signals[k])
+            fault = controller.fault
+            k = send(tau if fault is None else fault)
+    except StopIteration:
+        pass
+    except KeyboardInterrupt:
+        loop.interrupt(steps)
+    return loop.result(controller.name)
+
+
+class ClosedLoop:
+    """The physics side of one closed loop, stepped by whoever computes the torque.
+
+    ``steps()`` is a generator that records every physics step, checks the divergence criteria
+    and yields the index k of each control instant t_k = k dt; the caller sends back the torque to
+    hold for the next ``control_period`` steps (or a fault string, which stops the run). The runner
+    sends a controller's torque, ``wmr_mj.gym.TrackingEnv`` an agent's action: one stepping code
+    for both. The generator ends when the run stops; ``result()`` then sorts the record.
+
+    Parameters
+    ----------
+    plant, trajectory, initial_pose, duration, control_period, limits : as for ``simulate``.
+    tracking_offset : L of the tracked point whose error the divergence criteria watch [m].
+    signal_sizes : controller signal columns of the record (``signals`` is their view).
+    progress : as for ``simulate``.
+
+    Attributes
+    ----------
+    sensed, reference : what a controller reads at the yielded instant (updated in place).
+    signals : (N + 1, width) view of the record where the caller writes its signals at row k;
+        the generator holds them over the steps between control instants.
+    status, cause : how the run ended (set when the generator ends).
+    """
+
+    def __init__(self, plant: Plant, trajectory: Trajectory, initial_pose: np.ndarray, duration: float,
+                 control_period: int = 1, tracking_offset: float = 0.0, limits: DivergenceLimits = DivergenceLimits(),
+                 signal_sizes: dict[str, int] | None = None, progress: Callable[[float], None] | None = None):
+        if control_period < 1 or int(control_period) != control_period:
+            raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
+        self.plant, self.trajectory, self.limits, self.progress = plant, trajectory, limits, progress
+        self.control_period = int(control_period)
+        self.tracking_offset = float(tracking_offset)
+        self.signal_sizes = dict(signal_sizes or {})
+        self.n_steps = step_count(duration, plant.dt)
+        self.slices = dict(LAYOUT)
+        width = SIZE
+        for name, size in _RUNNER_COLUMNS + tuple(self.signal_sizes.items()):
+            self.slices[name] = slice(width, width + size)
+            width += size
+        self.record = np.full((self.n_steps + 1, width), np.nan)
+        self.signals = self.record[:, SIZE + sum(size for _, size in _RUNNER_COLUMNS):]
+        self._reference_buffer = np.zeros(6)
+        self.reference = sample_views(self._reference_buffer)
+        self.observation = plant.reset(np.asarray(initial_pose, dtype=float))
+        self.sensed = self.observation.sensed
+        self.status, self.cause = INTERRUPTED, "interrupted"
+        self.last_row = 0
+
+    def steps(self) -> Generator[int, np.ndarray | str, None]:
+        """Record and step the loop; yield each control index k, receive the torque to hold (or a fault)."""
+        plant, record, dt, control_period = self.plant, self.record, self.plant.dt, self.control_period
+        n_steps, signal_view, progress = self.n_steps, self.signals, self.progress
+        s_cmd, s_ref = self.slices["commanded"], self.slices["reference"]
+        reference_buffer = self._reference_buffer
+        sample_into = self.trajectory.sample_into
+        values = self.observation.values
+        # Scalars read through memoryviews come out as Python floats (numpy indexing makes numpy
+        # scalars, whose arithmetic in the checks below is several times slower)
+        observed, referenced = memoryview(values), memoryview(reference_buffer)
+        applied_right = LAYOUT["applied_torque"].start
+        tau = np.zeros(2)
+        saturated_steps = 0
+        saturation_limit = int(math.ceil(self.limits.max_saturation_time / dt - 1e-9))
+        at_limit = plant.torque_limit * (1.0 - 1e-12)
+        offset = self.tracking_offset
+        max_error = self.limits.max_position_error
+        progress_every = max(1, n_steps // 100)
+
+        status, cause = COMPLETED, ""
+        complete = -1  # last row whose observation, reference and command are all written
+        try:
+            for k in range(n_steps + 1):
+                t = k * dt
+                row = record[k]
+                row[_OBS] = values
+                sample_into(t, reference_buffer)
+                row[s_ref] = reference_buffer
+                x, y, theta = observed[0], observed[1], observed[2]
+                ex = referenced[0] - x - offset * math.cos(theta)
+                ey = referenced[1] - y - offset * math.sin(theta)
+                error = math.hypot(ex, ey)
+                if not math.isfinite(error):
+                    status, cause = DIVERGED, "non_finite"
                     complete = k
                     break
-            else:
-                signal_view[k] = signal_view[k - 1]
-            row[s_cmd] = tau
-            if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
-                status, cause = DIVERGED, "non_finite"
-                complete = k
-                break
-            complete = k
-            plant.step(tau)
-            if abs(observed[applied_right]) >= at_limit or abs(observed[applied_right + 1]) >= at_limit:
-                saturated_steps += 1
-                if saturated_steps > saturation_limit:
-                    status, cause = DIVERGED, "saturation"
-                    record[k + 1, _OBS] = values
-                    sample_into(t + dt, reference_buffer)
-                    record[k + 1, s_ref] = reference_buffer
-                    complete = k + 1
+                if error > max_error:
+                    status, cause = DIVERGED, "position_error"
+                    complete = k
                     break
-            else:
-                saturated_steps = 0
-            if progress is not None and k % progress_every == 0:
-                progress(k / n_steps)
-    except KeyboardInterrupt:
-        status, cause = INTERRUPTED, "interrupted"
-    if progress is not None:
-        progress(1.0)
-    return _result(plant, controller, record, slices, max(complete, 0), control_period, status, cause)
+                if k == n_steps:
+                    complete = k
+                    break
+                if k % control_period == 0:
+                    command = yield k
+                    if command.__class__ is str:
+                        status, cause = DIVERGED, command
+                        complete = k
+                        break
+                    tau = np.asarray(command, dtype=float)
+                else:
+                    signal_view[k] = signal_view[k - 1]
+                row[s_cmd] = tau
+                if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+                    status, cause = DIVERGED, "non_finite"
+                    complete = k
+                    break
+                complete = k
+                plant.step(tau)
+                if abs(observed[applied_right]) >= at_limit or abs(observed[applied_right + 1]) >= at_limit:
+                    saturated_steps += 1
+                    if saturated_steps > saturation_limit:
+                        status, cause = DIVERGED, "saturation"
+                        record[k + 1, _OBS] = values
+                        sample_into(t + dt, reference_buffer)
+                        record[k + 1, s_ref] = reference_buffer
+                        complete = k + 1
+                        break
+                else:
+                    saturated_steps = 0
+                if progress is not None and k % progress_every == 0:
+                    progress(k / n_steps)
+        except (KeyboardInterrupt, GeneratorExit):
+            status, cause = INTERRUPTED, "interrupted"
+        self.status, self.cause, self.last_row = status, cause, max(complete, 0)
+        if progress is not None:
+            progress(1.0)
+
+    def interrupt(self, steps: Generator) -> None:
+        """End ``steps`` as interrupted (a Ctrl-C that reached the caller, e.g. inside its controller)."""
+        with contextlib.suppress(StopIteration, KeyboardInterrupt):
+            steps.throw(KeyboardInterrupt())
+
+    def result(self, controller_name: str) -> Result:
+        """The record up to the last complete row, sorted into a ``Result``."""
+        return _result(self.plant, controller_name, self.tracking_offset, self.signal_sizes, self.record, self.slices,
+                       self.last_row, self.control_period, self.status, self.cause)
 
 
-def _result(plant: Plant, controller: Controller, record: np.ndarray, slices: dict[str, slice], last: int,
-            control_period: int, status: str, cause: str) -> Result:
+def _result(plant: Plant, controller_name: str, tracking_offset: float, signal_sizes: dict[str, int],
+            record: np.ndarray, slices: dict[str, slice], last: int, control_period: int, status: str,
+            cause: str) -> Result:
     """Cut the record at row ``last`` and sort it into a ``Result``."""
     rows = record[: last + 1]
     # The observation at t_k reports what acted over the step before; shift those entries so that
@@ -200,10 +270,10 @@ def _result(plant: Plant, controller: Controller, record: np.ndarray, slices: di
     dt = plant.dt
     return Result(
         plant=plant.name,
-        controller=controller.name,
+        controller=controller_name,
         dt=dt,
         control_period=int(control_period),
-        tracking_offset=controller.tracking_offset,
+        tracking_offset=tracking_offset,
         torque_limit=plant.torque_limit,
         time=np.arange(last + 1) * dt,
         states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
@@ -217,7 +287,7 @@ def _result(plant: Plant, controller: Controller, record: np.ndarray, slices: di
         normal_force=shifted["normal_force"],
         wheel_contact=shifted["wheel_contact"],
         disturbance=shifted["disturbance"],
-        signals={name: cols(name) for name in controller.signal_sizes},
+        signals={name: cols(name) for name in signal_sizes},
         status=status,
         cause=cause,
         end_time=last * dt,
