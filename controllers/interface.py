@@ -1,15 +1,20 @@
 """The contract between a WMR controller and whatever drives it.
 
 ``SensedSignals`` is what a controller may read, ``ReferenceSample`` what it tracks, ``Controller``
-the call shape the runner uses. Any object with the attributes of ``SensedSignals`` can be fed to
+the call shape the runner uses, ``ControllerContext`` what a factory builds a controller from. Any object with the attributes of ``SensedSignals`` can be fed to
 a controller (wmr_mj's ``Sensed`` is one); truth signals (slip, contact) never reach a controller.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from controllers.wmr.tracking import NominalModel
 
 
 class SensedSignals(Protocol):
@@ -78,3 +83,38 @@ class Controller(Protocol):
     def write_signals(self, out: np.ndarray) -> None:
         """Write the internal signals of the last call, concatenated in ``signal_sizes`` order, into ``out``."""
         ...
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """Everything a controller factory is handed: ``factory(context) -> Controller``.
+
+    Attributes
+    ----------
+    model : the nominal model (``controllers.wmr.tracking.NominalModel``: r, b, M, c_B of eq 4) in
+        the scenario's ``robot.controller_model`` variant.
+    params : the controller section's settings: a read-only mapping (``params: {...}`` of
+        ``type: python`` and of plug-ins registered without a settings class), else an instance of
+        the registered settings dataclass.
+    torque_limit : symmetric saturation of each wheel torque [N m] (the plant enforces it too).
+    dt : physics step [s].
+    control_period : physics steps per controller call; the torque is held in between.
+    folder : the scenario file's folder; relative paths in ``params`` mean files there (``resolve``).
+    """
+
+    model: "NominalModel"
+    params: Any
+    torque_limit: float
+    dt: float
+    control_period: int
+    folder: Path
+
+    @property
+    def control_interval(self) -> float:
+        """Time between two controller calls, ``control_period * dt`` [s]."""
+        return self.control_period * self.dt
+
+    def resolve(self, path: str | Path) -> Path:
+        """``path`` as the scenario means it: relative paths are relative to the scenario file's folder."""
+        path = Path(path)
+        return path if path.is_absolute() else self.folder / path

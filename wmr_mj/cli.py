@@ -60,7 +60,9 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
     check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
 
-    sub.add_parser("list", help="list the shipped scenarios")
+    listing = sub.add_parser("list", help="list the shipped scenarios")
+    listing.add_argument("--controllers", action="store_true",
+                         help="list the registered controller types instead (built-in and installed plug-ins)")
     sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
     audit.add_argument("--model", help="MJCF file to audit (default: the shipped scene)")
@@ -74,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         if args.command == "list":
-            return _list()
+            return _list_controllers() if args.controllers else _list()
         if args.command == "schema":
             from wmr_mj.scenario.definition import reference_table
 
@@ -124,11 +126,28 @@ def _overrides(items: list[str]) -> dict:
 
 
 def _load(name: str, overrides: dict):
-    """Load a scenario and check that its plants and controller can be built (else ScenarioError)."""
+    """Load a scenario and check that its plants and controller can be built (else ScenarioError).
+
+    Prints (stdout) each piece of external controller code the check loaded: it has run.
+    """
     from wmr_mj.scenario.build import checked
     from wmr_mj.scenario.definition import load, resolve_path
+    from wmr_mj.scenario.registry import loaded
 
-    return checked(load(name, overrides), str(resolve_path(name)))
+    before = len(loaded())
+    try:
+        return checked(load(name, overrides), str(resolve_path(name)))
+    finally:
+        for line in loaded()[before:]:
+            print(f"loaded external code: {line}", flush=True)
+
+
+def _list_controllers() -> int:
+    from wmr_mj.scenario.registry import CONTROLLERS
+
+    for name, origin, description in CONTROLLERS.rows():
+        print(f"{name:<16} {origin:<12} {description}" if origin == "built-in" else f"{name:<16} {origin}: {description}")
+    return EXIT_OK
 
 
 def _list() -> int:

@@ -3,21 +3,23 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from controllers.interface import Controller
+from controllers.interface import Controller, ControllerContext
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.scenario import catalogs
 from wmr_mj.params import RobotParams, wheel_dynamics
-from wmr_mj.plants.base import Plant
+from wmr_mj.plants.base import LAYOUT, Observation, Plant
+from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
 from wmr_mj.run.result import Result
 from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
-from wmr_mj.trajectories import Trajectory
+from wmr_mj.trajectories import Trajectory, sample_views
 
 
 def nominal_model(scenario: Scenario) -> NominalModel:
@@ -51,10 +53,50 @@ def true_model(scenario: Scenario, plant_name: str) -> NominalModel:
                                     dynamics.coriolis_coefficient)
 
 
+def controller_context(scenario: Scenario) -> ControllerContext:
+    """What the scenario's controller factory is handed."""
+    return ControllerContext(model=nominal_model(scenario), params=scenario.controller.params,
+                             torque_limit=scenario.torque_limit, dt=scenario.dt,
+                             control_period=scenario.control_period, folder=Path(scenario._folder or "."))
+
+
 def controller(scenario: Scenario) -> Controller:
-    """The scenario's controller on its nominal model."""
-    make = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
-    return make(nominal_model(scenario), scenario.controller.params, scenario.torque_limit)
+    """The scenario's controller on its nominal model, from its registered type's factory.
+
+    Raises ValueError (one line) if it cannot be built or is not a ``Controller``.
+    """
+    kind = scenario.controller.type
+    entry = CONTROLLERS.entry(kind)
+    context = controller_context(scenario)
+    if entry.origin != "built-in":  # a plug-in's failures are reported as its type's
+        return call_factory(entry.factory, context, f"type {kind}")
+    built = entry.factory(context)
+    problem = protocol_problem(built)
+    if problem:
+        raise ValueError(f"type = {kind!r}: its factory returned {type(built).__name__} {problem}")
+    return built
+
+
+def dry_call_problem(scenario: Scenario, built: Controller) -> str:
+    """What is wrong with one call of ``built`` at the scenario's start ("" if nothing): it must give a
+    finite torque of shape (2,) and write its signals. The controller is reset before and after."""
+    observation = Observation()
+    observation.values[LAYOUT["pose"]] = scenario.initial_pose
+    buffer = np.zeros(6)
+    trajectory(scenario).sample_into(0.0, buffer)
+    signals = np.full(sum(built.signal_sizes.values()), np.nan)
+    try:
+        built.reset(scenario.seed)
+        torque = np.asarray(built(0.0, observation.sensed, sample_views(buffer)), dtype=float)
+        built.write_signals(signals)
+        built.reset(scenario.seed)
+    except Exception as err:  # noqa: BLE001 - the controller's own failure, named as one line
+        return f"a call at t = 0 raised {type(err).__name__}: {err} (expected a torque of shape (2,))"
+    if torque.shape != (2,):
+        return f"a call at t = 0 returned shape {torque.shape} (expected a torque of shape (2,): right, left [N m])"
+    if not np.all(np.isfinite(torque)):
+        return f"a call at t = 0 returned {torque.tolist()} (expected a finite torque of shape (2,))"
+    return ""
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
@@ -116,10 +158,18 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             if scenario.slip.type == "replay" and name == "analytic":
                 continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
             problems.append(_locate(err, f"plants ({name})"))
+    field_of_code = "controller.factory" if scenario.controller.type == "python" else "controller.type"
     try:
-        controller(scenario)
+        built = controller(scenario)
     except ValueError as err:
-        problems.append(locate_error(type(scenario.controller.params), err, "controller"))
+        if CONTROLLERS.entry(scenario.controller.type).origin == "built-in" and scenario.controller.type != "python":
+            problems.append(locate_error(type(scenario.controller.params), err, "controller"))
+        else:
+            problems.append((field_of_code, str(err)))
+    else:
+        problem = dry_call_problem(scenario, built)
+        if problem:
+            problems.append((field_of_code, problem))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
     return scenario

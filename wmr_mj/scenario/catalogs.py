@@ -9,14 +9,14 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Literal, get_type_hints
 
 from controllers.basis import paper_basis
-from controllers.interface import Controller
+from controllers.interface import Controller, ControllerContext
 from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, learning_settings, paper_settings
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
-from controllers.wmr.tracking import NominalModel
 from controllers.weights_io import load_weights
 from wmr_mj.disturbances import DISTURBANCES
-from wmr_mj.scenario.schema import Catalog, Problems, signature_dataclass
+from wmr_mj.scenario.registry import CONTROLLERS, PythonSection, python_factory
+from wmr_mj.scenario.schema import Catalog, Problems, path_field, signature_dataclass
 from wmr_mj.plants.slip import NoSlip, PrescribedSlip
 from wmr_mj.trajectories import TRAJECTORIES
 
@@ -54,8 +54,9 @@ def _kanayama_entry() -> tuple[type, Callable[..., Controller]]:
                                    "KanayamaSettings")
     settings.__doc__ = KanayamaController.__doc__.replace("Parameters\n    ----------", "Attributes\n    ----------")
 
-    def make(model: NominalModel, params: Any, torque_limit: float) -> Controller:
-        return KanayamaController(model, torque_limit=torque_limit,
+    def make(context: ControllerContext) -> Controller:
+        params = context.params
+        return KanayamaController(context.model, torque_limit=context.torque_limit,
                                   **{f.name: getattr(params, f.name) for f in dataclasses.fields(params)})
 
     return settings, make
@@ -77,9 +78,9 @@ _SECTION_DOC = """{title}
         ``paper`` (everything as printed where computable: L = 0, plain inverse, (31), (33)),
         ``learning`` (the online-learning study configuration); the other keys override it.
     initial_weights : .npz file of W1, W2 (``save_weights`` of an earlier run) to start from;
-        with ``learning: false`` they stay frozen. Relative to the working directory.
+        with ``learning: false`` they stay frozen. Relative to the scenario file's folder.
     save_weights : .npz path the final weights are written to after each plant's run (``_<plant>``
-        is added to its stem). Relative to the working directory.
+        is added to its stem). Relative to the scenario file's folder.
 """
 
 
@@ -90,8 +91,8 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     hints = get_type_hints(IrlDoSettings)
     specs: list = [
         ("preset", Literal["completed", "paper", "learning"], field(default="completed")),
-        ("initial_weights", str | None, field(default=None)),
-        ("save_weights", str | None, field(default=None)),
+        ("initial_weights", str | None, path_field()),
+        ("save_weights", str | None, path_field()),
     ]
     specs = [spec for spec in specs if spec[0] not in omit]
     for f in dataclasses.fields(IrlDoSettings):
@@ -127,8 +128,9 @@ ReferenceSection = _irl_do_section(
     _LEARNING_ONLY)
 
 
-def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller:
-    settings = params.settings(torque_limit)
+def _irl_do(context: ControllerContext) -> Controller:
+    params, model = context.params, context.model
+    settings = params.settings(context.torque_limit)
     if params.initial_weights is None:
         return IrlDoController(model, settings)
     try:
@@ -139,16 +141,18 @@ def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller
     return IrlDoController(model, settings, weights.critic, weights.actor)
 
 
-def _reference(model: NominalModel, params: Any, torque_limit: float) -> Controller:
-    return reference_controller(model, params.settings(torque_limit))
+def _reference(context: ControllerContext) -> Controller:
+    return reference_controller(context.model, context.params.settings(context.torque_limit))
 
 
 _KANAYAMA = _kanayama_entry()
-CONTROLLER = Catalog({"irl_do": IrlDoSection, "reference": ReferenceSection, "kanayama": _KANAYAMA[0]},
-                     default="irl_do")
-CONTROLLER_FACTORIES: dict[str, Callable[[NominalModel, Any, float], Controller]] = {
-    "irl_do": _irl_do, "reference": _reference, "kanayama": _KANAYAMA[1],
-}
+# The built-in types are registrations like any plug-in's (wmr_mj.scenario.registry).
+CONTROLLERS.register("irl_do", _irl_do, IrlDoSection, "the paper's IRL actor-critic + disturbance observer (eqs 17-37)")
+CONTROLLERS.register("reference", _reference, ReferenceSection, "IRL+DO with the weights frozen at the LQR solution")
+CONTROLLERS.register("kanayama", _KANAYAMA[1], _KANAYAMA[0], "Kanayama kinematic tracking + computed-torque PI")
+CONTROLLERS.register("python", python_factory, PythonSection,
+                     "your own factory(context) -> Controller, from a module or a file (docs/own_controller.md)")
+CONTROLLER = Catalog(CONTROLLERS, default="irl_do")
 
 
 def cross_check(scenario: Any) -> Problems:

@@ -22,7 +22,8 @@ from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
 from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
-from wmr_mj.scenario.schema import attribute_docs, build, check_fields, describe, public_fields, to_plain
+from wmr_mj.scenario.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
+                                    to_plain)
 from wmr_mj.plants.terrain import Terrain
 
 
@@ -141,6 +142,27 @@ class Expect(Bounds):
 
 
 @dataclass(frozen=True)
+class GymReward:
+    """Reward of ``wmr_mj.gym.TrackingEnv``: minus the integral over each control step of
+    e^T e + torque_weight tau^T tau, e the error of the point ``look_ahead`` ahead of M.
+
+    Attributes
+    ----------
+    look_ahead : L [m] of the point whose error e = p_T - p_P is rewarded (and watched by the
+        divergence limits); 0.3 as the completed IRL+DO controller.
+    torque_weight : rho [m^2 / (N m)^2]: weight of the applied wheel torques against the error
+        (0.01: 1 N m on one wheel costs as much as 0.1 m of error).
+    """
+
+    look_ahead: float = 0.3
+    torque_weight: float = 0.01
+
+    def __post_init__(self) -> None:
+        check_fields([(name, getattr(self, name) >= 0, f"got {getattr(self, name)} (expected a number >= 0)")
+                      for name in ("look_ahead", "torque_weight")])
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One study, fully resolved (every default filled in).
 
@@ -159,6 +181,7 @@ class Scenario:
     disturbance : the input disturbance (the paper's sinusoid of section 4.1 by default).
     controller : the controller and its settings.
     slip : slip signals of the analytic plant (MuJoCo's slip comes from contact).
+    gym : the reward of ``wmr_mj.gym.TrackingEnv`` (unused by ``run`` and ``check``).
     """
 
     name: str
@@ -178,6 +201,9 @@ class Scenario:
     disturbance: Annotated[Selection, catalogs.DISTURBANCE] = field(default_factory=catalogs.DISTURBANCE.default_selection)
     controller: Annotated[Selection, catalogs.CONTROLLER] = field(default_factory=catalogs.CONTROLLER.default_selection)
     slip: Annotated[Selection, catalogs.SLIP] = field(default_factory=catalogs.SLIP.default_selection)
+    gym: GymReward = field(default_factory=lambda: GymReward())
+    # The folder relative paths were resolved against (the scenario file's); not a scenario key.
+    _folder: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         check_fields([
@@ -211,8 +237,13 @@ def _whole_steps(duration: float, dt: float) -> bool:
     return True
 
 
-def parse(data: Any, source: str = "<scenario>") -> Scenario:
+def parse(data: Any, source: str = "<scenario>", folder: Path | None = None,
+          command_line: tuple[str, ...] = ()) -> Scenario:
     """Validate plain data (as from ``yaml.safe_load``) into a ``Scenario``.
+
+    Relative file paths in it are made absolute against ``folder`` (the scenario file's folder; the
+    working directory when None), those set by the dotted keys in ``command_line`` (``--set``)
+    against the working directory: a relative path means a file beside where it was written.
 
     Raises
     ------
@@ -227,7 +258,14 @@ def parse(data: Any, source: str = "<scenario>") -> Scenario:
         seen: set[tuple[str, str]] = set()
         unique = [p for p in problems if not (p in seen or seen.add(p))]
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in unique])
-    return scenario
+    here = Path.cwd()
+    base = (folder or here).resolve()
+
+    def typed_on_the_command_line(path: str) -> Path | None:
+        return here if any(path == key or path.startswith(key + ".") for key in command_line) else None
+
+    resolved = resolve_paths(scenario, base, typed_on_the_command_line)
+    return dataclasses.replace(resolved, _folder=str(base))
 
 
 def resolve_path(name_or_path: str) -> Path:
@@ -276,7 +314,7 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
         _set_dotted(data, dotted, value)
     if "name" not in data:
         data = {"name": path.stem, **data}
-    return parse(data, source)
+    return parse(data, source, path.parent, tuple(overrides or ()))
 
 
 def _repeated_keys(text: str) -> list[tuple[int, str]]:
@@ -350,7 +388,12 @@ def reference_table() -> str:
                 rows.append(f"| `{path}.type` | one of {choices} | `{catalog.default}` | {docs.get(f.name, '')} |")
                 if catalog.common is not None:
                     walk(catalog.common, f"{path}.")
-                for kind, entry in catalog.entries.items():
+                for kind in catalog.entries:
+                    try:
+                        entry = catalog.entries[kind]
+                    except ValueError as err:  # an installed plug-in that cannot be loaded
+                        rows.append(f"| `{path}` (`{kind}`) | - | - | cannot be loaded: {err} |")
+                        continue
                     entry_docs, entry_hints = attribute_docs(entry), get_type_hints(entry)
                     for g in public_fields(entry):
                         if g.name in catalog.fixed:

@@ -18,9 +18,10 @@ import inspect
 import math
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 import types
 import typing
-from typing import Annotated, Any, Literal, Protocol, get_args, get_origin, get_type_hints
+from typing import Annotated, Any, Callable, Literal, Protocol, get_args, get_origin, get_type_hints
 
 
 Problems = list[tuple[str, str]]
@@ -58,7 +59,9 @@ def describe(annotation: Any) -> str:
     """Human text for what an annotation expects."""
     origin = get_origin(annotation)
     if origin is Annotated:
-        return "a mapping with a 'type' key"
+        return getattr(annotation.__metadata__[0], "expects", "a mapping with a 'type' key")
+    if isinstance(getattr(annotation, "expects", None), str):  # a value class that describes itself
+        return annotation.expects
     if annotation is float:
         return "a number"
     if annotation is int:
@@ -277,7 +280,11 @@ class Catalog:
         if not isinstance(kind, str) or kind not in self.entries:
             problems.append((f"{path}.type", f"got {kind!r} (expected one of: {', '.join(self.entries)})"))
             return None
-        entry = self.entries[kind]
+        try:
+            entry = self.entries[kind]
+        except ValueError as err:  # a registered entry that cannot be loaded (a plug-in's import failed)
+            problems.append((f"{path}.type", str(err)))
+            return None
         common_names = {f.name for f in public_fields(self.common)} if self.common else set()
         entry_data, common_data = {}, {}
         for key, item in value.items():
@@ -301,6 +308,41 @@ class Catalog:
             if params is None:
                 return None
         return Selection(kind, params, common, self.fixed)
+
+
+def absolute_path(value: str, folder: Path) -> str:
+    """``value`` if it is an absolute path, else ``folder / value``."""
+    return value if Path(value).is_absolute() else str(folder / value)
+
+
+def path_field(default: Any = None, resolve: Callable[[str, Path], str] = absolute_path) -> Any:
+    """A dataclass field holding a file path: ``resolve_paths`` makes it absolute (``resolve(value, folder)``)."""
+    return field(default=default, metadata={"resolve": resolve})
+
+
+def resolve_paths(obj: Any, folder: Path, elsewhere: Callable[[str], Path | None] = lambda path: None,
+                  path: str = "") -> Any:
+    """``obj`` (a dataclass tree) with every ``path_field`` made absolute: relative to ``folder``, or to
+    ``elsewhere(field.path)`` where that gives a folder (e.g. the working directory for ``--set`` values).
+
+    The one rule of scenario files: a relative path means a file beside the scenario file.
+    """
+    if isinstance(obj, Selection):
+        params = resolve_paths(obj.params, folder, elsewhere, path)
+        return obj if params is obj.params else dataclasses.replace(obj, params=params)
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        return obj
+    changes = {}
+    for f in public_fields(type(obj)):
+        value, where = getattr(obj, f.name), f"{path}.{f.name}" if path else f.name
+        resolve = f.metadata.get("resolve")
+        if resolve is not None and isinstance(value, str) and value:
+            changed = resolve(value, elsewhere(where) or folder)
+        else:
+            changed = resolve_paths(value, folder, elsewhere, where)
+        if changed is not value:
+            changes[f.name] = changed
+    return dataclasses.replace(obj, **changes) if changes else obj
 
 
 def _settable(entry: type, fixed: frozenset[str]) -> type:
