@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from wmr_mj.outputs.atomic import atomic_paths
+from wmr_mj.run.metrics import signal_summary
 
 PACKAGES = ("wmr-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pyyaml")
 
@@ -67,6 +68,7 @@ def summary_dict(outcome) -> dict[str, Any]:
             "checks": [asdict(row) for row in outcome.checks[plant]],
             "passed": all(row.passed for row in outcome.checks[plant]),
             "samples": int(result.time.size),
+            "signals": signal_summary(result, outcome.metrics[plant].after),
         }
     return _clean({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 

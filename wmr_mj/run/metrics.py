@@ -96,6 +96,20 @@ def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) ->
     )
 
 
+def signal_summary(result: Result, after: float = 0.0) -> dict[str, dict[str, list[float]]]:
+    """Each controller signal's final value and RMS over [after, end], per component (NaN rows left out)."""
+    window = result.time >= after - 0.5 * result.dt
+    summary = {}
+    for name, values in result.signals.items():
+        rows = values[window]
+        rows = rows[np.all(np.isfinite(rows), axis=1)] if rows.size else rows
+        final = values[np.all(np.isfinite(values), axis=1)]
+        summary[name] = {"final": final[-1].tolist() if final.size else [float("nan")] * values.shape[1],
+                         "rms": np.sqrt(np.mean(rows**2, axis=0)).tolist() if rows.size else
+                         [float("nan")] * values.shape[1]}
+    return summary
+
+
 def _gap(result: Result, mujoco: Result | None, window: np.ndarray) -> float:
     """Largest distance between the two runs' M over the rows both have in ``window``."""
     if mujoco is None or mujoco is result:

@@ -68,8 +68,10 @@ def controller(scenario: Scenario) -> Controller:
     kind = scenario.controller.type
     entry = CONTROLLERS.entry(kind)
     context = controller_context(scenario)
+    if entry.settings is None:  # registered without a settings class: the factory reads the params mapping
+        context = dataclasses.replace(context, params=scenario.controller.params.params)
     if entry.origin != "built-in":  # a plug-in's failures are reported as its type's
-        return call_factory(entry.factory, context, f"type {kind}")
+        return call_factory(entry.factory, context, f"type = {kind!r}: its factory")
     built = entry.factory(context)
     problem = protocol_problem(built)
     if problem:

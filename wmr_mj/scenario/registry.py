@@ -272,7 +272,7 @@ def python_factory(context: ControllerContext) -> Controller:
     """The factory of ``type: python``: load ``context.params``' factory and call it with the user's params."""
     section: PythonSection = context.params
     make = load_factory(section.factory)
-    return call_factory(make, dataclasses.replace(context, params=section.params), section.factory)
+    return call_factory(make, dataclasses.replace(context, params=section.params), f"factory = {section.factory!r}")
 
 
 def load_factory(spec: str) -> Factory:
@@ -334,15 +334,15 @@ def _import_module(name: str) -> Any:
 
 
 def call_factory(make: Factory, context: ControllerContext, label: str) -> Controller:
-    """``make(context)``, checked against the ``Controller`` protocol; ValueError naming ``label``, one line."""
+    """``make(context)``, checked against the ``Controller`` protocol; ValueError starting with ``label``, one line."""
     try:
         controller = make(context)
     except Exception as err:  # noqa: BLE001 - the user's factory: any failure is one line
-        raise ValueError(f"factory = {label!r}: calling it raised {type(err).__name__}: {err} "
+        raise ValueError(f"{label}: calling it raised {type(err).__name__}: {err} "
                          "(expected it to return a Controller)") from None
     problem = protocol_problem(controller)
     if problem:
-        raise ValueError(f"factory = {label!r}: returned {type(controller).__name__} {problem}")
+        raise ValueError(f"{label}: returned {type(controller).__name__} {problem}")
     return controller
 
 
