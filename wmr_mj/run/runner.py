@@ -245,10 +245,12 @@ class ClosedLoop:
         with contextlib.suppress(StopIteration, KeyboardInterrupt):
             steps.throw(KeyboardInterrupt())
 
-    def result(self, controller_name: str) -> Result:
-        """The record up to the last complete row, sorted into a ``Result``."""
+    def result(self, controller_name: str, last_row: int | None = None) -> Result:
+        """The record up to the last complete row (or ``last_row`` of a loop still running, whose status
+        is "interrupted"), sorted into a ``Result``."""
+        last = self.last_row if last_row is None else last_row
         return _result(self.plant, controller_name, self.tracking_offset, self.signal_sizes, self.record, self.slices,
-                       self.last_row, self.control_period, self.status, self.cause)
+                       last, self.control_period, self.status, self.cause)
 
 
 def _result(plant: Plant, controller_name: str, tracking_offset: float, signal_sizes: dict[str, int],
