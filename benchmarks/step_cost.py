@@ -3,8 +3,11 @@
     python benchmarks/step_cost.py [--seconds 5] [--controller irl_do] [--preset learning] [--profile]
 
 Every case simulates the same number of 1 ms steps. Each is timed ``--repeats`` times, the cases
-taking turns (so that a slow spell of a shared machine spreads over all of them), and its best
-time is kept: compare the ratios of one run, not absolute times. Building a plant and a controller
+taking turns (so that a slow spell of a shared machine spreads over all of them); the median of
+each case's rounds is printed with the spread (smallest-largest) of its ratio to the bare
+``mj_step`` of the same round: compare the ratios of one run, not absolute times. The Gymnasium
+environment (with the extra ``[gym]``) is timed against the runner driving a constant-torque
+controller: their difference is the environment's own per-step overhead. Building a plant and a controller
 (MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
 out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
 entries of a cProfile of the MuJoCo closed loop.
@@ -37,20 +40,38 @@ from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import parse
 
 
-def best_times(repeats: int, cases: dict) -> dict:
-    """Smallest wall time of each case over ``repeats`` rounds in which every case runs once.
+def round_times(repeats: int, cases: dict) -> dict[str, list[float]]:
+    """Wall time of each case in each of ``repeats`` rounds in which every case runs once.
 
     ``cases`` maps a label to a function that builds what the case needs and returns the
     function to time.
     """
-    best = dict.fromkeys(cases, float("inf"))
+    times: dict[str, list[float]] = {label: [] for label in cases}
     for _ in range(repeats):
         for label, prepare in cases.items():
             run = prepare()
             start = time.perf_counter()
             run()
-            best[label] = min(best[label], time.perf_counter() - start)
-    return best
+            times[label].append(time.perf_counter() - start)
+    return times
+
+
+class ConstantTorque:
+    """The cheapest controller: the runner's own cost per step, beside the Gymnasium environment's."""
+
+    name, tracking_offset, signal_sizes, fault = "constant", 0.3, {}, None
+
+    def __init__(self):
+        self.torque = np.array([1.0, 0.9])
+
+    def reset(self, seed):
+        pass
+
+    def __call__(self, t, sensed, reference):
+        return self.torque
+
+    def write_signals(self, out):
+        pass
 
 
 def main() -> None:
@@ -106,14 +127,37 @@ def main() -> None:
             return run
         return prepare
 
+    def constant_loop():
+        plant, trajectory = build.plant(scenario, "mujoco"), build.trajectory(scenario)
+        return lambda: simulate(plant, ConstantTorque(), trajectory, scenario.initial_pose, args.seconds)
+
     cases = {
         "bare mj_step": bare,
         "MujocoPlant.step": plant_only("mujoco"),
         "AnalyticPlant.step": plant_only("analytic"),
         f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
         f"analytic closed loop ({loop_label})": closed_loop("analytic"),
+        "MuJoCo runner, constant torque": constant_loop,
     }
-    timings = best_times(args.repeats, cases)
+    try:
+        from wmr_mj.gym import TrackingEnv
+
+        environment = TrackingEnv(scenario, plant="mujoco")
+
+        def env_steps():
+            action = np.array([1.0, 0.9])
+            environment.reset(seed=scenario.seed)
+            step = environment.step
+
+            def run() -> None:
+                for _ in range(steps):
+                    step(action)
+            return run
+
+        cases["TrackingEnv.step, constant action (MuJoCo)"] = env_steps
+    except ImportError:
+        print("(gymnasium not installed: the environment is not timed; pip install 'wmr-mj[gym]')")
+    rounds = round_times(args.repeats, cases)
     for name, result in results.items():
         # a run that stopped early would be timed over fewer steps than it is divided by
         if result.status != "completed":
@@ -122,15 +166,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
         both = [results["mujoco"], results["analytic"]]
-        logging = best_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
-        timings["Rerun logging (both plants, per plant-step)"] = logging["log"] / 2
+        logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
+        rounds["Rerun logging (both plants, per plant-step)"] = [t / 2 for t in logging["log"]]
 
-    base = timings["bare mj_step"] / steps
-    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, best of {args.repeats}")
-    print(f"{'case':<48} {'us/step':>9} {'x bare mj_step':>15}")
-    for label, seconds in timings.items():
-        per_step = seconds / steps
-        print(f"{label:<48} {per_step * 1e6:9.2f} {per_step / base:15.2f}")
+    bare_rounds = np.array(rounds["bare mj_step"])
+    if "TrackingEnv.step, constant action (MuJoCo)" in rounds:
+        rounds["TrackingEnv overhead over the runner"] = list(
+            np.array(rounds["TrackingEnv.step, constant action (MuJoCo)"]) - np.array(rounds["MuJoCo runner, constant torque"]))
+    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds")
+    print(f"{'case':<48} {'us/step':>9} {'x bare mj_step':>15} {'spread':>15}")
+    for label, seconds in rounds.items():
+        ratios = np.array(seconds) / bare_rounds
+        print(f"{label:<48} {np.median(seconds) / steps * 1e6:9.2f} {np.median(ratios):15.2f} "
+              f"{ratios.min():7.2f}-{ratios.max():<7.2f}")
 
     if args.profile:
         profiler = cProfile.Profile()
