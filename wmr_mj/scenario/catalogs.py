@@ -116,8 +116,13 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     section = dataclasses.make_dataclass(name, specs, frozen=True,
                                          namespace={"__post_init__": __post_init__, "settings": settings})
     section.__module__ = __name__
-    kept = "\n".join(line for line in _SECTION_DOC.format(title=title).splitlines()
-                      if not any(line.strip().startswith(f"{key} :") for key in omit))
+    kept_lines, dropping = [], False
+    for line in _SECTION_DOC.format(title=title).splitlines():
+        if " : " in line and not line.startswith("        "):  # an attribute's first line
+            dropping = any(line.strip().startswith(f"{key} :") for key in omit)
+        if not dropping:
+            kept_lines.append(line)
+    kept = "\n".join(kept_lines)
     section.__doc__ = kept + "\n" + IrlDoSettings.__doc__.split("----------\n", 1)[1]
     return section
 
