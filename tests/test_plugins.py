@@ -35,10 +35,10 @@ def test_the_built_in_types_are_registrations_of_the_same_registry():
         CONTROLLERS.register("kanayama", lambda context: None)
 
 
-def test_the_example_runs_from_another_folder_with_its_signals_in_summary_and_recording(tmp_path, capsys):
+def test_the_example_runs_from_another_folder_with_its_signals_in_summary_and_recording(tmp_path, capsys, monkeypatch):
     from wmr_mj.outputs.rerun_log import read_series
 
-    os.chdir(tmp_path)  # the factory's file is found beside the scenario, not in the working directory
+    monkeypatch.chdir(tmp_path)  # the factory's file is found beside the scenario, not in the working directory
     rrd, summary = tmp_path / "pd.rrd", tmp_path / "pd.json"
     assert cli.main(["run", str(EXAMPLE), *SHORT, "--out", str(rrd), "--summary", str(summary)]) == cli.EXIT_OK
     out = capsys.readouterr().out
@@ -54,12 +54,12 @@ def test_the_example_runs_from_another_folder_with_its_signals_in_summary_and_re
         assert values.shape == (times.size, 2) and times.size >= 2000
 
 
-def test_a_relative_path_means_a_file_beside_where_it_was_written(tmp_path):
+def test_a_relative_path_means_a_file_beside_where_it_was_written(tmp_path, monkeypatch):
     folder, elsewhere = tmp_path / "study", tmp_path / "cwd"
     folder.mkdir(), elsewhere.mkdir()
     scenario_file = folder / "s.yaml"
     scenario_file.write_text("controller: {type: reference, save_weights: w.npz}\n")
-    os.chdir(elsewhere)
+    monkeypatch.chdir(elsewhere)
     assert load(str(scenario_file)).controller.params.save_weights == str(folder / "w.npz")
     typed = load(str(scenario_file), {"controller.save_weights": "typed.npz"})
     assert typed.controller.params.save_weights == str(elsewhere / "typed.npz")
