@@ -13,8 +13,10 @@ field of the sensed object (``controllers.interface.SensedSignals`` today: time,
 velocity (3), wheel_angle (2), wheel_rate (2), applied_torque (2)), then the reference sample
 (position, velocity, acceleration of the target, 2 each): 19 numbers, ``observation_layout`` names
 the slices. The layout is read from the objects the loop hands a controller, so a change of what
-controllers read (e.g. sensing and estimation) changes the observation with it; truth (slip,
-contact) is never in it, only in ``info``.
+controllers read (e.g. sensing and estimation) changes the observation with it; truth is never in
+it, only in ``info``: ``slip_longitudinal`` (2), ``slip_lateral``, ``wheel_contact`` (2),
+``disturbance`` (2), ``normal_force`` (2, where the plant models it: MuJoCo), ``tracking_error`` of
+P [m], ``time``, ``status`` and ``cause``.
 
 Action: the two wheel torques (right, left) [N m], a ``Box`` within +-``torque_limit``.
 

@@ -10,7 +10,6 @@ import numpy as np
 
 from controllers.interface import Controller, ControllerContext
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
-from wmr_mj.scenario import catalogs
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import LAYOUT, Observation, Plant
 from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
@@ -160,18 +159,19 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             if scenario.slip.type == "replay" and name == "analytic":
                 continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
             problems.append(_locate(err, f"plants ({name})"))
-    field_of_code = "controller.factory" if scenario.controller.type == "python" else "controller.type"
+    kind = scenario.controller.type
+    # Failures of someone else's code are one line naming where the scenario names that code.
+    code_field = "controller.factory" if kind == "python" else "controller.type"
+    own_code = kind == "python" or CONTROLLERS.entry(kind).origin != "built-in"
     try:
         built = controller(scenario)
     except ValueError as err:
-        if CONTROLLERS.entry(scenario.controller.type).origin == "built-in" and scenario.controller.type != "python":
-            problems.append(locate_error(type(scenario.controller.params), err, "controller"))
-        else:
-            problems.append((field_of_code, str(err)))
+        problems.append((code_field, str(err)) if own_code else
+                        locate_error(type(scenario.controller.params), err, "controller"))
     else:
         problem = dry_call_problem(scenario, built)
         if problem:
-            problems.append((field_of_code, problem))
+            problems.append((code_field, problem))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
     return scenario

@@ -201,7 +201,7 @@ class Scenario:
     disturbance: Annotated[Selection, catalogs.DISTURBANCE] = field(default_factory=catalogs.DISTURBANCE.default_selection)
     controller: Annotated[Selection, catalogs.CONTROLLER] = field(default_factory=catalogs.CONTROLLER.default_selection)
     slip: Annotated[Selection, catalogs.SLIP] = field(default_factory=catalogs.SLIP.default_selection)
-    gym: GymReward = field(default_factory=lambda: GymReward())
+    gym: GymReward = field(default_factory=GymReward)
     # The folder relative paths were resolved against (the scenario file's); not a scenario key.
     _folder: str = field(default="", compare=False, repr=False)
 
