@@ -90,18 +90,15 @@ def test_same_seed_and_actions_give_identical_episodes_and_the_seed_draws_every_
                                           actions, seed=7), first)
 
 
-def test_a_thousand_random_steps_give_finite_observations():
-    env = TrackingEnv("circle", overrides={"duration": 0.4, "expect": {"after": 0.1}})
+@pytest.mark.parametrize("plant", ["mujoco", "analytic"])
+def test_a_thousand_random_steps_give_finite_observations(plant):
+    env = TrackingEnv("circle", plant=plant, overrides=SHORT)  # 1000 steps of 1 ms
     env.action_space.seed(0)
-    obs, _ = env.reset(seed=0)
-    endings = 0
-    for _ in range(1000):
+    env.reset(seed=0)
+    for step in range(1, 1001):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
-        if terminated or truncated:
-            endings += 1
-            obs, _ = env.reset()
-    assert endings == 2  # 400 steps an episode, truncated at the duration
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward) and not terminated, (step, info)
+    assert truncated and info["status"] == "completed"
 
 
 @pytest.mark.parametrize("plant", ["mujoco", "analytic"])
