@@ -156,8 +156,11 @@ class TrackingEnv(gymnasium.Env):
         if self._done:
             raise RuntimeError("TrackingEnv.step: the episode has ended (expected reset() first)")
         first = self._k
+        torque = np.array(action, dtype=float)
+        if torque.shape != (2,):
+            raise ValueError(f"action = {action!r}: expected two wheel torques (right, left) [N m]")
         try:
-            self._k = self._send(np.array(action, dtype=float))
+            self._k = self._send(torque)
             stopped = False
         except StopIteration:
             stopped = True
