@@ -57,6 +57,8 @@ def test_the_layout_follows_the_object_the_runner_hands_a_controller(monkeypatch
     @dataclasses.dataclass
     class WithGyro(Sensed):
         gyro: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.25]))
+        source: str = "odometry"  # not a number: not observed
+        _scratch: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(5))  # private: not observed
 
     made = build.plant
 
@@ -75,7 +77,8 @@ def test_the_layout_follows_the_object_the_runner_hands_a_controller(monkeypatch
 
     monkeypatch.setattr(build, "plant", plant_with_gyro)
     env = TrackingEnv("circle", plant="analytic", overrides=SHORT)
-    assert list(env.observation_layout)[:7] == SENSED + ["gyro"]
+    assert list(env.observation_layout) == SENSED + ["gyro", "reference.position", "reference.velocity",
+                                                     "reference.acceleration"]
     assert env.reset(seed=0)[0][env.observation_layout["gyro"]].tolist() == [0.25]
 
 

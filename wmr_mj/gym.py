@@ -82,12 +82,15 @@ class Segment:
 
 
 def _fields(obj: Any, protocol: type) -> list[str]:
-    """The fields of ``obj`` (a dataclass or named tuple), else those of ``protocol``, in order."""
+    """The public numeric fields of ``obj`` (a dataclass or named tuple), else those of ``protocol``, in order."""
     if dataclasses.is_dataclass(obj):
-        return [f.name for f in dataclasses.fields(obj)]
-    if hasattr(obj, "_fields"):
-        return list(obj._fields)
-    return list(protocol.__annotations__)
+        names = [f.name for f in dataclasses.fields(obj)]
+    elif hasattr(obj, "_fields"):
+        names = list(obj._fields)
+    else:
+        names = list(protocol.__annotations__)
+    return [name for name in names if not name.startswith("_")
+            and np.issubdtype(np.asarray(getattr(obj, name)).dtype, np.number)]
 
 
 class TrackingEnv(gymnasium.Env):
@@ -108,6 +111,8 @@ class TrackingEnv(gymnasium.Env):
                  reward: Callable[[Segment], float] | None = None, overrides: dict[str, Any] | None = None):
         if not isinstance(scenario, Scenario):
             scenario = load(str(scenario), overrides)
+        elif overrides:
+            raise ValueError("overrides: apply them when loading (expected a scenario file or name with overrides)")
         if plant not in scenario.plants:
             raise ValueError(f"plant = {plant!r}: expected one of the scenario's plants {list(scenario.plants)}")
         if plant == "analytic" and scenario.slip.type == "replay":
