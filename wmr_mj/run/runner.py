@@ -162,7 +162,10 @@ class ClosedLoop:
         self.last_row = 0
 
     def steps(self) -> Generator[int, np.ndarray | str, None]:
-        """Record and step the loop; yield each control index k, receive the torque to hold (or a fault)."""
+        """Record and step the loop; yield each control index k, receive the torque to hold (or a fault).
+
+        One generator per ``ClosedLoop`` (the plant was reset for it at construction).
+        """
         plant, record, dt, control_period = self.plant, self.record, self.plant.dt, self.control_period
         n_steps, signal_view, progress = self.n_steps, self.signals, self.progress
         s_cmd, s_ref = self.slices["commanded"], self.slices["reference"]
