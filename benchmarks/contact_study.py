@@ -1,14 +1,23 @@
 """Contact study of the shipped MuJoCo plant: slip, hopping and the Coulomb ratio against friction.
 
     python benchmarks/contact_study.py [--quick] [--frictions 1 0.5 0.2 0.05] [--seed 0] [--model SCENE.xml]
+                                       [--torque-limit 10] [--wheel]
 
 For each friction level mu (floor and both wheels set to mu, so every wheel-floor pair has mu),
 ``MujocoPlant`` is driven open loop, from rest at the origin, by three loads:
 
 - ``profile``: the notes' open-loop profile, (2, 2) N m for 2 s, (2, -2) N m for 1 s, coast to 5 s;
 - ``turn``: a steady (3, 1) N m turn for 3 s, measured after 1 s (the creep of a rolling wheel);
-- ``random``: torques uniform in +-``torque_limit`` per wheel, a new draw every 0.2 s, 4 s per run,
-  run k drawn from ``numpy.random.default_rng(seed + k)`` (10 runs, ``--quick``: 1).
+- ``random``: torques uniform in +-``torque_limit`` per wheel (10 N m, the stress test of issue 14),
+  a new draw every 0.2 s, 4 s per run, run k drawn from ``numpy.random.default_rng(seed + k)``
+  (40 runs, ``--quick``: 4).
+
+The stress test passes when no random run has a normal-force peak above ``PEAK_LOAD_FACTOR`` times
+the static wheel load and no run has more than ``MAX_AIRBORNE`` of its wheel-steps airborne (no
+contact, or zero normal force); the runs that fail are counted per friction level, and listed
+with what lifted them (driven again with diagnostics): the largest roll moment of the spinning
+wheels' gyroscopic moment plus the lateral friction at the floor, against the moment of the weight
+about a wheel-caster line; the largest rise of M; the time the caster spent off the floor.
 
 Printed per load and mu (a markdown table): airborne fraction of wheel-steps (all runs, and the
 worst run), peak normal force, mean and max |longitudinal slip|, mean and max |lateral slip| of M,
@@ -17,6 +26,13 @@ the sliding wheel-steps. The contact settings the numbers belong to (cone, impra
 solimp, dt) are read from the compiled model and printed above the table. The shipped models are
 used unless ``--model`` names another MJCF scene (with the layout ``MujocoPlant`` requires), to
 compare contact settings. docs/mujoco_plant.md shows the output for the shipped models.
+
+``--wheel`` adds the minimal reproduction of the eruption (``rig_model``, ``rig_lifts``): one sphere
+wheel with the model's contact settings in raw MuJoCo (without the plant's friction-reference
+cap), free to move only vertically under its share of the robot's weight, its spin prescribed so
+that the contact slides at a speed ramped from 0 to v over 1 s; printed is the smallest mu x v (v on
+a geometric grid) at which it leaves the floor, and for a linear solimp ramp the prediction
+``1.5 w / (B dt^2)`` of docs/mujoco_plant.md (w the solimp width, B the friction rows' damping).
 """
 
 from __future__ import annotations
@@ -29,7 +45,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wmr_mj.plants.mujoco import MujocoPlant
+from wmr_mj.plants.mujoco import SETTLE_TIME, SLIP_REFERENCE_CAP, MujocoPlant
 from wmr_mj.plants.terrain import Terrain
 
 FRICTIONS = (1.0, 0.5, 0.2, 0.05)
@@ -39,7 +55,11 @@ TURN = ((3.0, (3.0, 1.0)),)
 TURN_STEADY_AFTER = 1.0  # [s]: the turn's speed has settled by then (creep, not the start transient)
 RANDOM_HOLD = 0.2  # [s] each random torque pair is held
 RANDOM_DURATION = 4.0  # [s] per random run
-RANDOM_RUNS, QUICK_RANDOM_RUNS = 10, 1
+RANDOM_RUNS, QUICK_RANDOM_RUNS = 40, 4
+STRESS_TORQUE_LIMIT = 10.0  # [N m] the stress test of issue 14 (the plants' default is 5 N m)
+# Acceptance of the stress test, per random run.
+PEAK_LOAD_FACTOR = 5.0  # peak normal force / static wheel load
+MAX_AIRBORNE = 0.01  # fraction of the run's wheel-steps without a carrying contact
 # A wheel slides when its contact point moves faster than this over the floor [m/s]: ten times the
 # creep of a rolling wheel (<= 5 mm/s, docs/mujoco_plant.md), so creep never counts as sliding.
 SLIDING_SPEED = 0.05
@@ -72,6 +92,11 @@ class Log:
     contact: np.ndarray  # (N, 2) 1.0 touching
     slip_before: np.ndarray  # (N, 2)
     lateral_before: np.ndarray  # (N,)
+    # Diagnostics (NaN unless ``drive(..., diagnose=True)``):
+    roll_moment: np.ndarray  # (N,) roll moment on the body about its x axis from the spinning wheels
+    # yawing (gyroscopic, IW (phi_R' + phi_L') theta') and the wheels' lateral friction at the floor [N m]
+    rise: np.ndarray  # (N,) height of M above its height at rest [m]
+    caster: np.ndarray  # (N,) 1.0 while the caster touches the floor (0: a wheelie)
 
 
 @dataclass(frozen=True)
@@ -91,6 +116,31 @@ class Row:
     ratio_mean: float  # friction/normal over the sliding wheel-steps (NaN if none slides)
     ratio_min: float
     ratio_max: float
+    failing_runs: int  # runs over the acceptance (peak or airborne), of ``runs``
+    runs: int
+
+
+@dataclass(frozen=True)
+class FailingRun:
+    """A random run over the stress-test acceptance, with what lifted it."""
+
+    friction: float
+    seed: int
+    airborne_fraction: float
+    peak_load_ratio: float  # peak normal force / static wheel load
+    roll_ratio: float  # max |roll moment| / tipping moment
+    max_rise: float  # [m] of M above its height at rest
+    wheelie_fraction: float  # of the run's steps with the caster off the floor
+
+
+def failing(run: Log, static_load: float) -> bool:
+    """Whether ``run`` is over the stress-test acceptance."""
+    return bool(run.normal.max() > PEAK_LOAD_FACTOR * static_load or airborne(run).mean() > MAX_AIRBORNE)
+
+
+def airborne(log: Log) -> np.ndarray:
+    """1.0 for each wheel-step without a carrying contact (no contact, or zero normal force)."""
+    return ((log.contact <= 0.0) | (log.normal <= 0.0)).astype(float)
 
 
 def piecewise_constant(phases, dt: float) -> np.ndarray:
@@ -115,26 +165,72 @@ def loads(dt: float, torque_limit: float, seed: int, random_runs: int) -> tuple[
     )
 
 
-def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float) -> Log:
-    """Run ``commands`` from rest at the origin; keep the steps that start at t >= ``steady_after``."""
+def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnose: bool = False) -> Log:
+    """Run ``commands`` from rest at the origin; keep the steps that start at t >= ``steady_after``.
+
+    ``diagnose`` also records the roll moment, the rise of M and the caster contact (slower: a
+    contact-force query per step), for the runs that fail the stress test.
+    """
     n = len(commands)
     slip, lateral = np.empty((n + 1, 2)), np.empty(n + 1)  # row k: the state after k steps
     normal, tangent, contact = (np.empty((n, 2)) for _ in range(3))  # row k: the contact of step k
+    roll_moment, rise, caster = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    model, data = plant.model, plant.data
+    caster_geom = model.geom("caster").id
+    wheel_geoms = {model.geom(name).id for name in ("wheel_right", "wheel_left")}
+    base = model.body("base").id
     obs = plant.reset(np.zeros(3))
     slip[0], lateral[0] = obs.truth.slip_longitudinal, obs.truth.slip_lateral
+    spin_inertia, height = plant.params.i_wheel_spin, float(data.qpos[2])
+    com_height = plant.params.wheel_radius  # platform and wheel centres sit on the axle
+    wrench = np.empty(6)
     for k in range(n):
         obs = plant.step(commands[k])
         forces = plant.wheel_contact_forces()  # (normal, tangent 1, tangent 2) of the step just taken
         slip[k + 1], lateral[k + 1] = obs.truth.slip_longitudinal, obs.truth.slip_lateral
         normal[k], contact[k] = obs.truth.normal_force, obs.truth.wheel_contact
         tangent[k] = np.hypot(forces[:, 1], forces[:, 2])
+        if not diagnose:
+            continue
+        # After mj_step, xmat and the contacts both describe the state the step started from.
+        lateral_axis = data.xmat[base].reshape(3, 3)[:, 1]
+        lateral_friction = 0.0
+        for i, c in enumerate(data.contact):
+            if c.geom2 in wheel_geoms or c.geom1 in wheel_geoms:
+                mujoco.mj_contactForce(model, data, i, wrench)
+                on_wheel = c.frame.reshape(3, 3).T @ wrench[:3] * (1.0 if c.geom2 in wheel_geoms else -1.0)
+                lateral_friction += float(on_wheel @ lateral_axis)
+        # About the body x axis: + lifts the left wheel (a lateral force at the floor, below the
+        # centre of mass, tips the robot away from it; the yawing wheels' angular momentum turns).
+        roll_moment[k] = (spin_inertia * (obs.sensed.wheel_rate[0] + obs.sensed.wheel_rate[1]) * obs.sensed.velocity[2]
+                          + com_height * lateral_friction)
+        rise[k] = data.qpos[2] - height
+        caster[k] = float(any(caster_geom in (c.geom1, c.geom2) for c in data.contact))
     first = int(round(steady_after / plant.dt))
     return Log(slip=slip[first + 1:], lateral=lateral[first + 1:], normal=normal[first:], tangent=tangent[first:],
-               contact=contact[first:], slip_before=slip[first:-1], lateral_before=lateral[first:-1])
+               contact=contact[first:], slip_before=slip[first:-1], lateral_before=lateral[first:-1],
+               roll_moment=roll_moment[first:], rise=rise[first:], caster=caster[first:])
 
 
-def summarise(name: str, friction: float, runs: list[Log]) -> Row:
-    """The statistics of the ``runs`` of one load, taken together."""
+def tipping_moment(plant: MujocoPlant) -> float:
+    """Moment of the robot's weight about the line through one wheel's ground point and the caster [N m].
+
+    A roll moment above it lifts the other wheel with any contact model: with Table 1's wheel
+    inertia IW = 0.1 kg m^2 (more than m_W r^2 = 0.045 of a ring), the gyroscopic moment
+    IW (phi_R' + phi_L') theta' of wheels spinning at ~80 rad/s in a 2 rad/s yaw reaches it, and
+    lateral friction at mu = 1 adds up to r mu (N_R + N_L) = 14 N m.
+    """
+    params = plant.params
+    caster = float(plant.model.geom("caster").pos[0])
+    com = params.m_platform * params.com_offset / params.total_mass
+    b = params.half_track
+    # distance from (com, 0) to the line through (0, -b) and (caster, 0)
+    distance = abs(caster * b - b * com) / np.hypot(caster, b)
+    return params.total_mass * float(np.linalg.norm(plant.model.opt.gravity)) * distance
+
+
+def summarise(name: str, friction: float, runs: list[Log], static_load: float) -> Row:
+    """The statistics of the ``runs`` of one load, taken together (``static_load``: one wheel's, [N])."""
     log = Log(*(np.concatenate([getattr(run, f.name) for run in runs]) for f in fields(Log)))
     # The contact point of a wheel on the axle moves with the wheel's longitudinal slip along the
     # heading and with M's lateral slip across it.
@@ -145,8 +241,8 @@ def summarise(name: str, friction: float, runs: list[Log]) -> Row:
     none = ratios.size == 0
     return Row(
         load=name, friction=friction,
-        airborne_fraction=float(1.0 - log.contact.mean()),
-        worst_run_airborne=max(float(1.0 - run.contact.mean()) for run in runs),
+        airborne_fraction=float(airborne(log).mean()),
+        worst_run_airborne=max(float(airborne(run).mean()) for run in runs),
         peak_normal_force=float(log.normal.max()),
         mean_slip=float(np.abs(log.slip).mean()), max_slip=float(np.abs(log.slip).max()),
         mean_lateral=float(np.abs(log.lateral).mean()), max_lateral=float(np.abs(log.lateral).max()),
@@ -154,17 +250,42 @@ def summarise(name: str, friction: float, runs: list[Log]) -> Row:
         ratio_mean=np.nan if none else float(ratios.mean()),
         ratio_min=np.nan if none else float(ratios.min()),
         ratio_max=np.nan if none else float(ratios.max()),
+        failing_runs=sum(failing(run, static_load) for run in runs), runs=len(runs),
     )
 
 
-def study(plants: dict[float, MujocoPlant], seed: int, random_runs: int) -> list[Row]:
-    """One ``Row`` per load and friction level (``plants``: one plant per mu), in the order of ``loads``."""
+def study(plants: dict[float, MujocoPlant], seed: int, random_runs: int) -> tuple[list[Row], list[FailingRun]]:
+    """One ``Row`` per load and friction level (``plants``: one plant per mu), in the order of ``loads``,
+    and the random runs over the acceptance."""
     reference = next(iter(plants.values()))
-    rows = []
+    rows, failures = [], []
     for load in loads(reference.dt, reference.torque_limit, seed, random_runs):
         for mu, plant in plants.items():
-            rows.append(summarise(load.name, mu, [drive(plant, commands, load.steady_after) for commands in load.runs]))
-    return rows
+            static_load = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
+            runs = [drive(plant, commands, load.steady_after) for commands in load.runs]
+            rows.append(summarise(load.name, mu, runs, static_load))
+            if load.name == "random":
+                failures += [diagnosis(plant, mu, seed + k, commands, run, static_load)
+                             for k, (commands, run) in enumerate(zip(load.runs, runs)) if failing(run, static_load)]
+    return rows, failures
+
+
+def diagnosis(plant: MujocoPlant, mu: float, seed: int, commands: np.ndarray, run: Log, static_load: float) -> FailingRun:
+    """What lifted a failing random run (driven again, with the diagnostics of ``drive``)."""
+    detail = drive(plant, commands, 0.0, diagnose=True)
+    return FailingRun(mu, seed, float(airborne(run).mean()), float(run.normal.max()) / static_load,
+                      float(np.abs(detail.roll_moment).max()) / tipping_moment(plant), float(detail.rise.max()),
+                      float(1.0 - detail.caster.mean()))
+
+
+def failure_table(failures: list[FailingRun]) -> str:
+    """``failures`` as a markdown table."""
+    lines = ["| mu | seed | airborne | peak F_n / static load | max roll moment / tipping moment "
+             "| max rise of M [mm] | caster off the floor |",
+             "|" + "---|" * 7]
+    lines += [f"| {f.friction:g} | {f.seed} | {100 * f.airborne_fraction:.1f} % | {f.peak_load_ratio:.1f} "
+              f"| {f.roll_ratio:.2f} | {1e3 * f.max_rise:.2f} | {100 * f.wheelie_fraction:.1f} % |" for f in failures]
+    return "\n".join(lines)
 
 
 def settings(plant: MujocoPlant) -> str:
@@ -178,23 +299,102 @@ def settings(plant: MujocoPlant) -> str:
 
     return (f"cone {cone}, impratio {model.opt.impratio:g}, noslip_iterations {model.opt.noslip_iterations}, "
             f"wheel solref {numbers(model.geom_solref[wheel])}, solimp {numbers(model.geom_solimp[wheel])}, "
-            f"dt {plant.dt * 1e3:g} ms, torque limit {plant.torque_limit:g} N m")
+            f"dt {plant.dt * 1e3:g} ms, torque limit {plant.torque_limit:g} N m, "
+            f"friction reference capped at {SLIP_REFERENCE_CAP:g} m/s")
 
 
 def table(rows: list[Row]) -> str:
     """``rows`` as a markdown table."""
     lines = [
         "| load | mu | airborne: all (worst run) | peak F_n [N] | \\|long. slip\\| mean / max [m/s] "
-        "| \\|lateral slip\\| mean / max [m/s] | sliding | F_t / F_n sliding: mean (min-max) |",
-        "|" + "---|" * 8,
+        "| \\|lateral slip\\| mean / max [m/s] | sliding | F_t / F_n sliding: mean (min-max) | runs failing |",
+        "|" + "---|" * 9,
     ]
     for row in rows:
         ratio = "-" if np.isnan(row.ratio_mean) else f"{row.ratio_mean:.4f} ({row.ratio_min:.4f}-{row.ratio_max:.4f})"
         lines.append(
             f"| {row.load} | {row.friction:g} "
             f"| {100 * row.airborne_fraction:.1f} % ({100 * row.worst_run_airborne:.1f} %) | {row.peak_normal_force:.0f} | {row.mean_slip:.4f} / {row.max_slip:.4f} "
-            f"| {row.mean_lateral:.4f} / {row.max_lateral:.4f} | {100 * row.sliding_fraction:.1f} % | {ratio} |")
+            f"| {row.mean_lateral:.4f} / {row.max_lateral:.4f} | {100 * row.sliding_fraction:.1f} % | {ratio} "
+            f"| {row.failing_runs} / {row.runs} |")
     return "\n".join(lines)
+
+
+RIG_XML = """
+<mujoco>
+  <option timestep="{dt}" integrator="implicitfast" cone="{cone}" impratio="{impratio}"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="5 5 0.1"/>
+    <body name="carriage" pos="0 0 {radius}">
+      <joint name="height" type="slide" axis="0 0 1"/>
+      <inertial pos="0 0 0" mass="{carriage_mass}" diaginertia="1 1 1"/>
+      <body name="wheel">
+        <joint name="spin" type="hinge" axis="0 1 0"/>
+        <inertial pos="0 0 0" mass="{wheel_mass}" diaginertia="{i_diameter} {i_spin} {i_diameter}"/>
+        <geom name="wheel" type="sphere" size="{radius}" condim="3" priority="1" friction="{mu} 0.005 0.0001"
+              solref="{solref}" solimp="{solimp}"/>
+      </body>
+    </body>
+  </worldbody>
+  <sensor><contact geom1="wheel" num="1" data="found force" reduce="mindist"/></sensor>
+</mujoco>
+"""
+RIG_RAMP = 1.0  # [s] the sliding speed ramps from 0 to v over this time, then is held
+RIG_DURATION = 2.0  # [s]
+RIG_SPEEDS = tuple(0.25 * 1.25**k for k in range(40))  # [m/s] geometric grid, 0.25 to ~1500
+
+
+def rig_model(plant: MujocoPlant, mu: float) -> mujoco.MjModel:
+    """The single-wheel rig with ``plant``'s contact settings, time step and static wheel load."""
+    model = plant.model
+    wheel = model.geom("wheel_right").id
+    params = plant.params
+    load = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
+    gravity = float(np.linalg.norm(model.opt.gravity))
+    return mujoco.MjModel.from_xml_string(RIG_XML.format(
+        dt=plant.dt, cone="elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
+        impratio=model.opt.impratio, radius=params.wheel_radius, carriage_mass=load / gravity - params.m_wheel,
+        wheel_mass=params.m_wheel, i_diameter=params.i_wheel_diameter, i_spin=params.i_wheel_spin, mu=mu,
+        solref=" ".join(f"{v:.17g}" for v in model.geom_solref[wheel]),
+        solimp=" ".join(f"{v:.17g}" for v in model.geom_solimp[wheel])))
+
+
+def rig_lifts(model: mujoco.MjModel, speed: float) -> bool:
+    """Whether the rig's wheel, sliding at ``speed`` (ramped), loses the floor or exceeds the peak bound."""
+    data = mujoco.MjData(model)
+    dt = model.opt.timestep
+    for _ in range(int(round(SETTLE_TIME / dt))):
+        mujoco.mj_step(model, data)
+    load = float(data.sensordata[1])
+    ramp, steps = int(round(RIG_RAMP / dt)), int(round(RIG_DURATION / dt))
+    radius = float(model.geom_size[model.geom("wheel").id, 0])
+    lifted = 0
+    for k in range(steps):
+        # Prescribing the spin rate each step slides the contact at a known speed without the huge
+        # tangential accelerations a stiff servo would add to the friction rows.
+        data.qvel[1] = -speed / radius * min(1.0, k / ramp)
+        mujoco.mj_step(model, data)
+        if data.sensordata[0] <= 0.0 or data.sensordata[1] <= 0.0:
+            lifted += 1
+        if data.sensordata[1] > PEAK_LOAD_FACTOR * load:
+            return True
+    return lifted > MAX_AIRBORNE * steps
+
+
+def rig_threshold(plant: MujocoPlant, mu: float) -> float:
+    """Smallest mu x v of ``RIG_SPEEDS`` at which the rig lifts (inf if none does)."""
+    model = rig_model(plant, mu)
+    return next((mu * v for v in RIG_SPEEDS if rig_lifts(model, v)), np.inf)
+
+
+def rig_prediction(plant: MujocoPlant) -> float:
+    """1.5 w / (B dt^2): the mu x v at which the cone's normal push becomes an unstable spring (linear solimp)."""
+    model = plant.model
+    wheel = model.geom("wheel_right").id
+    timeconst, _ = model.geom_solref[wheel]
+    _, dmax, width, _, power = model.geom_solimp[wheel]
+    damping = 2.0 / (dmax * timeconst)
+    return 1.5 * width / (damping * plant.dt**2) if power == 1.0 else np.nan  # fitted 1.5 (docs)
 
 
 def main() -> None:
@@ -204,7 +404,12 @@ def main() -> None:
     parser.add_argument("--frictions", type=float, nargs="+", default=FRICTIONS, help="friction levels mu")
     parser.add_argument("--seed", type=int, default=0, help="random run k uses seed + k")
     parser.add_argument("--model", type=Path, default=None, help="MJCF scene (default: the shipped models/scene.xml)")
+    parser.add_argument("--torque-limit", type=float, default=STRESS_TORQUE_LIMIT,
+                        help="wheel torque limit of the plants and bound of the random torques [N m]")
+    parser.add_argument("--wheel", action="store_true", help="also run the single-wheel rig (minimal reproduction)")
     args = parser.parse_args()
+    if not (np.isfinite(args.torque_limit) and args.torque_limit > 0.0):
+        parser.error(f"--torque-limit {args.torque_limit}: expected a positive torque [N m]")
     if any(not np.isfinite(mu) or mu < 0.0 for mu in args.frictions):
         parser.error(f"--frictions {args.frictions}: expected finite friction coefficients >= 0")
     if args.seed < 0:
@@ -212,17 +417,30 @@ def main() -> None:
     random_runs = QUICK_RANDOM_RUNS if args.quick else RANDOM_RUNS
 
     start = time.perf_counter()
-    plants = {mu: MujocoPlant(Terrain(floor_friction=mu, wheel_friction=(mu, mu)), model_path=args.model)
+    plants = {mu: MujocoPlant(Terrain(floor_friction=mu, wheel_friction=(mu, mu)), torque_limit=args.torque_limit,
+                              model_path=args.model)
               for mu in dict.fromkeys(args.frictions)}
-    rows = study(plants, args.seed, random_runs)
-    elapsed = time.perf_counter() - start
+    rows, failures = study(plants, args.seed, random_runs)
     print(f"MujocoPlant, {args.model or 'shipped models'}: {settings(next(iter(plants.values())))}")
     print(f"random: {random_runs} run(s) of {RANDOM_DURATION:g} s, seeds {args.seed}-{args.seed + random_runs - 1}, "
           f"uniform in +-torque limit, held {RANDOM_HOLD:g} s; turn measured after {TURN_STEADY_AFTER:g} s; "
           f"sliding: contact point faster than {SLIDING_SPEED:g} m/s")
     print()
     print(table(rows))
-    print(f"\n({elapsed:.1f} s)")
+    failing = sum(row.failing_runs for row in rows if row.load == "random")
+    total = sum(row.runs for row in rows if row.load == "random")
+    print(f"\nstress test: {failing} of {total} random runs with a normal-force peak above {PEAK_LOAD_FACTOR:g}x the "
+          f"static wheel load or more than {100 * MAX_AIRBORNE:g} % of wheel-steps airborne"
+          f"{':' if failures else ''}")
+    if failures:
+        print(f"(tipping moment {tipping_moment(next(iter(plants.values()))):.1f} N m)\n")
+        print(failure_table(failures))
+    if args.wheel:
+        plant = next(iter(plants.values()))
+        print(f"\nsingle-wheel rig: lifts at mu x v = "
+              + ", ".join(f"{rig_threshold(plant, mu):.3g} m/s (mu {mu:g})" for mu in plants)
+              + (f"; predicted {prediction:.3g} m/s" if np.isfinite(prediction := rig_prediction(plant)) else ""))
+    print(f"\n({time.perf_counter() - start:.1f} s)")
 
 
 if __name__ == "__main__":

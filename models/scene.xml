@@ -27,6 +27,6 @@
   <worldbody>
     <light name="sun" pos="0 0 10" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="50 50 0.05" material="grid" condim="3" priority="0"
-          friction="1 0.005 0.0001" solref="0.004 1" solimp="0 0.99 0.0003 0.5 1"/>
+          friction="1 0.005 0.0001" solref="0.004 1" solimp="0 0.99 0.0003 0.5 3"/>
   </worldbody>
 </mujoco>

@@ -15,10 +15,12 @@
   each other, whatever b and r are set to.
   Contact parameters (why: docs/mujoco_plant.md):
     solref 0.004 1: time constant 4 ms (>= 2 timesteps at 1 ms), critically damped;
-    solimp 0 0.99 0.0003 0.5 1: impedance rising linearly from 0 at first touch to 0.99 at
-      0.3 mm penetration. dmin = 0 removes the hopping of sliding wheels: in the notes' open-loop
-      profile at mu <= 0.2, 54-82 % of steps airborne and 1.8 kN spikes with the usual dmin 0.95,
-      none and <= 56 N with this. Static sag 0.15 mm.
+    solimp 0 0.99 0.0003 0.5 3: impedance rising from 0 at first touch to 0.99 at 0.3 mm
+      penetration, as a cubic (power 3) about the midpoint 0.15 mm where the wheel rests. dmin = 0
+      removes the hopping of the notes' open-loop profile (54-82 % of steps airborne with the
+      usual dmin 0.95); the cubic keeps a sliding wheel on the floor up to mu x slip ~14-21 m/s
+      instead of ~0.9 m/s with a linear ramp (the plant also caps the friction rows' slip).
+      Static sag 0.15 mm.
 -->
 <mujoco model="wmr">
   <compiler angle="radian" autolimits="true"/>
@@ -34,7 +36,7 @@
       </default>
       <default class="collision">
         <geom group="3" density="0" mass="0" contype="2" conaffinity="1"
-              solref="0.004 1" solimp="0 0.99 0.0003 0.5 1"/>
+              solref="0.004 1" solimp="0 0.99 0.0003 0.5 3"/>
         <default class="wheel">
           <!-- priority 1 beats the floor (priority 0), so this geom alone sets the contact's friction,
                solref and solimp; the plant sets its sliding friction to min(wheel, surface under the

@@ -14,9 +14,11 @@ disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
   mujoco:
-    # measured: 20 m behind at 12.94 s; with the start moved by 1e-15..1e-9 m it is lost by
-    # saturation at 11.15 s or 20 m behind at 13.21 s (the sliding start-up is chaotic)
-    diverges: {cause: [position_error, saturation], between: [10.0, 15.0]}
+    # measured (contact of issue 14, capped friction reference): lost by saturation at 17.70 s, the
+    # same with the start moved by 1e-15..1e-9 m; the left wheel is off the floor from 3 s on (the
+    # gyroscopic roll moment of a wheel spinning at up to 480 rad/s exceeds the tipping moment).
+    # Before: 20 m behind at 12.94 s (11.15-13.21 s), with sliding wheels erupting (66 % airborne).
+    diverges: {cause: [position_error, saturation], between: [15.0, 20.0]}
   analytic:
     # measured: RMS 0.59 mm, max 2.1 mm (the no-slip plant is paper_curve_lookahead's run)
     after: 30.0

@@ -14,9 +14,10 @@ disturbance: {type: paper_sinusoid, injection: lumped}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
   mujoco:
-    # measured: 10 s at the limit by 10.68 s; with the start moved by 1e-15..1e-9 m, saturation at
-    # 10.00-11.96 s or 20 m off at 10.41 s (sliding wheels: chaotic)
-    diverges: {cause: [saturation, position_error], between: [9.0, 13.0]}
+    # measured (contact of issue 14): 20 m off at 4.94 s; with the start moved by 1e-15, 1e-12,
+    # 1e-9 m, 20 m off at 12.31, 4.88, 4.82 s (sliding wheels: chaotic). Before the contact fix:
+    # saturation at 10.00-11.96 s or 20 m off at 10.41 s.
+    diverges: {cause: [saturation, position_error], between: [4.0, 14.0]}
   analytic:
     # measured: RMS 1.36 m, max 3.30 m over 30-60 s; the bound records the failure (it must not track)
     after: 30.0

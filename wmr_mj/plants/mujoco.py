@@ -48,6 +48,14 @@ PLATFORM_PITCH_FRACTION = 0.6
 # Settling time at construction: the contact time constant is 4 ms, so 0.3 s is ~75 of them.
 SETTLE_TIME = 0.3
 
+# Slip speed [m/s] above which the friction rows of a wheel's contact see this speed instead of the
+# true one (same direction), through the wheel geom's surface velocity. In MuJoCo's elliptic cone a
+# sliding contact's normal force grows with mu times its friction reference B v (the "middle zone"
+# of mj_constraintUpdate); uncapped, that push erupts into hopping once mu v passes ~1 m/s
+# (docs/mujoco_plant.md). 0.5 m/s is ~20x the creep of a rolling wheel at its friction limit, so a
+# contact above it still slides at exactly mu N, opposite its slip.
+SLIP_REFERENCE_CAP = 0.5
+
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
 _TWO_PI = 2.0 * math.pi
 _INF = math.inf
@@ -261,6 +269,9 @@ class MujocoPlant:
         self._contact_block = data.sensordata[adr[0] : adr[0] + 2 * CONTACT_SENSOR_SIZE]
         self._geom_friction = model.geom_friction
         self._step = mujoco.mj_step
+        self._surface_velocity = model.geom_surfacevel
+        model.flg_surfacevel = 1  # MuJoCo sets it at compile time only; the cap writes the velocities
+        self._capped = [False, False]
 
         self._half_track = params.half_track
         self._radius = params.wheel_radius
@@ -419,10 +430,18 @@ class MujocoPlant:
         radius = self._radius
         slip_r = forward - b * spin_forward - radius * rate_r
         slip_l = forward + b * spin_forward - radius * rate_l
+        lateral = vy * hx - vx * hy
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         if self._has_patches:  # only the friction rule reads the ground points (wheels at M -+ b y_b)
-            r01 = 2.0 * (qx * qy - qw * qz)
-            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
             self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
+        # The state just read is the one the next step's contact is solved at: cap its friction reference.
+        cap_squared = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
+        lateral_squared = lateral * lateral
+        if slip_r * slip_r + lateral_squared > cap_squared or self._capped[0]:
+            self._cap_friction_reference(0, slip_r, lateral, hx, hy, phi_r, r00, r01, r10, r11, qw, qx, qy, qz)
+        if slip_l * slip_l + lateral_squared > cap_squared or self._capped[1]:
+            self._cap_friction_reference(1, slip_l, lateral, hx, hy, phi_l, r00, r01, r10, r11, qw, qx, qy, qz)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque
@@ -434,11 +453,38 @@ class MujocoPlant:
             rate_r, rate_l,
             tau_r, tau_l,
             slip_r, slip_l,
-            vy * hx - vx * hy,
+            lateral,
             normal_r, normal_l,
             1.0 if found_r > 0.0 else 0.0, 1.0 if found_l > 0.0 else 0.0,
             *self._tau_d,
         )  # fmt: skip
+
+    def _cap_friction_reference(self, wheel: int, slip: float, lateral: float, hx: float, hy: float, phi: float,
+                                r00: float, r01: float, r10: float, r11: float,
+                                qw: float, qx: float, qy: float, qz: float) -> None:
+        """Give wheel ``wheel``'s geom the surface velocity that caps its contact's slip at ``SLIP_REFERENCE_CAP``.
+
+        The contact point slides at ``slip`` along the heading (hx, hy) and ``lateral`` across it.
+        Above the cap the wheel surface moves at -(1 - cap / speed) times that slip, so that MuJoCo's
+        friction rows (efc_vel += surface velocity, mj_addSurfaceVel) see the slip scaled down to the
+        cap; below it the surface velocity is zero.
+        """
+        surface = self._surface_velocity[self._wheel_geoms[wheel]]
+        speed = math.sqrt(slip * slip + lateral * lateral)
+        if speed <= SLIP_REFERENCE_CAP:
+            surface[0:3] = 0.0
+            self._capped[wheel] = False
+            return
+        scale = SLIP_REFERENCE_CAP / speed - 1.0
+        ux = scale * (slip * hx - lateral * hy)  # world frame, in the floor plane
+        uy = scale * (slip * hy + lateral * hx)
+        # Into the wheel geom's frame, R_base R_y(phi): MuJoCo rotates the surface velocity by geom_xmat.
+        bx = r00 * ux + r10 * uy
+        by = r01 * ux + r11 * uy
+        bz = 2.0 * (qx * qz + qw * qy) * ux + 2.0 * (qy * qz - qw * qx) * uy
+        c, s = math.cos(phi), math.sin(phi)
+        surface[0:3] = (c * bx - s * bz, by, s * bx + c * bz)
+        self._capped[wheel] = True
 
     # ------------------------------------------------------------------ audits
 
