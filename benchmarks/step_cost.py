@@ -40,19 +40,23 @@ from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import parse
 
 
-def round_times(repeats: int, cases: dict) -> dict[str, list[float]]:
-    """Wall time of each case in each of ``repeats`` rounds in which every case runs once.
+CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
+
+
+def round_times(repeats: int, cases: dict, clock=time.process_time) -> dict[str, list[float]]:
+    """Time of each case on ``clock`` in each of ``repeats`` rounds in which every case runs once.
 
     ``cases`` maps a label to a function that builds what the case needs and returns the
-    function to time.
+    function to time. The process's CPU time (the default) leaves out the time other processes
+    of a shared machine hold the core; the wall clock counts it.
     """
     times: dict[str, list[float]] = {label: [] for label in cases}
     for _ in range(repeats):
         for label, prepare in cases.items():
             run = prepare()
-            start = time.perf_counter()
+            start = clock()
             run()
-            times[label].append(time.perf_counter() - start)
+            times[label].append(clock() - start)
     return times
 
 
@@ -82,6 +86,8 @@ def main() -> None:
     parser.add_argument("--preset", default=None,
                         help="preset of an IRL+DO controller type (completed, paper, learning); default its own")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of the MuJoCo closed loop")
+    parser.add_argument("--clock", choices=tuple(CLOCKS), default="cpu",
+                        help="cpu: this process's CPU time (default; steady on a shared machine); wall: elapsed time")
     args = parser.parse_args()
 
     controller = {"type": args.controller}
@@ -157,7 +163,8 @@ def main() -> None:
         cases["TrackingEnv.step, constant action (MuJoCo)"] = env_steps
     except ImportError:
         print("(gymnasium not installed: the environment is not timed; pip install 'wmr-mj[gym]')")
-    rounds = round_times(args.repeats, cases)
+    clock = CLOCKS[args.clock]
+    rounds = round_times(args.repeats, cases, clock)
     for name, result in results.items():
         # a run that stopped early would be timed over fewer steps than it is divided by
         if result.status != "completed":
@@ -166,14 +173,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
         both = [results["mujoco"], results["analytic"]]
-        logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
+        logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)}, clock)
         rounds["Rerun logging (both plants, per plant-step)"] = [t / 2 for t in logging["log"]]
 
     bare_rounds = np.array(rounds["bare mj_step"])
     if "TrackingEnv.step, constant action (MuJoCo)" in rounds:
         rounds["TrackingEnv overhead over the runner"] = list(
             np.array(rounds["TrackingEnv.step, constant action (MuJoCo)"]) - np.array(rounds["MuJoCo runner, constant torque"]))
-    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds")
+    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds "
+          f"({args.clock} time)")
     print(f"{'case':<48} {'us/step':>9} {'x bare mj_step':>15} {'spread':>15}")
     for label, seconds in rounds.items():
         ratios = np.array(seconds) / bare_rounds

@@ -232,6 +232,9 @@ class IRLActorCritic:
         self._neg_half_rinv = -0.5 * np.linalg.inv(self.input_cost)
         self._neg_half_rinv_diagonal = _diagonal(self._neg_half_rinv)
         self._state_cost_diagonal = _diagonal(self._state_cost_matrix)
+        # Q = q I (the paper's): x^T Q x = q x.x, one product
+        self._state_cost_scalar = (float(self._state_cost_diagonal[0]) if self._state_cost_diagonal is not None
+                                   and np.all(self._state_cost_diagonal == self._state_cost_diagonal[0]) else None)
 
         if not window > 0:
             raise ValueError(f"window: expected T > 0 [s], got {window}")
@@ -304,7 +307,7 @@ class IRLActorCritic:
             # R^-1 at both ends of the step, times h/2 (recomputed only when h changes)
             self._rinv_pair = np.kron(np.eye(2), np.linalg.inv(self.input_cost))
             self._scaled_rinv_pair = np.empty_like(self._rinv_pair)
-            self._rinv_pair_half_h = math.nan
+            self._rinv_pair_half_h = self._actor_decay_step = math.nan
             self.signal_sizes.update({"critic_conditioning": 2, "critic_gate": 1, "critic_evaluations": 2})
         self.reset()
 
@@ -384,6 +387,8 @@ class IRLActorCritic:
     def _state_cost(self, x: np.ndarray) -> float:
         if self._state_cost_fn is not None:
             return float(self._state_cost_fn(x))
+        if self._state_cost_scalar is not None:
+            return self._state_cost_scalar * float(np.dot(x, x))
         if self._state_cost_diagonal is not None:
             return float(np.dot(x, np.multiply(self._state_cost_diagonal, x, out=self._n_buf)))
         return float(np.dot(x, np.dot(self._state_cost_matrix, x, out=self._n_buf)))
@@ -508,7 +513,16 @@ class IRLActorCritic:
         if self._window_elapsed >= self.window * (1.0 - 1e-9):
             self._close_window(state_cost)
         if self._actor_on and self.actor_gain > 0.0:
-            self._actor_step(h, 0.0, self._grad_g_t_halves[self._half], self.actor_input)
+            if isinstance(self.actor_metric, float):
+                # W2' = -alpha2 F2 (W2 - W1) solved exactly over the step (W1 is held between windows)
+                if h != self._actor_decay_step:
+                    self._actor_decay = -math.expm1(-self.actor_gain * self.actor_metric * h)
+                    self._actor_decay_step = h
+                pull = np.subtract(self.actor_weights, self.critic_weights, out=self._k_buf)
+                pull *= self._actor_decay
+                self.actor_weights -= pull
+            else:
+                self._actor_step(h, 0.0, self._grad_g_t_halves[self._half], self.actor_input)
 
     def _close_window(self, state_cost: float) -> None:
         gram = self._gram

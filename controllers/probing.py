@@ -81,8 +81,9 @@ class MultiSineProbe:
         self.stop_time = float(stop_time)
         self._scaled_amplitude = amplitude * math.sqrt(2.0 / self.n_tones)
         self.signal = np.zeros(self.n_inputs)
-        self._modes = self.signal if self.mixing is None else np.zeros(n_modes)
-        self._angles = np.empty((n_modes, self.n_tones))
+        # input c = sum over modes and tones of mixing[c, mode] * amplitude[mode] * sin(angle): one product
+        mixing_matrix = np.eye(self.n_inputs) if self.mixing is None else self.mixing
+        self._tone_gains = np.repeat(mixing_matrix * self._scaled_amplitude, self.n_tones, axis=1)
         self.reset(seed)
 
     def reset(self, seed: int) -> None:
@@ -94,19 +95,34 @@ class MultiSineProbe:
         self.frequencies = np.exp(rng.uniform(edges[:-1], edges[1:], (self.n_modes, self.n_tones)))
         self.phases = rng.uniform(0.0, 2.0 * np.pi, (self.n_modes, self.n_tones))
         self.signal.fill(0.0)
+        self._rates = self.frequencies.reshape(-1)
+        self._offsets = self.phases.reshape(-1)
+        self._last_time = self._step = math.nan
+        self._turns = 0
 
     def __call__(self, t: float) -> np.ndarray:
-        """The probe at time ``t`` [s], shape (n_inputs,), written into ``signal``."""
+        """The probe at time ``t`` [s], shape (n_inputs,), written into ``signal``.
+
+        Called at times a constant step apart (a control loop), each tone's phasor is turned by
+        that step, one complex product for all tones instead of a sine each; any other time, and
+        every ``_REANCHOR`` calls against the round-off of the turns, evaluates the phases anew.
+        """
         if t >= self.stop_time:
             self.signal.fill(0.0)
             return self.signal
-        angles = self._angles
-        np.multiply(self.frequencies, t, out=angles)
-        angles += self.phases
-        np.sin(angles, out=angles)
-        modes = self._modes
-        np.add.reduce(angles, axis=1, out=modes)   # np.sum's wrapper costs more than the sum here
-        modes *= self._scaled_amplitude
-        if self.mixing is not None:
-            np.dot(self.mixing, modes, out=self.signal)
+        step = t - self._last_time
+        if abs(step - self._step) <= 1e-9 * self._step and self._turns < _REANCHOR:
+            self._phasors *= self._turn
+            self._turns += 1
+        else:
+            self._phasors = np.exp(1j * (self._rates * t + self._offsets))
+            self._turns = 0
+            if step > 0.0:
+                self._step = step
+                self._turn = np.exp(1j * self._rates * step)
+        self._last_time = t
+        np.dot(self._tone_gains, self._phasors.imag, out=self.signal)
         return self.signal
+
+
+_REANCHOR = 1000   # the phase error of 1000 turns stays below 1e-13 rad
