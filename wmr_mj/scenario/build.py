@@ -17,6 +17,7 @@ from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
+from wmr_mj.sensing.actuation import ActuatedPlant
 from wmr_mj.trajectories import Trajectory
 
 
@@ -52,9 +53,18 @@ def true_model(scenario: Scenario, plant_name: str) -> NominalModel:
 
 
 def controller(scenario: Scenario) -> Controller:
-    """The scenario's controller on its nominal model."""
+    """The scenario's controller on its nominal model; behind its sensors and estimator when
+    ``sensing`` is on (``wmr_mj.sensing.loop.SensingController``), else the controller itself."""
     make = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
-    return make(nominal_model(scenario), scenario.controller.params, scenario.torque_limit)
+    model = nominal_model(scenario)
+    built = make(model, scenario.controller.params, scenario.torque_limit)
+    if not scenario.sensing.active:
+        return built
+    from controllers.wmr.estimation import WheelGeometry
+    from wmr_mj.sensing.loop import SensingController
+
+    return SensingController(built, scenario.sensing, WheelGeometry(model.wheel_radius, model.half_track),
+                             scenario.dt * scenario.control_period)
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
@@ -97,7 +107,7 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
     if injector is not None:
         # Plants update one observation in place: the injector reads the state each step starts from.
         injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)
-    return built
+    return ActuatedPlant(built, scenario.actuation) if scenario.actuation.active else built
 
 
 def checked(scenario: Scenario, source: str) -> Scenario:

@@ -159,4 +159,5 @@ def cross_check(scenario: Any) -> Problems:
     if scenario.slip.type != "none" and "analytic" not in scenario.plants:
         problems.append(("slip.type", f"{scenario.slip.type} slip drives the analytic plant only "
                                       "(expected plants to include analytic, or slip: none)"))
+    problems.extend(scenario.sensing.problems(scenario.duration, scenario.dt * scenario.control_period))
     return problems

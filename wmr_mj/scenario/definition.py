@@ -24,6 +24,8 @@ from wmr_mj.resources import scenario_dir
 from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.scenario.schema import attribute_docs, build, check_fields, describe, public_fields, to_plain
 from wmr_mj.plants.terrain import Terrain
+from wmr_mj.sensing.actuation import Actuation
+from wmr_mj.sensing.section import Sensing
 
 
 class ScenarioError(Exception):
@@ -159,6 +161,8 @@ class Scenario:
     disturbance : the input disturbance (the paper's sinusoid of section 4.1 by default).
     controller : the controller and its settings.
     slip : slip signals of the analytic plant (MuJoCo's slip comes from contact).
+    sensing : the robot's sensors and what its controller reads (docs/sensing.md; off: the truth).
+    actuation : motor torque lag and command delay between the controller and both plants.
     """
 
     name: str
@@ -178,6 +182,8 @@ class Scenario:
     disturbance: Annotated[Selection, catalogs.DISTURBANCE] = field(default_factory=catalogs.DISTURBANCE.default_selection)
     controller: Annotated[Selection, catalogs.CONTROLLER] = field(default_factory=catalogs.CONTROLLER.default_selection)
     slip: Annotated[Selection, catalogs.SLIP] = field(default_factory=catalogs.SLIP.default_selection)
+    sensing: Sensing = field(default_factory=Sensing)
+    actuation: Actuation = field(default_factory=Actuation)
 
     def __post_init__(self) -> None:
         check_fields([

@@ -1,0 +1,2 @@
+"""Sensing: the robot's sensors (encoders, gyro, localisation fixes) and actuators (motor lag,
+command delay), applied alike to every plant, and what the controller is handed instead of the truth."""
