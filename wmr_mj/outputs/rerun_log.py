@@ -27,6 +27,9 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
     /<p>/slip/longitudinal, lateral                 Scalars [m/s]
     /<p>/contact/normal_force, wheel_contact        Scalars
     /<p>/signals/<name>             Scalars, one series per component of each controller signal
+    /<p>/estimation/true_pose, true_velocity, position_error   Scalars beside the signals
+                                    estimated_pose, estimated_velocity of a run under sensing
+    /<p>/top_view/path_estimated    LineStrips2D (static): the path of M the controller believed
     /<p>/status                     TextLog at the end time if the run did not complete
 
 A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-plane
@@ -72,7 +75,7 @@ CASTER_RADIUS = 0.03
 WHEEL_HALF_WIDTH = 0.025
 
 # Dashboard tabs, in order, and the panel of each known controller signal: (tab, plot title).
-TABS = ("tracking", "torques", "learning", "observer", "slip & contact", "controller")
+TABS = ("tracking", "torques", "learning", "observer", "slip & contact", "estimation", "controller")
 SIGNAL_PANELS = {
     "e_p": ("tracking", "e_p (robot frame)"),
     "zeta": ("tracking", "zeta"),
@@ -83,12 +86,16 @@ SIGNAL_PANELS = {
     "probe_signal": ("learning", "probing signal"),
     "d_hat": ("observer", "d_hat vs d"),
     "d_true": ("observer", "d_hat vs d"),
+    "estimated_pose": ("estimation", "pose: estimate vs truth"),
+    "estimated_velocity": ("estimation", "velocity: estimate vs truth"),
+    "estimate_covariance": ("estimation", "EKF covariance"),
 }
 OTHER_SIGNALS_TAB = "controller"
 
 _PLANT_COLOURS = ((40, 110, 220), (235, 130, 30), (40, 170, 90), (200, 50, 160))
 _REFERENCE_COLOUR = (200, 30, 30)
 _TRACKED_POINT_COLOUR = (255, 200, 0)
+_ESTIMATE_COLOUR = (150, 150, 150)
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
 _WHEELS = (("wheel_right", -1.0), ("wheel_left", 1.0))
 
@@ -285,6 +292,17 @@ def _time_series(result: Result) -> list[_Series]:
         _Series("contact/normal_force", result.normal_force, wheels("normal"), (slip_contact, "normal force")),
         _Series("contact/wheel_contact", result.wheel_contact, wheels("contact"), (slip_contact, "wheel contact")),
     ]
+    estimated = result.signals.get("estimated_pose")
+    if estimated is not None:
+        estimation = "estimation"
+        pose_labels, velocity_labels = ("true x", "true y", "true theta"), ("true x'", "true y'", "true theta'")
+        error = np.linalg.norm(estimated[:, :2] - result.pose[:, :2], axis=1)[:, None]
+        base += [
+            _Series("estimation/true_pose", result.pose, pose_labels, (estimation, "pose: estimate vs truth")),
+            _Series("estimation/true_velocity", result.velocity, velocity_labels,
+                    (estimation, "velocity: estimate vs truth")),
+            _Series("estimation/position_error", error, ("|estimated M - true M|",), (estimation, "estimation error")),
+        ]
     signals = []
     for name, values in result.signals.items():
         values = np.asarray(values, dtype=float).reshape(len(result.time), -1)
@@ -424,6 +442,12 @@ def _log_top_view(rec: rr.RecordingStream, result: Result, rows: np.ndarray, col
         rec.send_columns(f"{root}/{marker_name}", indexes=_time_column(times),
                          columns=rr.Points2D.columns(positions=points))
         rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=radius, colors=[path_colour]), static=True)
+    estimated = result.signals.get("estimated_pose")
+    if estimated is not None:
+        believed = estimated[rows, :2]
+        believed = believed[np.isfinite(believed).all(axis=1)]
+        rec.log(f"{root}/path_estimated", rr.LineStrips2D([believed], colors=[_ESTIMATE_COLOUR], radii=0.008,
+                                                          labels=["estimated M"]), static=True)
 
 
 def _log_time_series(rec: rr.RecordingStream, result: Result, series: list[_Series], rows: np.ndarray) -> None:

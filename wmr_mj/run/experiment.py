@@ -68,12 +68,13 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
             limits=scenario.limits,
             progress=progress_factory(name) if progress_factory else None,
         )
-        _add_true_lumped_disturbance(result, controller)
+        core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
+        _add_true_lumped_disturbance(result, core)
         results[name] = result
         target = getattr(scenario.controller.params, "save_weights", None)
         if target is not None:
             path = Path(target)
-            save_weights(path.with_name(f"{path.stem}_{name}.npz"), controller.weight_set())
+            save_weights(path.with_name(f"{path.stem}_{name}.npz"), core.weight_set())
         if result.status == "interrupted":
             break
     bounds = {name: scenario.expect.for_plant(name) for name in results}

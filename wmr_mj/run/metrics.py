@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from wmr_mj.run.result import Result
+from wmr_mj.sensing import metrics as sensing_metrics
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,8 @@ class Metrics:
     min_normal_force : smallest wheel normal force over [after, end] [N] (NaN where not modelled).
     gap_to_mujoco : largest distance between M of this run and M of the MuJoCo run of the same
         scenario over [after, end] [m] (NaN for the MuJoCo run itself or without one).
+    estimation : estimation error, drift and believed tracking error of a run under sensing
+        (``wmr_mj.sensing.metrics``); None without sensing.
     """
 
     status: str
@@ -47,6 +50,7 @@ class Metrics:
     max_slip: float
     min_normal_force: float
     gap_to_mujoco: float
+    estimation: sensing_metrics.EstimationMetrics | None = None
 
     def to_dict(self) -> dict:
         """Plain-data form (NaN kept as float NaN; JSON writers turn it into null)."""
@@ -93,6 +97,7 @@ def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) ->
         max_slip=_nanmax(np.abs(result.slip_longitudinal[window])),
         min_normal_force=-_nanmax(-result.normal_force[window]),
         gap_to_mujoco=_gap(result, mujoco, window),
+        estimation=sensing_metrics.compute(result, after),
     )
 
 
@@ -139,6 +144,16 @@ def check(metrics: Metrics, expect) -> list[Check]:
         value = getattr(metrics, name)
         rows.append(Check(name, f"<= {bound:g} {unit}".rstrip(), f"{value:.4g} {unit}".rstrip(),
                           bool(np.isfinite(value) and value <= bound)))
+    estimation = metrics.estimation
+    for name, bound_name, sense in (("estimation.rms_error", "estimation_rms_error", "<="),
+                                    ("estimation.drift_per_metre", "max_drift_per_metre", "<="),
+                                    ("estimation.drift_per_metre", "min_drift_per_metre", ">=")):
+        bound = getattr(expect, bound_name)
+        if bound is None:
+            continue
+        value = float("nan") if estimation is None else getattr(estimation, name.split(".")[1])
+        holds = value <= bound if sense == "<=" else value >= bound
+        rows.append(Check(name, f"{sense} {bound:g}", f"{value:.4g}", bool(np.isfinite(value) and holds)))
     if expect.min_rms_error is not None:
         rows.append(Check("rms_error", f">= {expect.min_rms_error:g} m (fails)", f"{metrics.rms_error:.4g} m",
                           bool(np.isfinite(metrics.rms_error) and metrics.rms_error >= expect.min_rms_error)))

@@ -96,6 +96,10 @@ class Bounds:
         run of the same scenario over [after, end] [m] (analytic plant only).
     diverges : the run must diverge with this cause inside this window (and then the other bounds
         are not checked); absent = the run must complete.
+    estimation_rms_error : bound on the RMS distance of the estimated M from the true M over
+        [after, end] (runs under ``sensing``) [m].
+    max_drift_per_metre : bound on the final estimation error per metre travelled.
+    min_drift_per_metre : the estimate must drift at least this much per metre (a documented failure).
     """
 
     after: float | None = None
@@ -107,6 +111,9 @@ class Bounds:
     cost: float | None = None
     max_gap_to_mujoco: float | None = None
     diverges: Diverges | None = None
+    estimation_rms_error: float | None = None
+    max_drift_per_metre: float | None = None
+    min_drift_per_metre: float | None = None
 
     def __post_init__(self) -> None:
         check_fields([

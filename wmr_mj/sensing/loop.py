@@ -142,13 +142,19 @@ class SensingController:
             elif isinstance(estimator, DelayedFixEkf):
                 for x, y, theta, _, taken_step in fixes.arrived:
                     estimator.correct(x, y, theta, step - taken_step)
-        self._believe(sensed, increment)
+        self._believe(sensed)
         torque = self.inner(t, believed, reference)
         self.fault = self.inner.fault
         return torque
 
-    def _believe(self, sensed: SensedSignals, gyro_increment: float) -> None:
-        """Fill the pose and velocity the controller reads."""
+    def _believe(self, sensed: SensedSignals) -> None:
+        """Fill the pose and velocity the controller reads.
+
+        The velocity of an odometry or EKF estimate is the encoders' (no-slip) speed and yaw rate
+        along the estimated heading, also with a gyro: a gyro read every period is dominated by its
+        white noise (0.032 rad/s per 1 ms sample at 1e-3 rad/s/sqrt(Hz)), which the tracking layer
+        would turn into e' noise of L times that; the gyro serves the heading.
+        """
         believed, estimator = self._believed, self._estimator
         believed.time = sensed.time
         believed.applied_torque[:] = sensed.applied_torque
@@ -163,7 +169,7 @@ class SensingController:
         r, b = self._geometry.wheel_radius, self._geometry.half_track
         rate_r, rate_l = believed.wheel_rate.tolist()
         speed = 0.5 * r * (rate_r + rate_l)
-        yaw_rate = gyro_increment / self._period if gyro_increment == gyro_increment else 0.5 * r / b * (rate_r - rate_l)
+        yaw_rate = 0.5 * r / b * (rate_r - rate_l)
         theta = float(estimator.pose[2])
         velocity = believed.velocity
         velocity[0], velocity[1], velocity[2] = speed * math.cos(theta), speed * math.sin(theta), yaw_rate

@@ -1,0 +1,24 @@
+name: ekf_ice_patch
+description: |
+  The EKF fusing odometry (4096-count encoders) and a gyro with localisation fixes at 10 Hz, 5 mm
+  and 0.01 rad noise, 50 ms latency (a state buffer replays the late fixes), on the floor of
+  odometry_ice_patch: the fixes pull the estimate back after the slide across the ice.
+duration: 60.0
+plants: [mujoco, analytic]
+controller:
+  type: reference
+terrain:
+  patches:
+    - {x_range: [36.0, 42.0], y_range: [-100.0, 100.0], friction: 0.02}
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]
+sensing:
+  pose_source: ekf
+  encoders: {enabled: true, counts_per_revolution: 4096}
+  gyro: {enabled: true, noise_density: 0.001}
+  fixes: {enabled: true, rate: 10.0, position_noise: 0.005, heading_noise: 0.01, latency: 0.05}
+  # measured: estimation RMS over 30-60 s 37.8 / 12.6 / 9.3 mm on MuJoCo with 1e-3 / 1e-2 / 3e-2 m/sqrt(m)
+  ekf: {distance_noise: 0.01, lateral_noise: 0.01}
+expect:
+  after: 30.0
