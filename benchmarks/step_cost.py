@@ -3,11 +3,17 @@
     python benchmarks/step_cost.py [--seconds 5] [--controller irl_do] [--preset learning] [--profile]
 
 Every case simulates the same number of 1 ms steps. Each is timed ``--repeats`` times, the cases
-taking turns (so that a slow spell of a shared machine spreads over all of them), and its best
-time is kept: compare the ratios of one run, not absolute times. Building a plant and a controller
+taking turns (so that a slow spell of a shared machine spreads over all of them); each round's
+time is divided by the bare mj_step of the same round and the median ratio is printed with its
+range: compare the ratios of one run, not absolute times. Building a plant and a controller
 (MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
 out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
 entries of a cProfile of the MuJoCo closed loop.
+
+The sensing cases (``docs/sensing.md``) run the robot's sensing loop with the EKF (4096-count
+encoders, gyro, 10 Hz fixes 50 ms late, replayed): once alone, fed the recorded MuJoCo closed loop
+row by row around a controller that does nothing (the feeding included), and once in the MuJoCo
+closed loop.
 """
 
 from __future__ import annotations
@@ -35,22 +41,52 @@ from wmr_mj.resources import model_path
 from wmr_mj.outputs.rerun_log import write_recording
 from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import parse
+from wmr_mj.sensing.loop import SensingController
+
+SENSING = {"pose_source": "ekf", "encoders": {"enabled": True}, "gyro": {"enabled": True},
+           "fixes": {"enabled": True, "rate": 10.0, "latency": 0.05}}
 
 
-def best_times(repeats: int, cases: dict) -> dict:
-    """Smallest wall time of each case over ``repeats`` rounds in which every case runs once.
+class _Idle:
+    """A controller that commands nothing, so that a sensing loop around it costs only itself."""
+
+    name, tracking_offset, fault, signal_sizes = "idle", 0.0, None, {}
+    torque = np.zeros(2)
+
+    def reset(self, seed: int) -> None:
+        pass
+
+    def __call__(self, t, sensed, reference):
+        return self.torque
+
+    def write_signals(self, out) -> None:
+        pass
+
+
+class _Replayed:
+    """Rows of a recorded run presented as a plant's sensed signals."""
+
+    def __init__(self, result):
+        self.time = 0.0
+        self.applied_torque = np.zeros(2)
+        self.rows = [(t, pose, velocity, states[3:5], states[5:7]) for t, pose, velocity, states in
+                     zip(result.time, result.pose, result.velocity, result.states)]
+
+
+def round_times(repeats: int, cases: dict) -> dict:
+    """Wall time of each case in each of ``repeats`` rounds in which every case runs once, in order.
 
     ``cases`` maps a label to a function that builds what the case needs and returns the
     function to time.
     """
-    best = dict.fromkeys(cases, float("inf"))
+    times: dict = {label: [] for label in cases}
     for _ in range(repeats):
         for label, prepare in cases.items():
             run = prepare()
             start = time.perf_counter()
             run()
-            best[label] = min(best[label], time.perf_counter() - start)
-    return best
+            times[label].append(time.perf_counter() - start)
+    return times
 
 
 def main() -> None:
@@ -106,6 +142,31 @@ def main() -> None:
             return run
         return prepare
 
+    sensing_scenario = parse({"name": "benchmark_sensing", "duration": args.seconds, "controller": controller,
+                              "sensing": SENSING, "expect": {"after": 0.0}}, "benchmark")
+
+    def sensed_closed_loop():
+        plant = build.plant(sensing_scenario, "mujoco")
+        control, trajectory = build.controller(sensing_scenario), build.trajectory(sensing_scenario)
+
+        def run() -> None:
+            results["sensing"] = simulate(plant, control, trajectory, scenario.initial_pose, args.seconds,
+                                          seed=scenario.seed)
+        return run
+
+    def sensing_alone():
+        loop = SensingController(_Idle(), sensing_scenario.sensing, build.controller(sensing_scenario).geometry,
+                                 scenario.dt)
+        replayed = _Replayed(results["mujoco"])
+        reference = build.trajectory(scenario).sample(0.0)
+
+        def run() -> None:
+            loop.reset(0)
+            for replayed.time, replayed.pose, replayed.velocity, replayed.wheel_angle, replayed.wheel_rate in \
+                    replayed.rows[:steps]:
+                loop(replayed.time, replayed, reference)
+        return run
+
     cases = {
         "bare mj_step": bare,
         "MujocoPlant.step": plant_only("mujoco"),
@@ -113,7 +174,9 @@ def main() -> None:
         f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
         f"analytic closed loop ({loop_label})": closed_loop("analytic"),
     }
-    timings = best_times(args.repeats, cases)
+    cases[f"MuJoCo closed loop + EKF sensing ({loop_label})"] = sensed_closed_loop
+    cases["EKF sensing loop alone (replayed rows)"] = sensing_alone  # after the MuJoCo loop it replays
+    timings = round_times(args.repeats, cases)
     for name, result in results.items():
         # a run that stopped early would be timed over fewer steps than it is divided by
         if result.status != "completed":
@@ -122,15 +185,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
         both = [results["mujoco"], results["analytic"]]
-        logging = best_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
-        timings["Rerun logging (both plants, per plant-step)"] = logging["log"] / 2
+        logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
+        bare_median = float(np.median(timings["bare mj_step"]))
+        # logged after the rounds: its ratios are to the median bare step
+        timings["Rerun logging (both plants, per plant-step)"] = [seconds / 2 for seconds in logging["log"]]
 
-    base = timings["bare mj_step"] / steps
-    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, best of {args.repeats}")
-    print(f"{'case':<48} {'us/step':>9} {'x bare mj_step':>15}")
+    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case; median over {args.repeats} interleaved rounds, "
+          "ratios to the bare mj_step of the same round (min-max)")
+    print(f"{'case':<52} {'us/step':>9} {'x bare mj_step':>15} {'spread':>14}")
+    bare = timings["bare mj_step"]
     for label, seconds in timings.items():
-        per_step = seconds / steps
-        print(f"{label:<48} {per_step * 1e6:9.2f} {per_step / base:15.2f}")
+        reference = bare if label in cases else [bare_median] * len(seconds)
+        ratios = [a / b for a, b in zip(seconds, reference)]
+        print(f"{label:<52} {np.median(seconds) / steps * 1e6:9.2f} {np.median(ratios):15.2f} "
+              f"{min(ratios):6.2f}-{max(ratios):<6.2f}")
 
     if args.profile:
         profiler = cProfile.Profile()

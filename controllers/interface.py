@@ -15,6 +15,9 @@ import numpy as np
 class SensedSignals(Protocol):
     """What a perfect encoder-plus-localisation sensor suite reports (no slip, no contact truth).
 
+    Under a scenario's ``sensing`` section the pose and velocity are those of its pose source
+    (fixes, odometry, an EKF) and the wheel signals the encoders' (docs/sensing.md).
+
     Attributes
     ----------
     time : float, seconds since reset.

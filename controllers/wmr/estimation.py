@@ -110,7 +110,7 @@ class EkfSettings:
     Attributes
     ----------
     distance_noise : standard deviation of the odometry's along-track distance error per square
-        root of distance travelled [m/sqrt(m)] (wheel slip, tyre radius) .
+        root of distance travelled [m/sqrt(m)] (wheel slip, tyre radius).
     lateral_noise : the same across the track (side slip, contact creep) [m/sqrt(m)].
     heading_noise : heading random walk of encoder odometry per square root of distance
         [rad/sqrt(m)] (used without a gyro; with one, the gyro's noise density sets it).

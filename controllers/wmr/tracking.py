@@ -112,9 +112,10 @@ class TrackingLayer:
     singularity : "damped" (default) or "none" (the paper's plain inverse; near-singular steps then
         set ``fault = "singular"`` and the inverses are frozen at their last regular value, so that
         nothing non-finite is ever produced).
-    velocity_source : how e' is obtained. "pose" (default): from the sensed planar velocity, the
-        true derivative of e also under slip; "wheels": eq (6) from the encoder rates, kappa nu + xi1,
-        which drops the slip terms of xi1.
+    velocity_source : how e' is obtained. "pose" (default): from the planar velocity handed with
+        the pose, i.e. that of the scenario's ``sensing.pose_source`` (the truth: the true derivative
+        of e also under slip; odometry: the encoders' no-slip velocity); "wheels": eq (6) from the
+        (encoder) wheel rates, kappa nu + xi1, which drops the slip terms of xi1.
 
     Attributes (valid after ``update``)
     ----------

@@ -62,7 +62,7 @@ class SensingController:
         if source == "ekf":
             self.signal_sizes["estimate_covariance"] = 6
         self._inner_width = sum(controller.signal_sizes.values())
-        self._geometry = geometry
+        self.geometry = geometry
         self._period = period
         self._encoders = EncoderPair(sensing.encoders, period) if sensing.encoders.enabled else None
         self._gyro = GyroSensor(sensing.gyro, period) if sensing.gyro.enabled else None
@@ -166,7 +166,7 @@ class SensingController:
         if isinstance(estimator, HeldFix):
             believed.velocity[:] = estimator.velocity
             return
-        r, b = self._geometry.wheel_radius, self._geometry.half_track
+        r, b = self.geometry.wheel_radius, self.geometry.half_track
         rate_r, rate_l = believed.wheel_rate.tolist()
         speed = 0.5 * r * (rate_r + rate_l)
         yaw_rate = 0.5 * r / b * (rate_r - rate_l)
