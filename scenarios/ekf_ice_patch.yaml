@@ -21,4 +21,10 @@ sensing:
   # measured: estimation RMS over 30-60 s 37.8 / 12.6 / 9.3 mm on MuJoCo with 1e-3 / 1e-2 / 3e-2 m/sqrt(m)
   ekf: {distance_noise: 0.01, lateral_noise: 0.01}
 expect:
+  # measured (MuJoCo / analytic), t >= 30 s: estimation RMS 12.6 / 3.9 mm, final 4.2 / 4.3 mm; true
+  # RMS 197 / 8.1 mm, max 466 / 15.5 mm (MuJoCo: the slide across the ice, which the controller sees:
+  # believed RMS 199 mm); time-averaged NEES 8.8 / 1.6. Bounds 3x, the analytic RMS at the reference
+  # mode's 1 cm target
   after: 30.0
+  mujoco: {estimation_rms_error: 0.04, rms_error: 0.6, max_error: 1.5}
+  analytic: {estimation_rms_error: 0.012, rms_error: 0.01, max_error: 0.05}

@@ -169,3 +169,51 @@ def test_a_transparent_sensing_loop_and_the_explicit_defaults_leave_every_result
             assert np.array_equal(result.inputs, other.inputs, equal_nan=True)
             for name, values in result.signals.items():
                 assert np.array_equal(values, other.signals[name], equal_nan=True), name
+
+
+def test_the_recording_holds_the_estimate_beside_the_truth_and_the_summary_its_errors(tmp_path):
+    from wmr_mj.outputs.rerun_log import read_series, write_recording
+    from wmr_mj.outputs.summary import summary_dict
+
+    scenario = parse({"name": "odo", "plants": ["analytic"], "duration": 1.0, "controller": {"type": "reference"},
+                      "sensing": {"pose_source": "odometry", "encoders": {"enabled": True}}})
+    outcome = run_scenario(scenario)
+    result = outcome.results["analytic"]
+    path = write_recording(tmp_path / "odo.rrd", [result])
+    _, estimate = read_series(path, "/analytic/signals/estimated_pose")
+    _, truth = read_series(path, "/analytic/estimation/true_pose")
+    rows = np.isfinite(result.signals["estimated_pose"][:, 0])
+    assert np.allclose(estimate, result.signals["estimated_pose"], equal_nan=True)
+    assert np.allclose(truth, result.pose)
+    estimation = summary_dict(outcome)["runs"]["analytic"]["metrics"]["estimation"]
+    error = np.linalg.norm(result.signals["estimated_pose"][rows][-1, :2] - result.pose[rows][-1, :2])
+    assert estimation["final_error"] == pytest.approx(error)
+    assert set(estimation) >= {"rms_error", "drift_per_metre", "believed_rms_error", "nees"}
+
+
+@pytest.mark.parametrize("controller", [{"type": "kanayama"}, {"type": "irl_do", "preset": "learning"},
+                                        {"type": "reference"}])
+def test_sensing_composes_with_every_controller_type(controller):
+    scenario = parse({"name": "any", "plants": ["analytic"], "duration": 0.5, "controller": controller,
+                      "initial_pose": [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483],
+                      "sensing": {"pose_source": "ekf", "encoders": {"enabled": True}, "gyro": {"enabled": True},
+                                  "fixes": {"enabled": True}},
+                      "actuation": {"torque_lag": 0.005, "command_delay": 2}})
+    outcome = run_scenario(scenario)
+    result = outcome.results["analytic"]
+    assert result.status == "completed"
+    assert {"estimated_pose", "estimated_velocity", "estimate_covariance"} <= set(result.signals)
+    assert outcome.metrics["analytic"].estimation.rms_error < 0.01
+
+
+def test_bounds_on_the_estimate_are_checked():
+    from wmr_mj.run.metrics import check
+    from wmr_mj.scenario.definition import Bounds
+
+    scenario = parse({"name": "odo", "plants": ["analytic"], "duration": 1.0, "controller": {"type": "reference"},
+                      "sensing": {"pose_source": "odometry", "encoders": {"enabled": True}}})
+    metrics = run_scenario(scenario).metrics["analytic"]
+    rows = check(metrics, Bounds(estimation_rms_error=1.0, max_drift_per_metre=1e-12, min_drift_per_metre=0.0))
+    verdicts = {(row.metric, row.bound.split()[0]): row.passed for row in rows}
+    assert verdicts == {("status", "completed"): True, ("estimation_rms", "<="): True,
+                        ("drift_per_metre", "<="): False, ("drift_per_metre", ">="): True}

@@ -145,15 +145,16 @@ def check(metrics: Metrics, expect) -> list[Check]:
         rows.append(Check(name, f"<= {bound:g} {unit}".rstrip(), f"{value:.4g} {unit}".rstrip(),
                           bool(np.isfinite(value) and value <= bound)))
     estimation = metrics.estimation
-    for name, bound_name, sense in (("estimation.rms_error", "estimation_rms_error", "<="),
-                                    ("estimation.drift_per_metre", "max_drift_per_metre", "<="),
-                                    ("estimation.drift_per_metre", "min_drift_per_metre", ">=")):
+    for name, field, bound_name, sense in (("estimation_rms", "rms_error", "estimation_rms_error", "<="),
+                                           ("drift_per_metre", "drift_per_metre", "max_drift_per_metre", "<="),
+                                           ("drift_per_metre", "drift_per_metre", "min_drift_per_metre", ">=")):
         bound = getattr(expect, bound_name)
         if bound is None:
             continue
-        value = float("nan") if estimation is None else getattr(estimation, name.split(".")[1])
+        value = float("nan") if estimation is None else getattr(estimation, field)
         holds = value <= bound if sense == "<=" else value >= bound
-        rows.append(Check(name, f"{sense} {bound:g}", f"{value:.4g}", bool(np.isfinite(value) and holds)))
+        unit = " m" if field == "rms_error" else ""
+        rows.append(Check(name, f"{sense} {bound:g}{unit}", f"{value:.4g}{unit}", bool(np.isfinite(value) and holds)))
     if expect.min_rms_error is not None:
         rows.append(Check("rms_error", f">= {expect.min_rms_error:g} m (fails)", f"{metrics.rms_error:.4g} m",
                           bool(np.isfinite(metrics.rms_error) and metrics.rms_error >= expect.min_rms_error)))
