@@ -144,10 +144,11 @@ def test_a_controller_under_sensing_cannot_reach_the_true_pose(source):
     simulate(plant, loop, PaperCurve(), np.array([0.75, 1.0, 0.0]), 0.2)
     handed = spy.handed[-1]
     assert type(handed) is Believed
-    assert set(Believed.__slots__) == {"time", "pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque"}
+    assert set(Believed.__slots__) == {"time", "values", "pose", "velocity", "wheel_angle", "wheel_rate",
+                                       "applied_torque"}
     assert not hasattr(handed, "truth") and not hasattr(handed, "__dict__")
     observation = plant.reset(np.zeros(3))  # the one observation the plant updates in place
-    for name in Believed.__slots__[1:]:
+    for name in Believed.__slots__[1:]:  # the buffer and its views
         assert not np.shares_memory(getattr(handed, name), observation.values)
 
 

@@ -71,21 +71,23 @@ class WheelOdometry:
 
     Attributes
     ----------
-    pose : (3,) the estimate x, y [m], theta [rad] (continuous, not wrapped).
+    estimate : (x, y [m], theta [rad]) as floats (theta continuous, not wrapped).
     """
 
     def __init__(self, geometry: WheelGeometry):
         self.geometry = geometry
-        self.pose = np.zeros(3)
-        self._state = (0.0, 0.0, 0.0)
+        self.estimate = (0.0, 0.0, 0.0)
         self._angles = (0.0, 0.0)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The estimate as a new (3,) array."""
+        return np.array(self.estimate)
 
     def reset(self, pose: np.ndarray, wheel_angle_right: float, wheel_angle_left: float) -> None:
         """Start from ``pose`` with the encoders at the given angles [rad]."""
-        x, y, theta = (float(v) for v in pose)
-        self._state = (x, y, theta)
+        self.estimate = tuple(float(v) for v in pose)
         self._angles = (float(wheel_angle_right), float(wheel_angle_left))
-        self.pose[:] = self._state
 
     def predict(self, wheel_angle_right: float, wheel_angle_left: float, heading_increment: float) -> None:
         """Advance over one step to the new encoder angles; ``heading_increment`` is the gyro's
@@ -96,11 +98,10 @@ class WheelOdometry:
         r, b = self.geometry.wheel_radius, self.geometry.half_track
         ds = 0.5 * r * (d_r + d_l)
         turn = heading_increment if heading_increment == heading_increment else 0.5 * r / b * (d_r - d_l)
-        x, y, theta = self._state
+        x, y, theta = self.estimate
         middle = theta + 0.5 * turn
         chord = ds * _chord_factor(0.5 * turn)
-        self._state = (x + chord * math.cos(middle), y + chord * math.sin(middle), theta + turn)
-        self.pose[:] = self._state
+        self.estimate = (x + chord * math.cos(middle), y + chord * math.sin(middle), theta + turn)
 
 
 @dataclass(frozen=True)
@@ -149,7 +150,8 @@ class DelayedFixEkf:
 
     Attributes
     ----------
-    pose : (3,) the estimate; covariance : (6,) P11, P12, P13, P22, P23, P33 of its covariance.
+    estimate : (x, y, theta) as floats; state : the estimate then P11, P12, P13, P22, P23, P33 of
+        its covariance (9 floats).
     late_fixes : fixes that arrived older than ``history`` steps and were dropped.
     """
 
@@ -170,13 +172,12 @@ class DelayedFixEkf:
         self._r_position = fix_position_std ** 2
         self._r_heading = fix_heading_std ** 2
         self._capacity = int(history) + 1
-        self.pose = np.zeros(3)
-        self.covariance = np.zeros(6)
         self.late_fixes = 0
-        self._filter = (0.0,) * 9  # x, y, theta, P11, P12, P13, P22, P23, P33
+        self.state = (0.0,) * 9  # x, y, theta, P11, P12, P13, P22, P23, P33
+        self.estimate = (0.0, 0.0, 0.0)
         self._angles = (0.0, 0.0)
         # Ring buffers of the last steps: the filter after each step, and that step's odometry input.
-        self._after: list[tuple] = [self._filter] * self._capacity
+        self._after: list[tuple] = [self.state] * self._capacity
         self._inputs: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * self._capacity
         self._steps = 0
 
@@ -184,9 +185,9 @@ class DelayedFixEkf:
         """Start at ``pose`` with the initial covariance of the settings, the encoders at the given angles."""
         x, y, theta = (float(v) for v in pose)
         pp, ph = self.settings.initial_position_std ** 2, self.settings.initial_heading_std ** 2
-        self._filter = (x, y, theta, pp, 0.0, 0.0, pp, 0.0, ph)
+        self.state = (x, y, theta, pp, 0.0, 0.0, pp, 0.0, ph)
         self._angles = (float(wheel_angle_right), float(wheel_angle_left))
-        self._after = [self._filter] * self._capacity
+        self._after = [self.state] * self._capacity
         self._inputs = [(0.0, 0.0, 0.0)] * self._capacity
         self._steps = 0
         self.late_fixes = 0
@@ -221,10 +222,10 @@ class DelayedFixEkf:
             turn, var_turn = heading_increment, self._var_gyro_step
         else:
             turn, var_turn = 0.5 * r / b * (d_r - d_l), self._var_heading_distance * abs(ds)
-        self._filter = self._propagate(self._filter, ds, turn, var_turn)
+        self.state = self._propagate(self.state, ds, turn, var_turn)
         self._steps += 1
         slot = self._steps % self._capacity
-        self._after[slot] = self._filter
+        self._after[slot] = self.state
         self._inputs[slot] = (ds, turn, var_turn)
         self._publish()
 
@@ -267,7 +268,7 @@ class DelayedFixEkf:
     def correct(self, x: float, y: float, theta: float, steps_ago: int) -> None:
         """Fuse a fix taken ``steps_ago`` predict steps before now (0: at the current step)."""
         if not self.settings.latency_compensation or steps_ago <= 0:
-            self._filter = self._corrected(self._filter, x, y, theta)
+            self.state = self._corrected(self.state, x, y, theta)
         elif steps_ago >= self._capacity or steps_ago > self._steps:
             self.late_fixes += 1
             return
@@ -280,14 +281,22 @@ class DelayedFixEkf:
                 slot = step % capacity
                 state = self._propagate(state, *inputs[slot])
                 after[slot] = state
-            self._filter = state
-        self._after[self._steps % self._capacity] = self._filter
+            self.state = state
+        self._after[self._steps % self._capacity] = self.state
         self._publish()
 
     def _publish(self) -> None:
-        f = self._filter
-        self.pose[0], self.pose[1], self.pose[2] = f[0], f[1], f[2]
-        self.covariance[:] = f[3:]
+        self.estimate = self.state[:3]
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The estimate as a new (3,) array."""
+        return np.array(self.estimate)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """P11, P12, P13, P22, P23, P33 of the estimate's covariance as a new (6,) array."""
+        return np.array(self.state[3:])
 
 
 class HeldFix:
@@ -295,19 +304,28 @@ class HeldFix:
 
     Attributes
     ----------
-    pose : (3,) the last fix received; velocity : (3,) its change since the fix before, per second
-        of the fixes' time stamps (zero until two have arrived).
+    estimate : (x, y, theta) of the last fix received; rate : its change since the fix before, per
+        second of the fixes' time stamps (zero until two have arrived).
     """
 
     def __init__(self):
-        self.pose = np.zeros(3)
-        self.velocity = np.zeros(3)
+        self.estimate = self.rate = (0.0, 0.0, 0.0)
         self._last: tuple[float, float, float, float] | None = None
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The estimate as a new (3,) array."""
+        return np.array(self.estimate)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """The rate as a new (3,) array."""
+        return np.array(self.rate)
 
     def reset(self, pose: np.ndarray) -> None:
         """Hold ``pose`` (the known start) until the first fix arrives."""
-        self.pose[:] = pose
-        self.velocity[:] = 0.0
+        self.estimate = tuple(float(v) for v in pose)
+        self.rate = (0.0, 0.0, 0.0)
         self._last = None
 
     def correct(self, x: float, y: float, theta: float, stamp: float) -> None:
@@ -315,7 +333,6 @@ class HeldFix:
         if self._last is not None and stamp > self._last[3]:
             px, py, ptheta, pstamp = self._last
             span = stamp - pstamp
-            self.velocity[0], self.velocity[1] = (x - px) / span, (y - py) / span
-            self.velocity[2] = _wrap(theta - ptheta) / span
+            self.rate = ((x - px) / span, (y - py) / span, _wrap(theta - ptheta) / span)
         self._last = (x, y, theta, stamp)
-        self.pose[0], self.pose[1], self.pose[2] = x, y, theta
+        self.estimate = (x, y, theta)

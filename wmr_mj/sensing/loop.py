@@ -13,6 +13,7 @@ Its signals are the wrapped controller's, then ``estimated_pose`` (3) and ``esti
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -29,15 +30,18 @@ _NAN = math.nan
 class Believed:
     """What a controller under sensing reads (``controllers.interface.SensedSignals``), and only that.
 
-    It has no attribute through which the plant's truth could be reached: its arrays are its own.
+    It has no attribute through which the plant's truth could be reached: its arrays are views
+    of a buffer of its own (``values``: pose, velocity, wheel angles, wheel rates, applied torque).
     """
 
-    __slots__ = ("time", "pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque")
+    __slots__ = ("time", "values", "pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque")
 
     def __init__(self):
         self.time = 0.0
-        self.pose, self.velocity = np.zeros(3), np.zeros(3)
-        self.wheel_angle, self.wheel_rate, self.applied_torque = np.zeros(2), np.zeros(2), np.zeros(2)
+        self.values = np.zeros(12)
+        values = self.values
+        self.pose, self.velocity = values[0:3], values[3:6]
+        self.wheel_angle, self.wheel_rate, self.applied_torque = values[6:8], values[8:10], values[10:12]
 
 
 class SensingController:
@@ -80,7 +84,13 @@ class SensingController:
             self._estimator = HeldFix()
         else:
             self._estimator = None
+        self._held = isinstance(self._estimator, HeldFix)
+        self._ekf = isinstance(self._estimator, DelayedFixEkf)
+        self._predicts = self._estimator is not None and not self._held
         self._believed = Believed()
+        # One write publishes what the controller reads (struct straight into the buffer's memory).
+        self._believed_memory = memoryview(self._believed.values)
+        self._pack_believed = struct.Struct("12d").pack_into
         self.fault = None
         self.reset(0)
 
@@ -101,84 +111,75 @@ class SensingController:
             self._encoders.reset(right, left)
             right, left = self._encoders.angle_right, self._encoders.angle_left
         estimator = self._estimator
-        if isinstance(estimator, HeldFix):
+        if self._held:
             estimator.reset(sensed.pose)
         elif estimator is not None:
             estimator.reset(sensed.pose, right, left)
         self._heading = float(sensed.pose[2])
 
     def __call__(self, t: float, sensed: SensedSignals, reference: ReferenceSample) -> np.ndarray:
-        """Read the sensors, advance the estimate, and return the wrapped controller's torque."""
-        self._step += 1
-        step = self._step
-        believed = self._believed
-        if step == 0:
-            self._start(sensed)
-        encoders, gyro, estimator = self._encoders, self._gyro, self._estimator
-        wheel_angle, wheel_rate = believed.wheel_angle, believed.wheel_rate
-        if encoders is not None:
-            if step:
-                encoders.read(float(sensed.wheel_angle[0]), float(sensed.wheel_angle[1]))
-            wheel_angle[0], wheel_angle[1] = encoders.angle_right, encoders.angle_left
-            wheel_rate[0], wheel_rate[1] = encoders.rate_right, encoders.rate_left
-        else:
-            wheel_angle[:] = sensed.wheel_angle
-            wheel_rate[:] = sensed.wheel_rate
-        true_heading = float(sensed.pose[2])
-        increment = _NAN
-        if gyro is not None and step:
-            gyro.read(true_heading - self._heading)
-            if self._use_gyro:
-                increment = gyro.increment
-        self._heading = true_heading
-        if step and estimator is not None and not isinstance(estimator, HeldFix):
-            estimator.predict(float(wheel_angle[0]), float(wheel_angle[1]), increment)
-        fixes = self._fixes
-        if fixes is not None:
-            fixes.poll(step, float(sensed.pose[0]), float(sensed.pose[1]), true_heading)
-            if isinstance(estimator, HeldFix):
-                for x, y, theta, taken, _ in fixes.arrived:
-                    estimator.correct(x, y, theta, taken)
-            elif isinstance(estimator, DelayedFixEkf):
-                for x, y, theta, _, taken_step in fixes.arrived:
-                    estimator.correct(x, y, theta, step - taken_step)
-        self._believe(sensed)
-        torque = self.inner(t, believed, reference)
-        self.fault = self.inner.fault
-        return torque
-
-    def _believe(self, sensed: SensedSignals) -> None:
-        """Fill the pose and velocity the controller reads.
+        """Read the sensors, advance the estimate, and return the wrapped controller's torque.
 
         The velocity of an odometry or EKF estimate is the encoders' (no-slip) speed and yaw rate
         along the estimated heading, also with a gyro: a gyro read every period is dominated by its
         white noise (0.032 rad/s per 1 ms sample at 1e-3 rad/s/sqrt(Hz)), which the tracking layer
         would turn into e' noise of L times that; the gyro serves the heading.
         """
-        believed, estimator = self._believed, self._estimator
-        believed.time = sensed.time
-        believed.applied_torque[:] = sensed.applied_torque
+        self._step += 1
+        step = self._step
+        if step == 0:
+            self._start(sensed)
+        encoders, gyro, estimator = self._encoders, self._gyro, self._estimator
+        x, y, theta = sensed.pose.tolist()
+        if encoders is not None:
+            if step:
+                angle_r, angle_l = sensed.wheel_angle.tolist()
+                encoders.read(angle_r, angle_l)
+            angle_r, angle_l = encoders.angle_right, encoders.angle_left
+            rate_r, rate_l = encoders.rate_right, encoders.rate_left
+        else:
+            angle_r, angle_l = sensed.wheel_angle.tolist()
+            rate_r, rate_l = sensed.wheel_rate.tolist()
+        increment = _NAN
+        if gyro is not None and step:
+            gyro.read(theta - self._heading)
+            if self._use_gyro:
+                increment = gyro.increment
+        self._heading = theta
+        if step and self._predicts:
+            estimator.predict(angle_r, angle_l, increment)
+        fixes = self._fixes
+        if fixes is not None:
+            fixes.poll(step, x, y, theta)
+            if self._held:
+                for fix_x, fix_y, fix_theta, taken, _ in fixes.arrived:
+                    estimator.correct(fix_x, fix_y, fix_theta, taken)
+            elif self._ekf:
+                for fix_x, fix_y, fix_theta, _, taken_step in fixes.arrived:
+                    estimator.correct(fix_x, fix_y, fix_theta, step - taken_step)
         if estimator is None:
-            believed.pose[:] = sensed.pose
-            believed.velocity[:] = sensed.velocity
-            return
-        believed.pose[:] = estimator.pose
-        if isinstance(estimator, HeldFix):
-            believed.velocity[:] = estimator.velocity
-            return
-        r, b = self.geometry.wheel_radius, self.geometry.half_track
-        rate_r, rate_l = believed.wheel_rate.tolist()
-        speed = 0.5 * r * (rate_r + rate_l)
-        yaw_rate = 0.5 * r / b * (rate_r - rate_l)
-        theta = float(estimator.pose[2])
-        velocity = believed.velocity
-        velocity[0], velocity[1], velocity[2] = speed * math.cos(theta), speed * math.sin(theta), yaw_rate
+            pose_x, pose_y, pose_theta = x, y, theta
+            vx, vy, w = sensed.velocity.tolist()
+        elif self._held:
+            (pose_x, pose_y, pose_theta), (vx, vy, w) = estimator.estimate, estimator.rate
+        else:
+            pose_x, pose_y, pose_theta = estimator.estimate
+            r, b = self.geometry.wheel_radius, self.geometry.half_track
+            speed = 0.5 * r * (rate_r + rate_l)
+            vx, vy, w = speed * math.cos(pose_theta), speed * math.sin(pose_theta), 0.5 * r / b * (rate_r - rate_l)
+        tau_r, tau_l = sensed.applied_torque.tolist()
+        believed = self._believed
+        believed.time = sensed.time
+        self._pack_believed(self._believed_memory, 0, pose_x, pose_y, pose_theta, vx, vy, w, angle_r, angle_l,
+                            rate_r, rate_l, tau_r, tau_l)
+        torque = self.inner(t, believed, reference)
+        self.fault = self.inner.fault
+        return torque
 
     def write_signals(self, out: np.ndarray) -> None:
         """The wrapped controller's signals, then the estimate it read (and the EKF's covariance)."""
         self.inner.write_signals(out)
         i = self._inner_width
-        out[i:i + 3] = self._believed.pose
-        out[i + 3:i + 6] = self._believed.velocity
-        if isinstance(self._estimator, DelayedFixEkf):
-            out[i + 6:i + 12] = self._estimator.covariance
+        out[i:i + 6] = self._believed.values[:6]
+        if self._ekf:
+            out[i + 6:i + 12] = self._estimator.state[3:]
