@@ -155,8 +155,8 @@ def main() -> None:
         return run
 
     def sensing_alone():
-        loop = SensingController(_Idle(), sensing_scenario.sensing, build.controller(sensing_scenario).geometry,
-                                 scenario.dt)
+        model = build.nominal_model(sensing_scenario)
+        loop = SensingController(_Idle(), sensing_scenario.sensing, model.wheel_radius, model.half_track, scenario.dt)
         replayed = _Replayed(results["mujoco"])
         reference = build.trajectory(scenario).sample(0.0)
 

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from controllers.wmr.estimation import DelayedFixEkf, EkfSettings, HeldFix, WheelGeometry, WheelOdometry
+from controllers.wmr.estimation import DelayedFixEkf, EkfSettings, HeldFix, WheelOdometry
 
-GEOMETRY = WheelGeometry(0.15, 0.3)
+R, B = 0.15, 0.3
 
 
 def test_odometry_follows_a_constant_curvature_arc_exactly():
     """Wheels at 4 and 2 rad/s: a circle of radius b (nu_R + nu_L)/(nu_R - nu_L) = 0.9 m about (0, 0.9)."""
-    odometry = WheelOdometry(GEOMETRY)
+    odometry = WheelOdometry(R, B)
     odometry.reset(np.zeros(3), 0.0, 0.0)
     h, steps = 0.01, 500
     for k in range(1, steps + 1):
@@ -26,7 +26,7 @@ def test_odometry_follows_a_constant_curvature_arc_exactly():
 
 
 def test_odometry_takes_the_gyro_heading_when_given():
-    odometry = WheelOdometry(GEOMETRY)
+    odometry = WheelOdometry(R, B)
     odometry.reset(np.zeros(3), 0.0, 0.0)
     odometry.predict(1.0, 1.0, 0.2)  # straight wheels, a gyro that says the robot turned 0.2 rad
     assert odometry.pose[2] == pytest.approx(0.2)
@@ -35,7 +35,7 @@ def test_odometry_takes_the_gyro_heading_when_given():
 
 def _ekf(latency_compensation=True, history=20):
     settings = EkfSettings(distance_noise=1e-3, lateral_noise=1e-3, latency_compensation=latency_compensation)
-    ekf = DelayedFixEkf(GEOMETRY, settings, 0.001, 1e-3, 0.005, 0.01, history)
+    ekf = DelayedFixEkf(R, B, settings, 0.001, 1e-3, 0.005, 0.01, history)
     ekf.reset(np.array([0.0, 0.0, 0.3]), 0.0, 0.0)
     return ekf
 

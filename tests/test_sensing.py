@@ -134,10 +134,8 @@ class _Spy:
 def test_a_controller_under_sensing_cannot_reach_the_true_pose(source):
     sensing = Sensing(pose_source=source, encoders=Encoders(enabled=True), gyro=Gyro(enabled=True),
                       fixes=Fixes(enabled=True))
-    from controllers.wmr.estimation import WheelGeometry
-
     spy = _Spy()
-    loop = SensingController(spy, sensing, WheelGeometry(0.15, 0.3), 0.001)
+    loop = SensingController(spy, sensing, 0.15, 0.3, 0.001)
     plant = AnalyticPlant()
     from wmr_mj.trajectories import PaperCurve
 

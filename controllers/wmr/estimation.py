@@ -42,24 +42,10 @@ def _chord_factor(half_turn: float) -> float:
     return math.sin(half_turn) / half_turn
 
 
-@dataclass(frozen=True)
-class WheelGeometry:
-    """What odometry needs of the robot: r and b.
-
-    Attributes
-    ----------
-    wheel_radius : r [m].
-    half_track : b, half the distance between the wheels [m].
-    """
-
-    wheel_radius: float
-    half_track: float
-
-    def __post_init__(self) -> None:
-        for name in ("wheel_radius", "half_track"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"WheelGeometry.{name} = {value!r}: expected a positive finite number")
+def _positive_lengths(wheel_radius: float, half_track: float) -> tuple[float, float]:
+    if not (math.isfinite(wheel_radius) and wheel_radius > 0.0 and math.isfinite(half_track) and half_track > 0.0):
+        raise ValueError(f"wheel_radius, half_track = {wheel_radius!r}, {half_track!r}: expected positive finite lengths [m]")
+    return float(wheel_radius), float(half_track)
 
 
 class WheelOdometry:
@@ -67,15 +53,15 @@ class WheelOdometry:
 
     Parameters
     ----------
-    geometry : r and b.
+    wheel_radius, half_track : r and b [m].
 
     Attributes
     ----------
     estimate : (x, y [m], theta [rad]) as floats (theta continuous, not wrapped).
     """
 
-    def __init__(self, geometry: WheelGeometry):
-        self.geometry = geometry
+    def __init__(self, wheel_radius: float, half_track: float):
+        self.wheel_radius, self.half_track = _positive_lengths(wheel_radius, half_track)
         self.estimate = (0.0, 0.0, 0.0)
         self._angles = (0.0, 0.0)
 
@@ -95,7 +81,7 @@ class WheelOdometry:
         previous_r, previous_l = self._angles
         d_r, d_l = wheel_angle_right - previous_r, wheel_angle_left - previous_l
         self._angles = (wheel_angle_right, wheel_angle_left)
-        r, b = self.geometry.wheel_radius, self.geometry.half_track
+        r, b = self.wheel_radius, self.half_track
         ds = 0.5 * r * (d_r + d_l)
         turn = heading_increment if heading_increment == heading_increment else 0.5 * r / b * (d_r - d_l)
         x, y, theta = self.estimate
@@ -140,7 +126,7 @@ class DelayedFixEkf:
 
     Parameters
     ----------
-    geometry : r and b.
+    wheel_radius, half_track : r and b [m].
     settings : the filter's noise model and latency option.
     step : the period of ``predict`` calls [s] (the gyro's noise grows with time, not distance).
     gyro_noise_density : white-noise density of the gyro the filter is given [rad/s/sqrt(Hz)]
@@ -155,15 +141,15 @@ class DelayedFixEkf:
     late_fixes : fixes that arrived older than ``history`` steps and were dropped.
     """
 
-    def __init__(self, geometry: WheelGeometry, settings: EkfSettings, step: float, gyro_noise_density: float,
-                 fix_position_std: float, fix_heading_std: float, history: int):
+    def __init__(self, wheel_radius: float, half_track: float, settings: EkfSettings, step: float,
+                 gyro_noise_density: float, fix_position_std: float, fix_heading_std: float, history: int):
         if not (fix_position_std > 0.0 and fix_heading_std > 0.0):
             raise ValueError(f"fix_position_std, fix_heading_std = {fix_position_std!r}, {fix_heading_std!r}: "
                              "expected positive numbers (a perfect fix has no covariance to invert)")
         if not (step > 0.0 and gyro_noise_density >= 0.0 and history >= 0):
             raise ValueError(f"step, gyro_noise_density, history = {step!r}, {gyro_noise_density!r}, {history!r}: "
                              "expected step > 0, density >= 0, history >= 0")
-        self.geometry = geometry
+        self.wheel_radius, self.half_track = _positive_lengths(wheel_radius, half_track)
         self.settings = settings
         self._var_distance = settings.distance_noise ** 2
         self._var_lateral = settings.lateral_noise ** 2
@@ -216,7 +202,7 @@ class DelayedFixEkf:
         previous_r, previous_l = self._angles
         d_r, d_l = wheel_angle_right - previous_r, wheel_angle_left - previous_l
         self._angles = (wheel_angle_right, wheel_angle_left)
-        r, b = self.geometry.wheel_radius, self.geometry.half_track
+        r, b = self.wheel_radius, self.half_track
         ds = 0.5 * r * (d_r + d_l)
         if heading_increment == heading_increment:
             turn, var_turn = heading_increment, self._var_gyro_step

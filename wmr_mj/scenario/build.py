@@ -60,10 +60,9 @@ def controller(scenario: Scenario) -> Controller:
     built = make(model, scenario.controller.params, scenario.torque_limit)
     if not scenario.sensing.active:
         return built
-    from controllers.wmr.estimation import WheelGeometry
     from wmr_mj.sensing.loop import SensingController
 
-    return SensingController(built, scenario.sensing, WheelGeometry(model.wheel_radius, model.half_track),
+    return SensingController(built, scenario.sensing, model.wheel_radius, model.half_track,
                              scenario.dt * scenario.control_period)
 
 

@@ -18,7 +18,7 @@ import struct
 import numpy as np
 
 from controllers.interface import Controller, ReferenceSample, SensedSignals
-from controllers.wmr.estimation import DelayedFixEkf, HeldFix, WheelGeometry, WheelOdometry
+from controllers.wmr.estimation import DelayedFixEkf, HeldFix, WheelOdometry
 from wmr_mj.sensing.encoders import EncoderPair
 from wmr_mj.sensing.fixes import FixSource
 from wmr_mj.sensing.gyro import GyroSensor
@@ -51,11 +51,12 @@ class SensingController:
     ----------
     controller : the wrapped controller.
     sensing : the scenario's sensing section.
-    geometry : r and b the robot's software believes in.
+    wheel_radius, half_track : r and b the robot's software believes in [m].
     period : control period [s] (the physics step times the control period).
     """
 
-    def __init__(self, controller: Controller, sensing: Sensing, geometry: WheelGeometry, period: float):
+    def __init__(self, controller: Controller, sensing: Sensing, wheel_radius: float, half_track: float,
+                 period: float):
         self.inner = controller
         self.sensing = sensing
         self.name = controller.name
@@ -66,19 +67,19 @@ class SensingController:
         if source == "ekf":
             self.signal_sizes["estimate_covariance"] = 6
         self._inner_width = sum(controller.signal_sizes.values())
-        self.geometry = geometry
+        self.wheel_radius, self.half_track = wheel_radius, half_track
         self._period = period
         self._encoders = EncoderPair(sensing.encoders, period) if sensing.encoders.enabled else None
         self._gyro = GyroSensor(sensing.gyro, period) if sensing.gyro.enabled else None
         self._fixes = FixSource(sensing.fixes, period) if sensing.fixes.enabled else None
         self._use_gyro = self._gyro is not None and source in ("odometry_gyro", "ekf")
         if source in ("odometry", "odometry_gyro"):
-            self._estimator = WheelOdometry(geometry)
+            self._estimator = WheelOdometry(wheel_radius, half_track)
         elif source == "ekf":
             fixes = sensing.fixes
             history = int(math.ceil(fixes.latency / period - 1e-9)) + 1
             density = sensing.gyro.noise_density if self._use_gyro else 0.0
-            self._estimator = DelayedFixEkf(geometry, sensing.ekf, period, density, fixes.position_noise,
+            self._estimator = DelayedFixEkf(wheel_radius, half_track, sensing.ekf, period, density, fixes.position_noise,
                                             fixes.heading_noise, history)
         elif source == "fixes":
             self._estimator = HeldFix()
@@ -164,7 +165,7 @@ class SensingController:
             (pose_x, pose_y, pose_theta), (vx, vy, w) = estimator.estimate, estimator.rate
         else:
             pose_x, pose_y, pose_theta = estimator.estimate
-            r, b = self.geometry.wheel_radius, self.geometry.half_track
+            r, b = self.wheel_radius, self.half_track
             speed = 0.5 * r * (rate_r + rate_l)
             vx, vy, w = speed * math.cos(pose_theta), speed * math.sin(pose_theta), 0.5 * r / b * (rate_r - rate_l)
         tau_r, tau_l = sensed.applied_torque.tolist()
