@@ -83,10 +83,11 @@ def test_odometry_on_ice_drifts_ten_times_more_and_the_true_error_exceeds_the_be
     assert ice.max_error > ice.estimation.believed_max_error
 
 
-def _analytic_ekf(latency_compensation: bool):
+def _analytic_ekf(latency_compensation: bool, seed: int = 0):
     """The EKF whose noise model is the analytic plant's: no slip, the gyro's white noise, the fixes'."""
     scenario = parse({
         "name": "ekf", "plants": ["analytic"], "controller": {"type": "reference"}, "initial_pose": ON_THE_CURVE,
+        "seed": seed,
         "sensing": {"pose_source": "ekf", "encoders": {"enabled": True},
                     "gyro": {"enabled": True, "noise_density": 1e-3},
                     "fixes": {"enabled": True, "rate": 10.0, "position_noise": 0.005, "heading_noise": 0.01,
@@ -101,15 +102,32 @@ def _analytic_ekf(latency_compensation: bool):
 SPACING = 5.0  # [s] between NEES samples: longer than the estimate's correlation time (docs/sensing.md)
 
 
+def _sampled_nees(result) -> np.ndarray:
+    rows = np.round(np.arange(SPACING, 60.0, SPACING) / result.dt).astype(int)
+    return normalised_error_squared(result)[rows]
+
+
+def _in_band(samples: np.ndarray) -> tuple[bool, float, float, float]:
+    """Whether the mean of ``samples`` lies in the two-sided 95% band of chi-square(3N) / N."""
+    n = samples.size
+    low, high = chi2.ppf(0.025, 3 * n) / n, chi2.ppf(0.975, 3 * n) / n
+    return bool(low <= np.mean(samples) <= high), float(np.mean(samples)), low, high
+
+
 def test_ekf_is_consistent_and_latency_compensation_pays():
     result, metrics = _analytic_ekf(True)
-    nees = normalised_error_squared(result)
-    rows = np.round(np.arange(SPACING, 60.0, SPACING) / result.dt).astype(int)
-    n = len(rows)
-    low, high = chi2.ppf(0.025, 3 * n) / n, chi2.ppf(0.975, 3 * n) / n
-    assert low <= np.mean(nees[rows]) <= high, (np.mean(nees[rows]), low, high)
+    inside, *figures = _in_band(_sampled_nees(result))
+    assert inside, figures
     late, late_metrics = _analytic_ekf(False)
     assert late_metrics.estimation.rms_error > 3 * metrics.estimation.rms_error
+
+
+@pytest.mark.slow
+def test_ekf_is_consistent_over_eight_seeds():
+    """The pooled NEES of seeds 0-7 (8 x 11 samples; one seed alone leaves its band: docs/sensing.md)."""
+    pooled = np.concatenate([_sampled_nees(_analytic_ekf(True, seed)[0]) for seed in range(8)])
+    inside, *figures = _in_band(pooled)
+    assert inside, figures
 
 
 @pytest.mark.parametrize("stem, field", [
