@@ -3,16 +3,18 @@
     python benchmarks/step_cost.py [--seconds 5] [--controller irl_do] [--preset learning] [--profile]
 
 Every case simulates the same number of 1 ms steps. Each is timed ``--repeats`` times, the cases
-taking turns (so that a slow spell of a shared machine spreads over all of them); each round's
-time is divided by the bare mj_step of the same round and the median ratio is printed with its
-range: compare the ratios of one run, not absolute times. Building a plant and a controller
+taking turns (so that a slow spell of a shared machine spreads over all of them); the median of
+each case's rounds is printed with the spread (smallest-largest) of its ratio to the bare
+``mj_step`` of the same round: compare the ratios of one run, not absolute times. The Gymnasium
+environment (with the extra ``[gym]``) is timed against the runner driving a constant-torque
+controller: their difference is the environment's own per-step overhead. Building a plant and a controller
 (MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
 out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
 entries of a cProfile of the MuJoCo closed loop.
 
 The sensing cases (``docs/sensing.md``) run the robot's sensing loop with the EKF (4096-count
 encoders, gyro, 10 Hz fixes 50 ms late, replayed): once alone, fed the recorded MuJoCo closed loop
-row by row around a controller that does nothing (the feeding included), and once in the MuJoCo
+row by row around a constant-torque controller (the feeding included), and once in the MuJoCo
 closed loop.
 """
 
@@ -47,19 +49,37 @@ SENSING = {"pose_source": "ekf", "encoders": {"enabled": True}, "gyro": {"enable
            "fixes": {"enabled": True, "rate": 10.0, "latency": 0.05}}
 
 
-class _Idle:
-    """A controller that commands nothing, so that a sensing loop around it costs only itself."""
+def round_times(repeats: int, cases: dict) -> dict[str, list[float]]:
+    """Wall time of each case in each of ``repeats`` rounds in which every case runs once.
 
-    name, tracking_offset, fault, signal_sizes = "idle", 0.0, None, {}
-    torque = np.zeros(2)
+    ``cases`` maps a label to a function that builds what the case needs and returns the
+    function to time.
+    """
+    times: dict[str, list[float]] = {label: [] for label in cases}
+    for _ in range(repeats):
+        for label, prepare in cases.items():
+            run = prepare()
+            start = time.perf_counter()
+            run()
+            times[label].append(time.perf_counter() - start)
+    return times
 
-    def reset(self, seed: int) -> None:
+
+class ConstantTorque:
+    """The cheapest controller: the runner's own cost per step, beside the Gymnasium environment's."""
+
+    name, tracking_offset, signal_sizes, fault = "constant", 0.3, {}, None
+
+    def __init__(self):
+        self.torque = np.array([1.0, 0.9])
+
+    def reset(self, seed):
         pass
 
     def __call__(self, t, sensed, reference):
         return self.torque
 
-    def write_signals(self, out) -> None:
+    def write_signals(self, out):
         pass
 
 
@@ -71,22 +91,6 @@ class _Replayed:
         self.applied_torque = np.zeros(2)
         self.rows = [(t, pose, velocity, states[3:5], states[5:7]) for t, pose, velocity, states in
                      zip(result.time, result.pose, result.velocity, result.states)]
-
-
-def round_times(repeats: int, cases: dict) -> dict:
-    """Wall time of each case in each of ``repeats`` rounds in which every case runs once, in order.
-
-    ``cases`` maps a label to a function that builds what the case needs and returns the
-    function to time.
-    """
-    times: dict = {label: [] for label in cases}
-    for _ in range(repeats):
-        for label, prepare in cases.items():
-            run = prepare()
-            start = time.perf_counter()
-            run()
-            times[label].append(time.perf_counter() - start)
-    return times
 
 
 def main() -> None:
@@ -142,6 +146,10 @@ def main() -> None:
             return run
         return prepare
 
+    def constant_loop():
+        plant, trajectory = build.plant(scenario, "mujoco"), build.trajectory(scenario)
+        return lambda: simulate(plant, ConstantTorque(), trajectory, scenario.initial_pose, args.seconds)
+
     sensing_scenario = parse({"name": "benchmark_sensing", "duration": args.seconds, "controller": controller,
                               "sensing": SENSING, "expect": {"after": 0.0}}, "benchmark")
 
@@ -156,7 +164,8 @@ def main() -> None:
 
     def sensing_alone():
         model = build.nominal_model(sensing_scenario)
-        loop = SensingController(_Idle(), sensing_scenario.sensing, model.wheel_radius, model.half_track, scenario.dt)
+        loop = SensingController(ConstantTorque(), sensing_scenario.sensing, model.wheel_radius, model.half_track,
+                                 scenario.dt)
         replayed = _Replayed(results["mujoco"])
         reference = build.trajectory(scenario).sample(0.0)
 
@@ -173,10 +182,29 @@ def main() -> None:
         "AnalyticPlant.step": plant_only("analytic"),
         f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
         f"analytic closed loop ({loop_label})": closed_loop("analytic"),
+        "MuJoCo runner, constant torque": constant_loop,
+        f"MuJoCo closed loop + EKF sensing ({loop_label})": sensed_closed_loop,
+        "EKF sensing loop alone (replayed rows)": sensing_alone,  # after the MuJoCo loop it replays
     }
-    cases[f"MuJoCo closed loop + EKF sensing ({loop_label})"] = sensed_closed_loop
-    cases["EKF sensing loop alone (replayed rows)"] = sensing_alone  # after the MuJoCo loop it replays
-    timings = round_times(args.repeats, cases)
+    try:
+        from wmr_mj.gym import TrackingEnv
+
+        environment = TrackingEnv(scenario, plant="mujoco")
+
+        def env_steps():
+            action = np.array([1.0, 0.9])
+            environment.reset(seed=scenario.seed)
+            step = environment.step
+
+            def run() -> None:
+                for _ in range(steps):
+                    step(action)
+            return run
+
+        cases["TrackingEnv.step, constant action (MuJoCo)"] = env_steps
+    except ImportError:
+        print("(gymnasium not installed: the environment is not timed; pip install 'wmr-mj[gym]')")
+    rounds = round_times(args.repeats, cases)
     for name, result in results.items():
         # a run that stopped early would be timed over fewer steps than it is divided by
         if result.status != "completed":
@@ -186,19 +214,18 @@ def main() -> None:
         target = Path(tmp) / "bench.rrd"
         both = [results["mujoco"], results["analytic"]]
         logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
-        bare_median = float(np.median(timings["bare mj_step"]))
-        # logged after the rounds: its ratios are to the median bare step
-        timings["Rerun logging (both plants, per plant-step)"] = [seconds / 2 for seconds in logging["log"]]
+        rounds["Rerun logging (both plants, per plant-step)"] = [t / 2 for t in logging["log"]]
 
-    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case; median over {args.repeats} interleaved rounds, "
-          "ratios to the bare mj_step of the same round (min-max)")
-    print(f"{'case':<52} {'us/step':>9} {'x bare mj_step':>15} {'spread':>14}")
-    bare = timings["bare mj_step"]
-    for label, seconds in timings.items():
-        reference = bare if label in cases else [bare_median] * len(seconds)
-        ratios = [a / b for a, b in zip(seconds, reference)]
+    bare_rounds = np.array(rounds["bare mj_step"])
+    if "TrackingEnv.step, constant action (MuJoCo)" in rounds:
+        rounds["TrackingEnv overhead over the runner"] = list(
+            np.array(rounds["TrackingEnv.step, constant action (MuJoCo)"]) - np.array(rounds["MuJoCo runner, constant torque"]))
+    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds")
+    print(f"{'case':<52} {'us/step':>9} {'x bare mj_step':>15} {'spread':>15}")
+    for label, seconds in rounds.items():
+        ratios = np.array(seconds) / bare_rounds
         print(f"{label:<52} {np.median(seconds) / steps * 1e6:9.2f} {np.median(ratios):15.2f} "
-              f"{min(ratios):6.2f}-{max(ratios):<6.2f}")
+              f"{ratios.min():7.2f}-{ratios.max():<7.2f}")
 
     if args.profile:
         profiler = cProfile.Profile()
