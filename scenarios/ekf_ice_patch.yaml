@@ -18,12 +18,14 @@ sensing:
   encoders: {enabled: true, counts_per_revolution: 4096}
   gyro: {enabled: true, noise_density: 0.001}
   fixes: {enabled: true, rate: 10.0, position_noise: 0.005, heading_noise: 0.01, latency: 0.05}
-  # measured: estimation RMS over 30-60 s 37.8 / 12.6 / 9.3 mm on MuJoCo with 1e-3 / 1e-2 / 3e-2 m/sqrt(m)
+  # measured before the Contact: merge: estimation RMS over 30-60 s 37.8 / 12.6 / 9.3 mm on MuJoCo with
+  # 1e-3 / 1e-2 / 3e-2 m/sqrt(m)
   ekf: {distance_noise: 0.01, lateral_noise: 0.01}
 expect:
-  # measured (MuJoCo / analytic), t >= 30 s: estimation RMS 12.6 / 3.9 mm, final 4.2 / 4.3 mm; true
-  # RMS 197 / 8.1 mm, max 466 / 15.5 mm (MuJoCo: the slide across the ice, which the controller sees:
-  # believed RMS 199 mm); time-averaged NEES 8.8 / 1.6. Bounds 3x, the analytic RMS at the reference
+  # measured on main b0d49dc (Contact: cb902cc) merged, MuJoCo / analytic, t >= 30 s: estimation RMS
+  # 12.7 / 3.9 mm, final 4.2 / 4.3 mm; true RMS 197 / 8.1 mm, max 467 / 15.5 mm (MuJoCo: the slide across
+  # the ice, which the controller sees: believed RMS 199 mm); time-averaged NEES 8.9 / 1.6 (the same to
+  # 2 digits with the start moved by 1e-9 m). Bounds 3x, the analytic RMS at the reference
   # mode's 1 cm target
   after: 30.0
   mujoco: {estimation_rms_error: 0.04, rms_error: 0.6, max_error: 1.5}

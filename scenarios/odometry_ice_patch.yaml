@@ -18,9 +18,10 @@ sensing:
   pose_source: odometry
   encoders: {enabled: true, counts_per_revolution: 4096}
 expect:
-  # measured (MuJoCo / analytic), t >= 30 s: true RMS 4.40 m / 0.41 mm, max 9.23 m / 0.65 mm; believed
-  # RMS 0.245 m / 0.39 mm, max 0.557 m / 0.70 mm; estimation RMS 4.34 m / 0.13 mm; drift 131.6 / 0.0023 mm
-  # per metre (4.39 m, 131 mm per metre with the start moved by 1e-9 m). MuJoCo records the failure:
+  # measured on main b0d49dc (Contact: cb902cc) merged, MuJoCo / analytic, t >= 30 s: true RMS 4.37 m /
+  # 0.41 mm, max 9.15 m / 0.65 mm; believed RMS 0.245 m / 0.39 mm, max 0.557 m / 0.70 mm; estimation RMS
+  # 4.30 m / 0.13 mm; drift 130 / 0.0023 mm per metre (4.38 m, 131 mm per metre with the start moved by
+  # 1e-9 m). MuJoCo records the failure:
   # the odometry drifts and the robot does not track (bounds about 1/4 of the measured)
   after: 30.0
   mujoco: {min_rms_error: 1.0, min_drift_per_metre: 0.03}
