@@ -18,6 +18,7 @@ from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
+from wmr_mj.sensing.actuation import ActuatedPlant
 from wmr_mj.trajectories import Trajectory, sample_views
 
 
@@ -60,7 +61,8 @@ def controller_context(scenario: Scenario) -> ControllerContext:
 
 
 def controller(scenario: Scenario) -> Controller:
-    """The scenario's controller on its nominal model, from its registered type's factory.
+    """The scenario's controller on its nominal model, from its registered type's factory; behind
+    its sensors and estimator when ``sensing`` is on (``wmr_mj.sensing.loop.SensingController``).
 
     Raises ValueError (one line) if it cannot be built or is not a ``Controller``.
     """
@@ -70,12 +72,23 @@ def controller(scenario: Scenario) -> Controller:
     if entry.settings is None:  # registered without a settings class: the factory reads the params mapping
         context = dataclasses.replace(context, params=scenario.controller.params.params)
     if entry.origin != "built-in":  # a plug-in's failures are reported as its type's
-        return call_factory(entry.factory, context, f"type = {kind!r}: its factory")
+        return _behind_sensing(scenario, call_factory(entry.factory, context, f"type = {kind!r}: its factory"))
     built = entry.factory(context)
     problem = protocol_problem(built)
     if problem:
         raise ValueError(f"type = {kind!r}: its factory returned {type(built).__name__} {problem}")
-    return built
+    return _behind_sensing(scenario, built)
+
+
+def _behind_sensing(scenario: Scenario, built: Controller) -> Controller:
+    """``built`` reading the sensors and estimator of ``scenario.sensing``; itself when sensing is off."""
+    if not scenario.sensing.active:
+        return built
+    from wmr_mj.sensing.loop import SensingController
+
+    model = nominal_model(scenario)
+    return SensingController(built, scenario.sensing, model.wheel_radius, model.half_track,
+                             scenario.dt * scenario.control_period)
 
 
 def dry_call_problem(scenario: Scenario, built: Controller) -> str:
@@ -140,7 +153,7 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
     if injector is not None:
         # Plants update one observation in place: the injector reads the state each step starts from.
         injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)
-    return built
+    return ActuatedPlant(built, scenario.actuation) if scenario.actuation.active else built
 
 
 def checked(scenario: Scenario, source: str) -> Scenario:
