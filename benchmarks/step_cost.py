@@ -11,6 +11,11 @@ controller: their difference is the environment's own per-step overhead. Buildin
 (MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
 out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
 entries of a cProfile of the MuJoCo closed loop.
+
+The sensing cases (``docs/sensing.md``) run the robot's sensing loop with the EKF (4096-count
+encoders, gyro, 10 Hz fixes 50 ms late, replayed): once alone, fed the recorded MuJoCo closed loop
+row by row around a constant-torque controller (the feeding included), and once in the MuJoCo
+closed loop.
 """
 
 from __future__ import annotations
@@ -38,6 +43,10 @@ from wmr_mj.resources import model_path
 from wmr_mj.outputs.rerun_log import write_recording
 from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import parse
+from wmr_mj.sensing.loop import SensingController
+
+SENSING = {"pose_source": "ekf", "encoders": {"enabled": True}, "gyro": {"enabled": True},
+           "fixes": {"enabled": True, "rate": 10.0, "latency": 0.05}}
 
 
 CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
@@ -76,6 +85,16 @@ class ConstantTorque:
 
     def write_signals(self, out):
         pass
+
+
+class _Replayed:
+    """Rows of a recorded run presented as a plant's sensed signals."""
+
+    def __init__(self, result):
+        self.time = 0.0
+        self.applied_torque = np.zeros(2)
+        self.rows = [(t, pose, velocity, states[3:5], states[5:7]) for t, pose, velocity, states in
+                     zip(result.time, result.pose, result.velocity, result.states)]
 
 
 def main() -> None:
@@ -137,6 +156,32 @@ def main() -> None:
         plant, trajectory = build.plant(scenario, "mujoco"), build.trajectory(scenario)
         return lambda: simulate(plant, ConstantTorque(), trajectory, scenario.initial_pose, args.seconds)
 
+    sensing_scenario = parse({"name": "benchmark_sensing", "duration": args.seconds, "controller": controller,
+                              "sensing": SENSING, "expect": {"after": 0.0}}, "benchmark")
+
+    def sensed_closed_loop():
+        plant = build.plant(sensing_scenario, "mujoco")
+        control, trajectory = build.controller(sensing_scenario), build.trajectory(sensing_scenario)
+
+        def run() -> None:
+            results["sensing"] = simulate(plant, control, trajectory, scenario.initial_pose, args.seconds,
+                                          seed=scenario.seed)
+        return run
+
+    def sensing_alone():
+        model = build.nominal_model(sensing_scenario)
+        loop = SensingController(ConstantTorque(), sensing_scenario.sensing, model.wheel_radius, model.half_track,
+                                 scenario.dt)
+        replayed = _Replayed(results["mujoco"])
+        reference = build.trajectory(scenario).sample(0.0)
+
+        def run() -> None:
+            loop.reset(0)
+            for replayed.time, replayed.pose, replayed.velocity, replayed.wheel_angle, replayed.wheel_rate in \
+                    replayed.rows[:steps]:
+                loop(replayed.time, replayed, reference)
+        return run
+
     cases = {
         "bare mj_step": bare,
         "MujocoPlant.step": plant_only("mujoco"),
@@ -144,6 +189,8 @@ def main() -> None:
         f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
         f"analytic closed loop ({loop_label})": closed_loop("analytic"),
         "MuJoCo runner, constant torque": constant_loop,
+        f"MuJoCo closed loop + EKF sensing ({loop_label})": sensed_closed_loop,
+        "EKF sensing loop alone (replayed rows)": sensing_alone,  # after the MuJoCo loop it replays
     }
     try:
         from wmr_mj.gym import TrackingEnv
@@ -182,10 +229,10 @@ def main() -> None:
             np.array(rounds["TrackingEnv.step, constant action (MuJoCo)"]) - np.array(rounds["MuJoCo runner, constant torque"]))
     print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds "
           f"({args.clock} time)")
-    print(f"{'case':<48} {'us/step':>9} {'x bare mj_step':>15} {'spread':>15}")
+    print(f"{'case':<52} {'us/step':>9} {'x bare mj_step':>15} {'spread':>15}")
     for label, seconds in rounds.items():
         ratios = np.array(seconds) / bare_rounds
-        print(f"{label:<48} {np.median(seconds) / steps * 1e6:9.2f} {np.median(ratios):15.2f} "
+        print(f"{label:<52} {np.median(seconds) / steps * 1e6:9.2f} {np.median(ratios):15.2f} "
               f"{ratios.min():7.2f}-{ratios.max():<7.2f}")
 
     if args.profile:

@@ -25,6 +25,8 @@ from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.scenario.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
                                     to_plain)
 from wmr_mj.plants.terrain import Terrain
+from wmr_mj.sensing.actuation import Actuation
+from wmr_mj.sensing.section import Sensing
 
 
 class ScenarioError(Exception):
@@ -99,6 +101,10 @@ class Bounds:
         point of the run's own recorded windows, over the norm of the reference weights.
     diverges : the run must diverge with this cause inside this window (and then the other bounds
         are not checked); absent = the run must complete.
+    estimation_rms_error : bound on the RMS distance of the estimated M from the true M over
+        [after, end] (runs under ``sensing``) [m].
+    max_drift_per_metre : bound on the final estimation error per metre travelled.
+    min_drift_per_metre : the estimate must drift at least this much per metre (a documented failure).
     """
 
     after: float | None = None
@@ -112,6 +118,9 @@ class Bounds:
     max_weight_distance: float | None = None
     max_weight_distance_to_fixed_point: float | None = None
     diverges: Diverges | None = None
+    estimation_rms_error: float | None = None
+    max_drift_per_metre: float | None = None
+    min_drift_per_metre: float | None = None
 
     def __post_init__(self) -> None:
         check_fields([
@@ -188,6 +197,8 @@ class Scenario:
     controller : the controller and its settings.
     slip : slip signals of the analytic plant (MuJoCo's slip comes from contact).
     gym : the reward of ``wmr_mj.gym.TrackingEnv`` (unused by ``run`` and ``check``).
+    sensing : the robot's sensors and what its controller reads (docs/sensing.md; off: the truth).
+    actuation : motor torque lag and command delay between the controller and both plants.
     """
 
     name: str
@@ -208,6 +219,8 @@ class Scenario:
     controller: Annotated[Selection, catalogs.CONTROLLER] = field(default_factory=catalogs.CONTROLLER.default_selection)
     slip: Annotated[Selection, catalogs.SLIP] = field(default_factory=catalogs.SLIP.default_selection)
     gym: GymReward = field(default_factory=GymReward)
+    sensing: Sensing = field(default_factory=Sensing)
+    actuation: Actuation = field(default_factory=Actuation)
     # The folder relative paths were resolved against (the scenario file's); not a scenario key.
     _folder: str = field(default="", compare=False, repr=False)
 
