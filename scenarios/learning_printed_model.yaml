@@ -12,4 +12,8 @@ trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]
 expect:
+  # measured: with the printed M and B in G = [0; Z] the recorded windows are not those of any
+  # quadratic value: no evaluation passes the positive-definiteness check on either plant, W2 stays
+  # rand(9) (0.928 from the reference) and the robot stays 0.25 m RMS off the path.
   after: 30.0
+  min_rms_error: 0.1

@@ -14,4 +14,16 @@ trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
+  # measured (seed 0): analytic: the first evaluation is accepted at 10 s; actor weights 2.1% from
+  # the LQR reference and 0.09% from the run's own batch least-squares fixed point at 60 s; RMS
+  # 14.3 mm while probing (the probe's own wander). MuJoCo: no evaluation passes the gate and the
+  # positive-definiteness check: W2 stays rand(9) (0.925 away), RMS 0.97 m. Seeds 0-7: 1 of 8
+  # (analytic) and 0 of 8 (MuJoCo) converge (docs/wmr_controllers.md). Bounds: the acceptance of
+  # issue 8 (analytic), a documented failure (MuJoCo).
   after: 30.0
+  analytic:
+    rms_error: 0.02
+    max_weight_distance: 0.10
+    max_weight_distance_to_fixed_point: 0.02
+  mujoco:
+    min_rms_error: 0.5
