@@ -1,27 +1,29 @@
 name: paper_curve_learning
 description: |
-  Online learning from the paper's W(0) (ones(9), rand(9)) with the study configuration that learns
-  locally (learner on zeta/0.01, alpha1 = 1e4, observer on the known terms of (14) with l = 500, a
-  0.1 N m multi-sine probe kept on; docs/wmr_controllers.md). It documents a failure: from the paper's
-  pose the weights never approach the LQR solution and the robot does not track: on the analytic
-  plant the tracked point falls more than 8 m behind, on MuJoCo it stays 4.3 m behind (RMS over
-  30-60 s; the successful start-up transient of paper_curve_lookahead peaks at 5.2 m).
+  Online learning with the off-policy least-squares critic from the paper's W(0) (W1 = ones(9),
+  W2 = rand(9) from the seed) and the paper's pose q(0) = (0.75, 1, 0): curve (38), the paper's
+  tau_d, friction 1, 60 s. The learned weights are used from t = 0 and saved for
+  paper_curve_learning_frozen. Measured over seeds 0-7 in docs/wmr_controllers.md.
 duration: 60.0
 plants: [mujoco, analytic]
 controller:
   type: irl_do
   preset: learning
+  save_weights: learned/paper_curve_learning.npz
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
-limits: {max_position_error: 8.0}
 expect:
-  mujoco:
-    # measured (contact of issue 14): completes 60 s, RMS 4.29 m, max 6.42 m over 30-60 s (the same
-    # with the start moved by 1e-15..1e-9 m). Before the contact fix: 8 m behind at 16.28 s, with
-    # the sliding start-up erupting (2.9 % of wheel-steps airborne, 3.6 kN spikes; now 1.0 %, 0.8 kN).
-    after: 30.0
-    min_rms_error: 1.0
+  # measured (seed 0): analytic: the first evaluation is accepted at 10 s; actor weights 2.1% from
+  # the LQR reference and 0.09% from the run's own batch least-squares fixed point at 60 s; RMS
+  # 14.3 mm while probing (the probe's own wander). MuJoCo: no evaluation passes the gate and the
+  # positive-definiteness check: W2 stays rand(9) (0.925 away), RMS 0.97 m. Seeds 0-7: 1 of 8
+  # (analytic) and 0 of 8 (MuJoCo) converge (docs/wmr_controllers.md). Bounds: the acceptance of
+  # issue 8 (analytic), a documented failure (MuJoCo).
+  after: 30.0
   analytic:
-    # measured: 8 m at 29.76 s
-    diverges: {cause: position_error, between: [27.0, 33.0]}
+    rms_error: 0.02
+    max_weight_distance: 0.10
+    max_weight_distance_to_fixed_point: 0.02
+  mujoco:
+    min_rms_error: 0.5
