@@ -337,11 +337,12 @@ class RunCoordinates:
 
 
 def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.ndarray, wheel_rate: np.ndarray,
-                          ref_position: np.ndarray, ref_velocity: np.ndarray) -> RunCoordinates:
+                          ref_position: np.ndarray, ref_velocity: np.ndarray, reset: bool = True) -> RunCoordinates:
     """Apply ``layer.update`` to each sample of a recorded run (arrays with a leading axis N).
 
     ``layer`` keeps the look-ahead, lambda and singularity handling of the controller being
-    analysed (its counter and fault are reset first and left as the run leaves them).
+    analysed (its counter and fault are reset first, unless ``reset`` is False to go on from the
+    samples before, and left as the run leaves them).
     """
     pose, velocity, wheel_rate, ref_position, ref_velocity = (
         np.asarray(a, dtype=float) for a in (pose, velocity, wheel_rate, ref_position, ref_velocity))
@@ -352,7 +353,8 @@ def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.n
             raise ValueError(f"{name}: expected shape ({n}, {width}), got {arr.shape}")
     zeta, e_matrix = np.empty((n, 4)), np.empty((n, 2, 2))
     z, kappa, det = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty(n)
-    layer.reset()
+    if reset:
+        layer.reset()
     for k in range(n):
         layer.update(pose[k], velocity[k], wheel_rate[k], ref_position[k], ref_velocity[k])
         zeta[k] = layer.zeta
@@ -365,7 +367,7 @@ def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.n
 
 def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: np.ndarray, velocity: np.ndarray,
                                  wheel_rate: np.ndarray, ref_position: np.ndarray, ref_velocity: np.ndarray,
-                                 torque: np.ndarray) -> np.ndarray:
+                                 torque: np.ndarray, reset: bool = True) -> np.ndarray:
     """The true lumped d of (15) along a recorded run, as the observer of a controller sees it.
 
     d is whatever closes (15) for the nominal E and Z the controller uses:
@@ -382,6 +384,8 @@ def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: n
     wheel_rate : (N, 2).
     ref_position, ref_velocity : (N, 2) the reference sample given to the controller at each time.
     torque : (N, 2) torque applied from sample k to sample k+1.
+    reset : reset ``layer`` first; False goes on from the samples before (a run taken in parts that
+        overlap by a sample: the layer's only memory, the last regular inverse of kappa, is the same).
 
     Returns
     -------
@@ -394,7 +398,7 @@ def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: n
         raise ValueError("time: expected a strictly increasing (N,) array with N >= 2")
     if torque.shape != (n, 2):
         raise ValueError(f"torque: expected shape ({n}, 2), got {torque.shape}")
-    run = coordinates_along_run(layer, pose, velocity, wheel_rate, ref_position, ref_velocity)
+    run = coordinates_along_run(layer, pose, velocity, wheel_rate, ref_position, ref_velocity, reset)
     lam = layer.lam
     # Forward difference over [t_k, t_k+1], where tau_k was held; the model terms are averaged over
     # the interval's two ends, so d is second-order accurate at the midpoint.

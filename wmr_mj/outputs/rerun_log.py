@@ -46,7 +46,7 @@ from __future__ import annotations
 import os
 import re
 import uuid
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,6 +57,7 @@ from rerun.chunk import RrdReader
 
 from wmr_mj.outputs.atomic import atomic_path
 from wmr_mj.params import RobotParams
+from wmr_mj.run.record import Chunk, Consumer, selected, take
 from wmr_mj.run.result import COMPLETED, DIVERGED, Result
 from wmr_mj.plants.terrain import Terrain
 
@@ -143,8 +144,8 @@ def save_recording(
     """Write ``results`` (one per plant) straight to ``path``, a single ``.rrd`` with an embedded blueprint.
 
     ``write_recording`` wraps it in an atomic write; call this one to write into a temporary file of
-    your own (``wmr_mj.outputs.summary`` renames a recording and its summary together). No viewer is
-    spawned; open the file with ``rerun FILE.rrd``.
+    your own. No viewer is spawned; open the file with ``rerun FILE.rrd``. A run can instead be
+    logged while it goes, chunk by chunk: ``RecordingWriter``.
 
     Parameters
     ----------
@@ -156,7 +157,7 @@ def save_recording(
     recording_name : name shown in the viewer; defaults to the file's stem.
     pose_rate : rate [Hz] of the decimated 3D pose, markers and drawn paths.
     series_stride : log every ``series_stride``-th row of the time series (and the last row);
-        1 (the default) logs every row, so metrics computed from the file equal the Result's.
+        1 (the default) logs every row of the Results.
     terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
         Its friction patches are drawn (static) in the 3D view and in every plant's top view,
         labelled with their friction; a non-zero slope as an arrow pointing downhill.
@@ -170,40 +171,164 @@ def save_recording(
     RuntimeError
         If Rerun logging is switched off (environment variable ``RERUN=off``).
     """
-    path = Path(path)
     results = list(results)
-    _check_arguments(results, pose_rate, series_stride)
-    if terrain is not None and not isinstance(terrain, Terrain):
-        raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
-    series = {result.plant: _time_series(result) for result in results}
-    blueprint = _blueprint([result.plant for result in results], series, terrain is not None)
+    _check_results(results)
+    with RecordingWriter(path, params, application_id, recording_name, pose_rate, series_stride, terrain) as writer:
+        for result in results:
+            writer.plant(result.plant)(Chunk(result, 0, True))
 
-    rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-    if not rec.is_enabled():
-        raise RuntimeError(f"Rerun logging is disabled (RERUN={os.environ.get('RERUN')}): {path} not written")
-    # Only sim_time: the wall-clock and tick timelines would make files differ between runs.
-    rec.set_log_time_enabled(False)
-    rec.set_log_tick_enabled(False)
-    try:
-        rec.save(path, default_blueprint=blueprint)
-        rec.send_recording_name(recording_name or path.stem)
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        if terrain is not None:
-            _log_terrain(rec, terrain)
-        for index, result in enumerate(results):
-            colour = _PLANT_COLOURS[index % len(_PLANT_COLOURS)]
-            pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
-            _log_run_info(rec, result)
-            _log_robot(rec, result, params, pose_rows, colour)
-            _log_top_view(rec, result, pose_rows, colour)
+
+class RecordingWriter:
+    """A recording written while its runs go: the chunks of one plant after another, then the blueprint.
+
+    Each chunk (``wmr_mj.run.record.Chunk``, full-rate rows) is logged at once, one ``send_columns``
+    per entity: the time series at every ``series_stride``-th row of the run, the 3D pose and
+    markers at ``pose_rate``; the run's last row always. What stays in memory is the drawn paths
+    (six floats per frame) and one row; the static paths, the run's status and (on closing) the
+    blueprint are logged when they are known. Use as a context manager (or call ``close``)::
+
+        with RecordingWriter(path, params, terrain=terrain, series_stride=10) as writer:
+            simulate(..., consumers=[writer.plant("mujoco")])
+
+    The parameters are those of ``save_recording``; the file is written straight to ``path`` (wrap
+    it in ``wmr_mj.outputs.atomic`` for an atomic write). Leaving the block by an exception closes
+    the file without a blueprint.
+    """
+
+    def __init__(self, path: str | os.PathLike, params: RobotParams = RobotParams(), application_id: str = "wmr-mj",
+                 recording_name: str | None = None, pose_rate: float = DEFAULT_POSE_RATE, series_stride: int = 1,
+                 terrain: Terrain | None = None) -> None:
+        path = Path(path)
+        _check_rates(pose_rate, series_stride)
+        if terrain is not None and not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
+        self.params, self.terrain = params, terrain
+        self.pose_rate, self.series_stride = pose_rate, int(series_stride)
+        self._plants: dict[str, _PlantLog] = {}
+        rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+        if not rec.is_enabled():
+            raise RuntimeError(f"Rerun logging is disabled (RERUN={os.environ.get('RERUN')}): {path} not written")
+        # Only sim_time: the wall-clock and tick timelines would make files differ between runs.
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        self._rec = rec
+        try:
+            rec.save(path)
+            rec.send_recording_name(recording_name or path.stem)
+            rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
             if terrain is not None:
-                _log_terrain_top_view(rec, result.plant, terrain)
-            _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
-            _log_status(rec, result)
-        rec.flush()
-    finally:
-        # Close the file before the caller renames it (or removes it after a failure).
-        rec.disconnect()
+                _log_terrain(rec, terrain)
+        except BaseException:
+            rec.disconnect()
+            raise
+
+    def plant(self, name: str) -> Consumer:
+        """The consumer of plant ``name``'s chunks (a new subtree ``/<name>``)."""
+        if not _NAME.fullmatch(name):
+            raise ValueError(f"results: plant name {name!r} cannot name an entity path "
+                             "(expected letters, digits, _ or -)")
+        if name in self._plants:
+            raise ValueError(f"results: plant name {name!r} repeats (expected one Result per plant)")
+        colour = _PLANT_COLOURS[len(self._plants) % len(_PLANT_COLOURS)]
+        log = _PlantLog(self, name, colour)
+        self._plants[name] = log
+        return log
+
+    def close(self) -> None:
+        """Log the blueprint of what was logged, flush and close the file."""
+        try:
+            series = {name: list(log.series.values()) for name, log in self._plants.items()}
+            self._rec.send_blueprint(_blueprint(list(self._plants), series, self.terrain is not None),
+                                     make_active=True, make_default=True)
+            self._rec.flush()
+        finally:
+            # Close the file before the caller renames it (or removes it after a failure).
+            self._rec.disconnect()
+
+    def __enter__(self) -> "RecordingWriter":
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self._rec.disconnect()
+
+
+class _PlantLog:
+    """One plant's subtree, logged chunk by chunk (``RecordingWriter.plant``)."""
+
+    def __init__(self, writer: RecordingWriter, plant: str, colour: tuple[int, int, int]) -> None:
+        self.writer, self.plant, self.colour = writer, plant, colour
+        self.series: dict[str, _Series] = {}  # logged so far, by entity, with their last chunk's values
+        self._frames: list[Result] = []  # the drawn frames' rows, for the static paths
+        self._last_drawable: tuple[int, Result] | None = None  # (row, that row) of the last finite pose
+        self._last_frame = -1
+        self._started = False
+
+    def __call__(self, chunk: Chunk) -> None:
+        rec, writer, rows = self.writer._rec, self.writer, chunk.rows
+        if not self._started:
+            self._started = True
+            _log_robot_shape(rec, self.plant, rows.tracking_offset, writer.params, self.colour)
+            _log_top_view_style(rec, self.plant, self.colour)
+            if writer.terrain is not None:
+                _log_terrain_top_view(rec, self.plant, writer.terrain)
+        self._log_series(rec, chunk)
+        self._log_frames(rec, chunk)
+        if chunk.final:
+            self._log_paths(rec)
+            _log_run_info(rec, rows)
+            _log_status(rec, rows)
+
+    def _log_series(self, rec: rr.RecordingStream, chunk: Chunk) -> None:
+        rows = selected(chunk.start, len(chunk.rows.time), self.writer.series_stride, chunk.final)
+        time_column = _time_column(chunk.rows.time[rows])
+        for s in _time_series(chunk.rows, keep=self.series):
+            entity = f"/{self.plant}/{s.entity}"
+            if s.entity not in self.series:
+                rec.log(entity, rr.SeriesLines(names=[f"{self.plant} {label}" for label in s.labels]), static=True)
+            self.series[s.entity] = s
+            rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
+
+    def _log_frames(self, rec: rr.RecordingStream, chunk: Chunk) -> None:
+        """Frames at ``pose_rate`` whose pose and target are finite, and the run's last such row.
+
+        A run that diverged on a non-finite state ends with a NaN row; drawing it would blank the views.
+        """
+        result, start = chunk.rows, chunk.start
+        every = max(1, int(round(1.0 / (self.writer.pose_rate * result.dt))))
+        drawable = np.isfinite(result.states[:, :5]).all(axis=1) & np.isfinite(result.reference[:, :2]).all(axis=1)
+        rows = selected(start, len(result.time), every, False)
+        rows = rows[drawable[rows]]
+        finite = np.flatnonzero(drawable)
+        earlier = None  # the run's last drawable row, when it came in an earlier chunk
+        if chunk.final and finite.size and (rows.size == 0 or rows[-1] != finite[-1]):
+            rows = np.append(rows, finite[-1])
+        elif chunk.final and not finite.size and self._last_drawable is not None:
+            last, earlier = self._last_drawable
+            earlier = None if last == self._last_frame else earlier
+        if finite.size:
+            self._last_drawable = (start + int(finite[-1]), take(result, finite[-1:]))
+        if rows.size:
+            self._last_frame = start + int(rows[-1])
+            self._log_frame_rows(rec, take(result, rows))
+        if earlier is not None:
+            self._log_frame_rows(rec, earlier)
+
+    def _log_frame_rows(self, rec: rr.RecordingStream, frames: Result) -> None:
+        if frames.time.size:
+            _log_robot_motion(rec, frames, self.writer.params)
+            _log_top_view_markers(rec, frames)
+            self._frames.append(frames)
+
+    def _log_paths(self, rec: rr.RecordingStream) -> None:
+        if not self._frames:
+            return
+        _log_drawn_paths(rec, self.plant, np.concatenate([f.reference[:, :2] for f in self._frames]),
+                         np.concatenate([f.states[:, :2] for f in self._frames]),
+                         np.concatenate([f.tracked_point for f in self._frames]), self.colour)
+        self._frames = []
 
 
 def read_series(
@@ -238,13 +363,16 @@ def read_series(
     return times[order], np.array([values[i] for i in order], dtype=float).reshape(len(times), -1)
 
 
-def _check_arguments(results: list[Result], pose_rate: float, series_stride: int) -> None:
-    if not results:
-        raise ValueError("results: expected at least one Result")
+def _check_rates(pose_rate: float, series_stride: int) -> None:
     if not (np.isfinite(pose_rate) and pose_rate > 0):
         raise ValueError(f"pose_rate = {pose_rate!r}: expected a positive rate in Hz")
     if isinstance(series_stride, bool) or not isinstance(series_stride, (int, np.integer)) or series_stride < 1:
         raise ValueError(f"series_stride = {series_stride!r}: expected a whole number >= 1")
+
+
+def _check_results(results: list[Result]) -> None:
+    if not results:
+        raise ValueError("results: expected at least one Result")
     plants = [result.plant for result in results]
     for plant in plants:
         if not _NAME.fullmatch(plant):
@@ -266,8 +394,12 @@ def _check_arguments(results: list[Result], pose_rate: float, series_stride: int
                 raise ValueError(f"results[{result.plant}].{name}: {len(value)} rows (expected {n}, as time)")
 
 
-def _time_series(result: Result) -> list[_Series]:
-    """Every time series of ``result`` with its entity path below the plant root and its panel."""
+def _time_series(result: Result, keep: Collection[str] = ()) -> list[_Series]:
+    """Every time series of ``result`` with its entity path below the plant root and its panel.
+
+    Series that are NaN throughout are left out unless their entity is in ``keep`` (logged from an
+    earlier chunk: here NaN is a gap).
+    """
     def wheels(quantity: str) -> tuple[str, str]:
         return (f"{quantity} right", f"{quantity} left")
 
@@ -292,7 +424,8 @@ def _time_series(result: Result) -> list[_Series]:
         panel = SIGNAL_PANELS.get(name, (OTHER_SIGNALS_TAB, name))
         signals.append(_Series(f"signals/{name}", values, labels, panel))
     # A series that is NaN throughout is one the plant (or controller) does not model.
-    return [s for s in base + signals if s.values.size and not np.all(np.isnan(s.values))]
+    return [s for s in base + signals
+            if s.values.size and (s.entity in keep or not np.all(np.isnan(s.values)))]
 
 
 def _blueprint(plants: list[str], series: dict[str, list[_Series]], with_terrain: bool) -> rrb.Blueprint:
@@ -325,22 +458,6 @@ def _blueprint(plants: list[str], series: dict[str, list[_Series]], with_terrain
     )
 
 
-def _every(n: int, stride: int) -> np.ndarray:
-    """Indices of every ``stride``-th of ``n`` >= 1 rows, always including the first and the last."""
-    rows = np.arange(0, n, stride)
-    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
-
-
-def _drawable_rows(result: Result, stride: int) -> np.ndarray:
-    """Every ``stride``-th row whose pose and target are finite, and the last such row.
-
-    A run that diverged on a non-finite state ends with a NaN row; drawing it would blank the views.
-    """
-    drawable = np.isfinite(result.states[:, :5]).all(axis=1) & np.isfinite(result.reference[:, :2]).all(axis=1)
-    finite = np.flatnonzero(drawable)
-    return finite[_every(len(finite), stride)] if finite.size else finite
-
-
 def _time_column(times: np.ndarray) -> list[rr.TimeColumn]:
     return [rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=float))]
 
@@ -363,16 +480,11 @@ def _log_run_info(rec: rr.RecordingStream, result: Result) -> None:
     )
 
 
-def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, rows: np.ndarray,
-               colour: tuple[int, int, int]) -> None:
-    """The robot posed over time (decimated), its geometry static in the robot and wheel frames."""
-    root = f"/{result.plant}/robot"
+def _log_robot_shape(rec: rr.RecordingStream, plant: str, tracking_offset: float, params: RobotParams,
+                     colour: tuple[int, int, int]) -> None:
+    """The robot's geometry, static in the robot and wheel frames, and the style of the target."""
+    root = f"/{plant}/robot"
     r, b = params.wheel_radius, params.half_track
-    times = result.time[rows]
-    x, y, theta = result.states[rows, 0], result.states[rows, 1], result.states[rows, 2]
-    # The planar pose of M; M sits on the axle, a wheel radius above the floor.
-    rec.send_columns(root, indexes=_time_column(times), columns=rr.Transform3D.columns(
-        translation=np.column_stack((x, y, np.full_like(x, r))), quaternion=_axis_quaternions(theta, 2)))
     solid = rr.components.FillMode.Solid
     rec.log(f"{root}/chassis", rr.Boxes3D(centers=[CHASSIS_CENTRE], half_sizes=[CHASSIS_HALF_SIZE], colors=[colour],
                                           fill_mode=solid), static=True)
@@ -380,7 +492,7 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
     rec.log(f"{root}/caster", rr.Ellipsoids3D(centers=[(CASTER_X, 0.0, -(r - CASTER_RADIUS))],
                                               half_sizes=[(CASTER_RADIUS,) * 3], colors=[(150, 150, 150)],
                                               fill_mode=solid), static=True)
-    rec.log(f"{root}/markers", rr.Points3D([(0, 0, 0), (params.com_offset, 0, 0), (result.tracking_offset, 0, 0)],
+    rec.log(f"{root}/markers", rr.Points3D([(0, 0, 0), (params.com_offset, 0, 0), (tracking_offset, 0, 0)],
                                            labels=["M", "G", "P"], radii=0.015,
                                            colors=[(255, 255, 255), (0, 0, 0), _TRACKED_POINT_COLOUR]), static=True)
     # Cylinders3D runs along z: a quarter turn about x lays it along the wheel axis y.
@@ -390,48 +502,62 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
     spokes = rr.LineStrips3D([[(-r, side * face, 0), (r, side * face, 0)] for side in (-1, 1)]
                              + [[(0, side * face, -r), (0, side * face, r)] for side in (-1, 1)],
                              colors=[(240, 240, 240)], radii=0.006)
-    for index, (wheel, side) in enumerate(_WHEELS):
+    for wheel, side in _WHEELS:
         rec.log(f"{root}/{wheel}", rr.Transform3D(translation=(0.0, side * b, 0.0)), static=True)
-        # A positive wheel angle rolls forward: a rotation about +y moves the top of the wheel to +x.
-        spin = _axis_quaternions(result.states[rows, 3 + index], 1)
-        rec.send_columns(f"{root}/{wheel}/spin", indexes=_time_column(times),
-                         columns=rr.Transform3D.columns(quaternion=spin))
         rec.log(f"{root}/{wheel}/spin", tyre, spokes, static=True)
-
-    reference = np.column_stack((result.reference[rows, :2], np.zeros(len(rows))))
-    rec.log(f"/{result.plant}/reference/path", rr.LineStrips3D([reference], colors=[_REFERENCE_COLOUR], radii=0.01),
+    rec.log(f"/{plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[_REFERENCE_COLOUR]),
             static=True)
-    rec.send_columns(f"/{result.plant}/reference/target", indexes=_time_column(times),
+
+
+def _log_robot_motion(rec: rr.RecordingStream, frames: Result, params: RobotParams) -> None:
+    """The robot posed at the rows of ``frames``: M, the wheel angles and the target."""
+    root = f"/{frames.plant}/robot"
+    times = _time_column(frames.time)
+    x, y, theta = frames.states[:, 0], frames.states[:, 1], frames.states[:, 2]
+    # The planar pose of M; M sits on the axle, a wheel radius above the floor.
+    rec.send_columns(root, indexes=times, columns=rr.Transform3D.columns(
+        translation=np.column_stack((x, y, np.full_like(x, params.wheel_radius))),
+        quaternion=_axis_quaternions(theta, 2)))
+    for index, (wheel, _) in enumerate(_WHEELS):
+        # A positive wheel angle rolls forward: a rotation about +y moves the top of the wheel to +x.
+        spin = _axis_quaternions(frames.states[:, 3 + index], 1)
+        rec.send_columns(f"{root}/{wheel}/spin", indexes=times, columns=rr.Transform3D.columns(quaternion=spin))
+    reference = np.column_stack((frames.reference[:, :2], np.zeros(len(frames.time))))
+    rec.send_columns(f"/{frames.plant}/reference/target", indexes=times,
                      columns=rr.Points3D.columns(positions=reference))
-    rec.log(f"/{result.plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[_REFERENCE_COLOUR]),
-            static=True)
 
 
-def _log_top_view(rec: rr.RecordingStream, result: Result, rows: np.ndarray, colour: tuple[int, int, int]) -> None:
-    """Paths of T, M and P seen from above, and where each is at every (decimated) instant."""
-    root = f"/{result.plant}/top_view"
+def _top_view_layers(colour: tuple[int, int, int]) -> tuple[tuple[str, str, tuple[int, int, int], float], ...]:
+    """(path entity, marker entity, colour, marker radius) of T, M and P in a top view."""
+    return (("reference", "target", _REFERENCE_COLOUR, 0.04), ("path_m", "m", colour, 0.03),
+            ("path_p", "p", _TRACKED_POINT_COLOUR, 0.03))
+
+
+def _log_top_view_style(rec: rr.RecordingStream, plant: str, colour: tuple[int, int, int]) -> None:
+    """The top view's flip of y and the style of its markers."""
+    root = f"/{plant}/top_view"
     rec.log(root, rr.Transform3D(scale=(1.0, -1.0, 1.0)), static=True)
-    times = result.time[rows]
-    tracked = result.tracked_point[rows]
-    m = result.states[rows, :2]
-    reference = result.reference[rows, :2]
-    for path_name, marker_name, points, path_colour, radius in (
-        ("reference", "target", reference, _REFERENCE_COLOUR, 0.04),
-        ("path_m", "m", m, colour, 0.03),
-        ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.03),
-    ):
-        rec.log(f"{root}/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=0.01), static=True)
-        rec.send_columns(f"{root}/{marker_name}", indexes=_time_column(times),
-                         columns=rr.Points2D.columns(positions=points))
-        rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=radius, colors=[path_colour]), static=True)
+    for _, marker_name, marker_colour, radius in _top_view_layers(colour):
+        rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=radius, colors=[marker_colour]), static=True)
 
 
-def _log_time_series(rec: rr.RecordingStream, result: Result, series: list[_Series], rows: np.ndarray) -> None:
-    time_column = _time_column(result.time[rows])
-    for s in series:
-        entity = f"/{result.plant}/{s.entity}"
-        rec.log(entity, rr.SeriesLines(names=[f"{result.plant} {label}" for label in s.labels]), static=True)
-        rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
+def _log_top_view_markers(rec: rr.RecordingStream, frames: Result) -> None:
+    """Where T, M and P are at the rows of ``frames``, seen from above."""
+    root = f"/{frames.plant}/top_view"
+    times = _time_column(frames.time)
+    for (_, marker_name, _, _), points in zip(_top_view_layers(_REFERENCE_COLOUR),
+                                              (frames.reference[:, :2], frames.states[:, :2], frames.tracked_point)):
+        rec.send_columns(f"{root}/{marker_name}", indexes=times, columns=rr.Points2D.columns(positions=points))
+
+
+def _log_drawn_paths(rec: rr.RecordingStream, plant: str, reference: np.ndarray, m: np.ndarray, p: np.ndarray,
+                     colour: tuple[int, int, int]) -> None:
+    """The paths of T (also on the 3D floor), M and P over the drawn frames, static."""
+    floor = np.column_stack((reference, np.zeros(len(reference))))
+    rec.log(f"/{plant}/reference/path", rr.LineStrips3D([floor], colors=[_REFERENCE_COLOUR], radii=0.01), static=True)
+    for (path_name, _, path_colour, _), points in zip(_top_view_layers(colour), (reference, m, p)):
+        rec.log(f"/{plant}/top_view/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=0.01),
+                static=True)
 
 
 def _patch_colours(terrain: Terrain, alpha: int) -> np.ndarray:

@@ -1,4 +1,10 @@
-"""One scenario, run on each of its plants: independent closed loops with identical controllers and seeds."""
+"""One scenario, run on each of its plants: independent closed loops with identical controllers and seeds.
+
+Each run keeps the rows of its ``Result`` at the scenario's ``recording.series_rate``; its metrics,
+the true lumped d and (through ``recording``) the Rerun recording are built from the full-rate
+chunks while it runs. Of the MuJoCo run, M's path and the slip stay at every step
+(``FullRateTrace``) for the gap metric and the slip replay of the analytic plant.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +12,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
+import numpy as np
+
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import save_weights
 from wmr_mj.scenario import build
 from wmr_mj.run import metrics
+from wmr_mj.run.record import Chunk, Consumer, stride
 from wmr_mj.run.result import Result
-from wmr_mj.run.runner import simulate
+from wmr_mj.run.runner import simulate, step_count
 from wmr_mj.scenario.definition import Scenario
 
 
@@ -44,7 +53,8 @@ def _duration(scenario: Scenario, plant: str, mujoco_result: Result | None) -> f
 
 
 def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
-                 progress_factory: Callable[[str], Callable[[float], None]] | None = None) -> Outcome:
+                 progress_factory: Callable[[str], Callable[[float], None]] | None = None,
+                 recording: Callable[[str], Consumer] | None = None) -> Outcome:
     """Run ``scenario`` on each plant (default: all of its plants) and check its ``expect`` bounds.
 
     Parameters
@@ -52,50 +62,119 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     scenario : the resolved scenario.
     plants : a subset of the scenario's plants.
     progress_factory : given a plant name, returns a progress callback for its run.
+    recording : given a plant name, returns a consumer of its run's chunks (e.g.
+        ``wmr_mj.outputs.rerun_log.RecordingWriter.plant``), called as the run goes.
     """
     results: dict[str, Result] = {}
-    for name in plant_order(scenario, plants):
-        plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
+    measured: dict[str, metrics.Metrics] = {}
+    order = plant_order(scenario, plants)
+    trace: FullRateTrace | None = None
+    for name in order:
+        plant = build.plant(scenario, name, mujoco_result=trace)
         controller = build.controller(scenario)
+        duration = _duration(scenario, name, results.get("mujoco"))
+        rows = step_count(duration, scenario.dt) + 1
+        accumulator = metrics.Accumulator(rows, scenario.expect.for_plant(name).after or 0.0,
+                                          None if trace is None else trace.position, scenario.terrain.patches)
+        consumers: list[Consumer] = [accumulator]
+        if name == "mujoco" and len(order) > 1:
+            trace = FullRateTrace(rows)
+            consumers.append(trace)
+        if recording is not None:
+            consumers.append(recording(name))
         result = simulate(
             plant,
             controller,
             build.trajectory(scenario),
             initial_pose=scenario.initial_pose,
-            duration=_duration(scenario, name, results.get("mujoco")),
+            duration=duration,
             control_period=scenario.control_period,
             seed=scenario.seed,
             limits=scenario.limits,
             progress=progress_factory(name) if progress_factory else None,
+            record_stride=stride(scenario.recording.series_rate, scenario.dt),
+            derived=_derived_signals(controller),
+            consumers=consumers,
         )
-        _add_true_lumped_disturbance(result, controller)
         results[name] = result
+        measured[name] = accumulator.metrics()
         target = getattr(scenario.controller.params, "save_weights", None)
         if target is not None:
             path = Path(target)
             save_weights(path.with_name(f"{path.stem}_{name}.npz"), controller.weight_set())
         if result.status == "interrupted":
             break
-    bounds = {name: scenario.expect.for_plant(name) for name in results}
-    measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"))
-                for name, r in results.items()}
-    checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
+    checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks)
 
 
-def _add_true_lumped_disturbance(result: Result, controller) -> None:
-    """Add ``signals["d_true"]``: the lumped d of (15) the run really had, for the controller's E and Z.
+class FullRateTrace:
+    """M's path and the slip of a run at every step: what the runs after MuJoCo's need of it.
+
+    A chunk consumer; ``time``, ``position`` (M, for the gap metric), ``slip_longitudinal`` and
+    ``slip_lateral`` (for ``ReplayedSlip``) cover the rows so far. 40 bytes per step.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self._values = np.empty((capacity, 5))
+        self._rows, self._dt = 0, 0.0
+
+    def __call__(self, chunk: Chunk) -> None:
+        r, start = chunk.rows, chunk.start
+        stop = start + len(r.time)
+        block = self._values[start:stop]
+        block[:, :2] = r.states[:, :2]
+        block[:, 2:4] = r.slip_longitudinal
+        block[:, 4] = r.slip_lateral
+        self._rows, self._dt = stop, r.dt
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self._rows) * self._dt
+
+    @property
+    def position(self) -> np.ndarray:
+        return self._values[:self._rows, :2]
+
+    @property
+    def slip_longitudinal(self) -> np.ndarray:
+        return self._values[:self._rows, 2:4]
+
+    @property
+    def slip_lateral(self) -> np.ndarray:
+        return self._values[:self._rows, 4]
+
+
+def _derived_signals(controller) -> list:
+    """``d_true`` for controllers built on the tracking layer; nothing for the others."""
+    layer = getattr(controller, "layer", None)
+    return [TrueLumpedDisturbance(layer)] if isinstance(layer, TrackingLayer) else []
+
+
+class TrueLumpedDisturbance:
+    """Signal ``d_true``: the lumped d of (15) the run really had, for the controller's E and Z.
 
     It is what the observer's ``d_hat`` estimates (``controllers.wmr.tracking.lumped_disturbance_along_run``,
-    from finite differences of zeta2 along the record, at the midpoint of each step). Only for
-    controllers built on the tracking layer, and runs of at least two rows.
+    from finite differences of zeta2 at the midpoint of each step), computed chunk by chunk on a
+    twin of the controller's tracking layer (a ``wmr_mj.run.record.DerivedSignal``). The run's last
+    row repeats the one before; a run of one row has NaN.
     """
-    layer = getattr(controller, "layer", None)
-    if not isinstance(layer, TrackingLayer) or result.time.size < 2:
-        return
-    twin = TrackingLayer(layer.model, look_ahead=layer.look_ahead, lam=layer.lam, det_threshold=layer.det_threshold,
-                         damping=layer.damping, singularity=layer.singularity, velocity_source=layer.velocity_source)
-    reference = result.reference
-    result.signals["d_true"] = lumped_disturbance_along_run(
-        twin, result.time, result.pose, result.velocity, result.states[:, 5:7], reference[:, :2], reference[:, 2:4],
-        result.inputs)
+
+    name, size = "d_true", 2
+
+    def __init__(self, layer: TrackingLayer) -> None:
+        self._twin = TrackingLayer(layer.model, look_ahead=layer.look_ahead, lam=layer.lam,
+                                   det_threshold=layer.det_threshold, damping=layer.damping,
+                                   singularity=layer.singularity, velocity_source=layer.velocity_source)
+        self._started = False
+
+    def fill(self, span: Result, offset: int, final: bool, out: np.ndarray) -> None:
+        if len(span.time) - offset >= 2:
+            part = slice(offset, None)
+            reference = span.reference[part]
+            out[part] = lumped_disturbance_along_run(
+                self._twin, span.time[part], span.pose[part], span.velocity[part], span.states[part, 5:7],
+                reference[:, :2], reference[:, 2:4], span.inputs[part], reset=not self._started)
+            self._started = True
+        elif offset:
+            out[offset:] = out[offset - 1]

@@ -1,12 +1,54 @@
-"""Numbers from a run, and the check of a scenario's ``expect`` bounds against them."""
+"""Numbers from a run, and the check of a scenario's ``expect`` bounds against them.
+
+Every metric is computed at the full rate, whatever rate a run's ``Result`` and recording keep:
+an ``Accumulator`` takes the run's chunks as the run goes (``wmr_mj.run.record``); ``compute`` feeds
+it a full-rate ``Result`` at once. Both give the same numbers to the bit: per-row quantities are
+computed row by row, the three sums (RMS errors, cost) over the same full-rate arrays at the end,
+maxima, minima and counts as the chunks come.
+"""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Sequence
 
 import numpy as np
 
+from wmr_mj.plants.terrain import FrictionPatch
+from wmr_mj.run.record import Chunk
 from wmr_mj.run.result import Result
+
+# Position error of P under which a run counts as recovered after a friction patch [m]: the
+# max_error bound of the shipped tracking scenarios (steady tracking is ~2 mm at most).
+RECOVERY_TOLERANCE = 0.005
+
+
+@dataclass(frozen=True)
+class WholeRun:
+    """Figures over the whole run (every step from t = 0), beside those of the evaluation window.
+
+    Attributes
+    ----------
+    peak_slip : largest |longitudinal slip velocity| of either wheel [m/s].
+    min_normal_force : smallest wheel normal force over the steps [N] (NaN where not modelled).
+    airborne_fraction : fraction of wheel-steps (each wheel in each step) in which the wheel had no
+        contact or a contact carrying no load (``wheel_contact`` 0 or normal force <= 0).
+    worst_lateral_deviation : largest cross-track error of P: |(p_P - p_T) . n_T| with n_T the unit
+        normal to the reference velocity at T [m] (instants where the reference is at rest are left
+        out). Unlike the position error it leaves out a lag along the path.
+    patch_exit_time : with friction patches, when M left them: the first instant after the last one at
+        which M is over a patch [s]; NaN without patches, if M never was over one, or is at the end.
+    recovery_time : time from ``patch_exit_time`` until the position error of P is at most
+        ``RECOVERY_TOLERANCE`` and stays so to the end of the run [s] (0 if it never exceeds it after
+        leaving); NaN when ``patch_exit_time`` is, or when the error is above the tolerance at the end.
+    """
+
+    peak_slip: float
+    min_normal_force: float
+    airborne_fraction: float
+    worst_lateral_deviation: float
+    patch_exit_time: float
+    recovery_time: float
 
 
 @dataclass(frozen=True)
@@ -31,6 +73,7 @@ class Metrics:
     min_normal_force : smallest wheel normal force over [after, end] [N] (NaN where not modelled).
     gap_to_mujoco : largest distance between M of this run and M of the MuJoCo run of the same
         scenario over [after, end] [m] (NaN for the MuJoCo run itself or without one).
+    whole_run : figures over the whole run (``WholeRun``).
     """
 
     status: str
@@ -47,6 +90,7 @@ class Metrics:
     max_slip: float
     min_normal_force: float
     gap_to_mujoco: float
+    whole_run: WholeRun
 
     def to_dict(self) -> dict:
         """Plain-data form (NaN kept as float NaN; JSON writers turn it into null)."""
@@ -57,53 +101,162 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
 
-def _nanmax(x: np.ndarray) -> float:
-    finite = x[np.isfinite(x)]
-    return float(np.max(finite)) if finite.size else float("nan")
+def compute(result: Result, after: float = 0.0, mujoco: Result | None = None,
+            patches: Sequence[FrictionPatch] = ()) -> Metrics:
+    """Metrics of a full-rate ``result`` over the window starting at ``after`` [s]; ``mujoco``, the
+    MuJoCo run of the same scenario, for the gap between the two paths; ``patches``, the terrain's
+    friction patches, for the recovery time."""
+    if result.stride != 1:
+        raise ValueError(f"result: keeps every {result.stride}th step (expected every step: metrics are computed at "
+                         "the full rate; a scenario run's metrics are in its Outcome)")
+    position = None if mujoco is None or mujoco is result else mujoco.states[:, :2]
+    accumulator = Accumulator(len(result.time), after, position, patches)
+    accumulator(Chunk(result, 0, True))
+    return accumulator.metrics()
 
 
-def compute(result: Result, after: float = 0.0, mujoco: Result | None = None) -> Metrics:
-    """Metrics of ``result`` over the window starting at ``after`` [s]; ``mujoco``, the MuJoCo run of
-    the same scenario, for the gap between the two paths."""
-    window = result.time >= after - 0.5 * result.dt
-    error = result.position_error
-    axle_error = np.linalg.norm(result.reference[:, :2] - result.states[:, :2], axis=1)
-    tail = error[window]
-    steps = window.copy()
-    steps[-1] = False  # the last row starts no step
-    zeta = result.signals.get("zeta")
-    cost = float("nan")
-    if zeta is not None and steps.any():
-        integrand = np.sum(zeta[steps] ** 2, axis=1) + np.sum(result.inputs[steps] ** 2, axis=1)
-        cost = float(np.sum(integrand) * result.dt)
-    applied = np.abs(result.inputs[:-1])
-    at_limit = np.any(applied >= result.torque_limit * (1.0 - 1e-12), axis=1)
-    return Metrics(
-        status=result.status,
-        cause=result.cause,
-        end_time=float(result.end_time),
-        after=float(after),
-        rms_error=_rms(tail),
-        max_error=float(np.max(tail)) if tail.size else float("nan"),
-        rms_error_axle=_rms(axle_error[window]),
-        final_error=float(error[-1]),
-        max_torque=_nanmax(np.abs(result.inputs)),
-        saturated_fraction=float(np.mean(at_limit)) if at_limit.size else 0.0,
-        cost=cost,
-        max_slip=_nanmax(np.abs(result.slip_longitudinal[window])),
-        min_normal_force=-_nanmax(-result.normal_force[window]),
-        gap_to_mujoco=_gap(result, mujoco, window),
-    )
+class Accumulator:
+    """The metrics of one run, from its full-rate chunks as they come (a ``wmr_mj.run.record.Consumer``).
+
+    Keeps three floats per row (position errors of P and M, the cost integrand) for the sums; the
+    rest is running maxima, minima, counts and indices.
+
+    Parameters
+    ----------
+    capacity : most rows the run can have.
+    after : start of the evaluation window [s].
+    mujoco_position : (N, 2) M of the MuJoCo run of the same scenario at every step, for the gap.
+    patches : the terrain's friction patches, for the recovery time.
+    recovery_tolerance : position error of P that counts as recovered [m].
+    """
+
+    def __init__(self, capacity: int, after: float = 0.0, mujoco_position: np.ndarray | None = None,
+                 patches: Sequence[FrictionPatch] = (), recovery_tolerance: float = RECOVERY_TOLERANCE) -> None:
+        self.after = float(after)
+        self._mujoco = mujoco_position
+        self._patches = tuple(patches)
+        self._tolerance = recovery_tolerance
+        self._error, self._axle, self._integrand = np.empty(capacity), np.empty(capacity), np.empty(capacity)
+        self._has_zeta = False
+        self._rows = 0
+        self._maxima = dict.fromkeys(("torque", "slip", "slip_all", "gap", "lateral", "-force", "-force_all"), -np.inf)
+        self._saturated = self._airborne = 0
+        self._last_on_patch = self._last_off_tolerance = -1
+        self._final: Result | None = None
+
+    def __call__(self, chunk: Chunk) -> None:
+        r, start = chunk.rows, chunk.start
+        n = len(r.time)
+        stop = start + n
+        window = r.time >= self.after - 0.5 * r.dt
+        error = r.position_error
+        self._error[start:stop] = error
+        self._axle[start:stop] = np.linalg.norm(r.reference[:, :2] - r.states[:, :2], axis=1)
+        zeta = r.signals.get("zeta")
+        if zeta is not None:
+            self._has_zeta = True
+            self._integrand[start:stop] = np.sum(zeta**2, axis=1) + np.sum(r.inputs**2, axis=1)
+        applied = np.abs(r.inputs)  # NaN in the run's last row, which starts no step: it counts nowhere
+        self._saturated += int(np.count_nonzero(np.any(applied >= r.torque_limit * (1.0 - 1e-12), axis=1)))
+        airborne = (r.wheel_contact < 0.5) | (r.normal_force <= 0.0)
+        self._airborne += int(np.count_nonzero(airborne))
+        slip = np.abs(r.slip_longitudinal)
+        self._raise("torque", applied)
+        self._raise("slip", slip[window])
+        self._raise("slip_all", slip)
+        self._raise("-force", -r.normal_force[window])
+        self._raise("-force_all", -r.normal_force)
+        self._raise("lateral", _cross_track(r))
+        if self._mujoco is not None:
+            both = min(stop, len(self._mujoco)) - start
+            if both > 0:
+                gap = np.linalg.norm(r.states[:both, :2] - self._mujoco[start:start + both], axis=1)
+                self._raise("gap", gap[window[:both]])
+        if self._patches:
+            on_patch = np.flatnonzero(_on_patches(r.states[:, :2], self._patches))
+            if on_patch.size:
+                self._last_on_patch = start + int(on_patch[-1])
+        off = np.flatnonzero(~(error <= self._tolerance))
+        if off.size:
+            self._last_off_tolerance = start + int(off[-1])
+        self._rows = stop
+        if chunk.final:
+            self._final = r
+
+    def _raise(self, name: str, values: np.ndarray) -> None:
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            self._maxima[name] = max(self._maxima[name], float(np.max(finite)))
+
+    def _maximum(self, name: str, sign: float = 1.0) -> float:
+        value = self._maxima[name]
+        return sign * value if np.isfinite(value) else float("nan")
+
+    def metrics(self) -> Metrics:
+        """The metrics, once the final chunk has come."""
+        final = self._final
+        if final is None:
+            raise ValueError("Accumulator: the run's final chunk has not come (expected the whole run)")
+        n, dt = self._rows, final.dt
+        window = np.arange(n) * dt >= self.after - 0.5 * dt
+        error, axle = self._error[:n], self._axle[:n]
+        tail = error[window]
+        steps = window.copy()
+        steps[-1] = False  # the last row starts no step
+        cost = float(np.sum(self._integrand[:n][steps]) * dt) if self._has_zeta and steps.any() else float("nan")
+        step_count = n - 1
+        return Metrics(
+            status=final.status,
+            cause=final.cause,
+            end_time=float(final.end_time),
+            after=self.after,
+            rms_error=_rms(tail),
+            max_error=float(np.max(tail)) if tail.size else float("nan"),
+            rms_error_axle=_rms(axle[window]),
+            final_error=float(error[-1]),
+            max_torque=self._maximum("torque"),
+            saturated_fraction=self._saturated / step_count if step_count else 0.0,
+            cost=cost,
+            max_slip=self._maximum("slip"),
+            min_normal_force=self._maximum("-force", -1.0),
+            gap_to_mujoco=self._maximum("gap"),
+            whole_run=self._whole_run(n, dt),
+        )
+
+    def _whole_run(self, n: int, dt: float) -> WholeRun:
+        exit_time = recovery = float("nan")
+        if 0 <= self._last_on_patch < n - 1:
+            exit_row = self._last_on_patch + 1
+            exit_time = exit_row * dt
+            if self._last_off_tolerance < n - 1:
+                recovery = max(0, self._last_off_tolerance + 1 - exit_row) * dt
+        return WholeRun(
+            peak_slip=self._maximum("slip_all"),
+            min_normal_force=self._maximum("-force_all", -1.0),
+            airborne_fraction=self._airborne / (2 * (n - 1)) if n > 1 else 0.0,
+            worst_lateral_deviation=self._maximum("lateral"),
+            patch_exit_time=exit_time,
+            recovery_time=recovery,
+        )
 
 
-def _gap(result: Result, mujoco: Result | None, window: np.ndarray) -> float:
-    """Largest distance between the two runs' M over the rows both have in ``window``."""
-    if mujoco is None or mujoco is result:
-        return float("nan")
-    rows = min(result.time.size, mujoco.time.size)
-    both = window[:rows]
-    gap = np.linalg.norm(result.states[:rows, :2] - mujoco.states[:rows, :2], axis=1)[both]
-    return _nanmax(gap)
+def _cross_track(r: Result) -> np.ndarray:
+    """|(p_P - p_T) . n_T| per row, n_T the unit normal to the reference velocity (NaN where it is zero)."""
+    velocity = r.reference[:, 2:4]
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    offset = r.tracked_point - r.reference[:, :2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.abs(offset[:, 1] * velocity[:, 0] - offset[:, 0] * velocity[:, 1]) / np.where(speed > 0, speed, np.nan)
+
+
+def _on_patches(position: np.ndarray, patches: Sequence[FrictionPatch]) -> np.ndarray:
+    """(N,) whether each position lies on one of ``patches`` (edges included, as ``FrictionPatch.contains``)."""
+    x, y = position[:, 0], position[:, 1]
+    inside = np.zeros(len(position), dtype=bool)
+    for patch in patches:
+        (x0, x1), (y0, y1) = patch.x_range, patch.y_range
+        inside |= (x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)
+    return inside
 
 
 @dataclass(frozen=True)

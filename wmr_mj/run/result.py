@@ -39,6 +39,9 @@ class Result:
     signals : controller signals by name, each (N, size).
     status : "completed", "diverged" or "interrupted"; cause : why it stopped early ("" if completed).
     end_time : time of the last recorded row [s].
+    stride : physics steps between rows: 1 is every step; a run of a scenario keeps every
+        ``stride``-th step and the last (``recording.series_rate``). A per-step series then holds
+        the step after each kept row, not an average over the stride.
     """
 
     plant: str
@@ -63,6 +66,7 @@ class Result:
     status: str = COMPLETED
     cause: str = ""
     end_time: float = 0.0
+    stride: int = 1
 
     @property
     def pose(self) -> np.ndarray:

@@ -7,25 +7,25 @@ held in between (the control step is a whole multiple of the physics step, as in
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
+from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.scenario.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
-# Column layout of the per-step record: the plant's observation buffer (plants.base.LAYOUT), then
-# these, then the controller's signals.
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
-# Observation entries that describe the step just taken: row k+1 holds what acted from t_k to t_k+1.
-_PER_STEP = ("applied_torque", "normal_force", "wheel_contact", "disturbance")
-MAX_STEPS = 2_000_000  # a record of ~100 columns: ~1.6 GB
+MAX_STEPS = 2_000_000  # ~33 min at 1 ms; what a run keeps per step: docs/speed.md, "Memory"
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,10 @@ def simulate(
     seed: int = 0,
     limits: DivergenceLimits = DivergenceLimits(),
     progress: Callable[[float], None] | None = None,
+    record_stride: int = 1,
+    derived: Sequence[DerivedSignal] = (),
+    consumers: Sequence[Consumer] = (),
+    chunk_steps: int = CHUNK_STEPS,
 ) -> Result:
     """Run one closed loop for ``duration`` seconds and return its record.
 
@@ -84,25 +88,38 @@ def simulate(
     limits : divergence criteria: runaway position error of the tracked point, saturation of the
         applied torque for longer than allowed, a non-finite state or command, a controller fault.
     progress : called with the completed fraction about a hundred times per run.
+    record_stride : the returned Result keeps every ``record_stride``-th row and the last (1: all).
+    derived : signals computed from the full-rate rows (e.g. the true lumped d), added to ``signals``.
+    consumers : called with every ``Chunk`` of full-rate rows, in order, as the run goes (metrics,
+        a recording); the last chunk has ``final`` set and the run's status.
+    chunk_steps : rows per chunk (the buffer the loop records into holds about this many).
 
     Returns
     -------
     Result
         Truncated at the last complete row; ``status`` says how the run ended. A Ctrl-C during the
-        run ends it with status "interrupted" and keeps what was recorded.
+        run ends it with status "interrupted" and keeps what was recorded (one during the hand-over
+        of a chunk is held until the chunk is complete, so consumers never see half of one).
     """
     if control_period < 1 or int(control_period) != control_period:
         raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
+    if chunk_steps < 1:
+        raise ValueError(f"chunk_steps = {chunk_steps!r}: expected a whole number >= 1")
     dt = plant.dt
     n_steps = step_count(duration, dt)
-    slices = dict(LAYOUT)
-    width = SIZE
-    for name, size in _RUNNER_COLUMNS + tuple(controller.signal_sizes.items()):
-        slices[name] = slice(width, width + size)
-        width += size
-    record = np.full((n_steps + 1, width), np.nan)
-    signal_view = record[:, SIZE + sum(size for _, size in _RUNNER_COLUMNS):]
-    s_cmd, s_ref = slices["commanded"], slices["reference"]
+    layout = _Layout(plant, controller, control_period, derived)
+    keeper = RowKeeper(record_stride, n_steps + 1)
+    consumers = (*consumers, keeper)
+    # Rows are recorded into a bounded buffer. At the top of a step at local row flush_at, rows
+    # first .. flush_at-2 are handed on (row flush_at-1 completes their per-step entries and is
+    # their finite-difference look-ahead); the last two rows move to the front (row 0: context of
+    # the next chunk, row 1: its first row), so a row is never handed on before the run's last row
+    # is known. The three rows after flush_at take the saturation stop and the final NaN row.
+    capacity = min(chunk_steps + 2, n_steps + 1) + 3
+    flush_at = capacity - 3
+    buffer = np.full((capacity, layout.width), np.nan)
+    signal_view = buffer[:, layout.signals]
+    s_cmd, s_ref = layout.slices["commanded"], layout.slices["reference"]
     reference_buffer = np.zeros(6)
     reference = sample_views(reference_buffer)
     sample_into = trajectory.sample_into
@@ -124,10 +141,18 @@ def simulate(
 
     status, cause = COMPLETED, ""
     complete = -1  # last row whose observation, reference and command are all written
+    base, first = 0, 0  # run row of buffer row 0; first buffer row not yet handed on
     try:
         for k in range(n_steps + 1):
+            j = k - base
+            if j == flush_at:
+                with _interrupts_held():
+                    layout.hand_on(buffer, 0, j, first, base, False, consumers)
+                    buffer[:2] = buffer[j - 2:j]
+                    buffer[2:] = np.nan
+                    base, first, j = k - 2, 1, 2
             t = k * dt
-            row = record[k]
+            row = buffer[j]
             row[_OBS] = values
             sample_into(t, reference_buffer)
             row[s_ref] = reference_buffer
@@ -148,13 +173,13 @@ def simulate(
                 break
             if k % control_period == 0:
                 tau = np.asarray(controller(t, sensed, reference), dtype=float)
-                controller.write_signals(signal_view[k])
+                controller.write_signals(signal_view[j])
                 if controller.fault is not None:
                     status, cause = DIVERGED, controller.fault
                     complete = k
                     break
             else:
-                signal_view[k] = signal_view[k - 1]
+                signal_view[j] = signal_view[j - 1]
             row[s_cmd] = tau
             if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
                 status, cause = DIVERGED, "non_finite"
@@ -166,9 +191,9 @@ def simulate(
                 saturated_steps += 1
                 if saturated_steps > saturation_limit:
                     status, cause = DIVERGED, "saturation"
-                    record[k + 1, _OBS] = values
+                    buffer[j + 1, _OBS] = values
                     sample_into(t + dt, reference_buffer)
-                    record[k + 1, s_ref] = reference_buffer
+                    buffer[j + 1, s_ref] = reference_buffer
                     complete = k + 1
                     break
             else:
@@ -177,48 +202,106 @@ def simulate(
                 progress(k / n_steps)
     except KeyboardInterrupt:
         status, cause = INTERRUPTED, "interrupted"
+    last = max(complete, 0) - base
+    # The last row starts no step: its per-step entries are NaN (the row after it may hold a
+    # partly written step).
+    buffer[last + 1] = np.nan
+    with _interrupts_held():
+        layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause)
     if progress is not None:
         progress(1.0)
-    return _result(plant, controller, record, slices, max(complete, 0), control_period, status, cause)
+    return keeper.result()
 
 
-def _result(plant: Plant, controller: Controller, record: np.ndarray, slices: dict[str, slice], last: int,
-            control_period: int, status: str, cause: str) -> Result:
-    """Cut the record at row ``last`` and sort it into a ``Result``."""
-    rows = record[: last + 1]
-    # The observation at t_k reports what acted over the step before; shift those entries so that
-    # row k describes the step from t_k to t_k+1 (NaN for the last row: no step followed it).
-    shifted = {}
-    for name in _PER_STEP:
-        column = np.full((last + 1, slices[name].stop - slices[name].start), np.nan)
-        column[:-1] = rows[1:, slices[name]]
-        shifted[name] = column
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) that arrives in the block and raise it when the block is done.
 
-    def cols(name: str) -> np.ndarray:
-        return rows[:, slices[name]].copy()
+    Only where Python's default handler is installed in the main thread; elsewhere (worker
+    threads, a caller's own handler) the block runs as it is.
+    """
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield
+        return
+    held: list[int] = []
+    signal.signal(signal.SIGINT, lambda number, frame: held.append(number))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if held:
+        raise KeyboardInterrupt
 
-    dt = plant.dt
-    return Result(
-        plant=plant.name,
-        controller=controller.name,
-        dt=dt,
-        control_period=int(control_period),
-        tracking_offset=controller.tracking_offset,
-        torque_limit=plant.torque_limit,
-        time=np.arange(last + 1) * dt,
-        states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
-        inputs=shifted["applied_torque"],
-        commanded=cols("commanded"),
-        velocity=cols("velocity"),
-        reference=rows[:, slices["reference"].start:slices["reference"].start + 4].copy(),
-        reference_acceleration=rows[:, slices["reference"].start + 4:slices["reference"].stop].copy(),
-        slip_longitudinal=cols("slip_longitudinal"),
-        slip_lateral=rows[:, slices["slip_lateral"].start].copy(),
-        normal_force=shifted["normal_force"],
-        wheel_contact=shifted["wheel_contact"],
-        disturbance=shifted["disturbance"],
-        signals={name: cols(name) for name in controller.signal_sizes},
-        status=status,
-        cause=cause,
-        end_time=last * dt,
-    )
+
+class _Layout:
+    """Columns of the runner's buffer: the plant's observation (``plants.base.LAYOUT``), the
+    runner's own columns, the controller's signals, the derived signals; and the ``Result`` view of rows."""
+
+    def __init__(self, plant: Plant, controller: Controller, control_period: int,
+                 derived: Sequence[DerivedSignal]) -> None:
+        self.slices = dict(LAYOUT)
+        width = SIZE
+        sizes = _RUNNER_COLUMNS + tuple(controller.signal_sizes.items())
+        for name, size in sizes + tuple((d.name, d.size) for d in derived):
+            if name in self.slices:
+                raise ValueError(f"derived signal {name!r}: the name is taken (expected a new signal name)")
+            self.slices[name] = slice(width, width + size)
+            width += size
+        self.width = width
+        own = SIZE + sum(size for _, size in _RUNNER_COLUMNS)
+        self.signals = slice(own, own + sum(controller.signal_sizes.values()))
+        self.signal_names = (*controller.signal_sizes, *(d.name for d in derived))
+        self.derived = tuple(derived)
+        self.meta = dict(plant=plant.name, controller=controller.name, dt=plant.dt,
+                         control_period=int(control_period), tracking_offset=controller.tracking_offset,
+                         torque_limit=plant.torque_limit)
+
+    def hand_on(self, buffer: np.ndarray, span_start: int, span_stop: int, first: int, base: int, final: bool,
+                consumers: Sequence[Consumer], status: str = COMPLETED, cause: str = "") -> None:
+        """Fill the derived signals over buffer rows [span_start, span_stop) and hand rows
+        [first, span_stop) (or [first, span_stop - 1) with a look-ahead row, unless ``final``) on."""
+        span = self.view(buffer, span_start, span_stop, base + span_start)
+        for signal in self.derived:
+            signal.fill(span, first - span_start, final, buffer[span_start:span_stop, self.slices[signal.name]])
+        stop = span_stop if final else span_stop - 1
+        if stop <= first:
+            return
+        rows = self.view(buffer, first, stop, base + first)
+        if final:
+            rows.status, rows.cause, rows.end_time = status, cause, float((base + stop - 1) * rows.dt)
+        chunk = Chunk(rows, base + first, final)
+        for consume in consumers:
+            consume(chunk)
+
+    def view(self, buffer: np.ndarray, lo: int, hi: int, start: int) -> Result:
+        """Buffer rows [lo, hi) as a ``Result`` whose first row is row ``start`` of the run.
+
+        The observation in row k+1 reports what acted over the step before it; those entries are
+        read one row down, so that row k describes the step from t_k to t_k+1.
+        """
+        rows, after, columns = buffer[lo:hi], buffer[lo + 1:hi + 1], self.slices
+
+        def cols(name: str) -> np.ndarray:
+            return rows[:, columns[name]]
+
+        def step(name: str) -> np.ndarray:
+            return after[:, columns[name]]
+
+        reference = columns["reference"].start
+        return Result(
+            **self.meta,
+            time=np.arange(start, start + hi - lo) * self.meta["dt"],
+            states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
+            inputs=step("applied_torque"),
+            commanded=cols("commanded"),
+            velocity=cols("velocity"),
+            reference=rows[:, reference:reference + 4],
+            reference_acceleration=rows[:, reference + 4:reference + 6],
+            slip_longitudinal=cols("slip_longitudinal"),
+            slip_lateral=rows[:, columns["slip_lateral"].start],
+            normal_force=step("normal_force"),
+            wheel_contact=step("wheel_contact"),
+            disturbance=step("disturbance"),
+            signals={name: cols(name) for name in self.signal_names},
+        )

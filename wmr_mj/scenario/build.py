@@ -58,7 +58,11 @@ def controller(scenario: Scenario) -> Controller:
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
-    """The analytic plant's slip: none, the prescribed profile, or MuJoCo's measured slip replayed."""
+    """The analytic plant's slip: none, the prescribed profile, or MuJoCo's measured slip replayed.
+
+    ``mujoco_result`` holds the MuJoCo run at every step: a full-rate ``Result``, or anything with
+    its ``time``, ``slip_longitudinal`` and ``slip_lateral`` (``wmr_mj.run.experiment.FullRateTrace``).
+    """
     kind = scenario.slip.type
     if kind == "none":
         return NoSlip()

@@ -21,6 +21,7 @@ from wmr_mj.scenario.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
+from wmr_mj.run.record import RecordingRates
 from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.scenario.schema import attribute_docs, build, check_fields, describe, public_fields, to_plain
 from wmr_mj.plants.terrain import Terrain
@@ -159,6 +160,7 @@ class Scenario:
     disturbance : the input disturbance (the paper's sinusoid of section 4.1 by default).
     controller : the controller and its settings.
     slip : slip signals of the analytic plant (MuJoCo's slip comes from contact).
+    recording : rates of the time series and 3D frames kept and logged (metrics use every step).
     """
 
     name: str
@@ -178,6 +180,7 @@ class Scenario:
     disturbance: Annotated[Selection, catalogs.DISTURBANCE] = field(default_factory=catalogs.DISTURBANCE.default_selection)
     controller: Annotated[Selection, catalogs.CONTROLLER] = field(default_factory=catalogs.CONTROLLER.default_selection)
     slip: Annotated[Selection, catalogs.SLIP] = field(default_factory=catalogs.SLIP.default_selection)
+    recording: RecordingRates = field(default_factory=RecordingRates)
 
     def __post_init__(self) -> None:
         check_fields([

@@ -1,0 +1,166 @@
+"""What a run keeps and hands on: full-rate chunks for consumers as the run goes, decimated rows for its Result.
+
+The runner records into a bounded buffer and, every ``CHUNK_STEPS`` steps, hands the rows it has
+completed to its consumers as a ``Chunk``: a ``Result`` of views over those rows at the full rate,
+with ``start`` (their first row's index in the run) and ``final``. Metrics, derived signals and the
+recording are built from chunks while the run goes, so the process keeps per step only what its
+consumers keep (``docs/speed.md``, "Memory"); ``RowKeeper`` keeps every ``stride``-th row (and the
+last) for the ``Result`` the runner returns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from wmr_mj.run.result import Result
+from wmr_mj.scenario.schema import check_fields
+
+# Rows per chunk: a buffer of ~100 columns is ~8 MB; a Rerun chunk costs ~1.1 kB of framing per
+# entity, so at 1 ms one chunk per 10 s adds ~2.5 kB per simulated second per plant.
+CHUNK_STEPS = 10_000
+
+
+@dataclass(frozen=True)
+class RecordingRates:
+    """How densely a run is kept: the ``recording`` section of a scenario.
+
+    Attributes
+    ----------
+    series_rate : rate [Hz] of the time series in the recording and of the rows of the run's
+        ``Result`` (every ``round(1 / (series_rate dt))``-th step and the last); metrics and derived
+        signals are computed at the full rate whatever it is. 1 / dt keeps every step.
+    frame_rate : rate [Hz] of the 3D pose, the moving markers and the drawn paths in the recording.
+    """
+
+    series_rate: float = 100.0
+    frame_rate: float = 30.0
+
+    def __post_init__(self) -> None:
+        check_fields([(name, math.isfinite(getattr(self, name)) and getattr(self, name) > 0,
+                       f"got {getattr(self, name)} (expected a rate > 0 Hz)") for name in ("series_rate", "frame_rate")])
+
+
+def stride(rate: float, dt: float) -> int:
+    """Steps of ``dt`` between samples at ``rate`` [Hz] (at least 1)."""
+    return max(1, int(round(1.0 / (rate * dt))))
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Consecutive rows of a run at the full rate.
+
+    Attributes
+    ----------
+    rows : the rows as a ``Result`` (its ``time`` runs from ``start * dt``); per-step series describe
+        the step after each row, as in any ``Result``. Its arrays may be views of the runner's
+        buffer, valid during the call only: copy what you keep. In the final chunk, ``status``,
+        ``cause`` and ``end_time`` are the run's and the last row is the run's last.
+    start : index of the first row in the run.
+    final : True for the last chunk of the run.
+    """
+
+    rows: Result
+    start: int
+    final: bool
+
+
+Consumer = Callable[[Chunk], None]
+
+
+class DerivedSignal(Protocol):
+    """A signal computed from the recorded rows (not by the controller), at the full rate.
+
+    ``name`` and ``size`` name its columns in ``Result.signals``. ``fill`` writes ``out[offset:]``,
+    the rows ``span.time[offset:]`` of a chunk; ``span`` starts with the row before them when there
+    is one (``offset`` = 1) and, unless ``final``, ends with the row after them (a look-ahead for
+    finite differences).
+    """
+
+    name: str
+    size: int
+
+    def fill(self, span: Result, offset: int, final: bool, out: np.ndarray) -> None: ...
+
+
+def take(result: Result, rows: np.ndarray | slice) -> Result:
+    """A ``Result`` of ``rows`` of ``result``: copies for indices, views for a slice."""
+    return Result(
+        plant=result.plant, controller=result.controller, dt=result.dt, control_period=result.control_period,
+        tracking_offset=result.tracking_offset, torque_limit=result.torque_limit, time=result.time[rows],
+        states=result.states[rows], inputs=result.inputs[rows], commanded=result.commanded[rows],
+        velocity=result.velocity[rows], reference=result.reference[rows],
+        reference_acceleration=result.reference_acceleration[rows], slip_longitudinal=result.slip_longitudinal[rows],
+        slip_lateral=result.slip_lateral[rows], normal_force=result.normal_force[rows],
+        wheel_contact=result.wheel_contact[rows], disturbance=result.disturbance[rows],
+        signals={name: values[rows] for name, values in result.signals.items()},
+        status=result.status, cause=result.cause, end_time=result.end_time, stride=result.stride,
+    )
+
+
+def selected(start: int, count: int, every: int, final: bool) -> np.ndarray:
+    """Indices into a chunk of ``count`` rows from row ``start`` of the rows a ``every``-th sampling keeps
+    (row indices divisible by ``every``, and the run's last row in the final chunk)."""
+    first = -start % every
+    rows = np.arange(first, count, every)
+    if final and count and (rows.size == 0 or rows[-1] != count - 1):
+        rows = np.append(rows, count - 1)
+    return rows
+
+
+class RowKeeper:
+    """Keeps every ``stride``-th row of a run (and its last) in preallocated arrays; ``result()`` returns them.
+
+    Parameters
+    ----------
+    stride : keep rows 0, stride, 2 stride, ... and the last.
+    capacity : most rows the run can have.
+    """
+
+    def __init__(self, stride: int, capacity: int) -> None:
+        if stride < 1:
+            raise ValueError(f"stride = {stride!r}: expected a whole number >= 1")
+        self.stride = int(stride)
+        self._capacity = capacity // self.stride + 2
+        self._kept: Result | None = None
+        self._count = 0
+
+    def __call__(self, chunk: Chunk) -> None:
+        rows = selected(chunk.start, len(chunk.rows.time), self.stride, chunk.final)
+        part = take(chunk.rows, rows)
+        if self._kept is None:
+            self._kept = _empty_like(part, self._capacity)
+            self._kept.stride = self.stride
+        kept, n, stop = self._kept, self._count, self._count + len(rows)
+        for name in _SERIES:
+            getattr(kept, name)[n:stop] = getattr(part, name)
+        for name, values in part.signals.items():
+            kept.signals[name][n:stop] = values
+        self._count = stop
+        if chunk.final:
+            kept.status, kept.cause, kept.end_time = part.status, part.cause, part.end_time
+
+    def result(self) -> Result:
+        """The kept rows (views of the preallocated arrays, cut at the last kept row)."""
+        if self._kept is None:
+            raise ValueError("RowKeeper: no chunk was kept")
+        return take(self._kept, slice(0, self._count))
+
+
+_SERIES = ("time", "states", "inputs", "commanded", "velocity", "reference", "reference_acceleration",
+           "slip_longitudinal", "slip_lateral", "normal_force", "wheel_contact", "disturbance")
+
+
+def _empty_like(part: Result, rows: int) -> Result:
+    def empty(values: np.ndarray) -> np.ndarray:
+        return np.full((rows,) + values.shape[1:], np.nan)
+
+    return Result(
+        plant=part.plant, controller=part.controller, dt=part.dt, control_period=part.control_period,
+        tracking_offset=part.tracking_offset, torque_limit=part.torque_limit,
+        **{name: empty(getattr(part, name)) for name in _SERIES},
+        signals={name: empty(values) for name, values in part.signals.items()}, stride=part.stride,
+    )
