@@ -22,7 +22,8 @@ def run(*args: str) -> int:
 
 def test_run_writes_a_recording_whose_errors_give_the_summary_metrics(tmp_path, capsys):
     rrd, summary = tmp_path / "out.rrd", tmp_path / "out.json"
-    assert run("run", SHORT, "--out", str(rrd), "--summary", str(summary)) == cli.EXIT_OK
+    # at the full rate (the default recording is decimated: tests/test_recording.py)
+    assert run("run", SHORT, "--out", str(rrd), "--summary", str(summary), "--set", "recording.series_rate=1000") == 0
     assert f"rerun {rrd}" in capsys.readouterr().out
     report = json.loads(summary.read_text())
     metrics = report["runs"]["analytic"]["metrics"]

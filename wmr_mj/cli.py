@@ -148,13 +148,14 @@ def _list() -> int:
 
 def _execute(scenario, plants, out, summary_path, write_rrd: bool):
     from wmr_mj.run.experiment import run_scenario
-    from wmr_mj.outputs.summary import write_outputs
+    from wmr_mj.outputs.summary import scenario_outputs
 
     started = time.perf_counter()
-    outcome = run_scenario(scenario, plants=plants, progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"))
-    wall = time.perf_counter() - started
-    written = write_outputs(outcome, rrd_path=out if write_rrd else None, summary_path=summary_path)
-    return outcome, wall, written
+    with scenario_outputs(scenario, out if write_rrd else None, summary_path) as outputs:
+        outcome = run_scenario(scenario, plants=plants, progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"),
+                               recording=outputs.recording)
+        outputs.summarise(outcome)
+    return outcome, time.perf_counter() - started, outputs.written
 
 
 def _run(args) -> int:

@@ -6,6 +6,7 @@ times, no dates), so that identical runs give identical summaries.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import platform
@@ -13,9 +14,10 @@ import subprocess
 from dataclasses import asdict
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterator
 
 from wmr_mj.outputs.atomic import atomic_paths
+from wmr_mj.run.record import stride
 
 PACKAGES = ("wmr-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pyyaml")
 
@@ -66,27 +68,60 @@ def summary_dict(outcome) -> dict[str, Any]:
             "metrics": outcome.metrics[plant].to_dict(),
             "checks": [asdict(row) for row in outcome.checks[plant]],
             "passed": all(row.passed for row in outcome.checks[plant]),
-            "samples": int(result.time.size),
+            "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
         }
     return _clean({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 
-def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> list[Path]:
-    """Write the Rerun recording and the summary JSON of ``outcome``; return the paths written.
+class ScenarioOutputs:
+    """The files of one scenario run while it is written (``scenario_outputs``).
 
-    Both are written to temporary files first and renamed together at the end, so an interruption
-    never leaves a new recording beside an old summary.
+    Attributes
+    ----------
+    recording : for ``run_scenario(..., recording=...)``: given a plant name, the consumer that logs
+        its chunks into the recording (None without one).
+    written : the paths written, once the ``with`` block has ended.
     """
-    from wmr_mj.outputs.rerun_log import save_recording
+
+    def __init__(self, recording: Callable[[str], Any] | None) -> None:
+        self.recording = recording
+        self.outcome = None
+        self.written: list[Path] = []
+
+    def summarise(self, outcome) -> None:
+        """Give the ``experiment.Outcome`` whose summary is written when the block ends."""
+        self.outcome = outcome
+
+
+@contextlib.contextmanager
+def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None) -> Iterator[ScenarioOutputs]:
+    """Write the Rerun recording (as the runs go) and the summary JSON of one scenario run::
+
+        with scenario_outputs(scenario, rrd_path, summary_path) as outputs:
+            outputs.summarise(run_scenario(scenario, recording=outputs.recording))
+
+    Both are written to temporary files and renamed together when the block ends, so an
+    interruption never leaves a new recording beside an old summary, and an error leaves neither.
+    The recording keeps the time series at ``scenario.recording.series_rate`` and the 3D frames at
+    its ``frame_rate``.
+    """
+    from wmr_mj.outputs.rerun_log import RecordingWriter
 
     targets = [p for p in (rrd_path, summary_path) if p is not None]
     with atomic_paths(*targets) as temps:
         partial = dict(zip(targets, temps))
+        writer = None
         if rrd_path is not None:
-            scenario = outcome.scenario
-            save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
-                           recording_name=scenario.name, terrain=scenario.terrain)
+            rates = scenario.recording
+            writer = RecordingWriter(partial[rrd_path], scenario.robot.table1, recording_name=scenario.name,
+                                     pose_rate=rates.frame_rate, series_stride=stride(rates.series_rate, scenario.dt),
+                                     terrain=scenario.terrain)
+        outputs = ScenarioOutputs(writer.plant if writer is not None else None)
+        with writer if writer is not None else contextlib.nullcontext():
+            yield outputs
+        if outputs.outcome is None:
+            raise ValueError("scenario_outputs: no outcome was given to summarise()")
         if summary_path is not None:
-            text = json.dumps(summary_dict(outcome), indent=2, allow_nan=False) + "\n"
+            text = json.dumps(summary_dict(outputs.outcome), indent=2, allow_nan=False) + "\n"
             partial[summary_path].write_text(text)
-    return [Path(p) for p in targets]
+    outputs.written = [Path(p) for p in targets]
