@@ -283,6 +283,7 @@ def test_recovery_time_runs_from_leaving_the_patch_until_the_error_stays_within_
     assert np.isnan(metrics.compute(result, patches=[wide]).whole_run.patch_exit_time)
 
 
+@pytest.mark.slow
 def test_ice_patch_summary_reports_whole_run_slip_airborne_fraction_and_recovery(tmp_path):
     summary = tmp_path / "ice.json"
     assert cli.main(["run", "ice_patch", "--plant", "mujoco", "--no-rrd", "--summary", str(summary)]) == 0

@@ -1,8 +1,9 @@
 """Write closed-loop runs to one Rerun recording (``.rrd``) with an embedded dashboard blueprint.
 
-Everything is logged once, at the end of a run, in columns (``send_columns``: about 100x faster
-than one ``log`` call per sample) on the timeline ``sim_time`` (a duration, seconds). Entity tree,
-one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analytic``)::
+Temporal data is logged in columns (``send_columns``: about 100x faster than one ``log`` call per
+sample) on the timeline ``sim_time`` (a duration, seconds), one call per entity and chunk of a run:
+``RecordingWriter`` logs a run while it goes, ``write_recording`` Results already in hand. Entity
+tree, one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analytic``)::
 
     /                               ViewCoordinates RIGHT_HAND_Z_UP (world: x, y on the floor)
     /terrain                        AnyValues: floor and wheel friction, slope (only with a terrain)
@@ -34,11 +35,11 @@ coordinates, the MuJoCo plant keeps its floor at z = 0 and tilts gravity, the an
 the in-plane part of gravity; so the floor is drawn level and the logged poses need no transform.
 
 Series that are NaN throughout (a plant that does not model them) are not logged. The 3D pose,
-the moving markers and the drawn paths are decimated to ``pose_rate`` (100 Hz by default, every
-10th step at 1 ms, always keeping the last finite sample); the time series are logged at full rate
-unless ``series_stride`` > 1, so metrics computed from the file equal those of the ``Result``.
-Cost of a 60 s run at 1 ms on two plants: ~0.6 s and ~66 MB (8 bytes per scalar plus ~14 bytes per
-entity and row; see docs/rerun.md).
+the moving markers and the drawn paths are decimated to ``pose_rate`` (a scenario's
+``recording.frame_rate``, 30 Hz; always keeping the last finite sample), the time series to every
+``series_stride``-th row (a scenario's ``recording.series_rate``, 100 Hz: every 10th step at 1 ms)
+and the last. Metrics are computed at the full rate elsewhere (``wmr_mj.run.metrics``). Size and
+cost: docs/rerun.md.
 """
 
 from __future__ import annotations

@@ -23,6 +23,8 @@ from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.scenario.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
+# Columns of the buffer the loop records into: the plant's observation (plants.base.LAYOUT), then
+# these, then the controller's and the derived signals (_Layout).
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
 MAX_STEPS = 2_000_000  # ~33 min at 1 ms; what a run keeps per step: docs/speed.md, "Memory"
