@@ -341,3 +341,40 @@ def test_the_recording_is_sent_in_chunks_as_the_run_goes(tmp_path, monkeypatch):
     assert len(chunks) >= 4  # one per chunk of the run (Rerun may split, never merge, them)
     times, _ = read_series(rrd, "/analytic/tracking/position_error")
     assert times.size == 401 and np.all(np.diff(times) > 0)
+
+
+def static_value(path, entity, component):
+    from rerun.chunk import RrdReader
+
+    for chunk in RrdReader(path).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == entity and chunk.is_static and component in batch.schema.names:
+            value = batch.column(component).to_pylist()[-1]
+    return value
+
+
+def test_a_recording_written_in_chunks_holds_what_one_written_at_once_does(tmp_path):
+    from wmr_mj.outputs.rerun_log import RecordingWriter, write_recording
+    from wmr_mj.run.record import Chunk, take
+
+    result = loop(REFERENCE)
+    result.states[-1] = np.nan  # a run that ended on a non-finite state: its last row is not drawn
+    options = dict(series_stride=10, pose_rate=30.0)
+    whole = write_recording(tmp_path / "whole.rrd", [result], **options)
+    parts = tmp_path / "parts.rrd"
+    with RecordingWriter(parts, **options) as writer:
+        log = writer.plant(result.plant)
+        for a, b in ((0, 400), (400, 401), (401, 1200), (1200, 1501)):
+            log(Chunk(take(result, slice(a, b)), a, b == 1501))
+    for entity, component in (("tracking/position_error", "Scalars:scalars"), ("torques/applied", "Scalars:scalars"),
+                              ("signals/critic_weights", "Scalars:scalars"), ("robot", "Transform3D:translation"),
+                              ("robot/wheel_left/spin", "Transform3D:quaternion"), ("top_view/p", "Points2D:positions")):
+        for got, expected in zip(read_series(parts, f"/analytic/{entity}", component),
+                                 read_series(whole, f"/analytic/{entity}", component)):
+            np.testing.assert_array_equal(got, expected, err_msg=entity)
+    frames, _ = read_series(parts, "/analytic/robot", "Transform3D:translation")
+    assert frames[-1] == pytest.approx(1.499)  # the last finite pose
+    for entity, component in (("top_view/path_m", "LineStrips2D:strips"), ("reference/path", "LineStrips3D:strips"),
+                              ("", "status")):
+        assert static_value(parts, f"/analytic{'/' if entity else ''}{entity}", component) == \
+            static_value(whole, f"/analytic{'/' if entity else ''}{entity}", component), entity

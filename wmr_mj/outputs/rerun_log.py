@@ -262,7 +262,7 @@ class _PlantLog:
     def __init__(self, writer: RecordingWriter, plant: str, colour: tuple[int, int, int]) -> None:
         self.writer, self.plant, self.colour = writer, plant, colour
         self.series: dict[str, _Series] = {}  # logged so far, by entity, with their last chunk's values
-        self._frames: list[Result] = []  # the drawn frames' rows, for the static paths
+        self._paths: list[np.ndarray] = []  # T, M and P at the drawn frames (N, 6), for the static paths
         self._last_drawable: tuple[int, Result] | None = None  # (row, that row) of the last finite pose
         self._last_frame = -1
         self._started = False
@@ -321,15 +321,14 @@ class _PlantLog:
         if frames.time.size:
             _log_robot_motion(rec, frames, self.writer.params)
             _log_top_view_markers(rec, frames)
-            self._frames.append(frames)
+            self._paths.append(np.column_stack((frames.reference[:, :2], frames.states[:, :2], frames.tracked_point)))
 
     def _log_paths(self, rec: rr.RecordingStream) -> None:
-        if not self._frames:
+        if not self._paths:
             return
-        _log_drawn_paths(rec, self.plant, np.concatenate([f.reference[:, :2] for f in self._frames]),
-                         np.concatenate([f.states[:, :2] for f in self._frames]),
-                         np.concatenate([f.tracked_point for f in self._frames]), self.colour)
-        self._frames = []
+        points = np.concatenate(self._paths)
+        _log_drawn_paths(rec, self.plant, points[:, 0:2], points[:, 2:4], points[:, 4:6], self.colour)
+        self._paths = []
 
 
 def read_series(

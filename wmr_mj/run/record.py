@@ -130,7 +130,8 @@ class RowKeeper:
 
     def __call__(self, chunk: Chunk) -> None:
         rows = selected(chunk.start, len(chunk.rows.time), self.stride, chunk.final)
-        part = take(chunk.rows, rows)
+        # every row: views, copied once into the kept arrays below
+        part = take(chunk.rows, slice(None) if self.stride == 1 else rows)
         if self._kept is None:
             self._kept = _empty_like(part, self._capacity)
             self._kept.stride = self.stride
