@@ -17,8 +17,9 @@ class Result:
 
     Row k of every series is the instant ``time[k]``. The per-step series (``inputs``,
     ``commanded``, ``normal_force``, ``wheel_contact``, ``disturbance``) describe the step from
-    ``time[k]`` to ``time[k+1]``; their last row is NaN (no step followed it), and so are the
-    controller's signals there (the controller is not called at the final instant).
+    ``time[k]`` to ``time[k] + dt`` (the next row when ``stride`` is 1); their last row is NaN (no
+    step followed it), and so are the controller's signals there (the controller is not called at
+    the final instant).
 
     Attributes
     ----------
