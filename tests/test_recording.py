@@ -109,11 +109,12 @@ def test_ctrl_c_during_a_hand_over_waits_for_the_chunk_then_ends_the_run():
     assert np.all(np.isnan(result.inputs[-1]))
 
 
-def test_true_lumped_d_in_chunks_equals_the_whole_record_computation():
+@pytest.mark.parametrize("chunk_steps", [1, 97, 1498, 1500])  # 1498: a hand-over at the last step
+def test_true_lumped_d_in_chunks_equals_the_whole_record_computation(chunk_steps):
     controller = build.controller(REFERENCE)
     result = runner.simulate(build.plant(REFERENCE, "analytic"), controller, build.trajectory(REFERENCE),
                              REFERENCE.initial_pose, REFERENCE.duration, 2, derived=[TrueLumpedDisturbance(controller.layer)],
-                             chunk_steps=97)
+                             chunk_steps=chunk_steps)
     twin = TrueLumpedDisturbance(controller.layer)._twin
     whole = lumped_disturbance_along_run(twin, result.time, result.pose, result.velocity, result.states[:, 5:7],
                                          result.reference[:, :2], result.reference[:, 2:4], result.inputs)
