@@ -48,7 +48,7 @@ import os
 import re
 import uuid
 from collections.abc import Collection, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -261,7 +261,7 @@ class _PlantLog:
 
     def __init__(self, writer: RecordingWriter, plant: str, colour: tuple[int, int, int]) -> None:
         self.writer, self.plant, self.colour = writer, plant, colour
-        self.series: dict[str, _Series] = {}  # logged so far, by entity, with their last chunk's values
+        self.series: dict[str, _Series] = {}  # logged so far, by entity, with their last chunk's logged rows
         self._paths: list[np.ndarray] = []  # T, M and P at the drawn frames (N, 6), for the static paths
         self._last_drawable: tuple[int, Result] | None = None  # (row, that row) of the last finite pose
         self._last_frame = -1
@@ -289,8 +289,9 @@ class _PlantLog:
             entity = f"/{self.plant}/{s.entity}"
             if s.entity not in self.series:
                 rec.log(entity, rr.SeriesLines(names=[f"{self.plant} {label}" for label in s.labels]), static=True)
-            self.series[s.entity] = s
-            rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
+            logged = replace(s, values=s.values[rows])  # a copy: the chunk's arrays are the runner's buffer
+            self.series[s.entity] = logged
+            rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=logged.values))
 
     def _log_frames(self, rec: rr.RecordingStream, chunk: Chunk) -> None:
         """Frames at ``pose_rate`` whose pose and target are finite, and the run's last such row.
