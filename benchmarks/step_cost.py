@@ -6,7 +6,9 @@ Every case simulates the same number of 1 ms steps. Each is timed ``--repeats`` 
 taking turns (so that a slow spell of a shared machine spreads over all of them), and its best
 time is kept: compare the ratios of one run, not absolute times. Building a plant and a controller
 (MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
-out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
+out of the timed part; building and reading the ``Result`` is in it. The last closed loop is the
+MuJoCo one as a scenario run has it: online metrics and the true lumped d from the full-rate
+chunks, the Result at the scenario's ``recording.series_rate``. ``--profile`` adds the top
 entries of a cProfile of the MuJoCo closed loop.
 """
 
@@ -33,6 +35,8 @@ import numpy as np
 from wmr_mj.scenario import build
 from wmr_mj.resources import model_path
 from wmr_mj.outputs.rerun_log import write_recording
+from wmr_mj.run import experiment, metrics
+from wmr_mj.run.record import stride
 from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import parse
 
@@ -106,12 +110,26 @@ def main() -> None:
             return run
         return prepare
 
+    def scenario_loop():
+        # What a scenario run adds to the loop: the Result at recording.series_rate, the metrics
+        # and the true lumped d from the full-rate chunks (no recording file).
+        plant, control, trajectory = build.plant(scenario, "mujoco"), build.controller(scenario), build.trajectory(scenario)
+        online = metrics.Accumulator(steps + 1, scenario.expect.after)
+
+        def run() -> None:
+            results["mujoco, scenario run"] = simulate(
+                plant, control, trajectory, scenario.initial_pose, args.seconds, seed=scenario.seed,
+                record_stride=stride(scenario.recording.series_rate, scenario.dt),
+                derived=experiment._derived_signals(control), consumers=[online])
+        return run
+
     cases = {
         "bare mj_step": bare,
         "MujocoPlant.step": plant_only("mujoco"),
         "AnalyticPlant.step": plant_only("analytic"),
         f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
         f"analytic closed loop ({loop_label})": closed_loop("analytic"),
+        "MuJoCo, + metrics, d_true, Result at 100 Hz": scenario_loop,
     }
     timings = best_times(args.repeats, cases)
     for name, result in results.items():
@@ -121,7 +139,7 @@ def main() -> None:
                              f"{result.end_time:g} s: its cost per step would be wrong")
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
-        both = [results["mujoco"], results["analytic"]]
+        both = [results["mujoco"], results["analytic"]]  # full-rate Results
         logging = best_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
         timings["Rerun logging (both plants, per plant-step)"] = logging["log"] / 2
 
