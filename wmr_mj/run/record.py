@@ -133,8 +133,7 @@ class RowKeeper:
         # every row: views, copied once into the kept arrays below
         part = take(chunk.rows, slice(None) if self.stride == 1 else rows)
         if self._kept is None:
-            self._kept = _empty_like(part, self._capacity)
-            self._kept.stride = self.stride
+            self._kept = _empty_like(part, self._capacity, self.stride)
         kept, n, stop = self._kept, self._count, self._count + len(rows)
         for name in _SERIES:
             getattr(kept, name)[n:stop] = getattr(part, name)
@@ -155,7 +154,7 @@ _SERIES = ("time", "states", "inputs", "commanded", "velocity", "reference", "re
            "slip_longitudinal", "slip_lateral", "normal_force", "wheel_contact", "disturbance")
 
 
-def _empty_like(part: Result, rows: int) -> Result:
+def _empty_like(part: Result, rows: int, stride: int) -> Result:
     def empty(values: np.ndarray) -> np.ndarray:
         return np.full((rows,) + values.shape[1:], np.nan)
 
@@ -163,5 +162,5 @@ def _empty_like(part: Result, rows: int) -> Result:
         plant=part.plant, controller=part.controller, dt=part.dt, control_period=part.control_period,
         tracking_offset=part.tracking_offset, torque_limit=part.torque_limit,
         **{name: empty(getattr(part, name)) for name in _SERIES},
-        signals={name: empty(values) for name, values in part.signals.items()}, stride=part.stride,
+        signals={name: empty(values) for name, values in part.signals.items()}, stride=stride,
     )
