@@ -69,6 +69,7 @@ def summary_dict(outcome) -> dict[str, Any]:
             "checks": [asdict(row) for row in outcome.checks[plant]],
             "passed": all(row.passed for row in outcome.checks[plant]),
             "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
+            "signals": outcome.signals[plant],
         }
     return _clean({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 

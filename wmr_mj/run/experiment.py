@@ -8,7 +8,7 @@ chunks while it runs. Of the MuJoCo run, M's path and the slip stay at every ste
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -32,6 +32,7 @@ class Outcome:
     results: dict[str, Result]
     metrics: dict[str, metrics.Metrics]
     checks: dict[str, list[metrics.Check]]
+    signals: dict[str, dict[str, dict[str, list[float]]]] = field(default_factory=dict)  # SignalSummary.to_dict
 
 
 def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list[str]:
@@ -67,6 +68,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     """
     results: dict[str, Result] = {}
     measured: dict[str, metrics.Metrics] = {}
+    summaries: dict[str, dict] = {}
     order = plant_order(scenario, plants)
     trace: FullRateTrace | None = None
     for name in order:
@@ -76,7 +78,8 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         rows = step_count(duration, scenario.dt) + 1
         accumulator = metrics.Accumulator(rows, scenario.expect.for_plant(name).after or 0.0,
                                           None if trace is None else trace.position, scenario.terrain.patches)
-        consumers: list[Consumer] = [accumulator]
+        signal_summary = metrics.SignalSummary(accumulator.after)
+        consumers: list[Consumer] = [accumulator, signal_summary]
         if name == "mujoco" and len(order) > 1:
             trace = FullRateTrace(rows)
             consumers.append(trace)
@@ -98,6 +101,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         )
         results[name] = result
         measured[name] = accumulator.metrics()
+        summaries[name] = signal_summary.to_dict()
         target = getattr(scenario.controller.params, "save_weights", None)
         if target is not None:
             path = Path(target)
@@ -105,7 +109,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
         if result.status == "interrupted":
             break
     checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured.items()}
-    return Outcome(scenario, results, measured, checks)
+    return Outcome(scenario, results, measured, checks, summaries)
 
 
 class FullRateTrace:

@@ -259,6 +259,44 @@ def _on_patches(position: np.ndarray, patches: Sequence[FrictionPatch]) -> np.nd
     return inside
 
 
+class SignalSummary:
+    """Each signal's final value and RMS over [after, end], per component, from a run's full-rate
+    chunks as they come (a ``wmr_mj.run.record.Consumer``); rows with a NaN component are left out.
+
+    Keeps a running sum of squares, a count and the last finite row per signal (a run handed on in
+    one chunk gives the figures of the whole record bit for bit; over several, to rounding).
+    """
+
+    def __init__(self, after: float = 0.0) -> None:
+        self.after = float(after)
+        self._sums: dict[str, np.ndarray] = {}
+        self._counts: dict[str, int] = {}
+        self._finals: dict[str, np.ndarray] = {}
+
+    def __call__(self, chunk: Chunk) -> None:
+        r = chunk.rows
+        window = r.time >= self.after - 0.5 * r.dt
+        for name, values in r.signals.items():
+            finite = np.all(np.isfinite(values), axis=1)
+            if name not in self._sums:
+                self._sums[name] = np.zeros(values.shape[1])
+                self._counts[name] = 0
+                self._finals[name] = np.full(values.shape[1], np.nan)
+            rows = values[window & finite]
+            self._sums[name] = self._sums[name] + np.sum(rows**2, axis=0)
+            self._counts[name] += len(rows)
+            kept = np.flatnonzero(finite)
+            if kept.size:
+                self._finals[name] = values[kept[-1]].copy()
+
+    def to_dict(self) -> dict[str, dict[str, list[float]]]:
+        """``{name: {"final": [...], "rms": [...]}}`` (NaN where no row counts)."""
+        return {name: {"final": self._finals[name].tolist(),
+                       "rms": (np.sqrt(total / self._counts[name]) if self._counts[name] else
+                               np.full(total.shape, np.nan)).tolist()}
+                for name, total in self._sums.items()}
+
+
 @dataclass(frozen=True)
 class Check:
     """One row of a bound check: metric, bound, measured value, verdict."""

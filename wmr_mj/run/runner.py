@@ -12,7 +12,7 @@ import math
 import signal
 import threading
 from dataclasses import dataclass
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
 
@@ -103,116 +103,216 @@ def simulate(
         run ends it with status "interrupted" and keeps what was recorded (one during the hand-over
         of a chunk is held until the chunk is complete, so consumers never see half of one).
     """
-    if control_period < 1 or int(control_period) != control_period:
-        raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
-    if chunk_steps < 1:
-        raise ValueError(f"chunk_steps = {chunk_steps!r}: expected a whole number >= 1")
-    dt = plant.dt
-    n_steps = step_count(duration, dt)
-    layout = _Layout(plant, controller, control_period, derived)
-    keeper = RowKeeper(record_stride, n_steps + 1)
-    consumers = (*consumers, keeper)
-    # Rows are recorded into a bounded buffer. At the top of a step at local row flush_at, rows
-    # first .. flush_at-2 are handed on (row flush_at-1 completes their per-step entries and is
-    # their finite-difference look-ahead); the last two rows move to the front (row 0: context of
-    # the next chunk, row 1: its first row), so a row is never handed on before the run's last row
-    # is known. The three rows after flush_at take the saturation stop and the final NaN row.
-    capacity = min(chunk_steps + 2, n_steps + 1) + 3
-    flush_at = capacity - 3
-    buffer = np.full((capacity, layout.width), np.nan)
-    signal_view = buffer[:, layout.signals]
-    s_cmd, s_ref = layout.slices["commanded"], layout.slices["reference"]
-    reference_buffer = np.zeros(6)
-    reference = sample_views(reference_buffer)
-    sample_into = trajectory.sample_into
-
     controller.reset(seed)
-    obs = plant.reset(np.asarray(initial_pose, dtype=float))
-    values, sensed = obs.values, obs.sensed
-    # Scalars read through memoryviews come out as Python floats (numpy indexing makes numpy
-    # scalars, whose arithmetic in the checks below is several times slower)
-    observed, referenced = memoryview(values), memoryview(reference_buffer)
-    applied_right = LAYOUT["applied_torque"].start
-    tau = np.zeros(2)
-    saturated_steps = 0
-    saturation_limit = int(math.ceil(limits.max_saturation_time / dt - 1e-9))
-    at_limit = plant.torque_limit * (1.0 - 1e-12)
-    offset = controller.tracking_offset
-    max_error = limits.max_position_error
-    progress_every = max(1, n_steps // 100)
-
-    status, cause = COMPLETED, ""
-    complete = -1  # last row whose observation, reference and command are all written
-    base, first = 0, 0  # run row of buffer row 0; first buffer row not yet handed on
+    loop = ClosedLoop(plant, trajectory, initial_pose, duration, control_period, controller.tracking_offset, limits,
+                      controller.signal_sizes, progress, controller_name=controller.name, record_stride=record_stride,
+                      derived=derived, consumers=consumers, chunk_steps=chunk_steps)
+    sensed, reference, signals, dt = loop.sensed, loop.reference, loop.signals, plant.dt
+    write_signals = controller.write_signals
+    steps = loop.steps()
+    send = steps.send
     try:
-        for k in range(n_steps + 1):
-            j = k - base
-            if j == flush_at:
-                with _interrupts_held():
-                    layout.hand_on(buffer, 0, j, first, base, False, consumers)
-                    buffer[:2] = buffer[j - 2:j]
-                    buffer[2:] = np.nan
-                    base, first, j = k - 2, 1, 2
-            t = k * dt
-            row = buffer[j]
-            row[_OBS] = values
-            sample_into(t, reference_buffer)
-            row[s_ref] = reference_buffer
-            x, y, theta = observed[0], observed[1], observed[2]
-            ex = referenced[0] - x - offset * math.cos(theta)
-            ey = referenced[1] - y - offset * math.sin(theta)
-            error = math.hypot(ex, ey)
-            if not math.isfinite(error):
-                status, cause = DIVERGED, "non_finite"
-                complete = k
-                break
-            if error > max_error:
-                status, cause = DIVERGED, "position_error"
-                complete = k
-                break
-            if k == n_steps:
-                complete = k
-                break
-            if k % control_period == 0:
-                tau = np.asarray(controller(t, sensed, reference), dtype=float)
-                controller.write_signals(signal_view[j])
-                if controller.fault is not None:
-                    status, cause = DIVERGED, controller.fault
+        k = next(steps)
+        while True:
+            tau = controller(k * dt, sensed, reference)
+            write_signals(signals[k - loop.base])
+            fault = controller.fault
+            k = send(tau if fault is None else fault)
+    except StopIteration:
+        pass
+    except KeyboardInterrupt:
+        loop.interrupt(steps)
+    return loop.result()
+
+
+class ClosedLoop:
+    """The physics side of one closed loop, stepped by whoever computes the torque.
+
+    ``steps()`` is a generator that records every physics step into a bounded buffer, checks the
+    divergence criteria and yields the index k of each control instant t_k = k dt; the caller
+    writes its signals into ``signals[k - base]`` and sends back the torque to hold for the next
+    ``control_period`` steps (or a fault string, which stops the run). The runner sends a
+    controller's torque, ``wmr_mj.gym.TrackingEnv`` an agent's action: one stepping code for both.
+    Full-rate chunks go to the consumers as the buffer fills; when the generator ends, ``result()``
+    holds the rows kept at ``record_stride``.
+
+    Parameters
+    ----------
+    plant, trajectory, initial_pose, duration, control_period, limits : as for ``simulate``.
+    tracking_offset : L of the tracked point whose error the divergence criteria watch [m].
+    signal_sizes : controller signal columns of the record (``signals`` is their view).
+    progress, record_stride, derived, consumers : as for ``simulate``.
+    controller_name : the ``controller`` of the chunks and the Result.
+    chunk_steps : rows per chunk, as for ``simulate``; None keeps the whole run in the buffer and
+        hands it on once at the end (``base`` stays 0: buffer row k is step k), for a caller that
+        reads or writes rows of steps already taken.
+
+    Attributes
+    ----------
+    sensed, reference : what a controller reads at the yielded instant (updated in place).
+    record : the buffer; its row j is row ``base + j`` of the run.
+    base : run row of the buffer's row 0 (moves at each hand-over).
+    signals : view of ``record`` where the caller writes its signals at row k - base; the
+        generator holds them over the steps between control instants.
+    slices : columns of ``record`` by name.
+    status, cause : how the run ended (set when the generator ends).
+    last_row : last complete row of the run (set when the generator ends).
+    """
+
+    def __init__(self, plant: Plant, trajectory: Trajectory, initial_pose: np.ndarray, duration: float,
+                 control_period: int = 1, tracking_offset: float = 0.0, limits: DivergenceLimits = DivergenceLimits(),
+                 signal_sizes: dict[str, int] | None = None, progress: Callable[[float], None] | None = None, *,
+                 controller_name: str = "", record_stride: int = 1, derived: Sequence[DerivedSignal] = (),
+                 consumers: Sequence[Consumer] = (), chunk_steps: int | None = CHUNK_STEPS):
+        if control_period < 1 or int(control_period) != control_period:
+            raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
+        if chunk_steps is not None and chunk_steps < 1:
+            raise ValueError(f"chunk_steps = {chunk_steps!r}: expected a whole number >= 1")
+        self.plant, self.trajectory, self.limits, self.progress = plant, trajectory, limits, progress
+        self.control_period = int(control_period)
+        self.tracking_offset = float(tracking_offset)
+        self.n_steps = step_count(duration, plant.dt)
+        self._layout = _Layout(plant, controller_name, self.tracking_offset, dict(signal_sizes or {}),
+                               self.control_period, derived)
+        self.slices = self._layout.slices
+        self._keeper = RowKeeper(record_stride, self.n_steps + 1)
+        self._consumers = (*consumers, self._keeper)
+        # Rows are recorded into a bounded buffer. At the top of a step at local row flush_at, rows
+        # first .. flush_at-2 are handed on (row flush_at-1 completes their per-step entries and is
+        # their finite-difference look-ahead); the last two rows move to the front (row 0: context of
+        # the next chunk, row 1: its first row), so a row is never handed on before the run's last row
+        # is known. The three rows after flush_at take the saturation stop and the final NaN row.
+        whole = self.n_steps + 1 if chunk_steps is None else min(chunk_steps + 2, self.n_steps + 1)
+        self._flush_at = whole
+        self.record = np.full((whole + 3, self._layout.width), np.nan)
+        self.signals = self.record[:, self._layout.signals]
+        self.base = 0
+        self._reference_buffer = np.zeros(6)
+        self.reference = sample_views(self._reference_buffer)
+        self.observation = plant.reset(np.asarray(initial_pose, dtype=float))
+        self.sensed = self.observation.sensed
+        self.status, self.cause = INTERRUPTED, "interrupted"
+        self.last_row = 0
+        self._ended = False
+
+    def steps(self) -> Generator[int, np.ndarray | str, None]:
+        """Record and step the loop; yield each control index k, receive the torque to hold (or a fault).
+
+        One generator per ``ClosedLoop`` (the plant was reset for it at construction).
+        """
+        plant, buffer, dt, control_period = self.plant, self.record, self.plant.dt, self.control_period
+        n_steps, signal_view, progress = self.n_steps, self.signals, self.progress
+        layout, consumers, flush_at = self._layout, self._consumers, self._flush_at
+        s_cmd, s_ref = self.slices["commanded"], self.slices["reference"]
+        reference_buffer = self._reference_buffer
+        sample_into = self.trajectory.sample_into
+        values = self.observation.values
+        # Scalars read through memoryviews come out as Python floats (numpy indexing makes numpy
+        # scalars, whose arithmetic in the checks below is several times slower)
+        observed, referenced = memoryview(values), memoryview(reference_buffer)
+        applied_right = LAYOUT["applied_torque"].start
+        tau = np.zeros(2)
+        saturated_steps = 0
+        saturation_limit = int(math.ceil(self.limits.max_saturation_time / dt - 1e-9))
+        at_limit = plant.torque_limit * (1.0 - 1e-12)
+        offset = self.tracking_offset
+        max_error = self.limits.max_position_error
+        progress_every = max(1, n_steps // 100)
+
+        status, cause = COMPLETED, ""
+        complete = -1  # last row whose observation, reference and command are all written
+        base, first = 0, 0  # run row of buffer row 0; first buffer row not yet handed on
+        try:
+            for k in range(n_steps + 1):
+                j = k - base
+                if j == flush_at:
+                    with _interrupts_held():
+                        layout.hand_on(buffer, 0, j, first, base, False, consumers)
+                        buffer[:2] = buffer[j - 2:j]
+                        buffer[2:] = np.nan
+                        base, first, j = k - 2, 1, 2
+                        self.base = base
+                t = k * dt
+                row = buffer[j]
+                row[_OBS] = values
+                sample_into(t, reference_buffer)
+                row[s_ref] = reference_buffer
+                x, y, theta = observed[0], observed[1], observed[2]
+                ex = referenced[0] - x - offset * math.cos(theta)
+                ey = referenced[1] - y - offset * math.sin(theta)
+                error = math.hypot(ex, ey)
+                if not math.isfinite(error):
+                    status, cause = DIVERGED, "non_finite"
                     complete = k
                     break
-            else:
-                signal_view[j] = signal_view[j - 1]
-            row[s_cmd] = tau
-            if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
-                status, cause = DIVERGED, "non_finite"
-                complete = k
-                break
-            complete = k
-            plant.step(tau)
-            if abs(observed[applied_right]) >= at_limit or abs(observed[applied_right + 1]) >= at_limit:
-                saturated_steps += 1
-                if saturated_steps > saturation_limit:
-                    status, cause = DIVERGED, "saturation"
-                    buffer[j + 1, _OBS] = values
-                    sample_into(t + dt, reference_buffer)
-                    buffer[j + 1, s_ref] = reference_buffer
-                    complete = k + 1
+                if error > max_error:
+                    status, cause = DIVERGED, "position_error"
+                    complete = k
                     break
-            else:
-                saturated_steps = 0
-            if progress is not None and k % progress_every == 0:
-                progress(k / n_steps)
-    except KeyboardInterrupt:
-        status, cause = INTERRUPTED, "interrupted"
-    last = max(complete, 0) - base
-    # The last row starts no step: its per-step entries are NaN (the row after it may hold a
-    # partly written step).
-    buffer[last + 1] = np.nan
-    with _interrupts_held():
-        layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause)
-    if progress is not None:
-        progress(1.0)
-    return keeper.result()
+                if k == n_steps:
+                    complete = k
+                    break
+                if k % control_period == 0:
+                    command = yield k
+                    if command.__class__ is str:
+                        status, cause = DIVERGED, command
+                        complete = k
+                        break
+                    tau = np.asarray(command, dtype=float)
+                else:
+                    signal_view[j] = signal_view[j - 1]
+                row[s_cmd] = tau
+                if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+                    status, cause = DIVERGED, "non_finite"
+                    complete = k
+                    break
+                complete = k
+                plant.step(tau)
+                if abs(observed[applied_right]) >= at_limit or abs(observed[applied_right + 1]) >= at_limit:
+                    saturated_steps += 1
+                    if saturated_steps > saturation_limit:
+                        status, cause = DIVERGED, "saturation"
+                        buffer[j + 1, _OBS] = values
+                        sample_into(t + dt, reference_buffer)
+                        buffer[j + 1, s_ref] = reference_buffer
+                        complete = k + 1
+                        break
+                else:
+                    saturated_steps = 0
+                if progress is not None and k % progress_every == 0:
+                    progress(k / n_steps)
+        except (KeyboardInterrupt, GeneratorExit):
+            status, cause = INTERRUPTED, "interrupted"
+        self.status, self.cause, self.last_row = status, cause, max(complete, 0)
+        last = self.last_row - base
+        # The last row starts no step: its per-step entries are NaN (the row after it may hold a
+        # partly written step).
+        buffer[last + 1] = np.nan
+        with _interrupts_held():
+            layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause)
+        self._ended = True
+        if progress is not None:
+            progress(1.0)
+
+    def interrupt(self, steps: Generator) -> None:
+        """End ``steps`` as interrupted (a Ctrl-C that reached the caller, e.g. inside its controller)."""
+        with contextlib.suppress(StopIteration, KeyboardInterrupt):
+            steps.throw(KeyboardInterrupt())
+
+    def result(self, last_row: int | None = None) -> Result:
+        """The rows kept at ``record_stride`` once the generator has ended; with ``last_row``, a copy of
+        the buffer's rows 0 .. ``last_row`` as they are now (a loop with ``chunk_steps=None``; status
+        "interrupted" while it runs; derived signals are filled only at the hand-over)."""
+        if last_row is None:
+            return self._keeper.result()
+        if self.base:
+            raise ValueError("ClosedLoop.result: rows were handed on (expected a loop with chunk_steps=None)")
+        rows = self.record[:last_row + 2].copy()
+        rows[last_row + 1] = np.nan  # row last_row starts no step
+        result = self._layout.view(rows, 0, last_row + 1, 0)
+        status, cause = (self.status, self.cause) if self._ended else (INTERRUPTED, "interrupted")
+        result.status, result.cause, result.end_time = status, cause, last_row * self.plant.dt
+        return result
 
 
 @contextlib.contextmanager
@@ -240,11 +340,11 @@ class _Layout:
     """Columns of the runner's buffer: the plant's observation (``plants.base.LAYOUT``), the
     runner's own columns, the controller's signals, the derived signals; and the ``Result`` view of rows."""
 
-    def __init__(self, plant: Plant, controller: Controller, control_period: int,
-                 derived: Sequence[DerivedSignal]) -> None:
+    def __init__(self, plant: Plant, controller_name: str, tracking_offset: float, signal_sizes: dict[str, int],
+                 control_period: int, derived: Sequence[DerivedSignal]) -> None:
         self.slices = dict(LAYOUT)
         width = SIZE
-        sizes = _RUNNER_COLUMNS + tuple(controller.signal_sizes.items())
+        sizes = _RUNNER_COLUMNS + tuple(signal_sizes.items())
         for name, size in sizes + tuple((d.name, d.size) for d in derived):
             if name in self.slices:
                 raise ValueError(f"derived signal {name!r}: the name is taken (expected a new signal name)")
@@ -252,11 +352,11 @@ class _Layout:
             width += size
         self.width = width
         own = SIZE + sum(size for _, size in _RUNNER_COLUMNS)
-        self.signals = slice(own, own + sum(controller.signal_sizes.values()))
-        self.signal_names = (*controller.signal_sizes, *(d.name for d in derived))
+        self.signals = slice(own, own + sum(signal_sizes.values()))
+        self.signal_names = (*signal_sizes, *(d.name for d in derived))
         self.derived = tuple(derived)
-        self.meta = dict(plant=plant.name, controller=controller.name, dt=plant.dt,
-                         control_period=int(control_period), tracking_offset=controller.tracking_offset,
+        self.meta = dict(plant=plant.name, controller=controller_name, dt=plant.dt,
+                         control_period=int(control_period), tracking_offset=tracking_offset,
                          torque_limit=plant.torque_limit)
 
     def hand_on(self, buffer: np.ndarray, span_start: int, span_stop: int, first: int, base: int, final: bool,
