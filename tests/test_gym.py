@@ -107,7 +107,12 @@ def test_a_thousand_random_steps_give_finite_observations(plant):
 @pytest.mark.parametrize("plant", ["mujoco", "analytic"])
 def test_replaying_the_reference_controllers_torques_gives_the_runs_trajectory(plant):
     scenario = load("circle", {"duration": 3.0, "control_period": 2, "expect": {"after": 1.0}})
+    # Replaying needs the torque of every control instant: the run keeps every step (its rows
+    # equal the full-rate rows its metrics see, whatever the stride: tests/test_recording.py)
+    scenario = load("circle", {"duration": 3.0, "control_period": 2, "expect": {"after": 1.0},
+                               "recording.series_rate": 1.0 / scenario.dt})
     run = run_scenario(scenario, plants=[plant]).results[plant]
+    assert run.stride == 1
     env = TrackingEnv(scenario, plant=plant)
     obs, _ = env.reset(seed=scenario.seed)
     pose = env.observation_layout["pose"]

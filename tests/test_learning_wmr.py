@@ -50,10 +50,11 @@ def learned_then_frozen(tmp_path_factory):
     common = ["--set", "plants=[analytic]", "--no-rrd"]
     assert run("run", "paper_curve_learning", *common, "--summary", str(folder / "learn.json"),
                "--set", f"controller.save_weights={folder / 'learned.npz'}") == 0
+    every_step = {"recording.series_rate": 1000.0}  # full-rate Results: their metrics over other windows below
     frozen = run_scenario(load("paper_curve_learning_frozen", {
-        "plants": ["analytic"], "controller.initial_weights": str(folder / "learned_{plant}.npz")}))
+        "plants": ["analytic"], "controller.initial_weights": str(folder / "learned_{plant}.npz"), **every_step}))
     reference = run_scenario(load("paper_curve_learning_frozen", {
-        "plants": ["analytic"], "controller": {"type": "reference", "preset": "learning"}}))
+        "plants": ["analytic"], "controller": {"type": "reference", "preset": "learning"}, **every_step}))
     return frozen.results["analytic"], reference.results["analytic"]
 
 

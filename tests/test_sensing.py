@@ -175,7 +175,8 @@ def test_the_recording_holds_the_estimate_beside_the_truth_and_the_summary_its_e
     from wmr_mj.outputs.summary import summary_dict
 
     scenario = parse({"name": "odo", "plants": ["analytic"], "duration": 1.0, "controller": {"type": "reference"},
-                      "sensing": {"pose_source": "odometry", "encoders": {"enabled": True}}})
+                      "sensing": {"pose_source": "odometry", "encoders": {"enabled": True}},
+                      "recording": {"series_rate": 1000.0}})  # every row, the last estimate's included
     outcome = run_scenario(scenario)
     result = outcome.results["analytic"]
     path = write_recording(tmp_path / "odo.rrd", [result])

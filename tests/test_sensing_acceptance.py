@@ -103,7 +103,9 @@ SPACING = 5.0  # [s] between NEES samples: longer than the estimate's correlatio
 
 
 def _sampled_nees(result) -> np.ndarray:
-    rows = np.round(np.arange(SPACING, 60.0, SPACING) / result.dt).astype(int)
+    times = np.arange(SPACING, 60.0, SPACING)
+    rows = np.round(times / (result.dt * result.stride)).astype(int)  # the Result keeps every stride-th step
+    assert np.allclose(result.time[rows], times)
     return normalised_error_squared(result)[rows]
 
 

@@ -146,6 +146,8 @@ def learning_distances(controller: IrlDoController) -> dict[str, float]:
       norm of the reference weights (so that it reads in the same percentage points).
     """
     s = controller.settings
+    if not s.look_ahead > 0.0:  # L = 0 (the paper's printed setting): no LQR solution, no reference weights
+        return dict.fromkeys(("weight_distance", "fixed_point_distance", "weight_distance_to_fixed_point"), math.nan)
     solution = lqr_solution(controller.layer.model, s.look_ahead, s.lam, s.state_cost * np.eye(4),
                             s.input_cost * np.eye(2))
     reference = reference_weights(solution, controller.basis)

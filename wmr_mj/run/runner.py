@@ -9,24 +9,25 @@ from __future__ import annotations
 
 import contextlib
 import math
+import signal
+import threading
 from dataclasses import dataclass
-from typing import Callable, Generator
+from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
 
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
+from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.scenario.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
-# Column layout of the per-step record: the plant's observation buffer (plants.base.LAYOUT), then
-# these, then the controller's signals.
+# Columns of the buffer the loop records into: the plant's observation (plants.base.LAYOUT), then
+# these, then the controller's and the derived signals (_Layout).
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
-# Observation entries that describe the step just taken: row k+1 holds what acted from t_k to t_k+1.
-_PER_STEP = ("applied_torque", "normal_force", "wheel_contact", "disturbance")
-MAX_STEPS = 2_000_000  # a record of ~100 columns: ~1.6 GB
+MAX_STEPS = 2_000_000  # ~33 min at 1 ms; what a run keeps per step: docs/speed.md, "Memory"
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,10 @@ def simulate(
     seed: int = 0,
     limits: DivergenceLimits = DivergenceLimits(),
     progress: Callable[[float], None] | None = None,
+    record_stride: int = 1,
+    derived: Sequence[DerivedSignal] = (),
+    consumers: Sequence[Consumer] = (),
+    chunk_steps: int = CHUNK_STEPS,
 ) -> Result:
     """Run one closed loop for ``duration`` seconds and return its record.
 
@@ -85,16 +90,23 @@ def simulate(
     limits : divergence criteria: runaway position error of the tracked point, saturation of the
         applied torque for longer than allowed, a non-finite state or command, a controller fault.
     progress : called with the completed fraction about a hundred times per run.
+    record_stride : the returned Result keeps every ``record_stride``-th row and the last (1: all).
+    derived : signals computed from the full-rate rows (e.g. the true lumped d), added to ``signals``.
+    consumers : called with every ``Chunk`` of full-rate rows, in order, as the run goes (metrics,
+        a recording); the last chunk has ``final`` set and the run's status.
+    chunk_steps : rows per chunk (the buffer the loop records into holds about this many).
 
     Returns
     -------
     Result
         Truncated at the last complete row; ``status`` says how the run ended. A Ctrl-C during the
-        run ends it with status "interrupted" and keeps what was recorded.
+        run ends it with status "interrupted" and keeps what was recorded (one during the hand-over
+        of a chunk is held until the chunk is complete, so consumers never see half of one).
     """
     controller.reset(seed)
     loop = ClosedLoop(plant, trajectory, initial_pose, duration, control_period, controller.tracking_offset, limits,
-                      controller.signal_sizes, progress)
+                      controller.signal_sizes, progress, controller_name=controller.name, record_stride=record_stride,
+                      derived=derived, consumers=consumers, chunk_steps=chunk_steps)
     sensed, reference, signals, dt = loop.sensed, loop.reference, loop.signals, plant.dt
     write_signals = controller.write_signals
     steps = loop.steps()
@@ -103,71 +115,94 @@ def simulate(
         k = next(steps)
         while True:
             tau = controller(k * dt, sensed, reference)
-            write_signals(signals[k])
+            write_signals(signals[k - loop.base])
             fault = controller.fault
             k = send(tau if fault is None else fault)
     except StopIteration:
         pass
     except KeyboardInterrupt:
         loop.interrupt(steps)
-    return loop.result(controller.name)
+    return loop.result()
 
 
 class ClosedLoop:
     """The physics side of one closed loop, stepped by whoever computes the torque.
 
-    ``steps()`` is a generator that records every physics step, checks the divergence criteria
-    and yields the index k of each control instant t_k = k dt; the caller sends back the torque to
-    hold for the next ``control_period`` steps (or a fault string, which stops the run). The runner
-    sends a controller's torque, ``wmr_mj.gym.TrackingEnv`` an agent's action: one stepping code
-    for both. The generator ends when the run stops; ``result()`` then sorts the record.
+    ``steps()`` is a generator that records every physics step into a bounded buffer, checks the
+    divergence criteria and yields the index k of each control instant t_k = k dt; the caller
+    writes its signals into ``signals[k - base]`` and sends back the torque to hold for the next
+    ``control_period`` steps (or a fault string, which stops the run). The runner sends a
+    controller's torque, ``wmr_mj.gym.TrackingEnv`` an agent's action: one stepping code for both.
+    Full-rate chunks go to the consumers as the buffer fills; when the generator ends, ``result()``
+    holds the rows kept at ``record_stride``.
 
     Parameters
     ----------
     plant, trajectory, initial_pose, duration, control_period, limits : as for ``simulate``.
     tracking_offset : L of the tracked point whose error the divergence criteria watch [m].
     signal_sizes : controller signal columns of the record (``signals`` is their view).
-    progress : as for ``simulate``.
+    progress, record_stride, derived, consumers : as for ``simulate``.
+    controller_name : the ``controller`` of the chunks and the Result.
+    chunk_steps : rows per chunk, as for ``simulate``; None keeps the whole run in the buffer and
+        hands it on once at the end (``base`` stays 0: buffer row k is step k), for a caller that
+        reads or writes rows of steps already taken.
 
     Attributes
     ----------
     sensed, reference : what a controller reads at the yielded instant (updated in place).
-    signals : (N + 1, width) view of the record where the caller writes its signals at row k;
-        the generator holds them over the steps between control instants.
+    record : the buffer; its row j is row ``base + j`` of the run.
+    base : run row of the buffer's row 0 (moves at each hand-over).
+    signals : view of ``record`` where the caller writes its signals at row k - base; the
+        generator holds them over the steps between control instants.
+    slices : columns of ``record`` by name.
     status, cause : how the run ended (set when the generator ends).
+    last_row : last complete row of the run (set when the generator ends).
     """
 
     def __init__(self, plant: Plant, trajectory: Trajectory, initial_pose: np.ndarray, duration: float,
                  control_period: int = 1, tracking_offset: float = 0.0, limits: DivergenceLimits = DivergenceLimits(),
-                 signal_sizes: dict[str, int] | None = None, progress: Callable[[float], None] | None = None):
+                 signal_sizes: dict[str, int] | None = None, progress: Callable[[float], None] | None = None, *,
+                 controller_name: str = "", record_stride: int = 1, derived: Sequence[DerivedSignal] = (),
+                 consumers: Sequence[Consumer] = (), chunk_steps: int | None = CHUNK_STEPS):
         if control_period < 1 or int(control_period) != control_period:
             raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
+        if chunk_steps is not None and chunk_steps < 1:
+            raise ValueError(f"chunk_steps = {chunk_steps!r}: expected a whole number >= 1")
         self.plant, self.trajectory, self.limits, self.progress = plant, trajectory, limits, progress
         self.control_period = int(control_period)
         self.tracking_offset = float(tracking_offset)
-        self.signal_sizes = dict(signal_sizes or {})
         self.n_steps = step_count(duration, plant.dt)
-        self.slices = dict(LAYOUT)
-        width = SIZE
-        for name, size in _RUNNER_COLUMNS + tuple(self.signal_sizes.items()):
-            self.slices[name] = slice(width, width + size)
-            width += size
-        self.record = np.full((self.n_steps + 1, width), np.nan)
-        self.signals = self.record[:, SIZE + sum(size for _, size in _RUNNER_COLUMNS):]
+        self._layout = _Layout(plant, controller_name, self.tracking_offset, dict(signal_sizes or {}),
+                               self.control_period, derived)
+        self.slices = self._layout.slices
+        self._keeper = RowKeeper(record_stride, self.n_steps + 1)
+        self._consumers = (*consumers, self._keeper)
+        # Rows are recorded into a bounded buffer. At the top of a step at local row flush_at, rows
+        # first .. flush_at-2 are handed on (row flush_at-1 completes their per-step entries and is
+        # their finite-difference look-ahead); the last two rows move to the front (row 0: context of
+        # the next chunk, row 1: its first row), so a row is never handed on before the run's last row
+        # is known. The three rows after flush_at take the saturation stop and the final NaN row.
+        whole = self.n_steps + 1 if chunk_steps is None else min(chunk_steps + 2, self.n_steps + 1)
+        self._flush_at = whole
+        self.record = np.full((whole + 3, self._layout.width), np.nan)
+        self.signals = self.record[:, self._layout.signals]
+        self.base = 0
         self._reference_buffer = np.zeros(6)
         self.reference = sample_views(self._reference_buffer)
         self.observation = plant.reset(np.asarray(initial_pose, dtype=float))
         self.sensed = self.observation.sensed
         self.status, self.cause = INTERRUPTED, "interrupted"
         self.last_row = 0
+        self._ended = False
 
     def steps(self) -> Generator[int, np.ndarray | str, None]:
         """Record and step the loop; yield each control index k, receive the torque to hold (or a fault).
 
         One generator per ``ClosedLoop`` (the plant was reset for it at construction).
         """
-        plant, record, dt, control_period = self.plant, self.record, self.plant.dt, self.control_period
+        plant, buffer, dt, control_period = self.plant, self.record, self.plant.dt, self.control_period
         n_steps, signal_view, progress = self.n_steps, self.signals, self.progress
+        layout, consumers, flush_at = self._layout, self._consumers, self._flush_at
         s_cmd, s_ref = self.slices["commanded"], self.slices["reference"]
         reference_buffer = self._reference_buffer
         sample_into = self.trajectory.sample_into
@@ -186,10 +221,19 @@ class ClosedLoop:
 
         status, cause = COMPLETED, ""
         complete = -1  # last row whose observation, reference and command are all written
+        base, first = 0, 0  # run row of buffer row 0; first buffer row not yet handed on
         try:
             for k in range(n_steps + 1):
+                j = k - base
+                if j == flush_at:
+                    with _interrupts_held():
+                        layout.hand_on(buffer, 0, j, first, base, False, consumers)
+                        buffer[:2] = buffer[j - 2:j]
+                        buffer[2:] = np.nan
+                        base, first, j = k - 2, 1, 2
+                        self.base = base
                 t = k * dt
-                row = record[k]
+                row = buffer[j]
                 row[_OBS] = values
                 sample_into(t, reference_buffer)
                 row[s_ref] = reference_buffer
@@ -216,7 +260,7 @@ class ClosedLoop:
                         break
                     tau = np.asarray(command, dtype=float)
                 else:
-                    signal_view[k] = signal_view[k - 1]
+                    signal_view[j] = signal_view[j - 1]
                 row[s_cmd] = tau
                 if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
                     status, cause = DIVERGED, "non_finite"
@@ -228,9 +272,9 @@ class ClosedLoop:
                     saturated_steps += 1
                     if saturated_steps > saturation_limit:
                         status, cause = DIVERGED, "saturation"
-                        record[k + 1, _OBS] = values
+                        buffer[j + 1, _OBS] = values
                         sample_into(t + dt, reference_buffer)
-                        record[k + 1, s_ref] = reference_buffer
+                        buffer[j + 1, s_ref] = reference_buffer
                         complete = k + 1
                         break
                 else:
@@ -240,6 +284,13 @@ class ClosedLoop:
         except (KeyboardInterrupt, GeneratorExit):
             status, cause = INTERRUPTED, "interrupted"
         self.status, self.cause, self.last_row = status, cause, max(complete, 0)
+        last = self.last_row - base
+        # The last row starts no step: its per-step entries are NaN (the row after it may hold a
+        # partly written step).
+        buffer[last + 1] = np.nan
+        with _interrupts_held():
+            layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause)
+        self._ended = True
         if progress is not None:
             progress(1.0)
 
@@ -248,52 +299,111 @@ class ClosedLoop:
         with contextlib.suppress(StopIteration, KeyboardInterrupt):
             steps.throw(KeyboardInterrupt())
 
-    def result(self, controller_name: str, last_row: int | None = None) -> Result:
-        """The record up to the last complete row (or ``last_row`` of a loop still running, whose status
-        is "interrupted"), sorted into a ``Result``."""
-        last = self.last_row if last_row is None else last_row
-        return _result(self.plant, controller_name, self.tracking_offset, self.signal_sizes, self.record, self.slices,
-                       last, self.control_period, self.status, self.cause)
+    def result(self, last_row: int | None = None) -> Result:
+        """The rows kept at ``record_stride`` once the generator has ended; with ``last_row``, a copy of
+        the buffer's rows 0 .. ``last_row`` as they are now (a loop with ``chunk_steps=None``; status
+        "interrupted" while it runs; derived signals are filled only at the hand-over)."""
+        if last_row is None:
+            return self._keeper.result()
+        if self.base:
+            raise ValueError("ClosedLoop.result: rows were handed on (expected a loop with chunk_steps=None)")
+        rows = self.record[:last_row + 2].copy()
+        rows[last_row + 1] = np.nan  # row last_row starts no step
+        result = self._layout.view(rows, 0, last_row + 1, 0)
+        status, cause = (self.status, self.cause) if self._ended else (INTERRUPTED, "interrupted")
+        result.status, result.cause, result.end_time = status, cause, last_row * self.plant.dt
+        return result
 
 
-def _result(plant: Plant, controller_name: str, tracking_offset: float, signal_sizes: dict[str, int],
-            record: np.ndarray, slices: dict[str, slice], last: int, control_period: int, status: str,
-            cause: str) -> Result:
-    """Cut the record at row ``last`` and sort it into a ``Result``."""
-    rows = record[: last + 1]
-    # The observation at t_k reports what acted over the step before; shift those entries so that
-    # row k describes the step from t_k to t_k+1 (NaN for the last row: no step followed it).
-    shifted = {}
-    for name in _PER_STEP:
-        column = np.full((last + 1, slices[name].stop - slices[name].start), np.nan)
-        column[:-1] = rows[1:, slices[name]]
-        shifted[name] = column
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) that arrives in the block and raise it when the block is done.
 
-    def cols(name: str) -> np.ndarray:
-        return rows[:, slices[name]].copy()
+    Only where Python's default handler is installed in the main thread; elsewhere (worker
+    threads, a caller's own handler) the block runs as it is.
+    """
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield
+        return
+    held: list[int] = []
+    signal.signal(signal.SIGINT, lambda number, frame: held.append(number))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if held:
+        raise KeyboardInterrupt
 
-    dt = plant.dt
-    return Result(
-        plant=plant.name,
-        controller=controller_name,
-        dt=dt,
-        control_period=int(control_period),
-        tracking_offset=tracking_offset,
-        torque_limit=plant.torque_limit,
-        time=np.arange(last + 1) * dt,
-        states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
-        inputs=shifted["applied_torque"],
-        commanded=cols("commanded"),
-        velocity=cols("velocity"),
-        reference=rows[:, slices["reference"].start:slices["reference"].start + 4].copy(),
-        reference_acceleration=rows[:, slices["reference"].start + 4:slices["reference"].stop].copy(),
-        slip_longitudinal=cols("slip_longitudinal"),
-        slip_lateral=rows[:, slices["slip_lateral"].start].copy(),
-        normal_force=shifted["normal_force"],
-        wheel_contact=shifted["wheel_contact"],
-        disturbance=shifted["disturbance"],
-        signals={name: cols(name) for name in signal_sizes},
-        status=status,
-        cause=cause,
-        end_time=last * dt,
-    )
+
+class _Layout:
+    """Columns of the runner's buffer: the plant's observation (``plants.base.LAYOUT``), the
+    runner's own columns, the controller's signals, the derived signals; and the ``Result`` view of rows."""
+
+    def __init__(self, plant: Plant, controller_name: str, tracking_offset: float, signal_sizes: dict[str, int],
+                 control_period: int, derived: Sequence[DerivedSignal]) -> None:
+        self.slices = dict(LAYOUT)
+        width = SIZE
+        sizes = _RUNNER_COLUMNS + tuple(signal_sizes.items())
+        for name, size in sizes + tuple((d.name, d.size) for d in derived):
+            if name in self.slices:
+                raise ValueError(f"derived signal {name!r}: the name is taken (expected a new signal name)")
+            self.slices[name] = slice(width, width + size)
+            width += size
+        self.width = width
+        own = SIZE + sum(size for _, size in _RUNNER_COLUMNS)
+        self.signals = slice(own, own + sum(signal_sizes.values()))
+        self.signal_names = (*signal_sizes, *(d.name for d in derived))
+        self.derived = tuple(derived)
+        self.meta = dict(plant=plant.name, controller=controller_name, dt=plant.dt,
+                         control_period=int(control_period), tracking_offset=tracking_offset,
+                         torque_limit=plant.torque_limit)
+
+    def hand_on(self, buffer: np.ndarray, span_start: int, span_stop: int, first: int, base: int, final: bool,
+                consumers: Sequence[Consumer], status: str = COMPLETED, cause: str = "") -> None:
+        """Fill the derived signals over buffer rows [span_start, span_stop) and hand rows
+        [first, span_stop) (or [first, span_stop - 1) with a look-ahead row, unless ``final``) on."""
+        span = self.view(buffer, span_start, span_stop, base + span_start)
+        for signal in self.derived:
+            signal.fill(span, first - span_start, final, buffer[span_start:span_stop, self.slices[signal.name]])
+        stop = span_stop if final else span_stop - 1
+        if stop <= first:
+            return
+        rows = self.view(buffer, first, stop, base + first)
+        if final:
+            rows.status, rows.cause, rows.end_time = status, cause, float((base + stop - 1) * rows.dt)
+        chunk = Chunk(rows, base + first, final)
+        for consume in consumers:
+            consume(chunk)
+
+    def view(self, buffer: np.ndarray, lo: int, hi: int, start: int) -> Result:
+        """Buffer rows [lo, hi) as a ``Result`` whose first row is row ``start`` of the run.
+
+        The observation in row k+1 reports what acted over the step before it; those entries are
+        read one row down, so that row k describes the step from t_k to t_k+1.
+        """
+        rows, after, columns = buffer[lo:hi], buffer[lo + 1:hi + 1], self.slices
+
+        def cols(name: str) -> np.ndarray:
+            return rows[:, columns[name]]
+
+        def step(name: str) -> np.ndarray:
+            return after[:, columns[name]]
+
+        reference = columns["reference"].start
+        return Result(
+            **self.meta,
+            time=np.arange(start, start + hi - lo) * self.meta["dt"],
+            states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
+            inputs=step("applied_torque"),
+            commanded=cols("commanded"),
+            velocity=cols("velocity"),
+            reference=rows[:, reference:reference + 4],
+            reference_acceleration=rows[:, reference + 4:reference + 6],
+            slip_longitudinal=cols("slip_longitudinal"),
+            slip_lateral=rows[:, columns["slip_lateral"].start],
+            normal_force=step("normal_force"),
+            wheel_contact=step("wheel_contact"),
+            disturbance=step("disturbance"),
+            signals={name: cols(name) for name in self.signal_names},
+        )

@@ -21,6 +21,7 @@ from wmr_mj.scenario.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
+from wmr_mj.run.record import RecordingRates
 from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.scenario.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
                                     to_plain)
@@ -199,6 +200,7 @@ class Scenario:
     gym : the reward of ``wmr_mj.gym.TrackingEnv`` (unused by ``run`` and ``check``).
     sensing : the robot's sensors and what its controller reads (docs/sensing.md; off: the truth).
     actuation : motor torque lag and command delay between the controller and both plants.
+    recording : rates of the time series and 3D frames kept and logged (metrics use every step).
     """
 
     name: str
@@ -221,6 +223,7 @@ class Scenario:
     gym: GymReward = field(default_factory=GymReward)
     sensing: Sensing = field(default_factory=Sensing)
     actuation: Actuation = field(default_factory=Actuation)
+    recording: RecordingRates = field(default_factory=RecordingRates)
     # The folder relative paths were resolved against (the scenario file's); not a scenario key.
     _folder: str = field(default="", compare=False, repr=False)
 
