@@ -11,6 +11,10 @@ Three comparisons, for the MuJoCo model as loaded and the eq (4) terms of ``para
    with yaw rate.
 3. Drift. Each analytic variant and MuJoCo run the same open-loop torque profile at friction 1
    (``OPEN_LOOP_PROFILE``); the distance between the two positions of M, at the end and its maximum.
+4. Friction-limited slip (``slip: friction``, ``wmr_mj.plants.friction``) against MuJoCo under the
+   same profile where the wheels slide: floor friction 0.2, and the ice band of ``ice_patch``
+   (friction 0.02, x = 36..42 m, start at x = 35.5 m); the gap between the two positions of M after
+   5 s, with load transfer and with static loads (the difference is the load-transfer effect).
 """
 
 from __future__ import annotations
@@ -28,8 +32,9 @@ from wmr_mj import resources
 from wmr_mj.params import MODEL_VARIANTS, RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.base import Plant
+from wmr_mj.plants.friction import FrictionPlant
 from wmr_mj.plants.mujoco import MujocoPlant
-from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.terrain import FrictionPatch, Terrain
 
 # Relative error allowed between MuJoCo's projected mass matrix (and identified c_B) and the
 # derived terms. The projection is exact algebra on the model's own inertias (measured 1e-16 on
@@ -49,6 +54,14 @@ OPEN_LOOP_PROFILE: tuple[tuple[float, tuple[float, float]], ...] = (
     (2.0, (0.0, 0.0)),
 )
 AUDIT_HEADINGS: tuple[float, ...] = (0.0, 0.7, 2.1, -2.8)
+# Sliding cases of the friction-slip comparison: name -> (terrain, start pose). The ice band is
+# that of scenarios/ice_patch.yaml; the profile's forward part carries M onto it.
+FRICTION_CASES: dict[str, tuple[Terrain, tuple[float, float, float]]] = {
+    "floor friction 0.2": (Terrain(floor_friction=0.2, wheel_friction=(0.2, 0.2)), (0.0, 0.0, 0.0)),
+    "ice band 0.02": (Terrain(patches=(FrictionPatch((36.0, 42.0), (-100.0, 100.0), 0.02),)), (35.5, 0.0, 0.0)),
+}
+# Aim of issue 14 for the gap after the profile's 5 s [m] (reported, not a verdict of the audit).
+FRICTION_GAP_AIM = 0.05
 # Wheel-rate pairs (nu_R, nu_L) [rad/s] at which c_B is identified: each has a yaw rate.
 CORIOLIS_PROBES: tuple[tuple[float, float], ...] = ((3.0, -1.0), (-2.0, 5.0), (4.0, 1.0))
 
@@ -84,6 +97,8 @@ class AuditReport:
     coriolis : variant -> analytic c_B [kg m^2].
     coriolis_error : variant -> |c_B,mj - c_B| / |c_B,mj|.
     drift : variant -> drift under ``OPEN_LOOP_PROFILE``.
+    friction_gap : case of ``FRICTION_CASES`` -> (gap with load transfer, gap with static loads)
+        between the friction-slip plant and MuJoCo after the profile [m].
     variant_ok : variant -> whether that variant agrees with MuJoCo within every tolerance.
     ok : whether ``derived`` agrees with MuJoCo (the exit status of ``wmr-mj audit``).
     """
@@ -100,6 +115,7 @@ class AuditReport:
     drift: dict[str, Drift]
     variant_ok: dict[str, bool]
     ok: bool
+    friction_gap: dict[str, tuple[float, float]]
 
     def format(self) -> str:
         """A plain-text table of the audit."""
@@ -119,6 +135,10 @@ class AuditReport:
             d = self.drift[variant]
             verdict = "agrees" if self.variant_ok[variant] else "OFF"
             lines.append(f"  {variant:<22}{d.final:10.4f}{d.peak:10.4f}   {verdict}")
+        lines += ["", "Friction-limited slip (slip: friction) against MuJoCo, same profile, gap of M after it",
+                  f"  {'case':<22}{'load transfer [m]':>18}{'static loads [m]':>18}   aim {FRICTION_GAP_AIM} m"]
+        for case, (transfer, static) in self.friction_gap.items():
+            lines.append(f"  {case:<22}{transfer:18.4f}{static:18.4f}   {'within' if transfer <= FRICTION_GAP_AIM else 'over'}")
         lines += ["", f"Tolerances: mass matrix and c_B {INERTIA_TOLERANCE:.0e} relative, drift {DRIFT_TOLERANCE} m.",
                   "Result: " + ("OK, MuJoCo and the derived model are the same robot" if self.ok
                                 else "FAIL, MuJoCo and the derived model disagree")]
@@ -186,9 +206,9 @@ def identified_coriolis(model: mujoco.MjModel, params: RobotParams, theta: float
     return coefficient, float(np.linalg.norm(y - coefficient * p) / np.linalg.norm(y))
 
 
-def open_loop_positions(plant: Plant, torques: np.ndarray) -> np.ndarray:
-    """Position of M after each step of ``torques`` from rest at the origin, (N, 2) [m]."""
-    plant.reset(np.zeros(3))
+def open_loop_positions(plant: Plant, torques: np.ndarray, start: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """Position of M after each step of ``torques`` from rest at ``start`` (default the origin), (N, 2) [m]."""
+    plant.reset(np.asarray(start, dtype=float))
     out = np.empty((len(torques), 2))
     for k, torque in enumerate(torques):
         out[k] = plant.step(torque).sensed.pose[:2]
@@ -229,8 +249,22 @@ def audit_report(params: RobotParams = RobotParams(), model_path: str | Path | N
         model_path=str(path), headings=AUDIT_HEADINGS, mujoco_inertia=mj_inertia, inertia=inertia,
         inertia_error=inertia_error, mujoco_coriolis=mj_coriolis, coriolis_fit_residual=residual,
         coriolis=coriolis, coriolis_error=coriolis_error, drift=drift, variant_ok=variant_ok,
-        ok=variant_ok["derived"],
+        ok=variant_ok["derived"], friction_gap=friction_gaps(params, path, torques),
     )
+
+
+def friction_gaps(params: RobotParams, model_path: Path, torques: np.ndarray) -> dict[str, tuple[float, float]]:
+    """Gap of M after ``torques`` between MuJoCo and the friction-slip plant (with, without load transfer)."""
+    gaps = {}
+    for case, (terrain, start) in FRICTION_CASES.items():
+        mujoco_end = open_loop_positions(MujocoPlant(terrain, params=params, torque_limit=math.inf,
+                                                     model_path=model_path), torques, start)[-1]
+        gaps[case] = tuple(
+            float(np.hypot(*(open_loop_positions(FrictionPlant(terrain, params=params, torque_limit=math.inf,
+                                                                load_transfer=transfer), torques, start)[-1]
+                             - mujoco_end)))
+            for transfer in (True, False))
+    return gaps
 
 
 def main(argv: Sequence[str] | None = None) -> int:

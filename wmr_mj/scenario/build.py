@@ -86,6 +86,14 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
 
         built = MujocoPlant(terrain=scenario.terrain, params=params, dt=scenario.dt,
                             torque_limit=scenario.torque_limit, input_disturbance=signal)
+    elif name == "analytic" and scenario.slip.type == "friction":
+        from wmr_mj.plants.friction import FrictionPlant
+
+        friction = scenario.slip.params
+        built = FrictionPlant(terrain=scenario.terrain, params=params, dt=scenario.dt,
+                              torque_limit=scenario.torque_limit, input_disturbance=signal,
+                              creep_speed=friction.creep_speed, caster_ahead=friction.caster_ahead,
+                              load_transfer=friction.load_transfer)
     elif name == "analytic":
         from wmr_mj.plants.analytic import AnalyticPlant
 

@@ -17,6 +17,7 @@ from controllers.wmr.tracking import NominalModel
 from controllers.weights_io import load_weights
 from wmr_mj.disturbances import DISTURBANCES
 from wmr_mj.scenario.schema import Catalog, Problems, signature_dataclass
+from wmr_mj.plants.friction import DEFAULT_CASTER_AHEAD, DEFAULT_CREEP_SPEED
 from wmr_mj.plants.slip import NoSlip, PrescribedSlip
 from wmr_mj.trajectories import TRAJECTORIES
 
@@ -44,7 +45,25 @@ class ReplaySlip:
     """Slip section ``type: replay``: the analytic plant replays the slip measured in the MuJoCo run."""
 
 
-SLIP = Catalog({"none": NoSlip, "prescribed": PrescribedSlip, "replay": ReplaySlip}, default="none")
+@dataclass(frozen=True)
+class FrictionSlip:
+    """Slip section ``type: friction``: the analytic plant's slip follows from friction
+    (``wmr_mj.plants.friction.FrictionPlant``, regularised Coulomb law, same friction rule as MuJoCo).
+
+    Attributes
+    ----------
+    creep_speed : v_c of the law (F = -mu N tanh(|slip| / v_c) along the slip) [m/s].
+    caster_ahead : caster distance ahead of M for the static loads [m] (models/wmr.xml: 0.45).
+    load_transfer : wheel loads from the pitch and roll balances (false: static loads).
+    """
+
+    creep_speed: float = DEFAULT_CREEP_SPEED
+    caster_ahead: float = DEFAULT_CASTER_AHEAD
+    load_transfer: bool = True
+
+
+SLIP = Catalog({"none": NoSlip, "prescribed": PrescribedSlip, "replay": ReplaySlip, "friction": FrictionSlip},
+               default="none")
 
 
 def _kanayama_entry() -> tuple[type, Callable[..., Controller]]:
@@ -156,6 +175,9 @@ def cross_check(scenario: Any) -> Problems:
     problems: Problems = []
     if scenario.slip.type == "replay" and "mujoco" not in scenario.plants:
         problems.append(("slip.type", "replay needs the MuJoCo run (expected plants to include mujoco)"))
+    if scenario.slip.type == "friction" and scenario.robot.analytic_model != "derived":
+        problems.append(("slip.type", "friction slip is the derived rigid-body model (expected "
+                                      "robot.analytic_model: derived)"))
     if scenario.slip.type != "none" and "analytic" not in scenario.plants:
         problems.append(("slip.type", f"{scenario.slip.type} slip drives the analytic plant only "
                                       "(expected plants to include analytic, or slip: none)"))
