@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from wmr_mj.params import MODEL_VARIANTS, RobotParams, WheelDynamics, wheel_dynamics
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, saturated_torque
 from wmr_mj.plants.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
 from wmr_mj.plants.terrain import Slope
 
@@ -178,16 +178,7 @@ class AnalyticPlant:
 
     def step(self, torque: np.ndarray) -> Observation:
         """Apply (right, left) wheel torque, saturated to ``torque_limit``, for one ``dt``."""
-        try:
-            tau_r, tau_l = torque
-            tau_r, tau_l = float(tau_r), float(tau_l)
-        except (TypeError, ValueError):
-            raise ValueError(f"AnalyticPlant.step: torque = {torque!r}: expected (right, left) [N m]") from None
-        if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
-            raise ValueError(f"AnalyticPlant.step: torque = {torque!r}: expected finite values")
-        limit = self.torque_limit
-        tau_r = min(max(tau_r, -limit), limit)
-        tau_l = min(max(tau_l, -limit), limit)
+        tau_r, tau_l = saturated_torque("AnalyticPlant.step", torque, self.torque_limit)
         h = self.dt
         t0 = self._steps * h
         t1 = (self._steps + 1) * h

@@ -10,6 +10,7 @@ in place; call ``Observation.copy()`` to keep one.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -37,6 +38,18 @@ LAYOUT = {
     "disturbance": slice(19, 21),
 }
 SIZE = 21
+
+
+def saturated_torque(owner: str, torque, limit: float) -> tuple[float, float]:
+    """(right, left) of ``torque`` as floats clipped to +-``limit``; ValueError naming ``owner`` if not two finite numbers."""
+    try:
+        tau_r, tau_l = torque
+        tau_r, tau_l = float(tau_r), float(tau_l)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}: torque = {torque!r}: expected (right, left) [N m]") from None
+    if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
+        raise ValueError(f"{owner}: torque = {torque!r}: expected finite values")
+    return min(max(tau_r, -limit), limit), min(max(tau_l, -limit), limit)
 
 
 @dataclass

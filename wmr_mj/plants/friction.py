@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from wmr_mj.params import RobotParams
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, saturated_torque
 from wmr_mj.plants.terrain import STANDARD_GRAVITY, Terrain
 
 # Default creep speed v_c [m/s]: a wheel transmitting half its friction limit creeps at 5.5 mm/s,
@@ -183,16 +183,7 @@ class FrictionPlant:
 
     def step(self, torque: np.ndarray) -> Observation:
         """Apply (right, left) wheel torque, saturated to ``torque_limit``, for one ``dt``."""
-        try:
-            tau_r, tau_l = torque
-            tau_r, tau_l = float(tau_r), float(tau_l)
-        except (TypeError, ValueError):
-            raise ValueError(f"FrictionPlant.step: torque = {torque!r}: expected (right, left) [N m]") from None
-        if not (math.isfinite(tau_r) and math.isfinite(tau_l)):
-            raise ValueError(f"FrictionPlant.step: torque = {torque!r}: expected finite values")
-        limit = self.torque_limit
-        tau_r = min(max(tau_r, -limit), limit)
-        tau_l = min(max(tau_l, -limit), limit)
+        tau_r, tau_l = saturated_torque("FrictionPlant.step", torque, self.torque_limit)
         h = self.dt
         f_r, f_l = tau_r, tau_l
         if self._disturbance is not None:
