@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from wmr_mj.params import MODEL_VARIANTS, RobotParams, WheelDynamics, wheel_dynamics
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, saturated_torque
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, checked_pose, saturated_torque
+from wmr_mj.plants.payload import TakesPayload
 from wmr_mj.plants.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
 from wmr_mj.plants.terrain import Slope
 
@@ -100,7 +101,7 @@ def _positive(name: str, value: Any, allow_inf: bool) -> float:
     return number
 
 
-class AnalyticPlant:
+class AnalyticPlant(TakesPayload):
     """Eqs (1)-(4) of the paper integrated by RK4, behind the ``Plant`` protocol.
 
     Parameters
@@ -143,15 +144,14 @@ class AnalyticPlant:
             raise ValueError(f"AnalyticPlant: slip = {slip!r}: expected an object with sample(t) -> SlipSample, or None")
         if not isinstance(slope, Slope):
             raise ValueError(f"AnalyticPlant: slope = {slope!r}: expected a wmr_mj.plants.terrain.Slope")
-        self.params = params
         self.variant = variant
         self.dt = _positive("dt", dt, allow_inf=False)
         self.torque_limit = _positive("torque_limit", torque_limit, allow_inf=True)
         self.slope = slope
-        self.dynamics = wheel_dynamics(params, variant)
         self._disturbance = input_disturbance
         self._slip: SlipSource = slip if slip is not None else NoSlip()
-        self._kinematics, self._rates = _make_equations(self.dynamics, params, slope, variant == "printed")
+        self._base_params = params
+        self._set_params(params)
         # Publishing a step is one write into the observation's flat buffer (its first 15 entries;
         # normal forces stay NaN, contact 1: this model has no vertical dynamics), by struct straight
         # into the buffer's memory: numpy's assignment from a tuple inspects each element first.
@@ -161,14 +161,15 @@ class AnalyticPlant:
         self._pack_state = struct.Struct("15d").pack_into
         self.reset(np.zeros(3))
 
+    def _set_params(self, params: RobotParams) -> None:
+        """Every mass-dependent term of eqs (1)-(4) from ``params`` (the state is kept)."""
+        self.params = params
+        self.dynamics = wheel_dynamics(params, self.variant)
+        self._kinematics, self._rates = _make_equations(self.dynamics, params, self.slope, self.variant == "printed")
+
     def reset(self, pose: np.ndarray) -> Observation:
         """Place M at ``pose`` = (x, y, theta) with the wheels at rest, time 0."""
-        try:
-            x, y, theta = (float(v) for v in pose)
-        except (TypeError, ValueError):
-            raise ValueError(f"AnalyticPlant.reset: pose = {pose!r}: expected (x, y, theta)") from None
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
-            raise ValueError(f"AnalyticPlant.reset: pose = {pose!r}: expected finite values")
+        x, y, theta = checked_pose("AnalyticPlant.reset", pose)
         self._steps = 0
         self._state = (x, y, theta, 0.0, 0.0, 0.0, 0.0)
         self._slip_now = self._slip.sample(0.0)

@@ -52,6 +52,17 @@ def saturated_torque(owner: str, torque, limit: float) -> tuple[float, float]:
     return min(max(tau_r, -limit), limit), min(max(tau_l, -limit), limit)
 
 
+def checked_pose(owner: str, pose) -> tuple[float, float, float]:
+    """``pose`` as three finite floats (x, y, theta); ValueError naming ``owner`` otherwise."""
+    try:
+        x, y, theta = (float(v) for v in pose)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}: pose = {pose!r}: expected (x, y, theta)") from None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
+        raise ValueError(f"{owner}: pose = {pose!r}: expected finite values")
+    return x, y, theta
+
+
 @dataclass
 class Sensed:
     """Encoder and localisation signals (see ``controllers.interface.SensedSignals``)."""

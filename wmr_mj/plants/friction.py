@@ -54,7 +54,8 @@ from typing import Any
 import numpy as np
 
 from wmr_mj.params import RobotParams
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, saturated_torque
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, checked_pose, saturated_torque
+from wmr_mj.plants.payload import TakesPayload
 from wmr_mj.plants.terrain import STANDARD_GRAVITY, Terrain
 
 # Default creep speed v_c [m/s]: a wheel transmitting half its friction limit creeps at 5.5 mm/s,
@@ -72,7 +73,7 @@ def static_wheel_load(params: RobotParams, caster_ahead: float, normal_gravity: 
     return 0.5 * params.total_mass * normal_gravity * (1.0 - com_ahead / caster_ahead)
 
 
-class FrictionPlant:
+class FrictionPlant(TakesPayload):
     """The analytic WMR with friction-limited slip (``slip: {type: friction}``), ``Plant`` protocol.
 
     Parameters
@@ -126,7 +127,6 @@ class FrictionPlant:
         if not caster_ahead > com_ahead:
             raise ValueError(f"FrictionPlant: caster_ahead = {caster_ahead!r}: expected > {com_ahead:.3f} m, "
                              "the centre of mass ahead of M")
-        self.params = params
         self.terrain = terrain
         self.dt = float(dt)
         self.torque_limit = float(torque_limit)
@@ -134,38 +134,38 @@ class FrictionPlant:
         self._disturbance = input_disturbance
         self.load_transfer = bool(load_transfer)
         self.caster_ahead = float(caster_ahead)
-        slope = terrain.slope
-        self._normal_gravity = slope.normal_acceleration(STANDARD_GRAVITY)
-        self.wheel_load = static_wheel_load(params, caster_ahead, self._normal_gravity)
-
-        m, c = params.total_mass, com_ahead
-        i_m, i_w = params.yaw_inertia_about_m, params.i_wheel_spin
-        r, b = params.wheel_radius, params.half_track
-        # Creep relaxation of one wheel's longitudinal slip: 1/m_eff = r^2/IW + 1/m + b^2/I_M.
+        self._normal_gravity = terrain.slope.normal_acceleration(STANDARD_GRAVITY)
+        self._base_params = params
+        self._set_params(params)
         highest = max([terrain.floor_friction, *(p.friction for p in terrain.patches)])
         highest = min(highest, max(terrain.wheel_friction))
-        self._stiffest = MAX_RELAXATION_STEP / (self.dt * (r * r / i_w + 1.0 / m + b * b / i_m))  # mu N / v_c
         rate = highest * self.wheel_load / self.creep_speed * MAX_RELAXATION_STEP / (self._stiffest * self.dt)
         if rate * self.dt > MAX_RELAXATION_STEP:
             raise ValueError(
                 f"FrictionPlant: creep_speed = {creep_speed!r}: too stiff for dt = {dt!r} (relaxation rate x dt = "
                 f"{rate * self.dt:.2f}, expected <= {MAX_RELAXATION_STEP}); expected creep_speed >= "
                 f"{creep_speed * rate * self.dt / MAX_RELAXATION_STEP:.3g} m/s")
-        self._rates, self._coulomb = _make_rates(params, com_ahead, slope.downhill_acceleration(STANDARD_GRAVITY).tolist())
         self._observation = Observation()
         self._buffer = self._observation.values
         self._pack = struct.Struct("19d").pack_into
         self._memory = memoryview(self._buffer)
         self.reset(np.zeros(3))
 
+    def _set_params(self, params: RobotParams) -> None:
+        """Every mass-dependent quantity from ``params``: static loads, stiffest stable creep, equations."""
+        self.params = params
+        com_ahead = params.m_platform * params.com_offset / params.total_mass
+        self.wheel_load = static_wheel_load(params, self.caster_ahead, self._normal_gravity)
+        m, i_m = params.total_mass, params.yaw_inertia_about_m
+        r, b = params.wheel_radius, params.half_track
+        # Creep relaxation of one wheel's longitudinal slip: 1/m_eff = r^2/IW + 1/m + b^2/I_M.
+        self._stiffest = MAX_RELAXATION_STEP / (self.dt * (r * r / params.i_wheel_spin + 1.0 / m + b * b / i_m))  # mu N / v_c
+        downhill = self.terrain.slope.downhill_acceleration(STANDARD_GRAVITY).tolist()
+        self._rates, self._coulomb = _make_rates(params, com_ahead, downhill)
+
     def reset(self, pose: np.ndarray) -> Observation:
         """Place M at ``pose`` = (x, y, theta) at rest, time 0."""
-        try:
-            x, y, theta = (float(v) for v in pose)
-        except (TypeError, ValueError):
-            raise ValueError(f"FrictionPlant.reset: pose = {pose!r}: expected (x, y, theta)") from None
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
-            raise ValueError(f"FrictionPlant.reset: pose = {pose!r}: expected finite values")
+        x, y, theta = checked_pose("FrictionPlant.reset", pose)
         self._steps = 0
         # x, y, theta, v, u, w, phi_R, phi_L, phi_R', phi_L'
         self._state = (x, y, theta, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

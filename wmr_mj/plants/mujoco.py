@@ -32,6 +32,7 @@ import numpy as np
 
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, SIZE, Observation
+from wmr_mj.plants.payload import Payload, combined_platform
 from wmr_mj.resources import model_path as shipped_model_path
 from wmr_mj.plants.terrain import Terrain
 
@@ -58,6 +59,7 @@ SLIP_REFERENCE_CAP = 0.5
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
 _TWO_PI = 2.0 * math.pi
+_STATE_FIELDS = ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "qacc_warmstart", "sensordata")
 _INF = math.inf
 
 
@@ -256,6 +258,9 @@ class MujocoPlant:
         if adr[1] != adr[0] + CONTACT_SENSOR_SIZE or any(model.sensor(n).dim[0] != CONTACT_SENSOR_SIZE for n in CONTACT_SENSORS):
             raise ValueError(f"model_path = {str(path)!r}: expected the two wheel contact sensors adjacent, 'found force' each")
         self._wheel_geoms = tuple(model.geom(name).id for name in WHEELS)
+        self._base = model.body("base").id
+        self._platform = (float(model.body_mass[self._base]), model.body_ipos[self._base].copy(),
+                          model.body_inertia[self._base].copy())
 
         # Persistent views into MjData (each attribute access of the bindings builds a new view).
         self._qpos = data.qpos
@@ -388,6 +393,44 @@ class MujocoPlant:
         if self._warning_counts[self._bad_acceleration] != resets:
             self._buffer[0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
         return self.observation
+
+    # ------------------------------------------------------------------ payload
+
+    def add_payload(self, payload: Payload) -> None:
+        """Put ``payload`` on the platform from the next step on (``wmr_mj.plants.payload``).
+
+        The base body's mass, centre and inertia become those of platform and payload together;
+        ``mj_setConst`` recomputes what MuJoCo derives from them (subtree masses, the inverse
+        weights behind the constraint impedances). The state is kept.
+        """
+        base, params = self._base, self.params
+        combined = combined_platform(params, payload)
+        shift_old = params.com_offset - combined.com_offset
+        shift_payload = payload.position[0] - combined.com_offset
+        self._set_platform(
+            combined.m_platform, (combined.com_offset, 0.0, 0.0),
+            (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
+             PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
+             + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
+             combined.i_platform))
+
+    def remove_payload(self) -> None:
+        """Back to the platform the plant was built with."""
+        mass, ipos, inertia = self._platform
+        self._set_platform(mass, ipos, inertia)
+
+    def _set_platform(self, mass: float, centre, inertia) -> None:
+        model, data = self.model, self.data
+        model.body_mass[self._base] = mass
+        model.body_ipos[self._base] = centre
+        model.body_inertia[self._base] = inertia
+        # mj_setConst works on data at qpos0: keep the state across it.
+        saved = [getattr(data, name).copy() for name in _STATE_FIELDS]
+        time = data.time
+        mujoco.mj_setConst(model, data)
+        for name, values in zip(_STATE_FIELDS, saved):
+            getattr(data, name)[:] = values
+        data.time = time
 
     # ------------------------------------------------------------------ observation
 

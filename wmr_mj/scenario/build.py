@@ -16,6 +16,7 @@ from wmr_mj.run.result import Result
 from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
 from wmr_mj.trajectories import Trajectory
 
@@ -102,6 +103,8 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
                               slip=slip_source(scenario, mujoco_result), slope=scenario.terrain.slope)
     else:
         raise ValueError(f"plant {name!r}: expected mujoco or analytic")
+    if scenario.payload.mass > 0.0:
+        built = PayloadSchedule(built, scenario.payload)
     if injector is not None:
         # Plants update one observation in place: the injector reads the state each step starts from.
         injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)

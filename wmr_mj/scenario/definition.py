@@ -24,6 +24,7 @@ from wmr_mj.resources import scenario_dir
 from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.scenario.schema import attribute_docs, build, check_fields, describe, public_fields, to_plain
 from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.payload import Payload
 
 
 class ScenarioError(Exception):
@@ -159,6 +160,8 @@ class Scenario:
     disturbance : the input disturbance (the paper's sinusoid of section 4.1 by default).
     controller : the controller and its settings.
     slip : slip signals of the analytic plant (MuJoCo's slip comes from contact).
+    payload : a mass added on the platform during the run, in both plants (the controller's nominal
+        model keeps Table 1).
     """
 
     name: str
@@ -178,6 +181,7 @@ class Scenario:
     disturbance: Annotated[Selection, catalogs.DISTURBANCE] = field(default_factory=catalogs.DISTURBANCE.default_selection)
     controller: Annotated[Selection, catalogs.CONTROLLER] = field(default_factory=catalogs.CONTROLLER.default_selection)
     slip: Annotated[Selection, catalogs.SLIP] = field(default_factory=catalogs.SLIP.default_selection)
+    payload: Payload = field(default_factory=Payload)
 
     def __post_init__(self) -> None:
         check_fields([
