@@ -29,9 +29,10 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
     /<p>/signals/<name>             Scalars, one series per component of each controller signal
     /<p>/status                     TextLog at the end time if the run did not complete
 
-A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-plane
-coordinates, the MuJoCo plant keeps its floor at z = 0 and tilts gravity, the analytic plant applies
-the in-plane part of gravity; so the floor is drawn level and the logged poses need no transform.
+A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-frame
+coordinates (the MuJoCo plant's floor is an inclined plane, it rotates its state into the plane's
+frame; the analytic plant applies the in-plane part of gravity); so the floor is drawn level and the
+logged poses need no transform.
 
 Series that are NaN throughout (a plant that does not model them) are not logged. The 3D pose,
 the moving markers and the drawn paths are decimated to ``pose_rate`` (100 Hz by default, every
@@ -459,7 +460,7 @@ def _downhill(terrain: Terrain) -> tuple[np.ndarray, str] | None:
     # The direction the plants accelerate in: along the heading, against it for a negative angle.
     in_plane = slope.downhill_acceleration()
     label = (f"downhill, slope {np.degrees(abs(slope.angle)):.2f} deg "
-             "(floor drawn level: the plants tilt gravity)")
+             "(floor frame drawn level, arrow: in-plane gravity)")
     return in_plane / np.linalg.norm(in_plane), label
 
 

@@ -8,10 +8,11 @@ Physics choices (measured in ``docs/mujoco_plant.md``):
   point being the wheel centre projected on the floor at the state the step starts from, which is
   the state MuJoCo's collision detection uses. A wheel crossing a patch edge therefore has exactly
   one contact whose friction switches at one step. Patches are drawn as visual-only boxes.
-- Slope: the floor stays the world plane z = 0 and gravity is tilted by ``Slope.angle`` towards
-  ``Slope.downhill_heading``. Poses and velocities are then in floor-plane coordinates with no
-  transformation, and the in-plane gravity is exactly ``Slope.downhill_acceleration()`` (what the
-  analytic plant applies). A viewer shows a level floor with tilted gravity.
+- Slope: the floor plane is inclined by ``Slope.angle`` (steepest descent along
+  ``Slope.downhill_heading`` of the floor frame), gravity stays vertical, and the patches lie on the
+  plane. The plant reports poses and velocities in the floor frame (x, y on the plane, z its
+  normal): it rotates qpos/qvel into it each step (only when inclined), so the in-plane gravity is
+  ``Slope.downhill_acceleration()``, what the analytic plant applies.
 - Input disturbance tau_d of eq (4) (M nu' + ... + tau_d = tau) enters as the generalized force
   -tau_d(t) on the two wheel joints, t the time at the start of the step.
 
@@ -34,7 +35,7 @@ from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, SIZE, Observation
 from wmr_mj.plants.payload import Payload, combined_platform
 from wmr_mj.resources import model_path as shipped_model_path
-from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.terrain import Slope, Terrain
 
 WHEELS = ("wheel_right", "wheel_left")  # body, joint and collision geom names, in (right, left) order
 MOTORS = ("right", "left")
@@ -61,6 +62,30 @@ _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at 
 _TWO_PI = 2.0 * math.pi
 _STATE_FIELDS = ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "qacc_warmstart", "sensordata")
 _INF = math.inf
+
+
+def floor_rotation(slope: Slope) -> tuple[float, float, float, float]:
+    """Quaternion (w, x, y, z) of the floor frame in the world: a rotation by ``slope.angle`` about
+    the floor axis across the downhill heading h, (-sin h, cos h, 0), which tips (cos h, sin h, 0)
+    downwards."""
+    half = 0.5 * slope.angle
+    h = slope.downhill_heading
+    return (math.cos(half), -math.sin(h) * math.sin(half), math.cos(h) * math.sin(half), 0.0)
+
+
+def _rotate(q, v) -> tuple[float, float, float]:
+    """The vector ``v`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (vx + 2.0 * (w * cx + y * cz - z * cy),
+            vy + 2.0 * (w * cy + z * cx - x * cz),
+            vz + 2.0 * (w * cz + x * cy - y * cx))
+
+
+def _conjugate(q) -> tuple[float, float, float, float]:
+    return (q[0], -q[1], -q[2], -q[3])
 
 
 def _yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
@@ -129,8 +154,9 @@ def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
     return caster_ahead
 
 
-def _add_patch_visuals(spec: mujoco.MjSpec, terrain: Terrain) -> None:
-    """Thin visual-only boxes for the friction patches (contype 0: they never collide)."""
+def _add_patch_visuals(spec: mujoco.MjSpec, terrain: Terrain, floor: tuple[float, float, float, float]) -> None:
+    """Thin visual-only boxes for the friction patches, lying on the floor of orientation ``floor``
+    (contype 0: they never collide)."""
     for i, patch in enumerate(terrain.patches):
         (x0, x1), (y0, y1) = patch.x_range, patch.y_range
         shade = min(patch.friction, 1.0)  # low friction drawn pale blue, like ice
@@ -140,7 +166,8 @@ def _add_patch_visuals(spec: mujoco.MjSpec, terrain: Terrain) -> None:
         # Later patches drawn slightly lower: the first listed wins where they overlap (Terrain rule).
         thickness = 1e-4 * (len(terrain.patches) - i)
         geom.size = [max(0.5 * (x1 - x0), 1e-6), max(0.5 * (y1 - y0), 1e-6), thickness]
-        geom.pos = [0.5 * (x0 + x1), 0.5 * (y0 + y1), thickness]
+        geom.pos = list(_rotate(floor, (0.5 * (x0 + x1), 0.5 * (y0 + y1), thickness)))
+        geom.quat = list(floor)
         geom.contype = 0
         geom.conaffinity = 0
         geom.group = 1
@@ -216,7 +243,14 @@ class MujocoPlant:
 
         spec = mujoco.MjSpec.from_file(str(path))
         _apply_params(spec, params)
-        _add_patch_visuals(spec, terrain)
+        self._floor = floor_rotation(terrain.slope)
+        self._inclined = terrain.slope.angle != 0.0
+        if self._inclined:
+            floor_geom = spec.geom("floor")
+            if floor_geom is None:
+                raise ValueError(f"model_path = {str(path)!r}: a slope needs the plane geom 'floor' (models/scene.xml)")
+            floor_geom.quat = list(self._floor)
+        _add_patch_visuals(spec, terrain, self._floor)
         spec.option.timestep = self.dt
         limited = math.isfinite(self.torque_limit)
         for motor in MOTORS:
@@ -236,12 +270,10 @@ class MujocoPlant:
                 f"contact than the model states)"
             )
 
-        # Slope by tilted gravity: the floor plane stays z = 0 (see module docstring).
-        gravity = float(np.linalg.norm(model.opt.gravity))
-        slope = terrain.slope
-        downhill = slope.downhill_acceleration(gravity)
-        self._tilted_gravity = np.array([downhill[0], downhill[1], -slope.normal_acceleration(gravity)])
-        model.opt.gravity[:] = self._tilted_gravity
+        # Slope: the floor plane is inclined, gravity stays vertical (see module docstring).
+        self._gravity = model.opt.gravity.copy()
+        self._floor_normal_gravity = -terrain.slope.normal_acceleration(float(np.linalg.norm(self._gravity))) * np.array(
+            _rotate(self._floor, (0.0, 0.0, 1.0)))
 
         # Bind names to indices once; the per-step path relies on this layout (qpos: root 0-6, wheels
         # 7, 8; qvel: root 0-5, wheels 6, 7; ctrl: right, left).
@@ -301,6 +333,7 @@ class MujocoPlant:
         self._torque = (0.0, 0.0)
         self._tau_d = (0.0, 0.0)
         self._ground = (0.0, 0.0, 0.0, 0.0)  # right x, y, left x, y of the wheels' ground points
+        self._into_floor = _conjugate(self._floor)
         self._settled_height, self._settled_tilt = self._settle()
         self.reset(np.zeros(3))
 
@@ -310,18 +343,21 @@ class MujocoPlant:
         """Height of M and tilt quaternion of the robot at rest on the floor (heading 0).
 
         Run with only the floor-normal part of gravity so the robot does not roll off a slope; the
-        tilt is the small pitch from unequal wheel and caster sag.
+        tilt is the small pitch from unequal wheel and caster sag. Both in the floor frame.
         """
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
-        model.opt.gravity[:] = (0.0, 0.0, self._tilted_gravity[2])
+        data.qpos[0:3] = _rotate(self._floor, (0.0, 0.0, self.params.wheel_radius))
+        data.qpos[3:7] = self._floor
+        model.opt.gravity[:] = self._floor_normal_gravity
         for _ in range(int(round(SETTLE_TIME / self.dt))):
             mujoco.mj_step(model, data)
-        model.opt.gravity[:] = self._tilted_gravity
-        w, x, y, z = data.qpos[3:7].tolist()
+        model.opt.gravity[:] = self._gravity
+        into_floor = _conjugate(self._floor)
+        w, x, y, z = _quaternion_product(into_floor, data.qpos[3:7].tolist())
         heading = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
         tilt = _quaternion_product(_yaw_quaternion(-heading), (w, x, y, z))
-        return float(data.qpos[2]), tilt
+        return _rotate(into_floor, data.qpos[0:3].tolist())[2], tilt
 
     def _set_friction(self, wheel: int, value: float) -> None:
         if value != self._friction[wheel]:
@@ -349,8 +385,8 @@ class MujocoPlant:
         x, y, theta = values.tolist()
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
-        self._qpos[0:3] = (x, y, self._settled_height)
-        self._qpos[3:7] = _quaternion_product(_yaw_quaternion(theta), self._settled_tilt)
+        self._qpos[0:3] = _rotate(self._floor, (x, y, self._settled_height))
+        self._qpos[3:7] = _quaternion_product(self._floor, _quaternion_product(_yaw_quaternion(theta), self._settled_tilt))
         self._steps = 0
         self._theta = theta
         self._torque = (0.0, 0.0)
@@ -436,8 +472,13 @@ class MujocoPlant:
 
     def _observe(self) -> None:
         """Fill the observation from qpos/qvel (new state) and the contact sensors (last step)."""
-        px, py, _, qw, qx, qy, qz, phi_r, phi_l = self._qpos.tolist()
-        vx, vy, _, bx, by, bz, rate_r, rate_l = self._qvel.tolist()
+        px, py, pz, qw, qx, qy, qz, phi_r, phi_l = self._qpos.tolist()
+        vx, vy, vz, bx, by, bz, rate_r, rate_l = self._qvel.tolist()
+        if self._inclined:  # into the floor frame (the angular velocity is body-frame: unchanged)
+            into_floor = self._into_floor
+            px, py, pz = _rotate(into_floor, (px, py, pz))
+            vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
+            qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
         found_r, normal_r, _, _, found_l, normal_l, _, _ = self._contact_block.tolist()
         b = self._half_track
 
