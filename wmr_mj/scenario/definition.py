@@ -25,6 +25,7 @@ from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
 from wmr_mj.scenario.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
                                     to_plain)
 from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.payload import Payload
 from wmr_mj.sensing.actuation import Actuation
 from wmr_mj.sensing.section import Sensing
 
@@ -199,6 +200,8 @@ class Scenario:
     gym : the reward of ``wmr_mj.gym.TrackingEnv`` (unused by ``run`` and ``check``).
     sensing : the robot's sensors and what its controller reads (docs/sensing.md; off: the truth).
     actuation : motor torque lag and command delay between the controller and both plants.
+    payload : a mass added on the platform during the run, in both plants (the controller's nominal
+        model keeps Table 1).
     """
 
     name: str
@@ -221,6 +224,7 @@ class Scenario:
     gym: GymReward = field(default_factory=GymReward)
     sensing: Sensing = field(default_factory=Sensing)
     actuation: Actuation = field(default_factory=Actuation)
+    payload: Payload = field(default_factory=Payload)
     # The folder relative paths were resolved against (the scenario file's); not a scenario key.
     _folder: str = field(default="", compare=False, repr=False)
 
