@@ -9,6 +9,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from controllers.basis import paper_basis
 from wmr_mj.outputs import atomic
 from wmr_mj.outputs import rerun_log
 from wmr_mj.params import RobotParams
@@ -135,8 +136,11 @@ def test_every_signal_component_is_a_named_series(recording, two_plants):
         _, logged = recording.column(f"/mujoco/signals/{name}", "Scalars:scalars")
         np.testing.assert_array_equal(logged, values)
     names = recording.static("/mujoco/signals/critic_weights", "SeriesLines:names")
-    assert names == [f"mujoco critic_weights[{i}]" for i in range(9)]
+    # Components are named from the paper's basis and the error coordinates; others are numbered.
+    assert names == [f"mujoco critic_weights {term}" for term in paper_basis().labels]
+    assert recording.static("/mujoco/signals/zeta", "SeriesLines:names")[2] == "mujoco zeta z2a = e1' + lam e1"
     assert recording.static("/mujoco/signals/kappa_det", "SeriesLines:names") == ["mujoco kappa_det"]
+    assert recording.static("/mujoco/signals/novelty", "SeriesLines:names") == [f"mujoco novelty[{i}]" for i in range(3)]
     # A signal the dashboard does not know gets its own plot in the "controller" tab.
     assert ("/mujoco/signals/novelty", "/analytic/signals/novelty") in [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
 

@@ -43,9 +43,11 @@ entity and row; see docs/rerun.md).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import uuid
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,21 +82,49 @@ SIGNAL_PANELS = {
     "critic_weights": ("learning", "critic weights W1"),
     "actor_weights": ("learning", "actor weights W2"),
     "bellman_residual": ("learning", "Bellman residual e1 (27)"),
-    "probe_signal": ("learning", "probing signal"),
+    "probe": ("learning", "probing signal"),
     "d_hat": ("observer", "d_hat vs d"),
     "d_true": ("observer", "d_hat vs d"),
 }
 OTHER_SIGNALS_TAB = "controller"
 
-_PLANT_COLOURS = ((40, 110, 220), (235, 130, 30), (40, 170, 90), (200, 50, 160))
-_REFERENCE_COLOUR = (200, 30, 30)
+# One colour per plant in every view and plot (the report's figures use the same), the reference a third.
+PLANT_COLOURS = {"mujoco": (40, 110, 220), "analytic": (235, 130, 30)}
+_OTHER_PLANT_COLOURS = ((40, 170, 90), (200, 50, 160))
+REFERENCE_COLOUR = (200, 30, 30)
+_REFERENCE_COLOUR = REFERENCE_COLOUR
+# The second plant's chassis is a wire frame: where both plants agree, the solid one shows through it
+# instead of the two flickering through each other.
+_WIREFRAME_PLANTS = frozenset({"analytic"})
+# Names of the components of known signals: the error coordinates of eqs (5), (12) (e = R(theta) (p_T - p_P),
+# e1 ahead, e2 to the left) and the 9 terms of the paper's basis (controllers.basis.paper_basis).
+_WHEEL_COMPONENTS = ("right", "left")
+_ZETA_COMPONENTS = ("z1a = e1", "z1b = e2", "z2a = e1' + lam e1", "z2b = e2' + lam e2")
+_BASIS_TERMS = ("z1a^2", "z1a*z2a", "z1a*z2b", "z1b^2", "z1b*z2a", "z1b*z2b", "z2a^2", "z2a*z2b", "z2b^2")
+SIGNAL_COMPONENTS = {
+    "zeta": _ZETA_COMPONENTS,
+    "e_p": ("e1 (ahead)", "e2 (left)"),
+    "critic_weights": _BASIS_TERMS,
+    "actor_weights": _BASIS_TERMS,
+    "d_hat": ("z2a row", "z2b row"),
+    "d_true": ("z2a row", "z2b row"),
+    "u_r": _WHEEL_COMPONENTS, "u_d": _WHEEL_COMPONENTS, "probe": _WHEEL_COMPONENTS, "torque": _WHEEL_COMPONENTS,
+    "wheel_rate_command": _WHEEL_COMPONENTS, "rate_integral": _WHEEL_COMPONENTS,
+    "velocity_command": ("v", "w"),
+}
+# Series that are a true value an estimate is compared with, or a command the applied value follows:
+# drawn thinner, the true lumped d in the reference's colour.
+_TRUTH_SERIES = frozenset({"signals/d_true"})
+_COMMAND_SERIES = frozenset({"torques/commanded"})
 _TRACKED_POINT_COLOUR = (255, 200, 0)
+_GRID_COLOUR = (110, 110, 110)
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
 _WHEELS = (("wheel_right", -1.0), ("wheel_left", 1.0))
 
 # Terrain drawing. Patch colours run from ice (friction 0) to dry ground (friction >= 1).
 _ICE_COLOUR = np.array((150, 200, 255))
 _GRIP_COLOUR = np.array((190, 150, 90))
+_MARKER_POINTS = 6.0  # [screen points] radius of the moving top-view markers
 _PATCH_ALPHA_3D = 90  # translucent: the robot's wheels stay visible on the patch
 _PATCH_ALPHA_2D = 220  # a 2D box is an outline only
 # Height of the top of the first patch [m]; later ones are lower, so where patches overlap the one
@@ -113,6 +143,19 @@ class _Series:
     values: np.ndarray
     labels: tuple[str, ...]
     panel: tuple[str, str]
+
+
+def plant_colour(plant: str) -> tuple[int, int, int]:
+    """RGB of ``plant``: fixed for the known plants, for others one drawn from the name (stable across files)."""
+    return PLANT_COLOURS.get(plant, _OTHER_PLANT_COLOURS[zlib.crc32(plant.encode()) % len(_OTHER_PLANT_COLOURS)])
+
+
+def component_shades(colour: tuple[int, int, int], count: int) -> np.ndarray:
+    """(count, 3) shades of ``colour``, darker to lighter: the components of one plant keep its hue."""
+    base = np.asarray(colour, dtype=float)
+    mix = np.linspace(-0.45, 0.45, count)[:, None] if count > 1 else np.zeros((1, 1))
+    shades = np.where(mix < 0, base * (1 + mix), base + (255 - base) * mix)
+    return np.rint(np.clip(shades, 0, 255)).astype(np.uint8)
 
 
 def write_recording(path: str | os.PathLike, results: Sequence[Result], **options) -> Path:
@@ -176,7 +219,7 @@ def save_recording(
     if terrain is not None and not isinstance(terrain, Terrain):
         raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
     series = {result.plant: _time_series(result) for result in results}
-    blueprint = _blueprint([result.plant for result in results], series, terrain is not None)
+    blueprint = _blueprint(results, series, terrain is not None)
 
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not rec.is_enabled():
@@ -190,12 +233,14 @@ def save_recording(
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         if terrain is not None:
             _log_terrain(rec, terrain)
-        for index, result in enumerate(results):
-            colour = _PLANT_COLOURS[index % len(_PLANT_COLOURS)]
+        floor_extent = _floor_extent(results)
+        for result in results:
+            colour = plant_colour(result.plant)
             pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
             _log_run_info(rec, result)
             _log_robot(rec, result, params, pose_rows, colour)
             _log_top_view(rec, result, pose_rows, colour)
+            _log_top_view_axes(rec, result.plant, floor_extent)
             if terrain is not None:
                 _log_terrain_top_view(rec, result.plant, terrain)
             _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
@@ -288,41 +333,168 @@ def _time_series(result: Result) -> list[_Series]:
     signals = []
     for name, values in result.signals.items():
         values = np.asarray(values, dtype=float).reshape(len(result.time), -1)
-        labels = (name,) if values.shape[1] == 1 else tuple(f"{name}[{i}]" for i in range(values.shape[1]))
+        labels = _component_labels(name, values.shape[1])
         panel = SIGNAL_PANELS.get(name, (OTHER_SIGNALS_TAB, name))
         signals.append(_Series(f"signals/{name}", values, labels, panel))
     # A series that is NaN throughout is one the plant (or controller) does not model.
     return [s for s in base + signals if s.values.size and not np.all(np.isnan(s.values))]
 
 
-def _blueprint(plants: list[str], series: dict[str, list[_Series]], with_terrain: bool) -> rrb.Blueprint:
+def _component_labels(name: str, count: int) -> tuple[str, ...]:
+    """``name`` alone, ``name <component>`` for a known signal of the expected size, else ``name[i]``."""
+    if count == 1:
+        return (name,)
+    known = SIGNAL_COMPONENTS.get(name, ())
+    if len(known) == count:
+        return tuple(f"{name} {component}" for component in known)
+    return tuple(f"{name}[{i}]" for i in range(count))
+
+
+def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
+    """The plant's shades (the reference colour's for a true value), named with the plant."""
+    colour = REFERENCE_COLOUR if s.entity in _TRUTH_SERIES else plant_colour(plant)
+    thin = s.entity in _TRUTH_SERIES or s.entity in _COMMAND_SERIES
+    return rr.SeriesLines(names=[f"{plant} {label}" for label in s.labels],
+                          colors=component_shades(colour, len(s.labels)), widths=1.0 if thin else 1.75)
+
+
+def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab: str | None = None,
+              at_end: bool = False) -> rrb.Blueprint:
+    """The blueprint ``save_recording`` embeds for ``results``; ``active_tab`` and ``at_end`` (time cursor
+    at the end, paused) pick what a viewer opened on it shows first, e.g. for screenshots."""
+    results = list(results)
+    return _blueprint(results, {r.plant: _time_series(r) for r in results}, with_terrain, active_tab, at_end)
+
+
+def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_terrain: bool,
+               active_tab: str | None = None, at_end: bool = False) -> rrb.Blueprint:
     """The dashboard: 3D and top view on the left, the time-series tabs on the right."""
-    panels: dict[str, dict[str, list[str]]] = {tab: {} for tab in TABS}
-    for plant in plants:
-        for s in series[plant]:
+    plants = [result.plant for result in results]
+    end_time = max(float(result.time[-1]) for result in results)
+    panels: dict[str, dict[str, list[tuple[Result, _Series]]]] = {tab: {} for tab in TABS}
+    for result in results:
+        for s in series[result.plant]:
             tab, title = s.panel
-            panels[tab].setdefault(title, []).append(f"/{plant}/{s.entity}")
-    tabs = [
-        rrb.Vertical(*(rrb.TimeSeriesView(name=title, contents=entities) for title, entities in plots.items()),
-                     name=tab)
-        for tab, plots in panels.items() if plots
-    ]
+            panels[tab].setdefault(title, []).append((result, s))
+    tabs = []
+    for tab, plots in panels.items():
+        views = [_plot(title, members) for title, members in plots.items()]
+        if tab == "tracking" and "position error" in plots:
+            # The start-up error (metres) hides the steady state (sub-millimetre) on one linear axis.
+            steady = _plot("position error, last half (steady state)", plots["position error"],
+                           since=0.5 * end_time)
+            views[0] = rrb.Horizontal(views[0], steady)
+        if views:
+            tabs.append(rrb.Vertical(*views, name=tab))
+    x0, y0 = _first_pose(results[0])
     scene = rrb.Spatial3DView(
         name="robots 3D", origin="/",
         contents=["/"] + [f"/{p}/robot/**" for p in plants] + [f"/{p}/reference/**" for p in plants]
         + (["/terrain/**"] if with_terrain else []),
+        # Orbiting the first plant's robot from 2.5 m behind and above: the chassis (0.7 m) fills
+        # a useful part of the view; the top view keeps the whole path.
+        eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=f"/{plants[0]}/robot",
+                                       position=(x0 - 1.8, y0 - 1.8, 1.4), look_target=(x0, y0, 0.1)),
+        line_grid=rrb.LineGrid3D(visible=True, spacing=1.0),
     )
-    top_view = rrb.Spatial2DView(name="top view (x right, y up)", origin="/",
-                                 contents=[f"/{p}/top_view/**" for p in plants])
+    (x_low, x_high), (y_low, y_high) = _floor_extent(results)
+    top_view = rrb.Spatial2DView(
+        name="top view (x right, y up)", origin="/",
+        contents=[f"/{p}/top_view/**" for p in plants],
+        # The view's coordinates are (x, -y) (the flip of /<p>/top_view).
+        visual_bounds=rrb.VisualBounds2D(x_range=(x_low, x_high), y_range=(-y_high, -y_low)),
+    )
     status = rrb.TextLogView(name="status", contents=[f"/{p}/status" for p in plants])
+    tab_names = [tab for tab, plots in panels.items() if plots]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(scene, top_view, row_shares=[3, 2]),
-            rrb.Vertical(rrb.Tabs(*tabs), status, row_shares=[6, 1]),
+            rrb.Vertical(rrb.Tabs(*tabs, active_tab=tab_names.index(active_tab) if active_tab in tab_names else 0),
+                         status, row_shares=[6, 1]),
             column_shares=[1, 1],
         ),
+        *([rrb.TimePanel(play_state="following")] if at_end else []),
         collapse_panels=True,
     )
+
+
+# Legend entries a plot can show without cutting them off; with more, the names show on hover.
+_MAX_LEGEND_ENTRIES = 6
+
+
+def _plot(title: str, members: list[tuple[Result, _Series]], since: float | None = None) -> rrb.TimeSeriesView:
+    """One time-series plot of ``members`` (from ``since`` on, if given) with its legend in the top right
+    corner over a y range that leaves room above the data for it."""
+    entries = sum(len(s.labels) for _, s in members)
+    finite = np.concatenate([s.values[(result.time >= since) if since is not None else slice(None)].ravel()
+                             for result, s in members])
+    finite = finite[np.isfinite(finite)]
+    options = {}
+    if entries <= _MAX_LEGEND_ENTRIES:
+        options["plot_legend"] = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True)
+        if finite.size:
+            low, high = float(finite.min()), float(finite.max())
+            span = high - low if high > low else max(abs(high), 1e-9)
+            # The legend's rows take about 0.12 of the height each: the data stays below them.
+            options["axis_y"] = rrb.ScalarAxis(range=(low - 0.05 * span, high + span * 0.14 * (entries + 1)))
+    else:
+        options["plot_legend"] = rrb.PlotLegend(visible=False)
+    if since is not None:
+        options["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=since),
+                                                      end=rrb.TimeRangeBoundary.infinite())
+        options["axis_x"] = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=since),
+                                                                  end=rrb.TimeRangeBoundary.infinite()))
+    return rrb.TimeSeriesView(name=title, contents=[f"/{result.plant}/{s.entity}" for result, s in members],
+                              **options)
+
+
+def _first_pose(result: Result) -> tuple[float, float]:
+    """x, y of M at the first drawable row (the camera's first target), the origin if there is none."""
+    rows = _drawable_rows(result, 1)
+    return (float(result.states[rows[0], 0]), float(result.states[rows[0], 1])) if rows.size else (0.0, 0.0)
+
+
+def _floor_extent(results: Sequence[Result]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(x_low, x_high), (y_low, y_high) [m] holding every drawn path with a margin, in whole metres."""
+    points = [np.vstack((r.states[rows, :2], r.reference[rows, :2], r.tracked_point[rows]))
+              for r in results for rows in [_drawable_rows(r, 1)] if rows.size]
+    if not points:
+        return (-1.0, 1.0), (-1.0, 1.0)
+    points = np.vstack(points)
+    low, high = points.min(axis=0), points.max(axis=0)
+    margin = 0.05 * float(np.max(high - low)) + 0.5
+    return ((math.floor(low[0] - margin), math.ceil(high[0] + margin)),
+            (math.floor(low[1] - margin), math.ceil(high[1] + margin)))
+
+
+def _grid_spacing(extent: float) -> float:
+    """A 1-2-5 grid spacing [m] giving about 6 to 15 lines over ``extent``."""
+    raw = extent / 8.0
+    magnitude = 10.0 ** math.floor(math.log10(raw))
+    return next(step * magnitude for step in (1.0, 2.0, 5.0, 10.0) if step * magnitude >= raw)
+
+
+def _log_top_view_axes(rec: rr.RecordingStream, plant: str,
+                       extent: tuple[tuple[float, float], tuple[float, float]]) -> None:
+    """A metre grid with labelled lines and a scale bar under one plant's top view (static, world
+    coordinates below its y flip; the plants' copies coincide, so each subtree stays self-contained)."""
+    (x_low, x_high), (y_low, y_high) = extent
+    root = f"/{plant}/top_view/axes"
+    step = _grid_spacing(max(x_high - x_low, y_high - y_low))
+    xs = np.arange(math.ceil(x_low / step), math.floor(x_high / step) + 1) * step
+    ys = np.arange(math.ceil(y_low / step), math.floor(y_high / step) + 1) * step
+    lines = [[(x, y_low), (x, y_high)] for x in xs] + [[(x_low, y), (x_high, y)] for y in ys]
+    rec.log(f"{root}/grid", rr.LineStrips2D(lines, colors=[_GRID_COLOUR], radii=rr.Radius.ui_points(0.5),
+                                                     draw_order=1.0), static=True)
+    ticks = [(x, y_low) for x in xs] + [(x_low, y) for y in ys]
+    labels = [f"x {x:g}" for x in xs] + [f"y {y:g}" for y in ys]
+    rec.log(f"{root}/ticks", rr.Points2D(ticks, labels=labels, show_labels=True, colors=[_GRID_COLOUR],
+                                                  radii=rr.Radius.ui_points(2.0), draw_order=2.0), static=True)
+    bar = [(x_high - step - 0.02 * (x_high - x_low), y_low + 0.03 * (y_high - y_low))]
+    bar.append((bar[0][0] + step, bar[0][1]))
+    rec.log(f"{root}/scale", rr.LineStrips2D([bar], colors=[(240, 240, 240)], radii=rr.Radius.ui_points(2.5),
+                                                      labels=[f"{step:g} m"], show_labels=True, draw_order=40.0),
+            static=True)
 
 
 def _every(n: int, stride: int) -> np.ndarray:
@@ -374,8 +546,9 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
     rec.send_columns(root, indexes=_time_column(times), columns=rr.Transform3D.columns(
         translation=np.column_stack((x, y, np.full_like(x, r))), quaternion=_axis_quaternions(theta, 2)))
     solid = rr.components.FillMode.Solid
+    body = rr.components.FillMode.MajorWireframe if result.plant in _WIREFRAME_PLANTS else solid
     rec.log(f"{root}/chassis", rr.Boxes3D(centers=[CHASSIS_CENTRE], half_sizes=[CHASSIS_HALF_SIZE], colors=[colour],
-                                          fill_mode=solid), static=True)
+                                          fill_mode=body, radii=0.008), static=True)
     # The caster ball touches the floor whatever r is.
     rec.log(f"{root}/caster", rr.Ellipsoids3D(centers=[(CASTER_X, 0.0, -(r - CASTER_RADIUS))],
                                               half_sizes=[(CASTER_RADIUS,) * 3], colors=[(150, 150, 150)],
@@ -416,21 +589,24 @@ def _log_top_view(rec: rr.RecordingStream, result: Result, rows: np.ndarray, col
     m = result.states[rows, :2]
     reference = result.reference[rows, :2]
     for path_name, marker_name, points, path_colour, radius in (
-        ("reference", "target", reference, _REFERENCE_COLOUR, 0.04),
-        ("path_m", "m", m, colour, 0.03),
-        ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.03),
+        ("reference", "target", reference, _REFERENCE_COLOUR, _MARKER_POINTS),
+        ("path_m", "m", m, colour, _MARKER_POINTS),
+        ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.6 * _MARKER_POINTS),
     ):
-        rec.log(f"{root}/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=0.01), static=True)
+        # Sizes in screen points: the markers stay visible whether the view shows 1 m or 100 m.
+        rec.log(f"{root}/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=rr.Radius.ui_points(1.0)),
+                static=True)
         rec.send_columns(f"{root}/{marker_name}", indexes=_time_column(times),
                          columns=rr.Points2D.columns(positions=points))
-        rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=radius, colors=[path_colour]), static=True)
+        rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=rr.Radius.ui_points(radius),
+                                                                 colors=[path_colour]), static=True)
 
 
 def _log_time_series(rec: rr.RecordingStream, result: Result, series: list[_Series], rows: np.ndarray) -> None:
     time_column = _time_column(result.time[rows])
     for s in series:
         entity = f"/{result.plant}/{s.entity}"
-        rec.log(entity, rr.SeriesLines(names=[f"{result.plant} {label}" for label in s.labels]), static=True)
+        rec.log(entity, _series_style(result.plant, s), static=True)
         rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
 
 
