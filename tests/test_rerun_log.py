@@ -46,7 +46,7 @@ def make_result(plant, seed, status=COMPLETED, cause="", duration=DURATION, norm
         wheel_contact=(rng.random((n, 2)) > 0.1).astype(float), disturbance=pair(),
         signals={"zeta": rng.standard_normal((n, 4)), "e_p": pair(), "critic_weights": rng.standard_normal((n, 9)),
                  "actor_weights": rng.standard_normal((n, 9)), "d_hat": pair(), "d_true": pair(),
-                 "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3))},
+                 "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3)), "probe": pair()},
         status=status, cause=cause, end_time=float(t[-1]),
     )
 
@@ -105,9 +105,11 @@ def test_each_plant_has_its_own_subtree(recording):
 
 def test_blueprint_is_embedded_with_the_dashboard(recording):
     assert [b.application_id for b in recording.blueprints] == ["wmr-mj"]
-    names = {n for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
-    assert {"robots 3D", "top view (x right, y up)", "position error", "wheel torque", "critic weights W1",
-            "actor weights W2", "d_hat vs d", "longitudinal slip", "normal force", "status"} <= names
+    # A plot of several components tells their shades after its name: "critic weights W1 [shades ...]".
+    names = {n.split(" [")[0] for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
+    assert {"robots 3D", "top view (x right, y up)", "position error", "position error, last half (steady state)",
+            "wheel torque", "critic weights W1", "actor weights W2", "d_hat vs d", "longitudinal slip",
+            "normal force", "probing signal", "status"} <= names
     tabs = {n for names in recording.blueprint_values("ContainerBlueprint:display_name") for n in names}
     assert {"tracking", "torques", "learning", "observer", "slip & contact", "controller"} <= tabs
     queries = [tuple(q) for q in recording.blueprint_values("ViewContents:query")]

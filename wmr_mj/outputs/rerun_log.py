@@ -72,6 +72,8 @@ CHASSIS_HALF_SIZE = (0.35, 0.24, 0.03)
 CASTER_X = 0.45
 CASTER_RADIUS = 0.03
 WHEEL_HALF_WIDTH = 0.025
+RING_RADIUS = 0.5  # [m] of the scale ring (1 m across) drawn on the floor around M
+RING_ENTITY = "ring"
 
 # Dashboard tabs, in order, and the panel of each known controller signal: (tab, plot title).
 TABS = ("tracking", "torques", "learning", "observer", "slip & contact", "controller")
@@ -92,7 +94,6 @@ OTHER_SIGNALS_TAB = "controller"
 PLANT_COLOURS = {"mujoco": (40, 110, 220), "analytic": (235, 130, 30)}
 _OTHER_PLANT_COLOURS = ((40, 170, 90), (200, 50, 160))
 REFERENCE_COLOUR = (200, 30, 30)
-_REFERENCE_COLOUR = REFERENCE_COLOUR
 # The second plant's chassis is a wire frame: where both plants agree, the solid one shows through it
 # instead of the two flickering through each other.
 _WIREFRAME_PLANTS = frozenset({"analytic"})
@@ -113,9 +114,10 @@ SIGNAL_COMPONENTS = {
     "velocity_command": ("v", "w"),
 }
 # Series that are a true value an estimate is compared with, or a command the applied value follows:
-# drawn thinner, the true lumped d in the reference's colour.
+# drawn thinner, the true lumped d in grey (red shades would blend with the orange of a plant).
 _TRUTH_SERIES = frozenset({"signals/d_true"})
 _COMMAND_SERIES = frozenset({"torques/commanded"})
+_TRUTH_COLOUR = (200, 200, 200)
 _TRACKED_POINT_COLOUR = (255, 200, 0)
 _GRID_COLOUR = (110, 110, 110)
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
@@ -351,8 +353,8 @@ def _component_labels(name: str, count: int) -> tuple[str, ...]:
 
 
 def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
-    """The plant's shades (the reference colour's for a true value), named with the plant."""
-    colour = REFERENCE_COLOUR if s.entity in _TRUTH_SERIES else plant_colour(plant)
+    """The plant's shades (grey ones for a true value), named with the plant."""
+    colour = _TRUTH_COLOUR if s.entity in _TRUTH_SERIES else plant_colour(plant)
     thin = s.entity in _TRUTH_SERIES or s.entity in _COMMAND_SERIES
     return rr.SeriesLines(names=[f"{plant} {label}" for label in s.labels],
                           colors=component_shades(colour, len(s.labels)), widths=1.0 if thin else 1.75)
@@ -391,9 +393,9 @@ def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_ter
         name="robots 3D", origin="/",
         contents=["/"] + [f"/{p}/robot/**" for p in plants] + [f"/{p}/reference/**" for p in plants]
         + (["/terrain/**"] if with_terrain else []),
-        # Orbiting the first plant's robot from 2.5 m behind and above: the chassis (0.7 m) fills
-        # a useful part of the view; the top view keeps the whole path.
-        eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=f"/{plants[0]}/robot",
+        # Following the first plant's robot, framed by its ring 1 m across: the chassis (0.7 m) fills a
+        # useful part of the view; the top view keeps the whole path.
+        eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=f"/{plants[0]}/robot/{RING_ENTITY}",
                                        position=(x0 - 1.8, y0 - 1.8, 1.4), look_target=(x0, y0, 0.1)),
         line_grid=rrb.LineGrid3D(visible=True, spacing=1.0),
     )
@@ -413,13 +415,14 @@ def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_ter
                          status, row_shares=[6, 1]),
             column_shares=[1, 1],
         ),
-        *([rrb.TimePanel(play_state="following")] if at_end else []),
+        *([rrb.TimePanel(state="collapsed", play_state="following")] if at_end else []),
         collapse_panels=True,
     )
 
 
-# Legend entries a plot can show without cutting them off; with more, the names show on hover.
-_MAX_LEGEND_ENTRIES = 6
+# Legend entries a plot a few rows high shows without covering the data (one per plant); a plot with
+# more (components) hides its legend and tells the shades in its title, the names show on hover.
+_MAX_LEGEND_ENTRIES = 2
 
 
 def _plot(title: str, members: list[tuple[Result, _Series]], since: float | None = None) -> rrb.TimeSeriesView:
@@ -435,10 +438,14 @@ def _plot(title: str, members: list[tuple[Result, _Series]], since: float | None
         if finite.size:
             low, high = float(finite.min()), float(finite.max())
             span = high - low if high > low else max(abs(high), 1e-9)
-            # The legend's rows take about 0.12 of the height each: the data stays below them.
-            options["axis_y"] = rrb.ScalarAxis(range=(low - 0.05 * span, high + span * 0.14 * (entries + 1)))
+            # The legend takes the top ~40% of a small plot: the data stays below it.
+            options["axis_y"] = rrb.ScalarAxis(range=(low - 0.05 * span, high + 0.75 * span))
     else:
         options["plot_legend"] = rrb.PlotLegend(visible=False)
+        components = members[0][1].labels
+        names = ", ".join(label.split(" ", 1)[-1] for label in components) if len(components) <= 4 else \
+            f"{len(components)} terms"
+        title = f"{title} [shades dark to light: {names}; hover for names]"
     if since is not None:
         options["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=since),
                                                       end=rrb.TimeRangeBoundary.infinite())
@@ -486,11 +493,13 @@ def _log_top_view_axes(rec: rr.RecordingStream, plant: str,
     lines = [[(x, y_low), (x, y_high)] for x in xs] + [[(x_low, y), (x_high, y)] for y in ys]
     rec.log(f"{root}/grid", rr.LineStrips2D(lines, colors=[_GRID_COLOUR], radii=rr.Radius.ui_points(0.5),
                                                      draw_order=1.0), static=True)
-    ticks = [(x, y_low) for x in xs] + [(x_low, y) for y in ys]
+    inset = 0.02 * max(x_high - x_low, y_high - y_low)  # tick labels inside the view's bounds
+    # x labels along the top edge, y labels along the left one: a label is drawn below its point.
+    ticks = [(x, y_high - inset) for x in xs] + [(x_low + inset, y) for y in ys]
     labels = [f"x {x:g}" for x in xs] + [f"y {y:g}" for y in ys]
     rec.log(f"{root}/ticks", rr.Points2D(ticks, labels=labels, show_labels=True, colors=[_GRID_COLOUR],
                                                   radii=rr.Radius.ui_points(2.0), draw_order=2.0), static=True)
-    bar = [(x_high - step - 0.02 * (x_high - x_low), y_low + 0.03 * (y_high - y_low))]
+    bar = [(x_high - step - 2 * inset, y_low + 3 * inset)]
     bar.append((bar[0][0] + step, bar[0][1]))
     rec.log(f"{root}/scale", rr.LineStrips2D([bar], colors=[(240, 240, 240)], radii=rr.Radius.ui_points(2.5),
                                                       labels=[f"{step:g} m"], show_labels=True, draw_order=40.0),
@@ -555,7 +564,15 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
                                               fill_mode=solid), static=True)
     rec.log(f"{root}/markers", rr.Points3D([(0, 0, 0), (params.com_offset, 0, 0), (result.tracking_offset, 0, 0)],
                                            labels=["M", "G", "P"], radii=0.015,
+                                           # one plant's labels: two sets on top of each other are unreadable
+                                           show_labels=result.plant not in _WIREFRAME_PLANTS,
                                            colors=[(255, 255, 255), (0, 0, 0), _TRACKED_POINT_COLOUR]), static=True)
+    # A ring 1 m across on the floor around M: a scale in the 3D view, and the entity the camera follows
+    # (the viewer frames a tracked entity by its size: the chassis alone would fill the view).
+    ring = np.linspace(0.0, 2 * np.pi, 65)
+    rec.log(f"{root}/{RING_ENTITY}", rr.LineStrips3D(
+        [np.column_stack((RING_RADIUS * np.cos(ring), RING_RADIUS * np.sin(ring), np.full(ring.shape, -r)))],
+        colors=[colour], radii=rr.Radius.ui_points(1.0), labels=[f"{2 * RING_RADIUS:g} m across"], show_labels=False), static=True)
     # Cylinders3D runs along z: a quarter turn about x lays it along the wheel axis y.
     tyre = rr.Cylinders3D(lengths=[2 * WHEEL_HALF_WIDTH], radii=[r], quaternions=[(np.sqrt(0.5), 0, 0, np.sqrt(0.5))],
                           colors=[(40, 40, 40)], fill_mode=solid)
@@ -572,11 +589,11 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
         rec.log(f"{root}/{wheel}/spin", tyre, spokes, static=True)
 
     reference = np.column_stack((result.reference[rows, :2], np.zeros(len(rows))))
-    rec.log(f"/{result.plant}/reference/path", rr.LineStrips3D([reference], colors=[_REFERENCE_COLOUR], radii=0.01),
+    rec.log(f"/{result.plant}/reference/path", rr.LineStrips3D([reference], colors=[REFERENCE_COLOUR], radii=0.01),
             static=True)
     rec.send_columns(f"/{result.plant}/reference/target", indexes=_time_column(times),
                      columns=rr.Points3D.columns(positions=reference))
-    rec.log(f"/{result.plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[_REFERENCE_COLOUR]),
+    rec.log(f"/{result.plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[REFERENCE_COLOUR]),
             static=True)
 
 
@@ -589,7 +606,7 @@ def _log_top_view(rec: rr.RecordingStream, result: Result, rows: np.ndarray, col
     m = result.states[rows, :2]
     reference = result.reference[rows, :2]
     for path_name, marker_name, points, path_colour, radius in (
-        ("reference", "target", reference, _REFERENCE_COLOUR, _MARKER_POINTS),
+        ("reference", "target", reference, REFERENCE_COLOUR, _MARKER_POINTS),
         ("path_m", "m", m, colour, _MARKER_POINTS),
         ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.6 * _MARKER_POINTS),
     ):
