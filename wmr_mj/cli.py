@@ -54,12 +54,15 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                      help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
+    run.add_argument("--report", action="store_true",
+                     help="also draw each recording's report (PNG figures, index.html) into NAME_report/ beside it")
 
     check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
     check.add_argument("scenarios", nargs="+", help="scenario files or shipped names")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
     check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
 
+    _add_report_parser(sub)
     sub.add_parser("list", help="list the shipped scenarios")
     sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
@@ -93,6 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return EXIT_BAD_INPUT
         if args.command == "run":
             return _run(args)
+        if args.command == "report":
+            return _report(args)
         return _check(args)
     except ScenarioError as err:
         for line in err.lines:
@@ -164,6 +169,8 @@ def _run(args) -> int:
         raise ScenarioError(["--out, --summary: name the files of one scenario (expected one SCENARIO with them)"])
     if args.no_rrd and args.out:
         raise ScenarioError(["--out: names a recording that --no-rrd says not to write (expected one of the two)"])
+    if args.report:
+        _check_report_possible(args.no_rrd)
     overrides = _overrides(args.overrides)
     scenarios, problems = [], []
     for name in args.scenarios:
@@ -196,10 +203,55 @@ def _run(args) -> int:
             print(f"wrote {path}")
         if not args.no_rrd:
             print(f"open it with: rerun {out}")
+        if args.report:
+            _write_report(out)
         codes.append(_status_code(outcome))
         if codes[-1] == EXIT_INTERRUPTED:
             break
     return max(codes)
+
+
+def _add_report_parser(sub) -> None:
+    report = sub.add_parser("report", help="draw PNG figures and one HTML page of a recording or a sweep folder")
+    report.add_argument("source", type=Path, metavar="RUN.rrd|SWEEP_DIR",
+                        help="a recording written by wmr-mj run, or a sweep's output folder (with maps/index.json)")
+    report.add_argument("--out-dir", type=Path,
+                        help="folder for the figures and index.html (default: NAME_report/ beside a recording, "
+                             "report/ inside a sweep folder)")
+
+
+def _report(args) -> int:
+    """``wmr-mj report``: exit 2 with one line per problem if the source cannot be reported on."""
+    from wmr_mj.outputs.report import ReportError, default_out_dir
+
+    try:
+        _write_report(args.source, args.out_dir or default_out_dir(args.source))
+    except ReportError as err:
+        for line in err.lines:
+            print(line, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def _write_report(source: Path, out_dir: Path | None = None) -> None:
+    from wmr_mj.outputs.report import PAGE_NAME, default_out_dir, write_report
+
+    out_dir = out_dir or default_out_dir(source)
+    written = write_report(source, out_dir)
+    print(f"wrote {len(written) - 1} figure(s) and {out_dir / PAGE_NAME}")
+
+
+def _check_report_possible(no_rrd: bool) -> None:
+    """Before any run: --report needs the recording and matplotlib (else ScenarioError, exit 2)."""
+    from wmr_mj.outputs.report import ReportError, require_matplotlib
+    from wmr_mj.scenario.definition import ScenarioError
+
+    if no_rrd:
+        raise ScenarioError(["--report: draws from the recording that --no-rrd says not to write (expected one of the two)"])
+    try:
+        require_matplotlib()
+    except ReportError as err:
+        raise ScenarioError(err.lines) from None
 
 
 def _output_problems(rrd: Path, summary: Path, write_rrd: bool) -> list[str]:

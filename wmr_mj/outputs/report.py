@@ -45,7 +45,7 @@ class ReportError(ValueError):
         self.lines = lines
 
 
-def _matplotlib():
+def require_matplotlib():
     try:
         from matplotlib.figure import Figure
     except ImportError as err:  # the core install stays lean: matplotlib is the [report] extra
@@ -65,12 +65,16 @@ class RunRecording:
     info: dict[str, dict[str, object]]
     names: dict[str, list[str]]
     static: dict[str, dict[str, list]] = field(default_factory=dict)
+    _read: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
 
     def has(self, entity: str) -> bool:
         return entity in self.names
 
     def series(self, entity: str) -> tuple[np.ndarray, np.ndarray]:
-        return read_series(self.path, entity)
+        """times (N,), values (N, k) of a Scalars entity, read from the file once."""
+        if entity not in self._read:
+            self._read[entity] = read_series(self.path, entity)
+        return self._read[entity]
 
     def labels(self, plant: str, entity: str) -> list[str]:
         """Component names of ``/<plant>/<entity>`` without the plant prefix the viewer shows."""
@@ -119,7 +123,7 @@ def _shades(plant: str, count: int) -> list[tuple[float, ...]]:
 
 
 def _new_figure(rows: int = 1, columns: int = 1, sharex: bool = True):
-    figure = _matplotlib()(figsize=(FIGURE_SIZE[0], FIGURE_SIZE[1] * (1 if rows == 1 else 0.45 * rows + 0.2)),
+    figure = require_matplotlib()(figsize=(FIGURE_SIZE[0], FIGURE_SIZE[1] * (1 if rows == 1 else 0.45 * rows + 0.2)),
                            dpi=DPI, layout="constrained")
     axes = figure.subplots(rows, columns, sharex=sharex, squeeze=False)
     return figure, axes.ravel()
@@ -316,7 +320,7 @@ def run_report(rrd: str | Path, out_dir: str | Path) -> list[Path]:
     ReportError
         If ``rrd`` is not a readable wmr-mj recording or matplotlib is missing.
     """
-    _matplotlib()
+    require_matplotlib()
     run = load_run(rrd)
     out_dir = Path(out_dir)
     written, sections = [], []
@@ -443,7 +447,7 @@ def sweep_report(folder: str | Path, out_dir: str | Path) -> list[Path]:
     ReportError
         If the folder has no readable map index, a listed map file is missing or lacks a column.
     """
-    _matplotlib()
+    require_matplotlib()
     folder, out_dir = Path(folder), Path(out_dir)
     index_path = folder / "maps" / "index.json"
     try:

@@ -1,0 +1,197 @@
+"""wmr_mj.outputs.report and ``wmr-mj report``: figures drawn from a recording alone, a page that
+references only files beside it, robustness maps of a sweep folder, bad sources exit 2."""
+
+import csv
+import json
+import os
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmr_mj.cli import main
+
+# CI sets WMR_MJ_REQUIRE_EXTRAS=report (.ci/run): there a missing [report] extra fails instead of skipping.
+if "report" in os.environ.get("WMR_MJ_REQUIRE_EXTRAS", "").split(","):
+    import matplotlib  # noqa: F401
+else:
+    pytest.importorskip("matplotlib")
+
+from matplotlib.image import imread  # noqa: E402
+
+from controllers.basis import paper_basis  # noqa: E402
+from wmr_mj.outputs.report import PAGE_NAME, RUN_FIGURES, load_run  # noqa: E402
+
+
+class Page(HTMLParser):
+    """The tags and the attributes that name other files."""
+
+    def __init__(self, text):
+        super().__init__()
+        self.tags, self.references = [], []
+        self.feed(text)
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        self.references += [value for name, value in attrs if name in ("src", "href", "data")]
+
+
+def assert_self_contained(folder: Path) -> Page:
+    page = Page((folder / PAGE_NAME).read_text())
+    assert "script" not in page.tags and "link" not in page.tags
+    for reference in page.references:
+        assert re.fullmatch(r"[\w.-]+", reference), f"{reference}: not a file beside the page"
+        assert (folder / reference).is_file(), f"{reference}: referenced but not written"
+    return page
+
+
+def assert_png_drawn(path: Path, min_size=(400, 700)) -> None:
+    image = imread(path)
+    assert image.shape[0] >= min_size[0] and image.shape[1] >= min_size[1], f"{path.name}: {image.shape}"
+    rgb = image[:, :, :3].reshape(-1, 3)
+    packed = np.round(rgb * 255).astype(np.int64) @ np.array([65536, 256, 1])
+    # Not blank: many distinct colours (curves, text, shades), and a fair share of non-white pixels.
+    assert len(np.unique(packed)) > 50, f"{path.name}: looks blank"
+    assert np.mean(rgb.min(axis=1) < 0.9) > 0.01, f"{path.name}: almost all white"
+
+
+@pytest.fixture(scope="module")
+def lookahead_run(tmp_path_factory):
+    """``wmr-mj run paper_curve_lookahead --report``: the recording, its summary and its report."""
+    folder = tmp_path_factory.mktemp("lookahead")
+    rrd = folder / "paper_curve_lookahead.rrd"
+    assert main(["run", "paper_curve_lookahead", "--out", str(rrd), "--report"]) == 0
+    return rrd
+
+
+def test_run_report_writes_the_figures_and_a_self_contained_page(lookahead_run):
+    folder = lookahead_run.with_name("paper_curve_lookahead_report")
+    pngs = sorted(folder.glob("*.png"))
+    assert len(pngs) >= 6
+    assert {p.stem for p in pngs} == {figure.stem for figure in RUN_FIGURES}  # this run has every kind
+    for png in pngs:
+        assert_png_drawn(png)
+    page = assert_self_contained(folder)
+    assert sorted(page.references) == sorted(p.name for p in pngs)
+
+
+def test_report_is_made_later_from_the_recording_alone(tmp_path):
+    """Moved away from its summary and scenario, an .rrd still gives the figures and the run's numbers."""
+    rrd = tmp_path / "short.rrd"
+    assert main(["run", "paper_curve_lookahead", "--set", "duration=6.0", "--set", "expect.after=3.0",
+                 "--out", str(rrd)]) == 0
+    summary = json.loads(rrd.with_suffix(".json").read_text())
+    alone = tmp_path / "moved" / "alone.rrd"
+    alone.parent.mkdir()
+    rrd.rename(alone)
+    assert main(["report", str(alone)]) == 0
+    out = tmp_path / "moved" / "alone_report"  # the default: NAME_report/ beside the recording
+    assert len(list(out.glob("*.png"))) >= 6
+    # The page's RMS over the last half equals the summary's rms_error (evaluated over t >= 3 s of 6 s).
+    text = (out / PAGE_NAME).read_text()
+    for plant, run in summary["runs"].items():
+        assert f"<td>{plant}</td>" in text
+        assert f"<td>{run['metrics']['rms_error'] * 1e3:.4g}</td>" in text
+
+
+def test_components_are_read_back_with_their_names(lookahead_run):
+    run = load_run(lookahead_run)
+    assert run.plants == ["mujoco", "analytic"]
+    assert run.labels("mujoco", "signals/critic_weights") == [f"critic_weights {t}" for t in paper_basis().labels]
+    assert run.info["analytic"]["controller"] == "reference"
+
+
+# ------------------------------------------------------------------ sweep folders
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def fake_sweep(folder: Path) -> Path:
+    """A small sweep folder in the format of the sweeps engineer (/work/brief/maps.md)."""
+    frictions, controllers, plants = ["0.05", "0.1", "0.2", "0.5", "1.0"], ["reference", "kanayama"], ["mujoco", "analytic"]
+    results, grid, status, threshold = [], [], [], []
+    for plant in plants:
+        for controller in controllers:
+            for friction in frictions:
+                error = 0.0006 / float(friction) * (2 if controller == "kanayama" else 1) * (1.3 if plant == "mujoco" else 1)
+                results.append({"terrain.floor_friction": friction, "controller.type": controller, "seed": 0,
+                                "plant": plant, "status": "completed" if error < 0.01 else "diverged", "cause": "",
+                                "divergence_time": "", "rms_position_error": error})
+                grid.append({"plant": plant, "terrain.floor_friction": friction, "controller.type": controller,
+                             "count": 3, "value": error, "min": 0.9 * error, "max": 1.1 * error})
+                done = 3 if error < 0.01 else 1
+                status.append({"plant": plant, "terrain.floor_friction": friction, "controller.type": controller,
+                               "count": 3, "value": done / 3, "min": "", "max": "", "completed": done,
+                               "diverged": 3 - done, "error": 0})
+            first = "0.1" if controller == "kanayama" else ""
+            threshold.append({"plant": plant, "controller.type": controller, "count": 3,
+                              "first_failure_median": first, "first_failure_min": first, "first_failure_max": first,
+                              "never_failed": 0 if first else 3})
+    write_csv(folder / "results.csv", results)
+    maps = folder / "maps"
+    grid_name = "grid__rms_position_error__terrain.floor_friction__controller.type.csv"
+    status_name = "grid__status__terrain.floor_friction__controller.type.csv"
+    write_csv(maps / grid_name, grid)
+    write_csv(maps / status_name, status)
+    write_csv(maps / "threshold__terrain.floor_friction.csv", threshold)
+    index = {"sweep": "friction_robustness", "maps": [
+        {"file": grid_name, "kind": "grid", "metric": "rms_position_error", "x": "terrain.floor_friction",
+         "y": "controller.type", "group_by": ["plant"], "log_x": True},
+        {"file": status_name, "kind": "grid", "metric": "status", "x": "terrain.floor_friction",
+         "y": "controller.type", "group_by": ["plant"], "log_x": True},
+        {"file": "threshold__terrain.floor_friction.csv", "kind": "threshold", "x": "terrain.floor_friction",
+         "failure": "status != completed or rms_position_error > 0.005", "group_by": ["plant", "controller.type"]},
+    ]}
+    (maps / "index.json").write_text(json.dumps(index))
+    return folder
+
+
+def test_sweep_report_draws_every_map(tmp_path):
+    folder = fake_sweep(tmp_path / "sweep")
+    assert main(["report", str(folder)]) == 0
+    out = folder / "report"
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert pngs == ["grid__rms_position_error__terrain.floor_friction__controller.type.png",
+                    "grid__status__terrain.floor_friction__controller.type.png", "threshold__terrain.floor_friction.png"]
+    for png in pngs:
+        assert_png_drawn(out / png, min_size=(400, 600))
+    page = assert_self_contained(out)
+    assert sorted(page.references) == pngs
+    assert "friction_robustness" in (out / PAGE_NAME).read_text()
+
+
+def test_a_map_with_a_missing_column_is_bad_input(tmp_path, capsys):
+    folder = fake_sweep(tmp_path / "sweep")
+    path = folder / "maps" / "threshold__terrain.floor_friction.csv"
+    rows = list(csv.DictReader(open(path)))
+    write_csv(path, [{k: v for k, v in row.items() if k != "never_failed"} for row in rows])
+    assert main(["report", str(folder), "--out-dir", str(tmp_path / "out")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "threshold__terrain.floor_friction.csv" in line and "never_failed" in line
+
+
+@pytest.mark.parametrize("make, expected", [
+    (lambda d: d / "absent.rrd", "no such file"),
+    (lambda d: (d / "bad.rrd").write_bytes(b"not a recording") and d / "bad.rrd", "not a readable Rerun recording"),
+    (lambda d: (d / "run.json").write_text("{}") and d / "run.json", "neither an .rrd recording nor a sweep folder"),
+    (lambda d: d, "maps/index.json"),
+])
+def test_bad_sources_exit_2_with_one_line(tmp_path, capsys, make, expected):
+    source = make(tmp_path)
+    assert main(["report", str(source), "--out-dir", str(tmp_path / "out")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert expected in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_report_needs_the_recording(tmp_path, capsys):
+    assert main(["run", "baseline_curve", "--no-rrd", "--report", "--summary", str(tmp_path / "s.json")]) == 2
+    assert "--report" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
