@@ -413,3 +413,18 @@ def test_level_ground_without_patches_draws_no_patch_or_arrow(tmp_path):
 
 def test_without_a_terrain_nothing_of_it_is_logged(recording):
     assert not [e for e in recording.entities if "terrain" in e]
+
+
+def test_reference_weights_are_a_flat_series_in_both_weight_plots(tmp_path, two_plants):
+    weights = np.arange(9.0)
+    recording = Recording(write_recording(tmp_path / "ref.rrd", two_plants, reference_weights=weights))
+    for result in two_plants:
+        times, logged = recording.column(f"/{result.plant}/learning/reference_weights", "Scalars:scalars")
+        np.testing.assert_allclose(times, [result.time[0], result.time[-1]], atol=1e-9)
+        np.testing.assert_array_equal(logged, [weights, weights])
+    names = recording.static("/mujoco/learning/reference_weights", "SeriesLines:names")
+    assert names == [f"mujoco LQR W* {term}" for term in paper_basis().labels]
+    queries = [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
+    for signal in ("critic_weights", "actor_weights"):
+        assert (f"/mujoco/signals/{signal}", "/mujoco/learning/reference_weights",
+                f"/analytic/signals/{signal}", "/analytic/learning/reference_weights") in queries

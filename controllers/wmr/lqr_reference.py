@@ -129,8 +129,13 @@ def reference_controller(model: NominalModel, settings: IrlDoSettings = IrlDoSet
     are overridden (``learning=False``).
     """
     frozen = replace(settings, learning=False)
-    solution = lqr_solution(model, frozen.look_ahead, frozen.lam, frozen.state_cost * np.eye(4),
-                            frozen.input_cost * np.eye(2), yaw_rate)
-    basis = paper_basis()
-    weights = reference_weights(solution, basis)
-    return IrlDoController(model, frozen, weights, weights, basis=basis, name="reference")
+    weights = lqr_weights(model, frozen, yaw_rate)
+    return IrlDoController(model, frozen, weights, weights, basis=paper_basis(), name="reference")
+
+
+def lqr_weights(model: NominalModel, settings: IrlDoSettings = IrlDoSettings(), yaw_rate: float = 0.0) -> np.ndarray:
+    """W* of the LQR solution for ``settings``' L, lambda, Q, R in the paper's basis: the weights of
+    the reference mode, and those a learning run should converge to."""
+    solution = lqr_solution(model, settings.look_ahead, settings.lam, settings.state_cost * np.eye(4),
+                            settings.input_cost * np.eye(2), yaw_rate)
+    return reference_weights(solution, paper_basis())

@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from wmr_mj.outputs.atomic import atomic_path, write_text
-from wmr_mj.outputs.rerun_log import REFERENCE_COLOUR, component_shades, plant_colour, read_series
+from wmr_mj.outputs.rerun_log import (REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour,
+                                      read_series)
 
 FIGURE_SIZE = (9.0, 5.0)  # [in] at DPI: 1080 x 600 pixels
 DPI = 120
@@ -129,6 +130,11 @@ def _new_figure(rows: int = 1, columns: int = 1, sharex: bool = True):
     return figure, axes.ravel()
 
 
+def _blank_figure():
+    """A figure whose drawing function makes its own subplots."""
+    return require_matplotlib()(figsize=(FIGURE_SIZE[0] * 1.2, FIGURE_SIZE[1] * 1.1), dpi=DPI, layout="constrained")
+
+
 def _legend(axis, **options) -> None:
     """A legend outside the plot area, so that it never covers the curves."""
     if axis.get_legend_handles_labels()[0]:
@@ -182,7 +188,7 @@ def _plot_components(run: RunRecording, axis, entity: str, styles: dict | None =
         colours = _shades(plant, len(chosen))
         for colour, k in zip(colours, chosen):
             data = values[:, k] if transform is None else transform(values[:, k])
-            axis.plot(times, data, color=colour, lw=1.0, label=f"{plant} {prefix}{labels[k]}", **(styles or {}))
+            axis.plot(times, data, **{"color": colour, "lw": 1.0, **(styles or {})}, label=f"{plant} {prefix}{labels[k]}")
         drawn = True
     return drawn
 
@@ -229,14 +235,27 @@ def _figure_torques(run: RunRecording, figure) -> None:
 
 
 def _figure_weights(run: RunRecording, figure) -> None:
-    axes = figure.axes
-    for axis, (entity, title) in zip(axes, (("signals/critic_weights", "critic weights W1"),
-                                             ("signals/actor_weights", "actor weights W2"))):
-        _plot_components(run, axis, entity)
-        _plot_components(run, axis, "learning/reference_weights", styles={"ls": "--", "lw": 0.8}, prefix="LQR ")
-        axis.set_title(title)
-        _legend(axis, ncols=2)
-    _time_axes(axes)
+    """One column per plant (its shades, dark to light in basis order), W1 above W2; LQR W* dashed."""
+    plants = [p for p in run.plants if run.has(f"/{p}/signals/critic_weights")]
+    axes = np.asarray(figure.subplots(2, len(plants), sharex=True, squeeze=False))
+    for column, plant in enumerate(plants):
+        for row, (entity, title) in enumerate((("signals/critic_weights", "critic weights W1"),
+                                               ("signals/actor_weights", "actor weights W2"))):
+            axis = axes[row, column]
+            times, values = run.series(f"/{plant}/{entity}")
+            terms = [label.split(" ", 1)[-1] for label in run.labels(plant, entity)]
+            for colour, k in zip(_shades(plant, values.shape[1]), range(values.shape[1])):
+                axis.plot(times, values[:, k], color=colour, lw=1.0, label=terms[k])
+            reference = f"/{plant}/{REFERENCE_WEIGHTS_ENTITY}"
+            if run.has(reference):
+                ref_times, ref_values = run.series(reference)
+                for colour, k in zip(_shades(plant, ref_values.shape[1]), range(ref_values.shape[1])):
+                    axis.plot(ref_times, ref_values[:, k], color=colour, lw=0.8, ls="--",
+                              label="LQR W* (dashed)" if k == 0 else None)
+            axis.set_title(f"{plant}: {title}", fontsize="medium")
+            axis.grid(alpha=0.3)
+        axes[-1, column].set_xlabel("sim time [s]")
+    _legend(axes[0, -1])
 
 
 def _figure_observer(run: RunRecording, figure) -> None:
@@ -263,7 +282,8 @@ def _figure_slip_contact(run: RunRecording, figure) -> None:
 
 @dataclass(frozen=True)
 class RunFigure:
-    """One PNG of a run report: its file stem, caption, subplot rows, drawing and the entities it needs."""
+    """One PNG of a run report: its file stem, caption, subplot rows (0: the drawing makes its own),
+    drawing and the entities it needs."""
 
     stem: str
     caption: str
@@ -282,7 +302,7 @@ RUN_FIGURES = (
     RunFigure("torques", "Wheel torques, right and left, and the input disturbance.", 3, _figure_torques,
               ("torques/applied",)),
     RunFigure("weights", "Critic and actor weights, one shade per basis term; the LQR reference weights "
-              "dashed where the recording holds them.", 2, _figure_weights, ("signals/critic_weights",)),
+              "dashed where the recording holds them.", 0, _figure_weights, ("signals/critic_weights",)),
     RunFigure("observer", "Disturbance estimate against the true lumped disturbance.", 2, _figure_observer,
               ("signals/d_hat",)),
     RunFigure("slip_contact", "Slip velocities, normal forces and wheel contact.", 4, _figure_slip_contact,
@@ -328,7 +348,7 @@ def run_report(rrd: str | Path, out_dir: str | Path) -> list[Path]:
         if not any(run.has(f"/{plant}/{entity}") or f"/{plant}/{entity}" in run.static
                    for plant in run.plants for entity in spec.needs):
             continue
-        figure, _ = _new_figure(spec.rows, sharex=spec.stem != "path")
+        figure = _new_figure(spec.rows, sharex=spec.stem != "path")[0] if spec.rows else _blank_figure()
         spec.draw(run, figure)
         written.append(_save(figure, out_dir / f"{spec.stem}.png"))
         sections.append((spec.stem, spec.caption))
@@ -414,7 +434,8 @@ def _grid_figure(entry: dict, rows: list[dict[str, str]]):
     return figure
 
 
-def _threshold_figure(entry: dict, rows: list[dict[str, str]]):
+def _threshold_figure(entry: dict, rows: list[dict[str, str]], swept: list[float]):
+    """First failures along x per group; ``swept`` (the x values of results.csv) sets the axis span."""
     group_by = list(entry.get("group_by", []))
     figure, (axis,) = _new_figure()
     for position, row in enumerate(rows):
@@ -422,8 +443,10 @@ def _threshold_figure(entry: dict, rows: list[dict[str, str]]):
         low, high = _number(row["first_failure_min"]), _number(row["first_failure_max"])
         count, never = int(_number(row["count"])), int(_number(row["never_failed"]))
         label = _group_title(group_by, tuple(row[g] for g in group_by))
+        colour = _rgb(plant_colour(row["plant"])) if "plant" in row else None
         if math.isfinite(median):
-            axis.errorbar([median], [position], xerr=[[median - low], [high - median]], fmt="o", capsize=4)
+            axis.errorbar([median], [position], xerr=[[median - low], [high - median]], fmt="o", capsize=4,
+                          color=colour)
         axis.annotate(f"{never} of {count} never failed" if never else f"{count} replicate(s)",
                       (1.0, position), xycoords=("axes fraction", "data"), xytext=(4, 0),
                       textcoords="offset points", va="center", fontsize="small")
@@ -431,8 +454,14 @@ def _threshold_figure(entry: dict, rows: list[dict[str, str]]):
         rows[position]["_label"] = label
     axis.set_yticks(range(len(rows)), [row["_label"] for row in rows], fontsize="small")
     axis.set_ylim(-0.5, len(rows) - 0.5)
-    if entry.get("log_x"):
-        axis.set_xscale("log")
+    if swept:
+        low, high = min(swept), max(swept)
+        if entry.get("log_x") or (low > 0 and high / low >= 10):
+            axis.set_xscale("log")
+        axis.set_xlim(low / 1.2 if axis.get_xscale() == "log" else low - 0.05 * (high - low),
+                      high * 1.2 if axis.get_xscale() == "log" else high + 0.05 * (high - low))
+        axis.set_xticks(swept, [f"{v:g}" for v in swept])
+        axis.minorticks_off()
     axis.set_xlabel(f"{entry['x']} at the first failure (median, min-max over replicates)")
     axis.set_title(f"first failure: {entry.get('failure', '')}", fontsize="small")
     axis.grid(alpha=0.3, axis="x")
@@ -455,6 +484,8 @@ def sweep_report(folder: str | Path, out_dir: str | Path) -> list[Path]:
         maps = list(index["maps"])
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ReportError([f"{index_path}: cannot read the map index ({err}) (expected the file a sweep writes)"]) from None
+    results = folder / "results.csv"
+    results_rows = _read_csv(results) if results.is_file() else []
     written, sections, problems = [], [], []
     for number, entry in enumerate(maps):
         path = folder / "maps" / str(entry.get("file", ""))
@@ -473,16 +504,15 @@ def sweep_report(folder: str | Path, out_dir: str | Path) -> list[Path]:
         else:
             _check_columns(path, rows, [*group_by, "count", "first_failure_median", "first_failure_min",
                                         "first_failure_max", "never_failed"])
-            figure = _threshold_figure(entry, rows)
+            swept = sorted({v for v in (_number(row.get(entry["x"], "")) for row in results_rows) if math.isfinite(v)})
+            figure = _threshold_figure(entry, rows, swept)
             caption = f"First failure along {entry['x']} ({entry.get('failure', '')})"
         stem = Path(path.name).stem
         written.append(_save(figure, out_dir / f"{stem}.png"))
         sections.append((stem, caption))
     if problems:
         raise ReportError(problems)
-    results = folder / "results.csv"
-    cells = len(_read_csv(results)) if results.is_file() else 0
-    body = (f"<p>Sweep <code>{html.escape(str(index.get('sweep', folder.name)))}</code>: {cells} result rows "
+    body = (f"<p>Sweep <code>{html.escape(str(index.get('sweep', folder.name)))}</code>: {len(results_rows)} result rows "
             f"in <code>results.csv</code>, {len(sections)} map(s).</p>")
     written.append(_write_page(out_dir, f"wmr-mj sweep report: {index.get('sweep', folder.name)}", body, sections))
     return written

@@ -115,6 +115,7 @@ SIGNAL_COMPONENTS = {
 }
 # Series that are a true value an estimate is compared with, or a command the applied value follows:
 # drawn thinner, the true lumped d in grey (red shades would blend with the orange of a plant).
+REFERENCE_WEIGHTS_ENTITY = "learning/reference_weights"
 _TRUTH_SERIES = frozenset({"signals/d_true"})
 _COMMAND_SERIES = frozenset({"torques/commanded"})
 _TRUTH_COLOUR = (200, 200, 200)
@@ -184,6 +185,7 @@ def save_recording(
     pose_rate: float = DEFAULT_POSE_RATE,
     series_stride: int = 1,
     terrain: Terrain | None = None,
+    reference_weights: np.ndarray | None = None,
 ) -> None:
     """Write ``results`` (one per plant) straight to ``path``, a single ``.rrd`` with an embedded blueprint.
 
@@ -205,6 +207,10 @@ def save_recording(
     terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
         Its friction patches are drawn (static) in the 3D view and in every plant's top view,
         labelled with their friction; a non-zero slope as an arrow pointing downhill.
+    reference_weights : the LQR weights W* the critic and actor weights are compared with (e.g.
+        ``wmr_mj.scenario.build.reference_weights``), one per basis term, or None. Logged as
+        ``/<plant>/learning/reference_weights`` at the first and last time and drawn thin in the
+        reference's colour in both weight plots.
 
     Raises
     ------
@@ -221,7 +227,8 @@ def save_recording(
     if terrain is not None and not isinstance(terrain, Terrain):
         raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
     series = {result.plant: _time_series(result) for result in results}
-    blueprint = _blueprint(results, series, terrain is not None)
+    references = _reference_weight_series(results, reference_weights)
+    blueprint = _blueprint(results, series, terrain is not None, references=references)
 
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not rec.is_enabled():
@@ -247,6 +254,8 @@ def save_recording(
                 _log_terrain_top_view(rec, result.plant, terrain)
             _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
             _log_status(rec, result)
+            if result.plant in references:
+                _log_reference_weights(rec, result, references[result.plant])
         rec.flush()
     finally:
         # Close the file before the caller renames it (or removes it after a failure).
@@ -354,8 +363,9 @@ def _component_labels(name: str, count: int) -> tuple[str, ...]:
 
 def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
     """The plant's shades (grey ones for a true value), named with the plant."""
-    colour = _TRUTH_COLOUR if s.entity in _TRUTH_SERIES else plant_colour(plant)
-    thin = s.entity in _TRUTH_SERIES or s.entity in _COMMAND_SERIES
+    colour = (_TRUTH_COLOUR if s.entity in _TRUTH_SERIES else REFERENCE_COLOUR if s.entity == REFERENCE_WEIGHTS_ENTITY
+              else plant_colour(plant))
+    thin = s.entity in _TRUTH_SERIES or s.entity in _COMMAND_SERIES or s.entity == REFERENCE_WEIGHTS_ENTITY
     return rr.SeriesLines(names=[f"{plant} {label}" for label in s.labels],
                           colors=component_shades(colour, len(s.labels)), widths=1.0 if thin else 1.75)
 
@@ -368,8 +378,28 @@ def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab:
     return _blueprint(results, {r.plant: _time_series(r) for r in results}, with_terrain, active_tab, at_end)
 
 
+def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | None) -> dict[str, _Series]:
+    """Per plant with weight signals of the same size: the reference weights as a two-row series."""
+    if weights is None:
+        return {}
+    weights = np.asarray(weights, dtype=float).reshape(-1)
+    terms = _BASIS_TERMS if weights.size == len(_BASIS_TERMS) else tuple(f"[{i}]" for i in range(weights.size))
+    labels = tuple(f"LQR W* {term}" for term in terms)
+    return {r.plant: _Series(REFERENCE_WEIGHTS_ENTITY, np.vstack((weights, weights)), labels,
+                             ("learning", "critic weights W1"))
+            for r in results if np.shape(r.signals.get("critic_weights", ()))[1:] == weights.shape}
+
+
+def _log_reference_weights(rec: rr.RecordingStream, result: Result, reference: _Series) -> None:
+    entity = f"/{result.plant}/{reference.entity}"
+    rec.log(entity, _series_style(result.plant, reference), static=True)
+    rec.send_columns(entity, indexes=_time_column([result.time[0], result.time[-1]]),
+                     columns=rr.Scalars.columns(scalars=reference.values))
+
+
 def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_terrain: bool,
-               active_tab: str | None = None, at_end: bool = False) -> rrb.Blueprint:
+               active_tab: str | None = None, at_end: bool = False,
+               references: dict[str, _Series] | None = None) -> rrb.Blueprint:
     """The dashboard: 3D and top view on the left, the time-series tabs on the right."""
     plants = [result.plant for result in results]
     end_time = max(float(result.time[-1]) for result in results)
@@ -378,6 +408,9 @@ def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_ter
         for s in series[result.plant]:
             tab, title = s.panel
             panels[tab].setdefault(title, []).append((result, s))
+        if result.plant in (references or {}):
+            for title in ("critic weights W1", "actor weights W2"):
+                panels["learning"].setdefault(title, []).append((result, references[result.plant]))
     tabs = []
     for tab, plots in panels.items():
         views = [_plot(title, members) for title, members in plots.items()]

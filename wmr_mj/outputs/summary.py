@@ -78,6 +78,7 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> 
     never leaves a new recording beside an old summary.
     """
     from wmr_mj.outputs.rerun_log import save_recording
+    from wmr_mj.scenario.build import reference_weights
 
     targets = [p for p in (rrd_path, summary_path) if p is not None]
     with atomic_paths(*targets) as temps:
@@ -85,7 +86,8 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> 
         if rrd_path is not None:
             scenario = outcome.scenario
             save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
-                           recording_name=scenario.name, terrain=scenario.terrain)
+                           recording_name=scenario.name, terrain=scenario.terrain,
+                           reference_weights=reference_weights(scenario))
         if summary_path is not None:
             text = json.dumps(summary_dict(outcome), indent=2, allow_nan=False) + "\n"
             partial[summary_path].write_text(text)

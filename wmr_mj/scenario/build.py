@@ -8,6 +8,7 @@ from typing import Callable
 import numpy as np
 
 from controllers.interface import Controller
+from controllers.wmr.lqr_reference import lqr_weights
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.scenario import catalogs
 from wmr_mj.params import RobotParams, wheel_dynamics
@@ -55,6 +56,13 @@ def controller(scenario: Scenario) -> Controller:
     """The scenario's controller on its nominal model."""
     make = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
     return make(nominal_model(scenario), scenario.controller.params, scenario.torque_limit)
+
+
+def reference_weights(scenario: Scenario) -> np.ndarray | None:
+    """The LQR weights W* (paper basis) of an IRL+DO scenario's settings on its nominal model, else None."""
+    if scenario.controller.type not in ("irl_do", "reference"):
+        return None
+    return lqr_weights(nominal_model(scenario), scenario.controller.params.settings(scenario.torque_limit))
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
