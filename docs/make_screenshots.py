@@ -3,7 +3,8 @@
 Runs a shipped scenario, writes its recording, then for each tab saves the recording's blueprint with
 that tab active and the time cursor at the end (``wmr_mj.outputs.rerun_log.dashboard``) and asks the
 viewer for one frame: ``rerun REC.rrd TAB.rbl --window-size WxH --screenshot-to TAB.png``, under Xvfb
-with Mesa's software Vulkan (llvmpipe). Needs the Debian packages ``xvfb`` and ``mesa-vulkan-drivers``.
+with Mesa's software Vulkan (llvmpipe), then halves the viewer's 2x frame with Pillow (which comes with
+the ``[report]`` extra's matplotlib). Needs the Debian packages ``xvfb`` and ``mesa-vulkan-drivers``.
 
     python docs/make_screenshots.py [--scenario paper_curve_lookahead] [--out docs/screenshots]
 """
@@ -17,8 +18,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+from PIL import Image
+
 from wmr_mj.outputs.rerun_log import TABS, dashboard, write_recording
 from wmr_mj.run.experiment import run_scenario
+from wmr_mj.scenario.build import reference_weights
 from wmr_mj.scenario.definition import load
 
 WINDOW = "1600x900"
@@ -38,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as scratch:
         recording = write_recording(Path(scratch) / f"{scenario.name}.rrd", results, params=scenario.robot.table1,
-                                    terrain=scenario.terrain)
+                                    terrain=scenario.terrain, reference_weights=reference_weights(scenario))
         for tab in args.tabs:
             blueprint = Path(scratch) / f"{tab}.rbl"
             dashboard(results, scenario.terrain is not None, active_tab=tab, at_end=True).save("wmr-mj", blueprint)
@@ -47,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
             subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 5120x2880x24", str(rerun), "--renderer", "vulkan",
                             "--window-size", WINDOW, "--screenshot-to", str(target), str(recording), str(blueprint)],
                            check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=300)
+            with Image.open(target) as frame:
+                half = frame.convert("RGB").resize((frame.width // 2, frame.height // 2), Image.LANCZOS)
+            half.save(target, optimize=True)
             print(f"wrote {target}")
     return 0
 
