@@ -12,6 +12,7 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
     /<p>/robot                      Transform3D over time: M at (x, y, r), yaw theta
     /<p>/robot/chassis, caster      Boxes3D, Ellipsoids3D (static, robot frame at M)
     /<p>/robot/markers              Points3D M, G (a ahead) and the tracked point P (L ahead)
+    /<p>/robot/ring                 LineStrips3D: a ring 1 m across around M, followed by the 3D camera
     /<p>/robot/wheel_{right,left}   static Transform3D to (0, -/+b, 0)
         .../spin                    Transform3D over time: rotation by the wheel angle about +y,
                                     with a Cylinders3D tyre and two spokes that make the spin visible
@@ -22,11 +23,13 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
         .../reference, path_m, path_p   LineStrips2D (static): T, M and P paths
         .../target, m, p                Points2D over time
         .../terrain/patches, downhill   Boxes2D, Arrows2D (static): the terrain's patches and slope
+        .../axes/grid, ticks, scale     LineStrips2D, Points2D (static): metre grid, labels, scale bar
     /<p>/tracking/position_error    Scalars |p_T - p_P| (``Result.position_error``)
     /<p>/torques/applied, commanded, disturbance    Scalars (right, left) [N m]
     /<p>/slip/longitudinal, lateral                 Scalars [m/s]
     /<p>/contact/normal_force, wheel_contact        Scalars
     /<p>/signals/<name>             Scalars, one series per component of each controller signal
+    /<p>/learning/reference_weights Scalars at the first and last time: LQR weights W* (if given)
     /<p>/status                     TextLog at the end time if the run did not complete
 
 A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-plane
