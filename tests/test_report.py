@@ -101,6 +101,23 @@ def test_components_are_read_back_with_their_names(lookahead_run):
     assert run.plants == ["mujoco", "analytic"]
     assert run.labels("mujoco", "signals/critic_weights") == [f"critic_weights {t}" for t in paper_basis().labels]
     assert run.info["analytic"]["controller"] == "reference"
+    # The reference mode's weights are the LQR weights: the logged reference equals them.
+    _, learned = run.series("/mujoco/signals/critic_weights")
+    _, reference = run.series("/mujoco/learning/reference_weights")
+    np.testing.assert_allclose(reference, learned[[0, 0]], rtol=1e-12)  # (the last row is after the last call: NaN)
+
+
+@pytest.mark.parametrize("name, has_reference", [("paper_curve", False), ("baseline_curve", False),
+                                                 ("paper_curve_learning", True)])
+def test_reference_weights_exist_where_the_lqr_problem_does(name, has_reference):
+    """None for Kanayama and for L = 0 (the paper preset: no LQR solution), nine weights otherwise."""
+    from wmr_mj.scenario.build import reference_weights
+    from wmr_mj.scenario.definition import load
+
+    weights = reference_weights(load(name))
+    assert (weights is not None) == has_reference
+    if has_reference:
+        assert weights.shape == (9,) and np.all(np.isfinite(weights))
 
 
 # ------------------------------------------------------------------ sweep folders

@@ -201,7 +201,8 @@ def _figure_tracking_error(run: RunRecording, figure) -> None:
         colour = _rgb(plant_colour(plant))
         axis.semilogy(times, np.where(error > 0, error, np.nan), color=colour, lw=1.0, label=f"{plant} |p_T - p_P|")
         last_half = times >= 0.5 * times[-1]
-        if last_half.any() and np.isfinite(error[last_half]).all():
+        # Only a completed run has a steady state (a diverged one's "last half" is its collapse).
+        if run.info[plant].get("status") == "completed" and last_half.any() and np.isfinite(error[last_half]).all():
             rms = float(np.sqrt(np.mean(error[last_half] ** 2)))
             axis.hlines(rms, times[last_half][0], times[-1], colors=[colour], linestyles="dashed", lw=1.0,
                         label=f"{plant} RMS last half {rms * 1e3:.3g} mm")
@@ -322,9 +323,10 @@ def _run_table(run: RunRecording) -> str:
         info = run.info[plant]
         times, error = run.series(f"/{plant}/tracking/position_error")
         last_half = times >= 0.5 * times[-1]
-        rms = float(np.sqrt(np.mean(error[last_half, 0] ** 2))) if last_half.any() else math.nan
+        completed = info.get("status") == "completed" and last_half.any()
+        rms = f"{float(np.sqrt(np.mean(error[last_half, 0] ** 2))) * 1e3:.4g}" if completed else "-"
         cells = [plant, info.get("controller", ""), info.get("status", ""), info.get("cause", "") or "",
-                 f"{float(info.get('end_time', times[-1])):.3f}", f"{rms * 1e3:.4g}",
+                 f"{float(info.get('end_time', times[-1])):.3f}", rms,
                  f"{float(np.nanmax(error[:, 0])) * 1e3:.4g}"]
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
     head = "".join(f"<th>{h}</th>" for h in ("plant", "controller", "status", "cause", "end time [s]",

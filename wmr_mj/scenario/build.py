@@ -59,10 +59,16 @@ def controller(scenario: Scenario) -> Controller:
 
 
 def reference_weights(scenario: Scenario) -> np.ndarray | None:
-    """The LQR weights W* (paper basis) of an IRL+DO scenario's settings on its nominal model, else None."""
+    """The LQR weights W* (paper basis) of an IRL+DO scenario's settings on its nominal model, else None.
+
+    None too for L = 0 (the ``paper`` preset): there kappa is singular at e = 0 and the linearised
+    zeta-system has no LQR solution (``controllers.wmr.lqr_reference.lqr_solution``)."""
     if scenario.controller.type not in ("irl_do", "reference"):
         return None
-    return lqr_weights(nominal_model(scenario), scenario.controller.params.settings(scenario.torque_limit))
+    settings = scenario.controller.params.settings(scenario.torque_limit)
+    if not settings.look_ahead > 0.0:
+        return None
+    return lqr_weights(nominal_model(scenario), settings)
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
