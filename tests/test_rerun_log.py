@@ -14,7 +14,7 @@ from wmr_mj.outputs import atomic
 from wmr_mj.outputs import rerun_log
 from wmr_mj.params import RobotParams
 from wmr_mj.resources import model_path
-from wmr_mj.outputs.rerun_log import read_series, write_recording
+from wmr_mj.outputs.rerun_log import read_all_series, read_series, write_recording
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 
@@ -428,3 +428,15 @@ def test_reference_weights_are_a_flat_series_in_both_weight_plots(tmp_path, two_
     for signal in ("critic_weights", "actor_weights"):
         assert (f"/mujoco/signals/{signal}", "/mujoco/learning/reference_weights",
                 f"/analytic/signals/{signal}", "/analytic/learning/reference_weights") in queries
+
+
+def test_read_all_series_equals_read_series_for_every_entity(recording):
+    every = read_all_series(recording.path)
+    scalar_entities = {e for e in recording.entities if any(
+        c.entity_path == e and not c.is_static and "Scalars:scalars" in c.to_record_batch().schema.names
+        for c in recording.chunks)}
+    assert set(every) == scalar_entities and "/mujoco/tracking/position_error" in every
+    for entity, (times, values) in every.items():
+        expected_times, expected = read_series(recording.path, entity)
+        np.testing.assert_array_equal(times, expected_times)
+        np.testing.assert_array_equal(values, expected)

@@ -1,6 +1,6 @@
 """A static report of a run or a sweep: PNG figures and one HTML page that references only them.
 
-A run's figures are drawn from its ``.rrd`` alone (``wmr_mj.outputs.rerun_log.read_series`` and
+A run's figures are drawn from its ``.rrd`` alone (``wmr_mj.outputs.rerun_log.read_all_series`` and
 the static components the recording holds), so a report can be made at any later time from the file;
 a sweep folder's from its robustness-map CSVs (``DIR/maps/index.json``, the format of the sweeps
 engineer). matplotlib is needed (the ``[report]`` extra); it is imported only here, through its
@@ -31,7 +31,7 @@ import numpy as np
 
 from wmr_mj.outputs.atomic import atomic_path, write_text
 from wmr_mj.outputs.rerun_log import (REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour,
-                                      read_series)
+                                      read_all_series)
 
 FIGURE_SIZE = (9.0, 5.0)  # [in] at DPI: 1080 x 600 pixels
 DPI = 120
@@ -66,16 +66,16 @@ class RunRecording:
     info: dict[str, dict[str, object]]
     names: dict[str, list[str]]
     static: dict[str, dict[str, list]] = field(default_factory=dict)
-    _read: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
+    _scalars: dict[str, tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
 
     def has(self, entity: str) -> bool:
         return entity in self.names
 
     def series(self, entity: str) -> tuple[np.ndarray, np.ndarray]:
-        """times (N,), values (N, k) of a Scalars entity, read from the file once."""
-        if entity not in self._read:
-            self._read[entity] = read_series(self.path, entity)
-        return self._read[entity]
+        """times (N,), values (N, k) of a Scalars entity (all of them are read in one pass, once)."""
+        if self._scalars is None:
+            self._scalars = read_all_series(self.path)
+        return self._scalars[entity]
 
     def labels(self, plant: str, entity: str) -> list[str]:
         """Component names of ``/<plant>/<entity>`` without the plant prefix the viewer shows."""
