@@ -40,13 +40,15 @@ def main(argv: list[str] | None = None) -> int:
     rerun = Path(sys.executable).with_name("rerun")
     env = dict(os.environ, RERUN_ANALYTICS="false")
     args.out.mkdir(parents=True, exist_ok=True)
+    weights = reference_weights(scenario)
     with tempfile.TemporaryDirectory() as scratch:
         recording = write_recording(Path(scratch) / f"{scenario.name}.rrd", results, params=scenario.robot.table1,
-                                    terrain=scenario.terrain, reference_weights=reference_weights(scenario))
+                                    terrain=scenario.terrain, reference_weights=weights)
         for tab in args.tabs:
             blueprint = Path(scratch) / f"{tab}.rbl"
-            dashboard(results, scenario.terrain is not None, active_tab=tab, at_end=True).save("wmr-mj", blueprint)
-            target = args.out / f"dashboard_{tab.replace(' & ', '_')}.png"
+            dashboard(results, scenario.terrain is not None, active_tab=tab, at_end=True,
+                      reference_weights=weights).save("wmr-mj", blueprint)
+            target = args.out / f"{scenario.name}_{tab.replace(' & ', '_')}.png"
             # A screen larger than the window keeps the (centred) pointer off it: no hover tooltips.
             subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 5120x2880x24", str(rerun), "--renderer", "vulkan",
                             "--window-size", WINDOW, "--screenshot-to", str(target), str(recording), str(blueprint)],

@@ -440,3 +440,38 @@ def test_read_all_series_equals_read_series_for_every_entity(recording):
         expected_times, expected = read_series(recording.path, entity)
         np.testing.assert_array_equal(times, expected_times)
         np.testing.assert_array_equal(values, expected)
+
+
+def test_the_dashboard_frames_the_robot_and_the_whole_path(recording, two_plants):
+    assert recording.blueprint_values("EyeControls3D:tracking_entity") == [["/mujoco/robot/ring"]]
+    ((bounds,),) = recording.blueprint_values("VisualBounds2D:range")
+    for result in two_plants:  # the top view's (x, -y) bounds hold every drawn point of both plants
+        for points in (result.states[:, :2], result.reference[:, :2], result.tracked_point):
+            assert bounds["x_range"][0] <= points[:, 0].min() and points[:, 0].max() <= bounds["x_range"][1]
+            assert bounds["y_range"][0] <= -points[:, 1].max() and -points[:, 1].min() <= bounds["y_range"][1]
+    # The steady-state panel starts at half the longest run.
+    ((steady,),) = recording.blueprint_values("VisibleTimeRanges:ranges")
+    assert steady["range"]["start"] == pytest.approx(0.5 * max(r.time[-1] for r in two_plants) * 1e9)
+
+
+def test_legends_only_where_they_fit_and_never_over_the_data(recording, two_plants):
+    visible = recording.blueprint_values("PlotLegend:visible")
+    assert [True] in visible and [False] in visible  # one series per plant: shown; components: hidden
+    # A shown legend gets a y range whose top ~40% holds no data.
+    error = np.concatenate([r.position_error for r in two_plants])
+    ranges = [tuple(r) for (r,) in recording.blueprint_values("ScalarAxis:range")]
+    low, high = error.min(), error.max()
+    assert any(bottom <= low and top >= high + 0.7 * (high - low) for bottom, top in ranges)
+
+
+def test_dashboard_for_screenshots_opens_a_tab_at_the_end(tmp_path, two_plants):
+    path = tmp_path / "learning.rbl"
+    rerun_log.dashboard(two_plants, active_tab="learning", at_end=True, reference_weights=np.ones(9)).save("wmr-mj", path)
+    reader = RrdReader(path)
+    batches = [c.to_record_batch() for c in reader.stream(store=reader.blueprints()[0]).to_chunks()]
+    names = {n for b in batches for n in b.schema.names}
+    assert {"TimePanelBlueprint:play_state", "ContainerBlueprint:active_tab"} <= names
+    queries = [tuple(q) for b in batches if "ViewContents:query" in b.schema.names
+               for (q,) in [b.column("ViewContents:query").to_pylist()]]
+    assert ("/mujoco/signals/critic_weights", "/mujoco/learning/reference_weights",
+            "/analytic/signals/critic_weights", "/analytic/learning/reference_weights") in queries

@@ -399,11 +399,13 @@ def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
 
 
 def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab: str | None = None,
-              at_end: bool = False) -> rrb.Blueprint:
-    """The blueprint ``save_recording`` embeds for ``results``; ``active_tab`` and ``at_end`` (time cursor
-    at the end, paused) pick what a viewer opened on it shows first, e.g. for screenshots."""
+              at_end: bool = False, reference_weights: np.ndarray | None = None) -> rrb.Blueprint:
+    """The blueprint ``save_recording`` embeds for ``results`` (with the same ``terrain is not None``
+    and ``reference_weights``); ``active_tab`` and ``at_end`` (time cursor at the end) pick what a
+    viewer opened on it shows first, e.g. for screenshots."""
     results = list(results)
-    return _blueprint(results, {r.plant: _time_series(r) for r in results}, with_terrain, active_tab, at_end)
+    return _blueprint(results, {r.plant: _time_series(r) for r in results}, with_terrain, active_tab, at_end,
+                      _reference_weight_series(results, reference_weights))
 
 
 def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | None) -> dict[str, _Series]:
