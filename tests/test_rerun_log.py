@@ -9,11 +9,12 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from controllers.basis import paper_basis
 from wmr_mj.outputs import atomic
 from wmr_mj.outputs import rerun_log
 from wmr_mj.params import RobotParams
 from wmr_mj.resources import model_path
-from wmr_mj.outputs.rerun_log import read_series, write_recording
+from wmr_mj.outputs.rerun_log import read_all_series, read_series, write_recording
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 
@@ -45,7 +46,7 @@ def make_result(plant, seed, status=COMPLETED, cause="", duration=DURATION, norm
         wheel_contact=(rng.random((n, 2)) > 0.1).astype(float), disturbance=pair(),
         signals={"zeta": rng.standard_normal((n, 4)), "e_p": pair(), "critic_weights": rng.standard_normal((n, 9)),
                  "actor_weights": rng.standard_normal((n, 9)), "d_hat": pair(), "d_true": pair(),
-                 "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3))},
+                 "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3)), "probe": pair()},
         status=status, cause=cause, end_time=float(t[-1]),
     )
 
@@ -104,9 +105,11 @@ def test_each_plant_has_its_own_subtree(recording):
 
 def test_blueprint_is_embedded_with_the_dashboard(recording):
     assert [b.application_id for b in recording.blueprints] == ["wmr-mj"]
-    names = {n for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
-    assert {"robots 3D", "top view (x right, y up)", "position error", "wheel torque", "critic weights W1",
-            "actor weights W2", "d_hat vs d", "longitudinal slip", "normal force", "status"} <= names
+    # A plot of several components tells their shades after its name: "critic weights W1 [shades ...]".
+    names = {n.split(" [")[0] for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
+    assert {"robots 3D", "top view (x right, y up)", "position error", "position error, last half (steady state)",
+            "wheel torque", "critic weights W1", "actor weights W2", "d_hat vs d", "longitudinal slip",
+            "normal force", "probing signal", "status"} <= names
     tabs = {n for names in recording.blueprint_values("ContainerBlueprint:display_name") for n in names}
     assert {"tracking", "torques", "learning", "observer", "slip & contact", "controller"} <= tabs
     queries = [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
@@ -135,8 +138,11 @@ def test_every_signal_component_is_a_named_series(recording, two_plants):
         _, logged = recording.column(f"/mujoco/signals/{name}", "Scalars:scalars")
         np.testing.assert_array_equal(logged, values)
     names = recording.static("/mujoco/signals/critic_weights", "SeriesLines:names")
-    assert names == [f"mujoco critic_weights[{i}]" for i in range(9)]
+    # Components are named from the paper's basis and the error coordinates; others are numbered.
+    assert names == [f"mujoco critic_weights {term}" for term in paper_basis().labels]
+    assert recording.static("/mujoco/signals/zeta", "SeriesLines:names")[2] == "mujoco zeta z2a = e1' + lam e1"
     assert recording.static("/mujoco/signals/kappa_det", "SeriesLines:names") == ["mujoco kappa_det"]
+    assert recording.static("/mujoco/signals/novelty", "SeriesLines:names") == [f"mujoco novelty[{i}]" for i in range(3)]
     # A signal the dashboard does not know gets its own plot in the "controller" tab.
     assert ("/mujoco/signals/novelty", "/analytic/signals/novelty") in [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
 
@@ -407,3 +413,65 @@ def test_level_ground_without_patches_draws_no_patch_or_arrow(tmp_path):
 
 def test_without_a_terrain_nothing_of_it_is_logged(recording):
     assert not [e for e in recording.entities if "terrain" in e]
+
+
+def test_reference_weights_are_a_flat_series_in_both_weight_plots(tmp_path, two_plants):
+    weights = np.arange(9.0)
+    recording = Recording(write_recording(tmp_path / "ref.rrd", two_plants, reference_weights=weights))
+    for result in two_plants:
+        times, logged = recording.column(f"/{result.plant}/learning/reference_weights", "Scalars:scalars")
+        np.testing.assert_allclose(times, [result.time[0], result.time[-1]], atol=1e-9)
+        np.testing.assert_array_equal(logged, [weights, weights])
+    names = recording.static("/mujoco/learning/reference_weights", "SeriesLines:names")
+    assert names == [f"mujoco LQR W* {term}" for term in paper_basis().labels]
+    queries = [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
+    for signal in ("critic_weights", "actor_weights"):
+        assert (f"/mujoco/signals/{signal}", "/mujoco/learning/reference_weights",
+                f"/analytic/signals/{signal}", "/analytic/learning/reference_weights") in queries
+
+
+def test_read_all_series_equals_read_series_for_every_entity(recording):
+    every = read_all_series(recording.path)
+    scalar_entities = {e for e in recording.entities if any(
+        c.entity_path == e and not c.is_static and "Scalars:scalars" in c.to_record_batch().schema.names
+        for c in recording.chunks)}
+    assert set(every) == scalar_entities and "/mujoco/tracking/position_error" in every
+    for entity, (times, values) in every.items():
+        expected_times, expected = read_series(recording.path, entity)
+        np.testing.assert_array_equal(times, expected_times)
+        np.testing.assert_array_equal(values, expected)
+
+
+def test_the_dashboard_frames_the_robot_and_the_whole_path(recording, two_plants):
+    assert recording.blueprint_values("EyeControls3D:tracking_entity") == [["/mujoco/robot/ring"]]
+    ((bounds,),) = recording.blueprint_values("VisualBounds2D:range")
+    for result in two_plants:  # the top view's (x, -y) bounds hold every drawn point of both plants
+        for points in (result.states[:, :2], result.reference[:, :2], result.tracked_point):
+            assert bounds["x_range"][0] <= points[:, 0].min() and points[:, 0].max() <= bounds["x_range"][1]
+            assert bounds["y_range"][0] <= -points[:, 1].max() and -points[:, 1].min() <= bounds["y_range"][1]
+    # The steady-state panel starts at half the longest run.
+    ((steady,),) = recording.blueprint_values("VisibleTimeRanges:ranges")
+    assert steady["range"]["start"] == pytest.approx(0.5 * max(r.time[-1] for r in two_plants) * 1e9)
+
+
+def test_legends_only_where_they_fit_and_never_over_the_data(recording, two_plants):
+    visible = recording.blueprint_values("PlotLegend:visible")
+    assert [True] in visible and [False] in visible  # one series per plant: shown; components: hidden
+    # A shown legend gets a y range whose top ~40% holds no data.
+    error = np.concatenate([r.position_error for r in two_plants])
+    ranges = [tuple(r) for (r,) in recording.blueprint_values("ScalarAxis:range")]
+    low, high = error.min(), error.max()
+    assert any(bottom <= low and top >= high + 0.7 * (high - low) for bottom, top in ranges)
+
+
+def test_dashboard_for_screenshots_opens_a_tab_at_the_end(tmp_path, two_plants):
+    path = tmp_path / "learning.rbl"
+    rerun_log.dashboard(two_plants, active_tab="learning", at_end=True, reference_weights=np.ones(9)).save("wmr-mj", path)
+    reader = RrdReader(path)
+    batches = [c.to_record_batch() for c in reader.stream(store=reader.blueprints()[0]).to_chunks()]
+    names = {n for b in batches for n in b.schema.names}
+    assert {"TimePanelBlueprint:play_state", "ContainerBlueprint:active_tab"} <= names
+    queries = [tuple(q) for b in batches if "ViewContents:query" in b.schema.names
+               for (q,) in [b.column("ViewContents:query").to_pylist()]]
+    assert ("/mujoco/signals/critic_weights", "/mujoco/learning/reference_weights",
+            "/analytic/signals/critic_weights", "/analytic/learning/reference_weights") in queries

@@ -128,27 +128,31 @@ def reference_controller(model: NominalModel, settings: IrlDoSettings = IrlDoSet
     are overridden (``learning=False``).
     """
     frozen = replace(settings, learning=False)
-    solution = lqr_solution(model, frozen.look_ahead, frozen.lam, frozen.state_cost * np.eye(4),
-                            frozen.input_cost * np.eye(2), yaw_rate)
     basis = value_basis(frozen)
-    weights = reference_weights(solution, basis)
+    weights = lqr_weights(model, frozen, yaw_rate, basis)
     return IrlDoController(model, frozen, weights, weights, basis=basis, name="reference")
+
+
+def lqr_weights(model: NominalModel, settings: IrlDoSettings = IrlDoSettings(), yaw_rate: float = 0.0,
+                basis=None) -> np.ndarray:
+    """W* of the LQR solution for ``settings``' L, lambda, Q, R in ``basis`` (default: the settings'
+    value basis): the weights of the reference mode, and those a learning run should converge to."""
+    solution = lqr_solution(model, settings.look_ahead, settings.lam, settings.state_cost * np.eye(4),
+                            settings.input_cost * np.eye(2), yaw_rate)
+    return reference_weights(solution, value_basis(settings) if basis is None else basis)
 
 
 def learning_distances(controller: IrlDoController) -> dict[str, float]:
     """How far a learning run's weights ended from the answers, as relative distances (NaN where undefined).
 
-    * ``weight_distance``: final actor weights from the reference weights (LQR of the linearised
-      zeta-system for the controller's nominal model, L, lambda, Q, R, in its basis);
+    * ``weight_distance``: final actor weights from the reference weights (``lqr_weights`` for the
+      controller's nominal model and settings, in its basis);
     * ``fixed_point_distance``: the batch least-squares fixed point of the run's own recorded
       windows (least-squares critic only) from the reference weights;
     * ``weight_distance_to_fixed_point``: final actor weights from that fixed point, over the
       norm of the reference weights (so that it reads in the same percentage points).
     """
-    s = controller.settings
-    solution = lqr_solution(controller.layer.model, s.look_ahead, s.lam, s.state_cost * np.eye(4),
-                            s.input_cost * np.eye(2))
-    reference = reference_weights(solution, controller.basis)
+    reference = lqr_weights(controller.layer.model, controller.settings, basis=controller.basis)
     actor = controller.learner.actor_weights
     fixed_point = controller.learner.least_squares_fixed_point()
     scale = float(np.linalg.norm(reference))

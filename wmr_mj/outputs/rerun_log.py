@@ -12,6 +12,7 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
     /<p>/robot                      Transform3D over time: M at (x, y, r), yaw theta
     /<p>/robot/chassis, caster      Boxes3D, Ellipsoids3D (static, robot frame at M)
     /<p>/robot/markers              Points3D M, G (a ahead) and the tracked point P (L ahead)
+    /<p>/robot/ring                 LineStrips3D: a ring 1 m across around M, followed by the 3D camera
     /<p>/robot/wheel_{right,left}   static Transform3D to (0, -/+b, 0)
         .../spin                    Transform3D over time: rotation by the wheel angle about +y,
                                     with a Cylinders3D tyre and two spokes that make the spin visible
@@ -22,6 +23,7 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
         .../reference, path_m, path_p   LineStrips2D (static): T, M and P paths
         .../target, m, p                Points2D over time
         .../terrain/patches, downhill   Boxes2D, Arrows2D (static): the terrain's patches and slope
+        .../axes/grid, ticks, scale     LineStrips2D, Points2D (static): metre grid, labels, scale bar
     /<p>/tracking/position_error    Scalars |p_T - p_P| (``Result.position_error``)
     /<p>/torques/applied, commanded, disturbance    Scalars (right, left) [N m]
     /<p>/slip/longitudinal, lateral                 Scalars [m/s]
@@ -30,6 +32,7 @@ one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analyti
     /<p>/estimation/true_pose, true_velocity, position_error   Scalars beside the signals
                                     estimated_pose, estimated_velocity of a run under sensing
     /<p>/top_view/path_estimated    LineStrips2D (static): the path of M the controller believed
+    /<p>/learning/reference_weights Scalars at the first and last time: LQR weights W* (if given)
     /<p>/status                     TextLog at the end time if the run did not complete
 
 A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-frame
@@ -47,9 +50,11 @@ entity and row; see docs/rerun.md).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import uuid
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +79,8 @@ CHASSIS_HALF_SIZE = (0.35, 0.24, 0.03)
 CASTER_X = 0.45
 CASTER_RADIUS = 0.03
 WHEEL_HALF_WIDTH = 0.025
+RING_RADIUS = 0.5  # [m] of the scale ring (1 m across) drawn on the floor around M
+RING_ENTITY = "ring"
 
 # Dashboard tabs, in order, and the panel of each known controller signal: (tab, plot title).
 TABS = ("tracking", "torques", "learning", "observer", "slip & contact", "estimation", "controller")
@@ -84,7 +91,7 @@ SIGNAL_PANELS = {
     "critic_weights": ("learning", "critic weights W1"),
     "actor_weights": ("learning", "actor weights W2"),
     "bellman_residual": ("learning", "Bellman residual e1 (27)"),
-    "probe_signal": ("learning", "probing signal"),
+    "probe": ("learning", "probing signal"),
     "d_hat": ("observer", "d_hat vs d"),
     "d_true": ("observer", "d_hat vs d"),
     "estimated_pose": ("estimation", "pose: estimate vs truth"),
@@ -93,16 +100,45 @@ SIGNAL_PANELS = {
 }
 OTHER_SIGNALS_TAB = "controller"
 
-_PLANT_COLOURS = ((40, 110, 220), (235, 130, 30), (40, 170, 90), (200, 50, 160))
-_REFERENCE_COLOUR = (200, 30, 30)
+# One colour per plant in every view and plot (the report's figures use the same), the reference a third.
+PLANT_COLOURS = {"mujoco": (40, 110, 220), "analytic": (235, 130, 30)}
+_OTHER_PLANT_COLOURS = ((40, 170, 90), (200, 50, 160))
+REFERENCE_COLOUR = (200, 30, 30)
+# The second plant's chassis is a wire frame: where both plants agree, the solid one shows through it
+# instead of the two flickering through each other.
+_WIREFRAME_PLANTS = frozenset({"analytic"})
+# Names of the components of known signals: the error coordinates of eqs (5), (12) (e = R(theta) (p_T - p_P),
+# e1 ahead, e2 to the left) and the 9 terms of the paper's basis (controllers.basis.paper_basis).
+_WHEEL_COMPONENTS = ("right", "left")
+_ZETA_COMPONENTS = ("z1a = e1", "z1b = e2", "z2a = e1' + lam e1", "z2b = e2' + lam e2")
+_BASIS_TERMS = ("z1a^2", "z1a*z2a", "z1a*z2b", "z1b^2", "z1b*z2a", "z1b*z2b", "z2a^2", "z2a*z2b", "z2b^2")
+SIGNAL_COMPONENTS = {
+    "zeta": _ZETA_COMPONENTS,
+    "e_p": ("e1 (ahead)", "e2 (left)"),
+    "critic_weights": _BASIS_TERMS,
+    "actor_weights": _BASIS_TERMS,
+    "d_hat": ("z2a row", "z2b row"),
+    "d_true": ("z2a row", "z2b row"),
+    "u_r": _WHEEL_COMPONENTS, "u_d": _WHEEL_COMPONENTS, "probe": _WHEEL_COMPONENTS, "torque": _WHEEL_COMPONENTS,
+    "wheel_rate_command": _WHEEL_COMPONENTS, "rate_integral": _WHEEL_COMPONENTS,
+    "velocity_command": ("v", "w"),
+}
+# Series that are a true value an estimate is compared with, or a command the applied value follows:
+# drawn thinner, the true lumped d in grey (red shades would blend with the orange of a plant).
+REFERENCE_WEIGHTS_ENTITY = "learning/reference_weights"
+_TRUTH_SERIES = frozenset({"signals/d_true"})
+_COMMAND_SERIES = frozenset({"torques/commanded"})
+_TRUTH_COLOUR = (200, 200, 200)
 _TRACKED_POINT_COLOUR = (255, 200, 0)
 _ESTIMATE_COLOUR = (150, 150, 150)
+_GRID_COLOUR = (110, 110, 110)
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
 _WHEELS = (("wheel_right", -1.0), ("wheel_left", 1.0))
 
 # Terrain drawing. Patch colours run from ice (friction 0) to dry ground (friction >= 1).
 _ICE_COLOUR = np.array((150, 200, 255))
 _GRIP_COLOUR = np.array((190, 150, 90))
+_MARKER_POINTS = 6.0  # [screen points] radius of the moving top-view markers
 _PATCH_ALPHA_3D = 90  # translucent: the robot's wheels stay visible on the patch
 _PATCH_ALPHA_2D = 220  # a 2D box is an outline only
 # Height of the top of the first patch [m]; later ones are lower, so where patches overlap the one
@@ -121,6 +157,19 @@ class _Series:
     values: np.ndarray
     labels: tuple[str, ...]
     panel: tuple[str, str]
+
+
+def plant_colour(plant: str) -> tuple[int, int, int]:
+    """RGB of ``plant``: fixed for the known plants, for others one drawn from the name (stable across files)."""
+    return PLANT_COLOURS.get(plant, _OTHER_PLANT_COLOURS[zlib.crc32(plant.encode()) % len(_OTHER_PLANT_COLOURS)])
+
+
+def component_shades(colour: tuple[int, int, int], count: int) -> np.ndarray:
+    """(count, 3) shades of ``colour``, darker to lighter: the components of one plant keep its hue."""
+    base = np.asarray(colour, dtype=float)
+    mix = np.linspace(-0.45, 0.45, count)[:, None] if count > 1 else np.zeros((1, 1))
+    shades = np.where(mix < 0, base * (1 + mix), base + (255 - base) * mix)
+    return np.rint(np.clip(shades, 0, 255)).astype(np.uint8)
 
 
 def write_recording(path: str | os.PathLike, results: Sequence[Result], **options) -> Path:
@@ -147,6 +196,7 @@ def save_recording(
     pose_rate: float = DEFAULT_POSE_RATE,
     series_stride: int = 1,
     terrain: Terrain | None = None,
+    reference_weights: np.ndarray | None = None,
 ) -> None:
     """Write ``results`` (one per plant) straight to ``path``, a single ``.rrd`` with an embedded blueprint.
 
@@ -168,6 +218,10 @@ def save_recording(
     terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
         Its friction patches are drawn (static) in the 3D view and in every plant's top view,
         labelled with their friction; a non-zero slope as an arrow pointing downhill.
+    reference_weights : the LQR weights W* the critic and actor weights are compared with (e.g.
+        ``wmr_mj.scenario.build.reference_weights``), one per basis term, or None. Logged as
+        ``/<plant>/learning/reference_weights`` at the first and last time and drawn thin in the
+        reference's colour in both weight plots.
 
     Raises
     ------
@@ -184,7 +238,8 @@ def save_recording(
     if terrain is not None and not isinstance(terrain, Terrain):
         raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
     series = {result.plant: _time_series(result) for result in results}
-    blueprint = _blueprint([result.plant for result in results], series, terrain is not None)
+    references = _reference_weight_series(results, reference_weights)
+    blueprint = _blueprint(results, series, terrain is not None, references=references)
 
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     if not rec.is_enabled():
@@ -198,16 +253,20 @@ def save_recording(
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         if terrain is not None:
             _log_terrain(rec, terrain)
-        for index, result in enumerate(results):
-            colour = _PLANT_COLOURS[index % len(_PLANT_COLOURS)]
+        floor_extent = _floor_extent(results)
+        for result in results:
+            colour = plant_colour(result.plant)
             pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
             _log_run_info(rec, result)
             _log_robot(rec, result, params, pose_rows, colour)
             _log_top_view(rec, result, pose_rows, colour)
+            _log_top_view_axes(rec, result.plant, floor_extent)
             if terrain is not None:
                 _log_terrain_top_view(rec, result.plant, terrain)
             _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
             _log_status(rec, result)
+            if result.plant in references:
+                _log_reference_weights(rec, result, references[result.plant])
         rec.flush()
     finally:
         # Close the file before the caller renames it (or removes it after a failure).
@@ -236,14 +295,39 @@ def read_series(
         If the file holds no temporal ``component`` at ``entity``.
     """
     stream = RrdReader(path).stream().filter(content=entity, is_static=False, components=component)
-    batches = [chunk.to_record_batch() for chunk in stream.to_chunks()]
-    batches = [b for b in batches if b.num_rows and TIMELINE in b.schema.names]
-    if not batches:
+    series = _joined([chunk.to_record_batch() for chunk in stream.to_chunks()], component)
+    if series is None:
         raise ValueError(f"entity = {entity!r}: {path} holds no {component} on {TIMELINE} there")
+    return series
+
+
+def read_all_series(path: str | os.PathLike,
+                    component: str = "Scalars:scalars") -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every time-indexed ``component`` of a recording in one pass over the file (``read_series``
+    reads the whole file for each entity): entity path -> (times (N,), values (N, k))."""
+    grouped: dict[str, list] = {}
+    for chunk in RrdReader(path).stream().filter(is_static=False, components=component).to_chunks():
+        grouped.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
+    joined = {entity: _joined(batches, component) for entity, batches in grouped.items()}
+    return {entity: series for entity, series in joined.items() if series is not None}
+
+
+def _joined(batches: list, component: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The rows of ``component`` in record batches (chunks of one entity) in time order; None if none."""
+    batches = [b for b in batches if b.num_rows and TIMELINE in b.schema.names and component in b.schema.names]
+    if not batches:
+        return None
     times = np.concatenate([b.column(TIMELINE).cast("int64").to_numpy() for b in batches]) * 1e-9
-    values = [row for b in batches for row in b.column(component).to_pylist()]
+    values = np.concatenate([_flat_rows(b.column(component), b.num_rows) for b in batches])
     order = np.argsort(times, kind="stable")
-    return times[order], np.array([values[i] for i in order], dtype=float).reshape(len(times), -1)
+    return times[order], values[order]
+
+
+def _flat_rows(column, rows: int) -> np.ndarray:
+    """(rows, k) floats of an Arrow column of lists (of fixed-size lists) of numbers, k per row."""
+    while hasattr(column.type, "value_type"):  # list<double>, list<fixed_size_list<float>[3]>, ...
+        column = column.flatten()
+    return np.asarray(column.to_numpy(zero_copy_only=False), dtype=float).reshape(rows, -1)
 
 
 def _check_arguments(results: list[Result], pose_rate: float, series_stride: int) -> None:
@@ -307,41 +391,201 @@ def _time_series(result: Result) -> list[_Series]:
     signals = []
     for name, values in result.signals.items():
         values = np.asarray(values, dtype=float).reshape(len(result.time), -1)
-        labels = (name,) if values.shape[1] == 1 else tuple(f"{name}[{i}]" for i in range(values.shape[1]))
+        labels = _component_labels(name, values.shape[1])
         panel = SIGNAL_PANELS.get(name, (OTHER_SIGNALS_TAB, name))
         signals.append(_Series(f"signals/{name}", values, labels, panel))
     # A series that is NaN throughout is one the plant (or controller) does not model.
     return [s for s in base + signals if s.values.size and not np.all(np.isnan(s.values))]
 
 
-def _blueprint(plants: list[str], series: dict[str, list[_Series]], with_terrain: bool) -> rrb.Blueprint:
+def _component_labels(name: str, count: int) -> tuple[str, ...]:
+    """``name`` alone, ``name <component>`` for a known signal of the expected size, else ``name[i]``."""
+    if count == 1:
+        return (name,)
+    known = SIGNAL_COMPONENTS.get(name, ())
+    if len(known) == count:
+        return tuple(f"{name} {component}" for component in known)
+    return tuple(f"{name}[{i}]" for i in range(count))
+
+
+def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
+    """The plant's shades (grey ones for a true value), named with the plant."""
+    colour = (_TRUTH_COLOUR if s.entity in _TRUTH_SERIES else REFERENCE_COLOUR if s.entity == REFERENCE_WEIGHTS_ENTITY
+              else plant_colour(plant))
+    thin = s.entity in _TRUTH_SERIES or s.entity in _COMMAND_SERIES or s.entity == REFERENCE_WEIGHTS_ENTITY
+    return rr.SeriesLines(names=[f"{plant} {label}" for label in s.labels],
+                          colors=component_shades(colour, len(s.labels)), widths=1.0 if thin else 1.75)
+
+
+def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab: str | None = None,
+              at_end: bool = False, reference_weights: np.ndarray | None = None) -> rrb.Blueprint:
+    """The blueprint ``save_recording`` embeds for ``results`` (with the same ``terrain is not None``
+    and ``reference_weights``); ``active_tab`` and ``at_end`` (time cursor at the end) pick what a
+    viewer opened on it shows first, e.g. for screenshots."""
+    results = list(results)
+    return _blueprint(results, {r.plant: _time_series(r) for r in results}, with_terrain, active_tab, at_end,
+                      _reference_weight_series(results, reference_weights))
+
+
+def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | None) -> dict[str, _Series]:
+    """Per plant with weight signals of the same size: the reference weights as a two-row series."""
+    if weights is None:
+        return {}
+    weights = np.asarray(weights, dtype=float).reshape(-1)
+    terms = _BASIS_TERMS if weights.size == len(_BASIS_TERMS) else tuple(f"[{i}]" for i in range(weights.size))
+    labels = tuple(f"LQR W* {term}" for term in terms)
+    return {r.plant: _Series(REFERENCE_WEIGHTS_ENTITY, np.vstack((weights, weights)), labels,
+                             ("learning", "critic weights W1"))
+            for r in results if np.shape(r.signals.get("critic_weights", ()))[1:] == weights.shape}
+
+
+def _log_reference_weights(rec: rr.RecordingStream, result: Result, reference: _Series) -> None:
+    entity = f"/{result.plant}/{reference.entity}"
+    rec.log(entity, _series_style(result.plant, reference), static=True)
+    rec.send_columns(entity, indexes=_time_column([result.time[0], result.time[-1]]),
+                     columns=rr.Scalars.columns(scalars=reference.values))
+
+
+def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_terrain: bool,
+               active_tab: str | None = None, at_end: bool = False,
+               references: dict[str, _Series] | None = None) -> rrb.Blueprint:
     """The dashboard: 3D and top view on the left, the time-series tabs on the right."""
-    panels: dict[str, dict[str, list[str]]] = {tab: {} for tab in TABS}
-    for plant in plants:
-        for s in series[plant]:
+    plants = [result.plant for result in results]
+    end_time = max(float(result.time[-1]) for result in results)
+    panels: dict[str, dict[str, list[tuple[Result, _Series]]]] = {tab: {} for tab in TABS}
+    for result in results:
+        for s in series[result.plant]:
             tab, title = s.panel
-            panels[tab].setdefault(title, []).append(f"/{plant}/{s.entity}")
-    tabs = [
-        rrb.Vertical(*(rrb.TimeSeriesView(name=title, contents=entities) for title, entities in plots.items()),
-                     name=tab)
-        for tab, plots in panels.items() if plots
-    ]
+            panels[tab].setdefault(title, []).append((result, s))
+        if result.plant in (references or {}):
+            for title in ("critic weights W1", "actor weights W2"):
+                panels["learning"].setdefault(title, []).append((result, references[result.plant]))
+    tabs = []
+    for tab, plots in panels.items():
+        views = [_plot(title, members) for title, members in plots.items()]
+        if tab == "tracking" and "position error" in plots:
+            # The start-up error (metres) hides the steady state (sub-millimetre) on one linear axis.
+            steady = _plot("position error, last half (steady state)", plots["position error"],
+                           since=0.5 * end_time)
+            views[0] = rrb.Horizontal(views[0], steady)
+        if views:
+            tabs.append(rrb.Vertical(*views, name=tab))
+    x0, y0 = _first_pose(results[0])
     scene = rrb.Spatial3DView(
         name="robots 3D", origin="/",
         contents=["/"] + [f"/{p}/robot/**" for p in plants] + [f"/{p}/reference/**" for p in plants]
         + (["/terrain/**"] if with_terrain else []),
+        # Following the first plant's robot, framed by its ring 1 m across: the chassis (0.7 m) fills a
+        # useful part of the view; the top view keeps the whole path.
+        eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, tracking_entity=f"/{plants[0]}/robot/{RING_ENTITY}",
+                                       position=(x0 - 1.8, y0 - 1.8, 1.4), look_target=(x0, y0, 0.1)),
+        line_grid=rrb.LineGrid3D(visible=True, spacing=1.0),
     )
-    top_view = rrb.Spatial2DView(name="top view (x right, y up)", origin="/",
-                                 contents=[f"/{p}/top_view/**" for p in plants])
+    (x_low, x_high), (y_low, y_high) = _floor_extent(results)
+    top_view = rrb.Spatial2DView(
+        name="top view (x right, y up)", origin="/",
+        contents=[f"/{p}/top_view/**" for p in plants],
+        # The view's coordinates are (x, -y) (the flip of /<p>/top_view).
+        visual_bounds=rrb.VisualBounds2D(x_range=(x_low, x_high), y_range=(-y_high, -y_low)),
+    )
     status = rrb.TextLogView(name="status", contents=[f"/{p}/status" for p in plants])
+    tab_names = [tab for tab, plots in panels.items() if plots]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(scene, top_view, row_shares=[3, 2]),
-            rrb.Vertical(rrb.Tabs(*tabs), status, row_shares=[6, 1]),
+            rrb.Vertical(rrb.Tabs(*tabs, active_tab=tab_names.index(active_tab) if active_tab in tab_names else 0),
+                         status, row_shares=[6, 1]),
             column_shares=[1, 1],
         ),
+        *([rrb.TimePanel(state="collapsed", play_state="following")] if at_end else []),
         collapse_panels=True,
     )
+
+
+# Legend entries a plot a few rows high shows without covering the data (one per plant); a plot with
+# more (components) hides its legend and tells the shades in its title, the names show on hover.
+_MAX_LEGEND_ENTRIES = 2
+
+
+def _plot(title: str, members: list[tuple[Result, _Series]], since: float | None = None) -> rrb.TimeSeriesView:
+    """One time-series plot of ``members`` (from ``since`` on, if given) with its legend in the top right
+    corner over a y range that leaves room above the data for it."""
+    entries = sum(len(s.labels) for _, s in members)
+    finite = np.concatenate([s.values[(result.time >= since) if since is not None else slice(None)].ravel()
+                             for result, s in members])
+    finite = finite[np.isfinite(finite)]
+    options = {}
+    if entries <= _MAX_LEGEND_ENTRIES:
+        options["plot_legend"] = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True)
+        if finite.size:
+            low, high = float(finite.min()), float(finite.max())
+            span = high - low if high > low else max(abs(high), 1e-9)
+            # The legend takes the top ~40% of a small plot: the data stays below it.
+            options["axis_y"] = rrb.ScalarAxis(range=(low - 0.05 * span, high + 0.75 * span))
+    else:
+        options["plot_legend"] = rrb.PlotLegend(visible=False)
+        components = members[0][1].labels
+        names = ", ".join(label.split(" ", 1)[-1] for label in components) if len(components) <= 4 else \
+            f"{len(components)} terms"
+        title = f"{title} [shades dark to light: {names}; hover for names]"
+    if since is not None:
+        options["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=since),
+                                                      end=rrb.TimeRangeBoundary.infinite())
+        options["axis_x"] = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=since),
+                                                                  end=rrb.TimeRangeBoundary.infinite()))
+    return rrb.TimeSeriesView(name=title, contents=[f"/{result.plant}/{s.entity}" for result, s in members],
+                              **options)
+
+
+def _first_pose(result: Result) -> tuple[float, float]:
+    """x, y of M at the first drawable row (the camera's first target), the origin if there is none."""
+    rows = _drawable_rows(result, 1)
+    return (float(result.states[rows[0], 0]), float(result.states[rows[0], 1])) if rows.size else (0.0, 0.0)
+
+
+def _floor_extent(results: Sequence[Result]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(x_low, x_high), (y_low, y_high) [m] holding every drawn path with a margin, in whole metres."""
+    points = [np.vstack((r.states[rows, :2], r.reference[rows, :2], r.tracked_point[rows]))
+              for r in results for rows in [_drawable_rows(r, 1)] if rows.size]
+    if not points:
+        return (-1.0, 1.0), (-1.0, 1.0)
+    points = np.vstack(points)
+    low, high = points.min(axis=0), points.max(axis=0)
+    margin = 0.05 * float(np.max(high - low)) + 0.5
+    return ((math.floor(low[0] - margin), math.ceil(high[0] + margin)),
+            (math.floor(low[1] - margin), math.ceil(high[1] + margin)))
+
+
+def _grid_spacing(extent: float) -> float:
+    """A 1-2-5 grid spacing [m] giving about 6 to 15 lines over ``extent``."""
+    raw = extent / 8.0
+    magnitude = 10.0 ** math.floor(math.log10(raw))
+    return next(step * magnitude for step in (1.0, 2.0, 5.0, 10.0) if step * magnitude >= raw)
+
+
+def _log_top_view_axes(rec: rr.RecordingStream, plant: str,
+                       extent: tuple[tuple[float, float], tuple[float, float]]) -> None:
+    """A metre grid with labelled lines and a scale bar under one plant's top view (static, world
+    coordinates below its y flip; the plants' copies coincide, so each subtree stays self-contained)."""
+    (x_low, x_high), (y_low, y_high) = extent
+    root = f"/{plant}/top_view/axes"
+    step = _grid_spacing(max(x_high - x_low, y_high - y_low))
+    xs = np.arange(math.ceil(x_low / step), math.floor(x_high / step) + 1) * step
+    ys = np.arange(math.ceil(y_low / step), math.floor(y_high / step) + 1) * step
+    lines = [[(x, y_low), (x, y_high)] for x in xs] + [[(x_low, y), (x_high, y)] for y in ys]
+    rec.log(f"{root}/grid", rr.LineStrips2D(lines, colors=[_GRID_COLOUR], radii=rr.Radius.ui_points(0.5),
+                                                     draw_order=1.0), static=True)
+    inset = 0.02 * max(x_high - x_low, y_high - y_low)  # tick labels inside the view's bounds
+    # x labels along the top edge, y labels along the left one: a label is drawn below its point.
+    ticks = [(x, y_high - inset) for x in xs] + [(x_low + inset, y) for y in ys]
+    labels = [f"x {x:g}" for x in xs] + [f"y {y:g}" for y in ys]
+    rec.log(f"{root}/ticks", rr.Points2D(ticks, labels=labels, show_labels=True, colors=[_GRID_COLOUR],
+                                                  radii=rr.Radius.ui_points(2.0), draw_order=2.0), static=True)
+    bar = [(x_high - step - 2 * inset, y_low + 3 * inset)]
+    bar.append((bar[0][0] + step, bar[0][1]))
+    rec.log(f"{root}/scale", rr.LineStrips2D([bar], colors=[(240, 240, 240)], radii=rr.Radius.ui_points(2.5),
+                                                      labels=[f"{step:g} m"], show_labels=True, draw_order=40.0),
+            static=True)
 
 
 def _every(n: int, stride: int) -> np.ndarray:
@@ -393,15 +637,24 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
     rec.send_columns(root, indexes=_time_column(times), columns=rr.Transform3D.columns(
         translation=np.column_stack((x, y, np.full_like(x, r))), quaternion=_axis_quaternions(theta, 2)))
     solid = rr.components.FillMode.Solid
+    body = rr.components.FillMode.MajorWireframe if result.plant in _WIREFRAME_PLANTS else solid
     rec.log(f"{root}/chassis", rr.Boxes3D(centers=[CHASSIS_CENTRE], half_sizes=[CHASSIS_HALF_SIZE], colors=[colour],
-                                          fill_mode=solid), static=True)
+                                          fill_mode=body, radii=0.008), static=True)
     # The caster ball touches the floor whatever r is.
     rec.log(f"{root}/caster", rr.Ellipsoids3D(centers=[(CASTER_X, 0.0, -(r - CASTER_RADIUS))],
                                               half_sizes=[(CASTER_RADIUS,) * 3], colors=[(150, 150, 150)],
                                               fill_mode=solid), static=True)
     rec.log(f"{root}/markers", rr.Points3D([(0, 0, 0), (params.com_offset, 0, 0), (result.tracking_offset, 0, 0)],
                                            labels=["M", "G", "P"], radii=0.015,
+                                           # one plant's labels: two sets on top of each other are unreadable
+                                           show_labels=result.plant not in _WIREFRAME_PLANTS,
                                            colors=[(255, 255, 255), (0, 0, 0), _TRACKED_POINT_COLOUR]), static=True)
+    # A ring 1 m across on the floor around M: a scale in the 3D view, and the entity the camera follows
+    # (the viewer frames a tracked entity by its size: the chassis alone would fill the view).
+    ring = np.linspace(0.0, 2 * np.pi, 65)
+    rec.log(f"{root}/{RING_ENTITY}", rr.LineStrips3D(
+        [np.column_stack((RING_RADIUS * np.cos(ring), RING_RADIUS * np.sin(ring), np.full(ring.shape, -r)))],
+        colors=[colour], radii=rr.Radius.ui_points(1.0), labels=[f"{2 * RING_RADIUS:g} m across"], show_labels=False), static=True)
     # Cylinders3D runs along z: a quarter turn about x lays it along the wheel axis y.
     tyre = rr.Cylinders3D(lengths=[2 * WHEEL_HALF_WIDTH], radii=[r], quaternions=[(np.sqrt(0.5), 0, 0, np.sqrt(0.5))],
                           colors=[(40, 40, 40)], fill_mode=solid)
@@ -418,11 +671,11 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
         rec.log(f"{root}/{wheel}/spin", tyre, spokes, static=True)
 
     reference = np.column_stack((result.reference[rows, :2], np.zeros(len(rows))))
-    rec.log(f"/{result.plant}/reference/path", rr.LineStrips3D([reference], colors=[_REFERENCE_COLOUR], radii=0.01),
+    rec.log(f"/{result.plant}/reference/path", rr.LineStrips3D([reference], colors=[REFERENCE_COLOUR], radii=0.01),
             static=True)
     rec.send_columns(f"/{result.plant}/reference/target", indexes=_time_column(times),
                      columns=rr.Points3D.columns(positions=reference))
-    rec.log(f"/{result.plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[_REFERENCE_COLOUR]),
+    rec.log(f"/{result.plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[REFERENCE_COLOUR]),
             static=True)
 
 
@@ -435,14 +688,17 @@ def _log_top_view(rec: rr.RecordingStream, result: Result, rows: np.ndarray, col
     m = result.states[rows, :2]
     reference = result.reference[rows, :2]
     for path_name, marker_name, points, path_colour, radius in (
-        ("reference", "target", reference, _REFERENCE_COLOUR, 0.04),
-        ("path_m", "m", m, colour, 0.03),
-        ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.03),
+        ("reference", "target", reference, REFERENCE_COLOUR, _MARKER_POINTS),
+        ("path_m", "m", m, colour, _MARKER_POINTS),
+        ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.6 * _MARKER_POINTS),
     ):
-        rec.log(f"{root}/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=0.01), static=True)
+        # Sizes in screen points: the markers stay visible whether the view shows 1 m or 100 m.
+        rec.log(f"{root}/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=rr.Radius.ui_points(1.0)),
+                static=True)
         rec.send_columns(f"{root}/{marker_name}", indexes=_time_column(times),
                          columns=rr.Points2D.columns(positions=points))
-        rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=radius, colors=[path_colour]), static=True)
+        rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=rr.Radius.ui_points(radius),
+                                                                 colors=[path_colour]), static=True)
     estimated = result.signals.get("estimated_pose")
     if estimated is not None:
         believed = estimated[rows, :2]
@@ -455,7 +711,7 @@ def _log_time_series(rec: rr.RecordingStream, result: Result, series: list[_Seri
     time_column = _time_column(result.time[rows])
     for s in series:
         entity = f"/{result.plant}/{s.entity}"
-        rec.log(entity, rr.SeriesLines(names=[f"{result.plant} {label}" for label in s.labels]), static=True)
+        rec.log(entity, _series_style(result.plant, s), static=True)
         rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
 
 

@@ -9,6 +9,7 @@ from typing import Callable
 import numpy as np
 
 from controllers.interface import Controller, ControllerContext
+from controllers.wmr.lqr_reference import lqr_weights
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import LAYOUT, Observation, Plant
@@ -120,6 +121,19 @@ def dry_call_problem(scenario: Scenario, built: Controller) -> str:
     if not np.all(np.isfinite(torque)):
         return f"a call at t = 0 returned {torque.tolist()} (expected a finite torque of shape (2,))"
     return ""
+
+
+def reference_weights(scenario: Scenario) -> np.ndarray | None:
+    """The LQR weights W* (in the settings' value basis) of an IRL+DO scenario on its nominal model, else None.
+
+    None too for L = 0 (the ``paper`` preset): there kappa is singular at e = 0 and the linearised
+    zeta-system has no LQR solution (``controllers.wmr.lqr_reference.lqr_solution``)."""
+    if scenario.controller.type not in ("irl_do", "reference"):
+        return None
+    settings = scenario.controller.params.settings(scenario.torque_limit)
+    if not settings.look_ahead > 0.0:
+        return None
+    return lqr_weights(nominal_model(scenario), settings)
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
