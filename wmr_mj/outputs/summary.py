@@ -45,16 +45,16 @@ def _git_commit() -> str | None:
     return out.stdout.strip() + ("-dirty" if dirty else "")
 
 
-def _clean(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """JSON-safe: NaN becomes null, infinities the strings ".inf" / "-.inf" (which scenarios read back), tuples lists."""
     if isinstance(value, float):
         if math.isinf(value):
             return ".inf" if value > 0 else "-.inf"
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
@@ -68,7 +68,7 @@ def summary_dict(outcome) -> dict[str, Any]:
             "passed": all(row.passed for row in outcome.checks[plant]),
             "samples": int(result.time.size),
         }
-    return _clean({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
+    return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 
 def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> list[Path]:

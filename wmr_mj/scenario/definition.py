@@ -238,18 +238,13 @@ def resolve_path(name_or_path: str) -> Path:
     return scenario_dir() / f"{name_or_path}.yaml"
 
 
-def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
-    """Read, validate and resolve a scenario file (or shipped scenario name).
-
-    Parameters
-    ----------
-    name_or_path : a path to a YAML file, or the name of a shipped scenario.
-    overrides : dotted field paths to values (as from ``--set a.b=value``), applied before validation.
+def read_data(name_or_path: str) -> tuple[dict[str, Any], Path]:
+    """The plain data of a scenario file (or shipped scenario name), before validation, and its path.
 
     Raises
     ------
     ScenarioError
-        With one line per problem.
+        If the file cannot be read, is not YAML, repeats a key or is not a mapping.
     """
     path = resolve_path(name_or_path)
     source = str(path)
@@ -272,11 +267,35 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
     if not isinstance(data, dict):
         kind = "an empty file" if data is None else f"a {type(data).__name__}"
         raise ScenarioError([f"{source}: (top level): got {kind} (expected a mapping of scenario fields)"])
+    return data, path
+
+
+def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read, validate and resolve a scenario file (or shipped scenario name).
+
+    Parameters
+    ----------
+    name_or_path : a path to a YAML file, or the name of a shipped scenario.
+    overrides : field paths to values (as from ``--set a.b=value``; list items indexed,
+        ``terrain.patches[0].friction``), applied before validation.
+
+    Raises
+    ------
+    ScenarioError
+        With one line per problem.
+    """
+    data, path = read_data(name_or_path)
+    problems = []
     for dotted, value in (overrides or {}).items():
-        _set_dotted(data, dotted, value)
+        try:
+            set_field(data, dotted, value)
+        except ValueError as err:
+            problems.append(f"{path}: {dotted}: {err}")
+    if problems:
+        raise ScenarioError(problems)
     if "name" not in data:
         data = {"name": path.stem, **data}
-    return parse(data, source)
+    return parse(data, str(path))
 
 
 def _repeated_keys(text: str) -> list[tuple[int, str]]:
@@ -298,16 +317,54 @@ def _repeated_keys(text: str) -> list[tuple[int, str]]:
     return sorted(repeated)
 
 
-def _set_dotted(data: dict, dotted: str, value: Any) -> None:
-    node = data
-    keys = dotted.split(".")
-    for key in keys[:-1]:
-        child = node.get(key)
-        if not isinstance(child, dict):
-            child = {}
-            node[key] = child
+_PATH_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+
+
+def split_field_path(dotted: str) -> list[str | int]:
+    """``terrain.patches[0].friction`` -> ``["terrain", "patches", 0, "friction"]``; ValueError if malformed."""
+    keys: list[str | int] = []
+    for part in dotted.split("."):
+        match = _PATH_PART.fullmatch(part)
+        if match is None:
+            raise ValueError("not a field path (expected names joined by '.', list items as name[index])")
+        keys.append(match.group(1))
+        keys.extend(int(index) for index in re.findall(r"\d+", match.group(2)))
+    return keys
+
+
+def set_field(data: dict, dotted: str, value: Any) -> None:
+    """Set field path ``dotted`` of plain scenario data to ``value`` (missing mappings are created).
+
+    Raises
+    ------
+    ValueError
+        If the path is malformed, or indexes a list item that ``data`` does not have.
+    """
+    keys = split_field_path(dotted)
+    node: Any = data
+    for depth, key in enumerate(keys[:-1]):
+        following = keys[depth + 1]
+        if isinstance(key, int):
+            if not (isinstance(node, list) and key < len(node)):
+                raise ValueError(f"no item [{key}] here (expected an index below the {len(node) if isinstance(node, list) else 0} items given)")
+            child = node[key]
+        else:
+            child = node.get(key)
+            if child is None or (not isinstance(child, (dict, list))):
+                child = [] if isinstance(following, int) else {}
+                node[key] = child
+        if isinstance(following, int) and not isinstance(child, list):
+            raise ValueError(f"{key} is not a list (expected an index only on a list field)")
         node = child
-    node[keys[-1]] = value
+    last = keys[-1]
+    if isinstance(last, int):
+        if not last < len(node):
+            raise ValueError(f"no item [{last}] here (expected an index below the {len(node)} items given)")
+        node[last] = value
+    else:
+        if not isinstance(node, dict):
+            raise ValueError("sets a key inside a list item that is not a mapping (expected a mapping there)")
+        node[last] = value
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -319,8 +376,10 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = yaml.safe_load(raw)
     except yaml.YAMLError:
         raise ScenarioError([f"--set {text}: the value is not valid YAML"]) from None
-    if not key or any(not part for part in key.split(".")):
-        raise ScenarioError([f"--set {text}: expected a dotted field path before '='"])
+    try:
+        split_field_path(key)
+    except ValueError:
+        raise ScenarioError([f"--set {text}: expected a dotted field path before '='"]) from None
     return key, value
 
 
