@@ -60,6 +60,18 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
     check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
 
+    sweep = sub.add_parser("sweep", help="run every cell of a sweep file into one results table and robustness maps")
+    sweep.add_argument("sweep_file", metavar="FILE", type=Path, help="a sweep YAML file (sweeps/*.yaml)")
+    sweep.add_argument("--out-dir", type=Path, required=True, help="folder of cells/, results.csv, maps/ (resumable)")
+    sweep.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="worker processes (default: the number of cores); on --scheduler local, Dask workers")
+    sweep.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on Dask: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster (extra [dask])")
+    sweep.add_argument("--record", action="store_true", help="also write each cell's Rerun recording (cells/KEY.rrd)")
+    sweep.add_argument("--smoke", action="store_true", help="use the sweep file's reduced smoke block (CI)")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
+                       help="a fixed override added to the sweep's set block (repeatable)")
+
     sub.add_parser("list", help="list the shipped scenarios")
     sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
@@ -93,6 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return EXIT_BAD_INPUT
         if args.command == "run":
             return _run(args)
+        if args.command == "sweep":
+            return _sweep(args)
         return _check(args)
     except ScenarioError as err:
         for line in err.lines:
@@ -275,6 +289,44 @@ def _check(args) -> int:
         print(f"{scenario.name:<24} wall time {wall:.1f} s")
     print(f"{failed} bound(s) violated" if failed else "all bounds met")
     return EXIT_ERROR if failed else EXIT_OK
+
+
+def _sweep(args) -> int:
+    from wmr_mj.run import executors
+    from wmr_mj.run.cell import run_cell
+    from wmr_mj.run.sweep import load_sweep
+    from wmr_mj.run.sweep_job import run_sweep
+    from wmr_mj.scenario.definition import ScenarioError
+
+    problems = []
+    if args.workers < 1:
+        problems.append(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.scheduler is not None and not executors.dask_available():
+        problems.append(f"--scheduler {args.scheduler}: Dask is not installed (expected pip install 'wmr-mj[dask]')")
+    problems.extend(line for line in _output_problems(args.out_dir / "results.csv", args.out_dir / "sweep.json", False))
+    if problems:
+        raise ScenarioError(problems)
+    sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides))
+    if args.scheduler is None:
+        executor = executors.ProcessPool(run_cell, min(args.workers, max(1, len(sweep.cells))))
+    else:
+        executor = executors.DaskCluster(run_cell, args.scheduler, args.workers)
+    print(f"== sweep {sweep.name}: {len(sweep.cells)} cells, {type(executor).__name__} of {executor.workers} worker(s)")
+    report = run_sweep(sweep, args.out_dir, executor, record=args.record)
+    print(f"{report.skipped} cell(s) already done, {report.ran} run, {len(report.errors)} error(s), "
+          f"wall time {report.seconds:.1f} s, peak worker memory {report.peak_rss_mb:.0f} MB")
+    for index, message in sorted(report.errors.items()):
+        print(f"cell {index}: error: {message}")
+    if report.checks:
+        print(f"{'expectation':<36} {'group':<44} {'bound':<28} {'measured':<40} pass")
+        for c in report.checks:
+            print(f"{c.expectation:<36} {c.group:<44} {c.bound:<28} {c.measured:<40} {'ok' if c.passed else 'FAIL'}")
+    for path in report.written:
+        print(f"wrote {path}")
+    if report.interrupted:
+        print("wmr-mj: interrupted: the table holds the cells that finished", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_ERROR if report.errors or report.failed_checks else EXIT_OK
 
 
 if __name__ == "__main__":

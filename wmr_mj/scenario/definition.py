@@ -247,6 +247,17 @@ def read_data(name_or_path: str) -> tuple[dict[str, Any], Path]:
         If the file cannot be read, is not YAML, repeats a key or is not a mapping.
     """
     path = resolve_path(name_or_path)
+    return read_mapping(path, "a mapping of scenario fields"), path
+
+
+def read_mapping(path: Path, expected: str) -> dict[str, Any]:
+    """A YAML file that must hold a mapping (``expected`` says of what), read with ``yaml.safe_load``.
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read, is not UTF-8 YAML, repeats a key or is not a mapping.
+    """
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -266,8 +277,8 @@ def read_data(name_or_path: str) -> tuple[dict[str, Any], Path]:
                              "the last silently)" for line, key in repeated])
     if not isinstance(data, dict):
         kind = "an empty file" if data is None else f"a {type(data).__name__}"
-        raise ScenarioError([f"{source}: (top level): got {kind} (expected a mapping of scenario fields)"])
-    return data, path
+        raise ScenarioError([f"{source}: (top level): got {kind} (expected {expected})"])
+    return data
 
 
 def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:

@@ -1,0 +1,64 @@
+"""One sweep cell, as a worker runs it: a resolved scenario in, its summary (and recording) out.
+
+Everything crosses the process boundary as plain data, so that the same function runs in a local
+worker process or on a Dask worker of another machine (which need not share the output folder:
+the caller writes the files).
+"""
+
+from __future__ import annotations
+
+import resource
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+
+def run_cell(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one cell.
+
+    Parameters
+    ----------
+    task : ``{"scenario": resolved scenario as plain data, "record": bool}``.
+
+    Returns
+    -------
+    dict
+        ``summary`` (the summary JSON's data, None on error), ``recording`` (the .rrd bytes when
+        asked for), ``error`` (None, or the exception's last traceback line), ``seconds`` (wall
+        time of the cell) and ``peak_rss_mb`` (the worker process's peak resident memory so far).
+    """
+    started = time.perf_counter()
+    summary = recording = error = None
+    try:
+        from wmr_mj.outputs.summary import summary_dict
+        from wmr_mj.run.experiment import run_scenario
+        from wmr_mj.scenario.definition import parse
+
+        outcome = run_scenario(parse(task["scenario"], "<sweep cell>"))
+        summary = summary_dict(outcome)
+        if task.get("record"):
+            recording = _recording(outcome)
+    except Exception as err:  # noqa: BLE001 - a failing cell is a row of the table, not the end of the sweep
+        error = f"{type(err).__name__}: {err}"
+        print(traceback.format_exc(), file=sys.stderr)
+    return {"summary": summary, "recording": recording, "error": error,
+            "seconds": time.perf_counter() - started, "peak_rss_mb": peak_rss_mb()}
+
+
+def _recording(outcome) -> bytes:
+    from wmr_mj.outputs.rerun_log import save_recording
+
+    scenario = outcome.scenario
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "cell.rrd"
+        save_recording(path, list(outcome.results.values()), scenario.robot.table1, recording_name=scenario.name,
+                       terrain=scenario.terrain)
+        return path.read_bytes()
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process [MB] (Linux reports ``ru_maxrss`` in kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
