@@ -90,6 +90,7 @@ class ProcessPool:
         self.function, self.workers = function, workers
         self._context = multiprocessing.get_context("spawn")
         self._pool: list[_Worker] = []
+        self.restarts = 0
 
     def __enter__(self) -> "ProcessPool":
         self.start()
@@ -157,6 +158,7 @@ class ProcessPool:
 
     def _replace(self, dead: _Worker) -> int | None:
         dead.stop()
+        self.restarts += 1
         exitcode = dead.process.exitcode
         self._pool[self._pool.index(dead)] = self._ready(_Worker(self._context, self.function))
         return exitcode

@@ -41,7 +41,9 @@ _KEYS = ("name", "description", "base", "set", "product", "zip", "samples", "map
 _REPLACEABLE = ("set", "product", "zip", "samples", "maps", "expect")
 _RANGE_KEYS = ("start", "stop", "count", "scale")
 _SAMPLE_RANGE_KEYS = ("low", "high", "scale")
-_FIXED_COLUMNS = ("plant", "status", "cause", "divergence_time")
+# Scenario fields that cannot make a plant or the controller fail to build: cells differing only
+# in them are built once.
+_NOT_BUILT = frozenset({"name", "description", "seed", "initial_pose", "expect", "duration", "limits"})
 
 
 @dataclass(frozen=True)
@@ -277,7 +279,7 @@ def load_sweep(path: str | Path, smoke: bool = False, overrides: dict[str, Any] 
     if reader.problems:
         raise ScenarioError(reader.problems)
     cells = _cells(reader, base_data, base_path, name, fixed, axes)
-    columns = tuple(dict.fromkeys(c for cell in cells for path, v in cell.values.items() for c in flatten(path, v)))
+    columns = tuple(dict.fromkeys(c for axis in axes for v in axis.values for c in flatten(axis.path, v)))
     maps = _maps(reader, data.get("maps"), axes, columns)
     expect = _expectations(reader, data.get("expect"), maps, columns)
     if reader.problems:
@@ -461,7 +463,7 @@ def _cells(reader: _Reader, base: dict, base_path: Path, name: str, fixed: dict,
             rows = [{**row, **extra} for row in rows for extra in aligned]
     cells: list[Cell] = []
     failures: dict[str, list[int]] = {}
-    checked_keys: dict[str, list[str]] = {}
+    checked_keys: set[str] = set()  # cells that differ only in what no plant or controller is built from
     for index, values in enumerate(rows):
         try:
             scenario = _scenario(base, base_path, name, {**fixed, **values})
@@ -471,9 +473,10 @@ def _cells(reader: _Reader, base: dict, base_path: Path, name: str, fixed: dict,
                 scenario = _scenario(base, base_path, name, {**fixed, **values, "initial_pose": [x + dx, y + dy, theta]})
             plain = json_safe(scenario.to_dict())
             key = scenario_key(plain)
-            if key not in checked_keys:
-                checked_keys[key] = []
+            buildable = scenario_key({k: v for k, v in plain.items() if k not in _NOT_BUILT})
+            if buildable not in checked_keys:
                 checked(parse(plain, str(base_path)), str(base_path))
+                checked_keys.add(buildable)
         except ScenarioError as err:
             for line in err.lines:
                 failures.setdefault(line, []).append(index)

@@ -182,7 +182,7 @@ def _write_record(folder: Path, sweep: Sweep, executor, report: SweepReport) -> 
     where = getattr(executor, "address", None)
     record = {
         "sweep": sweep.name, "source": sweep.source, "executor": kind if where is None else f"{kind} {where}",
-        "workers": executor.workers, "cells": report.cells, "skipped": report.skipped, "ran": report.ran,
+        "workers": executor.workers, "worker_restarts": getattr(executor, "restarts", None), "cells": report.cells, "skipped": report.skipped, "ran": report.ran,
         "errors": {str(k): v for k, v in report.errors.items()}, "interrupted": report.interrupted,
         "seconds": report.seconds, "cell_seconds": report.cell_seconds, "peak_worker_rss_mb": report.peak_rss_mb,
         "expectations": [asdict(c) for c in report.checks],

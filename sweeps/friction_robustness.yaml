@@ -1,0 +1,41 @@
+name: friction_robustness
+description: |
+  At which floor friction does each built-in controller lose the paper's curve on MuJoCo? The
+  paper's scenario (pose, curve (38), tau_d, 5 N m limit), floor friction from 1 down to
+  0.05 (8 values, log spaced) x the three controllers x 4 seeds, 40 s each (the start-up turn and
+  catch-up take most of the first 20 s at friction 1), errors over 30-40 s. irl_do (the completed
+  preset, learning online) draws W(0) from the seed; on the deterministic reference and Kanayama
+  cells the seed moves the start by 1e-9 m.
+base: paper_curve_lookahead
+set:
+  duration: 40.0
+  plants: [mujoco]
+  expect: {after: 30.0}
+product:
+  terrain.floor_friction: {start: 1.0, stop: 0.05, count: 8, scale: log}
+  controller: [{type: irl_do}, {type: reference}, {type: kanayama}]
+  seed: [0, 1, 2, 3]
+maps:
+  - {kind: grid, metric: rms_error, x: terrain.floor_friction, y: controller.type, log_x: true}
+  - {kind: grid, metric: status, x: terrain.floor_friction, y: controller.type, log_x: true}
+  - {kind: threshold, x: terrain.floor_friction, failure: {rms_error: 0.05}, group_by: [controller.type], log_x: true}
+expect:
+  # measured on MuJoCo (main cab5436), first failure (not completed, or RMS error over 30-40 s
+  # > 5 cm) per seed: irl_do 1.0 for all 4 (learning online from a drawn W(0), it tracks about
+  # 1.08 m off at every friction); reference 0.6518 for seed 0 (20 m behind at 12.2 s), 0.4249 for
+  # seeds 1-3 (the start-up turn is chaotic on a sliding floor); Kanayama 0.277 for all 4 (the
+  # 1e-9 m starts do not move it). The bounds are the grid values measured: a grid step either way
+  # is a change of the result, not noise.
+  - {threshold: terrain.floor_friction, where: {controller.type: irl_do}, first_failure: [1.0, 1.0]}
+  - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.6518]}
+  - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}
+smoke:
+  # CI: the grid values around the two model-based controllers' failures, one seed (8 cells; the
+  # same resolved scenarios as the full sweep's, so a folder holding one serves the other)
+  product:
+    terrain.floor_friction: [1.0, 0.6518, 0.4249, 0.277]
+    controller: [{type: reference}, {type: kanayama}]
+    seed: [0]
+  expect:
+    - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.6518]}
+    - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}

@@ -1,0 +1,171 @@
+"""Sweep executors: the same table on 1 and 2 pool workers and on a Dask LocalCluster (real scheduler
+and workers over localhost TCP); a SIGKILLed worker costs only its cell (retried), on the pool and on
+Dask; Ctrl-C keeps what finished; a payload whose worker dies twice is lost, the rest goes on.
+
+Dask tests skip when the ``[dask]`` extra is missing, except where WMR_MJ_REQUIRE_DASK is set (CI):
+there a missing Dask is a failure.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from wmr_mj.run.executors import ProcessPool, dask_available
+
+SWEEP = """
+name: pair
+base: circle
+set: {duration: 1.5, plants: [analytic, mujoco], expect: {after: 0.5}}
+product:
+  terrain.floor_friction: [1.0, 0.3, 0.1]
+  controller: [{type: reference}, {type: kanayama}]
+"""
+
+
+def _require_dask() -> None:
+    if not dask_available():
+        if os.environ.get("WMR_MJ_REQUIRE_DASK"):
+            pytest.fail("WMR_MJ_REQUIRE_DASK is set but distributed is not importable (pip install '.[dask]')")
+        pytest.skip("the [dask] extra is not installed")
+
+
+def _sweep(folder: Path, *args: str, wait: bool = True):
+    command = [sys.executable, "-m", "wmr_mj.cli", "sweep", str(folder / "pair.yaml"), *args]
+    if not wait:
+        return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.run(command, capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("sweep")
+    (path / "pair.yaml").write_text(SWEEP)
+    return path
+
+
+@pytest.fixture(scope="module")
+def one_worker(folder) -> str:
+    proc = _sweep(folder, "--out-dir", str(folder / "one"), "--workers", "1")
+    assert proc.returncode == 0, proc.stderr
+    return (folder / "one" / "results.csv").read_text()
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def _is_spawned_worker(pid: int) -> bool:
+    try:
+        return b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+
+
+def _kill_a_worker_mid_sweep(proc: subprocess.Popen, out: Path, workers_of) -> None:
+    """Once a cell has finished, SIGKILL one worker process (found by ``workers_of(pid)``)."""
+    deadline = time.monotonic() + 300
+    while not list((out / "cells").glob("*.json")):
+        assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before a worker was killed"
+        time.sleep(0.05)
+    victims = workers_of(proc.pid)
+    assert victims, "no worker process found"
+    os.kill(victims[0], signal.SIGKILL)
+
+
+def test_two_workers_give_the_table_of_one(folder, one_worker):
+    proc = _sweep(folder, "--out-dir", str(folder / "two"), "--workers", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert (folder / "two" / "results.csv").read_text() == one_worker
+    assert one_worker.count("\n") == 1 + 6 * 2
+    record = json.loads((folder / "two" / "sweep.json").read_text())
+    assert record["ran"] == 6 and 0 < record["peak_worker_rss_mb"] < 300
+
+
+def test_a_dask_local_cluster_gives_the_table_of_the_pool(folder, one_worker):
+    _require_dask()
+    proc = _sweep(folder, "--out-dir", str(folder / "dask"), "--scheduler", "local", "--workers", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert (folder / "dask" / "results.csv").read_text() == one_worker
+    record = json.loads((folder / "dask" / "sweep.json").read_text())
+    assert record["executor"] == "DaskCluster local" and 0 < record["peak_worker_rss_mb"] < 300
+
+
+def test_a_killed_pool_worker_costs_only_its_cell_and_a_rerun_fills_the_gaps(folder, one_worker):
+    out = folder / "killed_pool"
+    proc = _sweep(folder, "--out-dir", str(out), "--workers", "2", wait=False)
+    _kill_a_worker_mid_sweep(proc, out, lambda pid: [p for p in _children(pid) if _is_spawned_worker(p)])
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr
+    record = json.loads((out / "sweep.json").read_text())
+    assert record["worker_restarts"] == 1 and record["errors"] == {}
+    assert (out / "results.csv").read_text() == one_worker  # the killed cell was run again
+    cells = sorted((out / "cells").glob("*.json"))
+    for path in cells[:2]:
+        path.unlink()
+    rerun = _sweep(folder, "--out-dir", str(out), "--workers", "2")
+    assert rerun.returncode == 0, rerun.stderr
+    assert "4 cell(s) already done, 2 run" in rerun.stdout
+    assert (out / "results.csv").read_text() == one_worker
+
+
+def test_a_killed_dask_worker_costs_only_its_cell(folder, one_worker):
+    _require_dask()
+    out = folder / "killed_dask"
+    proc = _sweep(folder, "--out-dir", str(out), "--scheduler", "local", "--workers", "2", wait=False)
+
+    def dask_workers(pid: int) -> list[int]:  # the nannies are children of the CLI, the workers theirs
+        return [w for nanny in _children(pid) for w in _children(nanny) if _is_spawned_worker(w)]
+
+    _kill_a_worker_mid_sweep(proc, out, dask_workers)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr
+    assert (out / "results.csv").read_text() == one_worker
+
+
+def test_ctrl_c_keeps_the_finished_cells_and_writes_their_table(folder, one_worker):
+    out = folder / "interrupted"
+    proc = _sweep(folder, "--out-dir", str(out), "--workers", "1", wait=False)
+    deadline = time.monotonic() + 300
+    while not list((out / "cells").glob("*.json")):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    finished = len(list((out / "cells").glob("*.json")))
+    table = (out / "results.csv").read_text().splitlines()
+    assert 1 <= finished < 6 and len(table) == 1 + 2 * finished
+    assert table == one_worker.splitlines()[:len(table)]  # the first cells, as the full run has them
+    assert not [p for p in _children(proc.pid)]
+
+
+def _dies_on_negative(value: int) -> int:
+    if value < 0:
+        os._exit(3)
+    return value * 10
+
+
+def test_a_payload_whose_worker_dies_twice_is_lost_and_the_rest_runs():
+    with ProcessPool(_dies_on_negative, 2) as pool:
+        done = {d.index: d for d in pool.run([1, -1, 2, 3])}
+        assert pool.restarts == 2
+    assert {i: d.value for i, d in done.items() if d.lost is None} == {0: 10, 2: 20, 3: 30}
+    assert done[1].lost == "its worker died 2 times (last exit code 3)"
