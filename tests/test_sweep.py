@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from wmr_mj.cli import main
 from wmr_mj.outputs import maps
 from wmr_mj.outputs.results_table import cell_rows
 from wmr_mj.run.executors import Done
@@ -119,14 +120,13 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
-def test_a_malformed_sweep_is_one_line_exit_2_and_nothing_runs(tmp_path, case):
+def test_a_malformed_sweep_is_one_line_exit_2_and_nothing_runs(tmp_path, capsys, case):
     body, expected = BAD[case]
     base = "ice_patch" if "patches" in body else "circle"
     path = write(tmp_path, f"base: {base}\nset: {{duration: 0.5, plants: [analytic], expect: {{}}}}\n{body}\n")
     out = tmp_path / "out"
-    proc = cli("sweep", str(path), "--out-dir", str(out), "--workers", "1")
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    assert main(["sweep", str(path), "--out-dir", str(out), "--workers", "1"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(str(path)) and expected in lines[0], lines
     assert not out.exists()
 
@@ -158,6 +158,17 @@ product: {terrain.floor_friction: [-1.0, 1.0], torque_limit: [-2.0, 5.0, -3.0]}
     assert any("cells 0, 1, 2 (terrain.floor_friction=-1.0, torque_limit=-2.0)" in l and "floor_friction" in l
                for l in lines), lines
     assert sum("torque_limit: got" in l for l in lines) == 2  # -2 and -3 are different problems
+
+
+def test_a_threshold_over_a_zip_axis_does_not_take_its_companions_for_replicates(tmp_path):
+    sweep = load_sweep(write(tmp_path, SMALL + "maps:\n  - {kind: threshold, x: disturbance.bias, group_by: [controller.type]}\n"))
+    (spec,) = sweep.maps
+    assert spec.aligned == ("disturbance.amplitude",) and spec.group_by == ("plant", "controller.type")
+    rows = [{**{k: v for k, v in zip(sweep.columns, (f, t, None, b, a))}, "plant": "analytic",
+             "status": "diverged" if b >= 1.0 and f == 0.5 else "completed"}
+            for f in (1.0, 0.5) for t in ("reference",) for b, a in ((0.0, 0.0), (1.0, 0.5), (2.0, 1.0))]
+    (row,) = maps.threshold(rows, spec, sweep.columns)
+    assert (row["count"], row["first_failure_min"], row["never_failed"]) == (2, 1.0, 1)
 
 
 def test_maps_of_synthetic_rows():

@@ -79,6 +79,10 @@ def _is_spawned_worker(pid: int) -> bool:
         return False
 
 
+def _spawned_children(pid: int) -> list[int]:
+    return [p for p in _children(pid) if _is_spawned_worker(p)]
+
+
 def _kill_a_worker_mid_sweep(proc: subprocess.Popen, out: Path, workers_of) -> None:
     """Once a cell has finished, SIGKILL one worker process (found by ``workers_of(pid)``)."""
     deadline = time.monotonic() + 300
@@ -108,10 +112,11 @@ def test_a_dask_local_cluster_gives_the_table_of_the_pool(folder, one_worker):
     assert record["executor"] == "DaskCluster local" and 0 < record["peak_worker_rss_mb"] < 300
 
 
+@pytest.mark.slow
 def test_a_killed_pool_worker_costs_only_its_cell_and_a_rerun_fills_the_gaps(folder, one_worker):
     out = folder / "killed_pool"
     proc = _sweep(folder, "--out-dir", str(out), "--workers", "2", wait=False)
-    _kill_a_worker_mid_sweep(proc, out, lambda pid: [p for p in _children(pid) if _is_spawned_worker(p)])
+    _kill_a_worker_mid_sweep(proc, out, _spawned_children)
     stdout, stderr = proc.communicate(timeout=600)
     assert proc.returncode == 0, stderr
     record = json.loads((out / "sweep.json").read_text())
@@ -126,20 +131,20 @@ def test_a_killed_pool_worker_costs_only_its_cell_and_a_rerun_fills_the_gaps(fol
     assert (out / "results.csv").read_text() == one_worker
 
 
+@pytest.mark.slow
 def test_a_killed_dask_worker_costs_only_its_cell(folder, one_worker):
     _require_dask()
     out = folder / "killed_dask"
     proc = _sweep(folder, "--out-dir", str(out), "--scheduler", "local", "--workers", "2", wait=False)
 
-    def dask_workers(pid: int) -> list[int]:  # the nannies are children of the CLI, the workers theirs
-        return [w for nanny in _children(pid) for w in _children(nanny) if _is_spawned_worker(w)]
-
-    _kill_a_worker_mid_sweep(proc, out, dask_workers)
+    # LocalCluster's nannies run in the CLI process; each starts its worker as a child process
+    _kill_a_worker_mid_sweep(proc, out, _spawned_children)
     stdout, stderr = proc.communicate(timeout=600)
     assert proc.returncode == 0, stderr
     assert (out / "results.csv").read_text() == one_worker
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_the_finished_cells_and_writes_their_table(folder, one_worker):
     out = folder / "interrupted"
     proc = _sweep(folder, "--out-dir", str(out), "--workers", "1", wait=False)

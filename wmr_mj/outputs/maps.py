@@ -78,7 +78,7 @@ def grid(rows: Sequence[dict], spec: GridMap) -> list[dict[str, Any]]:
 
 def threshold(rows: Sequence[dict], spec: ThresholdMap, axis_columns: Sequence[str]) -> list[dict[str, Any]]:
     """The rows of a threshold map."""
-    replicate_columns = [c for c in axis_columns if c != spec.x and c not in spec.group_by]
+    replicate_columns = [c for c in axis_columns if c not in (spec.x, *spec.group_by, *spec.aligned)]
     out = []
     for group_rows in _groups(rows, spec.group_by).values():
         firsts: list[float | None] = []

@@ -118,12 +118,16 @@ class GridMap:
 
 @dataclass(frozen=True)
 class ThresholdMap:
-    """Per group, the value of axis ``x`` at which each replicate first fails (scanning x as listed)."""
+    """Per group, the value of axis ``x`` at which each replicate first fails (scanning x as listed).
+
+    ``aligned`` are the columns that move with x (the other axes of its zip block): not replicates.
+    """
 
     x: str
     failure: Failure
     group_by: tuple[str, ...]
     log_x: bool = False
+    aligned: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -557,10 +561,12 @@ def _maps(reader: _Reader, spec: Any, axes: list[Axis], columns: tuple[str, ...]
                 if metric not in metrics:
                     reader.add(f"{where}.failure.{metric}", f"unknown metric (expected one of: {', '.join(sorted(metrics))})")
                 reader.number(bound, f"{where}.failure.{metric}")
-            group = _group_by(reader, item, where, allowed, {x})
+            aligned = tuple(c for a in axes if axis is not None and a.block == "zip" == axis.block and a is not axis
+                            for c in dict.fromkeys(k for v in a.values for k in flatten(a.path, v)))
+            group = _group_by(reader, item, where, allowed, {x, *aligned})
             entry = ThresholdMap(x, Failure({m: float(b) for m, b in failure.items()
                                              if isinstance(b, (int, float)) and not isinstance(b, bool)}),
-                                 group, logs.get("log_x", False))
+                                 group, logs.get("log_x", False), aligned)
             file = f"threshold__{x}.csv"
         if file in files:
             reader.add(where, f"writes the same file as maps[{files[file]}] ({file}; expected one map per file)")
