@@ -259,9 +259,14 @@ def test_table_maps_expectations_and_resume(tmp_path):
     assert index["maps"][1]["failure"] == "status != completed or rms_error > 1"
     # the error counts as a failure at 0.5 on both plants: the second expectation fails, the first too
     assert [c.passed for c in report.checks] == [False, False]
-    import pyarrow.parquet as pq
-
-    assert pq.read_table(out / "results.parquet").column("rms_error").to_pylist()[0] == float(rows[0]["rms_error"])
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:  # the parquet twin is written only where pyarrow is importable
+        assert not (out / "results.parquet").exists()
+    else:
+        parquet = pq.read_table(out / "results.parquet")
+        assert parquet.column("rms_error").to_pylist()[0] == float(rows[0]["rms_error"])
+        assert parquet.column("status").to_pylist() == [r["status"] for r in rows]
 
     again = _Inline()
     report = run_sweep(load_sweep(path), out, again, progress=None)
