@@ -22,8 +22,8 @@ maps:
 expect:
   # measured on MuJoCo (main cab5436), first failure (not completed, or RMS error over 30-40 s
   # > 5 cm) per seed: irl_do 1.0 for all 4 (learning online from a drawn W(0), it tracks about
-  # 1.08 m off at every friction); reference 0.6518 for seed 0 (20 m behind at 12.2 s), 0.4249 for
-  # seeds 1-3 (the start-up turn is chaotic on a sliding floor); Kanayama 0.277 for all 4 (the
+  # 1.08 m off at every friction); reference 0.6518 for seeds 0 (20 m behind at 12.2 s) and 1 (0.59 m
+  # RMS off), 0.4249 for seeds 2, 3 (the start-up turn is chaotic on a sliding floor); Kanayama 0.277 for all 4 (the
   # 1e-9 m starts do not move it). The bounds are the grid values measured: a grid step either way
   # is a change of the result, not noise.
   - {threshold: terrain.floor_friction, where: {controller.type: irl_do}, first_failure: [1.0, 1.0]}
