@@ -76,7 +76,24 @@ class _Worker:
         self.connection.close()
 
 
-class ProcessPool:
+class _Started:
+    """A context manager that starts the executor on entry and closes it on exit."""
+
+    def start(self) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class ProcessPool(_Started):
     """``workers`` local processes (started with ``spawn``: a clean interpreter each, no inherited
     MuJoCo state or threads) running ``function`` on payloads.
 
@@ -91,13 +108,6 @@ class ProcessPool:
         self._context = multiprocessing.get_context("spawn")
         self._pool: list[_Worker] = []
         self.restarts = 0
-
-    def __enter__(self) -> "ProcessPool":
-        self.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     @property
     def running(self) -> int:
@@ -178,7 +188,7 @@ class ProcessPool:
         self._pool = []
 
 
-class DaskCluster:
+class DaskCluster(_Started):
     """``function`` on payloads as Dask tasks: on the scheduler at ``address``, or (``"local"``) on a
     ``distributed.LocalCluster`` of ``workers`` single-threaded worker processes started here over
     localhost TCP. Needs the ``[dask]`` extra."""
@@ -188,13 +198,6 @@ class DaskCluster:
         self._client = self._cluster = None
         self._pending = 0
         self._threads = workers
-
-    def __enter__(self) -> "DaskCluster":
-        self.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     @property
     def running(self) -> int:
