@@ -8,6 +8,12 @@ Every executor is started (and has imported the cell code) before its timed part
 excluded. Rounds interleave the cases, so a slow spell of a shared machine spreads over all of
 them; the figures are medians over rounds with the [min, max] spread. The ratio of a round is
 the 1-worker time over the 2-worker time of that round. The target of issue 11 is >= 1.7x on 2 cores.
+
+It also prints the CPU the cells received per second of wall time (the sum of their CPU times over
+the round's wall time): about 1 for one worker and 2 for two on an idle 2-core machine. On a
+loaded machine with the kernel's autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``),
+CPU is shared fairly between sessions, not processes: a second worker then adds little CPU to
+the session, and the wall-time ratio shows the machine, not the pool.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from wmr_mj.run.cell import run_cell  # noqa: E402
 from wmr_mj.run.executors import DaskCluster, ProcessPool, dask_available  # noqa: E402
 from wmr_mj.run.sweep import load_sweep  # noqa: E402
 
+TRIVIAL_TASKS = 200
 SWEEP = """
 name: scaling
 base: circle
@@ -63,18 +70,34 @@ def main(argv: list[str] | None = None) -> int:
     use_dask = not args.no_dask and dask_available()
     cells, tiny = payloads(10.0), payloads(0.01) * 2
     times: dict[str, list[float]] = {"pool 1": [], "pool 2": [], "dask 2": [], "tiny pool 2": [], "tiny dask 2": []}
+    cpu_rate: dict[str, list[float]] = {name: [] for name in times}
     peak: dict[str, float] = {}
     executors = {"pool 1": ProcessPool(run_cell, 1), "pool 2": ProcessPool(run_cell, 2)}
     if use_dask:
         executors["dask 2"] = DaskCluster(run_cell, "local", 2)
     for executor in executors.values():
         executor.start()
+    # The executors' own cost per task, without a cell: len(()) as the task (2 workers each).
+    trivial = {"pool 2": ProcessPool(len, 2), **({"dask 2": DaskCluster(len, "local", 2)} if use_dask else {})}
+    per_task: dict[str, list[float]] = {name: [] for name in trivial}
+    for executor in trivial.values():
+        executor.start()
+    try:
+        for _ in range(args.rounds):
+            for name, executor in trivial.items():
+                started = time.perf_counter()
+                list(executor.run([()] * TRIVIAL_TASKS))
+                per_task[name].append((time.perf_counter() - started) / TRIVIAL_TASKS * 1e3)
+    finally:
+        for executor in trivial.values():
+            executor.close()
     try:
         reference = None
         for round_number in range(args.rounds):
             for name, executor in executors.items():
                 seconds, values = timed(executor, cells)
                 times[name].append(seconds)
+                cpu_rate[name].append(sum(v["cpu_seconds"] for v in values) / seconds)
                 peak[name] = max(peak.get(name, 0.0), *(v["peak_rss_mb"] for v in values))
                 metrics = [v["summary"]["runs"] for v in values]
                 if reference is None:
@@ -94,14 +117,20 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("pool 1", "pool 2", "dask 2"):
         if times[name]:
             print(f"  {name:<8} {spread(times[name])}  ({statistics.median(times[name]) / len(cells):.3f} s per cell, "
-                  f"peak worker memory {peak[name]:.0f} MB)")
+                  f"peak worker memory {peak[name]:.0f} MB; CPU per wall second {spread(cpu_rate[name], '')})")
     print(f"  speed-up 2 vs 1 pool workers: {spread(ratios, 'x')}  (target >= 1.7x)")
+    autogroup = Path("/proc/sys/kernel/sched_autogroup_enabled")
+    load = os.getloadavg()[0]
+    print(f"  load average {load:.1f} on {os.cpu_count()} cores, autogroup scheduling "
+          f"{autogroup.read_text().strip() if autogroup.exists() else 'unknown'}")
     if use_dask:
         per_cell = [(d - p) / len(cells) * 1e3 for d, p in zip(times["dask 2"], times["pool 2"])]
         per_tiny = [(d - p) / len(tiny) * 1e3 for d, p in zip(times["tiny dask 2"], times["tiny pool 2"])]
         print(f"  Dask overhead per cell vs the pool (2 workers each), 10 s cells: {spread(per_cell, 'ms')}")
         print(f"  the same from {len(tiny)} cells of 0.01 s: {spread(per_tiny, 'ms')} "
               f"(pool {spread([t / len(tiny) * 1e3 for t in times['tiny pool 2']], 'ms')} per cell)")
+    for name, values in per_task.items():
+        print(f"  {name} cost per task without a cell ({TRIVIAL_TASKS} x len(())): {spread(values, 'ms')}")
     return 0
 
 

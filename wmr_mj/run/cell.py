@@ -27,10 +27,10 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     -------
     dict
         ``summary`` (the summary JSON's data, None on error), ``recording`` (the .rrd bytes when
-        asked for), ``error`` (None, or the exception's last traceback line), ``seconds`` (wall
-        time of the cell) and ``peak_rss_mb`` (the worker process's peak resident memory so far).
+        asked for), ``error`` (None, or the exception's last traceback line), ``seconds`` and
+        ``cpu_seconds`` (wall and CPU time of the cell) and ``peak_rss_mb`` (the worker process's peak resident memory so far).
     """
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     summary = recording = error = None
     try:
         from wmr_mj.outputs.summary import summary_dict
@@ -45,7 +45,8 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
         error = f"{type(err).__name__}: {err}"
         print(traceback.format_exc(), file=sys.stderr)
     return {"summary": summary, "recording": recording, "error": error,
-            "seconds": time.perf_counter() - started, "peak_rss_mb": peak_rss_mb()}
+            "seconds": time.perf_counter() - started, "cpu_seconds": time.process_time() - cpu_started,
+            "peak_rss_mb": peak_rss_mb()}
 
 
 def _recording(outcome) -> bytes:
