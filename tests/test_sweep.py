@@ -303,3 +303,15 @@ def test_shipped_sweeps_and_their_smoke_blocks_load(name):
     full = load_sweep(ROOT / "sweeps" / f"{name}.yaml")
     smoke = load_sweep(ROOT / "sweeps" / f"{name}.yaml", smoke=True)
     assert len(smoke.cells) < len(full.cells) and full.expect and smoke.expect
+
+
+def test_recordings_only_when_asked_and_resume_wants_them(tmp_path):
+    path = write(tmp_path, SWEEP.replace("[1.0, 0.5, 0.2]", "[1.0]").split("maps:")[0])
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, _Inline(), progress=None)
+    assert not list((out / "cells").glob("*.rrd"))
+    again = _Inline()
+    run_sweep(load_sweep(path), out, again, record=True, progress=None)
+    (recording,) = (out / "cells").glob("*.rrd")
+    assert again.ran == [1.0] and recording.stat().st_size > 1000
+    assert recording.name == f"{load_sweep(path).cells[0].key}.rrd"

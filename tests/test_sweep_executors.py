@@ -99,6 +99,7 @@ def test_two_workers_give_the_table_of_one(folder, one_worker):
     assert proc.returncode == 0, proc.stderr
     assert (folder / "two" / "results.csv").read_text() == one_worker
     assert one_worker.count("\n") == 1 + 6 * 2
+    assert proc.stderr == ""  # no progress line where stderr is not a terminal
     record = json.loads((folder / "two" / "sweep.json").read_text())
     assert record["ran"] == 6 and 0 < record["peak_worker_rss_mb"] < 300
 
@@ -174,3 +175,14 @@ def test_a_payload_whose_worker_dies_twice_is_lost_and_the_rest_runs():
         assert pool.restarts == 2
     assert {i: d.value for i, d in done.items() if d.lost is None} == {0: 10, 2: 20, 3: 30}
     assert done[1].lost == "its worker died 2 times (last exit code 3)"
+
+
+@pytest.mark.slow
+def test_a_task_whose_dask_worker_dies_twice_is_lost_and_the_rest_runs():
+    _require_dask()
+    from wmr_mj.run.executors import DaskCluster
+
+    with DaskCluster(_dies_on_negative, "local", 2) as cluster:
+        done = {d.index: d for d in cluster.run([1, -1, 2, 3])}
+    assert {i: d.value for i, d in done.items() if d.lost is None} == {0: 10, 2: 20, 3: 30}
+    assert done[1].lost.startswith("KilledWorker"), done[1].lost

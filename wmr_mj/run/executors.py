@@ -225,7 +225,8 @@ class DaskCluster(_Started):
             self._client = Client(self.address, timeout="20s")
             self._client.wait_for_workers(1, timeout=60)
         self._client.run(importlib.import_module, self.function.__module__)
-        self._threads = max(1, sum(self._client.nthreads().values()))
+        threads = self._client.nthreads()
+        self.workers, self._threads = len(threads), max(1, sum(threads.values()))
 
     def run(self, payloads: Sequence[Any]) -> Iterator[Done]:
         """Submit every payload; yield each ``Done`` as it finishes."""
