@@ -312,7 +312,10 @@ def _sweep(args) -> int:
     else:
         executor = executors.DaskCluster(run_cell, args.scheduler, args.workers)
     print(f"== sweep {sweep.name}: {len(sweep.cells)} cells, {type(executor).__name__} of {executor.workers} worker(s)")
-    report = run_sweep(sweep, args.out_dir, executor, record=args.record)
+    try:
+        report = run_sweep(sweep, args.out_dir, executor, record=args.record)
+    except ConnectionError as err:
+        raise ScenarioError([str(err)]) from None
     print(f"{report.skipped} cell(s) already done, {report.ran} run, {len(report.errors)} error(s), "
           f"wall time {report.seconds:.1f} s, peak worker memory {report.peak_rss_mb:.0f} MB")
     for index, message in sorted(report.errors.items()):

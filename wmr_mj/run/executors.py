@@ -222,8 +222,12 @@ class DaskCluster(_Started):
                                              host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
         else:
-            self._client = Client(self.address, timeout="20s")
-            self._client.wait_for_workers(1, timeout=60)
+            try:
+                self._client = Client(self.address, timeout="10s")
+                self._client.wait_for_workers(1, timeout=60)
+            except (OSError, TimeoutError) as err:
+                raise ConnectionError(f"--scheduler {self.address}: cannot use it ({err}; expected the address "
+                                      "of a running Dask scheduler with workers, or 'local')") from None
         self._client.run(importlib.import_module, self.function.__module__)
         threads = self._client.nthreads()
         self.workers, self._threads = len(threads), max(1, sum(threads.values()))
