@@ -315,3 +315,30 @@ def test_recordings_only_when_asked_and_resume_wants_them(tmp_path):
     (recording,) = (out / "cells").glob("*.rrd")
     assert again.ran == [1.0] and recording.stat().st_size > 1000
     assert recording.name == f"{load_sweep(path).cells[0].key}.rrd"
+
+
+def test_progress_line_on_a_terminal_only():
+    import io
+
+    from wmr_mj.run.sweep_job import _Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    terminal, pipe = Terminal(), io.StringIO()
+    for stream in (terminal, pipe):
+        line = _Progress(10, stream)
+        line(4, 2, 1, 2, 6)
+        line.end()
+    assert pipe.getvalue() == ""
+    text = terminal.getvalue()
+    assert text.startswith("\r4/10 cells done, 1 failed, 2 running, ETA ") and text.endswith(" s   \n")
+
+
+def test_command_line_overrides_join_the_set_block(tmp_path):
+    path = write(tmp_path, SMALL)
+    cells = load_sweep(path, overrides={"duration": 0.3, "terrain.wheel_friction": [0.9, 0.8]}).cells
+    assert {c.scenario["duration"] for c in cells} == {0.3}
+    assert {tuple(c.scenario["terrain"]["wheel_friction"]) for c in cells} == {(0.9, 0.8)}
+    assert {c.key for c in cells}.isdisjoint(c.key for c in load_sweep(path).cells)
