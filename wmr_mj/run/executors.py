@@ -23,6 +23,10 @@ from multiprocessing.connection import Connection, wait
 from typing import Any, Callable, Iterator, Sequence
 
 RETRIES = 1  # reruns of a payload whose worker died
+# glibc's sliding mmap threshold moves the large record arrays of a run onto the heap once one has
+# been freed, where successive cells fragment it: a pool worker's peak grew from 157 to 272 MB over
+# the 28 two-plant 40 s cells of disturbance_margin. A fixed threshold keeps them mmapped (148 MB flat).
+WORKER_ENVIRONMENT = {"MALLOC_MMAP_THRESHOLD_": str(1 << 20)}
 
 
 @dataclass(frozen=True)
@@ -65,7 +69,13 @@ class _Worker:
         self.connection, child = context.Pipe()
         self.process = context.Process(target=_serve, args=(child, function), daemon=True,
                                        name="wmr-mj-sweep-worker")
-        self.process.start()
+        added = {k: v for k, v in WORKER_ENVIRONMENT.items() if k not in os.environ}
+        os.environ.update(added)  # a spawned interpreter takes the environment at its start
+        try:
+            self.process.start()
+        finally:
+            for key in added:
+                del os.environ[key]
         child.close()
         self.task: int | None = None
 
@@ -217,7 +227,9 @@ class DaskCluster(_Started):
         from distributed import Client, LocalCluster
 
         if self.address == "local":
-            with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES}):
+            environment = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENVIRONMENT}
+            with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES,
+                                  "distributed.nanny.pre-spawn-environ": environment}):
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                              host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
