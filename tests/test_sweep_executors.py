@@ -109,6 +109,7 @@ def test_a_dask_local_cluster_gives_the_table_of_the_pool(folder, one_worker):
     proc = _sweep(folder, "--out-dir", str(folder / "dask"), "--scheduler", "local", "--workers", "2")
     assert proc.returncode == 0, proc.stderr
     assert (folder / "dask" / "results.csv").read_text() == one_worker
+    assert proc.stderr == ""
     record = json.loads((folder / "dask" / "sweep.json").read_text())
     assert record["executor"] == "DaskCluster local" and 0 < record["peak_worker_rss_mb"] < 300
 

@@ -231,7 +231,7 @@ class DaskCluster(_Started):
             with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES,
                                   "distributed.nanny.pre-spawn-environ": environment}):
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+                                             host="127.0.0.1", dashboard_address=":0", silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
         else:
             try:
