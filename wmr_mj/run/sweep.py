@@ -453,7 +453,8 @@ def _scenario(base: dict, base_path: Path, name: str, overrides: dict) -> Scenar
     if problems:
         raise ScenarioError(problems)
     data["name"] = name
-    return parse(data, str(base_path))
+    # Relative paths: those of the base file beside it, those the sweep sets against the working directory (as --set).
+    return parse(data, str(base_path), base_path.parent, tuple(overrides))
 
 
 def _cells(reader: _Reader, base: dict, base_path: Path, name: str, fixed: dict, axes: list[Axis]) -> list[Cell]:
