@@ -20,14 +20,15 @@ maps:
   - {kind: grid, metric: status, x: terrain.floor_friction, y: controller.type, log_x: true}
   - {kind: threshold, x: terrain.floor_friction, failure: {rms_error: 0.05}, group_by: [controller.type], log_x: true}
 expect:
-  # measured on MuJoCo (main cab5436), first failure (not completed, or RMS error over 30-40 s
-  # > 5 cm) per seed: irl_do 1.0 for all 4 (learning online from a drawn W(0), it tracks about
-  # 1.08 m off at every friction); reference 0.6518 for seeds 0 (20 m behind at 12.2 s) and 1 (0.59 m
-  # RMS off), 0.4249 for seeds 2, 3 (the start-up turn is chaotic on a sliding floor); Kanayama 0.277 for all 4 (the
-  # 1e-9 m starts do not move it). The bounds are the grid values measured: a grid step either way
-  # is a change of the result, not noise.
+  # measured on MuJoCo (main b0d49dc, after the contact fix cb902cc), first failure (not completed,
+  # or RMS error over 30-40 s > 5 cm), the same for all 4 seeds: irl_do 1.0 (learning online from a
+  # drawn W(0), it tracks 1.08 m off at friction 1, 0.36 m at 0.6518, saturated 10 s below);
+  # reference 0.4249 (0.90 / 0.96 mm at 1 / 0.6518, then 10 s at the torque limit at 10.0 s);
+  # Kanayama 0.277 (0.49 mm down to 0.4249, then saturated at 23.1 s). Before the contact fix the
+  # reference's start-up was chaotic at 0.6518 (2 of 4 seeds lost): it is not any more. The bounds
+  # are the grid values measured: a grid step either way is a change of the result, not noise.
   - {threshold: terrain.floor_friction, where: {controller.type: irl_do}, first_failure: [1.0, 1.0]}
-  - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.6518]}
+  - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.4249]}
   - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}
 smoke:
   # CI: the grid values around the two model-based controllers' failures, one seed (8 cells; the
@@ -37,5 +38,5 @@ smoke:
     controller: [{type: reference}, {type: kanayama}]
     seed: [0]
   expect:
-    - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.6518]}
+    - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.4249]}
     - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}

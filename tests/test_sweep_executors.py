@@ -20,14 +20,7 @@ import pytest
 
 from wmr_mj.run.executors import ProcessPool, dask_available
 
-SWEEP = """
-name: pair
-base: circle
-set: {duration: 1.5, plants: [analytic, mujoco], expect: {after: 0.5}}
-product:
-  terrain.floor_friction: [1.0, 0.3, 0.1]
-  controller: [{type: reference}, {type: kanayama}]
-"""
+SWEEP = Path(__file__).parent / "sweeps" / "pair.yaml"
 
 
 def _require_dask() -> None:
@@ -47,7 +40,7 @@ def _sweep(folder: Path, *args: str, wait: bool = True):
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("sweep")
-    (path / "pair.yaml").write_text(SWEEP)
+    (path / "pair.yaml").write_text(SWEEP.read_text())
     return path
 
 
