@@ -19,11 +19,12 @@ maps:
   - {kind: grid, metric: status, x: disturbance.bias, y: controller.disturbance_observer}
   - {kind: threshold, x: disturbance.bias, failure: {rms_error: 0.01}, group_by: [controller.disturbance_observer]}
 expect:
-  # measured (main b0d49dc, after the contact fix cb902cc; the same before it), first failure (not completed, or RMS error over 30-40 s > 1 cm), the
-  # same for both seeds: observer on, MuJoCo 3.0 (20 m off at 5.5 s; at 2.0 it tracks to 1.1 mm),
-  # analytic 2.0 (10 s at the torque limit, 11.7 s); observer off, 0.0 on both plants: without the
-  # observer the completed controller tracks 1.05 m (MuJoCo) / 0.54 m (analytic) off even with no
-  # disturbance (the observer carries the lumped terms of (14), README). Bounds: the grid values.
+  # measured (main b0d49dc, after the contact fix cb902cc; the same before it), first failure
+  # (not completed, or RMS error over 30-40 s > 1 cm), the same for both seeds: observer on, MuJoCo
+  # 3.0 (20 m off at 5.5 s; at 2.0 it tracks to 1.1 mm), analytic 2.0 (10 s at the torque limit,
+  # 11.7 s); observer off, 0.0 on both plants: without the observer the completed controller
+  # tracks 1.05 m (MuJoCo) / 0.54 m (analytic) off even with no disturbance (the observer carries
+  # the lumped terms of (14), README). Bounds: the grid values.
   - {threshold: disturbance.bias, where: {plant: mujoco, controller.disturbance_observer: true}, first_failure: [3.0, 3.0]}
   - {threshold: disturbance.bias, where: {plant: analytic, controller.disturbance_observer: true}, first_failure: [2.0, 2.0]}
   - {threshold: disturbance.bias, where: {controller.disturbance_observer: false}, first_failure: [0.0, 0.0]}
