@@ -376,7 +376,14 @@ def test_default_recording_is_decimated_and_its_summary_equals_the_full_rate_one
     frames, _ = read_series(paths["default"][0], "/analytic/robot", "Transform3D:translation")
     # 30 Hz: every 33rd step, and the last row
     np.testing.assert_allclose(frames, np.append(np.r_[0:4001:33], 4000) * 1e-3, atol=1e-9)
-    assert paths["default"][0].stat().st_size < paths["full"][0].stat().st_size / 5
+    # The logged data, not the file: the dashboard's blueprint is a fixed ~0.2 MB whatever the duration.
+    assert _temporal_bytes(paths["default"][0]) < _temporal_bytes(paths["full"][0]) / 5
+
+
+def _temporal_bytes(path: Path) -> int:
+    from rerun.chunk import RrdReader
+
+    return sum(chunk.to_record_batch().nbytes for chunk in RrdReader(path).stream().filter(is_static=False).to_chunks())
 
 
 def test_the_recording_is_sent_in_chunks_as_the_run_goes(tmp_path, monkeypatch):

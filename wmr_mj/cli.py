@@ -54,11 +54,26 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                      help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
+    run.add_argument("--report", action="store_true",
+                     help="also draw each recording's report (PNG figures, index.html) into NAME_report/ beside it")
 
     check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
     check.add_argument("scenarios", nargs="+", help="scenario files or shipped names")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
     check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
+
+    _add_report_parser(sub)
+    sweep = sub.add_parser("sweep", help="run every cell of a sweep file into one results table and robustness maps")
+    sweep.add_argument("sweep_file", metavar="FILE", type=Path, help="a sweep YAML file (sweeps/*.yaml)")
+    sweep.add_argument("--out-dir", type=Path, required=True, help="folder of cells/, results.csv, maps/ (resumable)")
+    sweep.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="worker processes (default: the number of cores); on --scheduler local, Dask workers")
+    sweep.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on Dask: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster (extra [dask])")
+    sweep.add_argument("--record", action="store_true", help="also write each cell's Rerun recording (cells/KEY.rrd)")
+    sweep.add_argument("--smoke", action="store_true", help="use the sweep file's reduced smoke block (CI)")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
+                       help="a fixed override added to the sweep's set block (repeatable)")
 
     listing = sub.add_parser("list", help="list the shipped scenarios")
     listing.add_argument("--controllers", action="store_true",
@@ -95,6 +110,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return EXIT_BAD_INPUT
         if args.command == "run":
             return _run(args)
+        if args.command == "report":
+            return _report(args)
+        if args.command == "sweep":
+            return _sweep(args)
         return _check(args)
     except ScenarioError as err:
         for line in err.lines:
@@ -184,6 +203,8 @@ def _run(args) -> int:
         raise ScenarioError(["--out, --summary: name the files of one scenario (expected one SCENARIO with them)"])
     if args.no_rrd and args.out:
         raise ScenarioError(["--out: names a recording that --no-rrd says not to write (expected one of the two)"])
+    if args.report:
+        _check_report_possible(args.no_rrd)
     overrides = _overrides(args.overrides)
     scenarios, problems = [], []
     for name in args.scenarios:
@@ -216,10 +237,55 @@ def _run(args) -> int:
             print(f"wrote {path}")
         if not args.no_rrd:
             print(f"open it with: rerun {out}")
+        if args.report:
+            _write_report(out)
         codes.append(_status_code(outcome))
         if codes[-1] == EXIT_INTERRUPTED:
             break
     return max(codes)
+
+
+def _add_report_parser(sub) -> None:
+    report = sub.add_parser("report", help="draw PNG figures and one HTML page of a recording or a sweep folder")
+    report.add_argument("source", type=Path, metavar="RUN.rrd|SWEEP_DIR",
+                        help="a recording written by wmr-mj run, or a sweep's output folder (with maps/index.json)")
+    report.add_argument("--out-dir", type=Path,
+                        help="folder for the figures and index.html (default: NAME_report/ beside a recording, "
+                             "report/ inside a sweep folder)")
+
+
+def _report(args) -> int:
+    """``wmr-mj report``: exit 2 with one line per problem if the source cannot be reported on."""
+    from wmr_mj.outputs.report import ReportError, default_out_dir
+
+    try:
+        _write_report(args.source, args.out_dir or default_out_dir(args.source))
+    except ReportError as err:
+        for line in err.lines:
+            print(line, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def _write_report(source: Path, out_dir: Path | None = None) -> None:
+    from wmr_mj.outputs.report import PAGE_NAME, default_out_dir, write_report
+
+    out_dir = out_dir or default_out_dir(source)
+    written = write_report(source, out_dir)
+    print(f"wrote {len(written) - 1} figure(s) and {out_dir / PAGE_NAME}")
+
+
+def _check_report_possible(no_rrd: bool) -> None:
+    """Before any run: --report needs the recording and matplotlib (else ScenarioError, exit 2)."""
+    from wmr_mj.outputs.report import ReportError, require_matplotlib
+    from wmr_mj.scenario.definition import ScenarioError
+
+    if no_rrd:
+        raise ScenarioError(["--report: draws from the recording that --no-rrd says not to write (expected one of the two)"])
+    try:
+        require_matplotlib()
+    except ReportError as err:
+        raise ScenarioError(err.lines) from None
 
 
 def _output_problems(rrd: Path, summary: Path, write_rrd: bool) -> list[str]:
@@ -295,6 +361,47 @@ def _check(args) -> int:
         print(f"{scenario.name:<24} wall time {wall:.1f} s")
     print(f"{failed} bound(s) violated" if failed else "all bounds met")
     return EXIT_ERROR if failed else EXIT_OK
+
+
+def _sweep(args) -> int:
+    from wmr_mj.run import executors
+    from wmr_mj.run.cell import run_cell
+    from wmr_mj.run.sweep import load_sweep
+    from wmr_mj.run.sweep_job import run_sweep
+    from wmr_mj.scenario.definition import ScenarioError
+
+    problems = []
+    if args.workers < 1:
+        problems.append(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.scheduler is not None and not executors.dask_available():
+        problems.append(f"--scheduler {args.scheduler}: Dask is not installed (expected pip install 'wmr-mj[dask]')")
+    problems.extend(line for line in _output_problems(args.out_dir / "results.csv", args.out_dir / "sweep.json", False))
+    if problems:
+        raise ScenarioError(problems)
+    sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides))
+    if args.scheduler is None:
+        executor = executors.ProcessPool(run_cell, min(args.workers, max(1, len(sweep.cells))))
+    else:
+        executor = executors.DaskCluster(run_cell, args.scheduler, args.workers)
+    print(f"== sweep {sweep.name}: {len(sweep.cells)} cells, {type(executor).__name__} of {executor.workers} worker(s)")
+    try:
+        report = run_sweep(sweep, args.out_dir, executor, record=args.record)
+    except ConnectionError as err:
+        raise ScenarioError([str(err)]) from None
+    print(f"{report.skipped} cell(s) already done, {report.ran} run, {len(report.errors)} error(s), "
+          f"wall time {report.seconds:.1f} s, peak worker memory {report.peak_rss_mb:.0f} MB")
+    for index, message in sorted(report.errors.items()):
+        print(f"cell {index}: error: {message}")
+    if report.checks:
+        print(f"{'expectation':<36} {'group':<44} {'bound':<28} {'measured':<40} pass")
+        for c in report.checks:
+            print(f"{c.expectation:<36} {c.group:<44} {c.bound:<28} {c.measured:<40} {'ok' if c.passed else 'FAIL'}")
+    for path in report.written:
+        print(f"wrote {path}")
+    if report.interrupted:
+        print("wmr-mj: interrupted: the table holds the cells that finished", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_ERROR if report.errors or report.failed_checks else EXIT_OK
 
 
 if __name__ == "__main__":

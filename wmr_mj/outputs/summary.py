@@ -47,16 +47,16 @@ def _git_commit() -> str | None:
     return out.stdout.strip() + ("-dirty" if dirty else "")
 
 
-def _clean(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """JSON-safe: NaN becomes null, infinities the strings ".inf" / "-.inf" (which scenarios read back), tuples lists."""
     if isinstance(value, float):
         if math.isinf(value):
             return ".inf" if value > 0 else "-.inf"
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
@@ -71,7 +71,7 @@ def summary_dict(outcome) -> dict[str, Any]:
             "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
             "signals": outcome.signals[plant],
         }
-    return _clean({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
+    return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 
 class ScenarioOutputs:
@@ -107,6 +107,7 @@ def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None)
     its ``frame_rate``.
     """
     from wmr_mj.outputs.rerun_log import RecordingWriter
+    from wmr_mj.scenario.build import reference_weights
 
     targets = [p for p in (rrd_path, summary_path) if p is not None]
     with atomic_paths(*targets) as temps:
@@ -116,10 +117,13 @@ def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None)
             rates = scenario.recording
             writer = RecordingWriter(partial[rrd_path], scenario.robot.table1, recording_name=scenario.name,
                                      pose_rate=rates.frame_rate, series_stride=stride(rates.series_rate, scenario.dt),
-                                     terrain=scenario.terrain)
+                                     terrain=scenario.terrain, reference_weights=reference_weights(scenario))
         outputs = ScenarioOutputs(writer.plant if writer is not None else None)
         with writer if writer is not None else contextlib.nullcontext():
             yield outputs
+            if writer is not None and outputs.outcome is not None:
+                for plant, metrics in outputs.outcome.metrics.items():
+                    writer.log_metrics(plant, metrics.after, metrics.rms_error)
         if outputs.outcome is None:
             raise ValueError("scenario_outputs: no outcome was given to summarise()")
         if summary_path is not None:

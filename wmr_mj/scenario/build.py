@@ -9,6 +9,7 @@ from typing import Callable
 import numpy as np
 
 from controllers.interface import Controller, ControllerContext
+from controllers.wmr.lqr_reference import lqr_weights
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import LAYOUT, Observation, Plant
@@ -17,6 +18,7 @@ from wmr_mj.run.result import Result
 from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
+from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
 from wmr_mj.sensing.actuation import ActuatedPlant
 from wmr_mj.trajectories import Trajectory, sample_views
@@ -121,6 +123,19 @@ def dry_call_problem(scenario: Scenario, built: Controller) -> str:
     return ""
 
 
+def reference_weights(scenario: Scenario) -> np.ndarray | None:
+    """The LQR weights W* (in the settings' value basis) of an IRL+DO scenario on its nominal model, else None.
+
+    None too for L = 0 (the ``paper`` preset): there kappa is singular at e = 0 and the linearised
+    zeta-system has no LQR solution (``controllers.wmr.lqr_reference.lqr_solution``)."""
+    if scenario.controller.type not in ("irl_do", "reference"):
+        return None
+    settings = scenario.controller.params.settings(scenario.torque_limit)
+    if not settings.look_ahead > 0.0:
+        return None
+    return lqr_weights(nominal_model(scenario), settings)
+
+
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
     """The analytic plant's slip: none, the prescribed profile, or MuJoCo's measured slip replayed.
 
@@ -154,6 +169,14 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
 
         built = MujocoPlant(terrain=scenario.terrain, params=params, dt=scenario.dt,
                             torque_limit=scenario.torque_limit, input_disturbance=signal)
+    elif name == "analytic" and scenario.slip.type == "friction":
+        from wmr_mj.plants.friction import FrictionPlant
+
+        friction = scenario.slip.params
+        built = FrictionPlant(terrain=scenario.terrain, params=params, dt=scenario.dt,
+                              torque_limit=scenario.torque_limit, input_disturbance=signal,
+                              creep_speed=friction.creep_speed, caster_ahead=friction.caster_ahead,
+                              load_transfer=friction.load_transfer)
     elif name == "analytic":
         from wmr_mj.plants.analytic import AnalyticPlant
 
@@ -162,6 +185,8 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
                               slip=slip_source(scenario, mujoco_result), slope=scenario.terrain.slope)
     else:
         raise ValueError(f"plant {name!r}: expected mujoco or analytic")
+    if scenario.payload.mass > 0.0:
+        built = PayloadSchedule(built, scenario.payload)
     if injector is not None:
         # Plants update one observation in place: the injector reads the state each step starts from.
         injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)
