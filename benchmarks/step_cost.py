@@ -9,7 +9,9 @@ each case's rounds is printed with the spread (smallest-largest) of its ratio to
 environment (with the extra ``[gym]``) is timed against the runner driving a constant-torque
 controller: their difference is the environment's own per-step overhead. Building a plant and a controller
 (MuJoCo compiles and settles its model, the reference controller solves an LQR problem) is left
-out of the timed part; building and reading the ``Result`` is in it. ``--profile`` adds the top
+out of the timed part; building and reading the ``Result`` is in it. One closed loop is the
+MuJoCo one as a scenario run has it: online metrics and the true lumped d from the full-rate
+chunks, the Result at the scenario's ``recording.series_rate``. ``--profile`` adds the top
 entries of a cProfile of the MuJoCo closed loop.
 
 The sensing cases (``docs/sensing.md``) run the robot's sensing loop with the EKF (4096-count
@@ -41,6 +43,8 @@ import numpy as np
 from wmr_mj.scenario import build
 from wmr_mj.resources import model_path
 from wmr_mj.outputs.rerun_log import write_recording
+from wmr_mj.run import experiment, metrics
+from wmr_mj.run.record import stride
 from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import parse
 from wmr_mj.sensing.loop import SensingController
@@ -152,6 +156,20 @@ def main() -> None:
             return run
         return prepare
 
+    def scenario_loop():
+        # What a scenario run adds to the loop: the Result at recording.series_rate, the metrics
+        # and the true lumped d from the full-rate chunks (no recording file).
+        plant, control = build.plant(scenario, "mujoco"), build.controller(scenario, "mujoco")
+        trajectory = build.trajectory(scenario)
+        online = metrics.Accumulator(steps + 1, scenario.expect.after)
+
+        def run() -> None:
+            results["mujoco, scenario run"] = simulate(
+                plant, control, trajectory, scenario.initial_pose, args.seconds, seed=scenario.seed,
+                record_stride=stride(scenario.recording.series_rate, scenario.dt),
+                derived=experiment._derived_signals(control), consumers=[online])
+        return run
+
     def constant_loop():
         plant, trajectory = build.plant(scenario, "mujoco"), build.trajectory(scenario)
         return lambda: simulate(plant, ConstantTorque(), trajectory, scenario.initial_pose, args.seconds)
@@ -188,6 +206,7 @@ def main() -> None:
         "AnalyticPlant.step": plant_only("analytic"),
         f"MuJoCo closed loop ({loop_label})": closed_loop("mujoco"),
         f"analytic closed loop ({loop_label})": closed_loop("analytic"),
+        "MuJoCo, + metrics, d_true, Result at 100 Hz": scenario_loop,
         "MuJoCo runner, constant torque": constant_loop,
         f"MuJoCo closed loop + EKF sensing ({loop_label})": sensed_closed_loop,
         "EKF sensing loop alone (replayed rows)": sensing_alone,  # after the MuJoCo loop it replays
@@ -219,7 +238,7 @@ def main() -> None:
                              f"{result.end_time:g} s: its cost per step would be wrong")
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
-        both = [results["mujoco"], results["analytic"]]
+        both = [results["mujoco"], results["analytic"]]  # full-rate Results
         logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)}, clock)
         rounds["Rerun logging (both plants, per plant-step)"] = [t / 2 for t in logging["log"]]
 

@@ -51,7 +51,9 @@ def test_the_example_runs_from_another_folder_with_its_signals_in_summary_and_re
         # e_p is the error of P in the robot frame: its RMS is the run's RMS error (rows of calls only)
         assert np.hypot(*signals["e_p"]["rms"]) == pytest.approx(report["runs"][plant]["metrics"]["rms_error"], rel=0.02)
         times, values = read_series(rrd, f"/{plant}/signals/e_p")
-        assert values.shape == (times.size, 2) and times.size >= 2000
+        # the recording keeps its series at recording.series_rate (every stride-th step and the last)
+        kept = round(report["scenario"]["duration"] * report["scenario"]["recording"]["series_rate"]) + 1
+        assert values.shape == (times.size, 2) and times.size == kept >= 200
 
 
 def test_a_relative_path_means_a_file_beside_where_it_was_written(tmp_path, monkeypatch):

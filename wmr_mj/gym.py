@@ -184,7 +184,7 @@ class TrackingEnv(gymnasium.Env):
     def episode_result(self) -> Result:
         """The record of the current (or last) episode, as a run's ``Result`` (controller "agent";
         signal ``reward``: the reward of the step each row belongs to; status "interrupted" while running)."""
-        return self._loop.result("agent", None if self._done else self._k)
+        return self._loop.result(self._k)
 
     def write_recording(self, path: str | Path) -> Path:
         """Write the episode to a Rerun recording like a run's (``wmr_mj.outputs.rerun_log``)."""
@@ -198,7 +198,8 @@ class TrackingEnv(gymnasium.Env):
     def _start(self) -> None:
         scenario = self.scenario
         self._loop = ClosedLoop(self._plant, self._trajectory, scenario.initial_pose, scenario.duration,
-                                scenario.control_period, self.look_ahead, scenario.limits, {"reward": 1})
+                                scenario.control_period, self.look_ahead, scenario.limits, {"reward": 1},
+                                controller_name="agent", chunk_steps=None)  # rewards go into rows already taken
         self._steps = self._loop.steps()
         self._send = self._steps.send
         self._record = memoryview(self._loop.record)

@@ -152,7 +152,10 @@ def learning_distances(controller: IrlDoController) -> dict[str, float]:
     * ``weight_distance_to_fixed_point``: final actor weights from that fixed point, over the
       norm of the reference weights (so that it reads in the same percentage points).
     """
-    reference = lqr_weights(controller.layer.model, controller.settings, basis=controller.basis)
+    s = controller.settings
+    if not s.look_ahead > 0.0:  # L = 0 (the paper's printed setting): no LQR solution, no reference weights
+        return dict.fromkeys(("weight_distance", "fixed_point_distance", "weight_distance_to_fixed_point"), math.nan)
+    reference = lqr_weights(controller.layer.model, s, basis=controller.basis)
     actor = controller.learner.actor_weights
     fixed_point = controller.learner.least_squares_fixed_point()
     scale = float(np.linalg.norm(reference))

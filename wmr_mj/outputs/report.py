@@ -322,15 +322,19 @@ def _run_table(run: RunRecording) -> str:
     for plant in run.plants:
         info = run.info[plant]
         times, error = run.series(f"/{plant}/tracking/position_error")
-        last_half = times >= 0.5 * times[-1]
-        completed = info.get("status") == "completed" and last_half.any()
-        rms = f"{float(np.sqrt(np.mean(error[last_half, 0] ** 2))) * 1e3:.4g}" if completed else "-"
+        # The run's own RMS over [after, end] at the full rate when the recording holds it (wmr-mj run
+        # writes it), else the RMS of the recorded (possibly decimated) rows over the last half.
+        after = float(info.get("after", 0.5 * times[-1]))
+        window = times >= after
+        completed = info.get("status") == "completed" and window.any()
+        rms = (float(info["rms_error"]) if "rms_error" in info else float(np.sqrt(np.mean(error[window, 0] ** 2))))
+        rms = f"{rms * 1e3:.4g}" if completed else "-"
         cells = [plant, info.get("controller", ""), info.get("status", ""), info.get("cause", "") or "",
-                 f"{float(info.get('end_time', times[-1])):.3f}", rms,
+                 f"{float(info.get('end_time', times[-1])):.3f}", f"{after:.3g}", rms,
                  f"{float(np.nanmax(error[:, 0])) * 1e3:.4g}"]
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
     head = "".join(f"<th>{h}</th>" for h in ("plant", "controller", "status", "cause", "end time [s]",
-                                             "RMS error, last half [mm]", "max error [mm]"))
+                                             "after [s]", "RMS error over [after, end] [mm]", "max error [mm]"))
     return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
 
 

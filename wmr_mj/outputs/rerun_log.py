@@ -1,8 +1,9 @@
 """Write closed-loop runs to one Rerun recording (``.rrd``) with an embedded dashboard blueprint.
 
-Everything is logged once, at the end of a run, in columns (``send_columns``: about 100x faster
-than one ``log`` call per sample) on the timeline ``sim_time`` (a duration, seconds). Entity tree,
-one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analytic``)::
+Temporal data is logged in columns (``send_columns``: about 100x faster than one ``log`` call per
+sample) on the timeline ``sim_time`` (a duration, seconds), one call per entity and chunk of a run:
+``RecordingWriter`` logs a run while it goes, ``write_recording`` Results already in hand. Entity
+tree, one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``analytic``)::
 
     /                               ViewCoordinates RIGHT_HAND_Z_UP (world: x, y on the floor)
     /terrain                        AnyValues: floor and wheel friction, slope (only with a terrain)
@@ -41,11 +42,11 @@ frame; the analytic plant applies the in-plane part of gravity); so the floor is
 logged poses need no transform.
 
 Series that are NaN throughout (a plant that does not model them) are not logged. The 3D pose,
-the moving markers and the drawn paths are decimated to ``pose_rate`` (100 Hz by default, every
-10th step at 1 ms, always keeping the last finite sample); the time series are logged at full rate
-unless ``series_stride`` > 1, so metrics computed from the file equal those of the ``Result``.
-Cost of a 60 s run at 1 ms on two plants: ~0.6 s and ~66 MB (8 bytes per scalar plus ~14 bytes per
-entity and row; see docs/rerun.md).
+the moving markers and the drawn paths are decimated to ``pose_rate`` (a scenario's
+``recording.frame_rate``, 30 Hz; always keeping the last finite sample), the time series to every
+``series_stride``-th row (a scenario's ``recording.series_rate``, 100 Hz: every 10th step at 1 ms)
+and the last. Metrics are computed at the full rate elsewhere (``wmr_mj.run.metrics``). Size and
+cost: docs/rerun.md.
 """
 
 from __future__ import annotations
@@ -55,8 +56,8 @@ import os
 import re
 import uuid
 import zlib
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +67,7 @@ from rerun.chunk import RrdReader
 
 from wmr_mj.outputs.atomic import atomic_path
 from wmr_mj.params import RobotParams
+from wmr_mj.run.record import Chunk, Consumer, selected, take
 from wmr_mj.run.result import COMPLETED, DIVERGED, Result
 from wmr_mj.plants.terrain import Terrain
 
@@ -201,8 +203,8 @@ def save_recording(
     """Write ``results`` (one per plant) straight to ``path``, a single ``.rrd`` with an embedded blueprint.
 
     ``write_recording`` wraps it in an atomic write; call this one to write into a temporary file of
-    your own (``wmr_mj.outputs.summary`` renames a recording and its summary together). No viewer is
-    spawned; open the file with ``rerun FILE.rrd``.
+    your own. No viewer is spawned; open the file with ``rerun FILE.rrd``. A run can instead be
+    logged while it goes, chunk by chunk: ``RecordingWriter``.
 
     Parameters
     ----------
@@ -214,7 +216,7 @@ def save_recording(
     recording_name : name shown in the viewer; defaults to the file's stem.
     pose_rate : rate [Hz] of the decimated 3D pose, markers and drawn paths.
     series_stride : log every ``series_stride``-th row of the time series (and the last row);
-        1 (the default) logs every row, so metrics computed from the file equal the Result's.
+        1 (the default) logs every row of the Results.
     terrain : the ground the runs drove on (e.g. ``Scenario.terrain``), or None to draw none.
         Its friction patches are drawn (static) in the 3D view and in every plant's top view,
         labelled with their friction; a non-zero slope as an arrow pointing downhill.
@@ -232,45 +234,251 @@ def save_recording(
     RuntimeError
         If Rerun logging is switched off (environment variable ``RERUN=off``).
     """
-    path = Path(path)
     results = list(results)
-    _check_arguments(results, pose_rate, series_stride)
-    if terrain is not None and not isinstance(terrain, Terrain):
-        raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
-    series = {result.plant: _time_series(result) for result in results}
-    references = _reference_weight_series(results, reference_weights)
-    blueprint = _blueprint(results, series, terrain is not None, references=references)
-
-    rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-    if not rec.is_enabled():
-        raise RuntimeError(f"Rerun logging is disabled (RERUN={os.environ.get('RERUN')}): {path} not written")
-    # Only sim_time: the wall-clock and tick timelines would make files differ between runs.
-    rec.set_log_time_enabled(False)
-    rec.set_log_tick_enabled(False)
-    try:
-        rec.save(path, default_blueprint=blueprint)
-        rec.send_recording_name(recording_name or path.stem)
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        if terrain is not None:
-            _log_terrain(rec, terrain)
-        floor_extent = _floor_extent(results)
+    _check_results(results)
+    with RecordingWriter(path, params, application_id, recording_name, pose_rate, series_stride, terrain,
+                         reference_weights) as writer:
         for result in results:
-            colour = plant_colour(result.plant)
-            pose_rows = _drawable_rows(result, max(1, int(round(1.0 / (pose_rate * result.dt)))))
-            _log_run_info(rec, result)
-            _log_robot(rec, result, params, pose_rows, colour)
-            _log_top_view(rec, result, pose_rows, colour)
-            _log_top_view_axes(rec, result.plant, floor_extent)
+            writer.plant(result.plant)(Chunk(result, 0, True))
+
+
+class RecordingWriter:
+    """A recording written while its runs go: the chunks of one plant after another, then the blueprint.
+
+    Each chunk (``wmr_mj.run.record.Chunk``, full-rate rows) is logged at once, one ``send_columns``
+    per entity: the time series at every ``series_stride``-th row of the run, the 3D pose and
+    markers at ``pose_rate``; the run's last row always. What stays in memory is the drawn paths
+    (six floats per frame, eight under sensing) and one row; the static paths, the run's status and
+    (on closing) the blueprint are logged when they are known. Use as a context manager (or call ``close``)::
+
+        with RecordingWriter(path, params, terrain=terrain, series_stride=10) as writer:
+            simulate(..., consumers=[writer.plant("mujoco")])
+
+    The parameters are those of ``save_recording``; the file is written straight to ``path`` (wrap
+    it in ``wmr_mj.outputs.atomic`` for an atomic write). Leaving the block by an exception closes
+    the file without a blueprint.
+    """
+
+    def __init__(self, path: str | os.PathLike, params: RobotParams = RobotParams(), application_id: str = "wmr-mj",
+                 recording_name: str | None = None, pose_rate: float = DEFAULT_POSE_RATE, series_stride: int = 1,
+                 terrain: Terrain | None = None, reference_weights: np.ndarray | None = None) -> None:
+        path = Path(path)
+        _check_rates(pose_rate, series_stride)
+        if terrain is not None and not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain = {terrain!r}: expected a wmr_mj.plants.terrain.Terrain or None")
+        self.params, self.terrain = params, terrain
+        self.reference_weights = None if reference_weights is None else np.asarray(reference_weights, dtype=float)
+        self.pose_rate, self.series_stride = pose_rate, int(series_stride)
+        self._plants: dict[str, _PlantLog] = {}
+        rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+        if not rec.is_enabled():
+            raise RuntimeError(f"Rerun logging is disabled (RERUN={os.environ.get('RERUN')}): {path} not written")
+        # Only sim_time: the wall-clock and tick timelines would make files differ between runs.
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        self._rec = rec
+        try:
+            rec.save(path)
+            rec.send_recording_name(recording_name or path.stem)
+            rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
             if terrain is not None:
-                _log_terrain_top_view(rec, result.plant, terrain)
-            _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
-            _log_status(rec, result)
-            if result.plant in references:
-                _log_reference_weights(rec, result, references[result.plant])
-        rec.flush()
-    finally:
-        # Close the file before the caller renames it (or removes it after a failure).
-        rec.disconnect()
+                _log_terrain(rec, terrain)
+        except BaseException:
+            rec.disconnect()
+            raise
+
+    def plant(self, name: str) -> Consumer:
+        """The consumer of plant ``name``'s chunks (a new subtree ``/<name>``)."""
+        if not _NAME.fullmatch(name):
+            raise ValueError(f"results: plant name {name!r} cannot name an entity path "
+                             "(expected letters, digits, _ or -)")
+        if name in self._plants:
+            raise ValueError(f"results: plant name {name!r} repeats (expected one Result per plant)")
+        log = _PlantLog(self, name, plant_colour(name))
+        self._plants[name] = log
+        return log
+
+    def log_metrics(self, plant: str, after: float, rms_error: float) -> None:
+        """The RMS position error of ``plant``'s run over [``after``, end], computed at the full rate
+        (``wmr_mj.run.metrics``), beside its run info: a reader of the decimated series (``wmr-mj
+        report``) shows it instead of an RMS over the kept rows."""
+        self._rec.log(f"/{plant}", rr.AnyValues(after=float(after), rms_error=float(rms_error)), static=True)
+
+    def close(self) -> None:
+        """Log the blueprint of what was logged, flush and close the file."""
+        try:
+            logs = [log for log in self._plants.values() if log.overview is not None]
+            extent = _floor_extent([log.overview.bounds for log in logs])
+            for log in logs:
+                _log_top_view_axes(self._rec, log.plant, extent)
+            if logs:
+                self._rec.send_blueprint(
+                    _blueprint([log.overview for log in logs], {log.plant: log.envelopes() for log in logs},
+                               self.terrain is not None, references={log.plant: log.reference for log in logs
+                                                                     if log.reference is not None}),
+                    make_active=True, make_default=True)
+            self._rec.flush()
+        finally:
+            # Close the file before the caller renames it (or removes it after a failure).
+            self._rec.disconnect()
+
+    def __enter__(self) -> "RecordingWriter":
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self._rec.disconnect()
+
+
+class _PlantLog:
+    """One plant's subtree, logged chunk by chunk (``RecordingWriter.plant``)."""
+
+    def __init__(self, writer: RecordingWriter, plant: str, colour: tuple[int, int, int]) -> None:
+        self.writer, self.plant, self.colour = writer, plant, colour
+        self.series: dict[str, _Series] = {}  # logged so far, by entity, with their last chunk's logged rows
+        self._paths: list[np.ndarray] = []  # T, M and P at the drawn frames (N, 6), for the static paths
+        self._estimated: list[np.ndarray] = []  # M as the controller believed it there, under sensing
+        self._last_drawable: tuple[int, Result] | None = None  # (row, that row) of the last finite pose
+        self._last_frame = -1
+        self._started = False
+        self._first_time = 0.0
+        # For the blueprint's plot ranges, per block of _ENVELOPE_ROWS logged rows: its first time
+        # (twice) and, by entity, its (min, max) rows; a few floats per block, not the series.
+        self._envelope_times: list[np.ndarray] = []
+        self._envelopes: dict[str, list[np.ndarray]] = {}
+        self.reference: _Series | None = None  # the reference weights beside this plant's weights
+        self.overview: _Overview | None = None  # once the final chunk is logged
+
+    def __call__(self, chunk: Chunk) -> None:
+        rec, writer, rows = self.writer._rec, self.writer, chunk.rows
+        if not self._started:
+            self._started = True
+            self._first_time = float(rows.time[0])
+            self.reference = _reference_weight_series([rows], writer.reference_weights).get(self.plant)
+            _log_robot_shape(rec, self.plant, rows.tracking_offset, writer.params, self.colour)
+            _log_top_view_style(rec, self.plant, self.colour)
+            if writer.terrain is not None:
+                _log_terrain_top_view(rec, self.plant, writer.terrain)
+        self._log_series(rec, chunk)
+        self._log_frames(rec, chunk)
+        if chunk.final:
+            self._log_paths(rec, float(rows.time[-1]))
+            _log_run_info(rec, rows)
+            _log_status(rec, rows)
+            if self.reference is not None:
+                _log_reference_weights(rec, self.plant, self.reference, self._first_time, float(rows.time[-1]))
+
+    def envelopes(self) -> list[_Series]:
+        """The logged series as their blocks' (min, max) rows, on ``overview.time`` (for ``_blueprint``)."""
+        return [replace(s, values=np.concatenate(self._envelopes[entity])) for entity, s in self.series.items()]
+
+    def _log_series(self, rec: rr.RecordingStream, chunk: Chunk) -> None:
+        rows = selected(chunk.start, len(chunk.rows.time), self.writer.series_stride, chunk.final)
+        time_column = _time_column(chunk.rows.time[rows])
+        blocks = np.arange(0, rows.size, _ENVELOPE_ROWS)
+        blocks_before = sum(t.size for t in self._envelope_times)
+        if rows.size:
+            self._envelope_times.append(np.repeat(chunk.rows.time[rows][blocks], 2))
+        for s in _time_series(chunk.rows, keep=self.series):
+            entity = f"/{self.plant}/{s.entity}"
+            if s.entity not in self.series:
+                rec.log(entity, _series_style(self.plant, s), static=True)
+                self._envelopes[s.entity] = [np.full((blocks_before, s.values.shape[1]), np.nan)]
+            logged = replace(s, values=s.values[rows])  # a copy: the chunk's arrays are the runner's buffer
+            self.series[s.entity] = logged
+            if rows.size:
+                self._envelopes[s.entity].append(_block_extrema(logged.values, blocks))
+            rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=logged.values))
+
+    def _log_frames(self, rec: rr.RecordingStream, chunk: Chunk) -> None:
+        """Frames at ``pose_rate`` whose pose and target are finite, and the run's last such row.
+
+        A run that diverged on a non-finite state ends with a NaN row; drawing it would blank the views.
+        """
+        result, start = chunk.rows, chunk.start
+        every = max(1, int(round(1.0 / (self.writer.pose_rate * result.dt))))
+        drawable = np.isfinite(result.states[:, :5]).all(axis=1) & np.isfinite(result.reference[:, :2]).all(axis=1)
+        rows = selected(start, len(result.time), every, False)
+        rows = rows[drawable[rows]]
+        finite = np.flatnonzero(drawable)
+        earlier = None  # the run's last drawable row, when it came in an earlier chunk
+        if chunk.final and finite.size and (rows.size == 0 or rows[-1] != finite[-1]):
+            rows = np.append(rows, finite[-1])
+        elif chunk.final and not finite.size and self._last_drawable is not None:
+            last, earlier = self._last_drawable
+            earlier = None if last == self._last_frame else earlier
+        if finite.size:
+            self._last_drawable = (start + int(finite[-1]), take(result, finite[-1:]))
+        if rows.size:
+            self._last_frame = start + int(rows[-1])
+            self._log_frame_rows(rec, take(result, rows))
+        if earlier is not None:
+            self._log_frame_rows(rec, earlier)
+
+    def _log_frame_rows(self, rec: rr.RecordingStream, frames: Result) -> None:
+        if frames.time.size:
+            _log_robot_motion(rec, frames, self.writer.params)
+            _log_top_view_markers(rec, frames)
+            self._paths.append(np.column_stack((frames.reference[:, :2], frames.states[:, :2], frames.tracked_point)))
+            estimated = frames.signals.get("estimated_pose")
+            if estimated is not None:
+                self._estimated.append(estimated[:, :2])
+
+    def _log_paths(self, rec: rr.RecordingStream, end_time: float) -> None:
+        points = np.concatenate(self._paths) if self._paths else np.empty((0, 6))
+        times = np.concatenate(self._envelope_times) if self._envelope_times else np.empty(0)
+        self.overview = _Overview(self.plant, times, end_time, *_path_overview(points[:, 0:2], points[:, 2:4],
+                                                                               points[:, 4:6]))
+        if not self._paths:
+            return
+        _log_drawn_paths(rec, self.plant, points[:, 0:2], points[:, 2:4], points[:, 4:6], self.colour)
+        self._paths = []
+        if self._estimated:
+            believed = np.concatenate(self._estimated)
+            believed = believed[np.isfinite(believed).all(axis=1)]
+            rec.log(f"/{self.plant}/top_view/path_estimated",
+                    rr.LineStrips2D([believed], colors=[_ESTIMATE_COLOUR], radii=0.008, labels=["estimated M"]),
+                    static=True)
+            self._estimated = []
+
+
+# Logged rows of a series per (min, max) pair the writer keeps for the blueprint's plot ranges.
+_ENVELOPE_ROWS = 100
+
+
+def _block_extrema(values: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """(2 len(starts), k): the finite min and max rows of the blocks of ``values`` beginning at ``starts``."""
+    low, high = np.fmin.reduceat(values, starts, axis=0), np.fmax.reduceat(values, starts, axis=0)
+    return np.stack((low, high), axis=1).reshape(-1, values.shape[1])
+
+
+@dataclass(frozen=True)
+class _Overview:
+    """What the blueprint needs of one plant's run: the times of the plotted values (a ``Result``'s,
+    or the writer's blocks), the end time, where M starts and the bounds of the drawn paths (or None)."""
+
+    plant: str
+    time: np.ndarray
+    end_time: float
+    first_pose: tuple[float, float]
+    bounds: tuple[np.ndarray, np.ndarray] | None
+
+
+def _path_overview(*paths: np.ndarray) -> tuple[tuple[float, float], tuple[np.ndarray, np.ndarray] | None]:
+    """First pose of M (the second path; the origin if none) and the (low, high) corners of ``paths`` (N, 2)."""
+    m = paths[1]
+    first = (float(m[0, 0]), float(m[0, 1])) if len(m) else (0.0, 0.0)
+    points = np.vstack(paths)
+    return first, ((points.min(axis=0), points.max(axis=0)) if len(points) else None)
+
+
+def _result_overview(result: Result) -> _Overview:
+    drawable = np.isfinite(result.states[:, :5]).all(axis=1) & np.isfinite(result.reference[:, :2]).all(axis=1)
+    return _Overview(result.plant, result.time, float(result.time[-1]),
+                     *_path_overview(result.reference[drawable, :2], result.states[drawable, :2],
+                                     result.tracked_point[drawable]))
 
 
 def read_series(
@@ -330,13 +538,16 @@ def _flat_rows(column, rows: int) -> np.ndarray:
     return np.asarray(column.to_numpy(zero_copy_only=False), dtype=float).reshape(rows, -1)
 
 
-def _check_arguments(results: list[Result], pose_rate: float, series_stride: int) -> None:
-    if not results:
-        raise ValueError("results: expected at least one Result")
+def _check_rates(pose_rate: float, series_stride: int) -> None:
     if not (np.isfinite(pose_rate) and pose_rate > 0):
         raise ValueError(f"pose_rate = {pose_rate!r}: expected a positive rate in Hz")
     if isinstance(series_stride, bool) or not isinstance(series_stride, (int, np.integer)) or series_stride < 1:
         raise ValueError(f"series_stride = {series_stride!r}: expected a whole number >= 1")
+
+
+def _check_results(results: list[Result]) -> None:
+    if not results:
+        raise ValueError("results: expected at least one Result")
     plants = [result.plant for result in results]
     for plant in plants:
         if not _NAME.fullmatch(plant):
@@ -358,8 +569,12 @@ def _check_arguments(results: list[Result], pose_rate: float, series_stride: int
                 raise ValueError(f"results[{result.plant}].{name}: {len(value)} rows (expected {n}, as time)")
 
 
-def _time_series(result: Result) -> list[_Series]:
-    """Every time series of ``result`` with its entity path below the plant root and its panel."""
+def _time_series(result: Result, keep: Collection[str] = ()) -> list[_Series]:
+    """Every time series of ``result`` with its entity path below the plant root and its panel.
+
+    Series that are NaN throughout are left out unless their entity is in ``keep`` (logged from an
+    earlier chunk: here NaN is a gap).
+    """
     def wheels(quantity: str) -> tuple[str, str]:
         return (f"{quantity} right", f"{quantity} left")
 
@@ -395,7 +610,8 @@ def _time_series(result: Result) -> list[_Series]:
         panel = SIGNAL_PANELS.get(name, (OTHER_SIGNALS_TAB, name))
         signals.append(_Series(f"signals/{name}", values, labels, panel))
     # A series that is NaN throughout is one the plant (or controller) does not model.
-    return [s for s in base + signals if s.values.size and not np.all(np.isnan(s.values))]
+    return [s for s in base + signals
+            if s.values.size and (s.entity in keep or not np.all(np.isnan(s.values)))]
 
 
 def _component_labels(name: str, count: int) -> tuple[str, ...]:
@@ -423,8 +639,8 @@ def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab:
     and ``reference_weights``); ``active_tab`` and ``at_end`` (time cursor at the end) pick what a
     viewer opened on it shows first, e.g. for screenshots."""
     results = list(results)
-    return _blueprint(results, {r.plant: _time_series(r) for r in results}, with_terrain, active_tab, at_end,
-                      _reference_weight_series(results, reference_weights))
+    return _blueprint([_result_overview(r) for r in results], {r.plant: _time_series(r) for r in results},
+                      with_terrain, active_tab, at_end, _reference_weight_series(results, reference_weights))
 
 
 def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | None) -> dict[str, _Series]:
@@ -439,20 +655,20 @@ def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | No
             for r in results if np.shape(r.signals.get("critic_weights", ()))[1:] == weights.shape}
 
 
-def _log_reference_weights(rec: rr.RecordingStream, result: Result, reference: _Series) -> None:
-    entity = f"/{result.plant}/{reference.entity}"
-    rec.log(entity, _series_style(result.plant, reference), static=True)
-    rec.send_columns(entity, indexes=_time_column([result.time[0], result.time[-1]]),
+def _log_reference_weights(rec: rr.RecordingStream, plant: str, reference: _Series, start: float, end: float) -> None:
+    entity = f"/{plant}/{reference.entity}"
+    rec.log(entity, _series_style(plant, reference), static=True)
+    rec.send_columns(entity, indexes=_time_column([start, end]),
                      columns=rr.Scalars.columns(scalars=reference.values))
 
 
-def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_terrain: bool,
+def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_terrain: bool,
                active_tab: str | None = None, at_end: bool = False,
                references: dict[str, _Series] | None = None) -> rrb.Blueprint:
     """The dashboard: 3D and top view on the left, the time-series tabs on the right."""
     plants = [result.plant for result in results]
-    end_time = max(float(result.time[-1]) for result in results)
-    panels: dict[str, dict[str, list[tuple[Result, _Series]]]] = {tab: {} for tab in TABS}
+    end_time = max(result.end_time for result in results)
+    panels: dict[str, dict[str, list[tuple[_Overview, _Series]]]] = {tab: {} for tab in TABS}
     for result in results:
         for s in series[result.plant]:
             tab, title = s.panel
@@ -470,7 +686,7 @@ def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_ter
             views[0] = rrb.Horizontal(views[0], steady)
         if views:
             tabs.append(rrb.Vertical(*views, name=tab))
-    x0, y0 = _first_pose(results[0])
+    x0, y0 = results[0].first_pose
     scene = rrb.Spatial3DView(
         name="robots 3D", origin="/",
         contents=["/"] + [f"/{p}/robot/**" for p in plants] + [f"/{p}/reference/**" for p in plants]
@@ -481,7 +697,7 @@ def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_ter
                                        position=(x0 - 1.8, y0 - 1.8, 1.4), look_target=(x0, y0, 0.1)),
         line_grid=rrb.LineGrid3D(visible=True, spacing=1.0),
     )
-    (x_low, x_high), (y_low, y_high) = _floor_extent(results)
+    (x_low, x_high), (y_low, y_high) = _floor_extent([result.bounds for result in results])
     top_view = rrb.Spatial2DView(
         name="top view (x right, y up)", origin="/",
         contents=[f"/{p}/top_view/**" for p in plants],
@@ -507,7 +723,7 @@ def _blueprint(results: list[Result], series: dict[str, list[_Series]], with_ter
 _MAX_LEGEND_ENTRIES = 2
 
 
-def _plot(title: str, members: list[tuple[Result, _Series]], since: float | None = None) -> rrb.TimeSeriesView:
+def _plot(title: str, members: list[tuple[_Overview, _Series]], since: float | None = None) -> rrb.TimeSeriesView:
     """One time-series plot of ``members`` (from ``since`` on, if given) with its legend in the top right
     corner over a y range that leaves room above the data for it."""
     entries = sum(len(s.labels) for _, s in members)
@@ -537,20 +753,13 @@ def _plot(title: str, members: list[tuple[Result, _Series]], since: float | None
                               **options)
 
 
-def _first_pose(result: Result) -> tuple[float, float]:
-    """x, y of M at the first drawable row (the camera's first target), the origin if there is none."""
-    rows = _drawable_rows(result, 1)
-    return (float(result.states[rows[0], 0]), float(result.states[rows[0], 1])) if rows.size else (0.0, 0.0)
-
-
-def _floor_extent(results: Sequence[Result]) -> tuple[tuple[float, float], tuple[float, float]]:
-    """(x_low, x_high), (y_low, y_high) [m] holding every drawn path with a margin, in whole metres."""
-    points = [np.vstack((r.states[rows, :2], r.reference[rows, :2], r.tracked_point[rows]))
-              for r in results for rows in [_drawable_rows(r, 1)] if rows.size]
-    if not points:
+def _floor_extent(bounds: Sequence[tuple[np.ndarray, np.ndarray] | None]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(x_low, x_high), (y_low, y_high) [m] holding every drawn path (``bounds``: their corners) with a
+    margin, in whole metres."""
+    bounds = [b for b in bounds if b is not None]
+    if not bounds:
         return (-1.0, 1.0), (-1.0, 1.0)
-    points = np.vstack(points)
-    low, high = points.min(axis=0), points.max(axis=0)
+    low, high = np.min([b[0] for b in bounds], axis=0), np.max([b[1] for b in bounds], axis=0)
     margin = 0.05 * float(np.max(high - low)) + 0.5
     return ((math.floor(low[0] - margin), math.ceil(high[0] + margin)),
             (math.floor(low[1] - margin), math.ceil(high[1] + margin)))
@@ -588,22 +797,6 @@ def _log_top_view_axes(rec: rr.RecordingStream, plant: str,
             static=True)
 
 
-def _every(n: int, stride: int) -> np.ndarray:
-    """Indices of every ``stride``-th of ``n`` >= 1 rows, always including the first and the last."""
-    rows = np.arange(0, n, stride)
-    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
-
-
-def _drawable_rows(result: Result, stride: int) -> np.ndarray:
-    """Every ``stride``-th row whose pose and target are finite, and the last such row.
-
-    A run that diverged on a non-finite state ends with a NaN row; drawing it would blank the views.
-    """
-    drawable = np.isfinite(result.states[:, :5]).all(axis=1) & np.isfinite(result.reference[:, :2]).all(axis=1)
-    finite = np.flatnonzero(drawable)
-    return finite[_every(len(finite), stride)] if finite.size else finite
-
-
 def _time_column(times: np.ndarray) -> list[rr.TimeColumn]:
     return [rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=float))]
 
@@ -626,28 +819,23 @@ def _log_run_info(rec: rr.RecordingStream, result: Result) -> None:
     )
 
 
-def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, rows: np.ndarray,
-               colour: tuple[int, int, int]) -> None:
-    """The robot posed over time (decimated), its geometry static in the robot and wheel frames."""
-    root = f"/{result.plant}/robot"
+def _log_robot_shape(rec: rr.RecordingStream, plant: str, tracking_offset: float, params: RobotParams,
+                     colour: tuple[int, int, int]) -> None:
+    """The robot's geometry, static in the robot and wheel frames, and the style of the target."""
+    root = f"/{plant}/robot"
     r, b = params.wheel_radius, params.half_track
-    times = result.time[rows]
-    x, y, theta = result.states[rows, 0], result.states[rows, 1], result.states[rows, 2]
-    # The planar pose of M; M sits on the axle, a wheel radius above the floor.
-    rec.send_columns(root, indexes=_time_column(times), columns=rr.Transform3D.columns(
-        translation=np.column_stack((x, y, np.full_like(x, r))), quaternion=_axis_quaternions(theta, 2)))
     solid = rr.components.FillMode.Solid
-    body = rr.components.FillMode.MajorWireframe if result.plant in _WIREFRAME_PLANTS else solid
+    body = rr.components.FillMode.MajorWireframe if plant in _WIREFRAME_PLANTS else solid
     rec.log(f"{root}/chassis", rr.Boxes3D(centers=[CHASSIS_CENTRE], half_sizes=[CHASSIS_HALF_SIZE], colors=[colour],
                                           fill_mode=body, radii=0.008), static=True)
     # The caster ball touches the floor whatever r is.
     rec.log(f"{root}/caster", rr.Ellipsoids3D(centers=[(CASTER_X, 0.0, -(r - CASTER_RADIUS))],
                                               half_sizes=[(CASTER_RADIUS,) * 3], colors=[(150, 150, 150)],
                                               fill_mode=solid), static=True)
-    rec.log(f"{root}/markers", rr.Points3D([(0, 0, 0), (params.com_offset, 0, 0), (result.tracking_offset, 0, 0)],
+    rec.log(f"{root}/markers", rr.Points3D([(0, 0, 0), (params.com_offset, 0, 0), (tracking_offset, 0, 0)],
                                            labels=["M", "G", "P"], radii=0.015,
                                            # one plant's labels: two sets on top of each other are unreadable
-                                           show_labels=result.plant not in _WIREFRAME_PLANTS,
+                                           show_labels=plant not in _WIREFRAME_PLANTS,
                                            colors=[(255, 255, 255), (0, 0, 0), _TRACKED_POINT_COLOUR]), static=True)
     # A ring 1 m across on the floor around M: a scale in the 3D view, and the entity the camera follows
     # (the viewer frames a tracked entity by its size: the chassis alone would fill the view).
@@ -662,57 +850,64 @@ def _log_robot(rec: rr.RecordingStream, result: Result, params: RobotParams, row
     spokes = rr.LineStrips3D([[(-r, side * face, 0), (r, side * face, 0)] for side in (-1, 1)]
                              + [[(0, side * face, -r), (0, side * face, r)] for side in (-1, 1)],
                              colors=[(240, 240, 240)], radii=0.006)
-    for index, (wheel, side) in enumerate(_WHEELS):
+    for wheel, side in _WHEELS:
         rec.log(f"{root}/{wheel}", rr.Transform3D(translation=(0.0, side * b, 0.0)), static=True)
-        # A positive wheel angle rolls forward: a rotation about +y moves the top of the wheel to +x.
-        spin = _axis_quaternions(result.states[rows, 3 + index], 1)
-        rec.send_columns(f"{root}/{wheel}/spin", indexes=_time_column(times),
-                         columns=rr.Transform3D.columns(quaternion=spin))
         rec.log(f"{root}/{wheel}/spin", tyre, spokes, static=True)
-
-    reference = np.column_stack((result.reference[rows, :2], np.zeros(len(rows))))
-    rec.log(f"/{result.plant}/reference/path", rr.LineStrips3D([reference], colors=[REFERENCE_COLOUR], radii=0.01),
+    rec.log(f"/{plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[REFERENCE_COLOUR]),
             static=True)
-    rec.send_columns(f"/{result.plant}/reference/target", indexes=_time_column(times),
+
+
+def _log_robot_motion(rec: rr.RecordingStream, frames: Result, params: RobotParams) -> None:
+    """The robot posed at the rows of ``frames``: M, the wheel angles and the target."""
+    root = f"/{frames.plant}/robot"
+    times = _time_column(frames.time)
+    x, y, theta = frames.states[:, 0], frames.states[:, 1], frames.states[:, 2]
+    # The planar pose of M; M sits on the axle, a wheel radius above the floor.
+    rec.send_columns(root, indexes=times, columns=rr.Transform3D.columns(
+        translation=np.column_stack((x, y, np.full_like(x, params.wheel_radius))),
+        quaternion=_axis_quaternions(theta, 2)))
+    for index, (wheel, _) in enumerate(_WHEELS):
+        # A positive wheel angle rolls forward: a rotation about +y moves the top of the wheel to +x.
+        spin = _axis_quaternions(frames.states[:, 3 + index], 1)
+        rec.send_columns(f"{root}/{wheel}/spin", indexes=times, columns=rr.Transform3D.columns(quaternion=spin))
+    reference = np.column_stack((frames.reference[:, :2], np.zeros(len(frames.time))))
+    rec.send_columns(f"/{frames.plant}/reference/target", indexes=times,
                      columns=rr.Points3D.columns(positions=reference))
-    rec.log(f"/{result.plant}/reference/target", rr.Points3D.from_fields(radii=0.04, colors=[REFERENCE_COLOUR]),
-            static=True)
 
 
-def _log_top_view(rec: rr.RecordingStream, result: Result, rows: np.ndarray, colour: tuple[int, int, int]) -> None:
-    """Paths of T, M and P seen from above, and where each is at every (decimated) instant."""
-    root = f"/{result.plant}/top_view"
+def _top_view_layers(colour: tuple[int, int, int]) -> tuple[tuple[str, str, tuple[int, int, int], float], ...]:
+    """(path entity, marker entity, colour, marker radius [screen points]) of T, M and P in a top view."""
+    return (("reference", "target", REFERENCE_COLOUR, _MARKER_POINTS), ("path_m", "m", colour, _MARKER_POINTS),
+            ("path_p", "p", _TRACKED_POINT_COLOUR, 0.6 * _MARKER_POINTS))
+
+
+def _log_top_view_style(rec: rr.RecordingStream, plant: str, colour: tuple[int, int, int]) -> None:
+    """The top view's flip of y and the style of its markers."""
+    root = f"/{plant}/top_view"
     rec.log(root, rr.Transform3D(scale=(1.0, -1.0, 1.0)), static=True)
-    times = result.time[rows]
-    tracked = result.tracked_point[rows]
-    m = result.states[rows, :2]
-    reference = result.reference[rows, :2]
-    for path_name, marker_name, points, path_colour, radius in (
-        ("reference", "target", reference, REFERENCE_COLOUR, _MARKER_POINTS),
-        ("path_m", "m", m, colour, _MARKER_POINTS),
-        ("path_p", "p", tracked, _TRACKED_POINT_COLOUR, 0.6 * _MARKER_POINTS),
-    ):
+    for _, marker_name, marker_colour, radius in _top_view_layers(colour):
         # Sizes in screen points: the markers stay visible whether the view shows 1 m or 100 m.
-        rec.log(f"{root}/{path_name}", rr.LineStrips2D([points], colors=[path_colour], radii=rr.Radius.ui_points(1.0)),
-                static=True)
-        rec.send_columns(f"{root}/{marker_name}", indexes=_time_column(times),
-                         columns=rr.Points2D.columns(positions=points))
         rec.log(f"{root}/{marker_name}", rr.Points2D.from_fields(radii=rr.Radius.ui_points(radius),
-                                                                 colors=[path_colour]), static=True)
-    estimated = result.signals.get("estimated_pose")
-    if estimated is not None:
-        believed = estimated[rows, :2]
-        believed = believed[np.isfinite(believed).all(axis=1)]
-        rec.log(f"{root}/path_estimated", rr.LineStrips2D([believed], colors=[_ESTIMATE_COLOUR], radii=0.008,
-                                                          labels=["estimated M"]), static=True)
+                                                                 colors=[marker_colour]), static=True)
 
 
-def _log_time_series(rec: rr.RecordingStream, result: Result, series: list[_Series], rows: np.ndarray) -> None:
-    time_column = _time_column(result.time[rows])
-    for s in series:
-        entity = f"/{result.plant}/{s.entity}"
-        rec.log(entity, _series_style(result.plant, s), static=True)
-        rec.send_columns(entity, indexes=time_column, columns=rr.Scalars.columns(scalars=s.values[rows]))
+def _log_top_view_markers(rec: rr.RecordingStream, frames: Result) -> None:
+    """Where T, M and P are at the rows of ``frames``, seen from above."""
+    root = f"/{frames.plant}/top_view"
+    times = _time_column(frames.time)
+    for (_, marker_name, _, _), points in zip(_top_view_layers(REFERENCE_COLOUR),
+                                              (frames.reference[:, :2], frames.states[:, :2], frames.tracked_point)):
+        rec.send_columns(f"{root}/{marker_name}", indexes=times, columns=rr.Points2D.columns(positions=points))
+
+
+def _log_drawn_paths(rec: rr.RecordingStream, plant: str, reference: np.ndarray, m: np.ndarray, p: np.ndarray,
+                     colour: tuple[int, int, int]) -> None:
+    """The paths of T (also on the 3D floor), M and P over the drawn frames, static."""
+    floor = np.column_stack((reference, np.zeros(len(reference))))
+    rec.log(f"/{plant}/reference/path", rr.LineStrips3D([floor], colors=[REFERENCE_COLOUR], radii=0.01), static=True)
+    for (path_name, _, path_colour, _), points in zip(_top_view_layers(colour), (reference, m, p)):
+        rec.log(f"/{plant}/top_view/{path_name}",
+                rr.LineStrips2D([points], colors=[path_colour], radii=rr.Radius.ui_points(1.0)), static=True)
 
 
 def _patch_colours(terrain: Terrain, alpha: int) -> np.ndarray:

@@ -20,10 +20,15 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from wmr_mj.outputs.atomic import atomic_path, write_text
-from wmr_mj.run.metrics import Metrics
+from wmr_mj.run.metrics import Metrics, WholeRun
 from wmr_mj.scenario.schema import INFINITIES
+from wmr_mj.sensing.metrics import EstimationMetrics
 
-METRICS = tuple(f.name for f in dataclasses.fields(Metrics) if f.name not in ("status", "cause"))
+# Sections of Metrics holding figures of their own: a column ``section.figure`` each (empty without one).
+_SECTIONS = {"whole_run": WholeRun, "estimation": EstimationMetrics}
+METRICS = tuple(name for f in dataclasses.fields(Metrics) if f.name not in ("status", "cause")
+                for name in ([f"{f.name}.{g.name}" for g in dataclasses.fields(_SECTIONS[f.name])]
+                             if f.name in _SECTIONS else [f.name]))
 _TAIL = ("passed", "message", "cell", "key")
 
 
@@ -46,11 +51,17 @@ def cell_rows(cell, axis_values: dict[str, Any], summary: dict | None, error: st
         else:
             measured = run["metrics"]
             row.update(status=measured["status"], cause=measured["cause"], passed=run["passed"], message="")
-            row.update({name: _number(measured.get(name)) for name in METRICS})
+            row.update({name: _number(_metric(measured, name)) for name in METRICS})
             if measured["status"] == "diverged":
                 row["divergence_time"] = row["end_time"]
         rows.append(row)
     return rows
+
+
+def _metric(measured: dict, name: str) -> Any:
+    """``measured[name]``, or for ``section.figure`` that figure of the section (None if it has none)."""
+    section, _, figure = name.partition(".")
+    return (measured.get(section) or {}).get(figure) if figure else measured.get(name)
 
 
 def _number(value: Any) -> float | None:

@@ -17,8 +17,9 @@ class Result:
 
     Row k of every series is the instant ``time[k]``. The per-step series (``inputs``,
     ``commanded``, ``normal_force``, ``wheel_contact``, ``disturbance``) describe the step from
-    ``time[k]`` to ``time[k+1]``; their last row is NaN (no step followed it), and so are the
-    controller's signals there (the controller is not called at the final instant).
+    ``time[k]`` to ``time[k] + dt`` (the next row when ``stride`` is 1); their last row is NaN (no
+    step followed it), and so are the controller's signals there (the controller is not called at
+    the final instant).
 
     Attributes
     ----------
@@ -39,6 +40,9 @@ class Result:
     signals : controller signals by name, each (N, size).
     status : "completed", "diverged" or "interrupted"; cause : why it stopped early ("" if completed).
     end_time : time of the last recorded row [s].
+    stride : physics steps between rows: 1 is every step; a run of a scenario keeps every
+        ``stride``-th step and the last (``recording.series_rate``). A per-step series then holds
+        the step after each kept row, not an average over the stride.
     """
 
     plant: str
@@ -63,6 +67,7 @@ class Result:
     status: str = COMPLETED
     cause: str = ""
     end_time: float = 0.0
+    stride: int = 1
 
     @property
     def pose(self) -> np.ndarray:

@@ -27,6 +27,9 @@ from typing import Annotated, Any, Callable, Literal, Protocol, get_args, get_or
 Problems = list[tuple[str, str]]
 # Infinity spelled as text (JSON has no infinity: summaries write it so); YAML's own .inf is a float.
 INFINITIES = {".inf": math.inf, "-.inf": -math.inf, "inf": math.inf, "-inf": -math.inf}
+# YAML 1.1 (PyYAML) reads a number with an exponent but no decimal point, e.g. 1e-6 (as JSON writes
+# it), as a string.
+_EXPONENT_NUMBER = re.compile(r"[-+]?[0-9]+[eE][-+]?[0-9]+")
 
 
 class FieldErrors(ValueError):
@@ -92,6 +95,8 @@ def _scalar(kind: type, value: Any, allow_infinite: bool) -> Any:
         return value if isinstance(value, int) else None
     if kind is float and allow_infinite and value in INFINITIES:
         return INFINITIES[value]
+    if kind is float and isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value):
+        value = float(value)
     if kind is float and isinstance(value, (int, float)):
         number = float(value)
         return number if math.isfinite(number) or (allow_infinite and not math.isnan(number)) else None

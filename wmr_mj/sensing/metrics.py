@@ -3,7 +3,9 @@
 Computed from a ``Result`` whose controller ran under sensing (signals ``estimated_pose``,
 ``estimated_velocity`` and, for the EKF, ``estimate_covariance``; ``wmr_mj.sensing.loop``). Row k of
 those signals is what the controller read at time k; the last row of a run is NaN (no call), so
-"final" means the last row with an estimate.
+"final" means the last row with an estimate. ``EstimationAccumulator`` takes a run's full-rate
+chunks as they come (``wmr_mj.run.record``), as ``wmr_mj.run.metrics.Accumulator`` does; ``compute``
+feeds it a full-rate ``Result`` at once, to the same bits.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from wmr_mj.run.record import Chunk
 from wmr_mj.run.result import Result
 
 
@@ -61,32 +64,84 @@ def normalised_error_squared(result: Result) -> np.ndarray:
 
 
 def compute(result: Result, after: float) -> EstimationMetrics | None:
-    """The figures of ``result`` over the window from ``after`` [s]; None for a run without sensing."""
-    estimate = result.signals.get("estimated_pose")
-    if estimate is None:
-        return None
-    known = np.isfinite(estimate).all(axis=1) & np.isfinite(result.pose).all(axis=1)
-    window = known & (result.time >= after - 0.5 * result.dt)
-    if not window.any():
-        nan = float("nan")
-        return EstimationMetrics(nan, nan, nan, nan, nan, nan, nan, nan)
-    error = np.linalg.norm(estimate[:, :2] - result.pose[:, :2], axis=1)
-    last = int(np.flatnonzero(known)[-1])
-    steps = np.linalg.norm(np.diff(result.pose[: last + 1, :2], axis=0), axis=1)
-    distance = float(np.sum(steps))
-    offset = result.tracking_offset
-    believed_point = estimate[:, :2] + offset * np.column_stack((np.cos(estimate[:, 2]), np.sin(estimate[:, 2])))
-    believed = np.linalg.norm(result.reference[:, :2] - believed_point, axis=1)[window]
-    nees = float("nan")
-    if "estimate_covariance" in result.signals:
-        nees = float(np.nanmean(normalised_error_squared(result)[window]))
-    return EstimationMetrics(
-        rms_error=float(np.sqrt(np.mean(error[window] ** 2))),
-        final_error=float(error[last]),
-        final_heading_error=float(estimate[last, 2] - result.pose[last, 2]),
-        distance=distance,
-        drift_per_metre=float(error[last] / distance) if distance > 0 else float("nan"),
-        believed_rms_error=float(np.sqrt(np.mean(believed ** 2))),
-        believed_max_error=float(np.max(believed)),
-        nees=nees,
-    )
+    """The figures of a full-rate ``result`` over the window from ``after`` [s]; None for a run without sensing."""
+    accumulator = EstimationAccumulator(len(result.time), after)
+    accumulator(Chunk(result, 0, True))
+    return accumulator.metrics()
+
+
+class EstimationAccumulator:
+    """The estimation figures of one run, from its full-rate chunks as they come (a
+    ``wmr_mj.run.record.Consumer``); nothing for a run without an ``estimated_pose`` signal.
+
+    Keeps four floats per row once an estimate comes, for the sums: the estimation and believed
+    tracking errors and e^T P^-1 e of the rows in the window (in order), and the length of each step
+    of M; the rest is the last row with an estimate.
+
+    Parameters
+    ----------
+    capacity : most rows the run can have.
+    after : start of the evaluation window [s].
+    """
+
+    def __init__(self, capacity: int, after: float = 0.0) -> None:
+        self.after = float(after)
+        self._capacity = capacity
+        self._window: np.ndarray | None = None  # (3, capacity): error, believed error, NEES of window rows
+        self._steps = np.empty(0)  # step lengths of M: row k is the step from row k to row k + 1
+        self._count = 0  # window rows so far
+        self._last = -1  # index of the last row with an estimate
+        self._final_error = self._final_heading_error = float("nan")
+        self._previous: np.ndarray | None = None  # M at the row before the chunk
+        self._covariance = False
+
+    def __call__(self, chunk: Chunk) -> None:
+        r, start = chunk.rows, chunk.start
+        estimate = r.signals.get("estimated_pose")
+        if estimate is None:
+            return
+        if self._window is None:
+            self._window, self._steps = np.empty((3, self._capacity)), np.empty(max(self._capacity - 1, 0))
+            self._covariance = "estimate_covariance" in r.signals
+        pose = r.pose
+        known = np.isfinite(estimate).all(axis=1) & np.isfinite(pose).all(axis=1)
+        window = known & (r.time >= self.after - 0.5 * r.dt)
+        error = np.linalg.norm(estimate[:, :2] - pose[:, :2], axis=1)
+        offset = r.tracking_offset
+        believed_point = estimate[:, :2] + offset * np.column_stack((np.cos(estimate[:, 2]), np.sin(estimate[:, 2])))
+        believed = np.linalg.norm(r.reference[:, :2] - believed_point, axis=1)
+        count, stop = self._count, self._count + int(np.count_nonzero(window))
+        self._window[0, count:stop] = error[window]
+        self._window[1, count:stop] = believed[window]
+        self._window[2, count:stop] = normalised_error_squared(r)[window] if self._covariance else np.nan
+        self._count = stop
+        path = pose[:, :2] if self._previous is None else np.concatenate((self._previous, pose[:, :2]))
+        first = start - 1 if self._previous is not None else start
+        self._steps[first:first + len(path) - 1] = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        self._previous = pose[-1:, :2].copy()
+        rows = np.flatnonzero(known)
+        if rows.size:
+            last = int(rows[-1])
+            self._last = start + last
+            self._final_error = float(error[last])
+            self._final_heading_error = float(estimate[last, 2] - pose[last, 2])
+
+    def metrics(self) -> EstimationMetrics | None:
+        """The figures, once the run's chunks have come (None if none had an estimate)."""
+        if self._window is None:
+            return None
+        if not self._count:
+            nan = float("nan")
+            return EstimationMetrics(nan, nan, nan, nan, nan, nan, nan, nan)
+        error, believed, nees = self._window[:, :self._count]
+        distance = float(np.sum(self._steps[:self._last]))
+        return EstimationMetrics(
+            rms_error=float(np.sqrt(np.mean(error ** 2))),
+            final_error=self._final_error,
+            final_heading_error=self._final_heading_error,
+            distance=distance,
+            drift_per_metre=self._final_error / distance if distance > 0 else float("nan"),
+            believed_rms_error=float(np.sqrt(np.mean(believed ** 2))),
+            believed_max_error=float(np.max(believed)),
+            nees=float(np.nanmean(nees)) if self._covariance else float("nan"),
+        )
