@@ -1,0 +1,19 @@
+name: learning_odometry_gyro
+description: |
+  Online learning (least-squares critic, paper W(0), start on the curve) reading odometry from
+  4096-count encoders with the heading from a noisy gyro; e' from the encoder rates.
+duration: 60.0
+plants: [mujoco, analytic]
+controller:
+  type: irl_do
+  preset: learning
+  velocity_source: wheels
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]
+sensing:
+  pose_source: odometry_gyro
+  encoders: {enabled: true, counts_per_revolution: 4096}
+  gyro: {enabled: true}
+expect:
+  after: 30.0
