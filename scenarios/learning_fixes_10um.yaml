@@ -16,4 +16,9 @@ sensing:
   fixes: {enabled: true, rate: 100.0, position_noise: 1.0e-5, heading_noise: 1.0e-5, latency: 0.0}
   encoders: {enabled: true, counts_per_revolution: 4096}
 expect:
+  # measured: learning does not survive held 100 Hz fixes: the observer (l = 500) reads the 10 ms
+  # staircase of the held pose as disturbance, the torque sits at its limit in 58 / 61% of the steps
+  # and no evaluation passes (W2 stays rand(9)); true RMS 2.57 / 2.75 m (MuJoCo / analytic) while the
+  # estimate is 6.1 mm from the truth. A documented failure.
   after: 30.0
+  min_rms_error: 1.0

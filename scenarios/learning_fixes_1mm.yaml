@@ -16,4 +16,8 @@ sensing:
   fixes: {enabled: true, rate: 100.0, position_noise: 1.0e-3, heading_noise: 1.0e-3, latency: 0.0}
   encoders: {enabled: true, counts_per_revolution: 4096}
 expect:
+  # measured: as learning_fixes_10um, worse: at the limit 69 / 80% of the steps, true RMS 4.44 / 3.78 m
+  # (MuJoCo / analytic); on the analytic plant a few evaluations pass and the weights end 3.5x the
+  # reference away. A documented failure.
   after: 30.0
+  min_rms_error: 1.0

@@ -16,4 +16,8 @@ sensing:
   encoders: {enabled: true, counts_per_revolution: 4096}
   gyro: {enabled: true}
 expect:
+  # measured: no evaluation passes on either plant (W2 stays rand(9)); odometry with gyro heading drifts
+  # 3.3 mm per metre (the gyro's 1e-3 rad/s/sqrt(Hz) white noise integrated), the estimate ends 0.23 m
+  # off; true RMS 0.36 / 0.91 m, believed 0.22 / 0.81 m (MuJoCo / analytic). A documented failure.
   after: 30.0
+  min_rms_error: 0.1
