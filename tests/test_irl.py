@@ -183,6 +183,15 @@ def test_nonlinear_converse_hjb_example_is_learned():
     assert relative(learner.actor_weights, VL_ANSWER) <= 0.05
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_least_squares_critic_learns_the_converse_hjb_example_within_1e_3_at_10_s(seed):
+    """Issue 8: the off-policy least-squares critic (controllers.least_squares) where the gradient
+    law above needs 27 s for 5%."""
+    learner = run_vl(10.0, seed=seed, window=0.1, critic_gain=1.0, actor_gain=5.0, critic_law="least_squares")
+    assert relative(learner.critic_weights, VL_ANSWER) <= 1e-3
+    assert relative(learner.actor_weights, VL_ANSWER) <= 1e-3
+
+
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
 def test_forward_euler_critic_diverges_above_its_step_limit_where_the_exact_step_learns():

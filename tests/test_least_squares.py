@@ -113,41 +113,6 @@ def test_recorded_windows_evaluate_another_policy_to_its_lyapunov_value(policy):
     assert relative_distance(evaluated, basis.matrix_to_weights(0.5 * (value + value.T))) <= 1e-6
 
 
-# --- the Vamvoudakis-Lewis (2010) converse-HJB example (as in test_irl) -------------------------
-VL_ANSWER = np.array([0.5, 0.0, 1.0])     # x1^2, x1 x2, x2^2: V* = x1^2/2 + x2^2
-
-
-def vl_rate(x, u):
-    c = np.cos(2.0 * x[0]) + 2.0
-    return np.array([-x[0] + x[1], -0.5 * x[0] - 0.5 * x[1] * (1.0 - c * c) + c * u])
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_nonlinear_converse_hjb_example_within_1e_3_at_10_s(seed):
-    g = np.zeros((2, 1))
-
-    def input_matrix(x):
-        g[1, 0] = np.cos(2.0 * x[0]) + 2.0
-        return g
-
-    learner = IRLActorCritic(QuadraticBasis(2), input_matrix, np.eye(2), 1.0, window=0.1, critic_gain=1.0,
-                             actor_gain=5.0, critic_weights=np.ones(3), critic_law="least_squares",
-                             probe=MultiSineProbe(1, 1.0, seed=seed))
-    x = np.array([1.0, -1.0])
-    command = learner.update(x, None, None)
-    for _ in range(10000):
-        u = float(command[0])
-        k1 = vl_rate(x, u)
-        k2 = vl_rate(x + 0.5 * STEP * k1, u)
-        k3 = vl_rate(x + 0.5 * STEP * k2, u)
-        k4 = vl_rate(x + STEP * k3, u)
-        applied = command.copy()
-        x = x + STEP / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        command = learner.update(x, applied, STEP)
-    assert relative_distance(learner.critic_weights, VL_ANSWER) <= 1e-3
-    assert relative_distance(learner.actor_weights, VL_ANSWER) <= 1e-3
-
-
 def test_an_evaluation_that_is_not_positive_definite_is_rejected():
     """A Gram poisoned so that its least-squares answer is P = diag(1, -1) is refused, and counted."""
     gram = OffPolicyGram(3, 1.0, 1e-9, QuadraticBasis(2).weights_to_matrix)
@@ -159,11 +124,12 @@ def test_an_evaluation_that_is_not_positive_definite_is_rejected():
         gram.add(gram.window_sums(a, d, -float(poisoned @ a)), 1.0)
     assert gram.solve(np.zeros(3), np.empty(2)) is None
     assert gram.evaluate(np.zeros(3)) is None and gram.rejected == 1 and gram.accepted == 0
+    answer = np.array([0.5, 0.0, 1.0])
     healthy = OffPolicyGram(3, 1.0, 1e-9, QuadraticBasis(2).weights_to_matrix)
     for _ in range(40):
         a = rng.standard_normal(3)
-        healthy.add(healthy.window_sums(a, np.zeros((3, 3)), -float(VL_ANSWER @ a)), 1.0)
-    assert relative_distance(healthy.evaluate(np.zeros(3)), VL_ANSWER) <= 1e-12 and healthy.accepted == 1
+        healthy.add(healthy.window_sums(a, np.zeros((3, 3)), -float(answer @ a)), 1.0)
+    assert relative_distance(healthy.evaluate(np.zeros(3)), answer) <= 1e-12 and healthy.accepted == 1
 
 
 def test_an_ill_conditioned_gram_keeps_the_gate_closed():
