@@ -9,7 +9,8 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
-from scipy.linalg import expm, solve_continuous_lyapunov
+from scipy.linalg import solve_continuous_lyapunov
+from scipy.signal import cont2discrete
 
 from controllers.basis import QuadraticBasis, full_error_basis, paper_basis
 from controllers.irl import IRLActorCritic
@@ -28,15 +29,7 @@ ANSWER = reference_weights(lqr_solution(MODEL, 0.3, 2.0), paper_basis())
 DRIVE_TURN = [[1.0, 1.0], [1.0, -1.0]]
 
 
-def zero_order_hold(a, b, h):
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
-    transition = expm(block * h)
-    return transition[:n, :n], transition[:n, n:]
-
-
-AD, BD = zero_order_hold(A, B, STEP)
+AD, BD, *_ = cont2discrete((A, B, np.eye(4), np.zeros((4, 2))), STEP, method="zoh")
 
 
 def zeta_learner(basis=None, critic=None, actor=None, seed=0, **options):
