@@ -10,9 +10,12 @@ half-written weights file.
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -52,17 +55,12 @@ class WeightSet:
 
 def save_weights(path: str | Path, weights: WeightSet) -> Path:
     """Write ``weights`` to ``path`` (``.npz`` appended if missing) atomically; return the path."""
-    path = Path(path)
-    if path.suffix != ".npz":
-        path = path.with_name(path.name + ".npz")
+    path = weights_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    keys = sorted(weights.metadata)
     fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, critic=weights.critic, actor=weights.actor, labels=np.array(weights.labels),
-                     metadata_keys=np.array(keys, dtype=str),
-                     metadata_values=np.array([float(weights.metadata[k]) for k in keys]))
+            write_weights(handle, weights)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(temporary, path)
@@ -73,8 +71,34 @@ def save_weights(path: str | Path, weights: WeightSet) -> Path:
     return path
 
 
+def weights_path(path: str | Path) -> Path:
+    """The file ``save_weights`` writes for ``path``: ``.npz`` appended if missing."""
+    path = Path(path)
+    return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+
+def write_weights(handle: BinaryIO, weights: WeightSet) -> None:
+    """Write ``weights`` as ``.npz`` into an open binary file (not atomic: see ``save_weights``)."""
+    keys = sorted(weights.metadata)
+    np.savez(handle, critic=weights.critic, actor=weights.actor, labels=np.array(weights.labels),
+             metadata_keys=np.array(keys, dtype=str),
+             metadata_values=np.array([float(weights.metadata[k]) for k in keys]))
+
+
+# A weights file holds a few dozen numbers; anything larger is not one.
+MAX_WEIGHTS_FILE_BYTES = 1 << 20
+MAX_TERMS = 10_000
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+_MEMBERS = ("critic", "actor", "labels", "metadata_keys", "metadata_values")
+
+
 def load_weights(path: str | Path, labels: tuple[str, ...] | None = None) -> WeightSet:
     """Read a file written by ``save_weights``.
+
+    Every member is checked from its ``.npy`` header before its data is read: a regular file of at
+    most ``MAX_WEIGHTS_FILE_BYTES``, a zip archive, real float64 weights of shape (K,), unicode
+    labels and metadata keys of shape (K,) and (M,), float metadata values (no pickles, no
+    structured or complex dtypes, nothing reshaped).
 
     Parameters
     ----------
@@ -87,14 +111,60 @@ def load_weights(path: str | Path, labels: tuple[str, ...] | None = None) -> Wei
         If the file is not a weights file or its labels differ from ``labels``.
     """
     path = Path(path)
+
+    def refuse(why: str) -> ValueError:
+        return ValueError(f"path = {str(path)!r}: {why} (expected a weights .npz written by save_weights)")
+
     try:
-        with np.load(path, allow_pickle=False) as data:
-            weights = WeightSet(
-                critic=data["critic"], actor=data["actor"], labels=tuple(data["labels"].tolist()),
-                metadata={str(k): float(v) for k, v in zip(data["metadata_keys"].tolist(),
-                                                           data["metadata_values"].tolist())})
-    except (OSError, KeyError) as error:
-        raise ValueError(f"path = {str(path)!r}: not a weights file written by save_weights ({error})") from None
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            raise refuse("not a regular file")
+        if info.st_size > MAX_WEIGHTS_FILE_BYTES:
+            raise refuse(f"{info.st_size} bytes, more than {MAX_WEIGHTS_FILE_BYTES}")
+        arrays = _read_members(path, refuse)
+    except OSError as error:
+        raise refuse(f"cannot be read ({error.strerror or error})") from None
+    try:
+        weights = WeightSet(critic=arrays["critic"], actor=arrays["actor"], labels=tuple(arrays["labels"].tolist()),
+                            metadata=dict(zip(arrays["metadata_keys"].tolist(), arrays["metadata_values"].tolist())))
+    except ValueError as error:
+        raise refuse(str(error)) from None
     if labels is not None and tuple(labels) != weights.labels:
         raise ValueError(f"path = {str(path)!r}: weights for basis {weights.labels}, expected {tuple(labels)}")
     return weights
+
+
+def _read_members(path: Path, refuse) -> dict[str, np.ndarray]:
+    if not zipfile.is_zipfile(path):
+        raise refuse("not a zip archive (an .npz)")
+    arrays: dict[str, np.ndarray] = {}
+    with zipfile.ZipFile(path) as archive:
+        names = set(archive.namelist())
+        for member in _MEMBERS:
+            if f"{member}.npy" not in names:
+                raise refuse(f"no {member} array")
+            with archive.open(f"{member}.npy") as stream:  # the header alone, before any data
+                try:
+                    version = np.lib.format.read_magic(stream)
+                    if version not in _HEADER_READERS:
+                        raise ValueError(f"format version {version}")
+                    shape, _, dtype = _HEADER_READERS[version](stream)
+                except ValueError as error:
+                    raise refuse(f"{member}: not an .npy array ({error})") from None
+            _check_member(member, shape, dtype, refuse)
+            with archive.open(f"{member}.npy") as stream:
+                arrays[member] = np.lib.format.read_array(stream, allow_pickle=False)
+    if arrays["actor"].shape != arrays["critic"].shape or arrays["labels"].shape != arrays["critic"].shape:
+        raise refuse(f"critic {arrays['critic'].shape}, actor {arrays['actor'].shape} and labels "
+                     f"{arrays['labels'].shape} differ in length")
+    if arrays["metadata_keys"].shape != arrays["metadata_values"].shape:
+        raise refuse("metadata keys and values differ in length")
+    return arrays
+
+
+def _check_member(member: str, shape: tuple[int, ...], dtype: np.dtype, refuse) -> None:
+    if len(shape) != 1 or shape[0] > MAX_TERMS:
+        raise refuse(f"{member} has shape {shape} (expected one dimension of at most {MAX_TERMS})")
+    text = member in ("labels", "metadata_keys")
+    if dtype.fields is not None or dtype.hasobject or dtype.kind != ("U" if text else "f") or dtype.itemsize > 4096:
+        raise refuse(f"{member} has dtype {dtype} (expected {'unicode text' if text else 'real floats'})")

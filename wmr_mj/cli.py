@@ -1,7 +1,22 @@
-"""The ``wmr-mj`` command: run, check, list, audit scenarios headlessly, and print their schema.
+"""The wmr-mj command: run, check, list, audit scenarios headlessly, and print their schema.
 
-Exit status: 0 completed (or all checks passed), 1 internal error or a failed check, 2 bad input,
-3 a run diverged (its files are still written), 130 interrupted by Ctrl-C (files still written).
+Exit status: 0 completed (or all checks passed), 1 internal error, a failed check or an output that
+could not be written, 2 bad input, 3 a run diverged (its files are still written), 130 interrupted
+by Ctrl-C, 143 by SIGTERM (what was simulated is still written). The whole contract (signals,
+outputs, limits, memory budget) is in docs/run_contract.md.
+
+For subcommands (one function each, ``_run``, ``_check``, ...), two shared helpers keep it:
+
+- ``wmr_mj.scenario.build.prepared(name, overrides, plants, memory_budget, recording)`` turns a
+  scenario file or name into a scenario that is safe to run (limits, ranges, built once, memory
+  budget), or raises ``ScenarioError`` (exit 2, one line per problem);
+- ``_outputs_ready(outputs, recording)`` checks every file the invocation will write with
+  ``wmr_mj.outputs.targets.check_outputs`` (a list of ``Output(label, path)``), all at once and
+  before the first step, then creates their folders; a problem raises ``ScenarioError``.
+
+Run the simulation and write its files inside ``wmr_mj.run.signals.deferred()`` and finish with
+``signals.exit_status(code)``: a signal then stops the simulation, the files are still written,
+and the status is 130 / 143.
 """
 
 from __future__ import annotations
@@ -9,13 +24,15 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shutil
 import sys
+import textwrap
 import time
 import traceback
 from pathlib import Path
 from typing import Sequence
 
-EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
 
 
 class _Progress:
@@ -41,7 +58,9 @@ class _Progress:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wmr-mj", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="wmr-mj", description=__doc__.splitlines()[0].replace("The wmr-mj command: ", ""),
+                                     epilog="Exit status: 0 ok, 1 failed check or error, 2 bad input, 3 diverged, "
+                                            "130 Ctrl-C, 143 SIGTERM (docs/run_contract.md).")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run scenarios on their plants, write an .rrd and a summary JSON for each")
@@ -49,16 +68,18 @@ def _parser() -> argparse.ArgumentParser:
                      help="path to a scenario YAML file or the name of a shipped scenario")
     run.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
                      help="run only this plant (repeatable; default: the scenario's plants)")
-    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: out/NAME.rrd)")
+    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/NAME.rrd)")
     run.add_argument("--summary", type=Path, help="summary JSON to write, one scenario only (default: beside the recording)")
+    run.add_argument("--out-dir", type=Path, default=Path("out"),
+                     help="folder of the recordings and summaries not named by --out / --summary (default: out)")
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
-                     help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
+    _add_common(run)
 
     check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
-    check.add_argument("scenarios", nargs="+", help="scenario files or shipped names")
-    check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
+    check.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario files or shipped names")
+    check.add_argument("--all", action="store_true", help="check every shipped scenario (from any folder)")
     check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
+    _add_common(check)
 
     sub.add_parser("list", help="list the shipped scenarios")
     sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
@@ -67,9 +88,31 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_common(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
+                         help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
+    command.add_argument("--memory-budget", metavar="SIZE",
+                         help="refuse a run estimated to need more memory than this, e.g. 8G or 500M "
+                              "(default: WMR_MJ_MEMORY_BUDGET or 4G)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
-    args = _parser().parse_args(argv)
+    from wmr_mj.run import signals
+
+    if threading_is_main():
+        signals.install()
+    try:
+        _quiet_when_stdout_closes()
+        args = _parser().parse_args(argv)
+        return _dispatch(args)
+    except KeyboardInterrupt as interrupt:  # before any simulation started: nothing to keep
+        print("wmr-mj: interrupted before a simulation started; nothing was written", file=sys.stderr)
+        return signals.status_of(interrupt)
+
+
+def _dispatch(args) -> int:
+    from wmr_mj.outputs.summary import OutputError
     from wmr_mj.scenario.definition import ScenarioError
 
     try:
@@ -98,13 +141,60 @@ def main(argv: Sequence[str] | None = None) -> int:
         for line in err.lines:
             print(line, file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OutputError as err:
+        print(f"wmr-mj: {err.line}", file=sys.stderr)
+        return EXIT_ERROR
     except KeyboardInterrupt:
-        print("wmr-mj: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        raise
     except Exception:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
         traceback.print_exc()
         print("wmr-mj: internal error (the traceback above is a bug report)", file=sys.stderr)
         return EXIT_ERROR
+
+
+def threading_is_main() -> bool:
+    """Signal handlers can only be installed from the main thread (tests may call main from others)."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+class _ClosedPipeSafe:
+    """stdout that turns into a sink when its reader goes away (``wmr-mj list | head -1``): the
+    command goes on (a run still writes its files) and ends with its own status, without a traceback."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._to_sink()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._to_sink()
+
+    def _to_sink(self) -> None:
+        sink = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(sink, self._stream.fileno())
+        os.close(sink)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+def _quiet_when_stdout_closes() -> None:
+    if not isinstance(sys.stdout, _ClosedPipeSafe) and hasattr(sys.stdout, "fileno"):
+        try:
+            sys.stdout.fileno()
+        except (OSError, ValueError):  # captured by a test harness: nothing to protect
+            return
+        sys.stdout = _ClosedPipeSafe(sys.stdout)
 
 
 def _overrides(items: list[str]) -> dict:
@@ -123,12 +213,38 @@ def _overrides(items: list[str]) -> dict:
     return pairs
 
 
-def _load(name: str, overrides: dict):
-    """Load a scenario and check that its plants and controller can be built (else ScenarioError)."""
-    from wmr_mj.scenario.build import checked
-    from wmr_mj.scenario.definition import load, resolve_path
+def _load(name: str, overrides: dict, args, plants=None, recording: bool = True):
+    """A scenario safe to run (``build.prepared``), within the memory budget of ``--memory-budget``."""
+    from wmr_mj.run.memory import parse_size
+    from wmr_mj.scenario.build import prepared
+    from wmr_mj.scenario.definition import ScenarioError
 
-    return checked(load(name, overrides), str(resolve_path(name)))
+    budget = None
+    if args.memory_budget is not None:
+        try:
+            budget = parse_size(args.memory_budget)
+        except ValueError as err:
+            raise ScenarioError([f"--memory-budget {err}"]) from None
+    return prepared(name, overrides, plants, budget, recording)
+
+
+def _outputs_ready(outputs, recording: bool) -> None:
+    """Check every output of the invocation at once (``check_outputs``), then create their folders.
+
+    Raises ScenarioError (exit 2) with one line per problem; nothing is created then.
+    """
+    from wmr_mj.outputs.targets import check_outputs, make_folders
+    from wmr_mj.run import signals
+    from wmr_mj.scenario.definition import ScenarioError
+
+    with signals.deferred():  # the checks create and remove probe files: never leave one behind
+        problems = check_outputs(outputs, recording)
+        if not problems:
+            make_folders(outputs)
+    if problems:
+        raise ScenarioError(problems)
+    if signals.pending():
+        raise KeyboardInterrupt()
 
 
 def _list() -> int:
@@ -141,23 +257,32 @@ def _list() -> int:
         except ScenarioError as err:
             print(f"{path.stem:<24} INVALID: {err.lines[0]}")
             continue
-        summary = scenario.description.strip().splitlines()[0] if scenario.description.strip() else ""
+        width = max(40, shutil.get_terminal_size((120, 24)).columns - 42)
+        summary = textwrap.shorten(" ".join(scenario.description.split()), width=width, placeholder=" ...")
         print(f"{scenario.name:<24} {'+'.join(scenario.plants):<16} {summary}")
     return EXIT_OK
 
 
-def _execute(scenario, plants, out, summary_path, write_rrd: bool):
-    from wmr_mj.run.experiment import run_scenario
+def _execute(scenario, plants, out, summary_path, write_rrd: bool, weights: dict | None = None):
+    """Run ``scenario`` and write its files; signals stop the simulation but not the writing."""
     from wmr_mj.outputs.summary import write_outputs
+    from wmr_mj.run import signals
+    from wmr_mj.run.experiment import run_scenario
 
     started = time.perf_counter()
-    outcome = run_scenario(scenario, plants=plants, progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"))
-    wall = time.perf_counter() - started
-    written = write_outputs(outcome, rrd_path=out if write_rrd else None, summary_path=summary_path)
+    with signals.deferred():
+        outcome = run_scenario(scenario, plants=plants,
+                               progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"))
+        wall = time.perf_counter() - started
+        written = write_outputs(outcome, rrd_path=out if write_rrd else None, summary_path=summary_path,
+                                weights_paths=weights)
     return outcome, wall, written
 
 
 def _run(args) -> int:
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.run import signals
+    from wmr_mj.run.experiment import weights_paths
     from wmr_mj.scenario.definition import ScenarioError
 
     if len(args.scenarios) > 1 and (args.out or args.summary):
@@ -168,25 +293,32 @@ def _run(args) -> int:
     scenarios, problems = [], []
     for name in args.scenarios:
         try:
-            scenario = _load(name, overrides)
+            scenario = _load(name, overrides, args, args.plant, not args.no_rrd)
         except ScenarioError as err:
             problems.extend(err.lines)
             continue
         problems.extend(f"--plant {p}: not among the plants of {scenario.name} ({', '.join(scenario.plants)})"
                         for p in args.plant or () if p not in scenario.plants)
-        scenarios.append(scenario)
+        scenarios.append((name, scenario))
     if problems:
         raise ScenarioError(problems)
-    targets = []
-    for scenario in scenarios:
-        out = args.out or Path("out") / f"{scenario.name}.rrd"
-        targets.append((scenario, out, args.summary or out.with_suffix(".json")))
-    problems = [line for _, out, summary in targets for line in _output_problems(out, summary, not args.no_rrd)]
-    if problems:
-        raise ScenarioError(problems)
+    targets, outputs = [], []
+    for name, scenario in scenarios:
+        out = args.out or args.out_dir / f"{scenario.name}.rrd"
+        summary = args.summary or out.with_suffix(".json")
+        weights = weights_paths(scenario, args.plant)
+        targets.append((scenario, out, summary, weights))
+        mine = "" if len(scenarios) == 1 else f"{name}: "
+        if not args.no_rrd:
+            outputs.append(Output(f"{mine}--out" if args.out else f"{mine}recording", out))
+        outputs.append(Output(f"{mine}--summary" if args.summary else f"{mine}summary", summary))
+        outputs.extend(Output(f"{mine}controller.save_weights ({plant})", path) for plant, path in weights.items())
+    _outputs_ready(outputs, recording=not args.no_rrd)
     codes = []
-    for scenario, out, summary in targets:
-        outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
+    for scenario, out, summary, weights in targets:
+        if signals.pending():
+            break
+        outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd, weights)
         print(f"== {scenario.name}")
         _print_metrics(outcome)
         simulated = sum(r.end_time for r in outcome.results.values())
@@ -197,27 +329,28 @@ def _run(args) -> int:
         if not args.no_rrd:
             print(f"open it with: rerun {out}")
         codes.append(_status_code(outcome))
+        _explain_outcome(outcome, codes[-1])
         if codes[-1] == EXIT_INTERRUPTED:
             break
-    return max(codes)
+    return signals.exit_status(max(codes, default=EXIT_OK))
 
 
-def _output_problems(rrd: Path, summary: Path, write_rrd: bool) -> list[str]:
-    """What would make writing the outputs fail after the simulation: checked before it starts."""
-    paths = [("--summary", summary)] + ([("--out", rrd)] if write_rrd else [])
-    problems = []
-    if write_rrd and rrd.resolve() == summary.resolve():
-        problems.append(f"--out, --summary: both name {rrd} (expected two different files)")
-    for option, path in paths:
-        if path.is_dir():
-            problems.append(f"{option} {path}: is a folder (expected a file name)")
-            continue
-        folder = path.parent
-        while not folder.exists() and folder != folder.parent:
-            folder = folder.parent
-        if not (folder.is_dir() and os.access(folder, os.W_OK | os.X_OK)):
-            problems.append(f"{option} {path}: {folder} is not a writable folder (expected somewhere files can be written)")
-    return problems
+def _explain_outcome(outcome, code: int) -> None:
+    """Say in words when a run ended as its scenario expects, so that exit 3 is read right."""
+    expected = []
+    for plant, m in outcome.metrics.items():
+        diverges = outcome.scenario.expect.for_plant(plant).diverges
+        if m.status == "diverged" and diverges is not None and all(row.passed for row in outcome.checks[plant]):
+            expected.append(f"{plant} diverged as expected: {m.cause} at {m.end_time:.2f} s "
+                            f"(expect.diverges: {' or '.join(diverges.causes)} in [{diverges.between[0]:g}, "
+                            f"{diverges.between[1]:g}] s)")
+    for line in expected:
+        print(line)
+    if code == EXIT_DIVERGED:
+        print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
+                                                 if expected else ""))
+    elif code == EXIT_INTERRUPTED:
+        print("interrupted: what was simulated is kept and written (exit status 130, or 143 for SIGTERM)")
 
 
 def _status_code(outcome) -> int:
@@ -244,35 +377,50 @@ def _print_metrics(outcome) -> None:
 
 
 def _check(args) -> int:
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.resources import scenario_dir
+    from wmr_mj.run import signals
+    from wmr_mj.run.experiment import weights_paths
     from wmr_mj.scenario.definition import ScenarioError
 
+    names = list(args.scenarios) + (sorted(str(p) for p in scenario_dir().glob("*.yaml")) if args.all else [])
+    if not names:
+        raise ScenarioError(["check: no scenario named (expected SCENARIO ... or --all)"])
     overrides = _overrides(args.overrides)
-    scenarios, problems = [], []
-    for name in args.scenarios:
+    scenarios, problems, outputs = [], [], []
+    for name in names:
         try:
-            scenarios.append(_load(name, overrides))
+            scenario = _load(name, overrides, args, recording=args.out_dir is not None)
         except ScenarioError as err:
             problems.extend(err.lines)
-    if args.out_dir:
-        problems.extend(line for scenario in scenarios for line in _output_problems(
-            args.out_dir / f"{scenario.name}.rrd", args.out_dir / f"{scenario.name}.json", True))
+            continue
+        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
+        weights = weights_paths(scenario)
+        scenarios.append((scenario, out, weights))
+        if out is not None:
+            outputs += [Output(f"{name}: recording", out), Output(f"{name}: summary", out.with_suffix(".json"))]
+        outputs.extend(Output(f"{name}: controller.save_weights ({plant})", path) for plant, path in weights.items())
     if problems:
         raise ScenarioError(problems)
+    _outputs_ready(outputs, recording=args.out_dir is not None)
     failed = 0
     print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
-    for scenario in scenarios:
-        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
-        summary = out.with_suffix(".json") if out else None
-        outcome, wall, _ = _execute(scenario, None, out, summary, out is not None)
+    for scenario, out, weights in scenarios:
+        if signals.pending():
+            break
+        outcome, wall, _ = _execute(scenario, None, out, out.with_suffix(".json") if out else None, out is not None,
+                                    weights)
         if _status_code(outcome) == EXIT_INTERRUPTED:
             print(f"{scenario.name:<24} interrupted: the remaining scenarios were not checked")
-            return EXIT_INTERRUPTED
+            break
         for plant, rows in outcome.checks.items():
             for row in rows:
                 failed += not row.passed
                 print(f"{scenario.name:<24} {plant:<9} {row.metric:<18} {row.bound:<28} {row.measured:<22} "
                       f"{'ok' if row.passed else 'FAIL'}")
         print(f"{scenario.name:<24} wall time {wall:.1f} s")
+    if signals.pending():
+        return signals.exit_status(EXIT_INTERRUPTED)
     print(f"{failed} bound(s) violated" if failed else "all bounds met")
     return EXIT_ERROR if failed else EXIT_OK
 

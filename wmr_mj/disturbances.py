@@ -126,6 +126,10 @@ class SeededNoise:
             ("duration", self.duration >= 0, f"got {self.duration} (expected >= 0 s)"),
             ("seed", self.seed >= 0, f"got {self.seed} (expected a whole number >= 0)"),
         ])
+
+    def _draw(self) -> np.ndarray:
+        """The grid, drawn at the first call: a scenario is checked (and its memory estimated,
+        ``wmr_mj.run.memory``) before its duration / grid_step samples are allocated."""
         rng = np.random.default_rng(self.seed)
         n = int(math.ceil(self.duration / self.grid_step)) + 2
         decay = math.exp(-self.grid_step / self.correlation_time)
@@ -136,12 +140,14 @@ class SeededNoise:
         for k in range(1, n):
             grid[k] = decay * grid[k - 1] + shocks[k - 1]
         object.__setattr__(self, "_grid", grid)
+        return grid
 
     def __call__(self, t: float) -> np.ndarray:
-        position = min(max(t, 0.0) / self.grid_step, self._grid.shape[0] - 1.000001)
+        grid = self._grid if self._grid is not None else self._draw()
+        position = min(max(t, 0.0) / self.grid_step, grid.shape[0] - 1.000001)
         k = int(position)
         frac = position - k
-        self._out[:] = (1.0 - frac) * self._grid[k] + frac * self._grid[k + 1]
+        self._out[:] = (1.0 - frac) * grid[k] + frac * grid[k + 1]
         return self._out
 
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -31,6 +33,8 @@ def atomic_paths(*targets: str | Path) -> Iterator[list[Path]]:
             os.chmod(name, 0o666 & ~_UMASK)
             temps.append(Path(name))
         yield temps
+        for target in map(Path, targets):
+            _refuse_special(target)
         for tmp, target in zip(temps, map(Path, targets)):
             with open(tmp, "rb+") as handle:
                 os.fsync(handle.fileno())
@@ -46,6 +50,16 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     """``atomic_paths`` for one file."""
     with atomic_paths(target) as (tmp,):
         yield tmp
+
+
+def _refuse_special(target: Path) -> None:
+    """Never rename over a folder, FIFO, device or socket (the outputs were checked; this closes the race)."""
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(mode):
+        raise IsADirectoryError(errno.EISDIR, "not a regular file, left as it is", str(target))
 
 
 def _fsync_folder(folder: Path) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import subprocess
 from dataclasses import asdict
@@ -71,22 +72,61 @@ def summary_dict(outcome) -> dict[str, Any]:
     return _clean({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 
-def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None) -> list[Path]:
-    """Write the Rerun recording and the summary JSON of ``outcome``; return the paths written.
+class OutputError(OSError):
+    """An output could not be written (a full disk, a vanished folder); ``line`` says which and why."""
 
-    Both are written to temporary files first and renamed together at the end, so an interruption
-    never leaves a new recording beside an old summary.
+    def __init__(self, line: str):
+        super().__init__(line)
+        self.line = line
+
+
+def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None,
+                  weights_paths: dict[str, Path] | None = None) -> list[Path]:
+    """Write the Rerun recording, the summary JSON and the weights files of ``outcome``; return the paths written.
+
+    All are written to temporary files first and renamed together at the end, so an interruption
+    or a full disk never leaves a new recording beside an old summary, and never a temporary file.
+    ``weights_paths`` maps plant names to the files of ``outcome.weights`` (default: none).
+
+    Raises
+    ------
+    OutputError
+        If a file could not be written; the targets are left as they were.
     """
+    from controllers.weights_io import write_weights
     from wmr_mj.outputs.rerun_log import save_recording
 
-    targets = [p for p in (rrd_path, summary_path) if p is not None]
-    with atomic_paths(*targets) as temps:
-        partial = dict(zip(targets, temps))
-        if rrd_path is not None:
-            scenario = outcome.scenario
-            save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
-                           recording_name=scenario.name, terrain=scenario.terrain)
-        if summary_path is not None:
-            text = json.dumps(summary_dict(outcome), indent=2, allow_nan=False) + "\n"
-            partial[summary_path].write_text(text)
+    weights = {plant: path for plant, path in (weights_paths or {}).items() if plant in outcome.weights}
+    targets = [p for p in (rrd_path, summary_path) if p is not None] + list(weights.values())
+    current = targets[0] if targets else None
+    try:
+        with atomic_paths(*targets) as temps:
+            partial = dict(zip(targets, temps))
+            if rrd_path is not None:
+                current = rrd_path
+                scenario = outcome.scenario
+                try:
+                    save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
+                                   recording_name=scenario.name, terrain=scenario.terrain)
+                except RuntimeError as err:  # Rerun's file writer reports a failed write (a full disk) so
+                    raise OSError(_free_space_reason(rrd_path) or str(err)) from None
+            if summary_path is not None:
+                current = summary_path
+                text = json.dumps(summary_dict(outcome), indent=2, allow_nan=False) + "\n"
+                partial[summary_path].write_text(text)
+            for plant, path in weights.items():
+                current = path
+                with open(partial[path], "wb") as handle:
+                    write_weights(handle, outcome.weights[plant])
+    except OSError as err:
+        reason = err.strerror or str(err)
+        raise OutputError(f"{current}: could not be written ({reason}); no output of this run was changed") from None
     return [Path(p) for p in targets]
+
+
+def _free_space_reason(path: Path) -> str | None:
+    try:
+        folder = os.statvfs(path.parent)
+    except OSError:
+        return None
+    return "No space left on device" if folder.f_bavail * folder.f_frsize < 1 << 20 else None

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
-from controllers.weights_io import save_weights
+from controllers.weights_io import WeightSet, weights_path
 from wmr_mj.scenario import build
-from wmr_mj.run import metrics
+from wmr_mj.run import metrics, signals
 from wmr_mj.run.result import Result
 from wmr_mj.run.runner import simulate
 from wmr_mj.scenario.definition import Scenario
@@ -17,12 +17,14 @@ from wmr_mj.scenario.definition import Scenario
 
 @dataclass
 class Outcome:
-    """Everything one scenario run produced, by plant name."""
+    """Everything one scenario run produced, by plant name (``weights``: the final weights of each
+    plant's controller when the scenario saves them, written by ``wmr_mj.outputs.summary.write_outputs``)."""
 
     scenario: Scenario
     results: dict[str, Result]
     metrics: dict[str, metrics.Metrics]
     checks: dict[str, list[metrics.Check]]
+    weights: dict[str, WeightSet] = field(default_factory=dict)
 
 
 def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list[str]:
@@ -34,6 +36,16 @@ def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list
     if scenario.slip.type == "replay" and "analytic" in chosen and "mujoco" not in chosen:
         chosen.insert(0, "mujoco")
     return sorted(chosen, key=lambda p: p != "mujoco")
+
+
+def weights_paths(scenario: Scenario, plants: Sequence[str] | None = None) -> dict[str, Path]:
+    """The weights file of each plant's run when the controller section sets ``save_weights``
+    (``_<plant>`` added to its stem, ``.npz`` its suffix), else an empty mapping."""
+    target = getattr(scenario.controller.params, "save_weights", None)
+    if target is None:
+        return {}
+    path = Path(target)
+    return {name: weights_path(path.with_name(f"{path.stem}_{name}")) for name in plant_order(scenario, plants)}
 
 
 def _duration(scenario: Scenario, plant: str, mujoco_result: Result | None) -> float:
@@ -54,33 +66,39 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     progress_factory : given a plant name, returns a progress callback for its run.
     """
     results: dict[str, Result] = {}
+    weights: dict[str, WeightSet] = {}
     for name in plant_order(scenario, plants):
-        plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
-        controller = build.controller(scenario)
-        result = simulate(
-            plant,
-            controller,
-            build.trajectory(scenario),
-            initial_pose=scenario.initial_pose,
-            duration=_duration(scenario, name, results.get("mujoco")),
-            control_period=scenario.control_period,
-            seed=scenario.seed,
-            limits=scenario.limits,
-            progress=progress_factory(name) if progress_factory else None,
-        )
-        _add_true_lumped_disturbance(result, controller)
-        results[name] = result
-        target = getattr(scenario.controller.params, "save_weights", None)
-        if target is not None:
-            path = Path(target)
-            save_weights(path.with_name(f"{path.stem}_{name}.npz"), controller.weight_set())
-        if result.status == "interrupted":
+        if signals.pending():
+            break  # a signal while the previous plant's run was being finished: no new run starts
+        try:
+            with signals.delivered():  # a signal ends this closed loop; the runner keeps its record
+                plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
+                controller = build.controller(scenario)
+                results[name] = simulate(
+                    plant,
+                    controller,
+                    build.trajectory(scenario),
+                    initial_pose=scenario.initial_pose,
+                    duration=_duration(scenario, name, results.get("mujoco")),
+                    control_period=scenario.control_period,
+                    seed=scenario.seed,
+                    limits=scenario.limits,
+                    progress=progress_factory(name) if progress_factory else None,
+                )
+        except KeyboardInterrupt:
+            if not results:
+                raise  # nothing simulated yet: the command stops, nothing to keep
+            break
+        _add_true_lumped_disturbance(results[name], controller)
+        if getattr(scenario.controller.params, "save_weights", None) is not None:
+            weights[name] = controller.weight_set()
+        if results[name].status == "interrupted":
             break
     bounds = {name: scenario.expect.for_plant(name) for name in results}
     measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"))
                 for name, r in results.items()}
     checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
-    return Outcome(scenario, results, measured, checks)
+    return Outcome(scenario, results, measured, checks, weights)
 
 
 def _add_true_lumped_disturbance(result: Result, controller) -> None:

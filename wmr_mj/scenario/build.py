@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -116,12 +116,59 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             if scenario.slip.type == "replay" and name == "analytic":
                 continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
             problems.append(_locate(err, f"plants ({name})"))
+        except NUMERICAL_ERRORS as err:
+            problems.append((f"plants ({name})", _numerical(err, "a plant")))
     try:
         controller(scenario)
+    except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
+        problems.append(("controller", _numerical(err, "a controller")))
     except ValueError as err:
         problems.append(locate_error(type(scenario.controller.params), err, "controller"))
+    except NUMERICAL_ERRORS as err:
+        problems.append(("controller", _numerical(err, "a controller")))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
+    return scenario
+
+
+# What numpy, scipy and plain arithmetic raise on extreme settings (overflow, a singular matrix, ...).
+NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError, FloatingPointError, RecursionError, MemoryError)
+
+
+def _numerical(err: BaseException, what: str) -> str:
+    text = " ".join(str(err).split())[:160] or type(err).__name__
+    return (f"{what} cannot be built from these settings ({type(err).__name__}: {text}; expected settings for "
+            "which its equations have a finite solution, e.g. positive costs and gains of moderate size)")
+
+
+def prepared(name_or_path: str, overrides: dict | None = None, plants: Sequence[str] | None = None,
+             memory_budget: float | None = None, recording: bool = True) -> Scenario:
+    """The one place where a scenario becomes safe to run: read, checked, built once, and within the budget.
+
+    In order: the file is read with a size limit and only if it is a regular file, its YAML is
+    bounded in depth and width, every number is inside its documented range
+    (``wmr_mj.scenario.limits``), the fields are typed and checked (``definition.load``), the plants
+    and the controller are built once (``checked``: a numerical library's error becomes a line
+    naming the section), and the memory the run needs (``wmr_mj.run.memory.estimate_run_bytes``)
+    is compared with ``memory_budget`` (default: ``WMR_MJ_MEMORY_BUDGET`` or 4 GiB) before
+    anything proportional to the run is allocated.
+
+    Raises
+    ------
+    ScenarioError
+        With one line per problem, each naming the file and the field.
+    """
+    from wmr_mj.run import memory
+    from wmr_mj.scenario.definition import load, resolve_path
+
+    scenario = checked(load(name_or_path, overrides), str(resolve_path(name_or_path)))
+    try:
+        budget = memory_budget if memory_budget is not None else memory.budget_from_environment()
+    except ValueError as err:
+        raise ScenarioError([f"{memory.BUDGET_VARIABLE}: {err}"]) from None
+    excess = memory.over_budget(memory.estimate_run_bytes(scenario, plants, recording), budget)
+    if excess:
+        raise ScenarioError([f"{resolve_path(name_or_path)}: duration: {excess}"])
     return scenario
 
 

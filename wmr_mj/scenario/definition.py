@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 import yaml
 
-from wmr_mj.scenario import catalogs
+from wmr_mj.scenario import catalogs, limits
 from wmr_mj.scenario.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
@@ -193,7 +193,8 @@ class Scenario:
              f"got {list(self.plants)} (expected a non-empty list of mujoco, analytic without repeats)"),
             ("torque_limit", self.torque_limit > 0, f"got {self.torque_limit} (expected > 0 N m)"),
             *((f"expect.{prefix}after", not self.duration > 0 or (bounds.after or 0.0) < self.duration,
-               f"got {bounds.after} (expected a start time before the duration {self.duration} s)")
+               f"got {bounds.after} (expected a start time before the duration {self.duration} s: a shorter "
+               f"duration needs expect.{prefix}after set too, e.g. --set expect.{prefix}after={self.duration / 2:g})")
               for prefix, bounds in (("", self.expect), ("mujoco.", self.expect.mujoco),
                                      ("analytic.", self.expect.analytic)) if bounds is not None),
         ])
@@ -219,8 +220,15 @@ def parse(data: Any, source: str = "<scenario>") -> Scenario:
     ScenarioError
         With one line per problem, each ``SOURCE: field.path: message (expected ...)``.
     """
-    problems: list[tuple[str, str]] = []
-    scenario = build(Scenario, data, "", problems)
+    problems: list[tuple[str, str]] = limits.range_problems(data) if isinstance(data, dict) else []
+    if problems:  # nothing is built from an extreme value; the rest is still checked for its own problems
+        removed = [path for path, _ in problems]
+        rest: list[tuple[str, str]] = []
+        build(Scenario, limits.without(data, removed), "", rest)
+        problems += [p for p in rest if not any(p[0].startswith(r.split("[")[0]) for r in removed)]
+        scenario = None
+    else:
+        scenario = build(Scenario, data, "", problems)
     if scenario is not None:
         problems.extend(catalogs.cross_check(scenario))
     if problems:
@@ -253,15 +261,13 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
     """
     path = resolve_path(name_or_path)
     source = str(path)
+    if path.parent == scenario_dir() and Path(name_or_path).suffix == "" and not path.exists():
+        raise ScenarioError([f"{name_or_path}: (file): neither a file nor a shipped scenario (expected a path to a "
+                             "YAML file or one of the names that `wmr-mj list` prints)"])
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ScenarioError([f"{source}: (file): cannot read ({err.strerror or err}; expected a readable YAML file)"]) from None
-    except UnicodeDecodeError:
-        raise ScenarioError([f"{source}: (file): not UTF-8 text (expected a YAML file)"]) from None
-    try:
-        data = yaml.safe_load(text)
-        repeated = _repeated_keys(text)
+        data, repeated = limits.parse_yaml(limits.read_text(path))
+    except limits.InputError as err:
+        raise ScenarioError([f"{source}: {err}"]) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "(file)"
@@ -277,25 +283,6 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
     if "name" not in data:
         data = {"name": path.stem, **data}
     return parse(data, source)
-
-
-def _repeated_keys(text: str) -> list[tuple[int, str]]:
-    """(line, key) of every mapping key given twice, from the node tree (no object is constructed)."""
-    repeated: list[tuple[int, str]] = []
-    stack = [yaml.compose(text, Loader=yaml.SafeLoader)]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, yaml.MappingNode):
-            seen: set[str] = set()
-            for key, value in node.value:
-                if isinstance(key, yaml.ScalarNode):
-                    if key.value in seen:
-                        repeated.append((key.start_mark.line + 1, key.value))
-                    seen.add(key.value)
-                stack.append(value)
-        elif isinstance(node, yaml.SequenceNode):
-            stack.extend(node.value)
-    return sorted(repeated)
 
 
 def _set_dotted(data: dict, dotted: str, value: Any) -> None:
@@ -316,11 +303,13 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ScenarioError([f"--set {text}: expected field.path=value"])
     key, _, raw = text.partition("=")
     try:
-        value = yaml.safe_load(raw)
+        value, _ = limits.parse_yaml(raw)
+    except limits.InputError as err:
+        raise ScenarioError([f"--set {text[:80]}: {err.message}"]) from None
     except yaml.YAMLError:
-        raise ScenarioError([f"--set {text}: the value is not valid YAML"]) from None
-    if not key or any(not part for part in key.split(".")):
-        raise ScenarioError([f"--set {text}: expected a dotted field path before '='"])
+        raise ScenarioError([f"--set {text[:80]}: the value is not valid YAML"]) from None
+    if not key or any(not part for part in key.split(".")) or key.count(".") >= limits.MAX_DEPTH:
+        raise ScenarioError([f"--set {text[:80]}: expected a dotted field path before '='"])
     return key, value
 
 

@@ -81,6 +81,12 @@ def describe(annotation: Any) -> str:
     return str(annotation)
 
 
+def shown(value: Any, width: int = 80) -> str:
+    """``repr(value)`` cut to ``width`` characters, so that an error about a long value stays one short line."""
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 4] + " ..."
+
+
 def _scalar(kind: type, value: Any, allow_infinite: bool) -> Any:
     """``value`` as a bool, int, float or str, or None if it is not one (YAML's bools are not numbers)."""
     if isinstance(value, bool):
@@ -106,7 +112,7 @@ def convert(annotation: Any, value: Any, path: str, problems: Problems, allow_in
         return annotation.__metadata__[0].build(value, path, problems)
 
     def bad() -> None:
-        problems.append((path, f"got {value!r} (expected {describe(annotation)})"))
+        problems.append((path, f"got {shown(value)} (expected {describe(annotation)})"))
 
     if origin in (typing.Union, types.UnionType):
         args = get_args(annotation)
@@ -161,7 +167,7 @@ def build(cls: type, data: Any, path: str, problems: Problems) -> Any:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        problems.append((path or "(top level)", f"got {data!r} (expected a mapping)"))
+        problems.append((path or "(top level)", f"got {shown(data)} (expected a mapping)"))
         return None
     hints = get_type_hints(cls, include_extras=True)
     known = {f.name: f for f in public_fields(cls)}
@@ -271,11 +277,11 @@ class Catalog:
         if value is None:
             value = {}
         if not isinstance(value, dict):
-            problems.append((path, f"got {value!r} (expected a mapping with a 'type' key)"))
+            problems.append((path, f"got {shown(value)} (expected a mapping with a 'type' key)"))
             return None
         kind = value.get("type", self.default)
         if not isinstance(kind, str) or kind not in self.entries:
-            problems.append((f"{path}.type", f"got {kind!r} (expected one of: {', '.join(self.entries)})"))
+            problems.append((f"{path}.type", f"got {shown(kind)} (expected one of: {', '.join(self.entries)})"))
             return None
         entry = self.entries[kind]
         common_names = {f.name for f in public_fields(self.common)} if self.common else set()

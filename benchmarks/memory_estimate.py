@@ -1,0 +1,89 @@
+"""The memory estimate of a run (wmr_mj.run.memory) against the measured peak-RSS rise, per shipped scenario.
+
+Each scenario runs in a fresh child process: it loads and checks the scenario (everything imported
+and built that is not proportional to the run), resets the kernel's peak-RSS mark
+(``/proc/self/clear_refs``), notes the RSS, runs every plant and writes the recording and the summary
+to a temporary folder, then reads the peak. The rise is peak minus the RSS before the run; the
+estimate is ``estimate_run_bytes`` for the same run. The acceptance band is +-20 %.
+
+    python benchmarks/memory_estimate.py                 # every shipped scenario
+    python benchmarks/memory_estimate.py circle ice_patch --set duration=30 --set expect.after=10
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+BAND = 0.20
+
+
+def _status(field: str) -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return float(line.split()[1]) * 1024
+    raise RuntimeError(f"/proc/self/status has no {field}")
+
+
+def measure_one(name: str, overrides: list[str]) -> dict:
+    """Run scenario ``name`` in this process and return its estimate and measured rise [bytes]."""
+    from wmr_mj.cli import _overrides
+    from wmr_mj.outputs.summary import write_outputs
+    from wmr_mj.run.experiment import run_scenario
+    from wmr_mj.run.memory import estimate_run_bytes
+    from wmr_mj.scenario.build import prepared
+
+    scenario = prepared(name, _overrides(overrides))
+    estimate = estimate_run_bytes(scenario)
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+        reset = True
+    except OSError:
+        reset = False
+    before = _status("VmRSS") if reset else max(_status("VmRSS"), _status("VmHWM"))
+    with tempfile.TemporaryDirectory() as folder:
+        outcome = run_scenario(scenario)
+        write_outputs(outcome, Path(folder) / "run.rrd", Path(folder) / "run.json")
+    peak = _status("VmHWM")
+    steps = sum(r.time.size for r in outcome.results.values())
+    return {"name": name, "estimate": estimate.total, "rise": peak - before, "plant_steps": steps,
+            "record": estimate.record, "recording": estimate.recording, "peak_reset": reset}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="*", help="shipped names or files (default: every shipped scenario)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child mode
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(measure_one(args.scenarios[0], args.overrides)))
+        return 0
+    from wmr_mj.resources import scenario_dir
+
+    names = args.scenarios or sorted(path.stem for path in scenario_dir().glob("*.yaml"))
+    print(f"{'scenario':<24} {'plant-steps':>11} {'estimate MB':>11} {'measured MB':>11} {'ratio':>6}  within 20%")
+    worst = 0.0
+    for name in names:
+        extra = [item for pair in (("--set", o) for o in args.overrides) for item in pair]
+        child = subprocess.run([sys.executable, __file__, "--one", name, *extra], capture_output=True, text=True,
+                               check=False)
+        if child.returncode != 0:
+            print(f"{name:<24} failed: {child.stderr.strip().splitlines()[-1:]}")
+            worst = float("inf")
+            continue
+        row = json.loads(child.stdout.strip().splitlines()[-1])
+        ratio = row["estimate"] / row["rise"]
+        worst = max(worst, abs(ratio - 1.0))
+        print(f"{name:<24} {row['plant_steps']:>11} {row['estimate'] / 1e6:>11.1f} {row['rise'] / 1e6:>11.1f} "
+              f"{ratio:>6.2f}  {'yes' if abs(ratio - 1) <= BAND else 'NO'}")
+    print(f"largest deviation {worst:.1%} (band {BAND:.0%})")
+    return 0 if worst <= BAND else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
