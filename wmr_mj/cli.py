@@ -58,7 +58,7 @@ class _Progress:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wmr-mj", description=__doc__.splitlines()[0].replace("The wmr-mj command: ", ""),
+    parser = argparse.ArgumentParser(prog="wmr-mj", description="Run, check, list and audit wmr-mj scenarios headlessly; print their schema.",
                                      epilog="Exit status: 0 ok, 1 failed check or error, 2 bad input, 3 diverged, "
                                             "130 Ctrl-C, 143 SIGTERM (docs/run_contract.md).")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -70,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="run only this plant (repeatable; default: the scenario's plants)")
     run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/NAME.rrd)")
     run.add_argument("--summary", type=Path, help="summary JSON to write, one scenario only (default: beside the recording)")
-    run.add_argument("--out-dir", type=Path, default=Path("out"),
+    run.add_argument("--out-dir", type=Path, default=Path("out"), metavar="DIR",
                      help="folder of the recordings and summaries not named by --out / --summary (default: out)")
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
     _add_common(run)
@@ -78,11 +78,12 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
     check.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario files or shipped names")
     check.add_argument("--all", action="store_true", help="check every shipped scenario (from any folder)")
-    check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
+    check.add_argument("--out-dir", type=Path, metavar="DIR", help="also write each scenario's .rrd and summary here")
     _add_common(check)
 
     sub.add_parser("list", help="list the shipped scenarios")
-    sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
+    schema = sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
+    schema.add_argument("--ranges", action="store_true", help="print the accepted range of every numeric field instead")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
     audit.add_argument("--model", help="MJCF file to audit (default: the shipped scene)")
     return parser
@@ -102,6 +103,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if threading_is_main():
         signals.install()
+    # Rerun's own log lines would add to the one line a failed write gets (set RUST_LOG to see them).
+    os.environ.setdefault("RUST_LOG", "off")
     try:
         _quiet_when_stdout_closes()
         args = _parser().parse_args(argv)
@@ -120,8 +123,9 @@ def _dispatch(args) -> int:
             return _list()
         if args.command == "schema":
             from wmr_mj.scenario.definition import reference_table
+            from wmr_mj.scenario.limits import range_table
 
-            print(reference_table())
+            print(range_table() if args.ranges else reference_table())
             return EXIT_OK
         if args.command == "audit":
             from wmr_mj import audit
@@ -349,8 +353,12 @@ def _explain_outcome(outcome, code: int) -> None:
     if code == EXIT_DIVERGED:
         print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
                                                  if expected else ""))
-    elif code == EXIT_INTERRUPTED:
-        print("interrupted: what was simulated is kept and written (exit status 130, or 143 for SIGTERM)")
+    from wmr_mj.run import signals
+
+    if code == EXIT_INTERRUPTED or signals.pending():
+        missing = [p for p in outcome.scenario.plants if p not in outcome.results]
+        print("interrupted: what was simulated is kept and written (exit status 130, or 143 for SIGTERM)"
+              + (f"; not run: {', '.join(missing)}" if missing else ""))
 
 
 def _status_code(outcome) -> int:

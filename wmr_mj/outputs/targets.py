@@ -52,12 +52,12 @@ def check_outputs(outputs: Sequence[Output], recording: bool = False) -> list[st
     for output in outputs:
         line = _problem(output.path)
         if line:
-            problems.append(f"{output.label} {output.path}: {line}")
+            problems.append(f"{output.label} {_shown(output.path)}: {line}")
             continue
         key = _identity(output.path)
         if key in seen:
             first = seen[key]
-            problems.append(f"{output.label} {output.path}: the same file as {first.label} {first.path} "
+            problems.append(f"{output.label} {_shown(output.path)}: the same file as {first.label} {_shown(first.path)} "
                             "(expected two different files: every output of one invocation needs its own)")
         else:
             seen[key] = output
@@ -65,6 +65,11 @@ def check_outputs(outputs: Sequence[Output], recording: bool = False) -> list[st
         problems.append(f"RERUN={os.environ.get('RERUN')}: Rerun logging is switched off in the environment, so no "
                         "recording could be written (expected RERUN unset, or --no-rrd)")
     return problems
+
+
+def _shown(path: Path) -> str:
+    """``path`` as printable text, whatever bytes or lone surrogates its name holds."""
+    return str(path).encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def make_folders(outputs: Sequence[Output]) -> None:

@@ -67,33 +67,34 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     """
     results: dict[str, Result] = {}
     weights: dict[str, WeightSet] = {}
-    for name in plant_order(scenario, plants):
-        if signals.pending():
-            break  # a signal while the previous plant's run was being finished: no new run starts
-        try:
-            with signals.delivered():  # a signal ends this closed loop; the runner keeps its record
+    with signals.deferred():  # a signal reaches only the closed loops (signals.closed_loop), never the setup
+        for name in plant_order(scenario, plants):
+            if signals.pending():
+                break  # a signal while the previous plant's run was being finished: no new run starts
+            try:
                 plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
                 controller = build.controller(scenario)
-                results[name] = simulate(
-                    plant,
-                    controller,
-                    build.trajectory(scenario),
-                    initial_pose=scenario.initial_pose,
-                    duration=_duration(scenario, name, results.get("mujoco")),
-                    control_period=scenario.control_period,
-                    seed=scenario.seed,
-                    limits=scenario.limits,
-                    progress=progress_factory(name) if progress_factory else None,
-                )
-        except KeyboardInterrupt:
-            if not results:
-                raise  # nothing simulated yet: the command stops, nothing to keep
-            break
-        _add_true_lumped_disturbance(results[name], controller)
-        if getattr(scenario.controller.params, "save_weights", None) is not None:
-            weights[name] = controller.weight_set()
-        if results[name].status == "interrupted":
-            break
+                with signals.closed_loop(progress_factory(name) if progress_factory else None) as progress:
+                    results[name] = simulate(
+                        plant,
+                        controller,
+                        build.trajectory(scenario),
+                        initial_pose=scenario.initial_pose,
+                        duration=_duration(scenario, name, results.get("mujoco")),
+                        control_period=scenario.control_period,
+                        seed=scenario.seed,
+                        limits=scenario.limits,
+                        progress=progress,
+                    )
+            except KeyboardInterrupt:  # only without signals.install (the library used from Python)
+                if not results:
+                    raise
+                break
+            _add_true_lumped_disturbance(results[name], controller)
+            if getattr(scenario.controller.params, "save_weights", None) is not None:
+                weights[name] = controller.weight_set()
+            if results[name].status == "interrupted":
+                break
     bounds = {name: scenario.expect.for_plant(name) for name in results}
     measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"))
                 for name, r in results.items()}

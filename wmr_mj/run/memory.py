@@ -137,10 +137,10 @@ def over_budget(estimate: Estimate, budget: float) -> str | None:
     if estimate.total <= budget:
         return None
     gib = 2**30
-    parts = ", ".join(f"{name} {value / gib:.2f} GiB" for name, value in
-                      (("record", estimate.record), ("recording", estimate.recording), ("noise grid", estimate.noise))
+    parts = ", ".join(f"{name} {value / gib:.2f}" for name, value in
+                      (("record", estimate.record), ("recording", estimate.recording), ("noise", estimate.noise))
                       if value > 0)
-    return (f"the run needs about {estimate.total / gib:.2f} GiB ({parts}) from {', '.join(estimate.drivers)}, "
-            f"above the memory budget of {budget / gib:.2f} GiB (expected a shorter duration, a larger dt"
-            f"{', a larger disturbance.grid_step' if estimate.noise > 0.1 * estimate.total else ''}, fewer plants, "
-            f"--no-rrd, or a larger --memory-budget / {BUDGET_VARIABLE})")
+    larger = "dt or disturbance.grid_step" if estimate.noise > 0.1 * estimate.total else "dt"
+    return (f"the run needs about {estimate.total / gib:.2f} GiB ({parts}) for {', '.join(estimate.drivers)}, "
+            f"above the budget of {budget / gib:.2f} GiB (expected a shorter duration, a larger {larger}, "
+            f"fewer plants, --no-rrd, or a larger --memory-budget)")

@@ -1,19 +1,21 @@
-"""Ctrl-C and SIGTERM: before a simulation they stop the command; during one they stop the simulation
-and what it made is kept and written; while results are finished and written they are only noted.
+"""Ctrl-C and SIGTERM: before a simulation they stop the command; during a closed loop they stop
+the loop and what it made is kept and written; while results are finished and written they are
+only noted.
 
 The CLI installs the handlers (``install``) and wraps each scenario's run and writing in
-``deferred()``; ``wmr_mj.run.experiment.run_scenario`` wraps each plant's closed loop in
-``delivered()``, where a signal raises ``KeyboardInterrupt`` (``Terminated`` for SIGTERM) that the
-runner turns into an ``interrupted`` run with its record kept. Outside both (loading, checking) a
-signal raises at once: nothing has been simulated, nothing is written. Without ``install`` (the
-library used from Python) nothing changes: Ctrl-C raises ``KeyboardInterrupt`` as usual.
+``deferred()``; ``wmr_mj.run.experiment.run_scenario`` hands the runner a ``closed_loop`` progress
+callback, which opens the closed loop to signals from its first step to its last: there a signal
+raises ``KeyboardInterrupt`` (``Terminated`` for SIGTERM), which the runner turns into an
+``interrupted`` run with its record kept. Outside ``deferred()`` (loading, checking) a signal
+raises at once: nothing has been simulated, nothing is written. Without ``install`` (the library
+used from Python) nothing changes: Ctrl-C raises ``KeyboardInterrupt`` as usual.
 """
 
 from __future__ import annotations
 
 import contextlib
 import signal
-from typing import Iterator
+from typing import Callable, Iterator
 
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143  # 128 + the signal number, as shells report them
 
@@ -26,12 +28,16 @@ class _Guard:
     def __init__(self) -> None:
         self.received: list[int] = []
         self.installed = False
-        self._deferring = 0
+        self.deferring = 0
+        self.looping = False
 
     def handle(self, signum: int, frame) -> None:
         self.received.append(signum)
-        if not self._deferring:
-            raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+        if self.looping or not self.deferring:
+            self.interrupt()
+
+    def interrupt(self) -> None:
+        raise Terminated() if self.received[0] == signal.SIGTERM else KeyboardInterrupt()
 
 
 _GUARD = _Guard()
@@ -47,28 +53,38 @@ def install() -> None:
 
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
-    """Inside, a signal is noted and does not interrupt (results being finished or written)."""
-    _GUARD._deferring += 1
+    """Inside (outside a closed loop), a signal is noted and does not interrupt."""
+    _GUARD.deferring += 1
     try:
         yield
     finally:
-        _GUARD._deferring -= 1
+        _GUARD.deferring -= 1
 
 
 @contextlib.contextmanager
-def delivered() -> Iterator[None]:
-    """Inside, a signal interrupts at once (a closed loop, which keeps its record when interrupted).
+def closed_loop(progress: Callable[[float], None] | None = None) -> Iterator[Callable[[float], None]]:
+    """A progress callback for ``wmr_mj.run.runner.simulate`` that opens its closed loop to signals.
 
-    A signal noted before entering is delivered on entry.
+    The runner calls it at its first step (fraction 0) and after its loop (fraction 1). In between
+    a signal raises at once, and one noted before the first step is raised at that step, so the
+    runner ends the run as ``interrupted`` with its record kept; after the loop, while the record
+    is cut into a ``Result``, signals are deferred again. ``progress`` (if any) is called too.
     """
-    saved = _GUARD._deferring
-    _GUARD._deferring = 0
+
+    def relay(fraction: float) -> None:
+        if fraction >= 1.0:
+            _GUARD.looping = False
+        elif not _GUARD.looping:
+            _GUARD.looping = True
+            if _GUARD.received and _GUARD.installed:
+                _GUARD.interrupt()
+        if progress is not None:
+            progress(fraction)
+
     try:
-        if _GUARD.received and _GUARD.installed:
-            raise Terminated() if _GUARD.received[0] == signal.SIGTERM else KeyboardInterrupt()
-        yield
+        yield relay
     finally:
-        _GUARD._deferring = saved
+        _GUARD.looping = False
 
 
 def pending() -> bool:

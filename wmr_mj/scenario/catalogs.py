@@ -133,7 +133,10 @@ def _irl_do(model: NominalModel, params: Any, torque_limit: float) -> Controller
         return IrlDoController(model, settings)
     try:
         weights = load_weights(params.initial_weights, paper_basis().labels)
-    except (OSError, KeyError, zipfile.BadZipFile, ValueError) as err:
+    except ValueError as err:  # load_weights says what is wrong and what was expected
+        reason = str(err).split(": ", 1)[-1]
+        raise ValueError(f"initial_weights = {params.initial_weights!r}: {reason}") from None
+    except (OSError, KeyError, zipfile.BadZipFile) as err:
         raise ValueError(f"initial_weights = {params.initial_weights!r}: cannot be used ({err}; expected an .npz "
                          "written by save_weights for the paper basis)") from None
     return IrlDoController(model, settings, weights.critic, weights.actor)
