@@ -1,0 +1,240 @@
+"""The run contract's reference parts: every numeric field has a range, numbers round-trip through a
+summary, the memory estimate and budget, and the CLI's wording (check --all, list, hints, outcomes)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from wmr_mj import cli
+from wmr_mj.outputs.summary import _clean
+from wmr_mj.resources import scenario_dir
+from wmr_mj.run import memory
+from wmr_mj.scenario import catalogs, limits
+from wmr_mj.scenario.definition import load, parse
+
+HERE = Path(__file__).parent
+SHORT = str(HERE / "scenarios" / "short_line.yaml")
+SHIPPED = sorted(scenario_dir().glob("*.yaml"))
+
+
+def numeric_paths(data, path: str = "") -> list[str]:
+    if isinstance(data, dict):
+        return [p for k, v in data.items() for p in numeric_paths(v, f"{path}.{k}" if path else k)]
+    if isinstance(data, list):
+        return [p for i, v in enumerate(data) for p in numeric_paths(v, f"{path}[{i}]")]
+    return [path] if isinstance(data, (int, float)) and not isinstance(data, bool) else []
+
+
+def every_entry_scenario_dicts():
+    """Resolved scenarios covering every catalog entry, with every optional section present."""
+    base = {"name": "cover", "terrain": {"patches": [{"x_range": [0, 1], "y_range": [0, 1], "friction": 0.5}],
+                                         "slope": {"angle": 0.0}},
+            "expect": {"after": 1.0, "rms_error": 1.0, "max_error": 1.0, "min_rms_error": 0.0,
+                       "max_saturated_fraction": 0.5, "max_torque": 1.0, "cost": 1.0, "max_gap_to_mujoco": 1.0,
+                       "diverges": {"cause": "singular", "between": [0, 1]},
+                       "mujoco": {"after": 1.0}, "analytic": {"after": 1.0}}}
+    for section, catalog in (("trajectory", catalogs.TRAJECTORY), ("disturbance", catalogs.DISTURBANCE),
+                             ("controller", catalogs.CONTROLLER), ("slip", catalogs.SLIP)):
+        for kind in catalog.entries:
+            data = {**base, section: {"type": kind}}
+            if section == "slip" and kind == "replay":
+                continue
+            yield parse(data, "cover").to_dict()
+
+
+def test_every_numeric_field_has_a_documented_range():
+    missing = sorted({limits.range_key(p) for d in every_entry_scenario_dicts() for p in numeric_paths(d)}
+                     - set(limits.RANGES))
+    assert missing == [], f"add these fields to wmr_mj/scenario/limits.py RANGES: {missing}"
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_scenarios_and_their_defaults_lie_inside_the_ranges(path):
+    assert limits.range_problems(load(str(path)).to_dict()) == []
+
+
+def test_the_documented_range_table_is_the_generated_one():
+    text = (HERE.parent / "docs" / "run_contract.md").read_text()
+    assert limits.range_table() in text
+
+
+@pytest.mark.parametrize("text, value", [("5e-05", 5e-05), ("1e+3", 1000.0), ("1.0e9", 1e9), ("-2.5E-7", -2.5e-7),
+                                         (".5e3", 500.0), ("1e400", math.inf)])
+def test_the_reader_takes_every_float_json_and_python_print(text, value):
+    data, _ = limits.parse_yaml(f"x: {text}\n")
+    assert isinstance(data["x"], float) and data["x"] == value
+
+
+def test_plain_ints_strings_and_yaml_floats_read_as_before():
+    data, _ = limits.parse_yaml("a: 12\nb: 1_000\nc: 1.5\nd: .inf\ne: abc\nf: 1e3x\ng: '5e-05'\n")
+    assert data == {"a": 12, "b": 1000, "c": 1.5, "d": math.inf, "e": "abc", "f": "1e3x", "g": "5e-05"}
+
+
+DTS = [5e-05, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3]
+finite = dict(allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def in_range_scenarios(draw):
+    dt = draw(st.sampled_from(DTS))
+    steps = draw(st.integers(1, 4000))
+    duration = steps * dt
+    data = {
+        "name": "prop", "dt": dt, "duration": duration, "seed": draw(st.integers(0, 2**32 - 1)),
+        "control_period": draw(st.integers(1, 20)),
+        "torque_limit": draw(st.floats(1e-3, 1e3, **finite)),
+        "initial_pose": draw(st.lists(st.floats(-1e3, 1e3, **finite), min_size=3, max_size=3)),
+        "terrain": {"floor_friction": draw(st.floats(0, 10, **finite))},
+        "limits": {"max_position_error": draw(st.floats(1e-6, 1e6, **finite))},
+        "expect": {"after": draw(st.floats(0, 1, **finite)) * duration * 0.999,
+                   "rms_error": draw(st.none() | st.floats(0, 1e6, **finite))},
+        "disturbance": draw(st.sampled_from([
+            {"type": "noise", "std": 1e-5, "grid_step": 2.5e-4},
+            {"type": "paper_sinusoid", "frequency": 1.2345e-7},
+            {"type": "step", "start": 3e-05}])),
+        "controller": {"type": "irl_do", "critic_gain": draw(st.floats(0, 1e8, **finite)),
+                       "learner_state_scale": draw(st.floats(1e-6, 1e6, **finite)),
+                       "probe_stop": draw(st.sampled_from([math.inf, 1e-05, 30.0]))},
+    }
+    return data
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(in_range_scenarios())
+def test_a_resolved_scenario_written_as_a_summary_writes_it_reads_back_equal(tmp_path_factory, data):
+    scenario = parse(data, "generated")
+    folder = tmp_path_factory.mktemp("rt")
+    path = folder / "prop.yaml"
+    path.write_text(json.dumps(_clean(scenario.to_dict()), allow_nan=False))
+    assert load(str(path)) == scenario
+
+
+def test_a_summary_with_exponent_floats_runs_again_identically(tmp_path):
+    first = tmp_path / "first.json"
+    assert cli.main(["run", SHORT, "--no-rrd", "--summary", str(first), "--set", "dt=5e-05",
+                     "--set", "duration=0.05", "--set", "expect.after=2.5e-02",
+                     "--set", "disturbance={type: noise, std: 1e-05}"]) == 0
+    report = json.loads(first.read_text())
+    assert report["scenario"]["dt"] == 5e-05 and "5e-05" in first.read_text()
+    again = tmp_path / "again.yaml"
+    again.write_text(json.dumps(report["scenario"]))
+    second = tmp_path / "second.json"
+    assert cli.main(["run", str(again), "--no-rrd", "--summary", str(second)]) == 0
+    assert json.loads(second.read_text())["runs"] == report["runs"]
+
+
+# ---- memory --------------------------------------------------------------------------------------
+
+def test_the_estimate_grows_with_the_fields_that_drive_it():
+    base = load("circle")
+    longer = dataclasses.replace(base, duration=120.0)
+    finer = dataclasses.replace(base, dt=0.0005)
+    total = memory.estimate_run_bytes(base).total
+    assert memory.estimate_run_bytes(longer).total > 1.9 * (total - memory.CONSTANT_BYTES)
+    assert memory.estimate_run_bytes(finer).total > 1.9 * (total - memory.CONSTANT_BYTES)
+    assert memory.estimate_run_bytes(base, ["analytic"]).total < total
+    assert memory.estimate_run_bytes(base, recording=False).total < total
+
+
+def test_sizes_read_as_powers_of_1024():
+    assert memory.parse_size("4G") == 4 * 2**30 and memory.parse_size("500MiB") == 500 * 2**20
+    assert memory.parse_size("123456") == 123456
+    for bad in ("", "lots", "-1G", "infG"):
+        with pytest.raises(ValueError):
+            memory.parse_size(bad)
+
+
+def test_the_budget_comes_from_the_environment(monkeypatch, capsys):
+    monkeypatch.setenv(memory.BUDGET_VARIABLE, "50M")
+    assert cli.main(["check", SHORT]) == cli.EXIT_BAD_INPUT
+    assert "above the budget of 0.05 GiB" in capsys.readouterr().err
+    assert cli.main(["check", SHORT, "--memory-budget", "2G"]) == cli.EXIT_OK  # the option wins
+
+
+@pytest.mark.slow
+def test_the_estimate_is_within_20_percent_of_the_measured_peak_rise():
+    proc = subprocess.run([sys.executable, str(HERE.parent / "benchmarks" / "memory_estimate.py"), "circle",
+                           "paper_curve", "--set", "duration=30", "--set", "expect.after=10"],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+# ---- CLI wording --------------------------------------------------------------------------------
+
+def test_check_all_checks_every_shipped_scenario_from_any_folder(monkeypatch, tmp_path, capsys):
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    for name in ("one", "two"):
+        (shipped / f"{name}.yaml").write_text(Path(SHORT).read_text().replace("name: short_line", f"name: {name}"))
+    monkeypatch.setattr("wmr_mj.resources.scenario_dir", lambda: shipped)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["check", "--all"]) == cli.EXIT_OK
+    out = capsys.readouterr().out
+    assert "one " in out and "two " in out and "all bounds met" in out
+
+
+def test_check_with_nothing_to_check_is_bad_input(capsys):
+    assert cli.main(["check"]) == cli.EXIT_BAD_INPUT
+    assert "--all" in capsys.readouterr().err
+
+
+def test_an_unknown_scenario_name_points_to_list(capsys):
+    assert cli.main(["run", "paper_curv"]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.startswith("paper_curv: (file): neither a file nor a shipped scenario") and "wmr-mj list" in err
+
+
+def test_a_duration_shorter_than_expect_after_says_which_field_to_set(capsys):
+    assert cli.main(["run", "circle", "--set", "duration=1"]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("--set expect.after=0.5)") and ": expect.after: " in err
+
+
+def test_help_texts_carry_no_rest_markup():
+    parser = cli._parser()
+    texts = [parser.format_help()] + [choice.format_help() for action in parser._actions
+                                      if isinstance(action, type(parser._subparsers._group_actions[0]))
+                                      for choice in action.choices.values()]
+    assert all("``" not in text and ":func:" not in text for text in texts)
+
+
+def test_list_shortens_descriptions_at_word_boundaries(capsys):
+    assert cli.main(["list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    for path, line in zip(SHIPPED, lines):
+        words = " ".join(yaml.safe_load(path.read_text())["description"].split())
+        shown = line.split(None, 2)[2]
+        assert shown == words or (shown.endswith(" ...") and (words + " ").startswith(shown[:-4] + " ")), line
+
+
+def test_a_run_that_diverges_as_its_scenario_expects_says_so(tmp_path, capsys):
+    status = cli.main(["run", "paper_curve", "--set", "duration=3", "--set", "expect.after=1",
+                       "--plant", "analytic", "--no-rrd", "--summary", str(tmp_path / "p.json")])
+    assert status == cli.EXIT_DIVERGED
+    out = capsys.readouterr().out
+    assert "analytic diverged as expected: singular at " in out
+    assert "exit status 3: a run diverged, the documented outcome of this scenario" in out
+
+
+def test_run_writes_into_out_dir(tmp_path):
+    assert cli.main(["run", SHORT, "--out-dir", str(tmp_path / "results")]) == 0
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["short_line.json", "short_line.rrd"]
+
+
+def test_weights_are_written_with_the_other_outputs(tmp_path):
+    status = cli.main(["run", "paper_curve_lookahead", "--set", "duration=0.2", "--set", "expect.after=0.1",
+                       "--out-dir", str(tmp_path), "--set", f"controller.save_weights={tmp_path}/w.npz"])
+    assert status == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper_curve_lookahead.json", "paper_curve_lookahead.rrd",
+                                                         "w_analytic.npz", "w_mujoco.npz"]
