@@ -4,7 +4,10 @@ Each scenario runs in a fresh child process: it loads and checks the scenario (e
 and built that is not proportional to the run), resets the kernel's peak-RSS mark
 (``/proc/self/clear_refs``), notes the RSS, runs every plant and writes the recording and the summary
 to a temporary folder, then reads the peak. The rise is peak minus the RSS before the run; the
-estimate is ``estimate_run_bytes`` for the same run. The acceptance band is +-20 %.
+estimate is ``estimate_run_bytes`` for the same run. Each scenario is measured ``--rounds`` times
+in interleaved rounds (the peak varies by up to ~20 % between identical runs: glibc's allocator
+keeps freed blocks of the record in the heap after its mmap threshold has risen); the median is
+compared with the estimate, and the acceptance band is +-20 %.
 
     python benchmarks/memory_estimate.py                 # every shipped scenario
     python benchmarks/memory_estimate.py circle ice_patch --set duration=30 --set expect.after=10
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -54,10 +58,20 @@ def measure_one(name: str, overrides: list[str]) -> dict:
             "record": estimate.record, "recording": estimate.recording, "peak_reset": reset}
 
 
+def _child(name: str, overrides: list[str]) -> dict | str:
+    extra = [item for o in overrides for item in ("--set", o)]
+    child = subprocess.run([sys.executable, __file__, "--one", name, *extra], capture_output=True, text=True,
+                           check=False)
+    if child.returncode != 0:
+        return (child.stderr.strip().splitlines() or ["no output"])[-1]
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="*", help="shipped names or files (default: every shipped scenario)")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--rounds", type=int, default=3, help="measurements per scenario, interleaved (default 3)")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child mode
     args = parser.parse_args()
     if args.one:
@@ -66,22 +80,33 @@ def main() -> int:
     from wmr_mj.resources import scenario_dir
 
     names = args.scenarios or sorted(path.stem for path in scenario_dir().glob("*.yaml"))
-    print(f"{'scenario':<24} {'plant-steps':>11} {'estimate MB':>11} {'measured MB':>11} {'ratio':>6}  within 20%")
+    rows: dict[str, list[dict]] = {name: [] for name in names}
+    failures: dict[str, str] = {}
+    for _ in range(args.rounds):  # interleaved: each round measures every scenario once
+        for name in names:
+            row = _child(name, args.overrides)
+            if isinstance(row, str):
+                failures[name] = row
+            else:
+                rows[name].append(row)
+    print(f"{'scenario':<24} {'plant-steps':>11} {'estimate MB':>11} {'measured MB (median, min-max)':>30} "
+          f"{'ratio':>6}  within 20%")
     worst = 0.0
     for name in names:
-        extra = [item for pair in (("--set", o) for o in args.overrides) for item in pair]
-        child = subprocess.run([sys.executable, __file__, "--one", name, *extra], capture_output=True, text=True,
-                               check=False)
-        if child.returncode != 0:
-            print(f"{name:<24} failed: {child.stderr.strip().splitlines()[-1:]}")
+        if name in failures or not rows[name]:
+            print(f"{name:<24} failed: {failures.get(name)}")
             worst = float("inf")
             continue
-        row = json.loads(child.stdout.strip().splitlines()[-1])
-        ratio = row["estimate"] / row["rise"]
+        rises = sorted(r["rise"] for r in rows[name])
+        median = statistics.median(rises)
+        estimate = rows[name][0]["estimate"]
+        ratio = estimate / median
         worst = max(worst, abs(ratio - 1.0))
-        print(f"{name:<24} {row['plant_steps']:>11} {row['estimate'] / 1e6:>11.1f} {row['rise'] / 1e6:>11.1f} "
-              f"{ratio:>6.2f}  {'yes' if abs(ratio - 1) <= BAND else 'NO'}")
-    print(f"largest deviation {worst:.1%} (band {BAND:.0%})")
+        spread = f"{median / 1e6:.1f} ({rises[0] / 1e6:.1f}-{rises[-1] / 1e6:.1f})"
+        print(f"{name:<24} {rows[name][0]['plant_steps']:>11} {estimate / 1e6:>11.1f} {spread:>30} {ratio:>6.2f}  "
+              f"{'yes' if abs(ratio - 1) <= BAND else 'NO'}")
+    print(f"largest deviation of the estimate from the median measured rise: {worst:.1%} (band {BAND:.0%}, "
+          f"{args.rounds} interleaved rounds)")
     return 0 if worst <= BAND else 1
 
 

@@ -101,8 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     from wmr_mj.run import signals
 
-    if threading_is_main():
-        signals.install()
+    restore = signals.install() if threading_is_main() else (lambda: None)
     # Rerun's own log lines would add to the one line a failed write gets (set RUST_LOG to see them).
     os.environ.setdefault("RUST_LOG", "off")
     try:
@@ -112,6 +111,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as interrupt:  # before any simulation started: nothing to keep
         print("wmr-mj: interrupted before a simulation started; nothing was written", file=sys.stderr)
         return signals.status_of(interrupt)
+    finally:
+        restore()
 
 
 def _dispatch(args) -> int:

@@ -43,12 +43,21 @@ class _Guard:
 _GUARD = _Guard()
 
 
-def install() -> None:
-    """Route SIGINT and SIGTERM through this module (call once, first, from the main thread)."""
+def install() -> Callable[[], None]:
+    """Route SIGINT and SIGTERM through this module (first thing, from the main thread).
+
+    Returns a function that puts the previous handlers back (for a command called in-process).
+    """
     _GUARD.received.clear()
     _GUARD.installed = True
-    signal.signal(signal.SIGINT, _GUARD.handle)
-    signal.signal(signal.SIGTERM, _GUARD.handle)
+    previous = {signum: signal.signal(signum, _GUARD.handle) for signum in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        _GUARD.installed = False
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+    return restore
 
 
 @contextlib.contextmanager

@@ -201,6 +201,9 @@ def construct(cls: type, kwargs: dict[str, Any], path: str, problems: Problems) 
         problems.extend((f"{path}.{name}" if path else name, msg) for name, msg in err.problems)
     except ValueError as err:
         problems.append(locate_error(cls, err, path))
+    except ArithmeticError as err:  # overflow or division by zero of extreme values inside a check
+        problems.append((path or "(top level)", f"cannot be computed from these values ({type(err).__name__}: "
+                                                f"{err}; expected values of moderate size)"))
     return None
 
 
