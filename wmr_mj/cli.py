@@ -32,7 +32,9 @@ import traceback
 from pathlib import Path
 from typing import Sequence
 
-EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
+from wmr_mj.run.signals import EXIT_SIGINT as EXIT_INTERRUPTED, EXIT_SIGTERM as EXIT_TERMINATED  # noqa: F401
+
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
 
 
 class _Progress:
@@ -58,7 +60,8 @@ class _Progress:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wmr-mj", description="Run, check, list and audit wmr-mj scenarios headlessly; print their schema.",
+    parser = argparse.ArgumentParser(prog="wmr-mj",
+                                     description="Run, check, list and audit wmr-mj scenarios headlessly; print their schema.",
                                      epilog="Exit status: 0 ok, 1 failed check or error, 2 bad input, 3 diverged, "
                                             "130 Ctrl-C, 143 SIGTERM (docs/run_contract.md).")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -101,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     from wmr_mj.run import signals
 
-    restore = signals.install() if threading_is_main() else (lambda: None)
+    restore = signals.install() if _in_main_thread() else (lambda: None)
     # Rerun's own log lines would add to the one line a failed write gets (set RUST_LOG to see them).
     os.environ.setdefault("RUST_LOG", "off")
     try:
@@ -149,15 +152,13 @@ def _dispatch(args) -> int:
     except OutputError as err:
         print(f"wmr-mj: {err.line}", file=sys.stderr)
         return EXIT_ERROR
-    except KeyboardInterrupt:
-        raise
     except Exception:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
         traceback.print_exc()
         print("wmr-mj: internal error (the traceback above is a bug report)", file=sys.stderr)
         return EXIT_ERROR
 
 
-def threading_is_main() -> bool:
+def _in_main_thread() -> bool:
     """Signal handlers can only be installed from the main thread (tests may call main from others)."""
     import threading
 
@@ -248,8 +249,7 @@ def _outputs_ready(outputs, recording: bool) -> None:
             make_folders(outputs)
     if problems:
         raise ScenarioError(problems)
-    if signals.pending():
-        raise KeyboardInterrupt()
+    signals.deliver_pending()
 
 
 def _list() -> int:
@@ -334,14 +334,16 @@ def _run(args) -> int:
         if not args.no_rrd:
             print(f"open it with: rerun {out}")
         codes.append(_status_code(outcome))
-        _explain_outcome(outcome, codes[-1])
+        _explain_outcome(outcome, codes[-1], args.plant)
         if codes[-1] == EXIT_INTERRUPTED:
             break
     return signals.exit_status(max(codes, default=EXIT_OK))
 
 
-def _explain_outcome(outcome, code: int) -> None:
+def _explain_outcome(outcome, code: int, plants=None) -> None:
     """Say in words when a run ended as its scenario expects, so that exit 3 is read right."""
+    from wmr_mj.run import signals
+
     expected = []
     for plant, m in outcome.metrics.items():
         diverges = outcome.scenario.expect.for_plant(plant).diverges
@@ -354,10 +356,8 @@ def _explain_outcome(outcome, code: int) -> None:
     if code == EXIT_DIVERGED:
         print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
                                                  if expected else ""))
-    from wmr_mj.run import signals
-
     if code == EXIT_INTERRUPTED or signals.pending():
-        missing = [p for p in outcome.scenario.plants if p not in outcome.results]
+        missing = [p for p in plants or outcome.scenario.plants if p not in outcome.results]
         print("interrupted: what was simulated is kept and written (exit status 130, or 143 for SIGTERM)"
               + (f"; not run: {', '.join(missing)}" if missing else ""))
 

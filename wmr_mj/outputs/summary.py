@@ -108,7 +108,7 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None,
                 try:
                     save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
                                    recording_name=scenario.name, terrain=scenario.terrain)
-                except RuntimeError as err:  # Rerun's file writer reports a failed write (a full disk) so
+                except RuntimeError as err:  # how Rerun's file writer reports a failed write (a full disk)
                     raise OSError(_free_space_reason(rrd_path) or str(err)) from None
             if summary_path is not None:
                 current = summary_path

@@ -96,6 +96,12 @@ def closed_loop(progress: Callable[[float], None] | None = None) -> Iterator[Cal
         _GUARD.looping = False
 
 
+def deliver_pending() -> None:
+    """Raise the interrupt of a signal noted while deferred (before any simulation: the command stops)."""
+    if _GUARD.received and _GUARD.installed:
+        _GUARD.interrupt()
+
+
 def pending() -> bool:
     """Whether a signal has been received since ``install``."""
     return bool(_GUARD.received)
