@@ -379,6 +379,16 @@ def test_a_recording_the_rerun_writer_cannot_finish_is_one_line(monkeypatch, tmp
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_disk_without_room_for_the_recording_is_refused_before_rerun_writes(monkeypatch, tmp_path, capsys):
+    from wmr_mj.outputs import summary as summary_module
+
+    monkeypatch.setattr(summary_module, "_free_bytes", lambda folder: 10_000)
+    (tmp_path / "r.rrd").write_text("old recording")
+    assert run("run", SHORT, "--out", str(tmp_path / "r.rrd")) == cli.EXIT_ERROR
+    one_line(capsys, "No space left on device: the recording needs at least", "no output of this run was changed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.rrd"] and (tmp_path / "r.rrd").read_text() == "old recording"
+
+
 @pytest.mark.skipif(os.geteuid() != 0, reason="mounting a small tmpfs needs root")
 def test_a_really_full_disk_leaves_old_outputs_and_no_temporary_file(tmp_path):
     disk = tmp_path / "disk"

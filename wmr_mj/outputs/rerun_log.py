@@ -105,6 +105,8 @@ DOWNHILL_ARROW_LENGTH = 1.0  # [m], drawn from the world origin
 _DOWNHILL_COLOUR = (150, 40, 160)
 
 
+FLUSH_TIMEOUT = 120.0  # [s] a 300 s two-plant recording flushes in a few seconds
+
 @dataclass(frozen=True)
 class _Series:
     """One logged time series: ``values`` (N, k) at ``/<plant>/<entity>``, shown in ``panel``."""
@@ -200,7 +202,9 @@ def save_recording(
                 _log_terrain_top_view(rec, result.plant, terrain)
             _log_time_series(rec, result, series[result.plant], _every(len(result.time), series_stride))
             _log_status(rec, result)
-        rec.flush()
+        # A bounded wait: when the file sink fails (a full disk), Rerun 0.41's flush sometimes never
+        # returns (1 run in 6 here); past the timeout it raises, like the failure itself.
+        rec.flush(timeout_sec=FLUSH_TIMEOUT)
     finally:
         # Close the file before the caller renames it (or removes it after a failure).
         rec.disconnect()

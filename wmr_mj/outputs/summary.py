@@ -6,6 +6,7 @@ times, no dates), so that identical runs give identical summaries.
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -105,6 +106,7 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None,
             if rrd_path is not None:
                 current = rrd_path
                 scenario = outcome.scenario
+                _check_room(rrd_path, sum(r.time.size for r in outcome.results.values()))
                 try:
                     save_recording(partial[rrd_path], list(outcome.results.values()), scenario.robot.table1,
                                    recording_name=scenario.name, terrain=scenario.terrain)
@@ -124,9 +126,29 @@ def write_outputs(outcome, rrd_path: Path | None, summary_path: Path | None,
     return [Path(p) for p in targets]
 
 
-def _free_space_reason(path: Path) -> str | None:
+# Rerun 0.41 sometimes hangs in flush or disconnect when its file sink fails (a full disk, 1 run in
+# about 6-12 here), so a recording that cannot fit is refused before Rerun writes a byte. The
+# smallest recording takes this much per plant-step (the decimated one of issue 12 included).
+MIN_RECORDING_BYTES_PER_STEP = 50
+MIN_RECORDING_BYTES = 64 * 1024
+
+
+def _free_bytes(folder: Path) -> int | None:
     try:
-        folder = os.statvfs(path.parent)
+        info = os.statvfs(folder)
     except OSError:
         return None
-    return "No space left on device" if folder.f_bavail * folder.f_frsize < 1 << 20 else None
+    return info.f_bavail * info.f_frsize
+
+
+def _check_room(rrd_path: Path, plant_steps: int) -> None:
+    needed = MIN_RECORDING_BYTES + MIN_RECORDING_BYTES_PER_STEP * plant_steps
+    free = _free_bytes(rrd_path.parent)
+    if free is not None and free < needed:
+        raise OSError(errno.ENOSPC, f"No space left on device: the recording needs at least {needed / 1e6:.2f} MB, "
+                                    f"{free / 1e6:.2f} MB are free")
+
+
+def _free_space_reason(path: Path) -> str | None:
+    free = _free_bytes(path.parent)
+    return "No space left on device" if free is not None and free < 1 << 20 else None
