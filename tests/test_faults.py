@@ -77,8 +77,6 @@ def scenario_file(tmp_path: Path, text: str, name: str = "s.yaml") -> str:
 ])
 def test_an_extreme_value_is_one_line_naming_its_field(override, field, tmp_path, capsys):
     base = "paper_curve_lookahead" if override.startswith(("controller", "disturbance")) else "circle"
-    if override.startswith("trajectory"):
-        base = "circle"
     started = time.perf_counter()
     status = run("run", base, "--set", override, "--no-rrd", "--summary", str(tmp_path / "s.json"))
     assert status == cli.EXIT_BAD_INPUT
