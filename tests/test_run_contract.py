@@ -21,7 +21,7 @@ from wmr_mj.outputs.summary import _clean
 from wmr_mj.resources import scenario_dir
 from wmr_mj.run import memory
 from wmr_mj.scenario import catalogs, limits
-from wmr_mj.scenario.definition import load, parse
+from wmr_mj.scenario.definition import ScenarioError, load, parse
 
 HERE = Path(__file__).parent
 SHORT = str(HERE / "scenarios" / "short_line.yaml")
@@ -50,7 +50,10 @@ def every_entry_scenario_dicts():
             data = {**base, section: {"type": kind}}
             if section == "slip" and kind == "replay":
                 continue
-            yield parse(data, "cover").to_dict()
+            try:
+                yield parse(data, "cover").to_dict()
+            except ScenarioError as err:  # an entry with required fields (e.g. a plug-in's factory)
+                assert all("missing" in line for line in err.lines), err.lines
 
 
 def test_every_numeric_field_has_a_documented_range():

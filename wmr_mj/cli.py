@@ -84,7 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--out-dir", type=Path, metavar="DIR", help="also write each scenario's .rrd and summary here")
     _add_common(check)
 
-    sub.add_parser("list", help="list the shipped scenarios")
+    listing = sub.add_parser("list", help="list the shipped scenarios")
+    listing.add_argument("--controllers", action="store_true",
+                         help="list the registered controller types instead (built-in and installed plug-ins)")
     schema = sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
     schema.add_argument("--ranges", action="store_true", help="print the accepted range of every numeric field instead")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
@@ -124,7 +126,7 @@ def _dispatch(args) -> int:
 
     try:
         if args.command == "list":
-            return _list()
+            return _list_controllers() if args.controllers else _list()
         if args.command == "schema":
             from wmr_mj.scenario.definition import reference_table
             from wmr_mj.scenario.limits import range_table
@@ -220,10 +222,14 @@ def _overrides(items: list[str]) -> dict:
 
 
 def _load(name: str, overrides: dict, args, plants=None, recording: bool = True):
-    """A scenario safe to run (``build.prepared``), within the memory budget of ``--memory-budget``."""
+    """A scenario safe to run (``build.prepared``), within the memory budget of ``--memory-budget``.
+
+    Prints (stdout) each piece of external controller code the check loaded: it has run.
+    """
     from wmr_mj.run.memory import parse_size
     from wmr_mj.scenario.build import prepared
     from wmr_mj.scenario.definition import ScenarioError
+    from wmr_mj.scenario.registry import loaded
 
     budget = None
     if args.memory_budget is not None:
@@ -231,7 +237,12 @@ def _load(name: str, overrides: dict, args, plants=None, recording: bool = True)
             budget = parse_size(args.memory_budget)
         except ValueError as err:
             raise ScenarioError([f"--memory-budget {err}"]) from None
-    return prepared(name, overrides, plants, budget, recording)
+    before = len(loaded())
+    try:
+        return prepared(name, overrides, plants, budget, recording)
+    finally:
+        for line in loaded()[before:]:
+            print(f"loaded external code: {line}", flush=True)
 
 
 def _outputs_ready(outputs, recording: bool) -> None:
@@ -250,6 +261,14 @@ def _outputs_ready(outputs, recording: bool) -> None:
     if problems:
         raise ScenarioError(problems)
     signals.deliver_pending()
+
+
+def _list_controllers() -> int:
+    from wmr_mj.scenario.registry import CONTROLLERS
+
+    for name, origin, description in CONTROLLERS.rows():
+        print(f"{name:<16} {origin:<12} {description}" if origin == "built-in" else f"{name:<16} {origin}: {description}")
+    return EXIT_OK
 
 
 def _list() -> int:

@@ -90,9 +90,10 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
                 if not results:
                     raise
                 break
-            _add_true_lumped_disturbance(results[name], controller)
+            core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
+            _add_true_lumped_disturbance(results[name], core)
             if getattr(scenario.controller.params, "save_weights", None) is not None:
-                weights[name] = controller.weight_set()
+                weights[name] = core.weight_set()
             if results[name].status == "interrupted":
                 break
     bounds = {name: scenario.expect.for_plant(name) for name in results}

@@ -3,21 +3,23 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
-from controllers.interface import Controller
+from controllers.interface import Controller, ControllerContext
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
-from wmr_mj.scenario import catalogs
 from wmr_mj.params import RobotParams, wheel_dynamics
-from wmr_mj.plants.base import Plant
+from wmr_mj.plants.base import LAYOUT, Observation, Plant
+from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
 from wmr_mj.run.result import Result
 from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
-from wmr_mj.trajectories import Trajectory
+from wmr_mj.sensing.actuation import ActuatedPlant
+from wmr_mj.trajectories import Trajectory, sample_views
 
 
 def nominal_model(scenario: Scenario) -> NominalModel:
@@ -51,10 +53,64 @@ def true_model(scenario: Scenario, plant_name: str) -> NominalModel:
                                     dynamics.coriolis_coefficient)
 
 
+def controller_context(scenario: Scenario) -> ControllerContext:
+    """What the scenario's controller factory is handed."""
+    return ControllerContext(model=nominal_model(scenario), params=scenario.controller.params,
+                             torque_limit=scenario.torque_limit, dt=scenario.dt,
+                             control_period=scenario.control_period, folder=Path(scenario._folder or "."))
+
+
 def controller(scenario: Scenario) -> Controller:
-    """The scenario's controller on its nominal model."""
-    make = catalogs.CONTROLLER_FACTORIES[scenario.controller.type]
-    return make(nominal_model(scenario), scenario.controller.params, scenario.torque_limit)
+    """The scenario's controller on its nominal model, from its registered type's factory; behind
+    its sensors and estimator when ``sensing`` is on (``wmr_mj.sensing.loop.SensingController``).
+
+    Raises ValueError (one line) if it cannot be built or is not a ``Controller``.
+    """
+    kind = scenario.controller.type
+    entry = CONTROLLERS.entry(kind)
+    context = controller_context(scenario)
+    if entry.settings is None:  # registered without a settings class: the factory reads the params mapping
+        context = dataclasses.replace(context, params=scenario.controller.params.params)
+    if entry.origin != "built-in":  # a plug-in's failures are reported as its type's
+        return _behind_sensing(scenario, call_factory(entry.factory, context, f"type = {kind!r}: its factory"))
+    built = entry.factory(context)
+    problem = protocol_problem(built)
+    if problem:
+        raise ValueError(f"type = {kind!r}: its factory returned {type(built).__name__} {problem}")
+    return _behind_sensing(scenario, built)
+
+
+def _behind_sensing(scenario: Scenario, built: Controller) -> Controller:
+    """``built`` reading the sensors and estimator of ``scenario.sensing``; itself when sensing is off."""
+    if not scenario.sensing.active:
+        return built
+    from wmr_mj.sensing.loop import SensingController
+
+    model = nominal_model(scenario)
+    return SensingController(built, scenario.sensing, model.wheel_radius, model.half_track,
+                             scenario.dt * scenario.control_period)
+
+
+def dry_call_problem(scenario: Scenario, built: Controller) -> str:
+    """What is wrong with one call of ``built`` at the scenario's start ("" if nothing): it must give a
+    finite torque of shape (2,) and write its signals. The controller is reset before and after."""
+    observation = Observation()
+    observation.values[LAYOUT["pose"]] = scenario.initial_pose
+    buffer = np.zeros(6)
+    trajectory(scenario).sample_into(0.0, buffer)
+    signals = np.full(sum(built.signal_sizes.values()), np.nan)
+    try:
+        built.reset(scenario.seed)
+        torque = np.asarray(built(0.0, observation.sensed, sample_views(buffer)), dtype=float)
+        built.write_signals(signals)
+        built.reset(scenario.seed)
+    except Exception as err:  # noqa: BLE001 - the controller's own failure, named as one line
+        return f"a call at t = 0 raised {type(err).__name__}: {err} (expected a torque of shape (2,))"
+    if torque.shape != (2,):
+        return f"a call at t = 0 returned shape {torque.shape} (expected a torque of shape (2,): right, left [N m])"
+    if not np.all(np.isfinite(torque)):
+        return f"a call at t = 0 returned {torque.tolist()} (expected a finite torque of shape (2,))"
+    return ""
 
 
 def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
@@ -97,7 +153,7 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
     if injector is not None:
         # Plants update one observation in place: the injector reads the state each step starts from.
         injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)
-    return built
+    return ActuatedPlant(built, scenario.actuation) if scenario.actuation.active else built
 
 
 def checked(scenario: Scenario, source: str) -> Scenario:
@@ -118,14 +174,23 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             problems.append(_locate(err, f"plants ({name})"))
         except NUMERICAL_ERRORS as err:
             problems.append((f"plants ({name})", _numerical(err, "a plant")))
+    kind = scenario.controller.type
+    # Failures of someone else's code are one line naming where the scenario names that code.
+    code_field = "controller.factory" if kind == "python" else "controller.type"
+    own_code = kind == "python" or CONTROLLERS.entry(kind).origin != "built-in"
     try:
-        controller(scenario)
+        built = controller(scenario)
     except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
-        problems.append(("controller", _numerical(err, "a controller")))
+        problems.append((code_field if own_code else "controller", _numerical(err, "a controller")))
     except ValueError as err:
-        problems.append(locate_error(type(scenario.controller.params), err, "controller"))
+        problems.append((code_field, str(err)) if own_code else
+                        locate_error(type(scenario.controller.params), err, "controller"))
     except NUMERICAL_ERRORS as err:
-        problems.append(("controller", _numerical(err, "a controller")))
+        problems.append((code_field if own_code else "controller", _numerical(err, "a controller")))
+    else:
+        problem = dry_call_problem(scenario, built)
+        if problem:
+            problems.append((code_field, problem))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
     return scenario

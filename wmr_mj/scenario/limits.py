@@ -106,6 +106,22 @@ RANGES: dict[str, tuple[float, float]] = {
     **{f"slip.{wheel}.{name}": bounds for wheel in ("right", "left", "lateral")
        for name, bounds in (("mean", (-100.0, 100.0)), ("amplitude", (-100.0, 100.0)),
                             ("frequency", (-1e4, 1e4)), ("phase", (-100.0, 100.0)))},
+    "sensing.encoders.counts_per_revolution": (1, 2**31),
+    "sensing.encoders.rate_window": (1e-5, 100.0),
+    "sensing.gyro.noise_density": (0.0, 100.0),
+    "sensing.gyro.bias": (-100.0, 100.0),
+    "sensing.gyro.bias_random_walk": (0.0, 100.0),
+    "sensing.fixes.rate": (1e-3, 1e4),
+    "sensing.fixes.position_noise": (0.0, 1e3),
+    "sensing.fixes.heading_noise": (0.0, 100.0),
+    "sensing.fixes.latency": (0.0, 100.0),
+    "sensing.fixes.dropouts[][]": (-LONGEST_RUN, LONGEST_RUN),
+    **{f"sensing.ekf.{name}": (0.0, 100.0) for name in
+       ("distance_noise", "lateral_noise", "heading_noise", "initial_position_std", "initial_heading_std")},
+    "actuation.torque_lag": (0.0, 100.0),
+    "actuation.command_delay": (0, 10_000),
+    "gym.look_ahead": (0.0, 100.0),
+    "gym.torque_weight": (0.0, 1e6),
 }
 FALLBACK_RANGE = (-1e9, 1e9)
 
