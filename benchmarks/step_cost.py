@@ -49,19 +49,23 @@ SENSING = {"pose_source": "ekf", "encoders": {"enabled": True}, "gyro": {"enable
            "fixes": {"enabled": True, "rate": 10.0, "latency": 0.05}}
 
 
-def round_times(repeats: int, cases: dict) -> dict[str, list[float]]:
-    """Wall time of each case in each of ``repeats`` rounds in which every case runs once.
+CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
+
+
+def round_times(repeats: int, cases: dict, clock=time.process_time) -> dict[str, list[float]]:
+    """Time of each case on ``clock`` in each of ``repeats`` rounds in which every case runs once.
 
     ``cases`` maps a label to a function that builds what the case needs and returns the
-    function to time.
+    function to time. The process's CPU time (the default) leaves out the time other processes
+    of a shared machine hold the core; the wall clock counts it.
     """
     times: dict[str, list[float]] = {label: [] for label in cases}
     for _ in range(repeats):
         for label, prepare in cases.items():
             run = prepare()
-            start = time.perf_counter()
+            start = clock()
             run()
-            times[label].append(time.perf_counter() - start)
+            times[label].append(clock() - start)
     return times
 
 
@@ -101,6 +105,8 @@ def main() -> None:
     parser.add_argument("--preset", default=None,
                         help="preset of an IRL+DO controller type (completed, paper, learning); default its own")
     parser.add_argument("--profile", action="store_true", help="print a cProfile of the MuJoCo closed loop")
+    parser.add_argument("--clock", choices=tuple(CLOCKS), default="cpu",
+                        help="cpu: this process's CPU time (default; steady on a shared machine); wall: elapsed time")
     args = parser.parse_args()
 
     controller = {"type": args.controller}
@@ -138,7 +144,7 @@ def main() -> None:
 
     def closed_loop(name: str):
         def prepare():
-            plant, control, trajectory = build.plant(scenario, name), build.controller(scenario), build.trajectory(scenario)
+            plant, control, trajectory = build.plant(scenario, name), build.controller(scenario, name), build.trajectory(scenario)
 
             def run() -> None:
                 results[name] = simulate(plant, control, trajectory, scenario.initial_pose, args.seconds,
@@ -204,7 +210,8 @@ def main() -> None:
         cases["TrackingEnv.step, constant action (MuJoCo)"] = env_steps
     except ImportError:
         print("(gymnasium not installed: the environment is not timed; pip install 'wmr-mj[gym]')")
-    rounds = round_times(args.repeats, cases)
+    clock = CLOCKS[args.clock]
+    rounds = round_times(args.repeats, cases, clock)
     for name, result in results.items():
         # a run that stopped early would be timed over fewer steps than it is divided by
         if result.status != "completed":
@@ -213,14 +220,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench.rrd"
         both = [results["mujoco"], results["analytic"]]
-        logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)})
+        logging = round_times(args.repeats, {"log": lambda: lambda: write_recording(target, both)}, clock)
         rounds["Rerun logging (both plants, per plant-step)"] = [t / 2 for t in logging["log"]]
 
     bare_rounds = np.array(rounds["bare mj_step"])
     if "TrackingEnv.step, constant action (MuJoCo)" in rounds:
         rounds["TrackingEnv overhead over the runner"] = list(
             np.array(rounds["TrackingEnv.step, constant action (MuJoCo)"]) - np.array(rounds["MuJoCo runner, constant torque"]))
-    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds")
+    print(f"{steps} steps of {scenario.dt * 1e3:g} ms per case, median of {args.repeats} interleaved rounds "
+          f"({args.clock} time)")
     print(f"{'case':<52} {'us/step':>9} {'x bare mj_step':>15} {'spread':>15}")
     for label, seconds in rounds.items():
         ratios = np.array(seconds) / bare_rounds

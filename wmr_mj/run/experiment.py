@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from controllers.wmr.irl_do import IrlDoController
+from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import WeightSet, weights_path
 from wmr_mj.scenario import build
@@ -67,13 +69,14 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     """
     results: dict[str, Result] = {}
     weights: dict[str, WeightSet] = {}
+    learning: dict[str, dict[str, float]] = {}
     with signals.deferred():  # a signal reaches only the closed loops (signals.closed_loop), never the setup
         for name in plant_order(scenario, plants):
             if signals.pending():
                 break  # a signal while the previous plant's run was being finished: no new run starts
             try:
                 plant = build.plant(scenario, name, mujoco_result=results.get("mujoco"))
-                controller = build.controller(scenario)
+                controller = build.controller(scenario, name)
                 with signals.closed_loop(progress_factory(name) if progress_factory else None) as progress:
                     results[name] = simulate(
                         plant,
@@ -92,12 +95,17 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
                 break
             core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
             _add_true_lumped_disturbance(results[name], core)
+            if isinstance(core, IrlDoController) and not core.settings.frozen:
+                try:
+                    learning[name] = learning_distances(core)
+                except ValueError:  # no LQR reference to measure against (L = 0, the printed controller)
+                    pass
             if getattr(scenario.controller.params, "save_weights", None) is not None:
                 weights[name] = core.weight_set()
             if results[name].status == "interrupted":
                 break
     bounds = {name: scenario.expect.for_plant(name) for name in results}
-    measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"))
+    measured = {name: metrics.compute(r, bounds[name].after or 0.0, results.get("mujoco"), learning.get(name))
                 for name, r in results.items()}
     checks = {name: metrics.check(m, bounds[name]) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks, weights)

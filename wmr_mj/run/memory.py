@@ -80,7 +80,7 @@ def estimate_run_bytes(scenario, plants: Sequence[str] | None = None, recording:
     if signal_width is None:
         from wmr_mj.scenario.build import controller
 
-        signal_width = sum(controller(scenario).signal_sizes.values())
+        signal_width = sum(controller(scenario, chosen[0]).signal_sizes.values())
     row_bytes = 8 * (SIZE + _RUNNER_COLUMNS + signal_width)
     allocated = (math.floor(scenario.duration / scenario.dt + 0.5) + 1) * row_bytes
     # A run expected to stop early (expect.diverges) keeps rows up to the latest time it may stop;

@@ -53,22 +53,30 @@ def true_model(scenario: Scenario, plant_name: str) -> NominalModel:
                                     dynamics.coriolis_coefficient)
 
 
-def controller_context(scenario: Scenario) -> ControllerContext:
-    """What the scenario's controller factory is handed."""
-    return ControllerContext(model=nominal_model(scenario), params=scenario.controller.params,
+def controller_context(scenario: Scenario, plant: str | None = None) -> ControllerContext:
+    """What the scenario's controller factory is handed for the run on ``plant``: a ``{plant}`` in its
+    ``initial_weights`` names that plant's file (``save_weights`` writes one per plant)."""
+    params = scenario.controller.params
+    weights = getattr(params, "initial_weights", None)
+    if weights is not None and "{plant}" in weights:
+        if plant is None:
+            raise ValueError(f"initial_weights = {weights!r}: a {{plant}} placeholder needs the plant the run is for")
+        params = dataclasses.replace(params, initial_weights=weights.replace("{plant}", plant))
+    return ControllerContext(model=nominal_model(scenario), params=params,
                              torque_limit=scenario.torque_limit, dt=scenario.dt,
                              control_period=scenario.control_period, folder=Path(scenario._folder or "."))
 
 
-def controller(scenario: Scenario) -> Controller:
-    """The scenario's controller on its nominal model, from its registered type's factory; behind
-    its sensors and estimator when ``sensing`` is on (``wmr_mj.sensing.loop.SensingController``).
+def controller(scenario: Scenario, plant: str | None = None) -> Controller:
+    """The scenario's controller on its nominal model for the run on ``plant``, from its registered
+    type's factory (see ``controller_context``); behind its sensors and estimator when ``sensing``
+    is on (``wmr_mj.sensing.loop.SensingController``).
 
     Raises ValueError (one line) if it cannot be built or is not a ``Controller``.
     """
     kind = scenario.controller.type
     entry = CONTROLLERS.entry(kind)
-    context = controller_context(scenario)
+    context = controller_context(scenario, plant)
     if entry.settings is None:  # registered without a settings class: the factory reads the params mapping
         context = dataclasses.replace(context, params=scenario.controller.params.params)
     if entry.origin != "built-in":  # a plug-in's failures are reported as its type's
@@ -178,17 +186,23 @@ def checked(scenario: Scenario, source: str) -> Scenario:
     # Failures of someone else's code are one line naming where the scenario names that code.
     code_field = "controller.factory" if kind == "python" else "controller.type"
     own_code = kind == "python" or CONTROLLERS.entry(kind).origin != "built-in"
-    try:
-        built = controller(scenario)
-    except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
-        problems.append((code_field if own_code else "controller", _numerical(err, "a controller")))
-    except ValueError as err:
-        problems.append((code_field, str(err)) if own_code else
-                        locate_error(type(scenario.controller.params), err, "controller"))
-    except NUMERICAL_ERRORS as err:
-        problems.append((code_field if own_code else "controller", _numerical(err, "a controller")))
-    else:
-        problem = dry_call_problem(scenario, built)
+    for index, name in enumerate(scenario.plants):   # each plant's run may read its own weights file
+        try:
+            built = controller(scenario, name)
+        except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
+            found = (code_field if own_code else "controller", _numerical(err, "a controller"))
+        except ValueError as err:
+            found = (code_field, str(err)) if own_code else locate_error(type(scenario.controller.params), err,
+                                                                          "controller")
+        except NUMERICAL_ERRORS as err:
+            found = (code_field if own_code else "controller", _numerical(err, "a controller"))
+        else:
+            found = None
+        if found is not None:
+            if found not in problems:   # the same fault on every plant is one problem
+                problems.append(found)
+            continue
+        problem = dry_call_problem(scenario, built) if index == 0 else ""
         if problem:
             problems.append((code_field, problem))
     if problems:

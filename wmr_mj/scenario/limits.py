@@ -120,6 +120,11 @@ RANGES: dict[str, tuple[float, float]] = {
        ("distance_noise", "lateral_noise", "heading_noise", "initial_position_std", "initial_heading_std")},
     "actuation.torque_lag": (0.0, 100.0),
     "actuation.command_delay": (0, 10_000),
+    "controller.forgetting_time": (1e-6, LONGEST_RUN),
+    "controller.conditioning_gate": (0.0, 1.0),
+    "controller.probe_differential_amplitude": (0.0, 1e4),
+    **{f"expect.{name}": (0.0, 1e6) for name in ("max_weight_distance", "max_weight_distance_to_fixed_point",
+                                                  "estimation_rms_error", "max_drift_per_metre", "min_drift_per_metre")},
     "gym.look_ahead": (0.0, 100.0),
     "gym.torque_weight": (0.0, 1e6),
 }
