@@ -37,7 +37,7 @@ def measure_one(name: str, overrides: list[str]) -> dict:
     """Run scenario ``name`` in this process and return its estimate and measured rise [bytes]."""
     from wmr_mj.cli import _overrides
     from wmr_mj.outputs.summary import write_outputs
-    from wmr_mj.run.experiment import run_scenario
+    from wmr_mj.run.experiment import run_scenario, weights_paths
     from wmr_mj.run.memory import estimate_run_bytes
     from wmr_mj.scenario.build import prepared
 
@@ -51,7 +51,9 @@ def measure_one(name: str, overrides: list[str]) -> dict:
     before = _status("VmRSS") if reset else max(_status("VmRSS"), _status("VmHWM"))
     with tempfile.TemporaryDirectory() as folder:
         outcome = run_scenario(scenario)
-        write_outputs(outcome, Path(folder) / "run.rrd", Path(folder) / "run.json")
+        # Weights are written where the scenario says, as by wmr-mj run: a scenario that starts from
+        # them (paper_curve_learning_frozen) comes after the one that saves them in name order.
+        write_outputs(outcome, Path(folder) / "run.rrd", Path(folder) / "run.json", weights_paths(scenario))
     peak = _status("VmHWM")
     steps = sum(r.time.size for r in outcome.results.values())
     return {"name": name, "estimate": estimate.total, "rise": peak - before, "plant_steps": steps,

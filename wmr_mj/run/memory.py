@@ -28,7 +28,7 @@ from wmr_mj.plants.base import SIZE
 # series as Arrow columns plus the 3D poses), and CONSTANT_BYTES is what the first run adds beyond
 # the loaded modules and plants (Rerun's and pyarrow's import and buffers, MuJoCo's work arrays).
 RECORDING_FACTOR = 1.85
-CONSTANT_BYTES = 80e6
+CONSTANT_BYTES = 70e6
 NOISE_BYTES_PER_SAMPLE = 2 * 2 * 8  # the grid and its shocks, two wheels, float64
 _RUNNER_COLUMNS = 8  # commanded torque (2) and reference sample (6), wmr_mj.run.runner
 
