@@ -7,10 +7,13 @@ times, no dates), so that identical runs give identical summaries.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
+import os
 import platform
 import subprocess
+import sys
 from dataclasses import asdict
 from importlib import metadata
 from pathlib import Path
@@ -74,6 +77,14 @@ def summary_dict(outcome) -> dict[str, Any]:
     return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 
+class OutputError(OSError):
+    """An output could not be written (a full disk, a vanished folder); ``line`` says which and why."""
+
+    def __init__(self, line: str):
+        super().__init__(line)
+        self.line = line
+
+
 class ScenarioOutputs:
     """The files of one scenario run while it is written (``scenario_outputs``).
 
@@ -90,43 +101,134 @@ class ScenarioOutputs:
         self.written: list[Path] = []
 
     def summarise(self, outcome) -> None:
-        """Give the ``experiment.Outcome`` whose summary is written when the block ends."""
+        """Give the ``experiment.Outcome`` whose summary (and weights) are written when the block ends."""
         self.outcome = outcome
 
 
 @contextlib.contextmanager
-def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None) -> Iterator[ScenarioOutputs]:
-    """Write the Rerun recording (as the runs go) and the summary JSON of one scenario run::
+def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None,
+                     weights_paths: dict[str, Path] | None = None) -> Iterator[ScenarioOutputs]:
+    """Write the Rerun recording (as the runs go), the summary JSON and the weights files of one scenario run::
 
-        with scenario_outputs(scenario, rrd_path, summary_path) as outputs:
+        with scenario_outputs(scenario, rrd_path, summary_path, weights_paths) as outputs:
             outputs.summarise(run_scenario(scenario, recording=outputs.recording))
 
-    Both are written to temporary files and renamed together when the block ends, so an
-    interruption never leaves a new recording beside an old summary, and an error leaves neither.
-    The recording keeps the time series at ``scenario.recording.series_rate`` and the 3D frames at
-    its ``frame_rate``.
+    All are written to temporary files and renamed together when the block ends, so an interruption
+    or a full disk never leaves a new recording beside an old summary, and an error leaves none of
+    them (and no temporary file). The recording keeps the time series at
+    ``scenario.recording.series_rate`` and the 3D frames at its ``frame_rate``. ``weights_paths``
+    maps plant names to the files of the outcome's ``weights`` (default: none).
+
+    Raises
+    ------
+    OutputError
+        If a file could not be written; the targets are left as they were.
     """
     from wmr_mj.outputs.rerun_log import RecordingWriter
     from wmr_mj.scenario.build import reference_weights
 
-    targets = [p for p in (rrd_path, summary_path) if p is not None]
-    with atomic_paths(*targets) as temps:
-        partial = dict(zip(targets, temps))
-        writer = None
-        if rrd_path is not None:
-            rates = scenario.recording
-            writer = RecordingWriter(partial[rrd_path], scenario.robot.table1, recording_name=scenario.name,
-                                     pose_rate=rates.frame_rate, series_stride=stride(rates.series_rate, scenario.dt),
-                                     terrain=scenario.terrain, reference_weights=reference_weights(scenario))
-        outputs = ScenarioOutputs(writer.plant if writer is not None else None)
-        with writer if writer is not None else contextlib.nullcontext():
-            yield outputs
-            if writer is not None and outputs.outcome is not None:
-                for plant, metrics in outputs.outcome.metrics.items():
-                    writer.log_metrics(plant, metrics.after, metrics.rms_error)
-        if outputs.outcome is None:
-            raise ValueError("scenario_outputs: no outcome was given to summarise()")
-        if summary_path is not None:
-            text = json.dumps(summary_dict(outputs.outcome), indent=2, allow_nan=False) + "\n"
-            partial[summary_path].write_text(text)
+    weights_paths = dict(weights_paths or {})
+    targets = [p for p in (rrd_path, summary_path) if p is not None] + list(weights_paths.values())
+    running = False
+    try:
+        with atomic_paths(*targets) as temps:
+            partial = dict(zip(targets, temps))
+            writer = None
+            if rrd_path is not None:
+                with _writing(rrd_path):
+                    _check_room(rrd_path, _plant_steps(scenario))
+                    rates = scenario.recording
+                    writer = RecordingWriter(partial[rrd_path], scenario.robot.table1, recording_name=scenario.name,
+                                             pose_rate=rates.frame_rate,
+                                             series_stride=stride(rates.series_rate, scenario.dt),
+                                             terrain=scenario.terrain, reference_weights=reference_weights(scenario))
+            outputs = ScenarioOutputs(writer.plant if writer is not None else None)
+            try:
+                running = True
+                yield outputs
+                running = False
+                if outputs.outcome is None:
+                    raise ValueError("scenario_outputs: no outcome was given to summarise()")
+            except BaseException:
+                if writer is not None:
+                    writer.__exit__(*sys.exc_info())  # closed without a blueprint; atomic_paths removes it
+                raise
+            finish_outputs(outputs.outcome, writer, {p: partial[p] for p in (rrd_path, summary_path) if p},
+                           rrd_path, summary_path, {plant: (path, partial[path]) for plant, path in weights_paths.items()})
+    except OutputError:
+        raise
+    except OSError as err:
+        if running:
+            raise
+        where = err.filename or (targets[0] if targets else "")
+        raise OutputError(f"{where}: could not be written ({err.strerror or err}); no output of this run was changed") from None
     outputs.written = [Path(p) for p in targets]
+
+
+def finish_outputs(outcome, writer, partial: dict[Path, Path], rrd_path: Path | None, summary_path: Path | None,
+                   weights: dict[str, tuple[Path, Path]]) -> None:
+    """After the runs: the recording's metrics and blueprint, then the summary and the weights, into
+    their temporary files (``partial``; ``weights``: plant to (target, temporary file))."""
+    from controllers.weights_io import write_weights
+
+    if writer is not None:
+        with _writing(rrd_path):
+            for plant, metrics in outcome.metrics.items():
+                writer.log_metrics(plant, metrics.after, metrics.rms_error)
+            writer.close()
+    if summary_path is not None:
+        with _writing(summary_path):
+            text = json.dumps(summary_dict(outcome), indent=2, allow_nan=False) + "\n"
+            partial[summary_path].write_text(text)
+    for plant, (path, temp) in weights.items():
+        if plant in outcome.weights:
+            with _writing(path), open(temp, "wb") as handle:
+                write_weights(handle, outcome.weights[plant])
+
+
+@contextlib.contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """A failed write of ``path`` as an ``OutputError`` (Rerun's file writer reports one as a RuntimeError)."""
+    try:
+        yield
+    except OutputError:
+        raise
+    except RuntimeError as err:
+        raise OutputError(f"{path}: could not be written ({_free_space_reason(path) or err}); "
+                          "no output of this run was changed") from None
+    except OSError as err:
+        raise OutputError(f"{path}: could not be written ({err.strerror or err}); "
+                          "no output of this run was changed") from None
+
+
+def _plant_steps(scenario) -> int:
+    """Rows the scenario's runs simulate, all plants together (for the recording's free-space floor)."""
+    return len(scenario.plants) * (int(round(scenario.duration / scenario.dt)) + 1)
+
+
+# Rerun 0.41 sometimes hangs in flush or disconnect when its file sink fails (a full disk, 1 run in
+# about 6-12 here), so a recording that cannot fit is refused before Rerun writes a byte. The
+# smallest recording takes this much per plant-step (the decimated one of issue 12 included).
+MIN_RECORDING_BYTES_PER_STEP = 50
+MIN_RECORDING_BYTES = 64 * 1024
+
+
+def _free_bytes(folder: Path) -> int | None:
+    try:
+        info = os.statvfs(folder)
+    except OSError:
+        return None
+    return info.f_bavail * info.f_frsize
+
+
+def _check_room(rrd_path: Path, plant_steps: int) -> None:
+    needed = MIN_RECORDING_BYTES + MIN_RECORDING_BYTES_PER_STEP * plant_steps
+    free = _free_bytes(rrd_path.parent)
+    if free is not None and free < needed:
+        raise OSError(errno.ENOSPC, f"No space left on device: the recording needs at least {needed / 1e6:.2f} MB, "
+                                    f"{free / 1e6:.2f} MB are free")
+
+
+def _free_space_reason(path: Path) -> str | None:
+    free = _free_bytes(path.parent)
+    return "No space left on device" if free is not None and free < 1 << 20 else None

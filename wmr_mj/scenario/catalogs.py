@@ -165,7 +165,10 @@ def _irl_do(context: ControllerContext) -> Controller:
         return IrlDoController(model, settings)
     try:
         weights = load_weights(params.initial_weights, value_basis(settings).labels)
-    except (OSError, KeyError, zipfile.BadZipFile, ValueError) as err:
+    except ValueError as err:  # load_weights says what is wrong and what was expected
+        reason = str(err).split(": ", 1)[-1]
+        raise ValueError(f"initial_weights = {params.initial_weights!r}: {reason}") from None
+    except (OSError, KeyError, zipfile.BadZipFile) as err:
         raise ValueError(f"initial_weights = {params.initial_weights!r}: cannot be used ({err}; expected an .npz "
                          "written by save_weights for this controller's value basis)") from None
     return IrlDoController(model, settings, weights.critic, weights.actor)
