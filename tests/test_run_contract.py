@@ -144,8 +144,11 @@ def test_the_estimate_grows_with_the_fields_that_drive_it():
     longer = dataclasses.replace(base, duration=120.0)
     finer = dataclasses.replace(base, dt=0.0005)
     total = memory.estimate_run_bytes(base).total
-    assert memory.estimate_run_bytes(longer).total > 1.9 * (total - memory.CONSTANT_BYTES)
-    assert memory.estimate_run_bytes(finer).total > 1.9 * (total - memory.CONSTANT_BYTES)
+    grows = total - memory.CONSTANT_BYTES
+    # Twice the duration doubles all but the bounded chunk buffer; half the dt doubles the full-rate
+    # state, while the kept rows follow recording.series_rate, not dt (issue 12's streaming recording).
+    assert memory.estimate_run_bytes(longer).total - memory.CONSTANT_BYTES > 1.5 * grows
+    assert memory.estimate_run_bytes(finer).total - memory.CONSTANT_BYTES > 1.15 * grows
     assert memory.estimate_run_bytes(base, ["analytic"]).total < total
     assert memory.estimate_run_bytes(base, recording=False).total < total
 

@@ -1,15 +1,17 @@
 """How much memory a scenario's run will need, estimated before anything is allocated, and the budget.
 
 ``estimate_run_bytes`` is the one place this is computed (calibrated against the peak-RSS rise of
-every shipped scenario by ``benchmarks/memory_estimate.py``, which prints both; re-calibrate there
+shipped scenarios by ``benchmarks/memory_estimate.py``, which prints both; re-calibrate there
 when the record or the recording changes). It counts what grows with the run:
 
-- the per-step record of the runner, ``(steps + 1) x width`` float64 per plant, where the width is
-  the plant observation, the runner's columns and the controller's signals; while a plant's run is
-  cut into its ``Result`` the whole record and the kept rows coexist, and finished plants stay in
-  memory (a run that its ``expect.diverges`` says stops early keeps rows up to that window's end);
-- the Rerun recording, built in memory from every plant's series before it reaches the file;
-  the peak is the larger of the two phases (running the last plant, recording all of them);
+- the kept rows of each plant's ``Result`` (every ``recording.series_rate`` sample, ``width``
+  float64 each: the plant observation, the runner's columns and the controller's signals);
+  finished plants stay in memory (a run that its ``expect.diverges`` says stops early keeps rows
+  up to that window's end);
+- the full-rate state of the running plant: the runner's chunk buffer (``CHUNK_STEPS`` rows), the
+  online metrics' per-step arrays and, of a MuJoCo run that another plant follows, M's path and
+  the slip at every step (``FullRateTrace``, kept while the later plants run);
+- the recording, streamed to its file as the runs go: Rerun's buffers, in proportion to the kept rows;
 - the seeded-noise grid of each plant, ``duration / grid_step`` samples of two wheels;
 - a constant for the interpreter's working set beyond what is loaded before the run.
 """
@@ -22,13 +24,17 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from wmr_mj.plants.base import SIZE
+from wmr_mj.run.record import CHUNK_STEPS, stride
 
-# Calibration (benchmarks/memory_estimate.py over the shipped scenarios, rerun-sdk 0.41, numpy 2.4):
-# the in-memory recording takes RECORDING_FACTOR bytes per byte of kept record (it holds the same
-# series as Arrow columns plus the 3D poses), and CONSTANT_BYTES is what the first run adds beyond
-# the loaded modules and plants (Rerun's and pyarrow's import and buffers, MuJoCo's work arrays).
-RECORDING_FACTOR = 1.85
-CONSTANT_BYTES = 70e6
+# Calibration (benchmarks/memory_estimate.py on circle, paper_curve and ice_patch after the streaming
+# recording of issue 12, rerun-sdk 0.41, numpy 2.4): the recording takes RECORDING_FACTOR bytes per
+# byte of kept rows (Rerun's Arrow buffers before they reach the file), and CONSTANT_BYTES is what
+# the first run adds beyond the loaded modules and plants (Rerun's and pyarrow's import and
+# buffers, MuJoCo's work arrays).
+RECORDING_FACTOR = 0.3
+CONSTANT_BYTES = 91e6
+METRICS_BYTES_PER_STEP = 4 * 8  # wmr_mj.run.metrics.Accumulator: error, axle, integrand, feedback
+TRACE_BYTES_PER_STEP = 5 * 8  # wmr_mj.run.experiment.FullRateTrace
 NOISE_BYTES_PER_SAMPLE = 2 * 2 * 8  # the grid and its shocks, two wheels, float64
 _RUNNER_COLUMNS = 8  # commanded torque (2) and reference sample (6), wmr_mj.run.runner
 
@@ -43,8 +49,7 @@ class Estimate:
     Attributes
     ----------
     record : the kept results of all plants (their record rows).
-    recording : the rest of the peak: the in-memory Rerun recording, or the record of the plant
-        being run beside the results already kept, whichever is larger.
+    recording : the rest of the peak: the running plant's full-rate state and the recording's buffers.
     noise : seeded-noise grids.
     constant : the working set that does not grow with the run.
     drivers : the scenario fields that set the size, as ``field = value`` texts.
@@ -82,22 +87,23 @@ def estimate_run_bytes(scenario, plants: Sequence[str] | None = None, recording:
 
         signal_width = sum(controller(scenario, chosen[0]).signal_sizes.values())
     row_bytes = 8 * (SIZE + _RUNNER_COLUMNS + signal_width)
-    allocated = (math.floor(scenario.duration / scenario.dt + 0.5) + 1) * row_bytes
-    # A run expected to stop early (expect.diverges) keeps rows up to the latest time it may stop;
-    # its record is still allocated (and touched) for the whole duration while it runs.
-    kept = [min(allocated, (math.floor(_expected_end(scenario, plant) / scenario.dt + 0.5) + 1) * row_bytes)
-            for plant in chosen]
-    while_running = max(sum(kept[:j]) + allocated + kept[j] for j in range(len(chosen)))
-    while_recording = sum(kept) * (1.0 + (RECORDING_FACTOR if recording else 0.0))
-    record = min(while_running, sum(kept))
-    recorded = max(while_running, while_recording) - record
+    rows = math.floor(scenario.duration / scenario.dt + 0.5) + 1
+    keep_every = stride(scenario.recording.series_rate, scenario.dt)
+    # A run expected to stop early (expect.diverges) keeps rows up to the latest time it may stop.
+    ends = [min(rows, math.floor(_expected_end(scenario, plant) / scenario.dt + 0.5) + 1) for plant in chosen]
+    kept = [(math.ceil(end / keep_every) + 1) * row_bytes for end in ends]
+    buffer = (min(rows, CHUNK_STEPS + 2) + 3) * row_bytes
+    trace = TRACE_BYTES_PER_STEP * rows if chosen[0] == "mujoco" and len(chosen) > 1 else 0
+    full_rate = buffer + METRICS_BYTES_PER_STEP * rows + trace  # the trace stays while the later plants run
+    record = float(sum(kept))
+    recorded = full_rate + (RECORDING_FACTOR * record if recording else 0.0)
     noise = 0.0
     drivers = [f"duration = {scenario.duration:g} s", f"dt = {scenario.dt:g} s", f"plants = {'+'.join(chosen)}"]
     grid_step = getattr(scenario.disturbance.params, "grid_step", None)
     if grid_step is not None:
         noise = NOISE_BYTES_PER_SAMPLE * len(chosen) * (math.ceil(scenario.duration / grid_step) + 2)
         drivers.append(f"disturbance.grid_step = {grid_step:g} s")
-    return Estimate(record, recorded, noise, CONSTANT_BYTES, tuple(drivers))
+    return Estimate(record, float(recorded), noise, CONSTANT_BYTES, tuple(drivers))
 
 
 def _expected_end(scenario, plant: str) -> float:
