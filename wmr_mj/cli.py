@@ -173,7 +173,12 @@ def _dispatch(args) -> int:
     except OutputError as err:
         print(f"wmr-mj: {err.line}", file=sys.stderr)
         return EXIT_ERROR
-    except Exception:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
+    except Exception as err:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
+        signalled = err
+        while signalled is not None and not isinstance(signalled, KeyboardInterrupt):
+            signalled = signalled.__cause__ or signalled.__context__
+        if signalled is not None:  # a signal inside an extension's import (mujoco's init: ImportError chains)
+            raise signalled from None
         traceback.print_exc()
         print("wmr-mj: internal error (the traceback above is a bug report)", file=sys.stderr)
         return EXIT_ERROR
