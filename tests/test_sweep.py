@@ -294,7 +294,9 @@ product:
     with open(tmp_path / "out" / "results.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert [r["status"] for r in rows] == ["completed", "error"]
-    assert rows[1]["message"].startswith(("FileExistsError", "NotADirectoryError")), rows[1]["message"]
+    # weights are written with the cell's other outputs (wmr_mj.outputs.summary.scenario_outputs)
+    assert rows[1]["message"].startswith("OutputError: "), rows[1]["message"]
+    assert "could not be written" in rows[1]["message"]
     assert "cell 1: error:" in proc.stdout
 
 

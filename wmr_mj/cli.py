@@ -1,7 +1,22 @@
-"""The ``wmr-mj`` command: run, check, list, audit scenarios headlessly, and print their schema.
+"""The wmr-mj command: run, check, list, audit scenarios headlessly, and print their schema.
 
-Exit status: 0 completed (or all checks passed), 1 internal error or a failed check, 2 bad input,
-3 a run diverged (its files are still written), 130 interrupted by Ctrl-C (files still written).
+Exit status: 0 completed (or all checks passed), 1 internal error, a failed check or an output that
+could not be written, 2 bad input, 3 a run diverged (its files are still written), 130 interrupted
+by Ctrl-C, 143 by SIGTERM (what was simulated is still written). The whole contract (signals,
+outputs, limits, memory budget) is in docs/run_contract.md.
+
+For subcommands (one function each, ``_run``, ``_check``, ...), two shared helpers keep it:
+
+- ``wmr_mj.scenario.build.prepared(name, overrides, plants, memory_budget, recording)`` turns a
+  scenario file or name into a scenario that is safe to run (limits, ranges, built once, memory
+  budget), or raises ``ScenarioError`` (exit 2, one line per problem);
+- ``_outputs_ready(outputs, recording)`` checks every file the invocation will write with
+  ``wmr_mj.outputs.targets.check_outputs`` (a list of ``Output(label, path)``), all at once and
+  before the first step, then creates their folders; a problem raises ``ScenarioError``.
+
+Run the simulation and write its files inside ``wmr_mj.run.signals.deferred()`` and finish with
+``signals.exit_status(code)``: a signal then stops the simulation, the files are still written,
+and the status is 130 / 143.
 """
 
 from __future__ import annotations
@@ -9,13 +24,17 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shutil
 import sys
+import textwrap
 import time
 import traceback
 from pathlib import Path
 from typing import Sequence
 
-EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+from wmr_mj.run.signals import EXIT_SIGINT as EXIT_INTERRUPTED, EXIT_SIGTERM as EXIT_TERMINATED  # noqa: F401
+
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
 
 
 class _Progress:
@@ -41,7 +60,10 @@ class _Progress:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wmr-mj", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="wmr-mj",
+                                     description="Run, check, list and audit wmr-mj scenarios headlessly; print their schema.",
+                                     epilog="Exit status: 0 ok, 1 failed check or error, 2 bad input, 3 diverged, "
+                                            "130 Ctrl-C, 143 SIGTERM (docs/run_contract.md).")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run scenarios on their plants, write an .rrd and a summary JSON for each")
@@ -49,18 +71,20 @@ def _parser() -> argparse.ArgumentParser:
                      help="path to a scenario YAML file or the name of a shipped scenario")
     run.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
                      help="run only this plant (repeatable; default: the scenario's plants)")
-    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: out/NAME.rrd)")
+    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/NAME.rrd)")
     run.add_argument("--summary", type=Path, help="summary JSON to write, one scenario only (default: beside the recording)")
+    run.add_argument("--out-dir", type=Path, default=Path("out"), metavar="DIR",
+                     help="folder of the recordings and summaries not named by --out / --summary (default: out)")
     run.add_argument("--no-rrd", action="store_true", help="do not write a Rerun recording")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
-                     help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
+    _add_common(run)
     run.add_argument("--report", action="store_true",
                      help="also draw each recording's report (PNG figures, index.html) into NAME_report/ beside it")
 
     check = sub.add_parser("check", help="run scenarios and check their expect bounds (exit 1 on a violation)")
-    check.add_argument("scenarios", nargs="+", help="scenario files or shipped names")
-    check.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE")
-    check.add_argument("--out-dir", type=Path, help="also write each scenario's .rrd and summary here")
+    check.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario files or shipped names")
+    check.add_argument("--all", action="store_true", help="check every shipped scenario (from any folder)")
+    check.add_argument("--out-dir", type=Path, metavar="DIR", help="also write each scenario's .rrd and summary here")
+    _add_common(check)
 
     _add_report_parser(sub)
     sweep = sub.add_parser("sweep", help="run every cell of a sweep file into one results table and robustness maps")
@@ -78,15 +102,41 @@ def _parser() -> argparse.ArgumentParser:
     listing = sub.add_parser("list", help="list the shipped scenarios")
     listing.add_argument("--controllers", action="store_true",
                          help="list the registered controller types instead (built-in and installed plug-ins)")
-    sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
+    schema = sub.add_parser("schema", help="print the reference table of every scenario field (Markdown)")
+    schema.add_argument("--ranges", action="store_true", help="print the accepted range of every numeric field instead")
     audit = sub.add_parser("audit", help="compare the MuJoCo model with the derived and printed analytic models")
     audit.add_argument("--model", help="MJCF file to audit (default: the shipped scene)")
     return parser
 
 
+def _add_common(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
+                         help="override a scenario field, e.g. --set terrain.floor_friction=0.2 (repeatable)")
+    command.add_argument("--memory-budget", metavar="SIZE",
+                         help="refuse a run estimated to need more memory than this, e.g. 8G or 500M "
+                              "(default: WMR_MJ_MEMORY_BUDGET or 4G)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
-    args = _parser().parse_args(argv)
+    from wmr_mj.run import signals
+
+    restore = signals.install() if _in_main_thread() else (lambda: None)
+    # Rerun's own log lines would add to the one line a failed write gets (set RUST_LOG to see them).
+    os.environ.setdefault("RUST_LOG", "off")
+    try:
+        _quiet_when_stdout_closes()
+        args = _parser().parse_args(argv)
+        return _dispatch(args)
+    except KeyboardInterrupt as interrupt:  # before any simulation started: nothing to keep
+        print("wmr-mj: interrupted before a simulation started; nothing was written", file=sys.stderr)
+        return signals.status_of(interrupt)
+    finally:
+        restore()
+
+
+def _dispatch(args) -> int:
+    from wmr_mj.outputs.summary import OutputError
     from wmr_mj.scenario.definition import ScenarioError
 
     try:
@@ -94,8 +144,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _list_controllers() if args.controllers else _list()
         if args.command == "schema":
             from wmr_mj.scenario.definition import reference_table
+            from wmr_mj.scenario.limits import range_table
 
-            print(reference_table())
+            print(range_table() if args.ranges else reference_table())
             return EXIT_OK
         if args.command == "audit":
             from wmr_mj import audit
@@ -119,13 +170,63 @@ def main(argv: Sequence[str] | None = None) -> int:
         for line in err.lines:
             print(line, file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("wmr-mj: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except Exception:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
+    except OutputError as err:
+        print(f"wmr-mj: {err.line}", file=sys.stderr)
+        return EXIT_ERROR
+    except Exception as err:  # noqa: BLE001 - the CLI's last line of defence names the failure and exits 1
+        signalled = err
+        while signalled is not None and not isinstance(signalled, KeyboardInterrupt):
+            signalled = signalled.__cause__ or signalled.__context__
+        if signalled is not None:  # a signal inside an extension's import (mujoco's init: ImportError chains)
+            raise signalled from None
         traceback.print_exc()
         print("wmr-mj: internal error (the traceback above is a bug report)", file=sys.stderr)
         return EXIT_ERROR
+
+
+def _in_main_thread() -> bool:
+    """Signal handlers can only be installed from the main thread (tests may call main from others)."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+class _ClosedPipeSafe:
+    """stdout that turns into a sink when its reader goes away (``wmr-mj list | head -1``): the
+    command goes on (a run still writes its files) and ends with its own status, without a traceback."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._to_sink()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._to_sink()
+
+    def _to_sink(self) -> None:
+        sink = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(sink, self._stream.fileno())
+        os.close(sink)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+def _quiet_when_stdout_closes() -> None:
+    if not isinstance(sys.stdout, _ClosedPipeSafe) and hasattr(sys.stdout, "fileno"):
+        try:
+            sys.stdout.fileno()
+        except (OSError, ValueError):  # captured by a test harness: nothing to protect
+            return
+        sys.stdout = _ClosedPipeSafe(sys.stdout)
 
 
 def _overrides(items: list[str]) -> dict:
@@ -144,21 +245,46 @@ def _overrides(items: list[str]) -> dict:
     return pairs
 
 
-def _load(name: str, overrides: dict):
-    """Load a scenario and check that its plants and controller can be built (else ScenarioError).
+def _load(name: str, overrides: dict, args, plants=None, recording: bool = True):
+    """A scenario safe to run (``build.prepared``), within the memory budget of ``--memory-budget``.
 
     Prints (stdout) each piece of external controller code the check loaded: it has run.
     """
-    from wmr_mj.scenario.build import checked
-    from wmr_mj.scenario.definition import load, resolve_path
+    from wmr_mj.run.memory import parse_size
+    from wmr_mj.scenario.build import prepared
+    from wmr_mj.scenario.definition import ScenarioError
     from wmr_mj.scenario.registry import loaded
 
+    budget = None
+    if args.memory_budget is not None:
+        try:
+            budget = parse_size(args.memory_budget)
+        except ValueError as err:
+            raise ScenarioError([f"--memory-budget {err}"]) from None
     before = len(loaded())
     try:
-        return checked(load(name, overrides), str(resolve_path(name)))
+        return prepared(name, overrides, plants, budget, recording)
     finally:
         for line in loaded()[before:]:
             print(f"loaded external code: {line}", flush=True)
+
+
+def _outputs_ready(outputs, recording: bool) -> None:
+    """Check every output of the invocation at once (``check_outputs``), then create their folders.
+
+    Raises ScenarioError (exit 2) with one line per problem; nothing is created then.
+    """
+    from wmr_mj.outputs.targets import check_outputs, make_folders
+    from wmr_mj.run import signals
+    from wmr_mj.scenario.definition import ScenarioError
+
+    with signals.deferred():  # the checks create and remove probe files: never leave one behind
+        problems = check_outputs(outputs, recording)
+        if not problems:
+            make_folders(outputs)
+    if problems:
+        raise ScenarioError(problems)
+    signals.deliver_pending()
 
 
 def _list_controllers() -> int:
@@ -179,24 +305,31 @@ def _list() -> int:
         except ScenarioError as err:
             print(f"{path.stem:<24} INVALID: {err.lines[0]}")
             continue
-        summary = scenario.description.strip().splitlines()[0] if scenario.description.strip() else ""
+        width = max(40, shutil.get_terminal_size((120, 24)).columns - 42)
+        summary = textwrap.shorten(" ".join(scenario.description.split()), width=width, placeholder=" ...")
         print(f"{scenario.name:<24} {'+'.join(scenario.plants):<16} {summary}")
     return EXIT_OK
 
 
-def _execute(scenario, plants, out, summary_path, write_rrd: bool):
-    from wmr_mj.run.experiment import run_scenario
+def _execute(scenario, plants, out, summary_path, write_rrd: bool, weights: dict | None = None):
+    """Run ``scenario`` and write its files as it runs; signals stop the simulation but not the writing."""
     from wmr_mj.outputs.summary import scenario_outputs
+    from wmr_mj.run import signals
+    from wmr_mj.run.experiment import run_scenario
 
     started = time.perf_counter()
-    with scenario_outputs(scenario, out if write_rrd else None, summary_path) as outputs:
+    with signals.deferred(), scenario_outputs(scenario, out if write_rrd else None, summary_path, weights) as outputs:
         outcome = run_scenario(scenario, plants=plants, progress_factory=lambda plant: _Progress(f"{scenario.name}/{plant}"),
                                recording=outputs.recording)
+        wall = time.perf_counter() - started
         outputs.summarise(outcome)
-    return outcome, time.perf_counter() - started, outputs.written
+    return outcome, wall, outputs.written
 
 
 def _run(args) -> int:
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.run import signals
+    from wmr_mj.run.experiment import weights_paths
     from wmr_mj.scenario.definition import ScenarioError
 
     if len(args.scenarios) > 1 and (args.out or args.summary):
@@ -209,25 +342,36 @@ def _run(args) -> int:
     scenarios, problems = [], []
     for name in args.scenarios:
         try:
-            scenario = _load(name, overrides)
+            scenario = _load(name, overrides, args, args.plant, not args.no_rrd)
         except ScenarioError as err:
             problems.extend(err.lines)
             continue
         problems.extend(f"--plant {p}: not among the plants of {scenario.name} ({', '.join(scenario.plants)})"
                         for p in args.plant or () if p not in scenario.plants)
-        scenarios.append(scenario)
+        scenarios.append((name, scenario))
     if problems:
         raise ScenarioError(problems)
-    targets = []
-    for scenario in scenarios:
-        out = args.out or Path("out") / f"{scenario.name}.rrd"
-        targets.append((scenario, out, args.summary or out.with_suffix(".json")))
-    problems = [line for _, out, summary in targets for line in _output_problems(out, summary, not args.no_rrd)]
-    if problems:
-        raise ScenarioError(problems)
+    targets, outputs = [], []
+    for name, scenario in scenarios:
+        out = args.out or args.out_dir / f"{scenario.name}.rrd"
+        summary = args.summary or out.with_suffix(".json")
+        weights = weights_paths(scenario, args.plant)
+        targets.append((scenario, out, summary, weights))
+        mine = "" if len(scenarios) == 1 else f"{name}: "
+        if not args.no_rrd:
+            outputs.append(Output(f"{mine}--out" if args.out else f"{mine}recording", out))
+        outputs.append(Output(f"{mine}--summary" if args.summary else f"{mine}summary", summary))
+        outputs.extend(Output(f"{mine}controller.save_weights ({plant})", path) for plant, path in weights.items())
+        if args.report:
+            from wmr_mj.outputs.report import PAGE_NAME, default_out_dir
+
+            outputs.append(Output(f"{mine}--report", default_out_dir(out) / PAGE_NAME))
+    _outputs_ready(outputs, recording=not args.no_rrd)
     codes = []
-    for scenario, out, summary in targets:
-        outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd)
+    for scenario, out, summary, weights in targets:
+        if signals.pending():
+            break
+        outcome, wall, written = _execute(scenario, args.plant, out, summary, not args.no_rrd, weights)
         print(f"== {scenario.name}")
         _print_metrics(outcome)
         simulated = sum(r.end_time for r in outcome.results.values())
@@ -240,9 +384,10 @@ def _run(args) -> int:
         if args.report:
             _write_report(out)
         codes.append(_status_code(outcome))
+        _explain_outcome(outcome, codes[-1], args.plant)
         if codes[-1] == EXIT_INTERRUPTED:
             break
-    return max(codes)
+    return signals.exit_status(max(codes, default=EXIT_OK))
 
 
 def _add_report_parser(sub) -> None:
@@ -256,10 +401,16 @@ def _add_report_parser(sub) -> None:
 
 def _report(args) -> int:
     """``wmr-mj report``: exit 2 with one line per problem if the source cannot be reported on."""
-    from wmr_mj.outputs.report import ReportError, default_out_dir
+    from wmr_mj.outputs.report import PAGE_NAME, ReportError, default_out_dir
+    from wmr_mj.outputs.targets import Output, check_outputs
+    from wmr_mj.scenario.definition import ScenarioError
 
+    out_dir = args.out_dir or default_out_dir(args.source)
+    problems = check_outputs([Output("report", out_dir / PAGE_NAME)])  # its folder is made once the source reads
+    if problems:
+        raise ScenarioError(problems)
     try:
-        _write_report(args.source, args.out_dir or default_out_dir(args.source))
+        _write_report(args.source, out_dir)
     except ReportError as err:
         for line in err.lines:
             print(line, file=sys.stderr)
@@ -288,22 +439,26 @@ def _check_report_possible(no_rrd: bool) -> None:
         raise ScenarioError(err.lines) from None
 
 
-def _output_problems(rrd: Path, summary: Path, write_rrd: bool) -> list[str]:
-    """What would make writing the outputs fail after the simulation: checked before it starts."""
-    paths = [("--summary", summary)] + ([("--out", rrd)] if write_rrd else [])
-    problems = []
-    if write_rrd and rrd.resolve() == summary.resolve():
-        problems.append(f"--out, --summary: both name {rrd} (expected two different files)")
-    for option, path in paths:
-        if path.is_dir():
-            problems.append(f"{option} {path}: is a folder (expected a file name)")
-            continue
-        folder = path.parent
-        while not folder.exists() and folder != folder.parent:
-            folder = folder.parent
-        if not (folder.is_dir() and os.access(folder, os.W_OK | os.X_OK)):
-            problems.append(f"{option} {path}: {folder} is not a writable folder (expected somewhere files can be written)")
-    return problems
+def _explain_outcome(outcome, code: int, plants=None) -> None:
+    """Say in words when a run ended as its scenario expects, so that exit 3 is read right."""
+    from wmr_mj.run import signals
+
+    expected = []
+    for plant, m in outcome.metrics.items():
+        diverges = outcome.scenario.expect.for_plant(plant).diverges
+        if m.status == "diverged" and diverges is not None and all(row.passed for row in outcome.checks[plant]):
+            expected.append(f"{plant} diverged as expected: {m.cause} at {m.end_time:.2f} s "
+                            f"(expect.diverges: {' or '.join(diverges.causes)} in [{diverges.between[0]:g}, "
+                            f"{diverges.between[1]:g}] s)")
+    for line in expected:
+        print(line)
+    if code == EXIT_DIVERGED:
+        print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
+                                                 if expected else ""))
+    if code == EXIT_INTERRUPTED or signals.pending():
+        missing = [p for p in plants or outcome.scenario.plants if p not in outcome.results]
+        print("interrupted: what was simulated is kept and written (exit status 130, or 143 for SIGTERM)"
+              + (f"; not run: {', '.join(missing)}" if missing else ""))
 
 
 def _status_code(outcome) -> int:
@@ -330,40 +485,56 @@ def _print_metrics(outcome) -> None:
 
 
 def _check(args) -> int:
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.resources import scenario_dir
+    from wmr_mj.run import signals
+    from wmr_mj.run.experiment import weights_paths
     from wmr_mj.scenario.definition import ScenarioError
 
+    names = list(args.scenarios) + (sorted(str(p) for p in scenario_dir().glob("*.yaml")) if args.all else [])
+    if not names:
+        raise ScenarioError(["check: no scenario named (expected SCENARIO ... or --all)"])
     overrides = _overrides(args.overrides)
-    scenarios, problems = [], []
-    for name in args.scenarios:
+    scenarios, problems, outputs = [], [], []
+    for name in names:
         try:
-            scenarios.append(_load(name, overrides))
+            scenario = _load(name, overrides, args, recording=args.out_dir is not None)
         except ScenarioError as err:
             problems.extend(err.lines)
-    if args.out_dir:
-        problems.extend(line for scenario in scenarios for line in _output_problems(
-            args.out_dir / f"{scenario.name}.rrd", args.out_dir / f"{scenario.name}.json", True))
+            continue
+        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
+        weights = weights_paths(scenario)
+        scenarios.append((scenario, out, weights))
+        if out is not None:
+            outputs += [Output(f"{name}: recording", out), Output(f"{name}: summary", out.with_suffix(".json"))]
+        outputs.extend(Output(f"{name}: controller.save_weights ({plant})", path) for plant, path in weights.items())
     if problems:
         raise ScenarioError(problems)
+    _outputs_ready(outputs, recording=args.out_dir is not None)
     failed = 0
     print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
-    for scenario in scenarios:
-        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
-        summary = out.with_suffix(".json") if out else None
-        outcome, wall, _ = _execute(scenario, None, out, summary, out is not None)
+    for scenario, out, weights in scenarios:
+        if signals.pending():
+            break
+        outcome, wall, _ = _execute(scenario, None, out, out.with_suffix(".json") if out else None, out is not None,
+                                    weights)
         if _status_code(outcome) == EXIT_INTERRUPTED:
             print(f"{scenario.name:<24} interrupted: the remaining scenarios were not checked")
-            return EXIT_INTERRUPTED
+            break
         for plant, rows in outcome.checks.items():
             for row in rows:
                 failed += not row.passed
                 print(f"{scenario.name:<24} {plant:<9} {row.metric:<18} {row.bound:<28} {row.measured:<22} "
                       f"{'ok' if row.passed else 'FAIL'}")
         print(f"{scenario.name:<24} wall time {wall:.1f} s")
+    if signals.pending():
+        return signals.exit_status(EXIT_INTERRUPTED)
     print(f"{failed} bound(s) violated" if failed else "all bounds met")
     return EXIT_ERROR if failed else EXIT_OK
 
 
 def _sweep(args) -> int:
+    from wmr_mj.outputs.targets import Output, check_outputs
     from wmr_mj.run import executors
     from wmr_mj.run.cell import run_cell
     from wmr_mj.run.sweep import load_sweep
@@ -375,7 +546,8 @@ def _sweep(args) -> int:
         problems.append(f"--workers {args.workers}: expected a whole number >= 1")
     if args.scheduler is not None and not executors.dask_available():
         problems.append(f"--scheduler {args.scheduler}: Dask is not installed (expected pip install 'wmr-mj[dask]')")
-    problems.extend(line for line in _output_problems(args.out_dir / "results.csv", args.out_dir / "sweep.json", False))
+    problems.extend(check_outputs([Output("sweep table", args.out_dir / "results.csv"),
+                                   Output("sweep summary", args.out_dir / "sweep.json")]))
     if problems:
         raise ScenarioError(problems)
     sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides))

@@ -151,6 +151,8 @@ DOWNHILL_ARROW_LENGTH = 1.0  # [m], drawn from the world origin
 _DOWNHILL_COLOUR = (150, 40, 160)
 
 
+FLUSH_TIMEOUT = 120.0  # [s] a 300 s two-plant recording flushes in a few seconds
+
 @dataclass(frozen=True)
 class _Series:
     """One logged time series: ``values`` (N, k) at ``/<plant>/<entity>``, shown in ``panel``."""
@@ -317,7 +319,9 @@ class RecordingWriter:
                                self.terrain is not None, references={log.plant: log.reference for log in logs
                                                                      if log.reference is not None}),
                     make_active=True, make_default=True)
-            self._rec.flush()
+            # A bounded wait: when the file sink fails (a full disk), Rerun 0.41's flush sometimes never
+            # returns (1 run in 6 here); past the timeout it raises, like the failure itself.
+            self._rec.flush(timeout_sec=FLUSH_TIMEOUT)
         finally:
             # Close the file before the caller renames it (or removes it after a failure).
             self._rec.disconnect()

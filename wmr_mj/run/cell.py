@@ -33,31 +33,25 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     started, cpu_started = time.perf_counter(), time.process_time()
     summary = recording = error = None
     try:
-        from wmr_mj.outputs.summary import summary_dict
-        from wmr_mj.run.experiment import run_scenario
+        from wmr_mj.outputs.summary import scenario_outputs, summary_dict
+        from wmr_mj.run.experiment import run_scenario, weights_paths
         from wmr_mj.scenario.definition import parse
 
-        outcome = run_scenario(parse(task["scenario"], "<sweep cell>"))
+        scenario = parse(task["scenario"], "<sweep cell>")
+        with tempfile.TemporaryDirectory() as folder:
+            rrd = Path(folder) / "cell.rrd" if task.get("record") else None
+            # As wmr-mj run writes them: the recording as the run goes, weights where the scenario says.
+            with scenario_outputs(scenario, rrd, None, weights_paths(scenario)) as outputs:
+                outcome = run_scenario(scenario, recording=outputs.recording)
+                outputs.summarise(outcome)
+            recording = rrd.read_bytes() if rrd is not None else None
         summary = summary_dict(outcome)
-        if task.get("record"):
-            recording = _recording(outcome)
     except Exception as err:  # noqa: BLE001 - a failing cell is a row of the table, not the end of the sweep
         error = f"{type(err).__name__}: {err}"
         print(traceback.format_exc(), file=sys.stderr)
     return {"summary": summary, "recording": recording, "error": error,
             "seconds": time.perf_counter() - started, "cpu_seconds": time.process_time() - cpu_started,
             "peak_rss_mb": peak_rss_mb()}
-
-
-def _recording(outcome) -> bytes:
-    from wmr_mj.outputs.rerun_log import save_recording
-
-    scenario = outcome.scenario
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "cell.rrd"
-        save_recording(path, list(outcome.results.values()), scenario.robot.table1, recording_name=scenario.name,
-                       terrain=scenario.terrain)
-        return path.read_bytes()
 
 
 def peak_rss_mb() -> float:

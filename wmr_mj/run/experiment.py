@@ -17,9 +17,9 @@ import numpy as np
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
-from controllers.weights_io import save_weights
+from controllers.weights_io import WeightSet, weights_path
 from wmr_mj.scenario import build
-from wmr_mj.run import metrics
+from wmr_mj.run import metrics, signals
 from wmr_mj.run.record import Chunk, Consumer, stride
 from wmr_mj.run.result import Result
 from wmr_mj.run.runner import simulate, step_count
@@ -28,13 +28,15 @@ from wmr_mj.scenario.definition import Scenario
 
 @dataclass
 class Outcome:
-    """Everything one scenario run produced, by plant name."""
+    """Everything one scenario run produced, by plant name (``weights``: the final weights of each
+    plant's controller when the scenario saves them, written by ``wmr_mj.outputs.summary.scenario_outputs``)."""
 
     scenario: Scenario
     results: dict[str, Result]
     metrics: dict[str, metrics.Metrics]
     checks: dict[str, list[metrics.Check]]
     signals: dict[str, dict[str, dict[str, list[float]]]] = field(default_factory=dict)  # SignalSummary.to_dict
+    weights: dict[str, WeightSet] = field(default_factory=dict)
 
 
 def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list[str]:
@@ -46,6 +48,16 @@ def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list
     if scenario.slip.type == "replay" and "analytic" in chosen and "mujoco" not in chosen:
         chosen.insert(0, "mujoco")
     return sorted(chosen, key=lambda p: p != "mujoco")
+
+
+def weights_paths(scenario: Scenario, plants: Sequence[str] | None = None) -> dict[str, Path]:
+    """The weights file of each plant's run when the controller section sets ``save_weights``
+    (``_<plant>`` added to its stem, ``.npz`` its suffix), else an empty mapping."""
+    target = getattr(scenario.controller.params, "save_weights", None)
+    if target is None:
+        return {}
+    path = Path(target)
+    return {name: weights_path(path.with_name(f"{path.stem}_{name}")) for name in plant_order(scenario, plants)}
 
 
 def _duration(scenario: Scenario, plant: str, mujoco_result: Result | None) -> float:
@@ -71,50 +83,62 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     results: dict[str, Result] = {}
     measured: dict[str, metrics.Metrics] = {}
     summaries: dict[str, dict] = {}
+    weights: dict[str, WeightSet] = {}
     order = plant_order(scenario, plants)
     trace: FullRateTrace | None = None
-    for name in order:
-        plant = build.plant(scenario, name, mujoco_result=trace)
-        controller = build.controller(scenario, name)
-        core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
-        duration = _duration(scenario, name, results.get("mujoco"))
-        rows = step_count(duration, scenario.dt) + 1
-        accumulator = metrics.Accumulator(rows, scenario.expect.for_plant(name).after or 0.0,
-                                          None if trace is None else trace.position, scenario.terrain.patches)
-        signal_summary = metrics.SignalSummary(accumulator.after)
-        consumers: list[Consumer] = [accumulator, signal_summary]
-        if name == "mujoco" and len(order) > 1:
-            trace = FullRateTrace(rows)
-            consumers.append(trace)
-        if recording is not None:
-            consumers.append(recording(name))
-        result = simulate(
-            plant,
-            controller,
-            build.trajectory(scenario),
-            initial_pose=scenario.initial_pose,
-            duration=duration,
-            control_period=scenario.control_period,
-            seed=scenario.seed,
-            limits=scenario.limits,
-            progress=progress_factory(name) if progress_factory else None,
-            record_stride=stride(scenario.recording.series_rate, scenario.dt),
-            derived=_derived_signals(core),
-            consumers=consumers,
-        )
-        results[name] = result
-        learned = (learning_distances(core) if isinstance(core, IrlDoController) and not core.settings.frozen
-                   else None)
-        measured[name] = accumulator.metrics(learned)
-        summaries[name] = signal_summary.to_dict()
-        target = getattr(scenario.controller.params, "save_weights", None)
-        if target is not None:
-            path = Path(target)
-            save_weights(path.with_name(f"{path.stem}_{name}.npz"), core.weight_set())
-        if result.status == "interrupted":
-            break
+    with signals.deferred():  # a signal reaches only the closed loops (signals.closed_loop), never the setup
+        for name in order:
+            if signals.pending():
+                break  # a signal while the previous plant's run was being finished: no new run starts
+            try:
+                plant = build.plant(scenario, name, mujoco_result=trace)
+                controller = build.controller(scenario, name)
+                core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
+                duration = _duration(scenario, name, results.get("mujoco"))
+                rows = step_count(duration, scenario.dt) + 1
+                accumulator = metrics.Accumulator(rows, scenario.expect.for_plant(name).after or 0.0,
+                                                  None if trace is None else trace.position, scenario.terrain.patches)
+                signal_summary = metrics.SignalSummary(accumulator.after)
+                consumers: list[Consumer] = [accumulator, signal_summary]
+                if name == "mujoco" and len(order) > 1:
+                    trace = FullRateTrace(rows)
+                    consumers.append(trace)
+                if recording is not None:
+                    consumers.append(recording(name))
+                with signals.closed_loop(progress_factory(name) if progress_factory else None) as progress:
+                    result = simulate(
+                        plant,
+                        controller,
+                        build.trajectory(scenario),
+                        initial_pose=scenario.initial_pose,
+                        duration=duration,
+                        control_period=scenario.control_period,
+                        seed=scenario.seed,
+                        limits=scenario.limits,
+                        progress=progress,
+                        record_stride=stride(scenario.recording.series_rate, scenario.dt),
+                        derived=_derived_signals(core),
+                        consumers=consumers,
+                    )
+            except KeyboardInterrupt:  # only without signals.install (the library used from Python)
+                if not results:
+                    raise
+                break
+            results[name] = result
+            learned = None
+            if isinstance(core, IrlDoController) and not core.settings.frozen:
+                try:
+                    learned = learning_distances(core)
+                except ValueError:  # no LQR reference to measure against (L = 0, the printed controller)
+                    pass
+            measured[name] = accumulator.metrics(learned)
+            summaries[name] = signal_summary.to_dict()
+            if getattr(scenario.controller.params, "save_weights", None) is not None:
+                weights[name] = core.weight_set()
+            if result.status == "interrupted":
+                break
     checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured.items()}
-    return Outcome(scenario, results, measured, checks, summaries)
+    return Outcome(scenario, results, measured, checks, summaries, weights)
 
 
 class FullRateTrace:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -209,6 +209,8 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             if scenario.slip.type == "replay" and name == "analytic":
                 continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
             problems.append(_locate(err, f"plants ({name})"))
+        except NUMERICAL_ERRORS as err:
+            problems.append((f"plants ({name})", _numerical(err, "a plant")))
     kind = scenario.controller.type
     # Failures of someone else's code are one line naming where the scenario names that code.
     code_field = "controller.factory" if kind == "python" else "controller.type"
@@ -216,9 +218,16 @@ def checked(scenario: Scenario, source: str) -> Scenario:
     for index, name in enumerate(scenario.plants):   # each plant's run may read its own weights file
         try:
             built = controller(scenario, name)
+        except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
+            found = (code_field if own_code else "controller", _numerical(err, "a controller"))
         except ValueError as err:
             found = (code_field, str(err)) if own_code else locate_error(type(scenario.controller.params), err,
                                                                           "controller")
+        except NUMERICAL_ERRORS as err:
+            found = (code_field if own_code else "controller", _numerical(err, "a controller"))
+        else:
+            found = None
+        if found is not None:
             if found not in problems:   # the same fault on every plant is one problem
                 problems.append(found)
             continue
@@ -227,6 +236,47 @@ def checked(scenario: Scenario, source: str) -> Scenario:
             problems.append((code_field, problem))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
+    return scenario
+
+
+# What numpy, scipy and plain arithmetic raise on extreme settings (overflow, a singular matrix, ...).
+NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError, FloatingPointError, RecursionError, MemoryError)
+
+
+def _numerical(err: BaseException, what: str) -> str:
+    text = " ".join(str(err).split())[:160] or type(err).__name__
+    return (f"{what} cannot be built from these settings ({type(err).__name__}: {text}; expected settings for "
+            "which its equations have a finite solution, e.g. positive costs and gains of moderate size)")
+
+
+def prepared(name_or_path: str, overrides: dict | None = None, plants: Sequence[str] | None = None,
+             memory_budget: float | None = None, recording: bool = True) -> Scenario:
+    """The one place where a scenario becomes safe to run: read, checked, built once, and within the budget.
+
+    In order: the file is read with a size limit and only if it is a regular file, its YAML is
+    bounded in depth and width, every number is inside its documented range
+    (``wmr_mj.scenario.limits``), the fields are typed and checked (``definition.load``), the plants
+    and the controller are built once (``checked``: a numerical library's error becomes a line
+    naming the section), and the memory the run needs (``wmr_mj.run.memory.estimate_run_bytes``)
+    is compared with ``memory_budget`` (default: ``WMR_MJ_MEMORY_BUDGET`` or 4 GiB) before
+    anything proportional to the run is allocated.
+
+    Raises
+    ------
+    ScenarioError
+        With one line per problem, each naming the file and the field.
+    """
+    from wmr_mj.run import memory
+    from wmr_mj.scenario.definition import load, resolve_path
+
+    scenario = checked(load(name_or_path, overrides), str(resolve_path(name_or_path)))
+    try:
+        budget = memory_budget if memory_budget is not None else memory.budget_from_environment()
+    except ValueError as err:
+        raise ScenarioError([f"{memory.BUDGET_VARIABLE}: {err}"]) from None
+    excess = memory.over_budget(memory.estimate_run_bytes(scenario, plants, recording), budget)
+    if excess:
+        raise ScenarioError([f"{resolve_path(name_or_path)}: duration: {excess}"])
     return scenario
 
 
