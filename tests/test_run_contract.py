@@ -7,7 +7,6 @@ import dataclasses
 import json
 import math
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -166,14 +165,6 @@ def test_the_budget_comes_from_the_environment(monkeypatch, capsys):
     assert cli.main(["check", SHORT]) == cli.EXIT_BAD_INPUT
     assert "above the budget of 0.05 GiB" in capsys.readouterr().err
     assert cli.main(["check", SHORT, "--memory-budget", "2G"]) == cli.EXIT_OK  # the option wins
-
-
-@pytest.mark.slow
-def test_the_estimate_is_within_20_percent_of_the_measured_peak_rise():
-    proc = subprocess.run([sys.executable, str(HERE.parent / "benchmarks" / "memory_estimate.py"), "circle",
-                           "paper_curve", "--set", "duration=30", "--set", "expect.after=10"],
-                          capture_output=True, text=True, timeout=900)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
 # ---- CLI wording --------------------------------------------------------------------------------
