@@ -18,8 +18,10 @@ expect:
   # the LQR reference and 0.09% from the run's own batch least-squares fixed point at 60 s; RMS
   # 14.3 mm while probing (the probe's own wander). MuJoCo: no evaluation passes the gate and the
   # positive-definiteness check: W2 stays rand(9) (0.925 away), RMS 0.97 m. Seeds 0-7: 1 of 8
-  # (analytic) and 0 of 8 (MuJoCo) converge (docs/wmr_controllers.md). Bounds: the acceptance of
-  # issue 8 (analytic), a documented failure (MuJoCo).
+  # (analytic) and 0 of 8 (MuJoCo) converge: from this pose every rand(9) policy backs up within
+  # 0.45 s and settles into a steady backward run 1-2 m off the path (the LQR backs up too, and
+  # turns round by 11.4 s), whose value is infinite (docs/wmr_controllers.md). Bounds: the
+  # acceptance of issue 8 (analytic), a documented failure (MuJoCo).
   after: 30.0
   analytic:
     rms_error: 0.02

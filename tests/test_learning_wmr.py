@@ -70,8 +70,8 @@ def test_learned_weights_frozen_beat_the_lqr_reference_in_the_steady_state(learn
     assert steady.cost_feedback <= lqr.cost_feedback
 
 
-@pytest.mark.xfail(strict=True, reason="the learned weights leave the paper-pose start-up excursion ~12 s later than "
-                                       "the LQR's: 2.0 mm RMS over 30-60 s (docs/wmr_controllers.md)")
+@pytest.mark.xfail(strict=True, reason="the learned weights turn the robot round from the paper-pose start-up "
+                                       "reversal ~6 s later than the LQR's: 2.0 mm RMS over 30-60 s (docs/wmr_controllers.md)")
 def test_learned_weights_frozen_track_within_1_mm_over_the_last_half(learned_then_frozen):
     frozen, reference = learned_then_frozen
     window, lqr = metrics.compute(frozen, 30.0), metrics.compute(reference, 30.0)
@@ -81,8 +81,8 @@ def test_learned_weights_frozen_track_within_1_mm_over_the_last_half(learned_the
 
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
-@pytest.mark.xfail(strict=True, reason="from the paper's pose most rand(9) policies hold the robot metres off the "
-                                       "path, where their value is not quadratic: no evaluation passes (docs)")
+@pytest.mark.xfail(strict=True, reason="from the paper's pose no rand(9) policy turns the robot round: a steady "
+                                       "backward run 1-2 m off the path, infinite value, nothing to fit (the test below)")
 def test_seven_of_eight_seeds_converge(plant):
     assert sum(converged(learning_metrics(plant, seed)) for seed in range(8)) >= 7
 
