@@ -191,3 +191,35 @@ def test_an_installed_package_registers_controllers_by_entry_point(tmp_path):
 def test_a_fresh_registry_lists_no_entry_points_of_an_unused_group():
     registry = ControllerRegistry(group="wmr_mj.no_such_group")
     assert list(registry) == [] and "python" not in registry
+
+
+def test_a_controller_that_raises_mid_run_stops_it_and_what_was_simulated_is_written(tmp_path, capsys):
+    """The user's bug at t = 0.05 s: status "failed", one line naming the exception and where it was
+    raised, exit 1, and the summary and recording of the 0.05 s simulated (both plants)."""
+    (tmp_path / "faulty.py").write_text(textwrap.dedent("""
+        import numpy as np
+
+        class Faulty:
+            name, tracking_offset, signal_sizes, fault = "faulty", 0.0, {"calls": 1}, None
+            def reset(self, seed): self.calls = 0
+            def __call__(self, t, sensed, reference):
+                self.calls += 1
+                if t >= 0.05:
+                    return np.zeros(2) / self.calls * {}[t]
+                return np.zeros(2)
+            def write_signals(self, out): out[0] = self.calls
+
+        def make(context):
+            return Faulty()
+        """))
+    scenario = tmp_path / "faulty.yaml"
+    scenario.write_text("name: faulty\nduration: 1.0\ncontroller: {type: python, factory: faulty.py:make}\n")
+    rrd, summary = tmp_path / "faulty.rrd", tmp_path / "faulty.json"
+    assert cli.main(["run", str(scenario), "--out", str(rrd), "--summary", str(summary)]) == cli.EXIT_ERROR
+    lines = [line for line in capsys.readouterr().err.splitlines() if "the controller raised" in line]
+    assert len(lines) == 2 and all("KeyError: 0.05 (" in line and "faulty.py:10)" in line for line in lines)
+    assert rrd.stat().st_size > 0
+    for plant, run in json.loads(summary.read_text())["runs"].items():
+        assert (run["metrics"]["status"], run["metrics"]["cause"]) == ("failed", "controller_error"), plant
+        assert run["metrics"]["end_time"] == pytest.approx(0.05) and run["samples"] == 51
+        assert run["error"].startswith("KeyError: 0.05 (") and not run["passed"]

@@ -452,6 +452,10 @@ def _explain_outcome(outcome, code: int, plants=None) -> None:
                             f"{diverges.between[1]:g}] s)")
     for line in expected:
         print(line)
+    for plant, result in outcome.results.items():
+        if result.error:
+            print(f"{outcome.scenario.name}: {plant}: the controller raised at t = {result.end_time:.4f} s: "
+                  f"{result.error}; what was simulated is kept and written (exit status 1)", file=sys.stderr)
     if code == EXIT_DIVERGED:
         print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
                                                  if expected else ""))
@@ -462,12 +466,15 @@ def _explain_outcome(outcome, code: int, plants=None) -> None:
 
 
 def _status_code(outcome) -> int:
-    """130 if a run was interrupted, else 3 if one diverged, else 0 (the worst status wins)."""
+    """130 if a run was interrupted, else 3 if one diverged, else 1 if its controller raised, else 0
+    (the largest wins, as across scenarios)."""
     statuses = {r.status for r in outcome.results.values()}
     if "interrupted" in statuses:
         return EXIT_INTERRUPTED
     if "diverged" in statuses:
         return EXIT_DIVERGED
+    if "failed" in statuses:
+        return EXIT_ERROR
     return EXIT_OK
 
 

@@ -22,7 +22,7 @@ from wmr_mj.outputs.atomic import write_text
 from wmr_mj.outputs.results_table import csv_text, text
 from wmr_mj.run.sweep import GridMap, Sweep, ThresholdExpectation, ThresholdMap
 
-_STATUSES = ("completed", "diverged", "error")
+_STATUSES = ("completed", "diverged", "failed", "error")
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ from rerun.chunk import RrdReader
 from wmr_mj.outputs.atomic import atomic_path
 from wmr_mj.params import RobotParams
 from wmr_mj.run.record import Chunk, Consumer, selected, take
-from wmr_mj.run.result import COMPLETED, DIVERGED, Result
+from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, Result
 from wmr_mj.plants.terrain import Terrain
 
 TIMELINE = "sim_time"
@@ -985,7 +985,7 @@ def _log_terrain_top_view(rec: rr.RecordingStream, plant: str, terrain: Terrain)
 def _log_status(rec: rr.RecordingStream, result: Result) -> None:
     if result.status == COMPLETED:
         return
-    level = rr.TextLogLevel.ERROR if result.status == DIVERGED else rr.TextLogLevel.WARN
+    level = rr.TextLogLevel.ERROR if result.status in (DIVERGED, FAILED) else rr.TextLogLevel.WARN
     text = f"{result.plant}: {result.status} at t = {result.end_time:.3f} s ({result.cause or 'no cause given'})"
     rec.send_columns(f"/{result.plant}/status", indexes=_time_column([result.end_time]),
                      columns=rr.TextLog.columns(text=[text], level=[level]))

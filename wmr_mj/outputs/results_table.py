@@ -50,7 +50,7 @@ def cell_rows(cell, axis_values: dict[str, Any], summary: dict | None, error: st
             row.update(status="error", cause="", message=error or "no run of this plant in the cell's summary")
         else:
             measured = run["metrics"]
-            row.update(status=measured["status"], cause=measured["cause"], passed=run["passed"], message="")
+            row.update(status=measured["status"], cause=measured["cause"], passed=run["passed"], message=run.get("error", ""))
             row.update({name: _number(_metric(measured, name)) for name in METRICS})
             if measured["status"] == "diverged":
                 row["divergence_time"] = row["end_time"]

@@ -74,6 +74,8 @@ def summary_dict(outcome) -> dict[str, Any]:
             "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
             "signals": outcome.signals[plant],
         }
+        if result.error:
+            runs[plant]["error"] = result.error
     return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 

@@ -9,6 +9,7 @@ import numpy as np
 COMPLETED = "completed"
 DIVERGED = "diverged"
 INTERRUPTED = "interrupted"
+FAILED = "failed"  # the controller raised: the run stops at that step and keeps what it recorded
 
 
 @dataclass
@@ -38,7 +39,9 @@ class Result:
         the plant's truth signals (NaN where a plant does not model them).
     disturbance : (N, 2) the input disturbance tau_d of eq (4) acting over each step [N m].
     signals : controller signals by name, each (N, size).
-    status : "completed", "diverged" or "interrupted"; cause : why it stopped early ("" if completed).
+    status : "completed", "diverged", "interrupted" or "failed" (the controller raised); cause : why
+        it stopped early ("" if completed; "controller_error" if failed).
+    error : what the controller raised, "Type: message (file:line)" ("" unless failed).
     end_time : time of the last recorded row [s].
     stride : physics steps between rows: 1 is every step; a run of a scenario keeps every
         ``stride``-th step and the last (``recording.series_rate``). A per-step series then holds
@@ -68,6 +71,7 @@ class Result:
     cause: str = ""
     end_time: float = 0.0
     stride: int = 1
+    error: str = ""
 
     @property
     def pose(self) -> np.ndarray:

@@ -11,6 +11,7 @@ import contextlib
 import math
 import signal
 import threading
+import traceback
 from dataclasses import dataclass
 from typing import Callable, Generator, Iterator, Sequence
 
@@ -19,7 +20,7 @@ import numpy as np
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
 from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
-from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
+from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result
 from wmr_mj.scenario.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
@@ -111,18 +112,38 @@ def simulate(
     write_signals = controller.write_signals
     steps = loop.steps()
     send = steps.send
+    error = ""
     try:
         k = next(steps)
         while True:
-            tau = controller(k * dt, sensed, reference)
-            write_signals(signals[k - loop.base])
+            try:
+                tau = controller(k * dt, sensed, reference)
+                write_signals(signals[k - loop.base])
+            except Exception as err:  # noqa: BLE001 - the user's code (a plug-in): keep what was simulated
+                error = describe_error(err)
+                loop.fail(steps)
+                break
             fault = controller.fault
             k = send(tau if fault is None else fault)
     except StopIteration:
         pass
     except KeyboardInterrupt:
         loop.interrupt(steps)
-    return loop.result()
+    result = loop.result()
+    result.error = error
+    return result
+
+
+def describe_error(err: BaseException) -> str:
+    """One line for an exception: "Type: message (file:line)", the innermost frame of its traceback."""
+    frames = traceback.extract_tb(err.__traceback__)
+    where = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    message = " ".join(str(err).split())
+    return f"{type(err).__name__}: {message}{where}" if message else f"{type(err).__name__}{where}"
+
+
+class _ControllerRaised(Exception):
+    """Thrown into ``ClosedLoop.steps`` when the controller raised at the control instant it yielded."""
 
 
 class ClosedLoop:
@@ -283,6 +304,9 @@ class ClosedLoop:
                     progress(k / n_steps)
         except (KeyboardInterrupt, GeneratorExit):
             status, cause = INTERRUPTED, "interrupted"
+        except _ControllerRaised:
+            # row k has its observation and reference, no command: as a fault reported by the controller
+            status, cause, complete = FAILED, "controller_error", k
         self.status, self.cause, self.last_row = status, cause, max(complete, 0)
         last = self.last_row - base
         # The last row starts no step: its per-step entries are NaN (the row after it may hold a
@@ -293,6 +317,11 @@ class ClosedLoop:
         self._ended = True
         if progress is not None:
             progress(1.0)
+
+    def fail(self, steps: Generator) -> None:
+        """End ``steps`` as failed: the controller raised at the control instant ``steps`` yielded last."""
+        with contextlib.suppress(StopIteration):
+            steps.throw(_ControllerRaised())
 
     def interrupt(self, steps: Generator) -> None:
         """End ``steps`` as interrupted (a Ctrl-C that reached the caller, e.g. inside its controller)."""
