@@ -82,29 +82,31 @@ def test_learned_weights_frozen_track_within_1_mm_over_the_last_half(learned_the
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
 @pytest.mark.xfail(strict=True, reason="from the paper's pose no rand(9) policy turns the robot round: a steady "
-                                       "backward run 1-2 m off the path, infinite value, nothing to fit (the test below)")
+                                       "backward run 0.9-2.3 m from the target, infinite value, nothing to fit "
+                                       "(the test below)")
 def test_seven_of_eight_seeds_converge(plant):
     assert sum(converged(learning_metrics(plant, seed)) for seed in range(8)) >= 7
 
 
 def forward_speed(result):
     """Speed of M along the robot's heading [m/s], per recorded row."""
-    x, y, heading = result.states[:, 0], result.states[:, 1], result.states[:, 2]
-    return np.gradient(x, result.time) * np.cos(heading) + np.gradient(y, result.time) * np.sin(heading)
+    heading = result.states[:, 2]
+    return result.velocity[:, 0] * np.cos(heading) + result.velocity[:, 1] * np.sin(heading)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
 def test_from_the_paper_pose_every_paper_policy_stays_reversed_and_only_the_lqr_turns_round(plant):
     """Why seven of eight cannot converge from the paper's pose (docs/wmr_controllers.md): with the
-    target running off at 1 m/s, every controller first backs up (the LQR too), and only the LQR's
-    gains turn the robot round; each rand(9) policy (W(0), frozen) is still a metre or more off the
-    path over 30-60 s, where the learner sees only the probe's local excursions."""
+    target running off at 1 m/s, the LQR and every rand(9) policy (W(0), frozen) first back up, and
+    only the LQR's gains turn the robot round; each rand(9) keeps the tracked point 0.5 m or more
+    from the target over 30-60 s, where the learner sees only the probe's local excursions."""
     every_10_ms = {"recording.series_rate": 100.0, "controller.save_weights": None}
     lqr = run_scenario(load("paper_curve_learning", {
         "plants": [plant], "controller": {"type": "reference", "preset": "learning"}, **every_10_ms}))
     result = lqr.results[plant]
-    assert result.time[np.argmax(forward_speed(result) < -0.2)] < 1.0
+    backing = forward_speed(result) < -0.2
+    assert backing.any() and result.time[np.argmax(backing)] < 1.0
     assert lqr.metrics[plant].rms_error <= 0.001
     for seed in range(8):
         frozen = run_scenario(load("paper_curve_learning", {

@@ -193,33 +193,67 @@ def test_a_fresh_registry_lists_no_entry_points_of_an_unused_group():
     assert list(registry) == [] and "python" not in registry
 
 
-def test_a_controller_that_raises_mid_run_stops_it_and_what_was_simulated_is_written(tmp_path, capsys):
-    """The user's bug at t = 0.05 s: status "failed", one line naming the exception and where it was
-    raised, exit 1, and the summary and recording of the 0.05 s simulated (both plants)."""
-    (tmp_path / "faulty.py").write_text(textwrap.dedent("""
-        import numpy as np
+FAULTY = """
+import numpy as np
 
-        class Faulty:
-            name, tracking_offset, signal_sizes, fault = "faulty", 0.0, {"calls": 1}, None
-            def reset(self, seed): self.calls = 0
-            def __call__(self, t, sensed, reference):
-                self.calls += 1
-                if t >= 0.05:
-                    return np.zeros(2) / self.calls * {}[t]
-                return np.zeros(2)
-            def write_signals(self, out): out[0] = self.calls
+class Faulty:
+    name, tracking_offset, signal_sizes, fault = "faulty", 0.0, {"calls": 1}, None
+    def reset(self, seed): self.calls = 0
+    def __call__(self, t, sensed, reference):
+        self.calls += 1
+        if t >= 0.05:
+            return np.zeros(2) / self.calls * {}[t]
+        return np.zeros(2)
+    def write_signals(self, out): out[0] = self.calls
 
-        def make(context):
-            return Faulty()
-        """))
-    scenario = tmp_path / "faulty.yaml"
+def make(context):
+    return Faulty()
+"""
+FAULTY_LINE = "faulty.py:10)"  # the line of {}[t]
+
+
+def faulty_scenario(folder: Path) -> Path:
+    """A 1 s scenario whose python controller raises KeyError at t = 0.05 s."""
+    (folder / "faulty.py").write_text(FAULTY)
+    scenario = folder / "faulty.yaml"
     scenario.write_text("name: faulty\nduration: 1.0\ncontroller: {type: python, factory: faulty.py:make}\n")
+    return scenario
+
+
+def test_a_controller_that_raises_mid_run_stops_it_and_what_was_simulated_is_written(tmp_path, capsys):
+    """The user's bug at t = 0.05 s: status "failed", its traceback and one line naming the exception
+    and where it was raised, exit 1, and the summary and recording of the 0.05 s simulated (both plants)."""
     rrd, summary = tmp_path / "faulty.rrd", tmp_path / "faulty.json"
-    assert cli.main(["run", str(scenario), "--out", str(rrd), "--summary", str(summary)]) == cli.EXIT_ERROR
-    lines = [line for line in capsys.readouterr().err.splitlines() if "the controller raised" in line]
-    assert len(lines) == 2 and all("KeyError: 0.05 (" in line and "faulty.py:10)" in line for line in lines)
+    assert cli.main(["run", str(faulty_scenario(tmp_path)), "--out", str(rrd), "--summary", str(summary)]) == cli.EXIT_ERROR
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if "the controller raised" in line]
+    assert len(lines) == 2 and all("KeyError: 0.05 (" in line and FAULTY_LINE in line for line in lines)
+    assert captured.err.count("Traceback (most recent call last)") == 2
+    assert "exit status 1: a controller raised" in captured.out
     assert rrd.stat().st_size > 0
     for plant, run in json.loads(summary.read_text())["runs"].items():
         assert (run["metrics"]["status"], run["metrics"]["cause"]) == ("failed", "controller_error"), plant
         assert run["metrics"]["end_time"] == pytest.approx(0.05) and run["samples"] == 51
         assert run["error"].startswith("KeyError: 0.05 (") and not run["passed"]
+        assert run["traceback"].startswith("Traceback") and "KeyError: 0.05" in run["traceback"]
+        assert run["signals"]["calls"]["final"] == [50.0]  # the signals of the calls that returned
+
+
+def test_a_sweep_cell_whose_controller_raises_is_an_error_and_runs_again(tmp_path):
+    faulty_scenario(tmp_path)
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("base: faulty.yaml\nset: {plants: [analytic], expect: {}}\nproduct: {seed: [0, 1]}\n")
+    command = [sys.executable, "-m", "wmr_mj.cli", "sweep", str(sweep), "--out-dir", str(tmp_path / "out"),
+               "--workers", "1"]
+    first = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 1, first.stderr
+    assert "0 cell(s) already done, 2 run, 2 error(s)" in first.stdout
+    assert first.stdout.count("the controller raised: KeyError: 0.05 (") == 2
+    rows = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert len(rows) == 3 and all(",failed,controller_error," in row for row in rows[1:])
+    assert len(list((tmp_path / "out" / "cells").glob("*.error.txt"))) == 2
+    (tmp_path / "faulty.py").write_text(FAULTY.replace("if t >= 0.05:", "if t >= 99.0:"))  # the bug fixed
+    second = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert "0 cell(s) already done, 2 run, 0 error(s)" in second.stdout
+    assert not list((tmp_path / "out" / "cells").glob("*.error.txt"))

@@ -1,7 +1,8 @@
 """The wmr-mj command: run, check, list, audit scenarios headlessly, and print their schema.
 
-Exit status: 0 completed (or all checks passed), 1 internal error, a failed check or an output that
-could not be written, 2 bad input, 3 a run diverged (its files are still written), 130 interrupted
+Exit status: 0 completed (or all checks passed), 1 internal error, a failed check, an output that
+could not be written or a controller that raised mid-run (its files are still written), 2 bad
+input, 3 a run diverged (its files are still written), 130 interrupted
 by Ctrl-C, 143 by SIGTERM (what was simulated is still written). The whole contract (signals,
 outputs, limits, memory budget) is in docs/run_contract.md.
 
@@ -62,7 +63,7 @@ class _Progress:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="wmr-mj",
                                      description="Run, check, list and audit wmr-mj scenarios headlessly; print their schema.",
-                                     epilog="Exit status: 0 ok, 1 failed check or error, 2 bad input, 3 diverged, "
+                                     epilog="Exit status: 0 ok, 1 failed check, error or a controller that raised, 2 bad input, 3 diverged, "
                                             "130 Ctrl-C, 143 SIGTERM (docs/run_contract.md).")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -439,8 +440,18 @@ def _check_report_possible(no_rrd: bool) -> None:
         raise ScenarioError(err.lines) from None
 
 
+def _report_controller_errors(outcome) -> None:
+    """On stderr, for each run whose controller raised: its traceback, then one line naming it."""
+    for plant, result in outcome.results.items():
+        if result.error:
+            print(result.traceback, end="", file=sys.stderr)
+            print(f"{outcome.scenario.name}: {plant}: the controller raised at t = {result.end_time:.4f} s: "
+                  f"{result.error}; what was simulated is kept and written", file=sys.stderr)
+
+
 def _explain_outcome(outcome, code: int, plants=None) -> None:
-    """Say in words when a run ended as its scenario expects, so that exit 3 is read right."""
+    """Say in words how the runs ended where the exit status alone could mislead: a divergence the
+    scenario expects (exit 3), a controller that raised (1), an interruption (130 / 143)."""
     from wmr_mj.run import signals
 
     expected = []
@@ -452,10 +463,9 @@ def _explain_outcome(outcome, code: int, plants=None) -> None:
                             f"{diverges.between[1]:g}] s)")
     for line in expected:
         print(line)
-    for plant, result in outcome.results.items():
-        if result.error:
-            print(f"{outcome.scenario.name}: {plant}: the controller raised at t = {result.end_time:.4f} s: "
-                  f"{result.error}; what was simulated is kept and written (exit status 1)", file=sys.stderr)
+    _report_controller_errors(outcome)
+    if code == EXIT_ERROR:
+        print("exit status 1: a controller raised (see above)")
     if code == EXIT_DIVERGED:
         print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
                                                  if expected else ""))
@@ -528,6 +538,7 @@ def _check(args) -> int:
         if _status_code(outcome) == EXIT_INTERRUPTED:
             print(f"{scenario.name:<24} interrupted: the remaining scenarios were not checked")
             break
+        _report_controller_errors(outcome)
         for plant, rows in outcome.checks.items():
             for row in rows:
                 failed += not row.passed

@@ -986,6 +986,6 @@ def _log_status(rec: rr.RecordingStream, result: Result) -> None:
     if result.status == COMPLETED:
         return
     level = rr.TextLogLevel.ERROR if result.status in (DIVERGED, FAILED) else rr.TextLogLevel.WARN
-    text = f"{result.plant}: {result.status} at t = {result.end_time:.3f} s ({result.cause or 'no cause given'})"
+    text = f"{result.plant}: {result.status} at t = {result.end_time:.3f} s ({result.error or result.cause or 'no cause given'})"
     rec.send_columns(f"/{result.plant}/status", indexes=_time_column([result.end_time]),
                      columns=rr.TextLog.columns(text=[text], level=[level]))

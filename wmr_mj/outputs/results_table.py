@@ -1,10 +1,12 @@
 """The tidy table of a sweep: one row per cell and plant, written as ``results.csv`` (and
 ``results.parquet`` when pyarrow is importable), atomically.
 
-Columns (``/work/brief/maps.md`` fixes the names and the order of the first ones): every axis column
-(mapping-valued axes flattened to ``axis.key``), ``plant``, ``status`` (completed, diverged, error),
+Columns (docs/sweeps.md; the names and the order of the first ones are fixed): every axis column
+(mapping-valued axes flattened to ``axis.key``), ``plant``, ``status`` (completed, diverged, failed,
+error),
 ``cause``, ``divergence_time``, every numeric metric of the summary by its summary name, then
-``passed`` (the cell scenario's own ``expect`` bounds), ``message`` (an error's), ``cell`` (its
+``passed`` (the cell scenario's own ``expect`` bounds), ``message`` (an error's, or the exception
+of a controller that raised), ``cell`` (its
 index in the sweep) and ``key`` (the hash naming ``cells/KEY.json``). Nothing in it depends on the
 executor, the order cells finished in, or wall time.
 """

@@ -75,7 +75,7 @@ def summary_dict(outcome) -> dict[str, Any]:
             "signals": outcome.signals[plant],
         }
         if result.error:
-            runs[plant]["error"] = result.error
+            runs[plant].update(error=result.error, traceback=result.traceback)
     return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
 
 

@@ -21,7 +21,7 @@ from controllers.weights_io import WeightSet, weights_path
 from wmr_mj.scenario import build
 from wmr_mj.run import metrics, signals
 from wmr_mj.run.record import Chunk, Consumer, stride
-from wmr_mj.run.result import Result
+from wmr_mj.run.result import FAILED, Result
 from wmr_mj.run.runner import simulate, step_count
 from wmr_mj.scenario.definition import Scenario
 
@@ -133,8 +133,8 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
                     pass
             measured[name] = accumulator.metrics(learned)
             summaries[name] = signal_summary.to_dict()
-            if getattr(scenario.controller.params, "save_weights", None) is not None:
-                weights[name] = core.weight_set()
+            if getattr(scenario.controller.params, "save_weights", None) is not None and result.status != FAILED:
+                weights[name] = core.weight_set()  # not the weights of a controller that raised
             if result.status == "interrupted":
                 break
     checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured.items()}

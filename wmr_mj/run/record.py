@@ -98,6 +98,7 @@ def take(result: Result, rows: np.ndarray | slice) -> Result:
         wheel_contact=result.wheel_contact[rows], disturbance=result.disturbance[rows],
         signals={name: values[rows] for name, values in result.signals.items()},
         status=result.status, cause=result.cause, end_time=result.end_time, stride=result.stride,
+        error=result.error,
     )
 
 
@@ -141,7 +142,7 @@ class RowKeeper:
             kept.signals[name][n:stop] = values
         self._count = stop
         if chunk.final:
-            kept.status, kept.cause, kept.end_time = part.status, part.cause, part.end_time
+            kept.status, kept.cause, kept.end_time, kept.error = part.status, part.cause, part.end_time, part.error
 
     def result(self) -> Result:
         """The kept rows (views of the preallocated arrays, cut at the last kept row)."""

@@ -41,7 +41,8 @@ class Result:
     signals : controller signals by name, each (N, size).
     status : "completed", "diverged", "interrupted" or "failed" (the controller raised); cause : why
         it stopped early ("" if completed; "controller_error" if failed).
-    error : what the controller raised, "Type: message (file:line)" ("" unless failed).
+    error : what the controller raised, one line "Type: message (file:line)" ("" unless failed).
+    traceback : the full traceback of that exception ("" unless failed; not kept in recordings).
     end_time : time of the last recorded row [s].
     stride : physics steps between rows: 1 is every step; a run of a scenario keeps every
         ``stride``-th step and the last (``recording.series_rate``). A per-step series then holds
@@ -72,6 +73,7 @@ class Result:
     end_time: float = 0.0
     stride: int = 1
     error: str = ""
+    traceback: str = ""
 
     @property
     def pose(self) -> np.ndarray:

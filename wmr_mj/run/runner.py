@@ -10,8 +10,11 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
+import sys
+import sysconfig
 import threading
 import traceback
+from pathlib import Path
 from dataclasses import dataclass
 from typing import Callable, Generator, Iterator, Sequence
 
@@ -112,16 +115,17 @@ def simulate(
     write_signals = controller.write_signals
     steps = loop.steps()
     send = steps.send
-    error = ""
+    details = ""
     try:
         k = next(steps)
         while True:
             try:
                 tau = controller(k * dt, sensed, reference)
                 write_signals(signals[k - loop.base])
-            except Exception as err:  # noqa: BLE001 - the user's code (a plug-in): keep what was simulated
-                error = describe_error(err)
-                loop.fail(steps)
+            except Exception as err:  # noqa: BLE001 - a controller's bug (a plug-in's, or ours): keep the run so far
+                signals[k - loop.base] = np.nan  # write_signals may have written part of the row
+                details = "".join(traceback.format_exception(err))
+                loop.fail(steps, describe_error(err))
                 break
             fault = controller.fault
             k = send(tau if fault is None else fault)
@@ -130,16 +134,38 @@ def simulate(
     except KeyboardInterrupt:
         loop.interrupt(steps)
     result = loop.result()
-    result.error = error
+    result.traceback = details
     return result
 
 
+_ERROR_LENGTH = 240  # characters of an exception's one-line description
+
+
+def _library_folders() -> tuple[str, ...]:
+    """Folders whose frames do not say where a user's code went wrong: the standard library, numpy,
+    scipy and mujoco (an exception raised inside them was caused by the caller's frame)."""
+    folders = [sysconfig.get_paths()["stdlib"]]
+    for name in ("numpy", "scipy", "mujoco"):
+        module = sys.modules.get(name)
+        if module is not None and getattr(module, "__file__", None):
+            folders.append(str(Path(module.__file__).parent))
+    return tuple(folders)
+
+
 def describe_error(err: BaseException) -> str:
-    """One line for an exception: "Type: message (file:line)", the innermost frame of its traceback."""
+    """One line for an exception: "Type: message (file:line)" at the innermost frame outside the
+    standard library, numpy, scipy and mujoco (the innermost of all if every frame is inside them)."""
     frames = traceback.extract_tb(err.__traceback__)
-    where = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
-    message = " ".join(str(err).split())
-    return f"{type(err).__name__}: {message}{where}" if message else f"{type(err).__name__}{where}"
+    library = _library_folders()
+    own = [frame for frame in frames if not frame.filename.startswith(library)] or frames
+    where = f" ({own[-1].filename}:{own[-1].lineno})" if own else ""
+    try:
+        text = " ".join(traceback.format_exception_only(type(err), err)[-1].split())
+    except Exception:  # noqa: BLE001 - an exception whose message cannot be formatted still has a type
+        text = type(err).__name__
+    if len(text) > _ERROR_LENGTH:
+        text = text[:_ERROR_LENGTH - 3] + "..."
+    return text + where
 
 
 class _ControllerRaised(Exception):
@@ -213,6 +239,7 @@ class ClosedLoop:
         self.observation = plant.reset(np.asarray(initial_pose, dtype=float))
         self.sensed = self.observation.sensed
         self.status, self.cause = INTERRUPTED, "interrupted"
+        self.error = ""
         self.last_row = 0
         self._ended = False
 
@@ -304,24 +331,26 @@ class ClosedLoop:
                     progress(k / n_steps)
         except (KeyboardInterrupt, GeneratorExit):
             status, cause = INTERRUPTED, "interrupted"
-        except _ControllerRaised:
+        except _ControllerRaised as raised:
             # row k has its observation and reference, no command: as a fault reported by the controller
             status, cause, complete = FAILED, "controller_error", k
+            self.error = str(raised)
         self.status, self.cause, self.last_row = status, cause, max(complete, 0)
         last = self.last_row - base
         # The last row starts no step: its per-step entries are NaN (the row after it may hold a
         # partly written step).
         buffer[last + 1] = np.nan
         with _interrupts_held():
-            layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause)
+            layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause, self.error)
         self._ended = True
         if progress is not None:
             progress(1.0)
 
-    def fail(self, steps: Generator) -> None:
-        """End ``steps`` as failed: the controller raised at the control instant ``steps`` yielded last."""
+    def fail(self, steps: Generator, error: str) -> None:
+        """End ``steps`` as failed: the controller raised ``error`` (one line) at the control instant
+        ``steps`` yielded last."""
         with contextlib.suppress(StopIteration):
-            steps.throw(_ControllerRaised())
+            steps.throw(_ControllerRaised(error))
 
     def interrupt(self, steps: Generator) -> None:
         """End ``steps`` as interrupted (a Ctrl-C that reached the caller, e.g. inside its controller)."""
@@ -341,6 +370,7 @@ class ClosedLoop:
         result = self._layout.view(rows, 0, last_row + 1, 0)
         status, cause = (self.status, self.cause) if self._ended else (INTERRUPTED, "interrupted")
         result.status, result.cause, result.end_time = status, cause, last_row * self.plant.dt
+        result.error = self.error if self._ended else ""
         return result
 
 
@@ -389,7 +419,7 @@ class _Layout:
                          torque_limit=plant.torque_limit)
 
     def hand_on(self, buffer: np.ndarray, span_start: int, span_stop: int, first: int, base: int, final: bool,
-                consumers: Sequence[Consumer], status: str = COMPLETED, cause: str = "") -> None:
+                consumers: Sequence[Consumer], status: str = COMPLETED, cause: str = "", error: str = "") -> None:
         """Fill the derived signals over buffer rows [span_start, span_stop) and hand rows
         [first, span_stop) (or [first, span_stop - 1) with a look-ahead row, unless ``final``) on."""
         span = self.view(buffer, span_start, span_stop, base + span_start)
@@ -400,7 +430,8 @@ class _Layout:
             return
         rows = self.view(buffer, first, stop, base + first)
         if final:
-            rows.status, rows.cause, rows.end_time = status, cause, float((base + stop - 1) * rows.dt)
+            rows.status, rows.cause, rows.error = status, cause, error
+            rows.end_time = float((base + stop - 1) * rows.dt)
         chunk = Chunk(rows, base + first, final)
         for consume in consumers:
             consume(chunk)

@@ -96,7 +96,16 @@ def _finished(folder: Path, cell: Cell, record: bool) -> dict | None:
         return None
     if record and not path.with_suffix(".rrd").is_file():
         return None
+    if _controller_errors(summary):
+        return None  # run again: the scenario's hash does not cover the (perhaps fixed) controller code
     return summary
+
+
+def _controller_errors(summary: dict) -> str:
+    """The runs of a cell's summary whose controller raised, as one line ("" if none)."""
+    runs = summary.get("runs") if isinstance(summary.get("runs"), dict) else {}
+    return "; ".join(f"{plant}: the controller raised: {run.get('error', '')}" for plant, run in runs.items()
+                     if isinstance(run, dict) and run.get("metrics", {}).get("status") == "failed")
 
 
 def run_sweep(sweep: Sweep, folder: Path, executor, record: bool = False, progress: TextIO | None = sys.stderr) -> SweepReport:
@@ -172,8 +181,14 @@ def _keep(folder: Path, cell: Cell, done, report: SweepReport) -> tuple[dict | N
         temps[0].write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
         if len(temps) > 1:
             temps[1].write_bytes(value["recording"])
-    failure_note.unlink(missing_ok=True)
     report.ran += 1
+    raised = _controller_errors(summary)
+    if raised:
+        # its rows say "failed" with the exception; the cell still counts as an error (exit 1)
+        report.errors[cell.index] = raised
+        write_text(failure_note, raised + "\n")
+    else:
+        failure_note.unlink(missing_ok=True)
     return summary, None
 
 
