@@ -152,8 +152,35 @@ class PolynomialBasis:
         phi : ndarray, shape (n_terms,)
         grad : C-contiguous ndarray, shape (n_terms, n_states)
         """
-        np.prod(x ** self.exponents, axis=1, out=phi)
+        self.fill_value(x, self.fill_gradient(x, grad), phi)
+
+    def fill_gradient(self, x: np.ndarray, grad: np.ndarray) -> np.ndarray:
+        """The Jacobian half of ``fill``, for a caller that needs phi less often than its gradient.
+
+        Parameters
+        ----------
+        x : ndarray of float, shape (n_states,)
+        grad : C-contiguous ndarray, shape (n_terms, n_states)
+
+        Returns
+        -------
+        ndarray
+            ``grad``.
+        """
         grad[...] = (self._coefficient * np.prod(x ** self._lowered, axis=2)).T
+        return grad
+
+    def fill_value(self, x: np.ndarray, grad: np.ndarray, phi: np.ndarray) -> None:
+        """The phi half of ``fill``, after ``fill_gradient(x, grad)`` at the same ``x``.
+
+        Parameters
+        ----------
+        x : ndarray of float, shape (n_states,)
+        grad : ndarray, shape (n_terms, n_states)
+            The Jacobian at ``x`` (a basis may compute phi from it).
+        phi : ndarray, shape (n_terms,)
+        """
+        np.prod(x ** self.exponents, axis=1, out=phi)
 
     def value(self, x: np.ndarray) -> np.ndarray:
         """phi(x) as a new array, shape (n_terms,)."""
@@ -216,10 +243,14 @@ class QuadraticBasis(PolynomialBasis):
         np.add.at(self._jacobian_map, (rows + self._i, self._j), 1.0)
         np.add.at(self._jacobian_map, (rows + self._j, self._i), 1.0)
 
-    def fill(self, x: np.ndarray, phi: np.ndarray, grad: np.ndarray) -> None:
-        """``evaluate`` without argument checks (see ``PolynomialBasis.fill``)."""
+    def fill_gradient(self, x: np.ndarray, grad: np.ndarray) -> np.ndarray:
+        """See ``PolynomialBasis.fill_gradient``."""
         # the Jacobian of quadratic terms is linear in x: one product with a constant map
         np.dot(self._jacobian_map, x, out=grad.reshape(-1))
+        return grad
+
+    def fill_value(self, x: np.ndarray, grad: np.ndarray, phi: np.ndarray) -> None:
+        """See ``PolynomialBasis.fill_value``."""
         # phi is homogeneous of degree 2, so grad(phi) x = 2 phi (Euler's theorem)
         np.dot(grad, x, out=phi)
         phi *= 0.5

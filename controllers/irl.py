@@ -453,7 +453,11 @@ class IRLActorCritic:
         """
         half = self._half = 1 - self._half if self._started else 0
         grad_g_t = self._grad_g_t_halves[half]
-        self.basis.fill(x, self._phi, self._grad)
+        if self._gram is None:
+            self.basis.fill(x, self._phi, self._grad)
+        else:
+            # phi is read only where a window starts or closes (_least_squares_step)
+            self.basis.fill_gradient(x, self._grad)
         np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
         u_actor = self._actor(grad_g_t, self._actor_input_halves[half])
         state_cost = self._state_cost(x)
@@ -491,6 +495,7 @@ class IRLActorCritic:
         """Add the step to the window sums; at the end of a window, evaluate the actor (module docstring)."""
         if not self._started:
             self._started = True
+            self.basis.fill_value(x, self._grad, self._phi)
             self._clear_window(state_cost)
             return
         self.time += h
@@ -511,6 +516,7 @@ class IRLActorCritic:
         self._window_elapsed += h
         # tolerance against the round-off of summed steps, far below any step
         if self._window_elapsed >= self.window * (1.0 - 1e-9):
+            self.basis.fill_value(x, self._grad, self._phi)
             self._close_window(state_cost)
         if self._actor_on and self.actor_gain > 0.0:
             if isinstance(self.actor_metric, float):
