@@ -43,6 +43,7 @@ the actor law runs only once a first evaluation was accepted: before that no wei
 from __future__ import annotations
 
 import math
+import struct
 from typing import Callable, Literal
 
 import numpy as np
@@ -282,7 +283,8 @@ class IRLActorCritic:
         self._actor_input_halves = tuple(self._actor_input_pair)
         self._deviation = np.zeros((2, m))
         self._deviation_flat = self._deviation.reshape(-1)
-        self.probe_signal = np.zeros(m)
+        # with a probe, its own output buffer: the probe writes there, nothing is copied per step
+        self.probe_signal = np.zeros(m) if probe is None else probe.signal
         self._command = np.zeros(m)
         self._m_buf, self._n_buf = np.empty(m), np.empty(n)
         self._k_buf, self._k_buf2 = np.empty(k), np.empty(k)
@@ -303,6 +305,12 @@ class IRLActorCritic:
             self._d_step = np.zeros((k, k))
             self._weighted_pair = np.zeros((2 * m, k))
             self._held_input = np.zeros(2 * m)
+            # u_applied h/2 at both ends of the step, written as floats in one struct write
+            self._held_memory = memoryview(self._held_input)
+            self._pack_held = struct.Struct(f"{2 * m}d").pack_into
+            # critic_conditioning, critic_gate, critic_evaluations: they change once per window,
+            # so they are kept as one block, copied once into each signal row
+            self._least_squares_signals = np.zeros(5)
             self._a = np.zeros(k)
             # R^-1 at both ends of the step, times h/2 (recomputed only when h changes)
             self._rinv_pair = np.kron(np.eye(2), np.linalg.inv(self.input_cost))
@@ -364,6 +372,7 @@ class IRLActorCritic:
             self._clear_window()
             self._actor_on = False
             self.critic_gate = 0.0
+            self._publish_least_squares_signals()
 
     def _clear_window(self, state_cost: float = 0.0) -> None:
         """Start a new window at the current state (whose state cost is ``state_cost``)."""
@@ -486,7 +495,7 @@ class IRLActorCritic:
         if self.probe is None:
             self._command[:] = u_actor
         else:
-            self.probe_signal[:] = self.probe(self.time)
+            self.probe(self.time)   # into probe_signal, its buffer
             np.add(u_actor, self.probe_signal, out=self._command)
         return self._command
 
@@ -503,12 +512,11 @@ class IRLActorCritic:
         if half_h != self._rinv_pair_half_h:
             np.multiply(self._rinv_pair, half_h, out=self._scaled_rinv_pair)
             self._rinv_pair_half_h = half_h
-        m, pair = self.n_inputs, self._grad_g_t_pair
-        held = self._held_input
-        np.multiply(u_applied, half_h, out=held[:m])
-        held[m:] = held[:m]
+        pair = self._grad_g_t_pair
+        held = [value * half_h for value in u_applied.tolist()]
+        self._pack_held(self._held_memory, 0, *held, *held)
         # trapezoids over the step with the input held: both ends of the (previous | current) block
-        self._window_input += np.dot(held, pair, out=self._k_buf)
+        self._window_input += np.dot(self._held_input, pair, out=self._k_buf)
         weighted = np.dot(self._scaled_rinv_pair, pair, out=self._weighted_pair)
         self._window_d += np.dot(pair.T, weighted, out=self._d_step)
         self._window_cost += half_h * (self._state_cost_prev + state_cost)
@@ -545,7 +553,13 @@ class IRLActorCritic:
             if critic is not None:
                 self.critic_weights[:] = critic
                 self._actor_on = True
+        self._publish_least_squares_signals()
         self._clear_window(state_cost)
+
+    def _publish_least_squares_signals(self) -> None:
+        gram, block = self._gram, self._least_squares_signals
+        block[0:2] = gram.eigenvalues
+        block[2:] = self.critic_gate, gram.accepted, gram.rejected
 
     def _record(self) -> int | None:
         """Append the current row to the ring; return the window start row (None if not yet full).
@@ -656,8 +670,4 @@ class IRLActorCritic:
 
     def write_least_squares_signals(self, out: np.ndarray) -> None:
         """critic_conditioning (2), critic_gate, critic_evaluations (accepted, rejected) into ``out``."""
-        gram = self._gram
-        out[0:2] = gram.eigenvalues
-        out[2] = self.critic_gate
-        out[3] = gram.accepted
-        out[4] = gram.rejected
+        out[:5] = self._least_squares_signals

@@ -116,12 +116,13 @@ class MultiSineProbe:
             self._turns += 1
         else:
             self._phasors = np.exp(1j * (self._rates * t + self._offsets))
+            self._phasor_sines = self._phasors.imag   # a view, made once per anchor
             self._turns = 0
             if step > 0.0:
                 self._step = step
                 self._turn = np.exp(1j * self._rates * step)
         self._last_time = t
-        np.dot(self._tone_gains, self._phasors.imag, out=self.signal)
+        np.dot(self._tone_gains, self._phasor_sines, out=self.signal)
         return self.signal
 
 
