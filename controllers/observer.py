@@ -17,6 +17,7 @@ for beta = -Z^-1 (36)-(37). (35) prints G_u = Z^-1 G_d; that is not the paper's 
 
 from __future__ import annotations
 
+import struct
 from typing import Callable, Literal
 
 import numpy as np
@@ -195,6 +196,10 @@ class DisturbanceObserver:
         self._gain_selection = self.gain * selection      # h(x) = d rho / dx = l P
         self._initial_estimate = initial
         self.disturbance_estimate = np.zeros(p)
+        # the selection form's floats go in with one struct write (numpy's assignment from a list
+        # inspects each element first)
+        self._estimate_memory = memoryview(self.disturbance_estimate)
+        self._pack_estimate = struct.Struct(f"{p}d").pack_into
         self.compensation = np.zeros(m)
         self._eta = np.zeros(p)
         # cached at the previous state: G_d d_hat + F / 2 and G_u (see Notes)
@@ -303,7 +308,7 @@ class DisturbanceObserver:
                 estimate.append(initial)
             self._started = True
         self._eta_list = eta
-        self.disturbance_estimate[:] = estimate
+        self._pack_estimate(self._estimate_memory, 0, *estimate)
         np.dot(self._beta_at(x, g_u, self._disturbance), self.disturbance_estimate, out=self.compensation)
         # G_d d_hat + F / 2 on the picked rows: at most one entry of G_d per row, so exact as a product
         self._carried_rows = [0.5 * drift[r] + (0.0 if k is None else entry * estimate[k])

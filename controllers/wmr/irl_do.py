@@ -322,7 +322,6 @@ class IrlDoController:
                 self._observer_drift, self._observer_input_matrix, _DISTURBANCE_MAP, _DISTURBANCE_MAP.T,
                 s.observer_gain, observer_input=s.observer_input, compensation_gain=self._compensation_gain)
         self._fast_frozen = s.frozen and isinstance(self.basis, QuadraticBasis)
-        self._known = np.zeros(2)
         self._known_terms = s.observer_model == "known_terms"
         # d_hat, u_r, u_d, the learner's probe and tau (the last five signals of ``signal_sizes``)
         # as views of one block, written once per call and copied once into the signal row (the
@@ -381,7 +380,7 @@ class IrlDoController:
         self.fault = None
         self._t_prev: float | None = None
         self._outputs.fill(0.0)
-        self._known.fill(0.0)
+        self._ud_then = (0.0, 0.0)
         self._bellman = math.nan if self._fast_frozen else 0.0
 
     def _policy_rows(self, actor: np.ndarray) -> tuple[float, ...]:
@@ -415,7 +414,7 @@ class IrlDoController:
             ed1, ed2 = z3 - lam * z1, z4 - lam * z2              # e' = zeta2 - lambda zeta1
             known1 = known2 = 0.0
             if self._known_terms:
-                known1, known2 = layer.model_disturbance(reference.acceleration, _ZERO2, self._known).tolist()
+                known1, known2 = layer.model_disturbance_of(*reference.acceleration.tolist(), 0.0, 0.0)
             (zi11, zi12), (zi21, zi22) = layer.z_inv.tolist()
             self._pack_observer_inputs(
                 self._observer_memory, 0,
@@ -442,7 +441,8 @@ class IrlDoController:
                 self.learner.critic_gain, self.learner.actor_gain = self._gains
             s0_inv = self._s0_inv
             # What reached the u_r channel last step: the applied torque minus the u_d then.
-            (applied_r, applied_l), (ud_r_then, ud_l_then) = applied.tolist(), self.u_d.tolist()
+            applied_r, applied_l = applied.tolist()
+            ud_r_then, ud_l_then = self._ud_then
             self._pack_learner_inputs(
                 self._learner_memory, 0,
                 z1 * s0_inv, z2 * s0_inv, z3 * s0_inv, z4 * s0_inv,                            # zeta / s0
@@ -460,6 +460,7 @@ class IrlDoController:
             tau_r, tau_l = scaled_to_limit(tau_r, tau_l, s.torque_limit)
         probe_r, probe_l = self.learner.probe_signal.tolist()
         self._pack_outputs(self._outputs_memory, 0, d1, d2, ur_r, ur_l, ud_r, ud_l, probe_r, probe_l, tau_r, tau_l)
+        self._ud_then = (ud_r, ud_l)
         self._t_prev = t
         return self.torque
 
@@ -472,8 +473,7 @@ class IrlDoController:
         """Write the signals of ``signal_sizes`` (concatenated, in order) into ``out``."""
         layer, learner = self.layer, self.learner
         k = self.basis.n_terms
-        out[0:4] = layer.zeta
-        out[4:6] = layer.e
+        out[0:6] = layer.zeta_and_e
         out[6] = layer.kappa_det
         out[7] = layer.near_singular_steps
         out[8:8 + 2 * k] = learner.weights       # W1 then W2
@@ -483,5 +483,3 @@ class IrlDoController:
         if self._least_squares:
             learner.write_least_squares_signals(out[i + 11:])
 
-
-_ZERO2 = np.zeros(2)

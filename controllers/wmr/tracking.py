@@ -120,6 +120,7 @@ class TrackingLayer:
     Attributes (valid after ``update``)
     ----------
     e : (2,) e_p of eq (5) for the point P [m]; its norm is the position error of P.
+    zeta_and_e : (6,) zeta then e, a view of the same memory (one copy for a signal row).
     e_dot : (2,) e' [m/s].
     zeta : (4,) (zeta1, zeta2).
     kappa, kappa_inv, z, z_inv, e_matrix : (2, 2) kappa, its (damped) inverse, Z = kappa M^-1,
@@ -174,6 +175,7 @@ class TrackingLayer:
         self._pack_values = struct.Struct(f"{_VALUES}d").pack_into
         (self.zeta, self.e, self.e_dot, self.xi1, self.kappa, self.kappa_inv, self.z, self.z_inv,
          self.e_matrix) = (self._values[part].reshape(shape) for part, shape in _LAYOUT)
+        self.zeta_and_e = self._values[0:6]
         self.kappa_det = 0.0
         self.yaw_rate = 0.0
         self.near_singular = False
@@ -300,10 +302,13 @@ class TrackingLayer:
         -Z tau_d + kappa' nu + xi1' + lambda e' - E xi1; written this way it is also the d that closes
         (15) where E uses the damped inverse. Written into ``out`` (2,) and returned.
         """
+        out[0], out[1] = self.model_disturbance_of(*ref_acceleration.tolist(), *tau_d.tolist())
+        return out
+
+    def model_disturbance_of(self, axt: float, ayt: float, td1: float, td2: float) -> tuple[float, float]:
+        """``model_disturbance`` on floats: p_T'' = (axt, ayt), tau_d = (td1, td2); returns (d1, d2)."""
         (c, s, ed1, ed2, xi1, xi2, nu_r, nu_l, w, g, t11, t12, t21, t22,
          e11, e12, e21, e22, z11, z12, z21, z22) = self._last
-        axt, ayt = ref_acceleration.tolist()
-        td1, td2 = tau_d.tolist()
         rb = 0.5 * self.model.wheel_radius / self.model.half_track
         lam = self.lam
         # kappa' nu: row 1 of kappa changes with e2' (entries +-e2' r/(2b)), row 2 with e1'.
@@ -312,11 +317,10 @@ class TrackingLayer:
         xid1 = w * xi2 + c * axt + s * ayt
         xid2 = -w * xi1 - s * axt + c * ayt
         # -kappa M^-1 B nu = g (kappa M^-1 J) nu with g = -c_B w.
-        out[0] = (-(z11 * td1 + z12 * td2) + g * (t11 * nu_r + t12 * nu_l) + kd_nu1 + xid1 + lam * ed1
-                  - (e11 * ed1 + e12 * ed2))
-        out[1] = (-(z21 * td1 + z22 * td2) + g * (t21 * nu_r + t22 * nu_l) + kd_nu2 + xid2 + lam * ed2
-                  - (e21 * ed1 + e22 * ed2))
-        return out
+        return ((-(z11 * td1 + z12 * td2) + g * (t11 * nu_r + t12 * nu_l) + kd_nu1 + xid1 + lam * ed1
+                 - (e11 * ed1 + e12 * ed2)),
+                (-(z21 * td1 + z22 * td2) + g * (t21 * nu_r + t22 * nu_l) + kd_nu2 + xid2 + lam * ed2
+                 - (e21 * ed1 + e22 * ed2)))
 
 
 @dataclass(frozen=True)
