@@ -53,6 +53,9 @@ from controllers.least_squares import OffPolicyGram
 from controllers.probing import MultiSineProbe
 from controllers.stepping import checked_step
 
+# steps of least-squares window terms summed per batched product (IRLActorCritic._sum_batch)
+_BATCH = 128
+
 BellmanForm = Literal["consistent", "printed"]
 ActorLaw = Literal["pull_to_critic", "paper_31"]
 CriticIntegrator = Literal["exponential", "euler"]
@@ -302,20 +305,30 @@ class IRLActorCritic:
             self._window_start_phi = np.zeros(k)
             self._window_input = np.zeros(k)
             self._window_d = np.zeros((k, k))
-            self._d_step = np.zeros((k, k))
-            self._weighted_pair = np.zeros((2 * m, k))
-            self._held_input = np.zeros(2 * m)
+            # The step terms of the two matrix sums are batched (_sum_batch): a step stores its
+            # (previous | current) block, u_applied h/2 at both ends and h/2; every _BATCH steps
+            # and at a window's end each product runs once over the batch, the same BLAS call per
+            # step as a product of its own, and the sums add the steps in order: the same bits,
+            # six numpy calls fewer per step. Row 0 of the term buffers carries the sum so far.
+            self._batch_pairs = np.zeros((_BATCH, 2 * m, k))
+            self._batch_held = np.zeros((_BATCH, 1, 2 * m))
+            self._batch_half_h = np.zeros((_BATCH, 1, 1))
+            self._batch_scaled_rinv = np.zeros((_BATCH, 2 * m, 2 * m))
+            self._batch_weighted = np.zeros((_BATCH, 2 * m, k))
+            self._batch_input = np.zeros((_BATCH + 1, 1, k))
+            self._batch_d = np.zeros((_BATCH + 1, k, k))
+            self._batched = 0
             # u_applied h/2 at both ends of the step, written as floats in one struct write
-            self._held_memory = memoryview(self._held_input)
+            self._held_memory = memoryview(self._batch_held.reshape(-1))
+            self._held_bytes = 2 * m * self._batch_held.itemsize
             self._pack_held = struct.Struct(f"{2 * m}d").pack_into
             # critic_conditioning, critic_gate, critic_evaluations: they change once per window,
             # so they are kept as one block, copied once into each signal row
             self._least_squares_signals = np.zeros(5)
             self._a = np.zeros(k)
-            # R^-1 at both ends of the step, times h/2 (recomputed only when h changes)
+            # R^-1 at both ends of the step (times each step's h/2 in _sum_batch)
             self._rinv_pair = np.kron(np.eye(2), np.linalg.inv(self.input_cost))
-            self._scaled_rinv_pair = np.empty_like(self._rinv_pair)
-            self._rinv_pair_half_h = self._actor_decay_step = math.nan
+            self._actor_decay_step = math.nan
             self.signal_sizes.update({"critic_conditioning": 2, "critic_gate": 1, "critic_evaluations": 2})
         self.reset()
 
@@ -379,6 +392,7 @@ class IRLActorCritic:
         self._window_start_phi[:] = self._phi
         self._window_input.fill(0.0)
         self._window_d.fill(0.0)
+        self._batched = 0
         self._window_cost = 0.0
         self._window_elapsed = 0.0
         self._state_cost_prev = state_cost
@@ -509,16 +523,14 @@ class IRLActorCritic:
             return
         self.time += h
         half_h = 0.5 * h
-        if half_h != self._rinv_pair_half_h:
-            np.multiply(self._rinv_pair, half_h, out=self._scaled_rinv_pair)
-            self._rinv_pair_half_h = half_h
-        pair = self._grad_g_t_pair
+        n = self._batched
+        self._batch_pairs[n] = self._grad_g_t_pair
         held = [value * half_h for value in u_applied.tolist()]
-        self._pack_held(self._held_memory, 0, *held, *held)
-        # trapezoids over the step with the input held: both ends of the (previous | current) block
-        self._window_input += np.dot(self._held_input, pair, out=self._k_buf)
-        weighted = np.dot(self._scaled_rinv_pair, pair, out=self._weighted_pair)
-        self._window_d += np.dot(pair.T, weighted, out=self._d_step)
+        self._pack_held(self._held_memory, n * self._held_bytes, *held, *held)
+        self._batch_half_h[n] = half_h
+        self._batched = n + 1
+        if n + 1 == _BATCH:
+            self._sum_batch()
         self._window_cost += half_h * (self._state_cost_prev + state_cost)
         self._state_cost_prev = state_cost
         self._window_elapsed += h
@@ -538,8 +550,26 @@ class IRLActorCritic:
             else:
                 self._actor_step(h, 0.0, self._grad_g_t_halves[self._half], self.actor_input)
 
+    def _sum_batch(self) -> None:
+        """Add the batched steps' terms to the window sums, in step order (see ``__init__``)."""
+        n = self._batched
+        pairs = self._batch_pairs[:n]
+        # trapezoids over each step with the input held: both ends of its (previous | current) block
+        terms = self._batch_input
+        terms[0] = self._window_input
+        np.matmul(self._batch_held[:n], pairs, out=terms[1:n + 1])
+        np.add.reduce(terms[:n + 1], axis=0, out=self._window_input.reshape(1, -1))
+        scaled = np.multiply(self._rinv_pair, self._batch_half_h[:n], out=self._batch_scaled_rinv[:n])
+        weighted = np.matmul(scaled, pairs, out=self._batch_weighted[:n])
+        terms = self._batch_d
+        terms[0] = self._window_d
+        np.matmul(pairs.transpose(0, 2, 1), weighted, out=terms[1:n + 1])
+        np.add.reduce(terms[:n + 1], axis=0, out=self._window_d)
+        self._batched = 0
+
     def _close_window(self, state_cost: float) -> None:
         gram = self._gram
+        self._sum_batch()
         a = np.subtract(self._phi, self._window_start_phi, out=self._a)
         a -= self._window_input
         r = gram.window_sums(a, self._window_d, self._window_cost)

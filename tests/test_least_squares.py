@@ -155,3 +155,37 @@ def test_common_and_differential_modes_mix_into_the_wheels():
         MultiSineProbe(2, 0.1, mixing=[[1.0, 1.0]])
     with pytest.raises(ValueError, match="amplitude"):
         MultiSineProbe(2, (0.1, 0.2, 0.3), mixing=DRIVE_TURN)
+
+
+
+@pytest.mark.parametrize("window", [0.3, 0.256])
+def test_batched_window_sums_equal_the_step_by_step_products_bit_for_bit(window):
+    # The learner sums its window terms in batches (IRLActorCritic._sum_batch); the shipped
+    # results rest on their being the per-step products added in order. 0.256 s closes a window
+    # just after a full batch.
+    learner = zeta_learner(window=window)
+    captured = []
+    window_sums = learner._gram.window_sums
+
+    def capture(a, d, q):
+        captured.append((learner._window_input.copy(), d.copy()))
+        return window_sums(a, d, q)
+
+    learner._gram.window_sums = capture
+    rinv_pair = np.kron(np.eye(2), np.linalg.inv(learner.input_cost))
+    half_h = 0.5 * STEP
+    zeta = np.array([0.0, 0.0, 0.5, 0.2])
+    command = learner.update(zeta / SCALE, None, None)
+    input_sum, d_sum = np.zeros(learner.n_terms), np.zeros((learner.n_terms,) * 2)
+    for _ in range(700):
+        applied = command.copy()
+        zeta = AD @ zeta + BD @ applied
+        closed = len(captured)
+        command = learner.update(zeta / SCALE, applied, STEP)
+        pair = learner._grad_g_t_pair   # this step's (previous | current) block
+        input_sum += np.dot(np.concatenate([applied * half_h] * 2), pair)
+        d_sum += np.dot(pair.T, np.dot(rinv_pair * half_h, pair))
+        if len(captured) > closed:
+            assert np.array_equal(captured[-1][0], input_sum) and np.array_equal(captured[-1][1], d_sum)
+            input_sum, d_sum = np.zeros_like(input_sum), np.zeros_like(d_sum)
+    assert len(captured) == 700 // round(window / STEP)
