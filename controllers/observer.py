@@ -147,8 +147,9 @@ class DisturbanceObserver:
     eta, d_hat and G_d d_hat + F/2 on the p picked rows in Python floats, in the same order of
     operations as the matrix form, and leaves to numpy only the products with general entries
     (the same BLAS calls as the matrix form, whose multiply-adds are fused and so cannot be
-    reproduced in Python 3.11): the results are bit for bit those of the matrix form, at 4 numpy
-    calls per update instead of 17 (measured: 3.8 us against 6.8 us).
+    reproduced in Python 3.11): the results are bit for bit those of the matrix form, at 3 numpy
+    calls per update instead of 17 (G_u u at both ends of the step is one product of the
+    (previous | current) block of G_u).
     """
 
     def __init__(self, drift: MatrixOrFunction, input_matrix: MatrixOrFunction,
@@ -204,8 +205,14 @@ class DisturbanceObserver:
         self._eta = np.zeros(p)
         # cached at the previous state: G_d d_hat + F / 2 and G_u (see Notes)
         self._carried = np.zeros(n)
-        self._input_prev = np.zeros((n, m))
-        self._bracket, self._n_buf, self._half_drift = np.zeros(n), np.zeros(n), np.zeros(n)
+        # G_u at the previous and the current state as the two halves of one block, so that G_u u at
+        # both ends of the step is one product; ``_input_half`` is the current one
+        self._input_pair = np.zeros((2 * n, m))
+        self._input_halves = (self._input_pair[:n], self._input_pair[n:])
+        self._input_products = np.zeros(2 * n)
+        self._product_halves = (self._input_products[:n], self._input_products[n:])
+        self._input_half = 0
+        self._bracket, self._half_drift = np.zeros(n), np.zeros(n)
         self._drift_buf = np.zeros(n)
         self._p_buf = np.zeros(p)
         self.signal_sizes = {"disturbance_estimate": p, "compensation": m}
@@ -216,6 +223,8 @@ class DisturbanceObserver:
             self._disturbance_entries = form[1]
             self._row_gains = tuple(float(self._gain_selection[i, r]) for i, r in enumerate(self._rows))
             self._initial_list = initial.tolist()
+            # per current half: where the picked rows of G_u u sit at the step's start and end
+            self._product_rows = (tuple((n + r, r) for r in self._rows), tuple((r, n + r) for r in self._rows))
         self.reset()
 
     def reset(self) -> None:
@@ -236,6 +245,13 @@ class DisturbanceObserver:
         if self._beta is not None:
             return self._beta
         return compensation_gain(g_u, g_d)
+
+    def _current_input(self, x: np.ndarray) -> np.ndarray:
+        """G_u(x), copied into the block's other half, which becomes the current one."""
+        half = self._input_half = 1 - self._input_half
+        current = self._input_halves[half]
+        current[:] = self._input if self._input_fn is None else self._input_fn(x)
+        return current
 
     def update(self, x: np.ndarray, u_applied: np.ndarray | None, h: float | None) -> np.ndarray:
         """Advance over the step that just ended and estimate d at the state now.
@@ -289,15 +305,15 @@ class DisturbanceObserver:
         """``update`` in the selection form (Notes): the p picked rows in Python floats."""
         xs = x.tolist()
         drift = self._drift_at(x).tolist()
-        g_u = self._input if self._input_fn is None else self._input_fn(x)
+        g_u = self._current_input(x)
         eta, estimate = [], []
         if u is not None:
             # eta' = -l P [G_d d_hat + F + G_u u] on the picked rows, in the order of
-            # ``_update_matrix``; G_u u at both ends by the same BLAS products, so the same rounding
-            before = np.dot(self._input_prev, u, out=self._bracket).tolist()
-            now = np.dot(g_u, u, out=self._n_buf).tolist()
-            for r, gain, carried, eta_r in zip(self._rows, self._row_gains, self._carried_rows, self._eta_list):
-                eta_r -= gain * (((before[r] + now[r]) * 0.5 + carried) + 0.5 * drift[r]) * h
+            # ``_update_matrix``; G_u u at both ends by the same BLAS product, so the same rounding
+            products = np.dot(self._input_pair, u, out=self._input_products).tolist()
+            for (before, now), r, gain, carried, eta_r in zip(self._product_rows[self._input_half], self._rows,
+                                                              self._row_gains, self._carried_rows, self._eta_list):
+                eta_r -= gain * (((products[before] + products[now]) * 0.5 + carried) + 0.5 * drift[r]) * h
                 eta.append(eta_r)
                 estimate.append(gain * xs[r] + eta_r)
             self.time += h
@@ -313,19 +329,18 @@ class DisturbanceObserver:
         # G_d d_hat + F / 2 on the picked rows: at most one entry of G_d per row, so exact as a product
         self._carried_rows = [0.5 * drift[r] + (0.0 if k is None else entry * estimate[k])
                               for r, (k, entry) in zip(self._rows, self._disturbance_entries)]
-        self._input_prev[:] = g_u
 
     def _update_matrix(self, x: np.ndarray, u: np.ndarray | None, h: float | None) -> None:
         """``update`` for any P and G_d, in numpy."""
         half_drift = np.multiply(self._drift_at(x), 0.5, out=self._half_drift)
-        g_u = self._input if self._input_fn is None else self._input_fn(x)
+        g_u = self._current_input(x)
         g_d = self._disturbance if self._disturbance_fn is None else self._disturbance_fn(x)
         estimate = self.disturbance_estimate
         if u is not None:
             # eta' = -l P [G_d d_hat + F + G_u u], F and G_u u by the trapezoid over the step
-            bracket = self._bracket
-            np.dot(self._input_prev, u, out=bracket)
-            bracket += np.dot(g_u, u, out=self._n_buf)
+            np.dot(self._input_pair, u, out=self._input_products)
+            half = self._input_half
+            bracket = np.add(self._product_halves[1 - half], self._product_halves[half], out=self._bracket)
             bracket *= 0.5
             bracket += self._carried
             bracket += half_drift
@@ -343,7 +358,6 @@ class DisturbanceObserver:
         np.dot(self._beta_at(x, g_u, g_d), estimate, out=self.compensation)
         np.dot(g_d, estimate, out=self._carried)
         self._carried += half_drift
-        self._input_prev[:] = g_u
 
     def write_signals(self, out: np.ndarray) -> None:
         """Write d_hat then u_d (the ``signal_sizes`` order) into ``out``."""
