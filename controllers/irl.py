@@ -312,12 +312,11 @@ class IRLActorCritic:
             # six numpy calls fewer per step. Row 0 of the term buffers carries the sum so far.
             self._batch_pairs = np.zeros((_BATCH, 2 * m, k))
             self._batch_held = np.zeros((_BATCH, 1, 2 * m))
-            self._batch_half_h = np.zeros((_BATCH, 1, 1))
+            self._batch_half_h: list[float] = []   # one per batched step
             self._batch_scaled_rinv = np.zeros((_BATCH, 2 * m, 2 * m))
             self._batch_weighted = np.zeros((_BATCH, 2 * m, k))
             self._batch_input = np.zeros((_BATCH + 1, 1, k))
             self._batch_d = np.zeros((_BATCH + 1, k, k))
-            self._batched = 0
             # u_applied h/2 at both ends of the step, written as floats in one struct write
             self._held_memory = memoryview(self._batch_held.reshape(-1))
             self._held_bytes = 2 * m * self._batch_held.itemsize
@@ -392,7 +391,7 @@ class IRLActorCritic:
         self._window_start_phi[:] = self._phi
         self._window_input.fill(0.0)
         self._window_d.fill(0.0)
-        self._batched = 0
+        self._batch_half_h.clear()
         self._window_cost = 0.0
         self._window_elapsed = 0.0
         self._state_cost_prev = state_cost
@@ -523,12 +522,11 @@ class IRLActorCritic:
             return
         self.time += h
         half_h = 0.5 * h
-        n = self._batched
+        n = len(self._batch_half_h)
         self._batch_pairs[n] = self._grad_g_t_pair
         held = [value * half_h for value in u_applied.tolist()]
         self._pack_held(self._held_memory, n * self._held_bytes, *held, *held)
-        self._batch_half_h[n] = half_h
-        self._batched = n + 1
+        self._batch_half_h.append(half_h)
         if n + 1 == _BATCH:
             self._sum_batch()
         self._window_cost += half_h * (self._state_cost_prev + state_cost)
@@ -552,20 +550,21 @@ class IRLActorCritic:
 
     def _sum_batch(self) -> None:
         """Add the batched steps' terms to the window sums, in step order (see ``__init__``)."""
-        n = self._batched
+        n = len(self._batch_half_h)
         pairs = self._batch_pairs[:n]
         # trapezoids over each step with the input held: both ends of its (previous | current) block
         terms = self._batch_input
         terms[0] = self._window_input
         np.matmul(self._batch_held[:n], pairs, out=terms[1:n + 1])
         np.add.reduce(terms[:n + 1], axis=0, out=self._window_input.reshape(1, -1))
-        scaled = np.multiply(self._rinv_pair, self._batch_half_h[:n], out=self._batch_scaled_rinv[:n])
+        half_h = np.array(self._batch_half_h).reshape(n, 1, 1)
+        scaled = np.multiply(self._rinv_pair, half_h, out=self._batch_scaled_rinv[:n])
         weighted = np.matmul(scaled, pairs, out=self._batch_weighted[:n])
         terms = self._batch_d
         terms[0] = self._window_d
         np.matmul(pairs.transpose(0, 2, 1), weighted, out=terms[1:n + 1])
         np.add.reduce(terms[:n + 1], axis=0, out=self._window_d)
-        self._batched = 0
+        self._batch_half_h.clear()
 
     def _close_window(self, state_cost: float) -> None:
         gram = self._gram

@@ -401,21 +401,21 @@ class IrlDoController:
         if h is not None and not h > 0.0:
             raise ValueError(f"t = {t!r}: expected a time after the previous call ({self._t_prev!r})")
         s = self.settings
-        zeta = layer.zeta
-        z1, z2, z3, z4 = zeta.tolist()
-        (z11, z12), (z21, z22) = layer.z.tolist()
+        zeta, values = layer.zeta, layer.values
+        z1, z2, z3, z4 = values[0:4]
+        z11, z12, z21, z22 = values[18:22]
         applied = sensed.applied_torque
         d1 = d2 = ud_r = ud_l = 0.0
 
         # u_d: observer (32)-(33) and compensation (37).
         if self.observer is not None:
             lam = s.lam
-            (e11, e12), (e21, e22) = layer.e_matrix.tolist()
+            e11, e12, e21, e22 = values[26:30]
             ed1, ed2 = z3 - lam * z1, z4 - lam * z2              # e' = zeta2 - lambda zeta1
             known1 = known2 = 0.0
             if self._known_terms:
                 known1, known2 = layer.model_disturbance_of(*reference.acceleration.tolist(), 0.0, 0.0)
-            (zi11, zi12), (zi21, zi22) = layer.z_inv.tolist()
+            zi11, zi12, zi21, zi22 = values[22:26]
             self._pack_observer_inputs(
                 self._observer_memory, 0,
                 ed1, ed2, e11 * ed1 + e12 * ed2 + known1, e21 * ed1 + e22 * ed2 + known2,  # F of (16), + known d

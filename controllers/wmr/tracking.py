@@ -121,6 +121,8 @@ class TrackingLayer:
     ----------
     e : (2,) e_p of eq (5) for the point P [m]; its norm is the position error of P.
     zeta_and_e : (6,) zeta then e, a view of the same memory (one copy for a signal row).
+    values : tuple of 30 floats, the entries of zeta, e, e', xi1, kappa, kappa^-1, Z, Z^-1 and E
+        (row by row) in that order, for callers that compute on floats.
     e_dot : (2,) e' [m/s].
     zeta : (4,) (zeta1, zeta2).
     kappa, kappa_inv, z, z_inv, e_matrix : (2, 2) kappa, its (damped) inverse, Z = kappa M^-1,
@@ -183,6 +185,7 @@ class TrackingLayer:
         self.fault: str | None = None
         # Scalars of the last update, reused by model_disturbance without re-reading arrays.
         self._last: tuple = ()
+        self.values = (0.0,) * _VALUES
         self._inv = (0.0, 0.0, 0.0, 0.0)
 
     def reset(self) -> None:
@@ -283,12 +286,12 @@ class TrackingLayer:
         e21 = g * (t21 * i11 + t22 * i21)
         e22 = g * (t21 * i12 + t22 * i22)
 
-        self._pack_values(self._values_memory, 0,
-                          e1, e2, ed1 + lam * e1, ed2 + lam * e2,     # zeta
-                          e1, e2, ed1, ed2, xi1, xi2,                  # e, e', xi1
-                          k11, k12, k21, k22, i11, i12, i21, i22,      # kappa, kappa^-1
-                          z11, z12, z21, z22, zi11, zi12, zi21, zi22,  # Z, Z^-1
-                          e11, e12, e21, e22)                          # E
+        values = self.values = (e1, e2, ed1 + lam * e1, ed2 + lam * e2,    # zeta
+                                e1, e2, ed1, ed2, xi1, xi2,                 # e, e', xi1
+                                k11, k12, k21, k22, i11, i12, i21, i22,     # kappa, kappa^-1
+                                z11, z12, z21, z22, zi11, zi12, zi21, zi22,  # Z, Z^-1
+                                e11, e12, e21, e22)                         # E
+        self._pack_values(self._values_memory, 0, *values)
         self.kappa_det = det
         self.yaw_rate = w
         self._last = (c, s, ed1, ed2, xi1, xi2, nu_r, nu_l, w, g, t11, t12, t21, t22,

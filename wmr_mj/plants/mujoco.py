@@ -294,11 +294,12 @@ class MujocoPlant:
         self._platform = (float(model.body_mass[self._base]), model.body_ipos[self._base].copy(),
                           model.body_inertia[self._base].copy())
 
-        # Persistent views into MjData (each attribute access of the bindings builds a new view).
+        # Persistent views into MjData (each attribute access of the bindings builds a new view);
+        # the inputs as memoryviews, whose element writes take a float half as fast as numpy's
         self._qpos = data.qpos
         self._qvel = data.qvel
-        self._ctrl = data.ctrl
-        self._qfrc_applied = data.qfrc_applied
+        self._ctrl = memoryview(data.ctrl)
+        self._qfrc_applied = memoryview(data.qfrc_applied)
         # MuJoCo answers a non-finite or huge acceleration by resetting the state (mjWARN_BADQACC):
         # the robot would teleport with finite numbers. Counted here, reported as a NaN pose.
         self._warning_counts = data.warning.number
