@@ -20,6 +20,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from controllers.stepping import dot
+
 
 def _state_names(n_states: int, state_names: Sequence[str] | None) -> tuple[str, ...]:
     if state_names is None:
@@ -246,13 +248,13 @@ class QuadraticBasis(PolynomialBasis):
     def fill_gradient(self, x: np.ndarray, grad: np.ndarray) -> np.ndarray:
         """See ``PolynomialBasis.fill_gradient``."""
         # the Jacobian of quadratic terms is linear in x: one product with a constant map
-        np.dot(self._jacobian_map, x, out=grad.reshape(-1))
+        dot(self._jacobian_map, x, out=grad.reshape(-1))
         return grad
 
     def fill_value(self, x: np.ndarray, grad: np.ndarray, phi: np.ndarray) -> None:
         """See ``PolynomialBasis.fill_value``."""
         # phi is homogeneous of degree 2, so grad(phi) x = 2 phi (Euler's theorem)
-        np.dot(grad, x, out=phi)
+        dot(grad, x, out=phi)
         phi *= 0.5
 
     def weights_to_matrix(self, weights: np.ndarray) -> np.ndarray:

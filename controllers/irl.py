@@ -51,7 +51,7 @@ import numpy as np
 from controllers.basis import PolynomialBasis
 from controllers.least_squares import OffPolicyGram
 from controllers.probing import MultiSineProbe
-from controllers.stepping import checked_step
+from controllers.stepping import checked_step, dot
 
 # steps of least-squares window terms summed per batched product (IRLActorCritic._sum_batch)
 _BATCH = 128
@@ -401,19 +401,19 @@ class IRLActorCritic:
 
     def _actor(self, grad_g_t: np.ndarray, out: np.ndarray) -> np.ndarray:
         # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2; keeps G^T grad(phi)^T W2 in _m_buf
-        np.dot(grad_g_t, self.actor_weights, out=self._m_buf)
+        dot(grad_g_t, self.actor_weights, out=self._m_buf)
         if self._neg_half_rinv_diagonal is not None:
             return np.multiply(self._neg_half_rinv_diagonal, self._m_buf, out=out)
-        return np.dot(self._neg_half_rinv, self._m_buf, out=out)
+        return dot(self._neg_half_rinv, self._m_buf, out=out)
 
     def _state_cost(self, x: np.ndarray) -> float:
         if self._state_cost_fn is not None:
             return float(self._state_cost_fn(x))
         if self._state_cost_scalar is not None:
-            return self._state_cost_scalar * float(np.dot(x, x))
+            return self._state_cost_scalar * float(dot(x, x))
         if self._state_cost_diagonal is not None:
-            return float(np.dot(x, np.multiply(self._state_cost_diagonal, x, out=self._n_buf)))
-        return float(np.dot(x, np.dot(self._state_cost_matrix, x, out=self._n_buf)))
+            return float(dot(x, np.multiply(self._state_cost_diagonal, x, out=self._n_buf)))
+        return float(dot(x, dot(self._state_cost_matrix, x, out=self._n_buf)))
 
     def control(self, x: np.ndarray) -> np.ndarray:
         """The actor's input (30) at ``x``, without probing; changes no state of the learner.
@@ -425,7 +425,7 @@ class IRLActorCritic:
         """
         x = self._state(x)
         self.basis.fill(x, self._control_phi, self._control_grad)
-        np.dot(self._input_matrix_at(x).T, self._control_grad.T, out=self._control_grad_g_t)
+        dot(self._input_matrix_at(x).T, self._control_grad.T, out=self._control_grad_g_t)
         return self._actor(self._control_grad_g_t, self._control_out)
 
     def value(self, x: np.ndarray) -> float:
@@ -480,14 +480,14 @@ class IRLActorCritic:
         else:
             # phi is read only where a window starts or closes (_least_squares_step)
             self.basis.fill_gradient(x, self._grad)
-        np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
+        dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
         u_actor = self._actor(grad_g_t, self._actor_input_halves[half])
         state_cost = self._state_cost(x)
         if self._gram is not None:
             self._least_squares_step(x, u_applied, h, state_cost)
             return self._probed(u_actor)
         # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
-        cost_rate = state_cost - 0.5 * float(np.dot(u_actor, self._m_buf))
+        cost_rate = state_cost - 0.5 * float(dot(u_actor, self._m_buf))
         if self._started:
             self.time += h
             if self.probe_correction:
@@ -495,7 +495,7 @@ class IRLActorCritic:
                 # both ends in one product of the (previous | current) block
                 np.subtract(self._actor_input_pair, u_applied, out=self._deviation)
                 self._deviation *= -0.5 * h
-                self._correction += np.dot(self._deviation_flat, self._grad_g_t_pair, out=self._k_buf)
+                self._correction += dot(self._deviation_flat, self._grad_g_t_pair, out=self._k_buf)
             self._cumulative[-1] += 0.5 * h * (self._cost_rate_prev + cost_rate)
         start = self._record()
         if start is not None:
@@ -575,7 +575,7 @@ class IRLActorCritic:
         self.bellman_residual = gram.residual(r, self.critic_weights, self.actor_weights, self.sigma)
         # (29)'s normalisation: the residual and its misfit grow like |a|, so far windows (a
         # start-up transient the basis cannot represent) weigh like 1/|a|^2 against near ones
-        gram.add(r, 1.0 / (1.0 + float(np.dot(a, a))) ** 2)
+        gram.add(r, 1.0 / (1.0 + float(dot(a, a))) ** 2)
         if gram.windows and self.critic_gain > 0.0:
             critic = gram.evaluate(self.actor_weights)
             self.critic_gate = 0.0 if critic is None else 1.0
@@ -627,8 +627,8 @@ class IRLActorCritic:
         # the critic's regressor v: sigma (consistent), or (25)'s phi(t-T) - phi(t) = -sigma (printed)
         regressor = sigma if self.bellman_form == "consistent" else np.negative(sigma, out=self._k_buf2)
         critic = self.critic_weights
-        s = float(np.dot(regressor, regressor))
-        residual = rho + float(np.dot(critic, regressor))
+        s = float(dot(regressor, regressor))
+        residual = rho + float(dot(critic, regressor))
         self.bellman_residual = residual
         if s > 0.0 and self.critic_gain > 0.0:
             normalised_gain = self.critic_gain / ((1.0 + s) * (1.0 + s))  # no OverflowError on divergence
@@ -656,8 +656,8 @@ class IRLActorCritic:
             drive[:] = critic
             self._apply_metric(self.actor_drive, drive)
             buf -= drive
-            paper_dphi_w1 = -float(np.dot(self.sigma, critic))
-            np.dot(u_actor, grad_g_t, out=drive)
+            paper_dphi_w1 = -float(dot(self.sigma, critic))
+            dot(u_actor, grad_g_t, out=drive)
             drive *= -0.5 * paper_dphi_w1 / ((1.0 + s) * (1.0 + s))
             buf += drive
         buf *= h * self.actor_gain

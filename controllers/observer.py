@@ -22,7 +22,7 @@ from typing import Callable, Literal
 
 import numpy as np
 
-from controllers.stepping import checked_step
+from controllers.stepping import checked_step, dot
 
 ObserverInput = Literal["full", "compensation_only"]
 OBSERVER_INPUTS: tuple[str, ...] = ("full", "compensation_only")
@@ -237,7 +237,7 @@ class DisturbanceObserver:
     def _drift_at(self, x: np.ndarray) -> np.ndarray:
         if self._drift_fn is not None:
             return self._drift_fn(x)
-        return np.dot(self._drift_matrix, x, out=self._drift_buf)
+        return dot(self._drift_matrix, x, out=self._drift_buf)
 
     def _beta_at(self, x: np.ndarray, g_u: np.ndarray, g_d: np.ndarray) -> np.ndarray:
         if self._beta_fn is not None:
@@ -310,7 +310,7 @@ class DisturbanceObserver:
         if u is not None:
             # eta' = -l P [G_d d_hat + F + G_u u] on the picked rows, in the order of
             # ``_update_matrix``; G_u u at both ends by the same BLAS product, so the same rounding
-            products = np.dot(self._input_pair, u, out=self._input_products).tolist()
+            products = dot(self._input_pair, u, out=self._input_products).tolist()
             for (before, now), r, gain, carried, eta_r in zip(self._product_rows[self._input_half], self._rows,
                                                               self._row_gains, self._carried_rows, self._eta_list):
                 eta_r -= gain * (((products[before] + products[now]) * 0.5 + carried) + 0.5 * drift[r]) * h
@@ -325,7 +325,7 @@ class DisturbanceObserver:
             self._started = True
         self._eta_list = eta
         self._pack_estimate(self._estimate_memory, 0, *estimate)
-        np.dot(self._beta_at(x, g_u, self._disturbance), self.disturbance_estimate, out=self.compensation)
+        dot(self._beta_at(x, g_u, self._disturbance), self.disturbance_estimate, out=self.compensation)
         # G_d d_hat + F / 2 on the picked rows: at most one entry of G_d per row, so exact as a product
         self._carried_rows = [0.5 * drift[r] + (0.0 if k is None else entry * estimate[k])
                               for r, (k, entry) in zip(self._rows, self._disturbance_entries)]
@@ -338,25 +338,25 @@ class DisturbanceObserver:
         estimate = self.disturbance_estimate
         if u is not None:
             # eta' = -l P [G_d d_hat + F + G_u u], F and G_u u by the trapezoid over the step
-            np.dot(self._input_pair, u, out=self._input_products)
+            dot(self._input_pair, u, out=self._input_products)
             half = self._input_half
             bracket = np.add(self._product_halves[1 - half], self._product_halves[half], out=self._bracket)
             bracket *= 0.5
             bracket += self._carried
             bracket += half_drift
-            np.dot(self._gain_selection, bracket, out=self._p_buf)
+            dot(self._gain_selection, bracket, out=self._p_buf)
             self._p_buf *= h
             self._eta -= self._p_buf
             self.time += h
-            np.dot(self._gain_selection, x, out=estimate)
+            dot(self._gain_selection, x, out=estimate)
             estimate += self._eta
         else:
             # choose eta so that d_hat = initial_estimate at the first state
             np.subtract(self._initial_estimate, self._gain_selection @ x, out=self._eta)
             estimate[:] = self._initial_estimate
             self._started = True
-        np.dot(self._beta_at(x, g_u, g_d), estimate, out=self.compensation)
-        np.dot(g_d, estimate, out=self._carried)
+        dot(self._beta_at(x, g_u, g_d), estimate, out=self.compensation)
+        dot(g_d, estimate, out=self._carried)
         self._carried += half_drift
 
     def write_signals(self, out: np.ndarray) -> None:

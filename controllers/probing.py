@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from controllers.stepping import dot
+
 
 class MultiSineProbe:
     """Sum of sines with seeded frequencies and phases, one independent set per input channel.
@@ -122,7 +124,7 @@ class MultiSineProbe:
                 self._step = step
                 self._turn = np.exp(1j * self._rates * step)
         self._last_time = t
-        np.dot(self._tone_gains, self._phasor_sines, out=self.signal)
+        dot(self._tone_gains, self._phasor_sines, out=self.signal)
         return self.signal
 
 

@@ -3,11 +3,18 @@
 Both follow one protocol: the first ``update`` after ``reset`` only records the state; each later
 call gets the state at the end of the step, the input held over it and its length h. ``update``
 checks these and hands them to the unchecked ``advance`` that per-step loops call directly.
+
+``dot`` is ``numpy.dot`` for those per-step paths.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+# numpy.dot's own C function, without the __array_function__ dispatch in front of it (NEP 18's
+# ``_implementation``): the same products to the bit, ~0.25 us less per call on the small arrays
+# of a control step (0.44 us against 0.69 us for a 2x10 matrix times a vector).
+dot = getattr(np.dot, "_implementation", np.dot)
 
 
 def checked_step(x, u_applied, h, n_states: int, n_inputs: int, started: bool,
