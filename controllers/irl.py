@@ -309,7 +309,7 @@ class IRLActorCritic:
             # (previous | current) block, u_applied h/2 at both ends and h/2; every _BATCH steps
             # and at a window's end each product runs once over the batch, the same BLAS call per
             # step as a product of its own, and the sums add the steps in order: the same bits,
-            # six numpy calls fewer per step. Row 0 of the term buffers carries the sum so far.
+            # five numpy calls fewer per step. Row 0 of the term buffers carries the sum so far.
             self._batch_pairs = np.zeros((_BATCH, 2 * m, k))
             self._batch_held = np.zeros((_BATCH, 1, 2 * m))
             self._batch_half_h: list[float] = []   # one per batched step
