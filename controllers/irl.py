@@ -43,6 +43,7 @@ the actor law runs only once a first evaluation was accepted: before that no wei
 from __future__ import annotations
 
 import math
+import struct
 from typing import Callable, Literal
 
 import numpy as np
@@ -50,7 +51,10 @@ import numpy as np
 from controllers.basis import PolynomialBasis
 from controllers.least_squares import OffPolicyGram
 from controllers.probing import MultiSineProbe
-from controllers.stepping import checked_step
+from controllers.stepping import checked_step, dot
+
+# steps of least-squares window terms summed per batched product (IRLActorCritic._sum_batch)
+_BATCH = 128
 
 BellmanForm = Literal["consistent", "printed"]
 ActorLaw = Literal["pull_to_critic", "paper_31"]
@@ -282,7 +286,8 @@ class IRLActorCritic:
         self._actor_input_halves = tuple(self._actor_input_pair)
         self._deviation = np.zeros((2, m))
         self._deviation_flat = self._deviation.reshape(-1)
-        self.probe_signal = np.zeros(m)
+        # with a probe, its own output buffer: the probe writes there, nothing is copied per step
+        self.probe_signal = np.zeros(m) if probe is None else probe.signal
         self._command = np.zeros(m)
         self._m_buf, self._n_buf = np.empty(m), np.empty(n)
         self._k_buf, self._k_buf2 = np.empty(k), np.empty(k)
@@ -300,14 +305,29 @@ class IRLActorCritic:
             self._window_start_phi = np.zeros(k)
             self._window_input = np.zeros(k)
             self._window_d = np.zeros((k, k))
-            self._d_step = np.zeros((k, k))
-            self._weighted_pair = np.zeros((2 * m, k))
-            self._held_input = np.zeros(2 * m)
+            # The step terms of the two matrix sums are batched (_sum_batch): a step stores its
+            # (previous | current) block, u_applied h/2 at both ends and h/2; every _BATCH steps
+            # and at a window's end each product runs once over the batch, the same BLAS call per
+            # step as a product of its own, and the sums add the steps in order: the same bits,
+            # five numpy calls fewer per step. Row 0 of the term buffers carries the sum so far.
+            self._batch_pairs = np.zeros((_BATCH, 2 * m, k))
+            self._batch_held = np.zeros((_BATCH, 1, 2 * m))
+            self._batch_half_h: list[float] = []   # one per batched step
+            self._batch_scaled_rinv = np.zeros((_BATCH, 2 * m, 2 * m))
+            self._batch_weighted = np.zeros((_BATCH, 2 * m, k))
+            self._batch_input = np.zeros((_BATCH + 1, 1, k))
+            self._batch_d = np.zeros((_BATCH + 1, k, k))
+            # u_applied h/2 at both ends of the step, written as floats in one struct write
+            self._held_memory = memoryview(self._batch_held.reshape(-1))
+            self._held_bytes = 2 * m * self._batch_held.itemsize
+            self._pack_held = struct.Struct(f"{2 * m}d").pack_into
+            # critic_conditioning, critic_gate, critic_evaluations: they change once per window,
+            # so they are kept as one block, copied once into each signal row
+            self._least_squares_signals = np.zeros(5)
             self._a = np.zeros(k)
-            # R^-1 at both ends of the step, times h/2 (recomputed only when h changes)
+            # R^-1 at both ends of the step (times each step's h/2 in _sum_batch)
             self._rinv_pair = np.kron(np.eye(2), np.linalg.inv(self.input_cost))
-            self._scaled_rinv_pair = np.empty_like(self._rinv_pair)
-            self._rinv_pair_half_h = self._actor_decay_step = math.nan
+            self._actor_decay_step = math.nan
             self.signal_sizes.update({"critic_conditioning": 2, "critic_gate": 1, "critic_evaluations": 2})
         self.reset()
 
@@ -364,12 +384,14 @@ class IRLActorCritic:
             self._clear_window()
             self._actor_on = False
             self.critic_gate = 0.0
+            self._publish_least_squares_signals()
 
     def _clear_window(self, state_cost: float = 0.0) -> None:
         """Start a new window at the current state (whose state cost is ``state_cost``)."""
         self._window_start_phi[:] = self._phi
         self._window_input.fill(0.0)
         self._window_d.fill(0.0)
+        self._batch_half_h.clear()
         self._window_cost = 0.0
         self._window_elapsed = 0.0
         self._state_cost_prev = state_cost
@@ -379,19 +401,19 @@ class IRLActorCritic:
 
     def _actor(self, grad_g_t: np.ndarray, out: np.ndarray) -> np.ndarray:
         # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2; keeps G^T grad(phi)^T W2 in _m_buf
-        np.dot(grad_g_t, self.actor_weights, out=self._m_buf)
+        dot(grad_g_t, self.actor_weights, out=self._m_buf)
         if self._neg_half_rinv_diagonal is not None:
             return np.multiply(self._neg_half_rinv_diagonal, self._m_buf, out=out)
-        return np.dot(self._neg_half_rinv, self._m_buf, out=out)
+        return dot(self._neg_half_rinv, self._m_buf, out=out)
 
     def _state_cost(self, x: np.ndarray) -> float:
         if self._state_cost_fn is not None:
             return float(self._state_cost_fn(x))
         if self._state_cost_scalar is not None:
-            return self._state_cost_scalar * float(np.dot(x, x))
+            return self._state_cost_scalar * float(dot(x, x))
         if self._state_cost_diagonal is not None:
-            return float(np.dot(x, np.multiply(self._state_cost_diagonal, x, out=self._n_buf)))
-        return float(np.dot(x, np.dot(self._state_cost_matrix, x, out=self._n_buf)))
+            return float(dot(x, np.multiply(self._state_cost_diagonal, x, out=self._n_buf)))
+        return float(dot(x, dot(self._state_cost_matrix, x, out=self._n_buf)))
 
     def control(self, x: np.ndarray) -> np.ndarray:
         """The actor's input (30) at ``x``, without probing; changes no state of the learner.
@@ -403,7 +425,7 @@ class IRLActorCritic:
         """
         x = self._state(x)
         self.basis.fill(x, self._control_phi, self._control_grad)
-        np.dot(self._input_matrix_at(x).T, self._control_grad.T, out=self._control_grad_g_t)
+        dot(self._input_matrix_at(x).T, self._control_grad.T, out=self._control_grad_g_t)
         return self._actor(self._control_grad_g_t, self._control_out)
 
     def value(self, x: np.ndarray) -> float:
@@ -453,15 +475,19 @@ class IRLActorCritic:
         """
         half = self._half = 1 - self._half if self._started else 0
         grad_g_t = self._grad_g_t_halves[half]
-        self.basis.fill(x, self._phi, self._grad)
-        np.dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
+        if self._gram is None:
+            self.basis.fill(x, self._phi, self._grad)
+        else:
+            # phi is read only where a window starts or closes (_least_squares_step)
+            self.basis.fill_gradient(x, self._grad)
+        dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
         u_actor = self._actor(grad_g_t, self._actor_input_halves[half])
         state_cost = self._state_cost(x)
         if self._gram is not None:
             self._least_squares_step(x, u_applied, h, state_cost)
             return self._probed(u_actor)
         # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
-        cost_rate = state_cost - 0.5 * float(np.dot(u_actor, self._m_buf))
+        cost_rate = state_cost - 0.5 * float(dot(u_actor, self._m_buf))
         if self._started:
             self.time += h
             if self.probe_correction:
@@ -469,7 +495,7 @@ class IRLActorCritic:
                 # both ends in one product of the (previous | current) block
                 np.subtract(self._actor_input_pair, u_applied, out=self._deviation)
                 self._deviation *= -0.5 * h
-                self._correction += np.dot(self._deviation_flat, self._grad_g_t_pair, out=self._k_buf)
+                self._correction += dot(self._deviation_flat, self._grad_g_t_pair, out=self._k_buf)
             self._cumulative[-1] += 0.5 * h * (self._cost_rate_prev + cost_rate)
         start = self._record()
         if start is not None:
@@ -482,7 +508,7 @@ class IRLActorCritic:
         if self.probe is None:
             self._command[:] = u_actor
         else:
-            self.probe_signal[:] = self.probe(self.time)
+            self.probe(self.time)   # into probe_signal, its buffer
             np.add(u_actor, self.probe_signal, out=self._command)
         return self._command
 
@@ -491,26 +517,24 @@ class IRLActorCritic:
         """Add the step to the window sums; at the end of a window, evaluate the actor (module docstring)."""
         if not self._started:
             self._started = True
+            self.basis.fill_value(x, self._grad, self._phi)
             self._clear_window(state_cost)
             return
         self.time += h
         half_h = 0.5 * h
-        if half_h != self._rinv_pair_half_h:
-            np.multiply(self._rinv_pair, half_h, out=self._scaled_rinv_pair)
-            self._rinv_pair_half_h = half_h
-        m, pair = self.n_inputs, self._grad_g_t_pair
-        held = self._held_input
-        np.multiply(u_applied, half_h, out=held[:m])
-        held[m:] = held[:m]
-        # trapezoids over the step with the input held: both ends of the (previous | current) block
-        self._window_input += np.dot(held, pair, out=self._k_buf)
-        weighted = np.dot(self._scaled_rinv_pair, pair, out=self._weighted_pair)
-        self._window_d += np.dot(pair.T, weighted, out=self._d_step)
+        n = len(self._batch_half_h)
+        self._batch_pairs[n] = self._grad_g_t_pair
+        held = [value * half_h for value in u_applied.tolist()]
+        self._pack_held(self._held_memory, n * self._held_bytes, *held, *held)
+        self._batch_half_h.append(half_h)
+        if n + 1 == _BATCH:
+            self._sum_batch()
         self._window_cost += half_h * (self._state_cost_prev + state_cost)
         self._state_cost_prev = state_cost
         self._window_elapsed += h
         # tolerance against the round-off of summed steps, far below any step
         if self._window_elapsed >= self.window * (1.0 - 1e-9):
+            self.basis.fill_value(x, self._grad, self._phi)
             self._close_window(state_cost)
         if self._actor_on and self.actor_gain > 0.0:
             if isinstance(self.actor_metric, float):
@@ -524,22 +548,47 @@ class IRLActorCritic:
             else:
                 self._actor_step(h, 0.0, self._grad_g_t_halves[self._half], self.actor_input)
 
+    def _sum_batch(self) -> None:
+        """Add the batched steps' terms to the window sums, in step order (see ``__init__``)."""
+        n = len(self._batch_half_h)
+        pairs = self._batch_pairs[:n]
+        # trapezoids over each step with the input held: both ends of its (previous | current) block
+        terms = self._batch_input
+        terms[0] = self._window_input
+        np.matmul(self._batch_held[:n], pairs, out=terms[1:n + 1])
+        np.add.reduce(terms[:n + 1], axis=0, out=self._window_input.reshape(1, -1))
+        half_h = np.array(self._batch_half_h).reshape(n, 1, 1)
+        scaled = np.multiply(self._rinv_pair, half_h, out=self._batch_scaled_rinv[:n])
+        weighted = np.matmul(scaled, pairs, out=self._batch_weighted[:n])
+        terms = self._batch_d
+        terms[0] = self._window_d
+        np.matmul(pairs.transpose(0, 2, 1), weighted, out=terms[1:n + 1])
+        np.add.reduce(terms[:n + 1], axis=0, out=self._window_d)
+        self._batch_half_h.clear()
+
     def _close_window(self, state_cost: float) -> None:
         gram = self._gram
+        self._sum_batch()
         a = np.subtract(self._phi, self._window_start_phi, out=self._a)
         a -= self._window_input
         r = gram.window_sums(a, self._window_d, self._window_cost)
         self.bellman_residual = gram.residual(r, self.critic_weights, self.actor_weights, self.sigma)
         # (29)'s normalisation: the residual and its misfit grow like |a|, so far windows (a
         # start-up transient the basis cannot represent) weigh like 1/|a|^2 against near ones
-        gram.add(r, 1.0 / (1.0 + float(np.dot(a, a))) ** 2)
+        gram.add(r, 1.0 / (1.0 + float(dot(a, a))) ** 2)
         if gram.windows and self.critic_gain > 0.0:
             critic = gram.evaluate(self.actor_weights)
             self.critic_gate = 0.0 if critic is None else 1.0
             if critic is not None:
                 self.critic_weights[:] = critic
                 self._actor_on = True
+        self._publish_least_squares_signals()
         self._clear_window(state_cost)
+
+    def _publish_least_squares_signals(self) -> None:
+        gram, block = self._gram, self._least_squares_signals
+        block[0:2] = gram.eigenvalues
+        block[2:] = self.critic_gate, gram.accepted, gram.rejected
 
     def _record(self) -> int | None:
         """Append the current row to the ring; return the window start row (None if not yet full).
@@ -578,8 +627,8 @@ class IRLActorCritic:
         # the critic's regressor v: sigma (consistent), or (25)'s phi(t-T) - phi(t) = -sigma (printed)
         regressor = sigma if self.bellman_form == "consistent" else np.negative(sigma, out=self._k_buf2)
         critic = self.critic_weights
-        s = float(np.dot(regressor, regressor))
-        residual = rho + float(np.dot(critic, regressor))
+        s = float(dot(regressor, regressor))
+        residual = rho + float(dot(critic, regressor))
         self.bellman_residual = residual
         if s > 0.0 and self.critic_gain > 0.0:
             normalised_gain = self.critic_gain / ((1.0 + s) * (1.0 + s))  # no OverflowError on divergence
@@ -607,8 +656,8 @@ class IRLActorCritic:
             drive[:] = critic
             self._apply_metric(self.actor_drive, drive)
             buf -= drive
-            paper_dphi_w1 = -float(np.dot(self.sigma, critic))
-            np.dot(u_actor, grad_g_t, out=drive)
+            paper_dphi_w1 = -float(dot(self.sigma, critic))
+            dot(u_actor, grad_g_t, out=drive)
             drive *= -0.5 * paper_dphi_w1 / ((1.0 + s) * (1.0 + s))
             buf += drive
         buf *= h * self.actor_gain
@@ -650,8 +699,4 @@ class IRLActorCritic:
 
     def write_least_squares_signals(self, out: np.ndarray) -> None:
         """critic_conditioning (2), critic_gate, critic_evaluations (accepted, rejected) into ``out``."""
-        gram = self._gram
-        out[0:2] = gram.eigenvalues
-        out[2] = self.critic_gate
-        out[3] = gram.accepted
-        out[4] = gram.rejected
+        out[:5] = self._least_squares_signals

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from controllers.stepping import dot
+
 
 class MultiSineProbe:
     """Sum of sines with seeded frequencies and phases, one independent set per input channel.
@@ -116,12 +118,13 @@ class MultiSineProbe:
             self._turns += 1
         else:
             self._phasors = np.exp(1j * (self._rates * t + self._offsets))
+            self._phasor_sines = self._phasors.imag   # a view, made once per anchor
             self._turns = 0
             if step > 0.0:
                 self._step = step
                 self._turn = np.exp(1j * self._rates * step)
         self._last_time = t
-        np.dot(self._tone_gains, self._phasors.imag, out=self.signal)
+        dot(self._tone_gains, self._phasor_sines, out=self.signal)
         return self.signal
 
 
