@@ -493,12 +493,14 @@ def _fmt(value: float, digits: int = 4) -> str:
 
 
 def _print_metrics(outcome) -> None:
-    header = f"{'plant':<9} {'status':<22} {'rms [m]':>9} {'max [m]':>9} {'|tau| [Nm]':>10} {'cost':>9} {'slip [m/s]':>10}"
-    print(header)
+    statuses = {plant: m.status if not m.cause else f"{m.status}:{m.cause}@{m.end_time:.2f}s"
+                for plant, m in outcome.metrics.items()}
+    width = max([22, *map(len, statuses.values())])  # "failed:controller_error@12.34s" is 30
+    print(f"{'plant':<9} {'status':<{width}} {'rms [m]':>9} {'max [m]':>9} {'|tau| [Nm]':>10} {'cost':>9} "
+          f"{'slip [m/s]':>10}")
     for plant, m in outcome.metrics.items():
-        status = m.status if not m.cause else f"{m.status}:{m.cause}@{m.end_time:.2f}s"
-        print(f"{plant:<9} {status:<22} {_fmt(m.rms_error):>9} {_fmt(m.max_error):>9} {_fmt(m.max_torque):>10} "
-              f"{_fmt(m.cost):>9} {_fmt(m.max_slip):>10}")
+        print(f"{plant:<9} {statuses[plant]:<{width}} {_fmt(m.rms_error):>9} {_fmt(m.max_error):>9} "
+              f"{_fmt(m.max_torque):>10} {_fmt(m.cost):>9} {_fmt(m.max_slip):>10}")
 
 
 def _check(args) -> int:
