@@ -14,8 +14,8 @@ import sys
 import sysconfig
 import threading
 import traceback
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
