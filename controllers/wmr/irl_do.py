@@ -380,7 +380,7 @@ class IrlDoController:
         self.fault = None
         self._t_prev: float | None = None
         self._outputs.fill(0.0)
-        self._ud_then = (0.0, 0.0)
+        self._ud_then = (0.0, 0.0)  # u_d of the last call as floats (what the u_r channel did not get)
         self._bellman = math.nan if self._fast_frozen else 0.0
 
     def _policy_rows(self, actor: np.ndarray) -> tuple[float, ...]:

@@ -27,7 +27,8 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     -------
     dict
         ``summary`` (the summary JSON's data, None on error), ``recording`` (the .rrd bytes when
-        asked for), ``error`` (None, or the exception's last traceback line), ``seconds`` and
+        asked for), ``error`` (None, or the exception in one line,
+        ``wmr_mj.run.result.describe_error``), ``seconds`` and
         ``cpu_seconds`` (wall and CPU time of the cell) and ``peak_rss_mb`` (the worker process's peak resident memory so far).
     """
     started, cpu_started = time.perf_counter(), time.process_time()
@@ -47,7 +48,9 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
             recording = rrd.read_bytes() if rrd is not None else None
         summary = summary_dict(outcome)
     except Exception as err:  # noqa: BLE001 - a failing cell is a row of the table, not the end of the sweep
-        error = f"{type(err).__name__}: {err}"
+        from wmr_mj.run.result import describe_error
+
+        error = describe_error(err)
         print(traceback.format_exc(), file=sys.stderr)
     return {"summary": summary, "recording": recording, "error": error,
             "seconds": time.perf_counter() - started, "cpu_seconds": time.process_time() - cpu_started,

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import sys
+import sysconfig
+import traceback
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -91,3 +95,35 @@ class Result:
     def position_error(self) -> np.ndarray:
         """(N,) distance from the tracked point to the target [m]."""
         return np.linalg.norm(self.reference[:, :2] - self.tracked_point, axis=1)
+
+
+_ERROR_LENGTH = 240  # characters of an exception's one-line description
+
+
+def _library_folders() -> tuple[str, ...]:
+    """Folders whose frames do not say where a user's code went wrong: the standard library, numpy,
+    scipy and mujoco (an exception raised inside them was caused by the caller's frame)."""
+    folders = [sysconfig.get_paths()["stdlib"]]
+    for name in ("numpy", "scipy", "mujoco"):
+        module = sys.modules.get(name)
+        if module is not None and getattr(module, "__file__", None):
+            folders.append(str(Path(module.__file__).parent))
+    return tuple(folders)
+
+
+def describe_error(err: BaseException) -> str:
+    """One line for an exception: "Type: message (file:line)" at the innermost frame outside the
+    standard library, numpy, scipy and mujoco (the innermost of all if every frame is inside them);
+    the form of ``Result.error``, of a sweep cell's error and of a controller's failed dry call."""
+    frames = traceback.extract_tb(err.__traceback__)
+    library = _library_folders()
+    own = [frame for frame in frames if not frame.filename.startswith(library)] or frames
+    where = f" ({own[-1].filename}:{own[-1].lineno})" if own else ""
+    try:
+        message = " ".join(str(err).split())
+    except Exception:  # noqa: BLE001 - an exception whose message cannot be formatted still has a type
+        message = ""
+    text = f"{type(err).__name__}: {message}" if message else type(err).__name__
+    if len(text) > _ERROR_LENGTH:
+        text = text[:_ERROR_LENGTH - 3] + "..."
+    return text + where

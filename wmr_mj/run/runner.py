@@ -10,12 +10,9 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
-import sys
-import sysconfig
 import threading
 import traceback
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Generator, Iterator, Sequence
 
 import numpy as np
@@ -23,7 +20,7 @@ import numpy as np
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
 from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
-from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result
+from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
 from wmr_mj.scenario.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
@@ -136,36 +133,6 @@ def simulate(
     result = loop.result()
     result.traceback = details
     return result
-
-
-_ERROR_LENGTH = 240  # characters of an exception's one-line description
-
-
-def _library_folders() -> tuple[str, ...]:
-    """Folders whose frames do not say where a user's code went wrong: the standard library, numpy,
-    scipy and mujoco (an exception raised inside them was caused by the caller's frame)."""
-    folders = [sysconfig.get_paths()["stdlib"]]
-    for name in ("numpy", "scipy", "mujoco"):
-        module = sys.modules.get(name)
-        if module is not None and getattr(module, "__file__", None):
-            folders.append(str(Path(module.__file__).parent))
-    return tuple(folders)
-
-
-def describe_error(err: BaseException) -> str:
-    """One line for an exception: "Type: message (file:line)" at the innermost frame outside the
-    standard library, numpy, scipy and mujoco (the innermost of all if every frame is inside them)."""
-    frames = traceback.extract_tb(err.__traceback__)
-    library = _library_folders()
-    own = [frame for frame in frames if not frame.filename.startswith(library)] or frames
-    where = f" ({own[-1].filename}:{own[-1].lineno})" if own else ""
-    try:
-        text = " ".join(traceback.format_exception_only(type(err), err)[-1].split())
-    except Exception:  # noqa: BLE001 - an exception whose message cannot be formatted still has a type
-        text = type(err).__name__
-    if len(text) > _ERROR_LENGTH:
-        text = text[:_ERROR_LENGTH - 3] + "..."
-    return text + where
 
 
 class _ControllerRaised(Exception):

@@ -14,7 +14,7 @@ from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import LAYOUT, Observation, Plant
 from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
-from wmr_mj.run.result import Result
+from wmr_mj.run.result import Result, describe_error
 from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
@@ -115,7 +115,7 @@ def dry_call_problem(scenario: Scenario, built: Controller) -> str:
         built.write_signals(signals)
         built.reset(scenario.seed)
     except Exception as err:  # noqa: BLE001 - the controller's own failure, named as one line
-        return f"a call at t = 0 raised {type(err).__name__}: {err} (expected a torque of shape (2,))"
+        return f"a call at t = 0 raised {describe_error(err)} (expected a torque of shape (2,))"
     if torque.shape != (2,):
         return f"a call at t = 0 returned shape {torque.shape} (expected a torque of shape (2,): right, left [N m])"
     if not np.all(np.isfinite(torque)):
