@@ -44,6 +44,7 @@ def make_result(plant, seed, status=COMPLETED, cause="", duration=DURATION, norm
         reference_acceleration=pair(), slip_longitudinal=pair(), slip_lateral=rng.standard_normal(n),
         normal_force=pair() + 44.0 if normal_force else np.full((n, 2), np.nan),
         wheel_contact=(rng.random((n, 2)) > 0.1).astype(float), disturbance=pair(),
+        tilt=np.full((n, 2), np.nan), lift=np.full((n, 2), np.nan),
         signals={"zeta": rng.standard_normal((n, 4)), "e_p": pair(), "critic_weights": rng.standard_normal((n, 9)),
                  "actor_weights": rng.standard_normal((n, 9)), "d_hat": pair(), "d_true": pair(),
                  "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3)), "probe": pair()},

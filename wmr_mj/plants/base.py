@@ -36,8 +36,13 @@ LAYOUT = {
     "normal_force": slice(15, 17),
     "wheel_contact": slice(17, 19),
     "disturbance": slice(19, 21),
+    "tilt": slice(21, 23),
+    "lift": slice(23, 25),
 }
-SIZE = 21
+SIZE = 25
+
+# Codes of ``Truth.lift`` for a wheel over one step (docs/mujoco_plant.md, "Tips and hops").
+ON_FLOOR, TIPPING, HOPPING = 0.0, 1.0, 2.0
 
 
 def saturated_torque(owner: str, torque, limit: float) -> tuple[float, float]:
@@ -86,9 +91,15 @@ class Truth:
     normal_force : (2,) right, left wheel normal force [N] (NaN where the plant does not model it).
     wheel_contact : (2,) right, left: 1.0 if the wheel touches the ground, else 0.0.
     disturbance : (2,) right, left input disturbance tau_d of eq (4) that acted over the last step [N m].
+    tilt : (2,) roll (about the body x axis, + lifts the left side) and pitch (about the body y axis,
+        + lowers the nose) of the chassis relative to the floor [rad]; NaN on the planar plants.
+    lift : (2,) right, left: ``ON_FLOOR`` when the wheel carried load over the last step, else
+        ``TIPPING`` (the roll moment lifting it reached the tipping moment) or ``HOPPING`` (a lift
+        that moment does not explain); NaN on the planar plants.
 
-    Like ``Sensed.applied_torque``, normal force, contact and disturbance describe the step just
-    taken (MuJoCo solves the contact at the state the step starts from).
+    Like ``Sensed.applied_torque``, normal force, contact, disturbance and lift describe the step
+    just taken (MuJoCo solves the contact at the state the step starts from); the tilt is the new
+    state's.
     """
 
     slip_longitudinal: np.ndarray
@@ -96,6 +107,8 @@ class Truth:
     normal_force: np.ndarray
     wheel_contact: np.ndarray
     disturbance: np.ndarray
+    tilt: np.ndarray
+    lift: np.ndarray
 
     @property
     def slip_lateral(self) -> float:
@@ -107,7 +120,8 @@ class Observation:
     """One observation of a plant: ``sensed`` for controllers, ``truth`` for loggers.
 
     Every array is a view into ``values`` (``LAYOUT``); a new observation starts at rest at the
-    origin with NaN normal forces (unknown) and both wheels in contact.
+    origin with NaN normal forces, tilt and lift (unknown until a plant that models them writes them) and
+    both wheels in contact.
     """
 
     def __init__(self, values: np.ndarray | None = None):
@@ -115,11 +129,13 @@ class Observation:
             values = np.zeros(SIZE)
             values[LAYOUT["normal_force"]] = np.nan
             values[LAYOUT["wheel_contact"]] = 1.0
+            values[LAYOUT["tilt"]] = np.nan
+            values[LAYOUT["lift"]] = np.nan
         self.values = values
         v = {name: values[part] for name, part in LAYOUT.items()}
         self.sensed = Sensed(0.0, v["pose"], v["velocity"], v["wheel_angle"], v["wheel_rate"], v["applied_torque"])
         self.truth = Truth(v["slip_longitudinal"], v["slip_lateral"], v["normal_force"], v["wheel_contact"],
-                           v["disturbance"])
+                           v["disturbance"], v["tilt"], v["lift"])
 
     def copy(self) -> "Observation":
         """A deep copy that later steps do not change."""

@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 
 from wmr_mj.params import RobotParams
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, SIZE, Observation
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, HOPPING, ON_FLOOR, SIZE, TIPPING, Observation
 from wmr_mj.plants.payload import Payload, combined_platform
 from wmr_mj.resources import model_path as shipped_model_path
 from wmr_mj.plants.terrain import Slope, Terrain
@@ -57,6 +57,14 @@ SETTLE_TIME = 0.3
 # (docs/mujoco_plant.md). 0.5 m/s is ~20x the creep of a rolling wheel at its friction limit, so a
 # contact above it still slides at exactly mu N, opposite its slip.
 SLIP_REFERENCE_CAP = 0.5
+# Slip speed [m/s] above which a contact counts as sliding for its impedance ramp (twice the largest
+# creep of a rolling wheel, docs/mujoco_plant.md): below it the wheel geom keeps the model's solimp.
+ROLLING_SLIP = 0.01
+
+# A wheel that leaves the floor within this time [s] after the roll moment lifting it reached the
+# tipping moment is tipping (the chassis needs that long to roll the wheel's sag off the floor:
+# docs/mujoco_plant.md, "Tips and hops"); a lift without such a moment is a hop.
+TIP_LIFT_WINDOW = 0.05
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
 _TWO_PI = 2.0 * math.pi
@@ -336,6 +344,15 @@ class MujocoPlant:
         self._ground = (0.0, 0.0, 0.0, 0.0)  # right x, y, left x, y of the wheels' ground points
         self._into_floor = _conjugate(self._floor)
         self._settled_height, self._settled_tilt = self._settle()
+        self.tipping_moment = self._tipping_moment()
+        self._tangents = self._floor_tangents()
+        self._spin_inertia = params.i_wheel_spin
+        self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))
+        self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
+        self._tipping = [False, False]  # the current lift of each wheel is a tip
+        self._solimp = model.geom_solimp
+        self._ramp = self._sliding_ramp()
+        self._widened = [False, False]
         self.reset(np.zeros(3))
 
     # ------------------------------------------------------------------ setup helpers
@@ -359,6 +376,88 @@ class MujocoPlant:
         heading = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
         tilt = _quaternion_product(_yaw_quaternion(-heading), (w, x, y, z))
         return _rotate(into_floor, data.qpos[0:3].tolist())[2], tilt
+
+    def _tipping_moment(self) -> float:
+        """Moment of the robot's weight about the line through one wheel's ground point and the caster's [N m].
+
+        A roll moment above it lifts the other wheel with any contact model. Level-ground value (on a
+        slope the in-plane gravity shifts it; the classification keeps this one).
+        """
+        params = self.params
+        caster = float(self.model.geom("caster").pos[0])
+        com = params.m_platform * params.com_offset / params.total_mass
+        b = params.half_track
+        distance = b * (caster - com) / math.hypot(caster, b)  # from (com, 0) to the line (0, -b)-(caster, 0)
+        return params.total_mass * float(np.linalg.norm(self._gravity)) * distance
+
+    def _floor_tangents(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The contact frame's tangent axes of a wheel on the floor, in the floor frame (one plane: the same for
+        every wheel contact), with the sign of the contact sensor's tangent forces as the force on the wheel."""
+        model, data = self.model, self.data
+        mujoco.mj_forward(model, data)  # the settled state: both wheels touch
+        for contact in data.contact[:data.ncon]:
+            if contact.geom2 in self._wheel_geoms or contact.geom1 in self._wheel_geoms:
+                frame = contact.frame.reshape(3, 3)
+                into_floor = _conjugate(self._floor)
+                # The sensor (geom1 = the wheel) reports (normal, t1, -t2) of the force on the wheel in
+                # MuJoCo's contact frame (n, t1, t2) (tests/test_contact.py checks it against mj_contactForce).
+                return _rotate(into_floor, frame[1].tolist()), tuple(-v for v in _rotate(into_floor, frame[2].tolist()))
+        raise ValueError("model: no wheel touches the floor after settling (expected the robot at rest on it)")
+
+    def _classify_lift(self, wheel: int, airborne: bool, lifting_moment: float) -> float:
+        """ON_FLOOR, TIPPING or HOPPING for wheel ``wheel`` over the step just taken (``Truth.lift``)."""
+        if lifting_moment >= self.tipping_moment:
+            self._last_tip_moment[wheel] = self._steps
+        if not airborne:
+            self._tipping[wheel] = False
+            return ON_FLOOR
+        tipped = self._steps - self._last_tip_moment[wheel] <= self._tip_window
+        self._tipping[wheel] = self._tipping[wheel] or tipped
+        return TIPPING if self._tipping[wheel] else HOPPING
+
+    def _sliding_ramp(self) -> tuple[float, float, float, float, float, float, float]:
+        """Constants of the wheels' impedance ramp for ``_widen_ramp``: the friction rows' damping B
+        [1/s], the normal stiffness K [1/s^2] times the static sag, the load term Q of a wheel at rest,
+        the model's ramp width [m], dmax, midpoint and power."""
+        geom = self._wheel_geoms[0]
+        time_constant, damping_ratio = (float(v) for v in self.model.geom_solref[geom])
+        dmin, dmax, width, midpoint, power = (float(v) for v in self._solimp[geom])
+        if dmin != 0.0 or not 0.0 < midpoint < 1.0 or time_constant <= 0.0:
+            return (0.0, 0.0, 0.0, width, dmax, midpoint, power)  # no soft onset to widen: the model's ramp stays
+        sag = self.params.wheel_radius - self._settled_height
+        x = sag / width
+        y = x**power / midpoint ** (power - 1.0) if x <= midpoint else 1.0 - (1.0 - x) ** power / (1.0 - midpoint) ** (power - 1.0)
+        rest = dmax * y  # impedance of a wheel at rest
+        stiffness_sag = sag / (dmax * dmax * time_constant**2 * damping_ratio**2)
+        load = rest / (1.0 - rest) * stiffness_sag * rest
+        return (2.0 / (dmax * time_constant), stiffness_sag, load, width, dmax, midpoint, power)
+
+    def _widen_ramp(self, wheel: int, seen: float) -> None:
+        """Widen wheel ``wheel``'s impedance ramp so that, sliding with friction rows that see ``seen`` m/s,
+        its contact carries the load at the depth a rolling wheel does.
+
+        A sliding contact of MuJoCo's elliptic cone has the normal force
+        D0 (mu |jar_t| + K imp p) / (1 + mu_r^2), D0 = imp / ((1 - imp) A) (mj_constraintUpdate, middle
+        zone): the friction rows' push mu |jar_t| ~ mu B seen is ~50x the elastic term K imp p of a wheel
+        at rest (mu = 1, 0.5 m/s), so on the model's ramp the wheel rides at a third of the rolling depth,
+        where D0 climbs 50-fold over the next 0.1 mm: a stiff spring that turns every push into the
+        floor (a landing, a load transfer) into a spike of 5-16x the static load and throws the wheel
+        off (issue 23). Here the impedance at the rolling depth p solves
+        imp / (1 - imp) (P + K imp p) = Q (P = mu B (seen - ROLLING_SLIP), Q that of a wheel at rest)
+        and the ramp (same shape) is widened to put it there.
+        """
+        damping, stiffness_sag, load, width, dmax, midpoint, power = self._ramp
+        push = self._friction[wheel] * damping * (seen - ROLLING_SLIP)
+        geom = self._wheel_geoms[wheel]
+        if push <= 0.0 or load <= 0.0:
+            self._solimp[geom, 2] = width
+            self._widened[wheel] = False
+            return
+        total = push + load
+        impedance = 2.0 * load / (total + math.sqrt(total * total + 4.0 * stiffness_sag * load))
+        x = (impedance / dmax * midpoint ** (power - 1.0)) ** (1.0 / power)  # below the midpoint: load < rest's
+        self._solimp[geom, 2] = width * (self.params.wheel_radius - self._settled_height) / (x * width)
+        self._widened[wheel] = True
 
     def _set_friction(self, wheel: int, value: float) -> None:
         if value != self._friction[wheel]:
@@ -480,7 +579,7 @@ class MujocoPlant:
             px, py, pz = _rotate(into_floor, (px, py, pz))
             vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
             qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
-        found_r, normal_r, _, _, found_l, normal_l, _, _ = self._contact_block.tolist()
+        found_r, normal_r, t1_r, t2_r, found_l, normal_l, t1_l, t2_l = self._contact_block.tolist()
         b = self._half_track
 
         # Entries of the base rotation R (columns x_b, y_b, z_b) from the quaternion (w, x, y, z);
@@ -522,11 +621,31 @@ class MujocoPlant:
             self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
         # The state just read is the one the next step's contact is solved at: cap its friction reference.
         cap_squared = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
+        rolling_squared = ROLLING_SLIP * ROLLING_SLIP
         lateral_squared = lateral * lateral
-        if slip_r * slip_r + lateral_squared > cap_squared or self._capped[0]:
+        speed_squared = slip_r * slip_r + lateral_squared
+        if speed_squared > rolling_squared or self._widened[0]:
+            self._widen_ramp(0, min(math.sqrt(speed_squared), SLIP_REFERENCE_CAP))
+        if speed_squared > cap_squared or self._capped[0]:
             self._cap_friction_reference(0, slip_r, lateral, hx, hy, phi_r, r00, r01, r10, r11, qw, qx, qy, qz)
-        if slip_l * slip_l + lateral_squared > cap_squared or self._capped[1]:
+        speed_squared = slip_l * slip_l + lateral_squared
+        if speed_squared > rolling_squared or self._widened[1]:
+            self._widen_ramp(1, min(math.sqrt(speed_squared), SLIP_REFERENCE_CAP))
+        if speed_squared > cap_squared or self._capped[1]:
             self._cap_friction_reference(1, slip_l, lateral, hx, hy, phi_l, r00, r01, r10, r11, qw, qx, qy, qz)
+
+        # Tilt and lift. Roll moment about the body x axis (+ lifts the left wheel): the gyroscopic moment
+        # IW (phi_R' + phi_L') theta' of the yawing wheels plus the lateral friction at the floor times the
+        # height of the centre of mass (r: platform and wheels sit on the axle).
+        roll = math.atan2(r21, r22)
+        pitch = math.asin(max(-1.0, min(1.0, -r20)))
+        (a1, b1, c1), (a2, b2, c2) = self._tangents
+        lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21  # y_b . t1 (floor frame)
+        lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
+        lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
+        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
+        lift_r = self._classify_lift(0, not (found_r > 0.0 and normal_r > 0.0), -moment)
+        lift_l = self._classify_lift(1, not (found_l > 0.0 and normal_l > 0.0), moment)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque
@@ -542,6 +661,8 @@ class MujocoPlant:
             normal_r, normal_l,
             1.0 if found_r > 0.0 else 0.0, 1.0 if found_l > 0.0 else 0.0,
             *self._tau_d,
+            roll, pitch,
+            lift_r, lift_l,
         )  # fmt: skip
 
     def _cap_friction_reference(self, wheel: int, slip: float, lateral: float, hx: float, hy: float, phi: float,

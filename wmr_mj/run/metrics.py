@@ -15,6 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
+from wmr_mj.plants.base import HOPPING, TIPPING
 from wmr_mj.plants.terrain import FrictionPatch
 from wmr_mj.run.record import Chunk
 from wmr_mj.run.result import Result
@@ -35,6 +36,11 @@ class WholeRun:
     min_normal_force : smallest wheel normal force over the steps [N] (NaN where not modelled).
     airborne_fraction : fraction of wheel-steps (each wheel in each step) in which the wheel had no
         contact or a contact carrying no load (``wheel_contact`` 0 or normal force <= 0).
+    airborne_tipping, airborne_hopping : the airborne wheel-steps the plant classed as tipping (the roll
+        moment lifting the wheel reached the tipping moment) and as hopping (a lift that moment does not
+        explain), as fractions of all wheel-steps (``wmr_mj.plants.base.Truth.lift``; NaN on the planar
+        plants).
+    peak_roll, peak_pitch : largest |roll| and |pitch| of the chassis [rad] (NaN on the planar plants).
     worst_lateral_deviation : largest cross-track error of P: |(p_P - p_T) . n_T| with n_T the unit
         normal to the reference velocity at T [m] (instants where the reference is at rest are left
         out). Unlike the position error it leaves out a lag along the path.
@@ -48,6 +54,10 @@ class WholeRun:
     peak_slip: float
     min_normal_force: float
     airborne_fraction: float
+    airborne_tipping: float
+    airborne_hopping: float
+    peak_roll: float
+    peak_pitch: float
     worst_lateral_deviation: float
     patch_exit_time: float
     recovery_time: float
@@ -158,8 +168,10 @@ class Accumulator:
         self._has_zeta = False
         self._estimation = sensing_metrics.EstimationAccumulator(capacity, after)
         self._rows = 0
-        self._maxima = dict.fromkeys(("torque", "slip", "slip_all", "gap", "lateral", "-force", "-force_all"), -np.inf)
-        self._saturated = self._airborne = 0
+        self._maxima = dict.fromkeys(("torque", "slip", "slip_all", "gap", "lateral", "-force", "-force_all", "roll",
+                                      "pitch"), -np.inf)
+        self._saturated = self._airborne = self._tipping = self._hopping = 0
+        self._classified = False  # the plant classifies lifts (a finite ``lift``)
         self._last_on_patch = self._last_off_tolerance = -1
         self._final: Result | None = None
 
@@ -185,6 +197,11 @@ class Accumulator:
         self._saturated += int(np.count_nonzero(np.any(applied >= r.torque_limit * (1.0 - 1e-12), axis=1)))
         airborne = (r.wheel_contact < 0.5) | (r.normal_force <= 0.0)
         self._airborne += int(np.count_nonzero(airborne))
+        self._tipping += int(np.count_nonzero(r.lift == TIPPING))
+        self._hopping += int(np.count_nonzero(r.lift == HOPPING))
+        self._classified = self._classified or bool(np.isfinite(r.lift).any())
+        self._raise("roll", np.abs(r.tilt[:, 0]))
+        self._raise("pitch", np.abs(r.tilt[:, 1]))
         slip = np.abs(r.slip_longitudinal)
         self._raise("torque", applied)
         self._raise("slip", slip[window])
@@ -263,10 +280,16 @@ class Accumulator:
             exit_time = exit_row * dt
             if self._last_off_tolerance < n - 1:
                 recovery = max(0, self._last_off_tolerance + 1 - exit_row) * dt
+        wheel_steps = 2 * (n - 1)
+        classified = self._classified and wheel_steps > 0
         return WholeRun(
             peak_slip=self._maximum("slip_all"),
             min_normal_force=self._maximum("-force_all", -1.0),
-            airborne_fraction=self._airborne / (2 * (n - 1)) if n > 1 else 0.0,
+            airborne_fraction=self._airborne / wheel_steps if n > 1 else 0.0,
+            airborne_tipping=self._tipping / wheel_steps if classified else float("nan"),
+            airborne_hopping=self._hopping / wheel_steps if classified else float("nan"),
+            peak_roll=self._maximum("roll"),
+            peak_pitch=self._maximum("pitch"),
             worst_lateral_deviation=self._maximum("lateral"),
             patch_exit_time=exit_time,
             recovery_time=recovery,

@@ -95,7 +95,8 @@ def take(result: Result, rows: np.ndarray | slice) -> Result:
         velocity=result.velocity[rows], reference=result.reference[rows],
         reference_acceleration=result.reference_acceleration[rows], slip_longitudinal=result.slip_longitudinal[rows],
         slip_lateral=result.slip_lateral[rows], normal_force=result.normal_force[rows],
-        wheel_contact=result.wheel_contact[rows], disturbance=result.disturbance[rows],
+        wheel_contact=result.wheel_contact[rows], disturbance=result.disturbance[rows], tilt=result.tilt[rows],
+        lift=result.lift[rows],
         signals={name: values[rows] for name, values in result.signals.items()},
         status=result.status, cause=result.cause, end_time=result.end_time, stride=result.stride,
         error=result.error,
@@ -152,7 +153,8 @@ class RowKeeper:
 
 
 _SERIES = ("time", "states", "inputs", "commanded", "velocity", "reference", "reference_acceleration",
-           "slip_longitudinal", "slip_lateral", "normal_force", "wheel_contact", "disturbance")
+           "slip_longitudinal", "slip_lateral", "normal_force", "wheel_contact", "disturbance",
+           "tilt", "lift")
 
 
 def _empty_like(part: Result, rows: int, stride: int) -> Result:

@@ -42,6 +42,8 @@ class Result:
     slip_longitudinal : (N, 2); slip_lateral : (N,); normal_force : (N, 2); wheel_contact : (N, 2)
         the plant's truth signals (NaN where a plant does not model them).
     disturbance : (N, 2) the input disturbance tau_d of eq (4) acting over each step [N m].
+    tilt : (N, 2) roll and pitch of the chassis [rad]; lift : (N, 2) each wheel over each step:
+        on the floor, tipping or hopping (``wmr_mj.plants.base.Truth``); NaN on the planar plants.
     signals : controller signals by name, each (N, size).
     status : "completed", "diverged", "interrupted" or "failed" (the controller raised); cause : why
         it stopped early ("" if completed; "controller_error" if failed).
@@ -71,6 +73,8 @@ class Result:
     normal_force: np.ndarray
     wheel_contact: np.ndarray
     disturbance: np.ndarray
+    tilt: np.ndarray
+    lift: np.ndarray
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     status: str = COMPLETED
     cause: str = ""

@@ -432,5 +432,7 @@ class _Layout:
             normal_force=step("normal_force"),
             wheel_contact=step("wheel_contact"),
             disturbance=step("disturbance"),
+            tilt=cols("tilt"),
+            lift=step("lift"),
             signals={name: cols(name) for name in self.signal_names},
         )
