@@ -1,7 +1,7 @@
 """Contact study of the shipped MuJoCo plant: slip, hopping and the Coulomb ratio against friction.
 
     python benchmarks/contact_study.py [--quick] [--frictions 1 0.5 0.2 0.05] [--seed 0] [--model SCENE.xml]
-                                       [--torque-limit 10] [--wheel]
+                                       [--torque-limit 10] [--robots table1 disc] [--wheel]
 
 For each friction level mu (floor and both wheels set to mu, so every wheel-floor pair has mu),
 ``MujocoPlant`` is driven open loop, from rest at the origin, by three loads:
@@ -12,12 +12,14 @@ For each friction level mu (floor and both wheels set to mu, so every wheel-floo
   a new draw every 0.2 s, 4 s per run, run k drawn from ``numpy.random.default_rng(seed + k)``
   (40 runs, ``--quick``: 4).
 
-The stress test passes when no random run has a normal-force peak above ``PEAK_LOAD_FACTOR`` times
-the static wheel load and no run has more than ``MAX_AIRBORNE`` of its wheel-steps airborne (no
-contact, or zero normal force); the runs that fail are counted per friction level, and listed
-with what lifted them (driven again with diagnostics): the largest roll moment of the spinning
-wheels' gyroscopic moment plus the lateral friction at the floor, against the moment of the weight
-about a wheel-caster line; the largest rise of M; the time the caster spent off the floor.
+Each load runs on every robot of ``--robots``: Table 1's (IW = 0.1 kg m^2) and the disc-wheel
+variant (``wmr_mj.params.disc_wheels``, IW = 0.0225 kg m^2). The stress test (issue 23) fails a random
+run with a hopping wheel-step (a wheel off the floor that the roll moment does not explain, the
+plant's ``Truth.lift``) or, if its chassis stays within ``LEVEL`` of level, a normal-force peak above
+``PEAK_LOAD_FACTOR`` times the static wheel load; the failing runs are counted per friction level
+and listed with what lifted them (driven again with diagnostics: the largest rise of M, the time the
+caster spent off the floor), and the tip-overs (runs with tipping wheel-steps) are listed with
+their peak roll and roll moment against the tipping moment.
 
 Printed per load and mu (a markdown table): airborne fraction of wheel-steps (all runs, and the
 worst run), peak normal force, mean and max |longitudinal slip|, mean and max |lateral slip| of M,
@@ -45,8 +47,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from wmr_mj.params import RobotParams, disc_wheels
+from wmr_mj.plants.base import HOPPING, TIPPING
 from wmr_mj.plants.mujoco import SETTLE_TIME, SLIP_REFERENCE_CAP, MujocoPlant
 from wmr_mj.plants.terrain import Terrain
+
+ROBOTS = {"table1": RobotParams(), "disc": disc_wheels()}
 
 FRICTIONS = (1.0, 0.5, 0.2, 0.05)
 # The notes' open-loop profile (shared/notes/paper.md): straight, spin turn, coast.
@@ -58,8 +64,9 @@ RANDOM_DURATION = 4.0  # [s] per random run
 RANDOM_RUNS, QUICK_RANDOM_RUNS = 40, 4
 STRESS_TORQUE_LIMIT = 10.0  # [N m] the stress test of issue 14 (the plants' default is 5 N m)
 # Acceptance of the stress test, per random run.
-PEAK_LOAD_FACTOR = 5.0  # peak normal force / static wheel load
-MAX_AIRBORNE = 0.01  # fraction of the run's wheel-steps without a carrying contact
+PEAK_LOAD_FACTOR = 5.0  # peak normal force / static wheel load, in a run whose chassis stays level
+LEVEL = np.radians(5.0)  # [rad] largest |roll| and |pitch| of a level run
+MAX_AIRBORNE = 0.01  # the single-wheel rig: fraction of its steps without a carrying contact
 # A wheel slides when its contact point moves faster than this over the floor [m/s]: ten times the
 # creep of a rolling wheel (<= 5 mm/s, docs/mujoco_plant.md), so creep never counts as sliding.
 SLIDING_SPEED = 0.05
@@ -92,9 +99,10 @@ class Log:
     contact: np.ndarray  # (N, 2) 1.0 touching
     slip_before: np.ndarray  # (N, 2)
     lateral_before: np.ndarray  # (N,)
+    lift: np.ndarray  # (N, 2) Truth.lift of each wheel over the step: on the floor, tipping, hopping
+    tilt: np.ndarray  # (N, 2) roll, pitch of the chassis after the step [rad]
+    roll_moment: np.ndarray  # (N,) MujocoPlant.roll_moment over the step [N m] (+ lifts the left wheel)
     # Diagnostics (NaN unless ``drive(..., diagnose=True)``):
-    roll_moment: np.ndarray  # (N,) roll moment on the body about its x axis from the spinning wheels
-    # yawing (gyroscopic, IW (phi_R' + phi_L') theta') and the wheels' lateral friction at the floor [N m]
     rise: np.ndarray  # (N,) height of M above its height at rest [m]
     caster: np.ndarray  # (N,) 1.0 while the caster touches the floor (0: a wheelie)
 
@@ -103,9 +111,12 @@ class Log:
 class Row:
     """The statistics of one load at one friction level (slips in m/s, forces in N)."""
 
+    robot: str
     load: str
     friction: float
     airborne_fraction: float  # of all wheel-steps of all runs
+    tipping_fraction: float  # of all wheel-steps: airborne and tipping
+    hopping_fraction: float  # of all wheel-steps: airborne and hopping
     worst_run_airborne: float  # of the run with the most
     peak_normal_force: float
     mean_slip: float
@@ -116,26 +127,39 @@ class Row:
     ratio_mean: float  # friction/normal over the sliding wheel-steps (NaN if none slides)
     ratio_min: float
     ratio_max: float
-    failing_runs: int  # runs over the acceptance (peak or airborne), of ``runs``
+    failing_runs: int  # runs over the acceptance (a hop, or a peak in a level run), of ``runs``
+    tipping_runs: int  # runs with a tipping wheel-step
     runs: int
 
 
 @dataclass(frozen=True)
-class FailingRun:
-    """A random run over the stress-test acceptance, with what lifted it."""
+class Verdict:
+    """A random run that tipped or failed the stress test, with what lifted it."""
 
+    robot: str
     friction: float
     seed: int
     airborne_fraction: float
+    tipping_fraction: float  # of the run's wheel-steps
+    hopping_fraction: float
     peak_load_ratio: float  # peak normal force / static wheel load
+    peak_roll: float  # [rad] largest |roll| of the chassis
+    peak_pitch: float  # [rad]
     roll_ratio: float  # max |roll moment| / tipping moment
-    max_rise: float  # [m] of M above its height at rest
-    wheelie_fraction: float  # of the run's steps with the caster off the floor
+    failed: bool
+    max_rise: float = np.nan  # [m] of M above its height at rest (failing runs, driven again)
+    wheelie_fraction: float = np.nan  # of the run's steps with the caster off the floor (failing runs)
+
+
+def level(run: Log) -> bool:
+    """Whether the chassis of ``run`` stays within ``LEVEL`` of level (roll and pitch)."""
+    return bool(np.abs(run.tilt).max() <= LEVEL)
 
 
 def failing(run: Log, static_load: float) -> bool:
-    """Whether ``run`` is over the stress-test acceptance."""
-    return bool(run.normal.max() > PEAK_LOAD_FACTOR * static_load or airborne(run).mean() > MAX_AIRBORNE)
+    """Whether ``run`` is over the stress-test acceptance (issue 23)."""
+    spiked = level(run) and run.normal.max() > PEAK_LOAD_FACTOR * static_load
+    return bool(spiked or np.any(run.lift == HOPPING))
 
 
 def airborne(log: Log) -> np.ndarray:
@@ -174,62 +198,31 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
     n = len(commands)
     slip, lateral = np.empty((n + 1, 2)), np.empty(n + 1)  # row k: the state after k steps
     normal, tangent, contact = (np.empty((n, 2)) for _ in range(3))  # row k: the contact of step k
-    roll_moment, rise, caster = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
-    model, data = plant.model, plant.data
-    caster_geom = model.geom("caster").id
-    wheel_geoms = {model.geom(name).id for name in ("wheel_right", "wheel_left")}
-    base = model.body("base").id
+    lift, tilt = np.empty((n, 2)), np.empty((n, 2))
+    roll_moment, rise, caster = np.empty(n), np.full(n, np.nan), np.full(n, np.nan)
+    data = plant.data
+    caster_geom = plant.model.geom("caster").id
     obs = plant.reset(np.zeros(3))
     slip[0], lateral[0] = obs.truth.slip_longitudinal, obs.truth.slip_lateral
-    spin_inertia, height = plant.params.i_wheel_spin, float(data.qpos[2])
-    com_height = plant.params.wheel_radius  # platform and wheel centres sit on the axle
-    wrench = np.empty(6)
+    height = float(data.qpos[2])
     for k in range(n):
         obs = plant.step(commands[k])
         forces = plant.wheel_contact_forces()  # (normal, tangent 1, tangent 2) of the step just taken
         slip[k + 1], lateral[k + 1] = obs.truth.slip_longitudinal, obs.truth.slip_lateral
         normal[k], contact[k] = obs.truth.normal_force, obs.truth.wheel_contact
         tangent[k] = np.hypot(forces[:, 1], forces[:, 2])
-        if not diagnose:
-            continue
-        # After mj_step, xmat and the contacts both describe the state the step started from.
-        lateral_axis = data.xmat[base].reshape(3, 3)[:, 1]
-        lateral_friction = 0.0
-        for i, c in enumerate(data.contact):
-            if c.geom2 in wheel_geoms or c.geom1 in wheel_geoms:
-                mujoco.mj_contactForce(model, data, i, wrench)
-                on_wheel = c.frame.reshape(3, 3).T @ wrench[:3] * (1.0 if c.geom2 in wheel_geoms else -1.0)
-                lateral_friction += float(on_wheel @ lateral_axis)
-        # About the body x axis: + lifts the left wheel (a lateral force at the floor, below the
-        # centre of mass, tips the robot away from it; the yawing wheels' angular momentum turns).
-        roll_moment[k] = (spin_inertia * (obs.sensed.wheel_rate[0] + obs.sensed.wheel_rate[1]) * obs.sensed.velocity[2]
-                          + com_height * lateral_friction)
-        rise[k] = data.qpos[2] - height
-        caster[k] = float(any(caster_geom in (c.geom1, c.geom2) for c in data.contact))
+        lift[k], tilt[k], roll_moment[k] = obs.truth.lift, obs.truth.tilt, plant.roll_moment
+        if diagnose:
+            rise[k] = data.qpos[2] - height
+            caster[k] = float(any(caster_geom in (c.geom1, c.geom2) for c in data.contact))
     first = int(round(steady_after / plant.dt))
     return Log(slip=slip[first + 1:], lateral=lateral[first + 1:], normal=normal[first:], tangent=tangent[first:],
                contact=contact[first:], slip_before=slip[first:-1], lateral_before=lateral[first:-1],
-               roll_moment=roll_moment[first:], rise=rise[first:], caster=caster[first:])
+               lift=lift[first:], tilt=tilt[first:], roll_moment=roll_moment[first:], rise=rise[first:],
+               caster=caster[first:])
 
 
-def tipping_moment(plant: MujocoPlant) -> float:
-    """Moment of the robot's weight about the line through one wheel's ground point and the caster [N m].
-
-    A roll moment above it lifts the other wheel with any contact model: with Table 1's wheel
-    inertia IW = 0.1 kg m^2 (more than m_W r^2 = 0.045 of a ring), the gyroscopic moment
-    IW (phi_R' + phi_L') theta' of wheels spinning at ~80 rad/s in a 2 rad/s yaw reaches it, and
-    lateral friction at mu = 1 adds up to r mu (N_R + N_L) = 14 N m.
-    """
-    params = plant.params
-    caster = float(plant.model.geom("caster").pos[0])
-    com = params.m_platform * params.com_offset / params.total_mass
-    b = params.half_track
-    # distance from (com, 0) to the line through (0, -b) and (caster, 0)
-    distance = abs(caster * b - b * com) / np.hypot(caster, b)
-    return params.total_mass * float(np.linalg.norm(plant.model.opt.gravity)) * distance
-
-
-def summarise(name: str, friction: float, runs: list[Log], static_load: float) -> Row:
+def summarise(robot: str, name: str, friction: float, runs: list[Log], static_load: float) -> Row:
     """The statistics of the ``runs`` of one load, taken together (``static_load``: one wheel's, [N])."""
     log = Log(*(np.concatenate([getattr(run, f.name) for run in runs]) for f in fields(Log)))
     # The contact point of a wheel on the axle moves with the wheel's longitudinal slip along the
@@ -240,8 +233,9 @@ def summarise(name: str, friction: float, runs: list[Log], static_load: float) -
     ratios = log.tangent[sliding] / log.normal[sliding]
     none = ratios.size == 0
     return Row(
-        load=name, friction=friction,
+        robot=robot, load=name, friction=friction,
         airborne_fraction=float(airborne(log).mean()),
+        tipping_fraction=float(np.mean(log.lift == TIPPING)), hopping_fraction=float(np.mean(log.lift == HOPPING)),
         worst_run_airborne=max(float(airborne(run).mean()) for run in runs),
         peak_normal_force=float(log.normal.max()),
         mean_slip=float(np.abs(log.slip).mean()), max_slip=float(np.abs(log.slip).max()),
@@ -250,41 +244,52 @@ def summarise(name: str, friction: float, runs: list[Log], static_load: float) -
         ratio_mean=np.nan if none else float(ratios.mean()),
         ratio_min=np.nan if none else float(ratios.min()),
         ratio_max=np.nan if none else float(ratios.max()),
-        failing_runs=sum(failing(run, static_load) for run in runs), runs=len(runs),
+        failing_runs=sum(failing(run, static_load) for run in runs),
+        tipping_runs=sum(bool(np.any(run.lift == TIPPING)) for run in runs), runs=len(runs),
     )
 
 
-def study(plants: dict[float, MujocoPlant], seed: int, random_runs: int) -> tuple[list[Row], list[FailingRun]]:
-    """One ``Row`` per load and friction level (``plants``: one plant per mu), in the order of ``loads``,
-    and the random runs over the acceptance."""
+def study(plants: dict[tuple[str, float], MujocoPlant], seed: int, random_runs: int) -> tuple[list[Row], list[Verdict]]:
+    """One ``Row`` per load, robot and friction level (``plants``: one plant per (robot, mu)), in the order
+    of ``loads``, and a ``Verdict`` for each random run that tipped or failed."""
     reference = next(iter(plants.values()))
-    rows, failures = [], []
+    rows, verdicts = [], []
     for load in loads(reference.dt, reference.torque_limit, seed, random_runs):
-        for mu, plant in plants.items():
+        for (robot, mu), plant in plants.items():
             static_load = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
             runs = [drive(plant, commands, load.steady_after) for commands in load.runs]
-            rows.append(summarise(load.name, mu, runs, static_load))
+            rows.append(summarise(robot, load.name, mu, runs, static_load))
             if load.name == "random":
-                failures += [diagnosis(plant, mu, seed + k, commands, run, static_load)
-                             for k, (commands, run) in enumerate(zip(load.runs, runs)) if failing(run, static_load)]
-    return rows, failures
+                verdicts += [verdict(plant, robot, mu, seed + k, commands, run, static_load)
+                             for k, (commands, run) in enumerate(zip(load.runs, runs))
+                             if failing(run, static_load) or np.any(run.lift == TIPPING)]
+    return rows, verdicts
 
 
-def diagnosis(plant: MujocoPlant, mu: float, seed: int, commands: np.ndarray, run: Log, static_load: float) -> FailingRun:
-    """What lifted a failing random run (driven again, with the diagnostics of ``drive``)."""
-    detail = drive(plant, commands, 0.0, diagnose=True)
-    return FailingRun(mu, seed, float(airborne(run).mean()), float(run.normal.max()) / static_load,
-                      float(np.abs(detail.roll_moment).max()) / tipping_moment(plant), float(detail.rise.max()),
-                      float(1.0 - detail.caster.mean()))
+def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.ndarray, run: Log,
+            static_load: float) -> Verdict:
+    """The figures of a random run that tipped or failed; a failing one is driven again with the diagnostics
+    of ``drive`` (rise of M, caster contact)."""
+    failed = failing(run, static_load)
+    detail = drive(plant, commands, 0.0, diagnose=True) if failed else None
+    peak_roll, peak_pitch = np.abs(run.tilt).max(axis=0)
+    return Verdict(robot, mu, seed, float(airborne(run).mean()), float(np.mean(run.lift == TIPPING)),
+                   float(np.mean(run.lift == HOPPING)), float(run.normal.max()) / static_load, float(peak_roll),
+                   float(peak_pitch), float(np.abs(run.roll_moment).max()) / plant.tipping_moment, failed,
+                   np.nan if detail is None else float(detail.rise.max()),
+                   np.nan if detail is None else float(1.0 - detail.caster.mean()))
 
 
-def failure_table(failures: list[FailingRun]) -> str:
-    """``failures`` as a markdown table."""
-    lines = ["| mu | seed | airborne | peak F_n / static load | max roll moment / tipping moment "
-             "| max rise of M [mm] | caster off the floor |",
-             "|" + "---|" * 7]
-    lines += [f"| {f.friction:g} | {f.seed} | {100 * f.airborne_fraction:.1f} % | {f.peak_load_ratio:.1f} "
-              f"| {f.roll_ratio:.2f} | {1e3 * f.max_rise:.2f} | {100 * f.wheelie_fraction:.1f} % |" for f in failures]
+def verdict_table(verdicts: list[Verdict]) -> str:
+    """``verdicts`` as a markdown table."""
+    lines = ["| robot | mu | seed | fails | airborne: tipping / hopping | peak F_n / static load | peak roll / pitch [deg] "
+             "| max roll moment / tipping moment | max rise of M [mm] | caster off the floor |",
+             "|" + "---|" * 10]
+    lines += [f"| {v.robot} | {v.friction:g} | {v.seed} | {'yes' if v.failed else 'no'} "
+              f"| {100 * v.tipping_fraction:.2f} % / {100 * v.hopping_fraction:.2f} % | {v.peak_load_ratio:.1f} "
+              f"| {np.degrees(v.peak_roll):.2f} / {np.degrees(v.peak_pitch):.2f} | {v.roll_ratio:.2f} "
+              f"| {'-' if np.isnan(v.max_rise) else f'{1e3 * v.max_rise:.2f}'} "
+              f"| {'-' if np.isnan(v.wheelie_fraction) else f'{100 * v.wheelie_fraction:.1f} %'} |" for v in verdicts]
     return "\n".join(lines)
 
 
@@ -306,17 +311,19 @@ def settings(plant: MujocoPlant) -> str:
 def table(rows: list[Row]) -> str:
     """``rows`` as a markdown table."""
     lines = [
-        "| load | mu | airborne: all (worst run) | peak F_n [N] | \\|long. slip\\| mean / max [m/s] "
-        "| \\|lateral slip\\| mean / max [m/s] | sliding | F_t / F_n sliding: mean (min-max) | runs failing |",
-        "|" + "---|" * 9,
+        "| robot | load | mu | airborne: all (worst run) | tipping / hopping | peak F_n [N] "
+        "| \\|long. slip\\| mean / max [m/s] | \\|lateral slip\\| mean / max [m/s] | sliding "
+        "| F_t / F_n sliding: mean (min-max) | runs tipping | runs failing |",
+        "|" + "---|" * 12,
     ]
     for row in rows:
         ratio = "-" if np.isnan(row.ratio_mean) else f"{row.ratio_mean:.4f} ({row.ratio_min:.4f}-{row.ratio_max:.4f})"
         lines.append(
-            f"| {row.load} | {row.friction:g} "
-            f"| {100 * row.airborne_fraction:.1f} % ({100 * row.worst_run_airborne:.1f} %) | {row.peak_normal_force:.0f} | {row.mean_slip:.4f} / {row.max_slip:.4f} "
-            f"| {row.mean_lateral:.4f} / {row.max_lateral:.4f} | {100 * row.sliding_fraction:.1f} % | {ratio} "
-            f"| {row.failing_runs} / {row.runs} |")
+            f"| {row.robot} | {row.load} | {row.friction:g} "
+            f"| {100 * row.airborne_fraction:.1f} % ({100 * row.worst_run_airborne:.1f} %) "
+            f"| {100 * row.tipping_fraction:.2f} % / {100 * row.hopping_fraction:.2f} % | {row.peak_normal_force:.0f} "
+            f"| {row.mean_slip:.4f} / {row.max_slip:.4f} | {row.mean_lateral:.4f} / {row.max_lateral:.4f} "
+            f"| {100 * row.sliding_fraction:.1f} % | {ratio} | {row.tipping_runs} / {row.runs} | {row.failing_runs} / {row.runs} |")
     return "\n".join(lines)
 
 
@@ -406,6 +413,8 @@ def main() -> None:
     parser.add_argument("--model", type=Path, default=None, help="MJCF scene (default: the shipped models/scene.xml)")
     parser.add_argument("--torque-limit", type=float, default=STRESS_TORQUE_LIMIT,
                         help="wheel torque limit of the plants and bound of the random torques [N m]")
+    parser.add_argument("--robots", nargs="+", choices=tuple(ROBOTS), default=tuple(ROBOTS),
+                        help="robot variants: table1 (IW = 0.1 kg m^2) and disc (wmr_mj.params.disc_wheels)")
     parser.add_argument("--wheel", action="store_true", help="also run the single-wheel rig (minimal reproduction)")
     args = parser.parse_args()
     if not (np.isfinite(args.torque_limit) and args.torque_limit > 0.0):
@@ -417,11 +426,12 @@ def main() -> None:
     random_runs = QUICK_RANDOM_RUNS if args.quick else RANDOM_RUNS
 
     start = time.perf_counter()
-    plants = {mu: MujocoPlant(Terrain(floor_friction=mu, wheel_friction=(mu, mu)), torque_limit=args.torque_limit,
-                              model_path=args.model)
-              for mu in dict.fromkeys(args.frictions)}
-    rows, failures = study(plants, args.seed, random_runs)
-    print(f"MujocoPlant, {args.model or 'shipped models'}: {settings(next(iter(plants.values())))}")
+    plants = {(robot, mu): MujocoPlant(Terrain(floor_friction=mu, wheel_friction=(mu, mu)), params=ROBOTS[robot],
+                                       torque_limit=args.torque_limit, model_path=args.model)
+              for robot in dict.fromkeys(args.robots) for mu in dict.fromkeys(args.frictions)}
+    rows, verdicts = study(plants, args.seed, random_runs)
+    reference = next(iter(plants.values()))
+    print(f"MujocoPlant, {args.model or 'shipped models'}: {settings(reference)}")
     print(f"random: {random_runs} run(s) of {RANDOM_DURATION:g} s, seeds {args.seed}-{args.seed + random_runs - 1}, "
           f"uniform in +-torque limit, held {RANDOM_HOLD:g} s; turn measured after {TURN_STEADY_AFTER:g} s; "
           f"sliding: contact point faster than {SLIDING_SPEED:g} m/s")
@@ -429,16 +439,17 @@ def main() -> None:
     print(table(rows))
     failing = sum(row.failing_runs for row in rows if row.load == "random")
     total = sum(row.runs for row in rows if row.load == "random")
-    print(f"\nstress test: {failing} of {total} random runs with a normal-force peak above {PEAK_LOAD_FACTOR:g}x the "
-          f"static wheel load or more than {100 * MAX_AIRBORNE:g} % of wheel-steps airborne"
-          f"{':' if failures else ''}")
-    if failures:
-        print(f"(tipping moment {tipping_moment(next(iter(plants.values()))):.1f} N m)\n")
-        print(failure_table(failures))
+    tipped = sum(row.tipping_runs for row in rows if row.load == "random")
+    print(f"\nstress test: {failing} of {total} random runs with a hopping wheel-step or, with the chassis within "
+          f"{np.degrees(LEVEL):g} deg of level, a normal-force peak above {PEAK_LOAD_FACTOR:g}x the static wheel load; "
+          f"{tipped} runs tip (tipping moment {reference.tipping_moment:.1f} N m)"
+          f"{':' if verdicts else ''}\n")
+    if verdicts:
+        print(verdict_table(verdicts))
     if args.wheel:
         plant = next(iter(plants.values()))
         print(f"\nsingle-wheel rig: lifts at mu x v = "
-              + ", ".join(f"{rig_threshold(plant, mu):.3g} m/s (mu {mu:g})" for mu in plants)
+              + ", ".join(f"{rig_threshold(plant, mu):.3g} m/s (mu {mu:g})" for mu in args.frictions)
               + (f"; predicted {prediction:.3g} m/s" if np.isfinite(prediction := rig_prediction(plant)) else ""))
     print(f"\n({time.perf_counter() - start:.1f} s)")
 

@@ -27,7 +27,7 @@ the planar equations. Numbers for Table 1 and every difference from the printed 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Literal
 
 import numpy as np
@@ -88,6 +88,19 @@ class RobotParams:
             + 2.0 * self.m_wheel * self.half_track**2
             + 2.0 * self.i_wheel_diameter
         )
+
+
+def disc_wheels(params: RobotParams = RobotParams()) -> RobotParams:
+    """``params`` with wheels that are uniform discs of their mass and radius: IW = mW r^2 / 2 and
+    ID = mW r^2 / 4 (0.0225 and 0.01125 kg m^2 for Table 1's 2 kg, r = 0.15 m wheel).
+
+    Table 1's IW = 0.1 kg m^2 is more than any 2 kg wheel of radius 0.15 m can have (a ring, all mass
+    at the rim: mW r^2 = 0.045); the disc is a physically consistent wheel of the same mass and size
+    (a rigid body: 2 ID = IW, the thin-disc limit). A scenario selects it with
+    ``robot: {table1: {i_wheel_spin: 0.0225, i_wheel_diameter: 0.01125}}``.
+    """
+    spin = params.m_wheel * params.wheel_radius**2 / 2.0
+    return replace(params, i_wheel_spin=spin, i_wheel_diameter=spin / 2.0)
 
 
 @dataclass(frozen=True)

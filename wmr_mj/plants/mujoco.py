@@ -62,8 +62,10 @@ SLIP_REFERENCE_CAP = 0.5
 ROLLING_SLIP = 0.01
 
 # A wheel that leaves the floor within this time [s] after the roll moment lifting it reached the
-# tipping moment is tipping (the chassis needs that long to roll the wheel's sag off the floor:
-# docs/mujoco_plant.md, "Tips and hops"); a lift without such a moment is a hop.
+# tipping moment is tipping, and so is a wheel leaving it within this time after the caster landed
+# (the chassis pitching about the caster after a wheelie lifts the axle): the chassis needs
+# that long to turn a wheel's sag off the floor (docs/mujoco_plant.md, "Tips and hops"). A lift
+# neither explains is a hop.
 TIP_LIFT_WINDOW = 0.05
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
@@ -209,6 +211,9 @@ class MujocoPlant:
     name : "mujoco".
     dt, torque_limit, terrain, params : as given.
     observation : the one ``Observation`` that ``reset`` and ``step`` update and return.
+    tipping_moment : moment of the weight about a wheel-caster line [N m] (23.4 for Table 1).
+    roll_moment : roll moment on the chassis over the last step [N m] (+ lifts the left wheel): the
+        yawing wheels' gyroscopic moment plus the lateral friction times the height of the centre of mass.
     model, data : the compiled ``MjModel`` and its ``MjData``, for audits (mass matrix, contacts);
         stepping ``data`` by hand bypasses the friction rule and the observation.
 
@@ -345,11 +350,15 @@ class MujocoPlant:
         self._into_floor = _conjugate(self._floor)
         self._settled_height, self._settled_tilt = self._settle()
         self.tipping_moment = self._tipping_moment()
+        self.roll_moment = 0.0
         self._tangents = self._floor_tangents()
         self._spin_inertia = params.i_wheel_spin
         self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))
         self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
         self._tipping = [False, False]  # the current lift of each wheel is a tip
+        self._last_caster_off = -self._tip_window - 1  # step at which the caster was last off the floor
+        caster = model.geom("caster")
+        self._caster_place = (float(caster.pos[0]), float(caster.pos[2]), float(caster.size[0]))  # ahead, z, radius
         self._solimp = model.geom_solimp
         self._ramp = self._sliding_ramp()
         self._widened = [False, False]
@@ -411,7 +420,9 @@ class MujocoPlant:
         if not airborne:
             self._tipping[wheel] = False
             return ON_FLOOR
-        tipped = self._steps - self._last_tip_moment[wheel] <= self._tip_window
+        window = self._tip_window
+        tipped = self._steps - self._last_tip_moment[wheel] <= window or (
+            self._last_caster_off != self._steps and self._steps - self._last_caster_off <= window)
         self._tipping[wheel] = self._tipping[wheel] or tipped
         return TIPPING if self._tipping[wheel] else HOPPING
 
@@ -644,8 +655,13 @@ class MujocoPlant:
         lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
         lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
         moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
-        lift_r = self._classify_lift(0, not (found_r > 0.0 and normal_r > 0.0), -moment)
-        lift_l = self._classify_lift(1, not (found_l > 0.0 and normal_l > 0.0), moment)
+        self.roll_moment = moment
+        ahead, below, caster_radius = self._caster_place
+        if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
+            self._last_caster_off = self._steps
+        airborne_r, airborne_l = not (found_r > 0.0 and normal_r > 0.0), not (found_l > 0.0 and normal_l > 0.0)
+        lift_r = self._classify_lift(0, airborne_r, -moment)
+        lift_l = self._classify_lift(1, airborne_l, moment)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque
