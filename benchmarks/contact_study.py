@@ -29,6 +29,9 @@ solimp, dt) are read from the compiled model and printed above the table. The sh
 used unless ``--model`` names another MJCF scene (with the layout ``MujocoPlant`` requires), to
 compare contact settings. docs/mujoco_plant.md shows the output for the shipped models.
 
+The tipping moment and the moments that lift a wheel are the plant's (``MujocoPlant.tipping_moment``,
+``lifting_moments``); a run tips when a wheel-step is ``TIPPING``.
+
 ``--wheel`` adds the minimal reproduction of the eruption (``rig_model``, ``rig_lifts``): one sphere
 wheel with the model's contact settings in raw MuJoCo (without the plant's friction-reference
 cap), free to move only vertically under its share of the robot's weight, its spin prescribed so
@@ -101,7 +104,7 @@ class Log:
     lateral_before: np.ndarray  # (N,)
     lift: np.ndarray  # (N, 2) Truth.lift of each wheel over the step: on the floor, tipping, hopping
     tilt: np.ndarray  # (N, 2) roll, pitch of the chassis after the step [rad]
-    roll_moment: np.ndarray  # (N,) MujocoPlant.roll_moment over the step [N m] (+ lifts the left wheel)
+    lifting_moment: np.ndarray  # (N, 2) MujocoPlant.lifting_moments over the step [N m]
     # Diagnostics (NaN unless ``drive(..., diagnose=True)``):
     rise: np.ndarray  # (N,) height of M above its height at rest [m]
     caster: np.ndarray  # (N,) 1.0 while the caster touches the floor (0: a wheelie)
@@ -145,7 +148,7 @@ class Verdict:
     peak_load_ratio: float  # peak normal force / static wheel load
     peak_roll: float  # [rad] largest |roll| of the chassis
     peak_pitch: float  # [rad]
-    roll_ratio: float  # max |roll moment| / tipping moment
+    moment_ratio: float  # max lifting moment (about a wheel-caster line) / tipping moment
     failed: bool
     max_rise: float = np.nan  # [m] of M above its height at rest (failing runs, driven again)
     wheelie_fraction: float = np.nan  # of the run's steps with the caster off the floor (failing runs)
@@ -199,7 +202,7 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
     slip, lateral = np.empty((n + 1, 2)), np.empty(n + 1)  # row k: the state after k steps
     normal, tangent, contact = (np.empty((n, 2)) for _ in range(3))  # row k: the contact of step k
     lift, tilt = np.empty((n, 2)), np.empty((n, 2))
-    roll_moment, rise, caster = np.empty(n), np.full(n, np.nan), np.full(n, np.nan)
+    lifting_moment, rise, caster = np.empty((n, 2)), np.full(n, np.nan), np.full(n, np.nan)
     data = plant.data
     caster_geom = plant.model.geom("caster").id
     obs = plant.reset(np.zeros(3))
@@ -211,14 +214,14 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
         slip[k + 1], lateral[k + 1] = obs.truth.slip_longitudinal, obs.truth.slip_lateral
         normal[k], contact[k] = obs.truth.normal_force, obs.truth.wheel_contact
         tangent[k] = np.hypot(forces[:, 1], forces[:, 2])
-        lift[k], tilt[k], roll_moment[k] = obs.truth.lift, obs.truth.tilt, plant.roll_moment
+        lift[k], tilt[k], lifting_moment[k] = obs.truth.lift, obs.truth.tilt, plant.lifting_moments
         if diagnose:
             rise[k] = data.qpos[2] - height
             caster[k] = float(any(caster_geom in (c.geom1, c.geom2) for c in data.contact))
     first = int(round(steady_after / plant.dt))
     return Log(slip=slip[first + 1:], lateral=lateral[first + 1:], normal=normal[first:], tangent=tangent[first:],
                contact=contact[first:], slip_before=slip[first:-1], lateral_before=lateral[first:-1],
-               lift=lift[first:], tilt=tilt[first:], roll_moment=roll_moment[first:], rise=rise[first:],
+               lift=lift[first:], tilt=tilt[first:], lifting_moment=lifting_moment[first:], rise=rise[first:],
                caster=caster[first:])
 
 
@@ -275,7 +278,7 @@ def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.n
     peak_roll, peak_pitch = np.abs(run.tilt).max(axis=0)
     return Verdict(robot, mu, seed, float(airborne(run).mean()), float(np.mean(run.lift == TIPPING)),
                    float(np.mean(run.lift == HOPPING)), float(run.normal.max()) / static_load, float(peak_roll),
-                   float(peak_pitch), float(np.abs(run.roll_moment).max()) / plant.tipping_moment, failed,
+                   float(peak_pitch), float(run.lifting_moment.max()) / plant.tipping_moment, failed,
                    np.nan if detail is None else float(detail.rise.max()),
                    np.nan if detail is None else float(1.0 - detail.caster.mean()))
 
@@ -283,11 +286,11 @@ def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.n
 def verdict_table(verdicts: list[Verdict]) -> str:
     """``verdicts`` as a markdown table."""
     lines = ["| robot | mu | seed | fails | airborne: tipping / hopping | peak F_n / static load | peak roll / pitch [deg] "
-             "| max roll moment / tipping moment | max rise of M [mm] | caster off the floor |",
+             "| max lifting moment / tipping moment | max rise of M [mm] | caster off the floor |",
              "|" + "---|" * 10]
     lines += [f"| {v.robot} | {v.friction:g} | {v.seed} | {'yes' if v.failed else 'no'} "
               f"| {100 * v.tipping_fraction:.2f} % / {100 * v.hopping_fraction:.2f} % | {v.peak_load_ratio:.1f} "
-              f"| {np.degrees(v.peak_roll):.2f} / {np.degrees(v.peak_pitch):.2f} | {v.roll_ratio:.2f} "
+              f"| {np.degrees(v.peak_roll):.2f} / {np.degrees(v.peak_pitch):.2f} | {v.moment_ratio:.2f} "
               f"| {'-' if np.isnan(v.max_rise) else f'{1e3 * v.max_rise:.2f}'} "
               f"| {'-' if np.isnan(v.wheelie_fraction) else f'{100 * v.wheelie_fraction:.1f} %'} |" for v in verdicts]
     return "\n".join(lines)
@@ -431,6 +434,7 @@ def main() -> None:
               for robot in dict.fromkeys(args.robots) for mu in dict.fromkeys(args.frictions)}
     rows, verdicts = study(plants, args.seed, random_runs)
     reference = next(iter(plants.values()))
+    reference.reset(np.zeros(3))  # the model's own contact settings (a sliding wheel's ramp is widened)
     print(f"MujocoPlant, {args.model or 'shipped models'}: {settings(reference)}")
     print(f"random: {random_runs} run(s) of {RANDOM_DURATION:g} s, seeds {args.seed}-{args.seed + random_runs - 1}, "
           f"uniform in +-torque limit, held {RANDOM_HOLD:g} s; turn measured after {TURN_STEADY_AFTER:g} s; "

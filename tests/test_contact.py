@@ -1,17 +1,21 @@
-"""The MuJoCo contact under hard sliding (issue 14): no eruption, Coulomb friction, capped reference.
+"""The MuJoCo contact under hard sliding (issues 14, 23): no eruption, Coulomb friction, capped reference,
+a sliding wheel at the rolling depth, tips told from hops.
 
-Before the fix (linear soft-onset solimp, uncapped friction reference) the two stress runs below
-erupted: 22.6 % and 25.9 % of wheel-steps airborne, normal-force peaks of 100x and 133x the static
-wheel load (``benchmarks/contact_study.py``).
+Before the issue 14 fix (linear soft-onset solimp, uncapped friction reference) the two stress runs
+below erupted: 22.6 % and 25.9 % of wheel-steps airborne, normal-force peaks of 100x and 133x the
+static wheel load (``benchmarks/contact_study.py``).
 """
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
+from wmr_mj.params import disc_wheels
+from wmr_mj.plants.base import HOPPING, ON_FLOOR, TIPPING
 from wmr_mj.plants.mujoco import SLIP_REFERENCE_CAP, MujocoPlant
 from wmr_mj.plants.terrain import Terrain
 
@@ -25,8 +29,10 @@ def stress_torques(seed: int, steps: int) -> np.ndarray:
     return np.repeat(draws, HOLD, axis=0)
 
 
-def plant_at(mu: float) -> MujocoPlant:
-    return MujocoPlant(Terrain(floor_friction=mu, wheel_friction=(mu, mu)), torque_limit=STRESS_LIMIT)
+def plant_at(mu: float, params=None) -> MujocoPlant:
+    terrain = Terrain(floor_friction=mu, wheel_friction=(mu, mu))
+    return MujocoPlant(terrain, torque_limit=STRESS_LIMIT) if params is None else MujocoPlant(
+        terrain, params=params, torque_limit=STRESS_LIMIT)
 
 
 @pytest.mark.parametrize("seed", [4, 9])
@@ -85,3 +91,67 @@ def test_surface_velocity_only_while_faster_than_the_cap():
     assert np.all(np.linalg.norm(plant.model.geom_surfacevel[wheels, :3], axis=1) > 0.0)
     plant.reset(np.zeros(3))
     assert np.all(plant.model.geom_surfacevel[wheels] == 0.0)
+
+
+def test_sliding_wheels_ride_at_the_rolling_depth():
+    # Issue 23: on the model's ramp a sliding wheel rode at a third of its rolling depth (the cone's
+    # push holding the load), where the impedance climbs steeply: a stiff spring under every landing.
+    plant = plant_at(0.5)
+    plant.reset(np.zeros(3))
+    rest = float(plant.data.qpos[2])
+    width = float(plant.model.geom_solimp[plant.model.geom("wheel_right").id, 2])
+    heights = []
+    for k in range(1000):
+        obs = plant.step((10.0, 10.0))  # both wheels spin up and slide at 1-6 m/s
+        if k >= 500:
+            heights.append(float(plant.data.qpos[2]))
+    assert np.all(np.abs(obs.truth.slip_longitudinal) > SLIP_REFERENCE_CAP)
+    assert np.all(plant.model.geom_solimp[[plant.model.geom(n).id for n in ("wheel_right", "wheel_left")], 2] > 2 * width)
+    sag = plant.params.wheel_radius - rest
+    assert abs(np.mean(heights) - rest) < 0.2 * sag  # uncapped ramp: 0.1 mm higher, two thirds of the sag
+    plant.reset(np.zeros(3))
+    assert plant.model.geom_solimp[plant.model.geom("wheel_right").id, 2] == width
+
+
+def test_roll_moment_is_gyroscopic_plus_lateral_friction_times_the_axle_height():
+    plant = plant_at(1.0)
+    plant.reset(np.zeros(3))
+    model, data = plant.model, plant.data
+    wrench = np.empty(6)
+    for k in range(600):
+        obs = plant.step((8.0, -2.0) if k < 300 else (-6.0, 9.0))
+        lateral_axis = data.xmat[model.body("base").id].reshape(3, 3)[:, 1]  # the step's start state
+        friction = 0.0
+        for i, contact in enumerate(data.contact[:data.ncon]):
+            if model.geom(contact.geom2).name.startswith("wheel"):
+                mujoco.mj_contactForce(model, data, i, wrench)
+                friction += float((contact.frame.reshape(3, 3).T @ wrench[:3]) @ lateral_axis)
+        gyroscopic = plant.params.i_wheel_spin * obs.sensed.wheel_rate.sum() * obs.sensed.velocity[2]
+        assert plant.roll_moment == pytest.approx(gyroscopic + plant.params.wheel_radius * friction, abs=0.05)
+    assert plant.tipping_moment == pytest.approx(23.4, abs=0.05)
+
+
+def test_a_stress_run_that_rolls_the_robot_onto_one_wheel_is_tipping_not_hopping():
+    # Table 1's wheel inertia, friction 1, seed 4: the yawing wheels' gyroscopic moment passes the
+    # tipping moment and lifts one wheel (benchmarks/contact_study.py).
+    plant = plant_at(1.0)
+    plant.reset(np.zeros(3))
+    lifts, moments = [], []
+    for torque in stress_torques(4, 4000):
+        obs = plant.step(torque)
+        lifts.append(obs.truth.lift.copy())
+        moments.append(plant.roll_moment)
+    lifts = np.array(lifts)
+    assert np.count_nonzero(lifts == TIPPING) > 20
+    assert not np.any(lifts == HOPPING)
+    assert max(np.abs(moments)) > plant.tipping_moment
+
+
+def test_a_robot_dropped_onto_the_floor_hops_and_its_tilt_is_reported():
+    plant = plant_at(1.0, disc_wheels())
+    obs = plant.reset(np.zeros(3))
+    assert np.all(obs.truth.lift == ON_FLOOR) and np.abs(obs.truth.tilt).max() < 1e-4
+    plant.data.qpos[2] += 0.002  # 2 mm up, no moment anywhere: its wheels leave the floor unexplained
+    lifts = [plant.step((0.0, 0.0)).truth.lift.copy() for _ in range(300)]
+    assert np.all(lifts[0] == HOPPING)
+    assert np.all(lifts[-1] == ON_FLOOR)

@@ -295,6 +295,17 @@ def test_whole_run_figures_cover_every_step_and_the_window_does_not():
     assert m.max_slip == 0.0 and m.whole_run.peak_slip == 3.0
     assert m.min_normal_force == 40.0 and m.whole_run.min_normal_force == 0.0
     assert m.whole_run.airborne_fraction == 80 / (2 * 2000)
+    # a planar plant has no chassis tilt and classifies no lift
+    assert all(np.isnan(getattr(m.whole_run, name)) for name in ("peak_roll", "peak_pitch", "airborne_tipping",
+                                                                   "airborne_hopping"))
+    result.tilt[:] = 0.0
+    result.tilt[700, 0], result.tilt[900, 1] = -0.02, 0.03
+    result.lift[:] = 0.0
+    result.lift[100:150, 0] = 1.0  # the right wheel's lift a tip ...
+    result.lift[200:230, 1] = 2.0  # ... the left one's a hop
+    m = metrics.compute(result, after=1.0)
+    assert (m.whole_run.peak_roll, m.whole_run.peak_pitch) == (0.02, 0.03)
+    assert (m.whole_run.airborne_tipping, m.whole_run.airborne_hopping) == (50 / (2 * 2000), 30 / (2 * 2000))
     assert np.isnan(m.whole_run.worst_lateral_deviation)  # the reference is at rest: no direction of travel
     assert np.isnan(m.whole_run.recovery_time) and np.isnan(m.whole_run.patch_exit_time)
 
@@ -338,12 +349,14 @@ def test_ice_patch_summary_reports_whole_run_slip_airborne_fraction_and_recovery
     assert cli.main(["run", "ice_patch", "--plant", "mujoco", "--no-rrd", "--summary", str(summary)]) == 0
     m = json.loads(summary.read_text())["runs"]["mujoco"]["metrics"]
     whole = m["whole_run"]
-    assert set(whole) == {"peak_slip", "min_normal_force", "airborne_fraction", "worst_lateral_deviation",
-                          "patch_exit_time", "recovery_time"}
+    assert set(whole) == {"peak_slip", "min_normal_force", "airborne_fraction", "airborne_tipping", "airborne_hopping",
+                          "peak_roll", "peak_pitch", "worst_lateral_deviation", "patch_exit_time", "recovery_time"}
     # the evaluation window (65-80 s) sees steady tracking; the whole run sees the wheels spin on the ice
     assert m["max_slip"] < 0.01 < 1.0 < whole["peak_slip"]
     assert whole["min_normal_force"] <= m["min_normal_force"]
     assert 0.0 <= whole["airborne_fraction"] < 1.0
+    assert whole["airborne_tipping"] + whole["airborne_hopping"] == pytest.approx(whole["airborne_fraction"])
+    assert 0.0 < whole["peak_roll"] < 0.5 and 0.0 < whole["peak_pitch"] < 0.5
     assert whole["worst_lateral_deviation"] > 0.1  # it slides off the curve on the ice
     assert 42.0 <= whole["patch_exit_time"] <= 43.0  # the band ends at x = 42 m
     assert 0.0 < whole["recovery_time"] < 80.0 - whole["patch_exit_time"]

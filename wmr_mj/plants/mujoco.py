@@ -214,6 +214,10 @@ class MujocoPlant:
     tipping_moment : moment of the weight about a wheel-caster line [N m] (23.4 for Table 1).
     roll_moment : roll moment on the chassis over the last step [N m] (+ lifts the left wheel): the
         yawing wheels' gyroscopic moment plus the lateral friction times the height of the centre of mass.
+    lifting_moments : (right, left) moment lifting each wheel over the last step [N m]: the larger of
+        the roll moment towards it and the moment about the line from the other wheel's contact to the
+        caster's (roll and pitch moment, the latter from the longitudinal friction and the motors'
+        reaction, projected on it); a wheel tips at ``tipping_moment``.
     model, data : the compiled ``MjModel`` and its ``MjData``, for audits (mass matrix, contacts);
         stepping ``data`` by hand bypasses the friction rule and the observation.
 
@@ -351,6 +355,10 @@ class MujocoPlant:
         self._settled_height, self._settled_tilt = self._settle()
         self.tipping_moment = self._tipping_moment()
         self.roll_moment = 0.0
+        self.lifting_moments = (0.0, 0.0)
+        self._previous_rates = (0.0, 0.0)
+        ahead = float(model.geom("caster").pos[0])
+        self._tip_line = (ahead / math.hypot(ahead, params.half_track), params.half_track / math.hypot(ahead, params.half_track))
         self._tangents = self._floor_tangents()
         self._spin_inertia = params.i_wheel_spin
         self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))
@@ -499,6 +507,10 @@ class MujocoPlant:
         self._qpos[0:3] = _rotate(self._floor, (x, y, self._settled_height))
         self._qpos[3:7] = _quaternion_product(self._floor, _quaternion_product(_yaw_quaternion(theta), self._settled_tilt))
         self._steps = 0
+        self._previous_rates = (0.0, 0.0)
+        self._last_tip_moment = [-self._tip_window - 1] * 2
+        self._tipping = [False, False]
+        self._last_caster_off = -self._tip_window - 1
         self._theta = theta
         self._torque = (0.0, 0.0)
         self._tau_d = (0.0, 0.0)
@@ -656,12 +668,27 @@ class MujocoPlant:
         lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
         moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
         self.roll_moment = moment
+        # Pitch moment (+ lowers the nose): the longitudinal friction times the height of the centre of
+        # mass and the wheels' spin acceleration (the motors' reaction on the chassis), both with the sign
+        # of the d'Alembert moment; a tip turns the robot about the line from one wheel's contact to
+        # the caster's, (ahead, +-b) / |.|. The moment lifting a wheel is the larger of the roll moment
+        # (issue 23's definition) and the moment about that line: each leaves out terms (the chassis'
+        # own angular acceleration), and each alone misses tips the other catches (contact_study).
+        (x1, y1, z1), (x2, y2, z2) = self._tangents
+        longitudinal_friction = (t1_r + t1_l) * (x1 * r00 + y1 * r10 + z1 * r20) + (t2_r + t2_l) * (x2 * r00 + y2 * r10 + z2 * r20)
+        previous_r, previous_l = self._previous_rates
+        self._previous_rates = (rate_r, rate_l)
+        spin_acceleration = (rate_r - previous_r + rate_l - previous_l) / self.dt
+        pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
+        along, across = self._tip_line
+        self.lifting_moments = (max(across * pitch_moment - along * moment, -moment),
+                                max(along * moment + across * pitch_moment, moment))
         ahead, below, caster_radius = self._caster_place
         if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
             self._last_caster_off = self._steps
         airborne_r, airborne_l = not (found_r > 0.0 and normal_r > 0.0), not (found_l > 0.0 and normal_l > 0.0)
-        lift_r = self._classify_lift(0, airborne_r, -moment)
-        lift_l = self._classify_lift(1, airborne_l, moment)
+        lift_r = self._classify_lift(0, airborne_r, self.lifting_moments[0])
+        lift_l = self._classify_lift(1, airborne_l, self.lifting_moments[1])
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque
