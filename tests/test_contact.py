@@ -155,3 +155,32 @@ def test_a_robot_dropped_onto_the_floor_hops_and_its_tilt_is_reported():
     lifts = [plant.step((0.0, 0.0)).truth.lift.copy() for _ in range(300)]
     assert np.all(lifts[0] == HOPPING)
     assert np.all(lifts[-1] == ON_FLOOR)
+
+
+# Stress runs of benchmarks/contact_study.py (mujoco 4.2.0): the three whose chassis stayed level while
+# a wheel peaked at 5.4-5.7x the static load with the issue 14 contact (a landing after a wheelie,
+# the caster's impact lifting the axle), and three tips (a wheel rolled off the floor by the moment
+# about the other wheel's contact: Table 1's wheel inertia, and the disc wheel at friction 0.5).
+LEVEL_LANDINGS = [("table1", 0.2, 0), ("disc", 0.5, 0), ("disc", 0.2, 0)]
+TIPS = [("table1", 1.0, 4), ("table1", 0.5, 15), ("disc", 0.5, 15)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot, mu, seed", LEVEL_LANDINGS + TIPS)
+def test_stress_runs_land_below_five_times_the_load_and_their_lifts_are_tips(robot, mu, seed):
+    plant = plant_at(mu, disc_wheels() if robot == "disc" else None)
+    static = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
+    normal, lifts, tilt, moments = [], [], [], []
+    for torque in stress_torques(seed, 4000):
+        obs = plant.step(torque)
+        normal.append(obs.truth.normal_force.max())
+        lifts.append(obs.truth.lift.copy())
+        tilt.append(np.abs(obs.truth.tilt).max())
+        moments.append(max(plant.lifting_moments))
+    lifts = np.array(lifts)
+    assert max(tilt) < math.radians(5.0)
+    assert max(normal) < 5.0 * static  # issue 14's contact: 5.4-5.7x in LEVEL_LANDINGS
+    assert not np.any(lifts == HOPPING)
+    if (robot, mu, seed) in TIPS:
+        assert np.count_nonzero(lifts == TIPPING) > 10
+        assert max(moments) >= plant.tipping_moment
