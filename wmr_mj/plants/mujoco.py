@@ -353,20 +353,20 @@ class MujocoPlant:
         self._ground = (0.0, 0.0, 0.0, 0.0)  # right x, y, left x, y of the wheels' ground points
         self._into_floor = _conjugate(self._floor)
         self._settled_height, self._settled_tilt = self._settle()
+        caster = model.geom("caster")
+        self._caster_place = (float(caster.pos[0]), float(caster.pos[2]), float(caster.size[0]))  # ahead, z, radius
         self.tipping_moment = self._tipping_moment()
         self.roll_moment = 0.0
         self.lifting_moments = (0.0, 0.0)
         self._previous_rates = (0.0, 0.0)
-        ahead = float(model.geom("caster").pos[0])
-        self._tip_line = (ahead / math.hypot(ahead, params.half_track), params.half_track / math.hypot(ahead, params.half_track))
+        line = math.hypot(self._caster_place[0], params.half_track)
+        self._tip_line = (self._caster_place[0] / line, params.half_track / line)  # wheel-caster line: along x, y
         self._tangents = self._floor_tangents()
         self._spin_inertia = params.i_wheel_spin
         self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))
         self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
         self._tipping = [False, False]  # the current lift of each wheel is a tip
         self._last_caster_off = -self._tip_window - 1  # step at which the caster was last off the floor
-        caster = model.geom("caster")
-        self._caster_place = (float(caster.pos[0]), float(caster.pos[2]), float(caster.size[0]))  # ahead, z, radius
         self._solimp = model.geom_solimp
         self._ramp = self._sliding_ramp()
         self._widened = [False, False]
@@ -401,7 +401,7 @@ class MujocoPlant:
         slope the in-plane gravity shifts it; the classification keeps this one).
         """
         params = self.params
-        caster = float(self.model.geom("caster").pos[0])
+        caster = self._caster_place[0]
         com = params.m_platform * params.com_offset / params.total_mass
         b = params.half_track
         distance = b * (caster - com) / math.hypot(caster, b)  # from (com, 0) to the line (0, -b)-(caster, 0)
@@ -434,22 +434,22 @@ class MujocoPlant:
         self._tipping[wheel] = self._tipping[wheel] or tipped
         return TIPPING if self._tipping[wheel] else HOPPING
 
-    def _sliding_ramp(self) -> tuple[float, float, float, float, float, float, float]:
+    def _sliding_ramp(self) -> tuple[float, float, float, float, float, float, float, float]:
         """Constants of the wheels' impedance ramp for ``_widen_ramp``: the friction rows' damping B
         [1/s], the normal stiffness K [1/s^2] times the static sag, the load term Q of a wheel at rest,
-        the model's ramp width [m], dmax, midpoint and power."""
+        the static sag [m], the model's ramp width [m], dmax, midpoint and power."""
         geom = self._wheel_geoms[0]
         time_constant, damping_ratio = (float(v) for v in self.model.geom_solref[geom])
         dmin, dmax, width, midpoint, power = (float(v) for v in self._solimp[geom])
         if dmin != 0.0 or not 0.0 < midpoint < 1.0 or time_constant <= 0.0:
-            return (0.0, 0.0, 0.0, width, dmax, midpoint, power)  # no soft onset to widen: the model's ramp stays
+            return (0.0, 0.0, 0.0, 0.0, width, dmax, midpoint, power)  # no soft onset to widen: the model's ramp stays
         sag = self.params.wheel_radius - self._settled_height
         x = sag / width
         y = x**power / midpoint ** (power - 1.0) if x <= midpoint else 1.0 - (1.0 - x) ** power / (1.0 - midpoint) ** (power - 1.0)
         rest = dmax * y  # impedance of a wheel at rest
         stiffness_sag = sag / (dmax * dmax * time_constant**2 * damping_ratio**2)
         load = rest / (1.0 - rest) * stiffness_sag * rest
-        return (2.0 / (dmax * time_constant), stiffness_sag, load, width, dmax, midpoint, power)
+        return (2.0 / (dmax * time_constant), stiffness_sag, load, sag, width, dmax, midpoint, power)
 
     def _widen_ramp(self, wheel: int, seen: float) -> None:
         """Widen wheel ``wheel``'s impedance ramp so that, sliding with friction rows that see ``seen`` m/s,
@@ -465,7 +465,7 @@ class MujocoPlant:
         imp / (1 - imp) (P + K imp p) = Q (P = mu B (seen - ROLLING_SLIP), Q that of a wheel at rest)
         and the ramp (same shape) is widened to put it there.
         """
-        damping, stiffness_sag, load, width, dmax, midpoint, power = self._ramp
+        damping, stiffness_sag, load, sag, width, dmax, midpoint, power = self._ramp
         push = self._friction[wheel] * damping * (seen - ROLLING_SLIP)
         geom = self._wheel_geoms[wheel]
         if push <= 0.0 or load <= 0.0:
@@ -475,7 +475,7 @@ class MujocoPlant:
         total = push + load
         impedance = 2.0 * load / (total + math.sqrt(total * total + 4.0 * stiffness_sag * load))
         x = (impedance / dmax * midpoint ** (power - 1.0)) ** (1.0 / power)  # below the midpoint: load < rest's
-        self._solimp[geom, 2] = width * (self.params.wheel_radius - self._settled_height) / (x * width)
+        self._solimp[geom, 2] = sag / x
         self._widened[wheel] = True
 
     def _set_friction(self, wheel: int, value: float) -> None:
