@@ -40,7 +40,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.resources import model_path
 from wmr_mj.outputs.rerun_log import write_recording
 from wmr_mj.run import experiment, metrics

@@ -28,9 +28,9 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # see docs/speed.md: idle BLAS threads compete with the loop
 
-from wmr_mj.run.cell import run_cell  # noqa: E402
-from wmr_mj.run.executors import DaskCluster, ProcessPool, dask_available  # noqa: E402
-from wmr_mj.run.sweep import load_sweep  # noqa: E402
+from wmr_mj.sweep.cell import run_cell  # noqa: E402
+from wmr_mj.sweep.executors import DaskCluster, ProcessPool, dask_available  # noqa: E402
+from wmr_mj.sweep.sweep import load_sweep  # noqa: E402
 
 TRIVIAL_TASKS = 200
 SWEEP = """

@@ -22,7 +22,7 @@ from PIL import Image
 
 from wmr_mj.outputs.rerun_log import TABS, dashboard, write_recording
 from wmr_mj.run.experiment import run_scenario
-from wmr_mj.scenario.build import reference_weights
+from wmr_mj.compose.build import reference_weights
 from wmr_mj.scenario.definition import load
 
 WINDOW = "1600x900"

@@ -105,7 +105,7 @@ def test_yaml_aliases_that_would_expand_are_refused(tmp_path, capsys):
 
 
 def test_a_library_error_while_building_the_controller_names_the_section(monkeypatch, capsys):
-    from wmr_mj.scenario import build
+    from wmr_mj.compose import build
 
     def no_solution(*args, **kwargs):
         raise np.linalg.LinAlgError("Failed to find a finite solution.")
@@ -116,7 +116,7 @@ def test_a_library_error_while_building_the_controller_names_the_section(monkeyp
 
 
 def test_an_overflow_while_building_a_plant_names_the_plant(monkeypatch, capsys):
-    from wmr_mj.scenario import build
+    from wmr_mj.compose import build
 
     def overflow(*args, **kwargs):
         raise OverflowError("math range error")

@@ -13,7 +13,7 @@ from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.friction import FrictionPlant, static_wheel_load
 from wmr_mj.plants.terrain import FrictionPatch, Terrain
 from wmr_mj.resources import model_path
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import ScenarioError, parse
 
 PARAMS = RobotParams()

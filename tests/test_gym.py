@@ -18,7 +18,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from wmr_mj.gym import ENV_ID, TrackingEnv  # noqa: E402
 from wmr_mj.plants.base import Sensed  # noqa: E402
 from wmr_mj.run.experiment import run_scenario  # noqa: E402
-from wmr_mj.scenario import build  # noqa: E402
+from wmr_mj.compose import build  # noqa: E402
 from wmr_mj.scenario.definition import load  # noqa: E402
 
 SHORT = {"duration": 1.0, "expect": {"after": 0.5}}

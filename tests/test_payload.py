@@ -11,7 +11,7 @@ from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.friction import FrictionPlant, static_wheel_load
 from wmr_mj.plants.mujoco import MujocoPlant
 from wmr_mj.plants.payload import Payload, PayloadSchedule, combined_platform
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import ScenarioError, parse
 
 PAYLOAD = Payload(mass=5.0, time=0.01, position=(0.3, 0.0), yaw_inertia=0.2)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from wmr_mj import cli
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import ScenarioError, load, parse
 from wmr_mj.scenario.registry import CONTROLLERS, ControllerRegistry
 

@@ -24,9 +24,9 @@ from wmr_mj.run import experiment, metrics, runner
 from wmr_mj.run.experiment import TrueLumpedDisturbance, run_scenario
 from wmr_mj.run.record import RecordingRates, stride
 from wmr_mj.run.result import Result
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import ScenarioError, load, parse
-from wmr_mj.sensing.metrics import normalised_error_squared
+from wmr_mj.run.estimation_metrics import normalised_error_squared
 from wmr_mj.trajectories import Line
 
 SHORT = str(Path(__file__).parent / "scenarios" / "short_line.yaml")

@@ -112,7 +112,7 @@ def test_components_are_read_back_with_their_names(lookahead_run):
 def test_reference_weights_exist_where_the_lqr_problem_does(name, has_reference):
     """None for Kanayama and for L = 0 (the paper preset: no LQR solution), one weight per term of
     the controller's value basis otherwise (10 for the learning preset's full basis)."""
-    from wmr_mj.scenario.build import controller, reference_weights
+    from wmr_mj.compose.build import controller, reference_weights
     from wmr_mj.scenario.definition import load
 
     scenario = load(name)

@@ -19,7 +19,8 @@ from wmr_mj import cli
 from wmr_mj.outputs.summary import json_safe
 from wmr_mj.resources import scenario_dir
 from wmr_mj.run import memory
-from wmr_mj.scenario import catalogs, limits
+from wmr_mj.checks import limits
+from wmr_mj.scenario import catalogs
 from wmr_mj.scenario.definition import ScenarioError, load, parse
 
 HERE = Path(__file__).parent
@@ -58,7 +59,7 @@ def every_entry_scenario_dicts():
 def test_every_numeric_field_has_a_documented_range():
     missing = sorted({limits.range_key(p) for d in every_entry_scenario_dicts() for p in numeric_paths(d)}
                      - set(limits.RANGES))
-    assert missing == [], f"add these fields to wmr_mj/scenario/limits.py RANGES: {missing}"
+    assert missing == [], f"add these fields to wmr_mj/checks/limits.py RANGES: {missing}"
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)

@@ -7,7 +7,7 @@ from typing import Literal
 
 import pytest
 
-from wmr_mj.scenario.schema import build, check_fields, to_plain
+from wmr_mj.checks.schema import build, check_fields, to_plain
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ import pytest
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.run.experiment import run_scenario
 from wmr_mj.run.runner import simulate
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import parse
 from wmr_mj.sensing.actuation import Actuation, ActuatedPlant
 from wmr_mj.sensing.encoders import EncoderPair, Encoders

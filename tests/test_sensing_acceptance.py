@@ -14,7 +14,7 @@ from scipy.stats import chi2
 from wmr_mj import cli
 from wmr_mj.run.experiment import run_scenario
 from wmr_mj.scenario.definition import load, parse
-from wmr_mj.sensing.metrics import normalised_error_squared
+from wmr_mj.run.estimation_metrics import normalised_error_squared
 
 R, B = 0.15, 0.3
 ON_THE_CURVE = [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]

@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 
 from wmr_mj.cli import main
-from wmr_mj.outputs import maps
+from wmr_mj.sweep import maps
 from wmr_mj.outputs.results_table import cell_rows
-from wmr_mj.run.executors import Done
-from wmr_mj.run.sweep import (START_PERTURBATION, Failure, GridMap, ThresholdMap, load_sweep, start_perturbation)
-from wmr_mj.run.sweep_job import run_sweep
+from wmr_mj.sweep.executors import Done
+from wmr_mj.sweep.sweep import (START_PERTURBATION, Failure, GridMap, ThresholdMap, load_sweep, start_perturbation)
+from wmr_mj.sweep.sweep_job import run_sweep
 from wmr_mj.scenario.definition import ScenarioError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -211,7 +211,7 @@ class _Inline:
         pass
 
     def run(self, payloads):
-        from wmr_mj.run.cell import run_cell
+        from wmr_mj.sweep.cell import run_cell
 
         for i, payload in enumerate(payloads):
             self.ran.append(payload["scenario"]["terrain"]["floor_friction"])
@@ -322,7 +322,7 @@ def test_recordings_only_when_asked_and_resume_wants_them(tmp_path):
 def test_progress_line_on_a_terminal_only():
     import io
 
-    from wmr_mj.run.sweep_job import _Progress
+    from wmr_mj.sweep.sweep_job import _Progress
 
     class Terminal(io.StringIO):
         def isatty(self):

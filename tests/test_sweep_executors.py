@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from wmr_mj.run.executors import ProcessPool, dask_available
+from wmr_mj.sweep.executors import ProcessPool, dask_available
 
 SWEEP = Path(__file__).parent / "sweeps" / "pair.yaml"
 
@@ -174,7 +174,7 @@ def test_a_payload_whose_worker_dies_twice_is_lost_and_the_rest_runs():
 @pytest.mark.slow
 def test_a_task_whose_dask_worker_dies_twice_is_lost_and_the_rest_runs():
     _require_dask()
-    from wmr_mj.run.executors import DaskCluster
+    from wmr_mj.sweep.executors import DaskCluster
 
     with DaskCluster(_dies_on_negative, "local", 2) as cluster:
         done = {d.index: d for d in cluster.run([1, -1, 2, 3])}

@@ -8,7 +8,7 @@ outputs, limits, memory budget) is in docs/run_contract.md.
 
 For subcommands (one function each, ``_run``, ``_check``, ...), two shared helpers keep it:
 
-- ``wmr_mj.scenario.build.prepared(name, overrides, plants, memory_budget, recording)`` turns a
+- ``wmr_mj.compose.build.prepared(name, overrides, plants, memory_budget, recording)`` turns a
   scenario file or name into a scenario that is safe to run (limits, ranges, built once, memory
   budget), or raises ``ScenarioError`` (exit 2, one line per problem);
 - ``_outputs_ready(outputs, recording)`` checks every file the invocation will write with
@@ -145,7 +145,7 @@ def _dispatch(args) -> int:
             return _list_controllers() if args.controllers else _list()
         if args.command == "schema":
             from wmr_mj.scenario.definition import reference_table
-            from wmr_mj.scenario.limits import range_table
+            from wmr_mj.checks.limits import range_table
 
             print(range_table() if args.ranges else reference_table())
             return EXIT_OK
@@ -252,7 +252,7 @@ def _load(name: str, overrides: dict, args, plants=None, recording: bool = True)
     Prints (stdout) each piece of external controller code the check loaded: it has run.
     """
     from wmr_mj.run.memory import parse_size
-    from wmr_mj.scenario.build import prepared
+    from wmr_mj.compose.build import prepared
     from wmr_mj.scenario.definition import ScenarioError
     from wmr_mj.scenario.registry import loaded
 
@@ -555,10 +555,10 @@ def _check(args) -> int:
 
 def _sweep(args) -> int:
     from wmr_mj.outputs.targets import Output, check_outputs
-    from wmr_mj.run import executors
-    from wmr_mj.run.cell import run_cell
-    from wmr_mj.run.sweep import load_sweep
-    from wmr_mj.run.sweep_job import run_sweep
+    from wmr_mj.sweep import executors
+    from wmr_mj.sweep.cell import run_cell
+    from wmr_mj.sweep.sweep import load_sweep
+    from wmr_mj.sweep.sweep_job import run_sweep
     from wmr_mj.scenario.definition import ScenarioError
 
     problems = []

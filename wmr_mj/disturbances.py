@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 
 
 def _buffer() -> np.ndarray:

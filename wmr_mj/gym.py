@@ -54,7 +54,7 @@ from controllers.interface import ReferenceSample, SensedSignals
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.run.runner import ClosedLoop
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import Scenario, load
 
 ENV_ID = "wmr_mj/Tracking-v0"

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.interface import ReferenceSample
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 
 
 class _Sampled:

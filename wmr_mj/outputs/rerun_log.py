@@ -223,7 +223,7 @@ def save_recording(
         Its friction patches are drawn (static) in the 3D view and in every plant's top view,
         labelled with their friction; a non-zero slope as an arrow pointing downhill.
     reference_weights : the LQR weights W* the critic and actor weights are compared with (e.g.
-        ``wmr_mj.scenario.build.reference_weights``), one per basis term, or None. Logged as
+        ``wmr_mj.compose.build.reference_weights``), one per basis term, or None. Logged as
         ``/<plant>/learning/reference_weights`` at the first and last time and drawn thin in the
         reference's colour in both weight plots.
 

@@ -23,8 +23,8 @@ from typing import Any, Sequence
 
 from wmr_mj.outputs.atomic import atomic_path, write_text
 from wmr_mj.run.metrics import Metrics, WholeRun
-from wmr_mj.scenario.schema import INFINITIES
-from wmr_mj.sensing.metrics import EstimationMetrics
+from wmr_mj.checks.schema import INFINITIES
+from wmr_mj.run.estimation_metrics import EstimationMetrics
 
 # Sections of Metrics holding figures of their own: a column ``section.figure`` each (empty without one).
 _SECTIONS = {"whole_run": WholeRun, "estimation": EstimationMetrics}

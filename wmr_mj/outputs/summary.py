@@ -127,7 +127,7 @@ def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None,
         If a file could not be written; the targets are left as they were.
     """
     from wmr_mj.outputs.rerun_log import RecordingWriter
-    from wmr_mj.scenario.build import reference_weights
+    from wmr_mj.compose.build import reference_weights
 
     weights_paths = dict(weights_paths or {})
     targets = [p for p in (rrd_path, summary_path) if p is not None] + list(weights_paths.values())

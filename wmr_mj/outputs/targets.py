@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from wmr_mj.scenario.limits import file_kind
+from wmr_mj.checks.limits import file_kind
 
 # atomic_paths writes ".NAME.<8 random>.tmp" beside NAME: the name must leave room for that.
 TEMPORARY_NAME_EXTRA = len("..") + 8 + len(".tmp")

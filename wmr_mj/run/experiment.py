@@ -18,7 +18,7 @@ from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import WeightSet, weights_path
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.run import metrics, signals
 from wmr_mj.run.record import Chunk, Consumer, stride
 from wmr_mj.run.result import FAILED, Result

@@ -83,7 +83,7 @@ def estimate_run_bytes(scenario, plants: Sequence[str] | None = None, recording:
 
     chosen = plant_order(scenario, [p for p in plants or () if p in scenario.plants] or None)
     if signal_width is None:
-        from wmr_mj.scenario.build import controller
+        from wmr_mj.compose.build import controller
 
         signal_width = sum(controller(scenario, chosen[0]).signal_sizes.values())
     row_bytes = 8 * (SIZE + _RUNNER_COLUMNS + signal_width)

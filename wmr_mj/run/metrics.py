@@ -4,7 +4,7 @@ Every metric is computed at the full rate, whatever rate a run's ``Result`` and 
 an ``Accumulator`` takes the run's chunks as the run goes (``wmr_mj.run.record``); ``compute`` feeds
 it a full-rate ``Result`` at once. Both give the same numbers to the bit: per-row quantities are
 computed row by row, the sums (RMS errors, costs; the estimation figures of
-``wmr_mj.sensing.metrics``) over the same full-rate arrays at the end, maxima, minima and counts as
+``wmr_mj.run.estimation_metrics``) over the same full-rate arrays at the end, maxima, minima and counts as
 the chunks come. The weight distances of a learning controller are end-of-run numbers handed in.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 from wmr_mj.plants.terrain import FrictionPatch
 from wmr_mj.run.record import Chunk
 from wmr_mj.run.result import Result
-from wmr_mj.sensing import metrics as sensing_metrics
+from wmr_mj.run import estimation_metrics as sensing_metrics
 
 # Position error of P under which a run counts as recovered after a friction patch [m]: the
 # max_error bound of the shipped tracking scenarios (steady tracking is ~2 mm at most).
@@ -77,7 +77,7 @@ class Metrics:
         scenario over [after, end] [m] (NaN for the MuJoCo run itself or without one).
     whole_run : figures over the whole run (``WholeRun``).
     estimation : estimation error, drift and believed tracking error of a run under sensing
-        (``wmr_mj.sensing.metrics``); None without sensing.
+        (``wmr_mj.run.estimation_metrics``); None without sensing.
     cost_feedback : J_r, the part of (19) the weights decide: the sum over steps in [after, end] of
         (zeta^T zeta + u_r^T u_r) dt (Q = I, R = I), u_r the optimal-control part of the torque
         (NaN without a u_r signal). ``cost`` is dominated by the torque that cancels tau_d.
@@ -135,7 +135,7 @@ class Accumulator:
 
     Keeps three floats per row (position errors of P and M, the cost integrand) for the sums, a
     fourth with a ``u_r`` signal (the integrand of ``cost_feedback``) and those of
-    ``wmr_mj.sensing.metrics.EstimationAccumulator`` under sensing; the rest is running maxima,
+    ``wmr_mj.run.estimation_metrics.EstimationAccumulator`` under sensing; the rest is running maxima,
     minima, counts and indices.
 
     Parameters

@@ -17,7 +17,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from wmr_mj.run.result import Result
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 
 # Rows per chunk: a buffer of ~100 columns is ~8 MB; a Rerun chunk costs ~1.1 kB of framing per
 # entity, so at 1 ms one chunk per 10 s adds ~2.5 kB per simulated second per plant.

@@ -21,7 +21,7 @@ from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
 from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 from wmr_mj.trajectories import Trajectory, sample_views
 
 # Columns of the buffer the loop records into: the plant's observation (plants.base.LAYOUT), then

@@ -17,7 +17,7 @@ from controllers.weights_io import load_weights
 from wmr_mj.disturbances import DISTURBANCES
 from wmr_mj.plants.friction import DEFAULT_CASTER_AHEAD, DEFAULT_CREEP_SPEED
 from wmr_mj.scenario.registry import CONTROLLERS, PythonSection, python_factory
-from wmr_mj.scenario.schema import Catalog, Problems, path_field, signature_dataclass
+from wmr_mj.checks.schema import Catalog, Problems, path_field, signature_dataclass
 from wmr_mj.plants.slip import NoSlip, PrescribedSlip
 from wmr_mj.trajectories import TRAJECTORIES
 

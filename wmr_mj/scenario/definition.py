@@ -16,14 +16,15 @@ from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 import yaml
 
-from wmr_mj.scenario import catalogs, limits
-from wmr_mj.scenario.schema import Selection
+from wmr_mj.checks import limits
+from wmr_mj.scenario import catalogs
+from wmr_mj.checks.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
 from wmr_mj.run.record import RecordingRates
 from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
-from wmr_mj.scenario.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
+from wmr_mj.checks.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
                                     to_plain)
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.payload import Payload

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Annotated, Any, Callable
 
 from controllers.interface import Controller, ControllerContext
-from wmr_mj.scenario.schema import Problems, path_field
+from wmr_mj.checks.schema import Problems, path_field
 
 ENTRY_POINT_GROUP = "wmr_mj.controllers"
 Factory = Callable[[ControllerContext], Controller]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_mj.plants.base import Observation, Plant
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 
 
 @dataclass(frozen=True)

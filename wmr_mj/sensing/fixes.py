@@ -12,7 +12,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 from wmr_mj.sensing.streams import FIX_STREAM, NormalStream
 
 _EPS = 1e-9  # [s] a control instant counts as "on" a time within this

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from wmr_mj.scenario.schema import check_fields
+from wmr_mj.checks.schema import check_fields
 from wmr_mj.sensing.streams import GYRO_STREAM, NormalStream
 
 

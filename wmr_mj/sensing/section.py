@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from controllers.wmr.estimation import EkfSettings
-from wmr_mj.scenario.schema import Problems, check_fields
+from wmr_mj.checks.schema import Problems, check_fields
 from wmr_mj.sensing.encoders import Encoders
 from wmr_mj.sensing.fixes import Fixes
 from wmr_mj.sensing.gyro import Gyro

@@ -15,7 +15,7 @@ from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import LAYOUT, Observation, Plant
 from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
 from wmr_mj.run.result import Result, describe_error
-from wmr_mj.scenario.schema import Problems, locate_error
+from wmr_mj.checks.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.payload import PayloadSchedule
@@ -255,7 +255,7 @@ def prepared(name_or_path: str, overrides: dict | None = None, plants: Sequence[
 
     In order: the file is read with a size limit and only if it is a regular file, its YAML is
     bounded in depth and width, every number is inside its documented range
-    (``wmr_mj.scenario.limits``), the fields are typed and checked (``definition.load``), the plants
+    (``wmr_mj.checks.limits``), the fields are typed and checked (``definition.load``), the plants
     and the controller are built once (``checked``: a numerical library's error becomes a line
     naming the section), and the memory the run needs (``wmr_mj.run.memory.estimate_run_bytes``)
     is compared with ``memory_budget`` (default: ``WMR_MJ_MEMORY_BUDGET`` or 4 GiB) before

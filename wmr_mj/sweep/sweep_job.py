@@ -18,9 +18,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from wmr_mj.outputs import maps, results_table
+from wmr_mj.outputs import results_table
+from wmr_mj.sweep import maps
 from wmr_mj.outputs.atomic import atomic_paths, write_text
-from wmr_mj.run.sweep import Cell, Sweep, flatten
+from wmr_mj.sweep.sweep import Cell, Sweep, flatten
 
 
 @dataclass

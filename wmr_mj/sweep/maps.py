@@ -20,7 +20,7 @@ import numpy as np
 
 from wmr_mj.outputs.atomic import write_text
 from wmr_mj.outputs.results_table import csv_text, text
-from wmr_mj.run.sweep import GridMap, Sweep, ThresholdExpectation, ThresholdMap
+from wmr_mj.sweep.sweep import GridMap, Sweep, ThresholdExpectation, ThresholdMap
 
 _STATUSES = ("completed", "diverged", "failed", "error")
 
