@@ -39,7 +39,7 @@ def measure_one(name: str, overrides: list[str]) -> dict:
     from wmr_mj.outputs.summary import scenario_outputs
     from wmr_mj.run.experiment import run_scenario, weights_paths
     from wmr_mj.run.memory import estimate_run_bytes
-    from wmr_mj.compose.build import prepared
+    from wmr_mj.run.prepare import prepared
 
     scenario = prepared(name, _overrides(overrides))
     estimate = estimate_run_bytes(scenario)

@@ -14,6 +14,7 @@ from wmr_mj.plants.friction import FrictionPlant, static_wheel_load
 from wmr_mj.plants.terrain import FrictionPatch, Terrain
 from wmr_mj.resources import model_path
 from wmr_mj.compose import build
+from wmr_mj.run import prepare
 from wmr_mj.scenario.definition import ScenarioError, parse
 
 PARAMS = RobotParams()
@@ -83,7 +84,7 @@ def test_audit_gap_to_mujoco_within_the_aim_with_load_transfer():
 
 def test_scenario_builds_the_friction_plant_and_rejects_the_printed_model():
     base = {"name": "t", "duration": 1.0, "plants": ["mujoco", "analytic"], "slip": {"type": "friction"}}
-    plant = build.plant(build.checked(parse(base), "t"), "analytic")
+    plant = build.plant(prepare.checked(parse(base), "t"), "analytic")
     assert isinstance(plant, FrictionPlant)
     with pytest.raises(ScenarioError, match="slip.type"):
-        build.checked(parse({**base, "robot": {"analytic_model": "printed"}}), "t")
+        prepare.checked(parse({**base, "robot": {"analytic_model": "printed"}}), "t")

@@ -12,6 +12,7 @@ from wmr_mj.plants.friction import FrictionPlant, static_wheel_load
 from wmr_mj.plants.mujoco import MujocoPlant
 from wmr_mj.plants.payload import Payload, PayloadSchedule, combined_platform
 from wmr_mj.compose import build
+from wmr_mj.run import prepare
 from wmr_mj.scenario.definition import ScenarioError, parse
 
 PAYLOAD = Payload(mass=5.0, time=0.01, position=(0.3, 0.0), yaw_inertia=0.2)
@@ -62,7 +63,7 @@ def test_friction_plant_carries_the_payload_on_its_wheels():
 
 def test_scenario_payload_wraps_both_plants_and_checks_its_position():
     base = {"name": "t", "duration": 1.0, "payload": {"mass": 5.0, "time": 0.5}}
-    scenario = build.checked(parse(base), "t")
+    scenario = prepare.checked(parse(base), "t")
     assert all(isinstance(build.plant(scenario, name), PayloadSchedule) for name in ("mujoco", "analytic"))
     with pytest.raises(ScenarioError, match="payload"):
         parse({**base, "payload": {"mass": 5.0, "time": 0.5, "position": [0.2, 0.1]}})

@@ -22,7 +22,8 @@ from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.terrain import FrictionPatch
 from wmr_mj.run import experiment, metrics, runner
 from wmr_mj.run.experiment import TrueLumpedDisturbance, run_scenario
-from wmr_mj.run.record import RecordingRates, stride
+from wmr_mj.run.record import stride
+from wmr_mj.scenario.run_sections import RecordingRates
 from wmr_mj.run.result import Result
 from wmr_mj.compose import build
 from wmr_mj.scenario.definition import ScenarioError, load, parse

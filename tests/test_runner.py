@@ -10,7 +10,8 @@ import pytest
 from controllers.interface import ReferenceSample
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.run.runner import DivergenceLimits, simulate
+from wmr_mj.run.runner import simulate
+from wmr_mj.scenario.run_sections import DivergenceLimits
 from wmr_mj.trajectories import Line
 
 

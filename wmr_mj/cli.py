@@ -8,7 +8,7 @@ outputs, limits, memory budget) is in docs/run_contract.md.
 
 For subcommands (one function each, ``_run``, ``_check``, ...), two shared helpers keep it:
 
-- ``wmr_mj.compose.build.prepared(name, overrides, plants, memory_budget, recording)`` turns a
+- ``wmr_mj.run.prepare.prepared(name, overrides, plants, memory_budget, recording)`` turns a
   scenario file or name into a scenario that is safe to run (limits, ranges, built once, memory
   budget), or raises ``ScenarioError`` (exit 2, one line per problem);
 - ``_outputs_ready(outputs, recording)`` checks every file the invocation will write with
@@ -247,12 +247,12 @@ def _overrides(items: list[str]) -> dict:
 
 
 def _load(name: str, overrides: dict, args, plants=None, recording: bool = True):
-    """A scenario safe to run (``build.prepared``), within the memory budget of ``--memory-budget``.
+    """A scenario safe to run (``prepare.prepared``), within the memory budget of ``--memory-budget``.
 
     Prints (stdout) each piece of external controller code the check loaded: it has run.
     """
     from wmr_mj.run.memory import parse_size
-    from wmr_mj.compose.build import prepared
+    from wmr_mj.run.prepare import prepared
     from wmr_mj.scenario.definition import ScenarioError
     from wmr_mj.scenario.registry import loaded
 

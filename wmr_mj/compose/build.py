@@ -4,24 +4,30 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Protocol
 
 import numpy as np
 
 from controllers.interface import Controller, ControllerContext
 from controllers.wmr.lqr_reference import lqr_weights
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
-from wmr_mj.params import RobotParams, wheel_dynamics
-from wmr_mj.plants.base import LAYOUT, Observation, Plant
+from wmr_mj.params import wheel_dynamics
+from wmr_mj.plants.base import Plant
 from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
-from wmr_mj.run.result import Result, describe_error
-from wmr_mj.checks.schema import Problems, locate_error
-from wmr_mj.scenario.definition import Scenario, ScenarioError
-from wmr_mj.plants.terrain import Terrain
+from wmr_mj.scenario.definition import Scenario
 from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
 from wmr_mj.sensing.actuation import ActuatedPlant
-from wmr_mj.trajectories import Trajectory, sample_views
+from wmr_mj.trajectories import Trajectory
+
+
+class SlipTrace(Protocol):
+    """The MuJoCo run the analytic plant's replayed slip reads: a full-rate ``wmr_mj.run.result.Result``
+    or ``wmr_mj.run.experiment.FullRateTrace`` (the wiring names neither: both sit in the loop above it)."""
+
+    time: np.ndarray
+    slip_longitudinal: np.ndarray
+    slip_lateral: np.ndarray
 
 
 def nominal_model(scenario: Scenario) -> NominalModel:
@@ -101,28 +107,6 @@ def _behind_sensing(scenario: Scenario, built: Controller) -> Controller:
                              scenario.dt * scenario.control_period)
 
 
-def dry_call_problem(scenario: Scenario, built: Controller) -> str:
-    """What is wrong with one call of ``built`` at the scenario's start ("" if nothing): it must give a
-    finite torque of shape (2,) and write its signals. The controller is reset before and after."""
-    observation = Observation()
-    observation.values[LAYOUT["pose"]] = scenario.initial_pose
-    buffer = np.zeros(6)
-    trajectory(scenario).sample_into(0.0, buffer)
-    signals = np.full(sum(built.signal_sizes.values()), np.nan)
-    try:
-        built.reset(scenario.seed)
-        torque = np.asarray(built(0.0, observation.sensed, sample_views(buffer)), dtype=float)
-        built.write_signals(signals)
-        built.reset(scenario.seed)
-    except Exception as err:  # noqa: BLE001 - the controller's own failure, named as one line
-        return f"a call at t = 0 raised {describe_error(err)} (expected a torque of shape (2,))"
-    if torque.shape != (2,):
-        return f"a call at t = 0 returned shape {torque.shape} (expected a torque of shape (2,): right, left [N m])"
-    if not np.all(np.isfinite(torque)):
-        return f"a call at t = 0 returned {torque.tolist()} (expected a finite torque of shape (2,))"
-    return ""
-
-
 def reference_weights(scenario: Scenario) -> np.ndarray | None:
     """The LQR weights W* (in the settings' value basis) of an IRL+DO scenario on its nominal model, else None.
 
@@ -136,7 +120,7 @@ def reference_weights(scenario: Scenario) -> np.ndarray | None:
     return lqr_weights(nominal_model(scenario), settings)
 
 
-def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
+def slip_source(scenario: Scenario, mujoco_result: SlipTrace | None) -> SlipSource:
     """The analytic plant's slip: none, the prescribed profile, or MuJoCo's measured slip replayed.
 
     ``mujoco_result`` holds the MuJoCo run at every step: a full-rate ``Result``, or anything with
@@ -152,7 +136,7 @@ def slip_source(scenario: Scenario, mujoco_result: Result | None) -> SlipSource:
     return ReplayedSlip(mujoco_result.time, mujoco_result.slip_longitudinal, mujoco_result.slip_lateral)
 
 
-def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) -> Plant:
+def plant(scenario: Scenario, name: str, mujoco_result: SlipTrace | None = None) -> Plant:
     """Plant ``name`` ("mujoco" or "analytic") of the scenario, with its own disturbance instance.
 
     With ``disturbance.injection: lumped`` the signal is the lumped d of eq (15), turned into the
@@ -191,99 +175,3 @@ def plant(scenario: Scenario, name: str, mujoco_result: Result | None = None) ->
         # Plants update one observation in place: the injector reads the state each step starts from.
         injector.bind(built.reset(np.asarray(scenario.initial_pose, dtype=float)).sensed)
     return ActuatedPlant(built, scenario.actuation) if scenario.actuation.active else built
-
-
-def checked(scenario: Scenario, source: str) -> Scenario:
-    """``scenario`` if its plants and controller can be built from it; else ScenarioError, one line per problem.
-
-    The schema checks each field alone; the plants and the controller check what depends on
-    several (a time step against MuJoCo's contact time constant, Table 1 values against the
-    model's support polygon, controller gains against the nominal model). They are built here
-    once so that such a problem is bad input (exit 2), not a crash in the middle of a run.
-    """
-    problems: Problems = []
-    for name in scenario.plants:
-        try:
-            plant(scenario, name, mujoco_result=None)
-        except ValueError as err:
-            if scenario.slip.type == "replay" and name == "analytic":
-                continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
-            problems.append(_locate(err, f"plants ({name})"))
-        except NUMERICAL_ERRORS as err:
-            problems.append((f"plants ({name})", _numerical(err, "a plant")))
-    kind = scenario.controller.type
-    # Failures of someone else's code are one line naming where the scenario names that code.
-    code_field = "controller.factory" if kind == "python" else "controller.type"
-    own_code = kind == "python" or CONTROLLERS.entry(kind).origin != "built-in"
-    for index, name in enumerate(scenario.plants):   # each plant's run may read its own weights file
-        try:
-            built = controller(scenario, name)
-        except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
-            found = (code_field if own_code else "controller", _numerical(err, "a controller"))
-        except ValueError as err:
-            found = (code_field, str(err)) if own_code else locate_error(type(scenario.controller.params), err,
-                                                                          "controller")
-        except NUMERICAL_ERRORS as err:
-            found = (code_field if own_code else "controller", _numerical(err, "a controller"))
-        else:
-            found = None
-        if found is not None:
-            if found not in problems:   # the same fault on every plant is one problem
-                problems.append(found)
-            continue
-        problem = dry_call_problem(scenario, built) if index == 0 else ""
-        if problem:
-            problems.append((code_field, problem))
-    if problems:
-        raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
-    return scenario
-
-
-# What numpy, scipy and plain arithmetic raise on extreme settings (overflow, a singular matrix, ...).
-NUMERICAL_ERRORS = (ArithmeticError, np.linalg.LinAlgError, FloatingPointError, RecursionError, MemoryError)
-
-
-def _numerical(err: BaseException, what: str) -> str:
-    text = " ".join(str(err).split())[:160] or type(err).__name__
-    return (f"{what} cannot be built from these settings ({type(err).__name__}: {text}; expected settings for "
-            "which its equations have a finite solution, e.g. positive costs and gains of moderate size)")
-
-
-def prepared(name_or_path: str, overrides: dict | None = None, plants: Sequence[str] | None = None,
-             memory_budget: float | None = None, recording: bool = True) -> Scenario:
-    """The one place where a scenario becomes safe to run: read, checked, built once, and within the budget.
-
-    In order: the file is read with a size limit and only if it is a regular file, its YAML is
-    bounded in depth and width, every number is inside its documented range
-    (``wmr_mj.checks.limits``), the fields are typed and checked (``definition.load``), the plants
-    and the controller are built once (``checked``: a numerical library's error becomes a line
-    naming the section), and the memory the run needs (``wmr_mj.run.memory.estimate_run_bytes``)
-    is compared with ``memory_budget`` (default: ``WMR_MJ_MEMORY_BUDGET`` or 4 GiB) before
-    anything proportional to the run is allocated.
-
-    Raises
-    ------
-    ScenarioError
-        With one line per problem, each naming the file and the field.
-    """
-    from wmr_mj.run import memory
-    from wmr_mj.scenario.definition import load, resolve_path
-
-    scenario = checked(load(name_or_path, overrides), str(resolve_path(name_or_path)))
-    try:
-        budget = memory_budget if memory_budget is not None else memory.budget_from_environment()
-    except ValueError as err:
-        raise ScenarioError([f"{memory.BUDGET_VARIABLE}: {err}"]) from None
-    excess = memory.over_budget(memory.estimate_run_bytes(scenario, plants, recording), budget)
-    if excess:
-        raise ScenarioError([f"{resolve_path(name_or_path)}: duration: {excess}"])
-    return scenario
-
-
-def _locate(err: ValueError, fallback: str) -> tuple[str, str]:
-    """The scenario field a plant's ValueError is about (its message starts with the argument name)."""
-    for cls, prefix in ((Scenario, ""), (RobotParams, "robot.table1"), (Terrain, "terrain")):
-        path, message = locate_error(cls, err, prefix)
-        if path != (prefix or "(top level)"):
-            return path, message
-    return fallback, str(err)

@@ -22,7 +22,8 @@ from wmr_mj.compose import build
 from wmr_mj.run import metrics, signals
 from wmr_mj.run.record import Chunk, Consumer, stride
 from wmr_mj.run.result import FAILED, Result
-from wmr_mj.run.runner import simulate, step_count
+from wmr_mj.run.runner import simulate
+from wmr_mj.scenario.run_sections import step_count
 from wmr_mj.scenario.definition import Scenario
 
 

@@ -10,38 +10,16 @@ last) for the ``Result`` the runner returns.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
 
 from wmr_mj.run.result import Result
-from wmr_mj.checks.schema import check_fields
 
 # Rows per chunk: a buffer of ~100 columns is ~8 MB; a Rerun chunk costs ~1.1 kB of framing per
 # entity, so at 1 ms one chunk per 10 s adds ~2.5 kB per simulated second per plant.
 CHUNK_STEPS = 10_000
-
-
-@dataclass(frozen=True)
-class RecordingRates:
-    """How densely a run is kept: the ``recording`` section of a scenario.
-
-    Attributes
-    ----------
-    series_rate : rate [Hz] of the time series in the recording and of the rows of the run's
-        ``Result`` (every ``round(1 / (series_rate dt))``-th step and the last); metrics and derived
-        signals are computed at the full rate whatever it is. 1 / dt keeps every step.
-    frame_rate : rate [Hz] of the 3D pose, the moving markers and the drawn paths in the recording.
-    """
-
-    series_rate: float = 100.0
-    frame_rate: float = 30.0
-
-    def __post_init__(self) -> None:
-        check_fields([(name, math.isfinite(getattr(self, name)) and getattr(self, name) > 0,
-                       f"got {getattr(self, name)} (expected a rate > 0 Hz)") for name in ("series_rate", "frame_rate")])
 
 
 def stride(rate: float, dt: float) -> int:

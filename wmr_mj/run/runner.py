@@ -21,45 +21,13 @@ from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
 from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
-from wmr_mj.checks.schema import check_fields
+from wmr_mj.scenario.run_sections import DivergenceLimits, step_count
 from wmr_mj.trajectories import Trajectory, sample_views
 
 # Columns of the buffer the loop records into: the plant's observation (plants.base.LAYOUT), then
 # these, then the controller's and the derived signals (_Layout).
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
-MAX_STEPS = 2_000_000  # ~33 min at 1 ms; what a run keeps per step: docs/speed.md, "Memory"
-
-
-@dataclass(frozen=True)
-class DivergenceLimits:
-    """When a run is declared diverged.
-
-    Attributes
-    ----------
-    max_position_error : distance of the tracked point from the target beyond which the run stops [m].
-    max_saturation_time : longest continuous time any wheel torque may sit at its limit [s].
-    """
-
-    max_position_error: float = 20.0
-    max_saturation_time: float = 10.0
-
-    def __post_init__(self) -> None:
-        check_fields([(name, getattr(self, name) > 0, f"got {getattr(self, name)} (expected > 0)")
-                      for name in ("max_position_error", "max_saturation_time")])
-
-
-def step_count(duration: float, dt: float) -> int:
-    """Number of physics steps in ``duration``; raises ValueError unless it is a whole multiple of ``dt``."""
-    if not (duration > 0 and dt > 0):
-        raise ValueError(f"duration = {duration!r}, dt = {dt!r}: expected positive numbers of seconds")
-    steps = round(duration / dt)
-    if abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration = {duration!r}: expected a whole multiple of dt = {dt!r} s")
-    if steps > MAX_STEPS:
-        raise ValueError(f"duration = {duration!r}: expected at most {MAX_STEPS} steps of {dt!r} s (a run's record), "
-                         f"got {steps}")
-    return int(steps)
 
 
 def simulate(

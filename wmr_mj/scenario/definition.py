@@ -22,8 +22,7 @@ from wmr_mj.checks.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
 from wmr_mj.resources import scenario_dir
-from wmr_mj.run.record import RecordingRates
-from wmr_mj.run.runner import MAX_STEPS, DivergenceLimits, step_count
+from wmr_mj.scenario.run_sections import MAX_STEPS, DivergenceLimits, RecordingRates, step_count
 from wmr_mj.checks.schema import (attribute_docs, build, check_fields, describe, public_fields, resolve_paths,
                                     to_plain)
 from wmr_mj.plants.terrain import Terrain

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 from wmr_mj.outputs.summary import json_safe
-from wmr_mj.compose.build import checked
+from wmr_mj.run.prepare import checked
 from wmr_mj.scenario.definition import (Scenario, ScenarioError, parse, read_data, read_mapping, set_field,
                                         split_field_path)
 
