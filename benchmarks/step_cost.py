@@ -42,7 +42,7 @@ import numpy as np
 
 from wmr_mj.compose import build
 from wmr_mj.resources import model_path
-from wmr_mj.outputs.rerun_log import write_recording
+from wmr_mj.outputs.recording.writer import write_recording
 from wmr_mj.run import experiment, metrics
 from wmr_mj.run.record import stride
 from wmr_mj.run.runner import simulate

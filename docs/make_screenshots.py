@@ -1,7 +1,7 @@
 """Screenshots of the dashboard for docs/, made headlessly with the Rerun viewer's own screenshot option.
 
 Runs a shipped scenario, writes its recording, then for each tab saves the recording's blueprint with
-that tab active and the time cursor at the end (``wmr_mj.outputs.rerun_log.dashboard``) and asks the
+that tab active and the time cursor at the end (``wmr_mj.outputs.recording.blueprint.dashboard``) and asks the
 viewer for one frame: ``rerun REC.rrd TAB.rbl --window-size WxH --screenshot-to TAB.png``, under Xvfb
 with Mesa's software Vulkan (llvmpipe), then halves the viewer's 2x frame with Pillow (which comes with
 the ``[report]`` extra's matplotlib). Needs the Debian packages ``xvfb`` and ``mesa-vulkan-drivers``.
@@ -20,7 +20,8 @@ from pathlib import Path
 
 from PIL import Image
 
-from wmr_mj.outputs.rerun_log import TABS, dashboard, write_recording
+from wmr_mj.outputs.recording.blueprint import TABS, dashboard
+from wmr_mj.outputs.recording.writer import write_recording
 from wmr_mj.run.experiment import run_scenario
 from wmr_mj.compose.build import reference_weights
 from wmr_mj.scenario.definition import load

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from wmr_mj import cli
-from wmr_mj.outputs.rerun_log import read_series
+from wmr_mj.outputs.recording.reader import read_series
 
 SHORT = str(Path(__file__).parent / "scenarios" / "short_line.yaml")
 # Too little torque to follow a fast reference: the tracking error runs away at ~0.23 s.

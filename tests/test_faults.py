@@ -24,7 +24,7 @@ import pytest
 from controllers.basis import paper_basis
 from controllers.weights_io import WeightSet, load_weights, save_weights
 from wmr_mj import cli
-from wmr_mj.outputs.rerun_log import read_series
+from wmr_mj.outputs.recording.reader import read_series
 
 HERE = Path(__file__).parent
 SHORT = str(HERE / "scenarios" / "short_line.yaml")
@@ -366,12 +366,12 @@ def test_a_full_disk_is_one_line_exit_1_with_old_outputs_intact(monkeypatch, tmp
 
 
 def test_a_recording_the_rerun_writer_cannot_finish_is_one_line(monkeypatch, tmp_path, capsys):
-    from wmr_mj.outputs import rerun_log
+    from wmr_mj.outputs.recording import writer
 
     def shut_down(*args, **kwargs):
         raise RuntimeError("File-writer thread shut down prematurely")
 
-    monkeypatch.setattr(rerun_log.RecordingWriter, "close", shut_down)
+    monkeypatch.setattr(writer.RecordingWriter, "close", shut_down)
     assert run("run", SHORT, "--out", str(tmp_path / "r.rrd")) == cli.EXIT_ERROR
     one_line(capsys, "r.rrd: could not be written")
     assert list(tmp_path.iterdir()) == []

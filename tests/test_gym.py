@@ -144,7 +144,7 @@ def test_reward_is_minus_the_integral_of_the_error_and_torque_cost_and_can_be_re
 
 
 def test_termination_on_divergence_and_truncation_at_the_duration(tmp_path):
-    from wmr_mj.outputs.rerun_log import read_series
+    from wmr_mj.outputs.recording.reader import read_series
 
     env = TrackingEnv("circle", plant="analytic",
                       overrides={"duration": 5.0, "expect": {"after": 0.5}, "limits": {"max_position_error": 0.7},

@@ -36,7 +36,7 @@ def test_the_built_in_types_are_registrations_of_the_same_registry():
 
 
 def test_the_example_runs_from_another_folder_with_its_signals_in_summary_and_recording(tmp_path, capsys, monkeypatch):
-    from wmr_mj.outputs.rerun_log import read_series
+    from wmr_mj.outputs.recording.reader import read_series
 
     monkeypatch.chdir(tmp_path)  # the factory's file is found beside the scenario, not in the working directory
     rrd, summary = tmp_path / "pd.rrd", tmp_path / "pd.json"

@@ -17,7 +17,7 @@ from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import lumped_disturbance_along_run
 from wmr_mj import cli
-from wmr_mj.outputs.rerun_log import read_series
+from wmr_mj.outputs.recording.reader import read_series
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.terrain import FrictionPatch
 from wmr_mj.run import experiment, metrics, runner
@@ -411,7 +411,7 @@ def static_value(path, entity, component):
 
 
 def test_a_recording_written_in_chunks_holds_what_one_written_at_once_does(tmp_path):
-    from wmr_mj.outputs.rerun_log import RecordingWriter, write_recording
+    from wmr_mj.outputs.recording.writer import RecordingWriter, write_recording
     from wmr_mj.run.record import Chunk, take
 
     result = loop(REFERENCE)

@@ -1,4 +1,4 @@
-"""wmr_mj.outputs.rerun_log: the .rrd read back holds both plants, the blueprint, the exact series and the terrain;
+"""wmr_mj.outputs.recording (writer, blueprint, reader): the .rrd read back holds both plants, the blueprint, the exact series and the terrain;
 writes are atomic."""
 
 import re
@@ -11,10 +11,11 @@ from rerun.chunk import RrdReader
 
 from controllers.basis import paper_basis
 from wmr_mj.outputs import atomic
-from wmr_mj.outputs import rerun_log
+from wmr_mj.outputs.recording import blueprint, writer
 from wmr_mj.params import RobotParams
 from wmr_mj.resources import model_path
-from wmr_mj.outputs.rerun_log import read_all_series, read_series, write_recording
+from wmr_mj.outputs.recording.reader import read_all_series, read_series
+from wmr_mj.outputs.recording.writer import write_recording
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 
@@ -220,17 +221,17 @@ def test_visual_shape_matches_the_model_file():
     def floats(name, attribute):
         return [float(v) for v in geoms[name].get(attribute).split()]
 
-    assert floats("chassis_visual", "size") == pytest.approx(rerun_log.CHASSIS_HALF_SIZE)
-    assert floats("chassis_visual", "pos") == pytest.approx(rerun_log.CHASSIS_CENTRE)
-    assert floats("caster_visual", "size") == pytest.approx([rerun_log.CASTER_RADIUS])
-    assert floats("caster_visual", "pos")[0] == pytest.approx(rerun_log.CASTER_X)
+    assert floats("chassis_visual", "size") == pytest.approx(writer.CHASSIS_HALF_SIZE)
+    assert floats("chassis_visual", "pos") == pytest.approx(writer.CHASSIS_CENTRE)
+    assert floats("caster_visual", "size") == pytest.approx([writer.CASTER_RADIUS])
+    assert floats("caster_visual", "pos")[0] == pytest.approx(writer.CASTER_X)
     wheel_class = next(d for d in ET.parse(model_path("wmr.xml")).iter("default") if d.get("class") == "wheel_visual")
-    assert float(wheel_class.find("geom").get("size").split()[1]) == pytest.approx(rerun_log.WHEEL_HALF_WIDTH)
+    assert float(wheel_class.find("geom").get("size").split()[1]) == pytest.approx(writer.WHEEL_HALF_WIDTH)
 
 
 def test_a_diverged_run_gets_its_status_text_at_the_end_time(recording, two_plants):
     (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/analytic/status"]
-    assert batch.column(rerun_log.TIMELINE).cast("int64").to_numpy() * 1e-9 == pytest.approx([two_plants[1].end_time], abs=1e-9)
+    assert batch.column(blueprint.TIMELINE).cast("int64").to_numpy() * 1e-9 == pytest.approx([two_plants[1].end_time], abs=1e-9)
     assert batch.column("TextLog:text").to_pylist() == [["analytic: diverged at t = 1.500 s (singular)"]]
     assert batch.column("TextLog:level").to_pylist() == [["ERROR"]]
     assert "/mujoco/status" not in recording.entities
@@ -387,12 +388,12 @@ def test_each_top_view_outlines_the_patches(terrain_recording, plant):
 def test_the_slope_is_an_arrow_pointing_downhill_in_both_views(terrain_recording):
     downhill = np.array([np.cos(0.7), np.sin(0.7)])
     (vector_3d,) = terrain_recording.static("/terrain/downhill", "Arrows3D:vectors")
-    np.testing.assert_allclose(vector_3d, [*(rerun_log.DOWNHILL_ARROW_LENGTH * downhill), 0.0], atol=1e-6)
+    np.testing.assert_allclose(vector_3d, [*(writer.DOWNHILL_ARROW_LENGTH * downhill), 0.0], atol=1e-6)
     (label,) = terrain_recording.static("/terrain/downhill", "Arrows3D:labels")
     assert "2.86 deg" in label and "gravity" in label
     for plant in ("mujoco", "analytic"):
         (vector_2d,) = terrain_recording.static(f"/{plant}/top_view/terrain/downhill", "Arrows2D:vectors")
-        np.testing.assert_allclose(vector_2d, rerun_log.DOWNHILL_ARROW_LENGTH * downhill, atol=1e-6)
+        np.testing.assert_allclose(vector_2d, writer.DOWNHILL_ARROW_LENGTH * downhill, atol=1e-6)
     assert terrain_recording.static("/terrain", "slope_angle") == pytest.approx([0.05])
     assert terrain_recording.static("/terrain", "floor_friction") == pytest.approx([0.9])
 
@@ -401,7 +402,7 @@ def test_a_negative_slope_angle_points_the_arrow_the_other_way(tmp_path):
     terrain = Terrain(slope=Slope(angle=-0.1, downhill_heading=0.0))
     recording = Recording(write_recording(tmp_path / "uphill.rrd", [_short("mujoco")], terrain=terrain))
     (vector,) = recording.static("/terrain/downhill", "Arrows3D:vectors")
-    np.testing.assert_allclose(vector, [-rerun_log.DOWNHILL_ARROW_LENGTH, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(vector, [-writer.DOWNHILL_ARROW_LENGTH, 0.0, 0.0], atol=1e-6)
 
 
 def test_level_ground_without_patches_draws_no_patch_or_arrow(tmp_path):
@@ -466,7 +467,7 @@ def test_legends_only_where_they_fit_and_never_over_the_data(recording, two_plan
 
 def test_dashboard_for_screenshots_opens_a_tab_at_the_end(tmp_path, two_plants):
     path = tmp_path / "learning.rbl"
-    rerun_log.dashboard(two_plants, active_tab="learning", at_end=True, reference_weights=np.ones(9)).save("wmr-mj", path)
+    blueprint.dashboard(two_plants, active_tab="learning", at_end=True, reference_weights=np.ones(9)).save("wmr-mj", path)
     reader = RrdReader(path)
     batches = [c.to_record_batch() for c in reader.stream(store=reader.blueprints()[0]).to_chunks()]
     names = {n for b in batches for n in b.schema.names}

@@ -171,7 +171,8 @@ def test_a_transparent_sensing_loop_and_the_explicit_defaults_leave_every_result
 
 
 def test_the_recording_holds_the_estimate_beside_the_truth_and_the_summary_its_errors(tmp_path):
-    from wmr_mj.outputs.rerun_log import read_series, write_recording
+    from wmr_mj.outputs.recording.reader import read_series
+    from wmr_mj.outputs.recording.writer import write_recording
     from wmr_mj.outputs.summary import summary_dict
 
     scenario = parse({"name": "odo", "plants": ["analytic"], "duration": 1.0, "controller": {"type": "reference"},

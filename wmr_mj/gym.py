@@ -187,8 +187,8 @@ class TrackingEnv(gymnasium.Env):
         return self._loop.result(self._k)
 
     def write_recording(self, path: str | Path) -> Path:
-        """Write the episode to a Rerun recording like a run's (``wmr_mj.outputs.rerun_log``)."""
-        from wmr_mj.outputs.rerun_log import write_recording
+        """Write the episode to a Rerun recording like a run's (``wmr_mj.outputs.recording.writer``)."""
+        from wmr_mj.outputs.recording.writer import write_recording
 
         return write_recording(path, [self.episode_result()], params=self.scenario.robot.table1,
                                terrain=self.scenario.terrain)

@@ -1,6 +1,6 @@
 """A static report of a run or a sweep: PNG figures and one HTML page that references only them.
 
-A run's figures are drawn from its ``.rrd`` alone (``wmr_mj.outputs.rerun_log.read_all_series`` and
+A run's figures are drawn from its ``.rrd`` alone (``wmr_mj.outputs.recording.reader.read_all_series`` and
 the static components the recording holds), so a report can be made at any later time from the file;
 a sweep folder's from its robustness-map CSVs (``DIR/maps/index.json``, the format of the sweeps
 engineer). matplotlib is needed (the ``[report]`` extra); it is imported only here, through its
@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from wmr_mj.outputs.atomic import atomic_path, write_text
-from wmr_mj.outputs.rerun_log import (REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour,
-                                      read_all_series)
+from wmr_mj.outputs.recording.blueprint import REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour
+from wmr_mj.outputs.recording.reader import read_all_series
 
 FIGURE_SIZE = (9.0, 5.0)  # [in] at DPI: 1080 x 600 pixels
 DPI = 120

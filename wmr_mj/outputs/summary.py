@@ -126,7 +126,7 @@ def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None,
     OutputError
         If a file could not be written; the targets are left as they were.
     """
-    from wmr_mj.outputs.rerun_log import RecordingWriter
+    from wmr_mj.outputs.recording.writer import RecordingWriter
     from wmr_mj.compose.build import reference_weights
 
     weights_paths = dict(weights_paths or {})

@@ -79,7 +79,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     plants : a subset of the scenario's plants.
     progress_factory : given a plant name, returns a progress callback for its run.
     recording : given a plant name, returns a consumer of its run's chunks (e.g.
-        ``wmr_mj.outputs.rerun_log.RecordingWriter.plant``), called as the run goes.
+        ``wmr_mj.outputs.recording.writer.RecordingWriter.plant``), called as the run goes.
     """
     results: dict[str, Result] = {}
     measured: dict[str, metrics.Metrics] = {}

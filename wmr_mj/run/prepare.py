@@ -12,7 +12,7 @@ import numpy as np
 
 from controllers.interface import Controller
 from wmr_mj.checks.schema import Problems, locate_error
-from wmr_mj.compose.build import controller, plant, trajectory
+from wmr_mj.compose import build
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import LAYOUT, Observation
 from wmr_mj.plants.terrain import Terrain
@@ -34,7 +34,7 @@ def checked(scenario: Scenario, source: str) -> Scenario:
     problems: Problems = []
     for name in scenario.plants:
         try:
-            plant(scenario, name, mujoco_result=None)
+            build.plant(scenario, name, mujoco_result=None)
         except ValueError as err:
             if scenario.slip.type == "replay" and name == "analytic":
                 continue  # its slip comes from the MuJoCo run; nothing else of it depends on that
@@ -47,7 +47,7 @@ def checked(scenario: Scenario, source: str) -> Scenario:
     own_code = kind == "python" or CONTROLLERS.entry(kind).origin != "built-in"
     for index, name in enumerate(scenario.plants):   # each plant's run may read its own weights file
         try:
-            built = controller(scenario, name)
+            built = build.controller(scenario, name)
         except np.linalg.LinAlgError as err:  # a ValueError whose text is the library's, naming no field
             found = (code_field if own_code else "controller", _numerical(err, "a controller"))
         except ValueError as err:
@@ -122,7 +122,7 @@ def dry_call_problem(scenario: Scenario, built: Controller) -> str:
     observation = Observation()
     observation.values[LAYOUT["pose"]] = scenario.initial_pose
     buffer = np.zeros(6)
-    trajectory(scenario).sample_into(0.0, buffer)
+    build.trajectory(scenario).sample_into(0.0, buffer)
     signals = np.full(sum(built.signal_sizes.values()), np.nan)
     try:
         built.reset(scenario.seed)
