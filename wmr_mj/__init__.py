@@ -1,4 +1,7 @@
-"""wmr-mj: a MuJoCo testbed for the IRL actor-critic + disturbance-observer WMR controller."""
+"""wmr-mj: a MuJoCo testbed for the IRL actor-critic + disturbance-observer WMR controller.
+
+Its packages are layered (``[tool.importlinter]`` in pyproject.toml, drawn in docs/development.md):
+each imports only the layers below it. This file imports nothing of them."""
 
 import os as _os
 import signal as _signal

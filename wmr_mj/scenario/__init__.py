@@ -1,2 +1,3 @@
-"""What to run: the typed schema reader, the scenario definition, the catalogs of named parts, and
-the build step that turns a scenario into plants, a trajectory and a controller."""
+"""What to run: the scenario definition, the catalogs of named parts, the registry of controller types and
+the sections the loop reads (``run_sections``). May import sensing, plants, trajectories, disturbances,
+checks, params, resources and controllers; never the composition root, the loop, outputs, sweep or the interfaces."""
