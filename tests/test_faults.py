@@ -24,7 +24,7 @@ import pytest
 from controllers.basis import paper_basis
 from controllers.weights_io import WeightSet, load_weights, save_weights
 from wmr_mj import cli
-from wmr_mj.outputs.rerun_log import read_series
+from wmr_mj.outputs.recording.reader import read_series
 
 HERE = Path(__file__).parent
 SHORT = str(HERE / "scenarios" / "short_line.yaml")
@@ -105,7 +105,7 @@ def test_yaml_aliases_that_would_expand_are_refused(tmp_path, capsys):
 
 
 def test_a_library_error_while_building_the_controller_names_the_section(monkeypatch, capsys):
-    from wmr_mj.scenario import build
+    from wmr_mj.compose import build
 
     def no_solution(*args, **kwargs):
         raise np.linalg.LinAlgError("Failed to find a finite solution.")
@@ -116,7 +116,7 @@ def test_a_library_error_while_building_the_controller_names_the_section(monkeyp
 
 
 def test_an_overflow_while_building_a_plant_names_the_plant(monkeypatch, capsys):
-    from wmr_mj.scenario import build
+    from wmr_mj.compose import build
 
     def overflow(*args, **kwargs):
         raise OverflowError("math range error")
@@ -366,12 +366,12 @@ def test_a_full_disk_is_one_line_exit_1_with_old_outputs_intact(monkeypatch, tmp
 
 
 def test_a_recording_the_rerun_writer_cannot_finish_is_one_line(monkeypatch, tmp_path, capsys):
-    from wmr_mj.outputs import rerun_log
+    from wmr_mj.outputs.recording import writer
 
     def shut_down(*args, **kwargs):
         raise RuntimeError("File-writer thread shut down prematurely")
 
-    monkeypatch.setattr(rerun_log.RecordingWriter, "close", shut_down)
+    monkeypatch.setattr(writer.RecordingWriter, "close", shut_down)
     assert run("run", SHORT, "--out", str(tmp_path / "r.rrd")) == cli.EXIT_ERROR
     one_line(capsys, "r.rrd: could not be written")
     assert list(tmp_path.iterdir()) == []

@@ -18,7 +18,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from wmr_mj.gym import ENV_ID, TrackingEnv  # noqa: E402
 from wmr_mj.plants.base import Sensed  # noqa: E402
 from wmr_mj.run.experiment import run_scenario  # noqa: E402
-from wmr_mj.scenario import build  # noqa: E402
+from wmr_mj.compose import build  # noqa: E402
 from wmr_mj.scenario.definition import load  # noqa: E402
 
 SHORT = {"duration": 1.0, "expect": {"after": 0.5}}
@@ -144,7 +144,7 @@ def test_reward_is_minus_the_integral_of_the_error_and_torque_cost_and_can_be_re
 
 
 def test_termination_on_divergence_and_truncation_at_the_duration(tmp_path):
-    from wmr_mj.outputs.rerun_log import read_series
+    from wmr_mj.outputs.recording.reader import read_series
 
     env = TrackingEnv("circle", plant="analytic",
                       overrides={"duration": 5.0, "expect": {"after": 0.5}, "limits": {"max_position_error": 0.7},
