@@ -16,6 +16,8 @@ from wmr_mj.params import RobotParams
 from wmr_mj.resources import model_path
 from wmr_mj.outputs.recording.reader import read_all_series, read_series
 from wmr_mj.outputs.recording.writer import write_recording
+from wmr_mj.run import metrics
+from wmr_mj.run.record import Chunk
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 
@@ -45,7 +47,8 @@ def make_result(plant, seed, status=COMPLETED, cause="", duration=DURATION, norm
         reference_acceleration=pair(), slip_longitudinal=pair(), slip_lateral=rng.standard_normal(n),
         normal_force=pair() + 44.0 if normal_force else np.full((n, 2), np.nan),
         wheel_contact=(rng.random((n, 2)) > 0.1).astype(float), disturbance=pair(),
-        tilt=np.full((n, 2), np.nan), lift=np.full((n, 2), np.nan),
+        tilt=0.01 * pair() if normal_force else np.full((n, 2), np.nan),
+        lift=rng.integers(0, 3, (n, 2)).astype(float) if normal_force else np.full((n, 2), np.nan),
         signals={"zeta": rng.standard_normal((n, 4)), "e_p": pair(), "critic_weights": rng.standard_normal((n, 9)),
                  "actor_weights": rng.standard_normal((n, 9)), "d_hat": pair(), "d_true": pair(),
                  "kappa_det": rng.standard_normal((n, 1)), "novelty": rng.standard_normal((n, 3)), "probe": pair()},
@@ -154,7 +157,8 @@ def test_torques_slip_and_contact_are_logged_at_full_rate(recording, two_plants)
     for entity, expected in (("torques/applied", result.inputs), ("torques/commanded", result.commanded),
                              ("torques/disturbance", result.disturbance), ("slip/longitudinal", result.slip_longitudinal),
                              ("slip/lateral", result.slip_lateral[:, None]), ("contact/normal_force", result.normal_force),
-                             ("contact/wheel_contact", result.wheel_contact)):
+                             ("contact/wheel_contact", result.wheel_contact), ("contact/lift", result.lift),
+                             ("contact/tilt", result.tilt)):
         _, logged = recording.column(f"/mujoco/{entity}", "Scalars:scalars")
         np.testing.assert_array_equal(logged, expected)
 
@@ -162,6 +166,9 @@ def test_torques_slip_and_contact_are_logged_at_full_rate(recording, two_plants)
 def test_series_a_plant_does_not_model_are_left_out(recording):
     assert "/mujoco/contact/normal_force" in recording.entities
     assert "/analytic/contact/normal_force" not in recording.entities
+    # the chassis' tilt and the wheels' lift classes: the MuJoCo plant's only (the fixture's planar twin)
+    assert "/mujoco/contact/tilt" in recording.entities and "/mujoco/contact/lift" in recording.entities
+    assert "/analytic/contact/tilt" not in recording.entities
 
 
 def test_robot_pose_is_decimated_and_keeps_the_last_sample(recording, two_plants):
@@ -477,3 +484,22 @@ def test_dashboard_for_screenshots_opens_a_tab_at_the_end(tmp_path, two_plants):
                for (q,) in [b.column("ViewContents:query").to_pylist()]]
     assert ("/mujoco/signals/critic_weights", "/mujoco/learning/reference_weights",
             "/analytic/signals/critic_weights", "/analytic/learning/reference_weights") in queries
+
+
+def test_whole_run_tilt_and_lift_metrics_sit_beside_the_run_info(tmp_path):
+    result = make_result("mujoco", seed=7, duration=0.05)
+    whole = metrics.compute(result).whole_run
+    path = tmp_path / "metrics.rrd"
+    with writer.RecordingWriter(path) as recording_writer:
+        consumer = recording_writer.plant("mujoco")
+        consumer(Chunk(result, 0, True))
+        recording_writer.log_metrics("mujoco", 0.0, 0.001, whole)
+    logged = {}
+    for chunk in Recording(path).chunks:
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == "/mujoco" and chunk.is_static:
+            logged.update({name: batch.column(name).to_pylist()[-1] for name in batch.schema.names})
+    for name in writer.TILT_AND_LIFT_METRICS:
+        (key,) = [k for k in logged if k.endswith(name)]
+        assert logged[key] == [pytest.approx(getattr(whole, name))]
+    assert whole.airborne_tipping > 0.0 and whole.peak_roll > 0.0

@@ -139,6 +139,9 @@ def _time_series(result: Result, keep: Collection[str] = ()) -> list[_Series]:
         _Series("slip/lateral", result.slip_lateral[:, None], ("lateral",), (slip_contact, "lateral slip")),
         _Series("contact/normal_force", result.normal_force, wheels("normal"), (slip_contact, "normal force")),
         _Series("contact/wheel_contact", result.wheel_contact, wheels("contact"), (slip_contact, "wheel contact")),
+        _Series("contact/lift", result.lift, wheels("lift"),
+                (slip_contact, "wheel lift: 0 on the floor, 1 tipping, 2 hopping")),
+        _Series("contact/tilt", result.tilt, ("roll", "pitch"), (slip_contact, "chassis tilt [rad]")),
     ]
     estimated = result.signals.get("estimated_pose")
     if estimated is not None:

@@ -10,7 +10,9 @@ tree, one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``a
     /terrain                        AnyValues: floor and wheel friction, slope (only with a terrain)
     /terrain/patches                Boxes3D (static): friction patches, translucent, labelled "mu = ..."
     /terrain/downhill               Arrows3D (static): downhill direction, only on a slope
-    /<p>                            AnyValues: controller, dt, control period, L, status, cause
+    /<p>                            AnyValues: controller, dt, control period, L, status, cause; the
+                                    RMS error and the whole run's peak roll, pitch and airborne
+                                    tipping / hopping fractions (``log_metrics``, MuJoCo only)
     /<p>/robot                      Transform3D over time: M at (x, y, r), yaw theta
     /<p>/robot/chassis, caster      Boxes3D, Ellipsoids3D (static, robot frame at M)
     /<p>/robot/markers              Points3D M, G (a ahead) and the tracked point P (L ahead)
@@ -30,6 +32,8 @@ tree, one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``a
     /<p>/torques/applied, commanded, disturbance    Scalars (right, left) [N m]
     /<p>/slip/longitudinal, lateral                 Scalars [m/s]
     /<p>/contact/normal_force, wheel_contact        Scalars
+    /<p>/contact/lift, tilt         Scalars: each wheel on the floor / tipping / hopping (0, 1, 2), the
+                                    chassis' roll and pitch [rad] (MuJoCo only)
     /<p>/signals/<name>             Scalars, one series per component of each controller signal
     /<p>/estimation/true_pose, true_velocity, position_error   Scalars beside the signals
                                     estimated_pose, estimated_velocity of a run under sensing
@@ -68,6 +72,7 @@ from wmr_mj.outputs.recording.blueprint import (REFERENCE_COLOUR, RING_ENTITY, T
                                                _Overview, _path_overview, _reference_weight_series, _Series,
                                                _series_style, _time_series, plant_colour)
 from wmr_mj.params import RobotParams
+from wmr_mj.run.metrics import WholeRun
 from wmr_mj.run.record import Chunk, Consumer, selected, take
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, Result
 from wmr_mj.plants.terrain import Terrain
@@ -104,6 +109,9 @@ PATCH_THICKNESS = 0.002
 _PATCH_DRAW_ORDER = 5.0  # below the paths (LineStrips2D default 20) and markers (Points2D 30)
 DOWNHILL_ARROW_LENGTH = 1.0  # [m], drawn from the world origin
 _DOWNHILL_COLOUR = (150, 40, 160)
+
+# Whole-run metrics logged beside a plant's run info (``RecordingWriter.log_metrics``).
+TILT_AND_LIFT_METRICS = ("peak_roll", "peak_pitch", "airborne_tipping", "airborne_hopping")
 
 FLUSH_TIMEOUT = 120.0  # [s] a 300 s two-plant recording flushes in a few seconds
 
@@ -232,11 +240,17 @@ class RecordingWriter:
         self._plants[name] = log
         return log
 
-    def log_metrics(self, plant: str, after: float, rms_error: float) -> None:
+    def log_metrics(self, plant: str, after: float, rms_error: float, whole_run: WholeRun | None = None) -> None:
         """The RMS position error of ``plant``'s run over [``after``, end], computed at the full rate
         (``wmr_mj.run.metrics``), beside its run info: a reader of the decimated series (``wmr-mj
-        report``) shows it instead of an RMS over the kept rows."""
-        self._rec.log(f"/{plant}", rr.AnyValues(after=float(after), rms_error=float(rms_error)), static=True)
+        report``) shows it instead of an RMS over the kept rows. With ``whole_run``, also the run's
+        peak roll and pitch of the chassis and its airborne tipping and hopping fractions, where the
+        plant models them (finite)."""
+        values = {"after": float(after), "rms_error": float(rms_error)}
+        if whole_run is not None:
+            values.update({name: float(getattr(whole_run, name)) for name in TILT_AND_LIFT_METRICS
+                           if np.isfinite(getattr(whole_run, name))})
+        self._rec.log(f"/{plant}", rr.AnyValues(**values), static=True)
 
     def close(self) -> None:
         """Log the blueprint of what was logged, flush and close the file."""
@@ -414,7 +428,8 @@ def _check_results(results: list[Result]) -> None:
         fields = {"states": result.states, "inputs": result.inputs, "commanded": result.commanded,
                   "reference": result.reference, "slip_longitudinal": result.slip_longitudinal,
                   "slip_lateral": result.slip_lateral, "normal_force": result.normal_force,
-                  "wheel_contact": result.wheel_contact, "disturbance": result.disturbance}
+                  "wheel_contact": result.wheel_contact, "disturbance": result.disturbance, "tilt": result.tilt,
+                  "lift": result.lift}
         fields.update({f"signals[{name!r}]": value for name, value in result.signals.items()})
         for name, value in fields.items():
             if len(value) != n:
