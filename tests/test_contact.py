@@ -81,6 +81,17 @@ def test_sliding_friction_is_coulomb_and_along_the_slip():
     assert np.min(alignment) > 0.999
 
 
+def test_a_payload_keeps_the_friction_reference_cap_on():
+    # mj_setConst (the payload's mass change) recomputes flg_surfacevel from the geoms' surface
+    # velocities: zero on a rolling robot, which switched the cap off for the rest of the run.
+    from wmr_mj.plants.payload import Payload
+
+    plant = plant_at(0.05)
+    plant.reset(np.zeros(3))
+    plant.add_payload(Payload(mass=5.0, time=0.0))
+    assert plant.model.flg_surfacevel
+
+
 def test_surface_velocity_only_while_faster_than_the_cap():
     plant = plant_at(0.05)
     plant.reset(np.zeros(3))

@@ -587,6 +587,7 @@ class MujocoPlant:
         saved = [getattr(data, name).copy() for name in _STATE_FIELDS]
         time = data.time
         mujoco.mj_setConst(model, data)
+        model.flg_surfacevel = 1  # mj_setConst recomputes it from the surface velocities (zero unless capped)
         for name, values in zip(_STATE_FIELDS, saved):
             getattr(data, name)[:] = values
         data.time = time
