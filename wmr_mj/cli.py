@@ -441,11 +441,13 @@ def _check_report_possible(no_rrd: bool) -> None:
 
 
 def _report_controller_errors(outcome) -> None:
-    """On stderr, for each run whose controller raised: its traceback, then one line naming it."""
+    """On stderr, for each run whose controller raised or returned no torque: its traceback (if it
+    raised), then one line naming it."""
     for plant, result in outcome.results.items():
         if result.error:
             print(result.traceback, end="", file=sys.stderr)
-            print(f"{outcome.scenario.name}: {plant}: the controller raised at t = {result.end_time:.4f} s: "
+            verb = "raised" if result.traceback else "failed"
+            print(f"{outcome.scenario.name}: {plant}: the controller {verb} at t = {result.end_time:.4f} s: "
                   f"{result.error}; what was simulated is kept and written", file=sys.stderr)
 
 
@@ -465,7 +467,7 @@ def _explain_outcome(outcome, code: int, plants=None) -> None:
         print(line)
     _report_controller_errors(outcome)
     if code == EXIT_ERROR:
-        print("exit status 1: a controller raised (see above)")
+        print("exit status 1: a controller raised or returned no torque (see above)")
     if code == EXIT_DIVERGED:
         print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
                                                  if expected else ""))

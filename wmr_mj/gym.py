@@ -53,9 +53,10 @@ except ImportError as err:  # pragma: no cover - the message is the point
 from controllers.interface import ReferenceSample, SensedSignals
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
-from wmr_mj.run.runner import ClosedLoop
+from wmr_mj.run.runner import ClosedLoop, torque_problem
 from wmr_mj.scenario import build
 from wmr_mj.scenario.definition import Scenario, load
+from wmr_mj.scenario.limits import range_of
 
 ENV_ID = "wmr_mj/Tracking-v0"
 _POSE, _APPLIED = LAYOUT["pose"].start, LAYOUT["applied_torque"].start
@@ -144,7 +145,12 @@ class TrackingEnv(gymnasium.Env):
     # ------------------------------------------------------------------ gymnasium API
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Start an episode at the scenario's initial pose; ``seed`` reseeds every random stream."""
+        """Start an episode at the scenario's initial pose; ``seed`` reseeds every random stream
+        (a whole number in the range of a scenario's ``seed``, else ValueError)."""
+        low, high = range_of("seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                                 or not low <= seed <= high):
+            raise ValueError(f"seed = {seed!r}: expected a whole number in [{low}, {high}] (the seeds of a scenario)")
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else (
             self.scenario.seed if self._episodes == 0 else int(self.np_random.integers(2**31 - 1)))
@@ -161,9 +167,10 @@ class TrackingEnv(gymnasium.Env):
         if self._done:
             raise RuntimeError("TrackingEnv.step: the episode has ended (expected reset() first)")
         first = self._k
+        problem = torque_problem(action)
+        if problem:  # a complex action would lose its imaginary part silently
+            raise ValueError(f"action = {action!r}: got {problem}")
         torque = np.array(action, dtype=float)
-        if torque.shape != (2,):
-            raise ValueError(f"action = {action!r}: expected two wheel torques (right, left) [N m]")
         try:
             self._k = self._send(torque)
             stopped = False

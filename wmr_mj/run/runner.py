@@ -19,6 +19,7 @@ import numpy as np
 
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
+from wmr_mj.run import signals
 from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
 from wmr_mj.scenario.schema import check_fields
@@ -29,6 +30,27 @@ from wmr_mj.trajectories import Trajectory, sample_views
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
 MAX_STEPS = 2_000_000  # ~33 min at 1 ms; what a run keeps per step: docs/speed.md, "Memory"
+_PAIR = (2,)
+_EXPECTED_TORQUE = "(expected a torque of shape (2,): right, left [N m], real numbers)"
+
+
+def torque_problem(value) -> str:
+    """What keeps ``value`` from being a wheel torque pair, in words ("" if nothing): a shape other
+    than (2,), a complex, boolean or non-numeric value (NaN and infinity are numbers: the run's
+    divergence criteria stop them)."""
+    try:
+        array = np.asarray(value)
+    except Exception:  # noqa: BLE001 - numpy refuses a ragged or strange object: it is not a torque
+        array = np.asarray(None)
+    kind = array.dtype.kind
+    if kind == "c":
+        return f"a complex torque {np.array2string(array, threshold=4)} {_EXPECTED_TORQUE}"
+    if kind not in "fiu":
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        return f"{shown if value is None else f'{shown} of type {type(value).__name__}'} {_EXPECTED_TORQUE}"
+    if array.shape != _PAIR:
+        return f"shape {array.shape} {_EXPECTED_TORQUE}"
+    return ""
 
 
 @dataclass(frozen=True)
@@ -104,7 +126,11 @@ def simulate(
         run ends it with status "interrupted" and keeps what was recorded (one during the hand-over
         of a chunk is held until the chunk is complete, so consumers never see half of one).
     """
-    controller.reset(seed)
+    try:
+        controller.reset(seed)
+        reset_error = None
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - reported as a failure at its first call
+        reset_error = err
     loop = ClosedLoop(plant, trajectory, initial_pose, duration, control_period, controller.tracking_offset, limits,
                       controller.signal_sizes, progress, controller_name=controller.name, record_stride=record_stride,
                       derived=derived, consumers=consumers, chunk_steps=chunk_steps)
@@ -115,17 +141,25 @@ def simulate(
     details = ""
     try:
         k = next(steps)
-        while True:
-            try:
-                tau = controller(k * dt, sensed, reference)
-                write_signals(signals[k - loop.base])
-            except Exception as err:  # noqa: BLE001 - a controller's bug (a plug-in's, or ours): keep the run so far
-                signals[k - loop.base] = np.nan  # write_signals may have written part of the row
-                details = "".join(traceback.format_exception(err))
-                loop.fail(steps, describe_error(err))
-                break
-            fault = controller.fault
-            k = send(tau if fault is None else fault)
+        if reset_error is not None:
+            details = "".join(traceback.format_exception(reset_error))
+            loop.fail(steps, describe_error(reset_error))
+        else:
+            while True:
+                try:
+                    tau = controller(k * dt, sensed, reference)
+                    write_signals(signals[k - loop.base])
+                    fault = controller.fault
+                # A controller's bug (a plug-in's, or ours), sys.exit in it included: keep the run so far
+                except (Exception, SystemExit) as err:  # noqa: BLE001
+                    signals[k - loop.base] = np.nan  # write_signals may have written part of the row
+                    details = "".join(traceback.format_exception(err))
+                    loop.fail(steps, describe_error(err))
+                    break
+                if fault is None and tau.__class__ is str:  # a string sent is a fault: this one is no torque
+                    loop.fail(steps, f"returned {torque_problem(tau)}")
+                    break
+                k = send(tau if fault is None else fault)
     except StopIteration:
         pass
     except KeyboardInterrupt:
@@ -273,7 +307,14 @@ class ClosedLoop:
                         status, cause = DIVERGED, command
                         complete = k
                         break
-                    tau = np.asarray(command, dtype=float)
+                    tau = np.asarray(command)
+                    if tau.shape != _PAIR or tau.dtype.kind != "f":
+                        problem = torque_problem(command)
+                        if problem:  # as a fault of the controller at this instant: the row has no command
+                            status, cause, complete = FAILED, "controller_error", k
+                            self.error = f"returned {problem}"
+                            break
+                        tau = tau.astype(float)
                 else:
                     signal_view[j] = signal_view[j - 1]
                 row[s_cmd] = tau
@@ -307,7 +348,7 @@ class ClosedLoop:
         # The last row starts no step: its per-step entries are NaN (the row after it may hold a
         # partly written step).
         buffer[last + 1] = np.nan
-        with _interrupts_held():
+        with _interrupts_held(run_ended=True):
             layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause, self.error)
         self._ended = True
         if progress is not None:
@@ -342,12 +383,18 @@ class ClosedLoop:
 
 
 @contextlib.contextmanager
-def _interrupts_held() -> Iterator[None]:
+def _interrupts_held(run_ended: bool = False) -> Iterator[None]:
     """Hold a Ctrl-C (SIGINT) that arrives in the block and raise it when the block is done.
 
-    Only where Python's default handler is installed in the main thread; elsewhere (worker
-    threads, a caller's own handler) the block runs as it is.
+    Under the CLI's handlers (``wmr_mj.run.signals.install``) through ``signals.held``, where a
+    signal after the run has ended (``run_ended``) is only noted (it sets the exit status); with
+    Python's default handler in the main thread by swapping it; elsewhere (worker threads, a
+    caller's own handler) the block runs as it is.
     """
+    if signals.installed():
+        with signals.held(reraise=not run_ended):
+            yield
+        return
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         yield

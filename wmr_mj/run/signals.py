@@ -30,10 +30,13 @@ class _Guard:
         self.installed = False
         self.deferring = 0
         self.looping = False
+        self.holding = 0
 
     def handle(self, signum: int, frame) -> None:
         self.received.append(signum)
-        if self.looping or not self.deferring:
+        # Only the first signal interrupts: a second one would land in the code that ends the run
+        # and keeps its record (a second Ctrl-C lost the run).
+        if len(self.received) == 1 and ((self.looping and not self.holding) or not self.deferring):
             self.interrupt()
 
     def interrupt(self) -> None:
@@ -94,6 +97,26 @@ def closed_loop(progress: Callable[[float], None] | None = None) -> Iterator[Cal
         yield relay
     finally:
         _GUARD.looping = False
+
+
+@contextlib.contextmanager
+def held(reraise: bool = True) -> Iterator[None]:
+    """Inside a closed loop: a signal arriving in the block is noted and, with ``reraise``, raised
+    when the block ends (the runner hands a chunk of rows to its consumers whole, the metrics and
+    the recording alike)."""
+    before = len(_GUARD.received)
+    _GUARD.holding += 1
+    try:
+        yield
+    finally:
+        _GUARD.holding -= 1
+    if reraise and before == 0 and _GUARD.received and _GUARD.looping and not _GUARD.holding:
+        _GUARD.interrupt()
+
+
+def installed() -> bool:
+    """Whether ``install`` routes the signals here."""
+    return _GUARD.installed
 
 
 def deliver_pending() -> None:

@@ -104,7 +104,8 @@ def _finished(folder: Path, cell: Cell, record: bool) -> dict | None:
 def _controller_errors(summary: dict) -> str:
     """The runs of a cell's summary whose controller raised, as one line ("" if none)."""
     runs = summary.get("runs") if isinstance(summary.get("runs"), dict) else {}
-    return "; ".join(f"{plant}: the controller raised: {run.get('error', '')}" for plant, run in runs.items()
+    return "; ".join(f"{plant}: the controller {'raised' if run.get('traceback') else 'failed'}: {run.get('error', '')}"
+                     for plant, run in runs.items()
                      if isinstance(run, dict) and run.get("metrics", {}).get("status") == "failed")
 
 

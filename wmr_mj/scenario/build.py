@@ -15,6 +15,7 @@ from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.base import LAYOUT, Observation, Plant
 from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
 from wmr_mj.run.result import Result, describe_error
+from wmr_mj.run.runner import torque_problem
 from wmr_mj.scenario.schema import Problems, locate_error
 from wmr_mj.scenario.definition import Scenario, ScenarioError
 from wmr_mj.plants.terrain import Terrain
@@ -111,15 +112,16 @@ def dry_call_problem(scenario: Scenario, built: Controller) -> str:
     signals = np.full(sum(built.signal_sizes.values()), np.nan)
     try:
         built.reset(scenario.seed)
-        torque = np.asarray(built(0.0, observation.sensed, sample_views(buffer)), dtype=float)
+        torque = built(0.0, observation.sensed, sample_views(buffer))
         built.write_signals(signals)
         built.reset(scenario.seed)
-    except Exception as err:  # noqa: BLE001 - the controller's own failure, named as one line
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - the controller's own failure (sys.exit too), one line
         return f"a call at t = 0 raised {describe_error(err)} (expected a torque of shape (2,))"
-    if torque.shape != (2,):
-        return f"a call at t = 0 returned shape {torque.shape} (expected a torque of shape (2,): right, left [N m])"
+    problem = torque_problem(torque)
+    if problem:
+        return f"a call at t = 0 returned {problem}"
     if not np.all(np.isfinite(torque)):
-        return f"a call at t = 0 returned {torque.tolist()} (expected a finite torque of shape (2,))"
+        return f"a call at t = 0 returned {np.asarray(torque).tolist()} (expected a finite torque of shape (2,))"
     return ""
 
 

@@ -337,7 +337,7 @@ def call_factory(make: Factory, context: ControllerContext, label: str) -> Contr
     """``make(context)``, checked against the ``Controller`` protocol; ValueError starting with ``label``, one line."""
     try:
         controller = make(context)
-    except Exception as err:  # noqa: BLE001 - the user's factory: any failure is one line
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - the user's factory: any failure (sys.exit too) is one line
         raise ValueError(f"{label}: calling it raised {type(err).__name__}: {err} "
                          "(expected it to return a Controller)") from None
     problem = protocol_problem(controller)
