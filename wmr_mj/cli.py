@@ -99,6 +99,8 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--smoke", action="store_true", help="use the sweep file's reduced smoke block (CI)")
     sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                        help="a fixed override added to the sweep's set block (repeatable)")
+    sweep.add_argument("--max-cells", type=int, default=None, metavar="N",
+                       help="refuse a sweep of more than N cells, counted before any is built (default: 100000)")
 
     listing = sub.add_parser("list", help="list the shipped scenarios")
     listing.add_argument("--controllers", action="store_true",
@@ -559,20 +561,26 @@ def _sweep(args) -> int:
     from wmr_mj.outputs.targets import Output, check_outputs
     from wmr_mj.run import executors
     from wmr_mj.run.cell import run_cell
-    from wmr_mj.run.sweep import load_sweep
+    from wmr_mj.run import signals
+    from wmr_mj.run.sweep import MAX_CELLS, load_sweep
     from wmr_mj.run.sweep_job import run_sweep
     from wmr_mj.scenario.definition import ScenarioError
 
     problems = []
     if args.workers < 1:
         problems.append(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.max_cells is not None and args.max_cells < 1:
+        problems.append(f"--max-cells {args.max_cells}: expected a whole number >= 1")
     if args.scheduler is not None and not executors.dask_available():
         problems.append(f"--scheduler {args.scheduler}: Dask is not installed (expected pip install 'wmr-mj[dask]')")
+    elif args.scheduler is not None and executors.address_problem(args.scheduler):
+        problems.append(f"--scheduler {args.scheduler}: {executors.address_problem(args.scheduler)}")
     problems.extend(check_outputs([Output("sweep table", args.out_dir / "results.csv"),
                                    Output("sweep summary", args.out_dir / "sweep.json")]))
     if problems:
         raise ScenarioError(problems)
-    sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides))
+    sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides),
+                       max_cells=args.max_cells or MAX_CELLS)
     if args.scheduler is None:
         executor = executors.ProcessPool(run_cell, min(args.workers, max(1, len(sweep.cells))))
     else:
@@ -594,8 +602,8 @@ def _sweep(args) -> int:
         print(f"wrote {path}")
     if report.interrupted:
         print("wmr-mj: interrupted: the table holds the cells that finished", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    return EXIT_ERROR if report.errors or report.failed_checks else EXIT_OK
+        return signals.exit_status(EXIT_INTERRUPTED)  # 143 after SIGTERM, as for run
+    return signals.exit_status(EXIT_ERROR if report.errors or report.failed_checks else EXIT_OK)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any, Callable, Iterator, Sequence
 
+from wmr_mj.run import signals
+
 RETRIES = 1  # reruns of a payload whose worker died
 # glibc's sliding mmap threshold moves the large record arrays of a run onto the heap once one has
 # been freed, where successive cells fragment it: a pool worker's peak grew from 157 to 272 MB over
@@ -100,7 +102,8 @@ class _Started:
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        with signals.deferred():  # a signal now must not leave a worker running
+            self.close()
 
 
 class ProcessPool(_Started):
@@ -237,7 +240,7 @@ class DaskCluster(_Started):
             try:
                 self._client = Client(self.address, timeout="10s")
                 self._client.wait_for_workers(1, timeout=60)
-            except (OSError, TimeoutError) as err:
+            except (OSError, TimeoutError, ValueError) as err:  # refused, unreachable or not an address
                 raise ConnectionError(f"--scheduler {self.address}: cannot use it ({err}; expected the address "
                                       "of a running Dask scheduler with workers, or 'local')") from None
         self._client.run(importlib.import_module, self.function.__module__)
@@ -274,6 +277,23 @@ class DaskCluster(_Started):
         if self._cluster is not None:
             self._cluster.close()
         self._client = self._cluster = None
+
+
+def address_problem(address: str) -> str:
+    """What is wrong with a ``--scheduler`` address ("" if nothing; ``local`` is always right)."""
+    if address == "local":
+        return ""
+    from distributed.comm.addressing import get_address_host_port
+
+    try:
+        host, port = get_address_host_port(address)
+    except (ValueError, TypeError) as err:
+        reason = str(err)
+    else:
+        if host and 0 < port < 65536:
+            return ""
+        reason = "no host" if not host else f"port {port} out of range"
+    return f"not a scheduler address ({reason}; expected tcp://HOST:PORT of a Dask scheduler, or 'local')"
 
 
 def dask_available() -> bool:

@@ -27,7 +27,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from wmr_mj.outputs.summary import json_safe
@@ -35,6 +35,7 @@ from wmr_mj.scenario.build import checked
 from wmr_mj.scenario.definition import (Scenario, ScenarioError, parse, read_data, read_mapping, set_field,
                                         split_field_path)
 
+MAX_CELLS = 100_000  # default limit of a sweep's size (``wmr-mj sweep --max-cells``); each cell is built once
 START_PERTURBATION = 1e-9  # [m], length of the seed's start displacement on deterministic cells
 _PERTURBATION_STREAM = 0x5EED  # SeedSequence spawn key of that draw (independent of other streams)
 _KEYS = ("name", "description", "base", "set", "product", "zip", "samples", "maps", "expect", "smoke")
@@ -237,7 +238,8 @@ class _Reader:
         return float(value)
 
 
-def load_sweep(path: str | Path, smoke: bool = False, overrides: dict[str, Any] | None = None) -> Sweep:
+def load_sweep(path: str | Path, smoke: bool = False, overrides: dict[str, Any] | None = None,
+               max_cells: int = MAX_CELLS) -> Sweep:
     """Read, validate and expand a sweep file; every cell is resolved, validated and built.
 
     Parameters
@@ -245,6 +247,8 @@ def load_sweep(path: str | Path, smoke: bool = False, overrides: dict[str, Any] 
     path : the sweep YAML file.
     smoke : use the file's ``smoke`` block (its keys replace the top-level ones).
     overrides : extra fixed overrides (``--set``), applied after the file's ``set``.
+    max_cells : the most cells the sweep may have; its size is counted from the axes' lengths and
+        draw counts before any value is expanded or drawn.
 
     Raises
     ------
@@ -270,7 +274,7 @@ def load_sweep(path: str | Path, smoke: bool = False, overrides: dict[str, Any] 
     base_data, base_path = _base(reader, data.get("base"))
     fixed = dict(reader.mapping(data.get("set"), "set"))
     fixed.update(overrides or {})
-    axes = _axes(reader, data)
+    axes = _axes(reader, data, max_cells)
     if base_data is None or reader.problems:
         raise ScenarioError(reader.problems)
     resolved_base = _resolved(reader, base_data, base_path, name, fixed, "set")
@@ -308,24 +312,39 @@ def _base(reader: _Reader, base: Any) -> tuple[dict | None, Path | None]:
     return data, path
 
 
-def _axes(reader: _Reader, data: dict) -> list[Axis]:
-    axes: list[Axis] = []
+def _axes(reader: _Reader, data: dict, max_cells: int) -> list[Axis]:
+    """The axes of the file, expanded only once their cell count is known to be within ``max_cells``."""
+    before = len(reader.problems)
+    lazy: list[tuple[str, str, int, Callable[[], tuple]]] = []  # (path, block, length, values)
     for path, spec in reader.mapping(data.get("product"), "product").items():
         values = _values(reader, spec, f"product.{path}")
         if values is not None:
-            axes.append(Axis(path, values, "product"))
+            lazy.append((path, "product", *values))
     zipped = reader.mapping(data.get("zip"), "zip")
     lengths = {}
     for path, spec in zipped.items():
         values = _values(reader, spec, f"zip.{path}")
         if values is not None:
-            axes.append(Axis(path, values, "zip"))
-            lengths[path] = len(values)
+            lazy.append((path, "zip", *values))
+            lengths[path] = values[0]
     if len(set(lengths.values())) > 1:
         reader.add("zip", "lists of different lengths " + ", ".join(f"{p}: {n}" for p, n in lengths.items())
                    + " (expected all of one length)")
     if "samples" in data:
-        axes.extend(_samples(reader, data["samples"]))
+        lazy.extend(_samples(reader, data["samples"]))
+    if len(reader.problems) > before:
+        return []
+    product = [length for _, block, length, _ in lazy if block == "product"]
+    aligned = {block: next(n for _, b, n, _ in lazy if b == block) for block in ("zip", "samples")
+               if any(b == block for _, b, _, _ in lazy)}
+    cells = math.prod(product) * math.prod(aligned.values())
+    if cells > max_cells:
+        counted = [f"product {' x '.join(map(str, product))}"] if product else []
+        counted += [f"{block} {length}" for block, length in aligned.items()]
+        reader.add("(sweep)", f"{cells} cells ({' x '.join(counted)}), above the limit of {max_cells} (expected "
+                   f"fewer values or draws, or --max-cells {cells} to run them all)")
+        return []
+    axes = [Axis(path, make(), block) for path, block, _, make in lazy]
     seen: set[str] = set()
     for axis in axes:
         try:
@@ -338,23 +357,32 @@ def _axes(reader: _Reader, data: dict) -> list[Axis]:
     return axes
 
 
-def _values(reader: _Reader, spec: Any, where: str) -> tuple[Any, ...] | None:
-    """An axis's values: a list, or ``{start, stop, count, scale}`` (linear or log spaced, ends included,
-    rounded to 4 significant digits)."""
+def _count(value: Any) -> int | None:
+    """A whole number of values or draws (``1e6`` included), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        return None
+    return int(value)
+
+
+def _values(reader: _Reader, spec: Any, where: str) -> tuple[int, Callable[[], tuple]] | None:
+    """An axis's length and (to be called once the sweep's size is known) its values: a list, or
+    ``{start, stop, count, scale}`` (linear or log spaced, ends included, rounded to 4 significant digits)."""
     if isinstance(spec, list):
         if not spec:
             reader.add(where, "has no values (expected a non-empty list, or {start, stop, count, scale})")
             return None
-        return tuple(spec)
+        return len(spec), lambda: tuple(spec)
     if not isinstance(spec, dict):
         reader.add(where, f"got {spec!r} (expected a non-empty list of values, or {{start, stop, count, scale}})")
         return None
     before = len(reader.problems)
     reader.mapping(spec, where, _RANGE_KEYS)
     start, stop = (reader.number(spec.get(k), f"{where}.{k}") for k in ("start", "stop"))
-    count, scale = spec.get("count"), spec.get("scale", "linear")
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        reader.add(f"{where}.count", f"got {count!r} (expected a whole number >= 1)")
+    count, scale = _count(spec.get("count")), spec.get("scale", "linear")
+    if count is None or count < 1:
+        reader.add(f"{where}.count", f"got {spec.get('count')!r} (expected a whole number >= 1)")
     if scale not in ("linear", "log"):
         reader.add(f"{where}.scale", f"got {scale!r} (expected linear or log)")
     if scale == "log" and None not in (start, stop) and min(start, stop) <= 0:
@@ -362,17 +390,21 @@ def _values(reader: _Reader, spec: Any, where: str) -> tuple[Any, ...] | None:
     if len(reader.problems) > before:
         return None
     if count == 1:
-        return (start,)
-    grid = np.geomspace(start, stop, count) if scale == "log" else np.linspace(start, stop, count)
-    inner = tuple(float(f"{v:.4g}") for v in grid[1:-1])
-    return (start, *inner, stop)
+        return 1, lambda: (start,)
+
+    def spaced() -> tuple[float, ...]:
+        grid = np.geomspace(start, stop, count) if scale == "log" else np.linspace(start, stop, count)
+        return (start, *(float(f"{v:.4g}") for v in grid[1:-1]), stop)
+
+    return count, spaced
 
 
-def _samples(reader: _Reader, spec: Any) -> list[Axis]:
+def _samples(reader: _Reader, spec: Any) -> list[tuple[str, str, int, Callable[[], tuple]]]:
+    """(path, "samples", count, values) of each sampled range; the draws are made when values are called."""
     spec = reader.mapping(spec, "samples", ("count", "seed", "ranges"))
-    count, seed = spec.get("count"), spec.get("seed", 0)
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        reader.add("samples.count", f"got {count!r} (expected a whole number >= 1 of draws)")
+    count, seed = _count(spec.get("count")), spec.get("seed", 0)
+    if count is None or count < 1:
+        reader.add("samples.count", f"got {spec.get('count')!r} (expected a whole number >= 1 of draws)")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         reader.add("samples.seed", f"got {seed!r} (expected a whole number >= 0)")
     ranges = reader.mapping(spec.get("ranges"), "samples.ranges")
@@ -394,14 +426,21 @@ def _samples(reader: _Reader, spec: Any) -> list[Axis]:
         bounds.append((path, low, high, scale))
     if reader.problems:
         return []
-    # One stream of the sweep's samples seed; draw k takes one uniform per range, in the listed order.
-    uniforms = np.random.default_rng(np.random.SeedSequence(seed)).random((count, len(bounds)))
-    axes = []
-    for column, (path, low, high, scale) in enumerate(bounds):
-        u = uniforms[:, column]
-        drawn = np.exp(np.log(low) + u * (np.log(high) - np.log(low))) if scale == "log" else low + u * (high - low)
-        axes.append(Axis(path, tuple(float(v) for v in drawn), "samples"))
-    return axes
+    drawn: list[np.ndarray] = []
+
+    def uniforms() -> np.ndarray:
+        # One stream of the sweep's samples seed; draw k takes one uniform per range, in the listed order.
+        if not drawn:
+            drawn.append(np.random.default_rng(np.random.SeedSequence(seed)).random((count, len(bounds))))
+        return drawn[0]
+
+    def values(column: int, low: float, high: float, scale: str) -> tuple[float, ...]:
+        u = uniforms()[:, column]
+        points = np.exp(np.log(low) + u * (np.log(high) - np.log(low))) if scale == "log" else low + u * (high - low)
+        return tuple(float(v) for v in points)
+
+    return [(path, "samples", count, lambda c=column, lo=low, hi=high, sc=scale: values(c, lo, hi, sc))
+            for column, (path, low, high, scale) in enumerate(bounds)]
 
 
 def _known_path(resolved: dict, path: str, swept: set[str]) -> bool:

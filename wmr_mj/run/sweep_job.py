@@ -20,6 +20,7 @@ from typing import Any, TextIO
 
 from wmr_mj.outputs import maps, results_table
 from wmr_mj.outputs.atomic import atomic_paths, write_text
+from wmr_mj.run import signals
 from wmr_mj.run.sweep import Cell, Sweep, flatten
 
 
@@ -140,20 +141,23 @@ def run_sweep(sweep: Sweep, folder: Path, executor, record: bool = False, progre
                 payloads = [{"scenario": cell.scenario, "record": record} for cell in todo]
                 for done in executor.run(payloads):
                     cell = todo[done.index]
-                    outcomes[cell.index] = _keep(folder, cell, done, report)
+                    with signals.deferred():  # a finished cell's files are written whole
+                        outcomes[cell.index] = _keep(folder, cell, done, report)
+                    signals.deliver_pending()
                     line(len(outcomes), report.ran, len(report.errors), executor.running, len(sweep.cells) - len(outcomes))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (wmr_mj.run.signals): the cells that finished are kept
         report.interrupted = True
     finally:
         line.end()
-    rows = [row for cell in sweep.cells if cell.index in outcomes
-            for row in results_table.cell_rows(cell, _axis_columns(cell), *outcomes[cell.index])]
-    report.written += results_table.write(folder, results_table.columns(sweep.columns), rows)
-    report.written += maps.write_maps(folder / "maps", sweep, rows)
-    if not report.interrupted:
-        report.checks = maps.check_expectations(sweep, rows)
-    report.seconds = time.perf_counter() - started
-    report.written.append(_write_record(folder, sweep, executor, report))
+    with signals.deferred():  # what finished is written whole; a signal now only sets the exit status
+        rows = [row for cell in sweep.cells if cell.index in outcomes
+                for row in results_table.cell_rows(cell, _axis_columns(cell), *outcomes[cell.index])]
+        report.written += results_table.write(folder, results_table.columns(sweep.columns), rows)
+        report.written += maps.write_maps(folder / "maps", sweep, rows)
+        if not report.interrupted:
+            report.checks = maps.check_expectations(sweep, rows)
+        report.seconds = time.perf_counter() - started
+        report.written.append(_write_record(folder, sweep, executor, report))
     return report
 
 

@@ -200,4 +200,5 @@ def cross_check(scenario: Any) -> Problems:
         problems.append(("slip.type", f"{scenario.slip.type} slip drives the analytic plant only "
                                       "(expected plants to include analytic, or slip: none)"))
     problems.extend(scenario.sensing.problems(scenario.duration, scenario.dt * scenario.control_period))
+    problems.extend(scenario.actuation.problems(round(scenario.duration / scenario.dt)))
     return problems

@@ -284,9 +284,14 @@ def range_problems(data: Any, path: str = "") -> list[tuple[str, str]]:
                 continue  # NaN and infinity: the field's own check says whether it accepts them
             low, high = range_of(where)
             if not low <= value <= high:
-                shown = f"{value:.6g}" if abs(value) < 1e300 else "a number with more than 300 digits"
-                problems.append((where, f"got {shown} (expected a number in [{low:g}, {high:g}])"))
+                shown = number_text(value) if abs(value) < 1e300 else "a number with more than 300 digits"
+                problems.append((where, f"got {shown} (expected a number in [{number_text(low)}, {number_text(high)}])"))
     return sorted(problems)
+
+
+def number_text(value: float) -> str:
+    """A number as the range messages and table print it: an integer in full, a float in 6 digits."""
+    return str(value) if isinstance(value, int) else f"{value:.6g}"
 
 
 def without(data: dict, paths: list[str]) -> dict:
@@ -308,6 +313,6 @@ def without(data: dict, paths: list[str]) -> dict:
 def range_table() -> str:
     """Markdown table of ``RANGES`` (the reference in docs/run_contract.md)."""
     rows = ["| field | lowest | highest |", "|---|---|---|"]
-    rows += [f"| `{key}` | {low:g} | {high:g} |" for key, (low, high) in RANGES.items()]
-    rows.append(f"| any other number | {FALLBACK_RANGE[0]:g} | {FALLBACK_RANGE[1]:g} |")
+    rows += [f"| `{key}` | {number_text(low)} | {number_text(high)} |" for key, (low, high) in RANGES.items()]
+    rows.append(f"| any other number | {number_text(FALLBACK_RANGE[0])} | {number_text(FALLBACK_RANGE[1])} |")
     return "\n".join(rows)

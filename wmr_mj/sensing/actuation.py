@@ -42,6 +42,14 @@ class Actuation:
         """Whether anything lies between the command and the plant."""
         return self.torque_lag > 0 or self.command_delay > 0
 
+    def problems(self, steps: int) -> list[tuple[str, str]]:
+        """What does not fit a run of ``steps`` physics steps: a delay no command outlives (as a
+        fix latency as long as the run, ``wmr_mj.sensing.section.Sensing.problems``)."""
+        if self.command_delay >= steps:
+            return [("actuation.command_delay", f"got {self.command_delay} (expected fewer physics steps than the "
+                                                f"run's {steps}: no command would ever reach the motors)")]
+        return []
+
 
 class ActuatedPlant:
     """``plant`` behind the motor lag and command delay of ``actuation`` (the ``Plant`` protocol)."""
