@@ -272,8 +272,9 @@ def _load(name: str, overrides: dict, args, plants=None, recording: bool = True)
             print(f"loaded external code: {line}", flush=True)
 
 
-def _outputs_ready(outputs, recording: bool) -> None:
-    """Check every output of the invocation at once (``check_outputs``), then create their folders.
+def _outputs_ready(outputs, recording: bool, inputs=()) -> None:
+    """Check every output of the invocation at once (``check_outputs``; none may be one of the
+    ``inputs``, the scenario files it reads), then create their folders.
 
     Raises ScenarioError (exit 2) with one line per problem; nothing is created then.
     """
@@ -282,12 +283,20 @@ def _outputs_ready(outputs, recording: bool) -> None:
     from wmr_mj.scenario.definition import ScenarioError
 
     with signals.deferred():  # the checks create and remove probe files: never leave one behind
-        problems = check_outputs(outputs, recording)
+        problems = check_outputs(outputs, recording, inputs)
         if not problems:
             make_folders(outputs)
     if problems:
         raise ScenarioError(problems)
     signals.deliver_pending()
+
+
+def _sources(names) -> list:
+    """The scenario files named on the command line, as inputs no output may overwrite."""
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.scenario.definition import resolve_path
+
+    return [Output("scenario", resolve_path(name)) for name in names]
 
 
 def _list_controllers() -> int:
@@ -353,7 +362,7 @@ def _run(args) -> int:
                         for p in args.plant or () if p not in scenario.plants)
         scenarios.append((name, scenario))
     if problems:
-        raise ScenarioError(problems)
+        raise ScenarioError(list(dict.fromkeys(problems)))  # an override's problem once, whatever the scenarios
     targets, outputs = [], []
     for name, scenario in scenarios:
         out = args.out or args.out_dir / f"{scenario.name}.rrd"
@@ -369,7 +378,7 @@ def _run(args) -> int:
             from wmr_mj.outputs.report import PAGE_NAME, default_out_dir
 
             outputs.append(Output(f"{mine}--report", default_out_dir(out) / PAGE_NAME))
-    _outputs_ready(outputs, recording=not args.no_rrd)
+    _outputs_ready(outputs, recording=not args.no_rrd, inputs=_sources(args.scenarios))
     codes = []
     for scenario, out, summary, weights in targets:
         if signals.pending():
@@ -532,8 +541,8 @@ def _check(args) -> int:
             outputs += [Output(f"{name}: recording", out), Output(f"{name}: summary", out.with_suffix(".json"))]
         outputs.extend(Output(f"{name}: controller.save_weights ({plant})", path) for plant, path in weights.items())
     if problems:
-        raise ScenarioError(problems)
-    _outputs_ready(outputs, recording=args.out_dir is not None)
+        raise ScenarioError(list(dict.fromkeys(problems)))
+    _outputs_ready(outputs, recording=args.out_dir is not None, inputs=_sources(names))
     failed = 0
     print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
     for scenario, out, weights in scenarios:

@@ -111,7 +111,7 @@ class TrackingEnv(gymnasium.Env):
     def __init__(self, scenario: Scenario | str | Path, plant: str = "mujoco",
                  reward: Callable[[Segment], float] | None = None, overrides: dict[str, Any] | None = None):
         if not isinstance(scenario, Scenario):
-            scenario = load(str(scenario), overrides)
+            scenario = load(str(scenario), overrides, "overrides")
         elif overrides:
             raise ValueError("overrides: apply them when loading (expected a scenario file or name with overrides)")
         if plant not in scenario.plants:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import shutil
 import stat
 import tempfile
 from pathlib import Path
@@ -50,6 +51,39 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     """``atomic_paths`` for one file."""
     with atomic_paths(target) as (tmp,):
         yield tmp
+
+
+@contextlib.contextmanager
+def atomic_folder(target: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``target`` to fill; when the body succeeds, its files take
+    their places in ``target``: the folder is renamed onto it when ``target`` does not exist yet, else
+    each file is renamed into it (the files of an earlier report it holds are replaced, others kept).
+
+    If the body raises, the temporary folder and the folders created for it are removed and
+    ``target`` is left as it was: a report is never half written.
+    """
+    target = Path(target)
+    created = [folder for folder in reversed(target.parents) if not folder.exists()]
+    target.parent.mkdir(parents=True, exist_ok=True)
+    temporary = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    try:
+        yield temporary
+        if not target.exists():
+            os.replace(temporary, target)
+        else:
+            for path in sorted(temporary.rglob("*"), key=lambda p: (p.name == "index.html", str(p))):
+                if path.is_file():
+                    destination = target / path.relative_to(temporary)
+                    destination.parent.mkdir(parents=True, exist_ok=True)
+                    _refuse_special(destination)
+                    os.replace(path, destination)
+        _fsync_folder(target.parent)
+        created = []
+    finally:
+        shutil.rmtree(temporary, ignore_errors=True)
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def _refuse_special(target: Path) -> None:

@@ -23,15 +23,18 @@ import csv
 import html
 import json
 import math
+import os
+import stat
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from wmr_mj.outputs.atomic import atomic_path, write_text
+from wmr_mj.outputs.atomic import atomic_folder, atomic_path, write_text
 from wmr_mj.outputs.rerun_log import (REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour,
                                       read_all_series)
+from wmr_mj.scenario.limits import file_kind
 
 FIGURE_SIZE = (9.0, 5.0)  # [in] at DPI: 1080 x 600 pixels
 DPI = 120
@@ -88,8 +91,15 @@ def load_run(path: str | Path) -> RunRecording:
     from rerun.chunk import RrdReader
 
     path = Path(path)
-    if not path.is_file():
-        raise ReportError([f"{path}: no such file (expected a .rrd recording written by wmr-mj run)"])
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise ReportError([f"{path}: no such file (expected a .rrd recording written by wmr-mj run)"]) from None
+    except OSError as err:
+        raise ReportError([f"{path}: cannot be read ({err.strerror}; expected a .rrd recording written by wmr-mj "
+                           "run)"]) from None
+    if not stat.S_ISREG(mode):
+        raise ReportError([f"{path}: is {file_kind(mode)} (expected a .rrd recording written by wmr-mj run)"])
     try:
         chunks = RrdReader(path).stream().filter(is_static=True).to_chunks()
     except Exception as err:  # noqa: BLE001 - Rerun raises several types on a file that is not an .rrd
@@ -542,12 +552,13 @@ def _write_page(out_dir: Path, title: str, body: str, sections: list[tuple[str, 
 
 def write_report(source: str | Path, out_dir: str | Path) -> list[Path]:
     """``run_report`` for an ``.rrd`` file, ``sweep_report`` for a sweep folder; the files written."""
-    source = Path(source)
-    if source.is_dir():
-        return sweep_report(source, out_dir)
-    if source.suffix != ".rrd":
+    source, out_dir = Path(source), Path(out_dir)
+    if not source.is_dir() and source.suffix != ".rrd":
         raise ReportError([f"{source}: neither an .rrd recording nor a sweep folder (expected one of the two)"])
-    return run_report(source, out_dir)
+    draw = sweep_report if source.is_dir() else run_report
+    with atomic_folder(out_dir) as building:  # drawn whole, or nothing is left behind
+        written = draw(source, building)
+    return [out_dir / path.relative_to(building) for path in written]
 
 
 def default_out_dir(source: str | Path) -> Path:

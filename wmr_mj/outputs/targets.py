@@ -37,25 +37,32 @@ class Output:
     path: Path
 
 
-def check_outputs(outputs: Sequence[Output], recording: bool = False) -> list[str]:
+def check_outputs(outputs: Sequence[Output], recording: bool = False, inputs: Sequence[Output] = ()) -> list[str]:
     """One line ``LABEL PATH: problem (expected ...)`` per output that could not be written.
 
-    Checked: the name can be encoded for the file system and leaves room for the temporary name;
-    the path resolves (no link loop, no part of it a file); the target is absent or a regular
-    file (never a folder, FIFO, device or socket, also behind a link); the nearest existing folder
-    is writable (and, when the folder exists, a temporary file can really be created there); no two
-    outputs name the same file. With ``recording``, also that Rerun logging is not switched off
-    in the environment. Nothing is created or changed.
+    Checked: the name can be encoded for the file system as UTF-8 text and leaves room for the
+    temporary name; the path resolves (no link loop, no part of it a file); the target is absent
+    or a regular file (never a folder, FIFO, device or socket, also behind a link); the nearest
+    existing folder is writable (and, when the folder exists, a temporary file can really be
+    created there); no two outputs name the same file, and none names one of the ``inputs`` (the
+    files the invocation reads: a run never writes over its scenario). With ``recording``, also
+    that Rerun logging is not switched off in the environment. Nothing is created or changed.
     """
     problems: list[str] = []
     seen: dict[tuple, Output] = {}
+    read = {_identity(source.path): source for source in inputs}
     for output in outputs:
         line = _problem(output.path)
         if line:
             problems.append(f"{output.label} {_shown(output.path)}: {line}")
             continue
         key = _identity(output.path)
-        if key in seen:
+        if key in read:
+            source = read[key]
+            problems.append(f"{output.label} {_shown(output.path)}: the same file as {source.label} "
+                            f"{_shown(source.path)}, which it reads (expected another file: an input is never "
+                            "written over; e.g. --out-dir DIR)")
+        elif key in seen:
             first = seen[key]
             problems.append(f"{output.label} {_shown(output.path)}: the same file as {first.label} {_shown(first.path)} "
                             "(expected two different files: every output of one invocation needs its own)")
@@ -68,8 +75,11 @@ def check_outputs(outputs: Sequence[Output], recording: bool = False) -> list[st
 
 
 def _shown(path: Path) -> str:
-    """``path`` as printable text, whatever bytes or lone surrogates its name holds."""
-    return str(path).encode("utf-8", "backslashreplace").decode("utf-8")
+    """``path`` as printable text, whatever bytes (as ``\\xff``) or lone surrogates its name holds."""
+    try:
+        return os.fsencode(path).decode("utf-8", "backslashreplace")
+    except UnicodeError:
+        return str(path).encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def make_folders(outputs: Sequence[Output]) -> None:
@@ -85,6 +95,10 @@ def _problem(path: Path) -> str | None:
         return "the name cannot be encoded for the file system (expected a name of ordinary characters)"
     if b"\0" in encoded:
         return "the name holds a NUL character (expected an ordinary file name)"
+    try:
+        str(path).encode("utf-8")
+    except UnicodeError:  # bytes that are not UTF-8 (read from the command line as surrogates)
+        return "the name is not valid UTF-8 text (expected a name of ordinary characters)"
     try:
         resolved = path.resolve()
     except (RuntimeError, OSError) as err:  # a link loop

@@ -265,12 +265,14 @@ def _whole_steps(duration: float, dt: float) -> bool:
 
 
 def parse(data: Any, source: str = "<scenario>", folder: Path | None = None,
-          command_line: tuple[str, ...] = ()) -> Scenario:
+          command_line: tuple[str, ...] = (), command_line_label: str | None = None) -> Scenario:
     """Validate plain data (as from ``yaml.safe_load``) into a ``Scenario``.
 
     Relative file paths in it are made absolute against ``folder`` (the scenario file's folder; the
     working directory when None), those set by the dotted keys in ``command_line`` (``--set``)
     against the working directory: a relative path means a file beside where it was written.
+    With ``command_line_label`` (``--set``), a problem in a field those keys set is reported as
+    theirs, ``--set KEY: ...``, not as the file's.
 
     Raises
     ------
@@ -291,7 +293,8 @@ def parse(data: Any, source: str = "<scenario>", folder: Path | None = None,
     if problems:
         seen: set[tuple[str, str]] = set()
         unique = [p for p in problems if not (p in seen or seen.add(p))]
-        raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in unique])
+        raise ScenarioError([_problem_line(source, path, msg, command_line if command_line_label else (),
+                                           command_line_label) for path, msg in unique])
     here = Path.cwd()
     base = (folder or here).resolve()
 
@@ -302,6 +305,14 @@ def parse(data: Any, source: str = "<scenario>", folder: Path | None = None,
     return dataclasses.replace(resolved, _folder=str(base))
 
 
+def _problem_line(source: str, path: str, message: str, typed: tuple[str, ...], label: str | None) -> str:
+    """``SOURCE: path: message``, or ``LABEL KEY: [path: ]message`` for a field an override KEY set."""
+    key = next((k for k in typed if path == k or path.startswith((k + ".", k + "["))), None)
+    if key is None:
+        return f"{source}: {path}: {message}"
+    return f"{label} {key}: {message}" if path == key else f"{label} {key}: {path}: {message}"
+
+
 def resolve_path(name_or_path: str) -> Path:
     """A scenario file path from a path or the name of a shipped scenario (``paper_curve``)."""
     candidate = Path(name_or_path)
@@ -310,8 +321,14 @@ def resolve_path(name_or_path: str) -> Path:
     return scenario_dir() / f"{name_or_path}.yaml"
 
 
+SUMMARY_KEYS = frozenset({"scenario", "runs", "provenance"})  # the top-level keys of a summary JSON
+
+
 def read_data(name_or_path: str) -> tuple[dict[str, Any], Path]:
     """The plain data of a scenario file (or shipped scenario name), before validation, and its path.
+
+    A summary JSON of ``wmr-mj run`` (keys ``scenario``, ``runs``, ``provenance``) stands for its
+    ``scenario``: the resolved scenario, which runs to the same numbers.
 
     Raises
     ------
@@ -322,7 +339,10 @@ def read_data(name_or_path: str) -> tuple[dict[str, Any], Path]:
     if path.parent == scenario_dir() and Path(name_or_path).suffix == "" and not path.exists():
         raise ScenarioError([f"{name_or_path}: (file): neither a file nor a shipped scenario (expected a path to a "
                              "YAML file or one of the names that `wmr-mj list` prints)"])
-    return read_mapping(path, "a mapping of scenario fields"), path
+    data = read_mapping(path, "a mapping of scenario fields")
+    if SUMMARY_KEYS <= set(data) and isinstance(data["scenario"], dict):
+        return dict(data["scenario"]), path  # a run's summary: its resolved scenario runs again
+    return data, path
 
 
 def read_mapping(path: Path, expected: str) -> dict[str, Any]:
@@ -351,7 +371,7 @@ def read_mapping(path: Path, expected: str) -> dict[str, Any]:
     return data
 
 
-def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
+def load(name_or_path: str, overrides: dict[str, Any] | None = None, overrides_label: str = "--set") -> Scenario:
     """Read, validate and resolve a scenario file (or shipped scenario name).
 
     Parameters
@@ -359,6 +379,7 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
     name_or_path : a path to a YAML file, or the name of a shipped scenario.
     overrides : field paths to values (as from ``--set a.b=value``; list items indexed,
         ``terrain.patches[0].friction``), applied before validation.
+    overrides_label : how a problem in an override names its source (``--set terrain.friction: ...``).
 
     Raises
     ------
@@ -371,12 +392,12 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
         try:
             set_field(data, dotted, value)
         except ValueError as err:
-            problems.append(f"{path}: {dotted}: {err}")
+            problems.append(f"{overrides_label} {dotted}: {err}")
     if problems:
         raise ScenarioError(problems)
     if "name" not in data:
         data = {"name": path.stem, **data}
-    return parse(data, str(path), path.parent, tuple(overrides or ()))
+    return parse(data, str(path), path.parent, tuple(overrides or ()), overrides_label)
 
 
 _PATH_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
