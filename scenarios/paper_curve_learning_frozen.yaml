@@ -1,15 +1,16 @@
 name: paper_curve_learning_frozen
 description: |
-  Evaluation of what paper_curve_learning learned (run it first: its save_weights writes the files
-  read here, one per plant): the learned W1, W2 frozen, probe off, from the paper's pose, 60 s.
-  Compare cost_feedback with paper_curve_lookahead (the frozen LQR weights) on the same plant.
+  Evaluation of what paper_curve_learning learns: before each plant's run, paper_curve_learning
+  runs on that plant (same seed and --set overrides, in process, nothing written), and its final
+  W1, W2 are frozen here, probe off, from the paper's pose, 60 s. Compare cost_feedback with
+  paper_curve_lookahead (the frozen LQR weights) on the same plant.
 duration: 60.0
 plants: [mujoco, analytic]
 controller:
   type: irl_do
   preset: learning
   learning: false
-  initial_weights: learned/paper_curve_learning_{plant}.npz
+  initial_weights_from: paper_curve_learning
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]

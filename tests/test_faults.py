@@ -80,7 +80,8 @@ def test_an_extreme_value_is_one_line_naming_its_field(override, field, tmp_path
     started = time.perf_counter()
     status = run("run", base, "--set", override, "--no-rrd", "--summary", str(tmp_path / "s.json"))
     assert status == cli.EXIT_BAD_INPUT
-    one_line(capsys, f": {field}: ", "expected")
+    line = one_line(capsys, field, "expected")
+    assert line.startswith(f"--set {override.split('=')[0]}: "), "a value typed on the command line names --set"
     assert time.perf_counter() - started < 10, "refused before anything is allocated"
     assert list(tmp_path.iterdir()) == []
 

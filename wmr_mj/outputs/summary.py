@@ -74,6 +74,8 @@ def summary_dict(outcome) -> dict[str, Any]:
             "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
             "signals": outcome.signals[plant],
         }
+        if plant in outcome.learning:  # how the run its initial weights came from ended
+            runs[plant]["initial_weights_from"] = outcome.learning[plant]
         if result.error:
             runs[plant].update(error=result.error, traceback=result.traceback)
     return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})

@@ -29,7 +29,9 @@ from wmr_mj.scenario.definition import Scenario
 @dataclass
 class Outcome:
     """Everything one scenario run produced, by plant name (``weights``: the final weights of each
-    plant's controller when the scenario saves them, written by ``wmr_mj.outputs.summary.scenario_outputs``)."""
+    plant's IRL+DO controller, those the scenario saves written by
+    ``wmr_mj.outputs.summary.scenario_outputs``; ``learning``: how the learning stage of each plant
+    ended when its initial weights come from another scenario, ``controller.initial_weights_from``)."""
 
     scenario: Scenario
     results: dict[str, Result]
@@ -37,6 +39,7 @@ class Outcome:
     checks: dict[str, list[metrics.Check]]
     signals: dict[str, dict[str, dict[str, list[float]]]] = field(default_factory=dict)  # SignalSummary.to_dict
     weights: dict[str, WeightSet] = field(default_factory=dict)
+    learning: dict[str, dict[str, object]] = field(default_factory=dict)
 
 
 def plant_order(scenario: Scenario, plants: Sequence[str] | None = None) -> list[str]:
@@ -84,6 +87,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     measured: dict[str, metrics.Metrics] = {}
     summaries: dict[str, dict] = {}
     weights: dict[str, WeightSet] = {}
+    learning: dict[str, dict[str, object]] = {}
     order = plant_order(scenario, plants)
     trace: FullRateTrace | None = None
     with signals.deferred():  # a signal reaches only the closed loops (signals.closed_loop), never the setup
@@ -91,8 +95,20 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
             if signals.pending():
                 break  # a signal while the previous plant's run was being finished: no new run starts
             try:
+                stage = build.learning_stage(scenario, name)
+                initial = None
+                if stage is not None:  # its initial weights are the final weights of another scenario's run
+                    first = run_scenario(stage, [name], None if progress_factory is None else
+                                         lambda plant: progress_factory(f"{plant} learning ({stage.name})"))
+                    if name in first.results:
+                        run = first.results[name]
+                        learning[name] = {"scenario": stage.name, "status": run.status, "cause": run.cause,
+                                          "end_time": run.end_time}
+                    initial = first.weights.get(name)
+                    if initial is None or signals.pending():
+                        break  # interrupted (or its controller raised): this plant's run cannot start
                 plant = build.plant(scenario, name, mujoco_result=trace)
-                controller = build.controller(scenario, name)
+                controller = build.controller(scenario, name, initial)
                 core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
                 duration = _duration(scenario, name, results.get("mujoco"))
                 rows = step_count(duration, scenario.dt) + 1
@@ -133,12 +149,12 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
                     pass
             measured[name] = accumulator.metrics(learned)
             summaries[name] = signal_summary.to_dict()
-            if getattr(scenario.controller.params, "save_weights", None) is not None and result.status != FAILED:
+            if isinstance(core, IrlDoController) and result.status != FAILED:
                 weights[name] = core.weight_set()  # not the weights of a controller that raised
             if result.status == "interrupted":
                 break
     checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured.items()}
-    return Outcome(scenario, results, measured, checks, summaries, weights)
+    return Outcome(scenario, results, measured, checks, summaries, weights, learning)
 
 
 class FullRateTrace:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
 from controllers.interface import Controller, ControllerContext
+from controllers.weights_io import WeightSet, save_weights
 from controllers.wmr.lqr_reference import lqr_weights
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.params import RobotParams, wheel_dynamics
@@ -17,7 +19,7 @@ from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
 from wmr_mj.run.result import Result, describe_error
 from wmr_mj.run.runner import torque_problem
 from wmr_mj.scenario.schema import Problems, locate_error
-from wmr_mj.scenario.definition import Scenario, ScenarioError
+from wmr_mj.scenario.definition import Scenario, ScenarioError, load, resolve_path
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
@@ -70,13 +72,39 @@ def controller_context(scenario: Scenario, plant: str | None = None) -> Controll
                              control_period=scenario.control_period, folder=Path(scenario._folder or "."))
 
 
-def controller(scenario: Scenario, plant: str | None = None) -> Controller:
+def learning_stage(scenario: Scenario, plant: str) -> Scenario | None:
+    """The scenario whose final weights start the run on ``plant`` (``controller.initial_weights_from``),
+    on that plant alone, with the run's seed and ``controller.initial_weights_overrides``, no bounds
+    and nothing to save; None when the weights do not come from another scenario.
+
+    Raises ScenarioError if it cannot be loaded.
+    """
+    params = scenario.controller.params
+    source = getattr(params, "initial_weights_from", None)
+    if source is None:
+        return None
+    overrides = {**params.initial_weights_overrides.to_plain(), "plants": [plant], "seed": scenario.seed,
+                 "expect": {}, "controller.save_weights": None}
+    return load(source, overrides, "controller.initial_weights_overrides")
+
+
+def controller(scenario: Scenario, plant: str | None = None, weights: WeightSet | None = None) -> Controller:
     """The scenario's controller on its nominal model for the run on ``plant``, from its registered
     type's factory (see ``controller_context``); behind its sensors and estimator when ``sensing``
-    is on (``wmr_mj.sensing.loop.SensingController``).
+    is on (``wmr_mj.sensing.loop.SensingController``). ``weights`` (those a learning stage ended
+    with, ``learning_stage``) are its initial weights.
 
     Raises ValueError (one line) if it cannot be built or is not a ``Controller``.
     """
+    if weights is not None:
+        # Handed to the factory as the file it reads (checked as any weights file), outside the
+        # scenario's and the installation's folders.
+        with tempfile.TemporaryDirectory(prefix="wmr-mj-learned-") as folder:
+            path = save_weights(Path(folder) / "learned.npz", weights)
+            params = dataclasses.replace(scenario.controller.params, initial_weights=str(path),
+                                         initial_weights_from=None)
+            return controller(dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
+                                                                                           params=params)), plant)
     kind = scenario.controller.type
     entry = CONTROLLERS.entry(kind)
     context = controller_context(scenario, plant)
@@ -236,9 +264,33 @@ def checked(scenario: Scenario, source: str) -> Scenario:
         problem = dry_call_problem(scenario, built) if index == 0 else ""
         if problem:
             problems.append((code_field, problem))
+        elif index == 0 and getattr(scenario.controller.params, "initial_weights_from", None) is not None:
+            problems.extend(_learning_stage_problems(scenario, name))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
     return scenario
+
+
+def _learning_stage_problems(scenario: Scenario, plant: str) -> Problems:
+    """Whether the scenario of ``controller.initial_weights_from`` runs and its final weights fit
+    this controller: it is loaded and built (on ``plant``), and this controller is built from the
+    weights it starts with."""
+    where = "controller.initial_weights_from"
+    try:
+        stage = learning_stage(scenario, plant)
+        checked(stage, str(resolve_path(scenario.controller.params.initial_weights_from)))
+    except ScenarioError as err:
+        return [(where, f"{scenario.controller.params.initial_weights_from!r}: {line}") for line in err.lines]
+    if stage.controller.type != "irl_do" or getattr(stage.controller.params, "initial_weights_from", None):
+        return [(where, f"{stage.name} has a {stage.controller.type} controller"
+                 + (" whose weights are learned by another scenario" if stage.controller.type == "irl_do" else "")
+                 + " (expected an irl_do scenario that learns from its own start)")]
+    try:
+        learner = controller(stage, plant)
+        controller(scenario, plant, getattr(learner, "inner", learner).weight_set())
+    except ValueError as err:
+        return [(where, f"{stage.name}'s weights do not fit this controller ({err})")]
+    return []
 
 
 # What numpy, scipy and plain arithmetic raise on extreme settings (overflow, a singular matrix, ...).
@@ -269,7 +321,6 @@ def prepared(name_or_path: str, overrides: dict | None = None, plants: Sequence[
         With one line per problem, each naming the file and the field.
     """
     from wmr_mj.run import memory
-    from wmr_mj.scenario.definition import load, resolve_path
 
     scenario = checked(load(name_or_path, overrides), str(resolve_path(name_or_path)))
     try:

@@ -6,7 +6,8 @@ import dataclasses
 import math
 import zipfile
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal, get_type_hints
+from pathlib import Path
+from typing import Annotated, Any, Callable, Literal, get_type_hints
 
 from controllers.interface import Controller, ControllerContext
 from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, learning_settings,
@@ -16,8 +17,8 @@ from controllers.wmr.lqr_reference import reference_controller
 from controllers.weights_io import load_weights
 from wmr_mj.disturbances import DISTURBANCES
 from wmr_mj.plants.friction import DEFAULT_CASTER_AHEAD, DEFAULT_CREEP_SPEED
-from wmr_mj.scenario.registry import CONTROLLERS, PythonSection, python_factory
-from wmr_mj.scenario.schema import Catalog, Problems, path_field, signature_dataclass
+from wmr_mj.scenario.registry import CONTROLLERS, Params, ParamsSection, PythonSection, python_factory
+from wmr_mj.scenario.schema import Catalog, Problems, absolute_path, path_field, signature_dataclass
 from wmr_mj.plants.slip import NoSlip, PrescribedSlip
 from wmr_mj.trajectories import TRAJECTORIES
 
@@ -87,7 +88,7 @@ _SCENARIO_SET = frozenset({"torque_limit"})  # IrlDoSettings fields that come fr
 # The controller-section fields whose absence means "the preset's value".
 PRESET_FIELDS = frozenset(f.name for f in dataclasses.fields(IrlDoSettings)) - _SCENARIO_SET
 # What the reference mode does not use: its weights are the LQR solution and never learn.
-_LEARNING_ONLY = frozenset({"initial_weights", "learning", "learn_after", "window", "critic_law", "critic_gain",
+_LEARNING_ONLY = frozenset({"initial_weights", "initial_weights_from", "initial_weights_overrides", "learning", "learn_after", "window", "critic_law", "critic_gain",
                             "actor_gain", "actor_metric", "actor_law", "bellman_form", "learner_state_scale",
                             "forgetting_time", "conditioning_gate", "positive_definite_check",
                             "probe_amplitude", "probe_mode", "probe_differential_amplitude", "probe_band",
@@ -104,9 +105,22 @@ _SECTION_DOC = """{title}
         with ``learning: false`` they stay frozen. Relative to the scenario file's folder. A
         ``{{plant}}`` in the name is replaced by the plant of the run (``weights_{{plant}}.npz``
         reads what ``save_weights: weights.npz`` wrote for that plant).
+    initial_weights_from : a scenario (a shipped name, or a file relative to this one's folder)
+        whose final weights this run starts from, instead of a file: before each plant's run it is
+        run in process on that plant, with this scenario's seed and ``initial_weights_overrides``,
+        and nothing of it is written (so a scenario that evaluates learned weights checks on its
+        own, from any folder). It must learn from its own start (no ``initial_weights_from``).
+    initial_weights_overrides : field paths to values applied to that scenario (as ``--set``); a
+        ``--set`` of this run outside ``controller``, ``expect``, ``name``, ``description``,
+        ``seed`` and ``plants`` is added here, so both stages run on the same plant and terrain.
     save_weights : .npz path the final weights are written to after each plant's run (``_<plant>``
         is added to its stem). Relative to the scenario file's folder.
 """
+
+
+def _scenario_reference(value: str, folder: Path) -> str:
+    """A scenario file made absolute against ``folder``; the name of a shipped scenario as it is."""
+    return absolute_path(value, folder) if value.endswith((".yaml", ".yml", ".json")) or "/" in value else value
 
 
 def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -> type:
@@ -117,6 +131,8 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     specs: list = [
         ("preset", Literal["completed", "paper", "learning", "learning_gradient"], field(default="completed")),
         ("initial_weights", str | None, path_field()),
+        ("initial_weights_from", str | None, path_field(resolve=_scenario_reference)),
+        ("initial_weights_overrides", Annotated[Params, ParamsSection()], field(default_factory=lambda: Params({}))),
         ("save_weights", str | None, path_field()),
     ]
     specs = [spec for spec in specs if spec[0] not in omit]
@@ -128,6 +144,9 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     given = [spec[0] for spec in specs if spec[0] in {f.name for f in dataclasses.fields(IrlDoSettings)}]
 
     def __post_init__(self) -> None:
+        if getattr(self, "initial_weights", None) is not None and getattr(self, "initial_weights_from", None):
+            raise ValueError(f"initial_weights_from = {self.initial_weights_from!r}: initial_weights names a file "
+                             "too (expected one of the two)")
         preset = PRESETS[self.preset]
         for key in given:
             if getattr(self, key) is None:

@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 import yaml
 
 from wmr_mj.scenario import catalogs, limits
+from wmr_mj.scenario.registry import Params
 from wmr_mj.scenario.schema import Selection
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT
@@ -301,8 +302,35 @@ def parse(data: Any, source: str = "<scenario>", folder: Path | None = None,
     def typed_on_the_command_line(path: str) -> Path | None:
         return here if any(path == key or path.startswith(key + ".") for key in command_line) else None
 
-    resolved = resolve_paths(scenario, base, typed_on_the_command_line)
+    resolved = resolve_paths(_shared_with_learning_stage(scenario, data, command_line), base, typed_on_the_command_line)
     return dataclasses.replace(resolved, _folder=str(base))
+
+
+# Overrides of a run that are not passed on to the scenario it learns its initial weights with: its
+# controller and bounds are its own, its seed and plant are the run's.
+_NOT_SHARED = frozenset({"controller", "expect", "name", "description", "seed", "plants"})
+
+
+def _shared_with_learning_stage(scenario: Scenario, data: dict, command_line: tuple[str, ...]) -> Scenario:
+    """``scenario`` with the overrides of ``command_line`` (their values as set in ``data``) added to
+    ``controller.initial_weights_overrides`` when its weights are learned by another scenario."""
+    params = scenario.controller.params
+    if getattr(params, "initial_weights_from", None) is None:
+        return scenario
+    shared = {}
+    for key in command_line:
+        parts = split_field_path(key)
+        if parts[0] in _NOT_SHARED:
+            continue
+        node: Any = data
+        for part in parts:
+            node = node[part]
+        shared[key] = node
+    if not shared:
+        return scenario
+    merged = Params({**params.initial_weights_overrides.to_plain(), **shared})
+    section = dataclasses.replace(scenario.controller, params=dataclasses.replace(params, initial_weights_overrides=merged))
+    return dataclasses.replace(scenario, controller=section)
 
 
 def _problem_line(source: str, path: str, message: str, typed: tuple[str, ...], label: str | None) -> str:
