@@ -559,3 +559,208 @@ def test_a_run_whose_stdout_closes_still_writes_its_files(tmp_path):
     proc = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120, executable="/bin/bash")
     assert proc.stdout.strip() == "0" and "Traceback" not in proc.stderr, proc.stderr
     assert json.loads((tmp_path / "short_line.json").read_text())["runs"]["analytic"]["passed"]
+
+
+# ---- plug-ins that misbehave after the check at t = 0 --------------------------------------------
+
+LATE = """
+import sys
+import numpy as np
+
+RESETS = []
+
+class Late:
+    name, tracking_offset, signal_sizes, fault = "late", 0.0, {"calls": 1}, None
+    def __init__(self, kind): self.kind = kind
+    def reset(self, seed):
+        self.calls = 0
+        RESETS.append(seed)
+        if self.kind == "reset" and len(RESETS) > 2:  # the check resets twice; the run's reset raises
+            raise RuntimeError("no calibration file")
+    def __call__(self, t, sensed, reference):
+        self.calls += 1
+        if t < 0.05:
+            return np.zeros(2)
+        if self.kind == "exit":
+            sys.exit(0)
+        return {"shape": np.zeros(3), "none": None, "complex": [0.3 + 1j, 0.3], "text": "left",
+                "objects": [object(), 0.0], "reset": np.zeros(2)}[self.kind]
+    def write_signals(self, out): out[0] = self.calls
+
+def make(context):
+    return Late(context.params["kind"])
+"""
+
+
+@pytest.mark.parametrize("kind, words", [
+    ("shape", "returned shape (3,) (expected a torque of shape (2,)"),
+    ("none", "returned None (expected a torque of shape (2,)"),
+    ("complex", "returned a complex torque [0.3+1.j 0.3+0.j] (expected"),
+    ("text", "returned 'left' of type str (expected"),
+    ("objects", "of type list (expected a torque"),
+    ("exit", "SystemExit: 0 ("),
+])
+def test_a_controller_that_returns_no_torque_mid_run_fails_its_run_and_keeps_it(kind, words, tmp_path, capsys):
+    """After the check's call at t = 0 the plug-in returns garbage (or calls sys.exit) at t = 0.05 s:
+    the run is "failed" there, one line names it, exit 1, and the 0.05 s simulated are written."""
+    (tmp_path / "late.py").write_text(LATE)
+    path = scenario_file(tmp_path, f"name: late\nduration: 0.5\nplants: [analytic]\n"
+                                   f"controller: {{type: python, factory: late.py:make, params: {{kind: {kind}}}}}\n")
+    rrd, summary = tmp_path / "late.rrd", tmp_path / "late.json"
+    assert run("run", path, "--out", str(rrd), "--summary", str(summary)) == cli.EXIT_ERROR
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("late: analytic: the controller ")]
+    assert len(lines) == 1 and words in lines[0] and "at t = 0.0500 s" in lines[0], err
+    # a plug-in's own traceback for an exception (sys.exit), none of wmr-mj's for a returned value
+    assert err.count("Traceback") == (1 if kind == "exit" else 0), err
+    report = json.loads(summary.read_text())["runs"]["analytic"]
+    assert (report["metrics"]["status"], report["metrics"]["cause"]) == ("failed", "controller_error")
+    assert report["metrics"]["end_time"] == pytest.approx(0.05) and report["samples"] == 51
+    assert words in report["error"]
+    times, _ = read_series(rrd, "/analytic/tracking/position_error")
+    assert times[-1] == pytest.approx(0.05)
+    assert leftovers(tmp_path) == []
+
+
+def test_a_controller_whose_reset_raises_when_the_run_starts_fails_at_t_0(tmp_path, capsys):
+    (tmp_path / "late.py").write_text(LATE)
+    path = scenario_file(tmp_path, "name: late\nduration: 0.5\nplants: [analytic]\n"
+                                   "controller: {type: python, factory: late.py:make, params: {kind: reset}}\n")
+    assert run("run", path, "--no-rrd", "--summary", str(tmp_path / "late.json")) == cli.EXIT_ERROR
+    assert "late: analytic: the controller raised at t = 0.0000 s: RuntimeError: no calibration file" in \
+        capsys.readouterr().err
+    metrics = json.loads((tmp_path / "late.json").read_text())["runs"]["analytic"]["metrics"]
+    assert (metrics["status"], metrics["end_time"]) == ("failed", 0.0)
+
+
+# ---- sweeps: the size before anything is expanded; the scheduler address ------------------------
+
+@pytest.mark.parametrize("axes, cells", [
+    ("product:\n" + "".join(f"  {name}: [{', '.join(str(v + 1) for v in range(10))}]\n" for name in (
+        "seed", "terrain.floor_friction", "torque_limit", "duration", "trajectory.speed", "control_period",
+        "controller.k_x")), 10**7),
+    ("product: {terrain.floor_friction: {start: 0.1, stop: 1.0, count: 10000000}}", 10**7),
+    ("product: {terrain.floor_friction: {start: 0.1, stop: 1.0, count: 1e15}}", 10**15),
+    ("samples: {count: 1e9, ranges: {terrain.floor_friction: {low: 0.1, high: 1.0}}}", 10**9),
+    ("product: {seed: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]}\nsamples: {count: 20000, ranges: {torque_limit: {low: 1, high: 5}}}",
+     200_000),
+])
+def test_a_sweep_too_large_is_refused_before_it_is_expanded(axes, cells, tmp_path, capsys):
+    sweep = tmp_path / "huge.yaml"
+    sweep.write_text(f"base: {SHORT}\n{axes}\n")
+    started = time.perf_counter()
+    assert run("sweep", str(sweep), "--out-dir", str(tmp_path / "out")) == cli.EXIT_BAD_INPUT
+    assert time.perf_counter() - started < 10, "counted, not expanded"
+    one_line(capsys, f"{sweep}: (sweep): {cells} cells (", "above the limit of 100000", f"--max-cells {cells}")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_sweep_limit_is_raised_by_an_option(tmp_path):
+    from wmr_mj.run.sweep import load_sweep
+    from wmr_mj.scenario.definition import ScenarioError
+
+    sweep = tmp_path / "four.yaml"
+    sweep.write_text(f"base: {SHORT}\nproduct: {{seed: [0, 1], torque_limit: [2.0, 3.0]}}\n")
+    with pytest.raises(ScenarioError, match=r"\(sweep\): 4 cells \(product 2 x 2\), above the limit of 3"):
+        load_sweep(sweep, max_cells=3)
+    assert len(load_sweep(sweep, max_cells=4).cells) == 4
+
+
+@pytest.mark.parametrize("address, words", [
+    ("no such scheduler", "missing port number"), ("tcp://host", "missing port number"),
+    ("foo://host:8786", "unknown address scheme"), ("tcp://host:99999", "port 99999 out of range"),
+])
+def test_a_malformed_scheduler_address_is_one_line(address, words, tmp_path, capsys):
+    pytest.importorskip("distributed")
+    status = run("sweep", str(HERE / "sweeps" / "pair.yaml"), "--out-dir", str(tmp_path / "out"), "--scheduler", address)
+    assert status == cli.EXIT_BAD_INPUT
+    one_line(capsys, f"--scheduler {address}: not a scheduler address", words, "expected tcp://HOST:PORT")
+    assert not (tmp_path / "out").exists()
+
+
+# ---- inputs that are also outputs, names, overrides -------------------------------------------------
+
+def test_an_output_name_that_is_not_utf8_is_refused(tmp_path, capsys):
+    bad = tmp_path / os.fsdecode(b"bad\xff.rrd")
+    _refused_before_running(capsys, tmp_path, "--out", str(bad), fragments=("not valid UTF-8", "bad\\xff."), count=2)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_summary_runs_again_as_its_scenario_and_is_never_written_over(tmp_path, capsys):
+    first = tmp_path / "short_line.json"
+    assert run("run", SHORT, "--out-dir", str(tmp_path)) == 0
+    text = first.read_text()
+    capsys.readouterr()
+    assert run("run", str(first), "--out-dir", str(tmp_path)) == cli.EXIT_BAD_INPUT  # its own folder: refused
+    one_line(capsys, f"summary {first}: the same file as scenario {first}, which it reads", "--out-dir")
+    assert first.read_text() == text
+    again = tmp_path / "again"
+    assert run("run", str(first), "--out-dir", str(again)) == cli.EXIT_OK
+    assert json.loads((again / "short_line.json").read_text())["runs"] == json.loads(text)["runs"]
+    assert run("check", str(first)) == cli.EXIT_OK
+
+
+def test_a_typo_in_an_override_names_set_as_its_source_once(capsys):
+    assert run("check", "circle", "paper_curve", "--set", "terrain.friction=0.3") == cli.EXIT_BAD_INPUT
+    line = one_line(capsys, "unknown key", "floor_friction")
+    assert line.startswith("--set terrain.friction: ")
+    assert run("check", SHORT, "--set", "controller={type: kanayama, k_z: 1}") == cli.EXIT_BAD_INPUT
+    assert one_line(capsys, "unknown key").startswith("--set controller: controller.k_z: ")
+
+
+# ---- signals: a second Ctrl-C, and one while a chunk of the run is handed on ------------------------
+
+def test_only_the_first_signal_interrupts():
+    from wmr_mj.run import signals
+
+    restore = signals.install()
+    try:
+        with signals.deferred(), signals.closed_loop() as progress:
+            progress(0.0)
+            with pytest.raises(KeyboardInterrupt):
+                signals._GUARD.handle(signal.SIGINT, None)
+            signals._GUARD.handle(signal.SIGINT, None)  # lands in the code that keeps the run: noted only
+            signals._GUARD.handle(signal.SIGTERM, None)
+            progress(1.0)
+        assert signals.exit_status(0) == 130
+    finally:
+        restore()
+
+
+def test_two_quick_ctrl_c_during_a_run_still_write_what_was_simulated(tmp_path):
+    proc = _start(tmp_path, "run", SHORT, *LONG, "--out", "s.rrd")
+    _wait_for(proc, "simulating")
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    status, err = _finish(proc)
+    assert status == 130, err
+    assert "Traceback" not in err
+    _assert_kept(tmp_path)
+
+
+@pytest.mark.parametrize("when", ["first", "final"])
+def test_a_signal_while_a_chunk_is_handed_on_reaches_every_consumer(when, monkeypatch, tmp_path):
+    """SIGINT inside the metrics' consumer of the first chunk (the run stops after the chunk reached
+    the recording too) or of the last one (the run has ended: it completes; exit 130): the summary
+    and the recording hold the same run with its status."""
+    from wmr_mj.run import metrics
+
+    consume, sent = metrics.Accumulator.__call__, []
+
+    def interrupted_inside(self, chunk):
+        if not sent and (chunk.final if when == "final" else chunk.start == 0):
+            sent.append(os.kill(os.getpid(), signal.SIGINT))
+        return consume(self, chunk)
+
+    monkeypatch.setattr(metrics.Accumulator, "__call__", interrupted_inside)
+    rrd, summary = tmp_path / "s.rrd", tmp_path / "s.json"
+    status = run("run", SHORT, "--set", "duration=30", "--set", "expect.after=1", "--out", str(rrd),
+                 "--summary", str(summary))
+    assert status == 130
+    metrics_ = json.loads(summary.read_text())["runs"]["analytic"]["metrics"]
+    assert metrics_["status"] == ("completed" if when == "final" else "interrupted")
+    assert 0 < metrics_["end_time"] <= 30 and (metrics_["end_time"] == 30) == (when == "final")
+    times, _ = read_series(rrd, "/analytic/tracking/position_error")
+    assert times[-1] == pytest.approx(metrics_["end_time"])
+    assert leftovers(tmp_path) == []

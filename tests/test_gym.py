@@ -162,6 +162,21 @@ def test_termination_on_divergence_and_truncation_at_the_duration(tmp_path):
     assert times.size == steps + 1 and errors[-1, 0] > 0.7 > errors[-2, 0]
 
 
+def test_actions_that_are_not_two_real_torques_and_seeds_outside_the_scenario_range_are_refused():
+    """A complex action would lose its imaginary part silently (refused as a wrong shape is); seeds
+    stop where a scenario's do, 2^32 - 1. The episode goes on after a refused action."""
+    env = TrackingEnv("circle", plant="analytic", overrides=SHORT)
+    env.reset(seed=0)
+    for action, words in (([0.3 + 1j, 0.3], "a complex torque"), (np.zeros(3), "shape (3,)"), (None, "None")):
+        with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
+            env.step(action)
+    assert env.step(np.zeros(2))[4]["time"] > 0
+    for seed in (2**70, 2**32, -1, 1.5, True):
+        with pytest.raises(ValueError, match=r"seed = .*expected a whole number in \[0, 4294967295\]"):
+            env.reset(seed=seed)
+    assert env.reset(seed=2**32 - 1)[1]["time"] == 0.0
+
+
 def test_registered_and_vectorised():
     env = gymnasium.make(ENV_ID, scenario="circle", plant="analytic", overrides={"duration": 0.01, "expect": {"after": 0.0}})
     assert env.unwrapped.plant_name == "analytic"

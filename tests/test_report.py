@@ -196,6 +196,32 @@ def test_a_map_with_a_missing_column_is_bad_input(tmp_path, capsys):
     assert "threshold__terrain.floor_friction.csv" in line and "never_failed" in line
 
 
+def test_a_sweep_folder_with_a_map_missing_leaves_no_report_half_written(tmp_path, capsys):
+    """The figures are drawn into a temporary folder renamed into place: a map missing after two
+    were drawn leaves neither report/ nor the temporary folder; an earlier report/ stays as it was."""
+    folder = fake_sweep(tmp_path / "sweep")
+    (folder / "maps" / "threshold__terrain.floor_friction.csv").unlink()
+    assert main(["report", str(folder)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "threshold__terrain.floor_friction.csv" in line
+    assert sorted(p.name for p in folder.iterdir()) == ["maps", "results.csv"]
+    (folder / "report").mkdir()
+    (folder / "report" / PAGE_NAME).write_text("the earlier page")
+    assert main(["report", str(folder)]) == 2
+    assert [p.name for p in (folder / "report").iterdir()] == [PAGE_NAME]
+    assert (folder / "report" / PAGE_NAME).read_text() == "the earlier page"
+    assert sorted(p.name for p in folder.iterdir()) == ["maps", "report", "results.csv"]
+
+
+def test_a_fifo_given_as_the_recording_is_named_as_one(tmp_path, capsys):
+    fifo = tmp_path / "x.rrd"
+    os.mkfifo(fifo)
+    assert main(["report", str(fifo), "--out-dir", str(tmp_path / "out")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"{fifo}: is a FIFO (expected a .rrd recording") and "no such file" not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.rrd"]
+
+
 @pytest.mark.parametrize("make, expected", [
     (lambda d: d / "absent.rrd", "no such file"),
     (lambda d: (d / "bad.rrd").write_bytes(b"not a recording") and d / "bad.rrd", "not a readable Rerun recording"),

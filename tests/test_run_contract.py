@@ -71,6 +71,13 @@ def test_the_documented_range_table_is_the_generated_one():
     assert limits.range_table() in text
 
 
+def test_integers_outside_their_range_print_as_integers():
+    assert limits.range_problems({"seed": 2**32, "sensing": {"encoders": {"counts_per_revolution": 2**31 + 1}}}) == [
+        ("seed", "got 4294967296 (expected a number in [0, 4294967295])"),
+        ("sensing.encoders.counts_per_revolution", "got 2147483649 (expected a number in [1, 2147483648])")]
+    assert limits.range_problems({"dt": 0.5}) == [("dt", "got 0.5 (expected a number in [1e-05, 0.01])")]
+
+
 @pytest.mark.parametrize("text, value", [("5e-05", 5e-05), ("1e+3", 1000.0), ("1.0e9", 1e9), ("-2.5E-7", -2.5e-7),
                                          (".5e3", 500.0), ("1e400", math.inf)])
 def test_the_reader_takes_every_float_json_and_python_print(text, value):
@@ -235,3 +242,86 @@ def test_weights_are_written_with_the_other_outputs(tmp_path):
     assert status == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["paper_curve_lookahead.json", "paper_curve_lookahead.rrd",
                                                          "w_analytic.npz", "w_mujoco.npz"]
+
+
+# ---- a shipped scenario checks on its own: the learning stage of paper_curve_learning_frozen --------
+
+STAGE = ["--set", "plants=[analytic]", "--set", "duration=2", "--set", "expect={after: 1.0}",
+         "--set", "terrain.floor_friction=0.8"]
+
+
+def _tree(folder: Path) -> dict[str, tuple[int, int]]:
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns) for p in folder.rglob("*")}
+
+
+def test_the_frozen_evaluation_learns_its_weights_itself_as_a_saved_learning_run_would(tmp_path, monkeypatch):
+    """paper_curve_learning_frozen names paper_curve_learning (controller.initial_weights_from): run
+    alone from an empty folder it learns first on the same plant, seed and overrides and writes
+    nothing but its own summary; the same as saving the learning run's weights and reading them,
+    and its summary runs again to the same numbers."""
+    monkeypatch.chdir(tmp_path)
+    shipped = _tree(scenario_dir())
+    learned = tmp_path / "learned.json"
+    assert cli.main(["run", "paper_curve_learning_frozen", *STAGE, "--no-rrd", "--summary", str(learned)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["learned.json"] and _tree(scenario_dir()) == shipped
+    summary = json.loads(learned.read_text())
+    assert summary["scenario"]["controller"]["initial_weights_overrides"] == {"duration": 2,
+                                                                             "terrain.floor_friction": 0.8}
+    assert summary["runs"]["analytic"]["initial_weights_from"] == {
+        "scenario": "paper_curve_learning", "status": "completed", "cause": "", "end_time": 2.0}
+    weights = tmp_path / "w.npz"
+    assert cli.main(["run", "paper_curve_learning", *STAGE, "--no-rrd", "--summary", str(tmp_path / "l.json"),
+                     "--set", f"controller.save_weights={weights}"]) == 0
+    assert cli.main(["run", "paper_curve_learning_frozen", *STAGE, "--no-rrd", "--summary", str(tmp_path / "f.json"),
+                     "--set", "controller.initial_weights_from=null",
+                     "--set", f"controller.initial_weights={tmp_path / 'w_{plant}.npz'}"]) == 0
+    from_file = json.loads((tmp_path / "f.json").read_text())["runs"]["analytic"]
+    assert from_file["metrics"] == summary["runs"]["analytic"]["metrics"]
+    assert cli.main(["run", str(learned), "--no-rrd", "--summary", str(tmp_path / "again.json")]) == 0
+    assert json.loads((tmp_path / "again.json").read_text())["runs"] == summary["runs"]
+
+
+@pytest.mark.parametrize("value, words", [
+    ("paper_curve_lookahead", "paper_curve_lookahead has a reference controller (expected an irl_do scenario"),
+    ("paper_curve_learning_frozen", "whose weights are learned by another scenario"),
+    ("no_such_scenario", "neither a file nor a shipped scenario"),
+])
+def test_a_learning_stage_that_cannot_give_the_weights_is_bad_input(value, words, capsys):
+    status = cli.main(["check", "paper_curve_learning_frozen", *STAGE, "--set", f"controller.initial_weights_from={value}"])
+    assert status == cli.EXIT_BAD_INPUT
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert ": controller.initial_weights_from: " in line and words in line, line
+
+
+@pytest.mark.slow
+def test_check_all_from_an_installation_writes_nothing_into_it(tmp_path):
+    """The wheel's layout (wmr_mj with _data/models and _data/scenarios, controllers; compiled as pip
+    does), imported from another folder: `wmr-mj check --all` and `check FILE...` in reverse order
+    pass and leave every file of the installation as it was."""
+    import compileall
+    import shutil
+    import subprocess
+
+    root, site = HERE.parent, tmp_path / "site"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "learned")
+    for package in ("wmr_mj", "controllers"):
+        shutil.copytree(root / package, site / package, ignore=ignore)
+    for data in ("models", "scenarios"):
+        shutil.copytree(root / data, site / "wmr_mj" / "_data" / data, ignore=ignore)
+    assert compileall.compile_dir(site, quiet=1)
+    before = _tree(site)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    quick = ["--set", "duration=1", "--set", "expect={after: 0.5}"]
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    where = subprocess.run([sys.executable, "-c", "import wmr_mj.resources as r; print(r.scenario_dir())"],
+                           cwd=elsewhere, env=env, capture_output=True, text=True, timeout=120)
+    assert where.stdout.strip() == str(site / "wmr_mj" / "_data" / "scenarios"), where.stderr
+    files = sorted((site / "wmr_mj" / "_data" / "scenarios").glob("*.yaml"), reverse=True)
+    for command in (["check", "--all", *quick], ["check", *map(str, files), *quick]):
+        proc = subprocess.run([sys.executable, "-m", "wmr_mj.cli", *command], cwd=elsewhere, env=env,
+                              capture_output=True, text=True, timeout=1200)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        assert "all bounds met" in proc.stdout
+    assert _tree(site) == before
+    assert list(elsewhere.iterdir()) == []

@@ -140,16 +140,24 @@ def test_a_killed_dask_worker_costs_only_its_cell(folder, one_worker):
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_the_finished_cells_and_writes_their_table(folder, one_worker):
-    out = folder / "interrupted"
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_keeps_the_finished_cells_and_writes_their_table(folder, one_worker, signum, status):
+    """Ctrl-C (130) or SIGTERM (143, as for run) mid-sweep: the finished cells' table, no worker left."""
+    out = folder / f"interrupted_{signum}"
     proc = _sweep(folder, "--out-dir", str(out), "--workers", "1", wait=False)
     deadline = time.monotonic() + 300
     while not list((out / "cells").glob("*.json")):
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    workers = _children(proc.pid)
+    proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == status, stderr
+    assert "Traceback" not in stderr
+    deadline = time.monotonic() + 10
+    while [p for p in workers if Path(f"/proc/{p}").exists()] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in workers if Path(f"/proc/{p}").exists()], "no worker is left running"
     finished = len(list((out / "cells").glob("*.json")))
     table = (out / "results.csv").read_text().splitlines()
     assert 1 <= finished < 6 and len(table) == 1 + 2 * finished

@@ -55,3 +55,25 @@ class WithoutWriteSignals:
 
 def incomplete(context):
     return WithoutWriteSignals()
+
+
+def exits(context):
+    raise SystemExit(3)  # as sys.exit(3): a plug-in's exit is its failure, never the command's status
+
+
+class ComplexTorque(Fine):
+    def __call__(self, t, sensed, reference):
+        return np.array([0.3 + 1j, 0.3])  # numpy would drop the imaginary part with a warning
+
+
+def complex_torque(context):
+    return ComplexTorque()
+
+
+class ExitsWhenCalled(Fine):
+    def __call__(self, t, sensed, reference):
+        raise SystemExit(0)
+
+
+def exits_when_called(context):
+    return ExitsWhenCalled()
