@@ -1,7 +1,8 @@
 """The wmr-mj command: run, check, list, audit scenarios headlessly, and print their schema.
 
 Exit status: 0 completed (or all checks passed), 1 internal error, a failed check, an output that
-could not be written or a controller that raised mid-run (its files are still written), 2 bad
+could not be written or a controller that raised or returned no torque mid-run (its files are still
+written), 2 bad
 input, 3 a run diverged (its files are still written), 130 interrupted
 by Ctrl-C, 143 by SIGTERM (what was simulated is still written). The whole contract (signals,
 outputs, limits, memory budget) is in docs/run_contract.md.
