@@ -11,7 +11,6 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from wmr_mj import cli
 from wmr_mj.run import metrics
 from wmr_mj.run.experiment import run_scenario
 from wmr_mj.scenario.definition import load
@@ -39,21 +38,13 @@ def test_paper_curve_learning_converges_from_the_paper_initial_weights_on_the_an
     assert m.rms_error <= RMS_WHILE_PROBING
 
 
-def run(*argv: str) -> int:
-    return cli.main(list(argv))
-
-
 @pytest.fixture(scope="module")
-def learned_then_frozen(tmp_path_factory):
-    """paper_curve_learning saves its weights; paper_curve_learning_frozen runs them with the probe off;
-    the LQR reference with the same observer settings runs beside it (analytic plant)."""
-    folder = tmp_path_factory.mktemp("learned")
-    common = ["--set", "plants=[analytic]", "--no-rrd"]
-    assert run("run", "paper_curve_learning", *common, "--summary", str(folder / "learn.json"),
-               "--set", f"controller.save_weights={folder / 'learned.npz'}") == 0
+def learned_then_frozen():
+    """paper_curve_learning_frozen runs paper_curve_learning first and freezes its final weights, probe
+    off; the LQR reference with the same observer settings runs beside it (analytic plant)."""
     every_step = {"recording.series_rate": 1000.0}  # full-rate Results: their metrics over other windows below
-    frozen = run_scenario(load("paper_curve_learning_frozen", {
-        "plants": ["analytic"], "controller.initial_weights": str(folder / "learned_{plant}.npz"), **every_step}))
+    frozen = run_scenario(load("paper_curve_learning_frozen", {"plants": ["analytic"], **every_step}))
+    assert frozen.learning["analytic"]["status"] == "completed"
     reference = run_scenario(load("paper_curve_learning_frozen", {
         "plants": ["analytic"], "controller": {"type": "reference", "preset": "learning"}, **every_step}))
     return frozen.results["analytic"], reference.results["analytic"]

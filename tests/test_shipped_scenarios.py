@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from controllers.weights_io import save_weights
-from wmr_mj.run.experiment import run_scenario, weights_paths
+from wmr_mj.run.experiment import run_scenario
 from wmr_mj.resources import scenario_dir
 from wmr_mj.scenario.definition import load
 
@@ -22,10 +21,7 @@ SHIPPED = sorted(p.stem for p in scenario_dir().glob("*.yaml"))
 def test_expectations_hold_for_a_start_moved_by_a_nanometre(name):
     pose = list(load(name).initial_pose)
     pose[0] += 1e-9
-    outcome = run_scenario(load(name, {"initial_pose": pose}))
-    # what `wmr-mj run` writes beside the summary: paper_curve_learning_frozen reads it
-    for plant, path in weights_paths(outcome.scenario, list(outcome.weights)).items():
-        save_weights(path, outcome.weights[plant])
+    outcome = run_scenario(load(name, {"initial_pose": pose}))  # paper_curve_learning_frozen learns first
     failed = [f"{plant}: {row.metric} {row.bound}, measured {row.measured}"
               for plant, rows in outcome.checks.items() for row in rows if not row.passed]
     assert failed == []

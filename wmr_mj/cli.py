@@ -2,9 +2,8 @@
 
 Exit status: 0 completed (or all checks passed), 1 internal error, a failed check, an output that
 could not be written or a controller that raised or returned no torque mid-run (its files are still
-written), 2 bad
-input, 3 a run diverged (its files are still written), 130 interrupted
-by Ctrl-C, 143 by SIGTERM (what was simulated is still written). The whole contract (signals,
+written), 2 bad input, 3 a run diverged (its files are still written), 130 interrupted by Ctrl-C,
+143 by SIGTERM (what was simulated is still written). The whole contract (signals,
 outputs, limits, memory budget) is in docs/run_contract.md.
 
 For subcommands (one function each, ``_run``, ``_check``, ...), two shared helpers keep it:
