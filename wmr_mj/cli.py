@@ -582,8 +582,8 @@ def _sweep(args) -> int:
         problems.append(f"--max-cells {args.max_cells}: expected a whole number >= 1")
     if args.scheduler is not None and not executors.dask_available():
         problems.append(f"--scheduler {args.scheduler}: Dask is not installed (expected pip install 'wmr-mj[dask]')")
-    elif args.scheduler is not None and executors.address_problem(args.scheduler):
-        problems.append(f"--scheduler {args.scheduler}: {executors.address_problem(args.scheduler)}")
+    elif args.scheduler is not None and (problem := executors.address_problem(args.scheduler)):
+        problems.append(f"--scheduler {args.scheduler}: {problem}")
     problems.extend(check_outputs([Output("sweep table", args.out_dir / "results.csv"),
                                    Output("sweep summary", args.out_dir / "sweep.json")]))
     if problems:

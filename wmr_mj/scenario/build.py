@@ -74,8 +74,9 @@ def controller_context(scenario: Scenario, plant: str | None = None) -> Controll
 
 def learning_stage(scenario: Scenario, plant: str) -> Scenario | None:
     """The scenario whose final weights start the run on ``plant`` (``controller.initial_weights_from``),
-    on that plant alone, with the run's seed and ``controller.initial_weights_overrides``, no bounds
-    and nothing to save; None when the weights do not come from another scenario.
+    on that plant alone, with the run's seed and ``controller.initial_weights_overrides`` and no
+    bounds (``run_scenario`` writes nothing of it); None when the weights do not come from another
+    scenario.
 
     Raises ScenarioError if it cannot be loaded.
     """
@@ -84,7 +85,7 @@ def learning_stage(scenario: Scenario, plant: str) -> Scenario | None:
     if source is None:
         return None
     overrides = {**params.initial_weights_overrides.to_plain(), "plants": [plant], "seed": scenario.seed,
-                 "expect": {}, "controller.save_weights": None}
+                 "expect": {}}
     return load(source, overrides, "controller.initial_weights_overrides")
 
 
