@@ -179,7 +179,8 @@ class ClosedLoop:
     ``steps()`` is a generator that records every physics step into a bounded buffer, checks the
     divergence criteria and yields the index k of each control instant t_k = k dt; the caller
     writes its signals into ``signals[k - base]`` and sends back the torque to hold for the next
-    ``control_period`` steps (or a fault string, which stops the run). The runner sends a
+    ``control_period`` steps (or a fault string, which stops the run as diverged; anything that is
+    not two real numbers, ``torque_problem``, stops it as failed). The runner sends a
     controller's torque, ``wmr_mj.gym.TrackingEnv`` an agent's action: one stepping code for both.
     Full-rate chunks go to the consumers as the buffer fills; when the generator ends, ``result()``
     holds the rows kept at ``record_stride``.
