@@ -570,8 +570,13 @@ import numpy as np
 RESETS = []
 
 class Late:
-    name, tracking_offset, signal_sizes, fault = "late", 0.0, {"calls": 1}, None
-    def __init__(self, kind): self.kind = kind
+    name, tracking_offset, signal_sizes = "late", 0.0, {"calls": 1}
+    def __init__(self, kind): self.kind, self.calls = kind, 0
+    @property
+    def fault(self):
+        if self.kind == "fault" and self.calls > 50:
+            raise AttributeError("no health monitor")
+        return None
     def reset(self, seed):
         self.calls = 0
         RESETS.append(seed)
@@ -584,7 +589,7 @@ class Late:
         if self.kind == "exit":
             sys.exit(0)
         return {"shape": np.zeros(3), "none": None, "complex": [0.3 + 1j, 0.3], "text": "left",
-                "objects": [object(), 0.0], "reset": np.zeros(2)}[self.kind]
+                "objects": [object(), 0.0]}.get(self.kind, np.zeros(2))
     def write_signals(self, out): out[0] = self.calls
 
 def make(context):
@@ -599,6 +604,7 @@ def make(context):
     ("text", "returned 'left' of type str (expected"),
     ("objects", "of type list (expected a torque"),
     ("exit", "SystemExit: 0 ("),
+    ("fault", "AttributeError: no health monitor ("),
 ])
 def test_a_controller_that_returns_no_torque_mid_run_fails_its_run_and_keeps_it(kind, words, tmp_path, capsys):
     """After the check's call at t = 0 the plug-in returns garbage (or calls sys.exit) at t = 0.05 s:
@@ -611,8 +617,8 @@ def test_a_controller_that_returns_no_torque_mid_run_fails_its_run_and_keeps_it(
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.startswith("late: analytic: the controller ")]
     assert len(lines) == 1 and words in lines[0] and "at t = 0.0500 s" in lines[0], err
-    # a plug-in's own traceback for an exception (sys.exit), none of wmr-mj's for a returned value
-    assert err.count("Traceback") == (1 if kind == "exit" else 0), err
+    # a plug-in's own traceback for an exception (sys.exit, its fault property), none for a returned value
+    assert err.count("Traceback") == (1 if kind in ("exit", "fault") else 0), err
     report = json.loads(summary.read_text())["runs"]["analytic"]
     assert (report["metrics"]["status"], report["metrics"]["cause"]) == ("failed", "controller_error")
     assert report["metrics"]["end_time"] == pytest.approx(0.05) and report["samples"] == 51
@@ -725,6 +731,7 @@ def test_only_the_first_signal_interrupts():
         assert signals.exit_status(0) == 130
     finally:
         restore()
+    assert not signals.pending(), "a later run in the same process (the library) starts afresh"
 
 
 def test_two_quick_ctrl_c_during_a_run_still_write_what_was_simulated(tmp_path):

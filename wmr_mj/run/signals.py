@@ -57,6 +57,7 @@ def install() -> Callable[[], None]:
 
     def restore() -> None:
         _GUARD.installed = False
+        _GUARD.received.clear()  # the command has taken its status: a later run in this process starts afresh
         for signum, handler in previous.items():
             signal.signal(signum, handler)
 
