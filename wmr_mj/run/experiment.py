@@ -18,11 +18,12 @@ from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import WeightSet, weights_path
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.run import metrics, signals
 from wmr_mj.run.record import Chunk, Consumer, stride
 from wmr_mj.run.result import FAILED, Result
-from wmr_mj.run.runner import simulate, step_count
+from wmr_mj.run.runner import simulate
+from wmr_mj.scenario.run_sections import step_count
 from wmr_mj.scenario.definition import Scenario
 
 
@@ -81,7 +82,7 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
     plants : a subset of the scenario's plants.
     progress_factory : given a plant name, returns a progress callback for its run.
     recording : given a plant name, returns a consumer of its run's chunks (e.g.
-        ``wmr_mj.outputs.rerun_log.RecordingWriter.plant``), called as the run goes.
+        ``wmr_mj.outputs.recording.writer.RecordingWriter.plant``), called as the run goes.
     """
     results: dict[str, Result] = {}
     measured: dict[str, metrics.Metrics] = {}
