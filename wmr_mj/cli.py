@@ -1,9 +1,9 @@
 """The wmr-mj command: run, check, list, audit scenarios headlessly, and print their schema.
 
 Exit status: 0 completed (or all checks passed), 1 internal error, a failed check, an output that
-could not be written or a controller that raised mid-run (its files are still written), 2 bad
-input, 3 a run diverged (its files are still written), 130 interrupted
-by Ctrl-C, 143 by SIGTERM (what was simulated is still written). The whole contract (signals,
+could not be written or a controller that raised or returned no torque mid-run (its files are still
+written), 2 bad input, 3 a run diverged (its files are still written), 130 interrupted by Ctrl-C,
+143 by SIGTERM (what was simulated is still written). The whole contract (signals,
 outputs, limits, memory budget) is in docs/run_contract.md.
 
 For subcommands (one function each, ``_run``, ``_check``, ...), two shared helpers keep it:
@@ -99,6 +99,8 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--smoke", action="store_true", help="use the sweep file's reduced smoke block (CI)")
     sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                        help="a fixed override added to the sweep's set block (repeatable)")
+    sweep.add_argument("--max-cells", type=int, default=None, metavar="N",
+                       help="refuse a sweep of more than N cells, counted before any is built (default: 100000)")
 
     listing = sub.add_parser("list", help="list the shipped scenarios")
     listing.add_argument("--controllers", action="store_true",
@@ -270,8 +272,9 @@ def _load(name: str, overrides: dict, args, plants=None, recording: bool = True)
             print(f"loaded external code: {line}", flush=True)
 
 
-def _outputs_ready(outputs, recording: bool) -> None:
-    """Check every output of the invocation at once (``check_outputs``), then create their folders.
+def _outputs_ready(outputs, recording: bool, inputs=()) -> None:
+    """Check every output of the invocation at once (``check_outputs``; none may be one of the
+    ``inputs``, the scenario files it reads), then create their folders.
 
     Raises ScenarioError (exit 2) with one line per problem; nothing is created then.
     """
@@ -280,12 +283,20 @@ def _outputs_ready(outputs, recording: bool) -> None:
     from wmr_mj.scenario.definition import ScenarioError
 
     with signals.deferred():  # the checks create and remove probe files: never leave one behind
-        problems = check_outputs(outputs, recording)
+        problems = check_outputs(outputs, recording, inputs)
         if not problems:
             make_folders(outputs)
     if problems:
         raise ScenarioError(problems)
     signals.deliver_pending()
+
+
+def _sources(names) -> list:
+    """The scenario files named on the command line, as inputs no output may overwrite."""
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.scenario.definition import resolve_path
+
+    return [Output("scenario", resolve_path(name)) for name in names]
 
 
 def _list_controllers() -> int:
@@ -351,7 +362,7 @@ def _run(args) -> int:
                         for p in args.plant or () if p not in scenario.plants)
         scenarios.append((name, scenario))
     if problems:
-        raise ScenarioError(problems)
+        raise ScenarioError(list(dict.fromkeys(problems)))  # an override's problem once, whatever the scenarios
     targets, outputs = [], []
     for name, scenario in scenarios:
         out = args.out or args.out_dir / f"{scenario.name}.rrd"
@@ -367,7 +378,7 @@ def _run(args) -> int:
             from wmr_mj.outputs.report import PAGE_NAME, default_out_dir
 
             outputs.append(Output(f"{mine}--report", default_out_dir(out) / PAGE_NAME))
-    _outputs_ready(outputs, recording=not args.no_rrd)
+    _outputs_ready(outputs, recording=not args.no_rrd, inputs=_sources(args.scenarios))
     codes = []
     for scenario, out, summary, weights in targets:
         if signals.pending():
@@ -441,11 +452,13 @@ def _check_report_possible(no_rrd: bool) -> None:
 
 
 def _report_controller_errors(outcome) -> None:
-    """On stderr, for each run whose controller raised: its traceback, then one line naming it."""
+    """On stderr, for each run whose controller raised or returned no torque: its traceback (if it
+    raised), then one line naming it."""
     for plant, result in outcome.results.items():
         if result.error:
             print(result.traceback, end="", file=sys.stderr)
-            print(f"{outcome.scenario.name}: {plant}: the controller raised at t = {result.end_time:.4f} s: "
+            verb = "raised" if result.traceback else "failed"
+            print(f"{outcome.scenario.name}: {plant}: the controller {verb} at t = {result.end_time:.4f} s: "
                   f"{result.error}; what was simulated is kept and written", file=sys.stderr)
 
 
@@ -465,7 +478,7 @@ def _explain_outcome(outcome, code: int, plants=None) -> None:
         print(line)
     _report_controller_errors(outcome)
     if code == EXIT_ERROR:
-        print("exit status 1: a controller raised (see above)")
+        print("exit status 1: a controller raised or returned no torque (see above)")
     if code == EXIT_DIVERGED:
         print("exit status 3: a run diverged" + (", the documented outcome of this scenario (see above)"
                                                  if expected else ""))
@@ -528,8 +541,8 @@ def _check(args) -> int:
             outputs += [Output(f"{name}: recording", out), Output(f"{name}: summary", out.with_suffix(".json"))]
         outputs.extend(Output(f"{name}: controller.save_weights ({plant})", path) for plant, path in weights.items())
     if problems:
-        raise ScenarioError(problems)
-    _outputs_ready(outputs, recording=args.out_dir is not None)
+        raise ScenarioError(list(dict.fromkeys(problems)))
+    _outputs_ready(outputs, recording=args.out_dir is not None, inputs=_sources(names))
     failed = 0
     print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
     for scenario, out, weights in scenarios:
@@ -555,22 +568,28 @@ def _check(args) -> int:
 
 def _sweep(args) -> int:
     from wmr_mj.outputs.targets import Output, check_outputs
+    from wmr_mj.run import signals
     from wmr_mj.sweep import executors
     from wmr_mj.sweep.cell import run_cell
-    from wmr_mj.sweep.sweep import load_sweep
+    from wmr_mj.sweep.sweep import MAX_CELLS, load_sweep
     from wmr_mj.sweep.sweep_job import run_sweep
     from wmr_mj.scenario.definition import ScenarioError
 
     problems = []
     if args.workers < 1:
         problems.append(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.max_cells is not None and args.max_cells < 1:
+        problems.append(f"--max-cells {args.max_cells}: expected a whole number >= 1")
     if args.scheduler is not None and not executors.dask_available():
         problems.append(f"--scheduler {args.scheduler}: Dask is not installed (expected pip install 'wmr-mj[dask]')")
+    elif args.scheduler is not None and (problem := executors.address_problem(args.scheduler)):
+        problems.append(f"--scheduler {args.scheduler}: {problem}")
     problems.extend(check_outputs([Output("sweep table", args.out_dir / "results.csv"),
                                    Output("sweep summary", args.out_dir / "sweep.json")]))
     if problems:
         raise ScenarioError(problems)
-    sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides))
+    sweep = load_sweep(args.sweep_file, smoke=args.smoke, overrides=_overrides(args.overrides),
+                       max_cells=args.max_cells or MAX_CELLS)
     if args.scheduler is None:
         executor = executors.ProcessPool(run_cell, min(args.workers, max(1, len(sweep.cells))))
     else:
@@ -592,8 +611,8 @@ def _sweep(args) -> int:
         print(f"wrote {path}")
     if report.interrupted:
         print("wmr-mj: interrupted: the table holds the cells that finished", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    return EXIT_ERROR if report.errors or report.failed_checks else EXIT_OK
+        return signals.exit_status(EXIT_INTERRUPTED)  # 143 after SIGTERM, as for run
+    return signals.exit_status(EXIT_ERROR if report.errors or report.failed_checks else EXIT_OK)
 
 
 if __name__ == "__main__":
