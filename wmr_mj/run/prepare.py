@@ -18,6 +18,7 @@ from wmr_mj.plants.base import LAYOUT, Observation
 from wmr_mj.plants.terrain import Terrain
 from wmr_mj.run import memory
 from wmr_mj.run.result import describe_error
+from wmr_mj.run.runner import torque_problem
 from wmr_mj.scenario.definition import Scenario, ScenarioError, load, resolve_path
 from wmr_mj.scenario.registry import CONTROLLERS
 from wmr_mj.trajectories import sample_views
@@ -64,9 +65,33 @@ def checked(scenario: Scenario, source: str) -> Scenario:
         problem = dry_call_problem(scenario, built) if index == 0 else ""
         if problem:
             problems.append((code_field, problem))
+        elif index == 0 and getattr(scenario.controller.params, "initial_weights_from", None) is not None:
+            problems.extend(_learning_stage_problems(scenario, name))
     if problems:
         raise ScenarioError([f"{source}: {path}: {msg}" for path, msg in problems])
     return scenario
+
+
+def _learning_stage_problems(scenario: Scenario, plant: str) -> Problems:
+    """Whether the scenario of ``controller.initial_weights_from`` runs and its final weights fit
+    this controller: it is loaded and built (on ``plant``), and this controller is built from the
+    weights it starts with."""
+    where = "controller.initial_weights_from"
+    try:
+        stage = build.learning_stage(scenario, plant)
+        checked(stage, str(resolve_path(scenario.controller.params.initial_weights_from)))
+    except ScenarioError as err:
+        return [(where, f"{scenario.controller.params.initial_weights_from!r}: {line}") for line in err.lines]
+    if stage.controller.type != "irl_do" or getattr(stage.controller.params, "initial_weights_from", None):
+        return [(where, f"{stage.name} has a {stage.controller.type} controller"
+                 + (" whose weights are learned by another scenario" if stage.controller.type == "irl_do" else "")
+                 + " (expected an irl_do scenario that learns from its own start)")]
+    try:
+        learner = build.controller(stage, plant)
+        build.controller(scenario, plant, getattr(learner, "inner", learner).weight_set())
+    except ValueError as err:
+        return [(where, f"{stage.name}'s weights do not fit this controller ({err})")]
+    return []
 
 
 # What numpy, scipy and plain arithmetic raise on extreme settings (overflow, a singular matrix, ...).
@@ -126,13 +151,14 @@ def dry_call_problem(scenario: Scenario, built: Controller) -> str:
     signals = np.full(sum(built.signal_sizes.values()), np.nan)
     try:
         built.reset(scenario.seed)
-        torque = np.asarray(built(0.0, observation.sensed, sample_views(buffer)), dtype=float)
+        torque = built(0.0, observation.sensed, sample_views(buffer))
         built.write_signals(signals)
         built.reset(scenario.seed)
-    except Exception as err:  # noqa: BLE001 - the controller's own failure, named as one line
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - the controller's own failure (sys.exit too), one line
         return f"a call at t = 0 raised {describe_error(err)} (expected a torque of shape (2,))"
-    if torque.shape != (2,):
-        return f"a call at t = 0 returned shape {torque.shape} (expected a torque of shape (2,): right, left [N m])"
+    problem = torque_problem(torque)
+    if problem:
+        return f"a call at t = 0 returned {problem}"
     if not np.all(np.isfinite(torque)):
-        return f"a call at t = 0 returned {torque.tolist()} (expected a finite torque of shape (2,))"
+        return f"a call at t = 0 returned {np.asarray(torque).tolist()} (expected a finite torque of shape (2,))"
     return ""
