@@ -38,6 +38,16 @@ grad(phi) G R^-1 G^T grad(phi)^T and Q(x) are summed over non-overlapping window
 each closed window enters one Gram, and the current actor is evaluated from all of it once per
 window. The evaluation replaces W1 only when it passes the conditioning gate and P(W1) > 0, and
 the actor law runs only once a first evaluation was accepted: before that no weight moves.
+``improvement="value_iteration"`` replaces the evaluation by value-iteration steps on the same
+Gram (Bian & Jiang 2016, ``OffPolicyGram.value_iteration``): no positive-definite evaluation of
+the current actor is needed.
+
+Behaviour input (least-squares critic only): with ``behaviour``, a policy x -> u that the caller
+supplies (a stabilising one that needs no more than the learner knows), the learner returns
+behaviour(x) + probe instead of u_actor + probe; its windows record the applied input as always, so
+the target policy (30) is evaluated and improved off-policy meanwhile. A ``supervisor``
+(``controllers.supervision.HandOverSupervisor``) hands the plant to u_actor once the learning has
+settled and back to the behaviour if the error grows; without one the behaviour drives throughout.
 """
 
 from __future__ import annotations
@@ -52,6 +62,7 @@ from controllers.basis import PolynomialBasis
 from controllers.least_squares import OffPolicyGram
 from controllers.probing import MultiSineProbe
 from controllers.stepping import checked_step, dot
+from controllers.supervision import HandOverSupervisor
 
 # steps of least-squares window terms summed per batched product (IRLActorCritic._sum_batch)
 _BATCH = 128
@@ -61,6 +72,8 @@ ActorLaw = Literal["pull_to_critic", "paper_31"]
 CriticIntegrator = Literal["exponential", "euler"]
 CriticLaw = Literal["gradient", "least_squares"]
 CRITIC_LAWS: tuple[str, ...] = ("gradient", "least_squares")
+Improvement = Literal["policy_iteration", "value_iteration"]
+IMPROVEMENTS: tuple[str, ...] = ("policy_iteration", "value_iteration")
 BELLMAN_FORMS: tuple[str, ...] = ("consistent", "printed")
 ACTOR_LAWS: tuple[str, ...] = ("pull_to_critic", "paper_31")
 CRITIC_INTEGRATORS: tuple[str, ...] = ("exponential", "euler")
@@ -161,6 +174,18 @@ class IRLActorCritic:
         matrix, equilibrated to a unit diagonal, exceeds this.
     positive_definite_check : bool, default True
         least_squares, quadratic bases: accept an evaluation only if its P is positive definite.
+    improvement : {"policy_iteration", "value_iteration"}, default "policy_iteration"
+        least_squares: W1 is the evaluation of the current actor (policy iteration, with the actor
+        law as the improvement), or ``value_iteration_sweeps`` steps of value iteration of size
+        ``value_iteration_step`` per window from the current W1 (module docstring).
+    value_iteration_step, value_iteration_sweeps : float > 0, int >= 1, defaults 0.1, 100
+        eps of W <- W + eps c(W) (in the units of the learner's time: an Euler step of the
+        Riccati flow) and the steps per window.
+    behaviour : callable x -> ndarray (m,), optional
+        least_squares: the behaviour policy that drives until hand-over (module docstring). It
+        may return the same buffer each call.
+    supervisor : HandOverSupervisor, optional
+        Decides when u_actor takes over from ``behaviour`` (needs ``behaviour``).
 
     Attributes
     ----------
@@ -208,7 +233,10 @@ class IRLActorCritic:
                  bellman_form: BellmanForm = "consistent", probe: MultiSineProbe | None = None,
                  probe_correction: bool = True, critic_integrator: CriticIntegrator = "exponential",
                  critic_law: CriticLaw = "gradient", forgetting_time: float = math.inf,
-                 conditioning_gate: float = 1e-6, positive_definite_check: bool = True):
+                 conditioning_gate: float = 1e-6, positive_definite_check: bool = True,
+                 improvement: Improvement = "policy_iteration", value_iteration_step: float = 0.1,
+                 value_iteration_sweeps: int = 100, behaviour: Callable[[np.ndarray], np.ndarray] | None = None,
+                 supervisor: HandOverSupervisor | None = None):
         if not isinstance(basis, PolynomialBasis):
             raise ValueError(f"basis: expected a controllers.basis basis, got {type(basis).__name__}")
         self.basis = basis
@@ -258,6 +286,20 @@ class IRLActorCritic:
         self.probe = probe
         self.probe_correction = bool(probe_correction)
         self.critic_law = _choice("critic_law", critic_law, CRITIC_LAWS)
+        self.improvement = _choice("improvement", improvement, IMPROVEMENTS)
+        if not value_iteration_step > 0:
+            raise ValueError(f"value_iteration_step: expected eps > 0, got {value_iteration_step}")
+        if int(value_iteration_sweeps) != value_iteration_sweeps or value_iteration_sweeps < 1:
+            raise ValueError(f"value_iteration_sweeps: expected an integer >= 1, got {value_iteration_sweeps}")
+        self.value_iteration_step, self.value_iteration_sweeps = float(value_iteration_step), int(value_iteration_sweeps)
+        self._value_iteration = self.improvement == "value_iteration"
+        if (behaviour is not None or supervisor is not None or self._value_iteration) and critic_law != "least_squares":
+            raise ValueError("behaviour, supervisor and improvement = 'value_iteration' need critic_law = 'least_squares'")
+        if behaviour is not None and not callable(behaviour):
+            raise ValueError("behaviour: expected a callable x -> u")
+        if supervisor is not None and (behaviour is None or not isinstance(supervisor, HandOverSupervisor)):
+            raise ValueError("supervisor: expected a HandOverSupervisor, with a behaviour policy to hand over from")
+        self.behaviour, self.supervisor = behaviour, supervisor
         self._gram = None
         if self.critic_law == "least_squares":
             self._gram = self._least_squares_gram(forgetting_time, conditioning_gate, positive_definite_check)
@@ -325,6 +367,9 @@ class IRLActorCritic:
             # so they are kept as one block, copied once into each signal row
             self._least_squares_signals = np.zeros(5)
             self._a = np.zeros(k)
+            # value iteration's int phi dt over the window, and phi at the step's start
+            self._window_phi_integral = np.zeros(k)
+            self._phi_prev = np.zeros(k)
             # R^-1 at both ends of the step (times each step's h/2 in _sum_batch)
             self._rinv_pair = np.kron(np.eye(2), np.linalg.inv(self.input_cost))
             self._actor_decay_step = math.nan
@@ -339,8 +384,10 @@ class IRLActorCritic:
             raise ValueError(f"forgetting_time: expected tau > 0 [s] (inf: no forgetting), got {forgetting_time}")
         if not 0.0 < gate < 1.0:
             raise ValueError(f"conditioning_gate: expected a ratio in (0, 1), got {gate}")
-        to_matrix = getattr(self.basis, "weights_to_matrix", None) if positive_definite_check else None
-        return OffPolicyGram(self.n_terms, math.exp(-self.window / forgetting_time), gate, to_matrix)
+        self._to_matrix = getattr(self.basis, "weights_to_matrix", None)
+        to_matrix = self._to_matrix if positive_definite_check else None
+        return OffPolicyGram(self.n_terms, math.exp(-self.window / forgetting_time), gate, to_matrix,
+                             value_iteration=self._value_iteration)
 
     def _weights(self, name: str, value) -> np.ndarray:
         weights = np.array(value, dtype=float).reshape(-1)
@@ -384,11 +431,15 @@ class IRLActorCritic:
             self._clear_window()
             self._actor_on = False
             self.critic_gate = 0.0
+            if self.supervisor is not None:
+                self.supervisor.reset()
             self._publish_least_squares_signals()
 
     def _clear_window(self, state_cost: float = 0.0) -> None:
         """Start a new window at the current state (whose state cost is ``state_cost``)."""
         self._window_start_phi[:] = self._phi
+        self._phi_prev[:] = self._phi
+        self._window_phi_integral.fill(0.0)
         self._window_input.fill(0.0)
         self._window_d.fill(0.0)
         self._batch_half_h.clear()
@@ -475,16 +526,22 @@ class IRLActorCritic:
         """
         half = self._half = 1 - self._half if self._started else 0
         grad_g_t = self._grad_g_t_halves[half]
-        if self._gram is None:
+        if self._gram is None or self._value_iteration:
             self.basis.fill(x, self._phi, self._grad)
         else:
-            # phi is read only where a window starts or closes (_least_squares_step)
+            # phi is read only where a window starts or closes (_least_squares_step), except for
+            # value iteration's int phi dt
             self.basis.fill_gradient(x, self._grad)
         dot(self._input_matrix_at(x).T, self._grad_t, out=grad_g_t)
         u_actor = self._actor(grad_g_t, self._actor_input_halves[half])
         state_cost = self._state_cost(x)
         if self._gram is not None:
+            supervisor = self.supervisor
+            if supervisor is not None:
+                supervisor.observe(x)
             self._least_squares_step(x, u_applied, h, state_cost)
+            if self.behaviour is not None and (supervisor is None or not supervisor.learned):
+                return self._probed(self.behaviour(x))
             return self._probed(u_actor)
         # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
         cost_rate = state_cost - 0.5 * float(dot(u_actor, self._m_buf))
@@ -531,6 +588,12 @@ class IRLActorCritic:
             self._sum_batch()
         self._window_cost += half_h * (self._state_cost_prev + state_cost)
         self._state_cost_prev = state_cost
+        if self._value_iteration:
+            # int phi dt by the trapezoid, as the other sums
+            trapezoid = np.add(self._phi_prev, self._phi, out=self._k_buf2)
+            trapezoid *= half_h
+            self._window_phi_integral += trapezoid
+            self._phi_prev[:] = self._phi
         self._window_elapsed += h
         # tolerance against the round-off of summed steps, far below any step
         if self._window_elapsed >= self.window * (1.0 - 1e-9):
@@ -571,19 +634,32 @@ class IRLActorCritic:
         self._sum_batch()
         a = np.subtract(self._phi, self._window_start_phi, out=self._a)
         a -= self._window_input
-        r = gram.window_sums(a, self._window_d, self._window_cost)
+        r = (gram.window_sums(a, self._window_d, self._window_cost, self._window_phi_integral) if self._value_iteration
+             else gram.window_sums(a, self._window_d, self._window_cost))
         self.bellman_residual = gram.residual(r, self.critic_weights, self.actor_weights, self.sigma)
         # (29)'s normalisation: the residual and its misfit grow like |a|, so far windows (a
         # start-up transient the basis cannot represent) weigh like 1/|a|^2 against near ones
         gram.add(r, 1.0 / (1.0 + float(dot(a, a))) ** 2)
+        critic = None
         if gram.windows and self.critic_gain > 0.0:
-            critic = gram.evaluate(self.actor_weights)
+            if self._value_iteration:
+                critic = gram.value_iteration(self.critic_weights, self.value_iteration_step,
+                                              self.value_iteration_sweeps)
+            else:
+                critic = gram.evaluate(self.actor_weights)
             self.critic_gate = 0.0 if critic is None else 1.0
             if critic is not None:
                 self.critic_weights[:] = critic
                 self._actor_on = True
+        if self.supervisor is not None:
+            self.supervisor.window_closed(self.time, critic is not None, self.actor_weights,
+                                          self._positive_definite(self.actor_weights))
         self._publish_least_squares_signals()
         self._clear_window(state_cost)
+
+    def _positive_definite(self, weights: np.ndarray) -> bool:
+        """Whether the P of ``weights`` is positive definite (True for a basis without a P)."""
+        return self._to_matrix is None or bool(np.linalg.eigvalsh(self._to_matrix(weights))[0] > 0.0)
 
     def _publish_least_squares_signals(self) -> None:
         gram, block = self._gram, self._least_squares_signals

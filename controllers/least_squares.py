@@ -21,6 +21,17 @@ which replaces the gradient law (29). It is accepted only when S is well conditi
 the smallest over the largest eigenvalue of S equilibrated to a unit diagonal, so that the
 test measures collinearity of the regressors and not the units of the basis terms) and, for a
 quadratic basis, when W1 is a positive-definite P: a spurious non-PD fixed point is rejected.
+
+Value iteration (Bian & Jiang, Automatica 71:348-360, 2016), for a target policy whose evaluation
+is not positive definite (it needs no admissible policy, only the same rank condition on the
+data): with Phi_j = int phi dt added to the window sums, the integral of the HJB residual of the
+value W^T phi over window j is linear in r_j too,
+
+    h_j(W) = q_j + W^T a_j - 1/4 W^T D_j W   (= int [grad V f + Q - 1/4 grad V G R^-1 G^T grad V^T] dt),
+
+and its least-squares fit on the basis, c(W) = argmin sum_j w_j (h_j(W) - c^T Phi_j)^2, is the
+residual's weights; W <- W + eps c(W) is an Euler step of the Riccati flow P' = A^T P + P A + Q -
+P B R^-1 B^T P in the linear case, which converges from any P(0) >= 0 to the stabilising solution.
 """
 
 from __future__ import annotations
@@ -44,6 +55,8 @@ class OffPolicyGram:
     to_matrix : callable W -> (n, n) ndarray, optional
         The basis's map from weights to P (V = x^T P x); given, an evaluation is accepted only if P
         is positive definite.
+    value_iteration : bool, default False
+        Also keep Phi_j = int phi dt of each window (K more sums) for ``value_iteration``.
 
     Attributes
     ----------
@@ -55,7 +68,7 @@ class OffPolicyGram:
         Evaluations that passed or failed the gate and the positive-definiteness check.
     """
 
-    def __init__(self, n_terms: int, forgetting: float, gate: float, to_matrix=None):
+    def __init__(self, n_terms: int, forgetting: float, gate: float, to_matrix=None, value_iteration: bool = False):
         if not 0.0 < forgetting <= 1.0:
             raise ValueError(f"forgetting: expected a factor in (0, 1], got {forgetting}")
         if not 0.0 < gate < 1.0:
@@ -64,7 +77,11 @@ class OffPolicyGram:
         self.forgetting, self.gate, self._to_matrix = float(forgetting), float(gate), to_matrix
         rows, cols = np.triu_indices(k)
         self._pairs = len(rows)
-        size = self.size = k + self._pairs + 1
+        # r = [a; vech D; q] (+ Phi with value iteration): the Phi sums sit at the end, where the
+        # policy-evaluation maps have zeros
+        self._value_iteration = bool(value_iteration)
+        self._cost_index = k + self._pairs
+        size = self.size = k + self._pairs + 1 + (k if self._value_iteration else 0)
         self._rows, self._cols = rows, cols
         # vech(D) holds D_ij once (i <= j): the rows of D W2 that use it, and the W2 entry each needs
         off_diagonal = rows != cols
@@ -78,7 +95,7 @@ class OffPolicyGram:
         self._map = np.zeros((k, size))
         self._map[:, :k] = np.eye(k)
         self._cost_map = np.zeros(size)
-        self._cost_map[-1] = 1.0
+        self._cost_map[self._cost_index] = 1.0
         self._r = np.zeros(size)
         self.eigenvalues = np.full(2, math.nan)
         self.reset()
@@ -89,13 +106,18 @@ class OffPolicyGram:
         self.windows = self.accepted = self.rejected = 0
         self.eigenvalues.fill(math.nan)
 
-    def window_sums(self, a: np.ndarray, d: np.ndarray, q: float) -> np.ndarray:
-        """r = [a; vech D; q] of one window (an internal buffer)."""
-        k = self.n_terms
+    def window_sums(self, a: np.ndarray, d: np.ndarray, q: float, phi_integral: np.ndarray | None = None) -> np.ndarray:
+        """r = [a; vech D; q] of one window (+ ``phi_integral``, Phi = int phi dt, with value
+        iteration; an internal buffer)."""
+        k, end = self.n_terms, self._cost_index
         r = self._r
         r[:k] = a
-        r[k:-1] = d[self._rows, self._cols]
-        r[-1] = q
+        r[k:end] = d[self._rows, self._cols]
+        r[end] = q
+        if self._value_iteration:
+            if phi_integral is None:
+                raise ValueError("phi_integral: expected int phi dt of the window (value_iteration = True)")
+            r[end + 1:] = phi_integral
         return r
 
     def add(self, r: np.ndarray, weight: float) -> None:
@@ -115,7 +137,7 @@ class OffPolicyGram:
     def _build_maps(self, actor: np.ndarray) -> None:
         self._map[self._m_rows, self._m_cols] = -0.5 * actor[self._m_partner]
         k = self.n_terms
-        self._cost_map[k:-1] = 0.25 * self._pair_multiplicity * actor[self._rows] * actor[self._cols]
+        self._cost_map[k:self._cost_index] = 0.25 * self._pair_multiplicity * actor[self._rows] * actor[self._cols]
 
     def evaluate(self, actor: np.ndarray) -> np.ndarray | None:
         """The critic weights of the actor's policy, or None if the gate or the PD check rejects them.
@@ -169,3 +191,45 @@ class OffPolicyGram:
                 self._to_matrix is not None and np.linalg.eigvalsh(self._to_matrix(critic))[0] <= 0.0):
             return None
         return critic
+
+    def value_iteration(self, critic: np.ndarray, step: float, sweeps: int) -> np.ndarray | None:
+        """``sweeps`` steps W <- W + step c(W) of value iteration (module docstring) from ``critic``.
+
+        Returns the new weights, or None if the fit of c is not well conditioned (the same gate on
+        the equilibrated normal matrix of Phi, whose extreme eigenvalues go to ``eigenvalues``) or
+        the iteration leaves the finite numbers. Counted in ``accepted`` / ``rejected`` as an
+        evaluation.
+        """
+        weights = self._value_iteration_steps(critic, step, sweeps, self.eigenvalues)
+        if weights is None:
+            self.rejected += 1
+        else:
+            self.accepted += 1
+        return weights
+
+    def _value_iteration_steps(self, critic: np.ndarray, step: float, sweeps: int,
+                               eigenvalues: np.ndarray) -> np.ndarray | None:
+        if not self._value_iteration:
+            raise ValueError("value_iteration: the Gram was made without value_iteration = True")
+        k, end = self.n_terms, self._cost_index
+        phi_rows = self.gram[end + 1:]                     # Phi Gamma, (K, size)
+        normal = phi_rows[:, end + 1:]                     # Phi Gamma Phi^T
+        diagonal = np.diag(normal)
+        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(normal)):
+            eigenvalues.fill(math.nan)
+            return None
+        scale = 1.0 / np.sqrt(diagonal)
+        equilibrated = normal * np.outer(scale, scale)
+        spectrum = np.linalg.eigvalsh(equilibrated)
+        eigenvalues[:] = spectrum[0], spectrum[-1]
+        if not spectrum[0] > self.gate * spectrum[-1]:
+            return None
+        # c(W) = (Phi Gamma Phi^T)^-1 Phi Gamma m_h(W): the projection once, then a product per sweep
+        projection = scale[:, None] * np.linalg.solve(equilibrated, scale[:, None] * phi_rows)
+        on_a, on_d, on_q = projection[:, :k], projection[:, k:end], projection[:, end]
+        rows, cols, multiplicity = self._rows, self._cols, -0.25 * self._pair_multiplicity
+        weights = np.array(critic, dtype=float)
+        for _ in range(int(sweeps)):
+            residual = on_a @ weights + on_d @ (multiplicity * weights[rows] * weights[cols]) + on_q
+            weights += step * residual
+        return weights if np.all(np.isfinite(weights)) else None

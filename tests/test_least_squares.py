@@ -16,6 +16,7 @@ from controllers.basis import QuadraticBasis, full_error_basis, paper_basis
 from controllers.irl import IRLActorCritic
 from controllers.least_squares import OffPolicyGram
 from controllers.probing import MultiSineProbe
+from controllers.supervision import LEARNED, HandOverSupervisor
 from controllers.wmr.lqr_reference import linearised_zeta_system, lqr_solution, reference_weights, relative_distance
 from controllers.wmr.tracking import NominalModel
 from wmr_mj.params import RobotParams, wheel_dynamics
@@ -59,6 +60,23 @@ def run_zeta(learner, duration, unseen_rms=0.0, noise=0.0, seed=0, every=1000):
         if (k + 1) % every == 0:
             history.append((learner.critic_weights.copy(), learner.actor_weights.copy(), learner.accepted_evaluations))
     return history
+
+
+B_Z_INV = np.linalg.inv(B[2:])
+
+
+def behaviour_policy(c1=0.0, c2=1.0):
+    """u = -Z0^-1 (c1 zeta1 + c2 zeta2) on the learner's x = zeta / s0: it needs the input map only."""
+    out = np.empty(2)
+
+    def behaviour(x):
+        return np.dot(B_Z_INV, -SCALE * (c1 * x[:2] + c2 * x[2:]), out=out)
+
+    return behaviour
+
+
+def tracking_error(x):
+    return SCALE * float(np.hypot(x[0], x[1]))
 
 
 @lru_cache(maxsize=None)
@@ -189,3 +207,75 @@ def test_batched_window_sums_equal_the_step_by_step_products_bit_for_bit(window)
             assert np.array_equal(captured[-1][0], input_sum) and np.array_equal(captured[-1][1], d_sum)
             input_sum, d_sum = np.zeros_like(input_sum), np.zeros_like(d_sum)
     assert len(captured) == 700 // round(window / STEP)
+
+
+def test_an_unstable_initial_policy_is_learned_under_a_stabilising_behaviour_input():
+    """Issue 19, item 3: W2(0) = rand(9) of seed 7, whose policy is unstable on the linearised system,
+    a behaviour input -Z0^-1 zeta2 driving, value iteration: both weight sets within 1e-3 of the ARE
+    weights by 20 s, handed over only once the actor had converged, never fallen back."""
+    actor = np.random.default_rng(7).random(9)
+    assert np.linalg.eigvals(A - B @ B.T @ paper_basis().weights_to_matrix(actor)).real.max() > 0
+    supervisor = HandOverSupervisor(tracking_error)
+    learner = zeta_learner(seed=7, behaviour=behaviour_policy(), supervisor=supervisor, improvement="value_iteration")
+    history = run_zeta(learner, 20.0, every=200)
+    assert relative_distance(learner.critic_weights, ANSWER) <= 1e-3
+    assert relative_distance(learner.actor_weights, ANSWER) <= 1e-3
+    assert supervisor.mode == LEARNED and supervisor.fallback_count == 0
+    at_handover = history[int(round(supervisor.handover_time / 0.2)) - 1]
+    assert relative_distance(at_handover[1], ANSWER) <= 1e-3
+    before = history[int(round(supervisor.handover_time / 0.2)) - 11]   # 10 windows before
+    assert before[2] > 0, "handed over before 10 evaluations were accepted"
+
+
+def test_policy_iteration_from_the_paper_weights_under_the_behaviour_input():
+    """rand(9) of seed 0 (stable) under the behaviour input, policy iteration: within 1e-3 by 20 s."""
+    supervisor = HandOverSupervisor(tracking_error)
+    learner = zeta_learner(seed=0, behaviour=behaviour_policy(), supervisor=supervisor)
+    run_zeta(learner, 20.0, every=20000)
+    assert relative_distance(learner.actor_weights, ANSWER) <= 1e-3
+    assert supervisor.mode == LEARNED and 0.0 < supervisor.handover_time < 20.0
+
+
+def test_until_hand_over_the_behaviour_input_is_applied():
+    behaviour = behaviour_policy()
+    learner = zeta_learner(seed=7, behaviour=behaviour, critic_gain=0.0, actor_gain=0.0)
+    x = np.array([0.0, 0.0, 50.0, 20.0])
+    learner.update(x, None, None)
+    command = learner.update(x, np.zeros(2), STEP).copy()
+    assert np.allclose(command, behaviour(x) + learner.probe_signal)
+    assert not np.allclose(command, learner.actor_input + learner.probe_signal)
+
+
+@pytest.mark.parametrize("policy", ["decoupled_slow", "coupled"])
+def test_windows_recorded_under_the_behaviour_input_evaluate_the_target_policy(policy):
+    """The off-policy identity with the behaviour input applied: 20 s recorded under -Z0^-1 (c1 zeta1 +
+    c2 zeta2) plus the probe evaluate another policy to its Lyapunov value within 1e-6."""
+    basis = full_error_basis()
+    recording = zeta_learner(basis, critic_gain=0.0, actor_gain=0.0, behaviour=behaviour_policy(0.5, 1.0))
+    run_zeta(recording, 20.0, every=20000)
+    p_b = {"decoupled_slow": np.diag([0.3, 0.3, 2.0, 5.0]),
+           "coupled": np.array([[0.3, 0.0, 0.05, 0.1], [0.0, 0.3, -0.1, 0.02],
+                                [0.05, -0.1, 3.0, -1.0], [0.1, 0.02, -1.0, 9.0]])}[policy]
+    gain = B.T @ p_b
+    closed_loop = A - B @ gain
+    value = solve_continuous_lyapunov(closed_loop.T, -(np.eye(4) + gain.T @ gain))
+    evaluated = recording.evaluate_policy(basis.matrix_to_weights(p_b))
+    assert evaluated is not None
+    assert relative_distance(evaluated, basis.matrix_to_weights(0.5 * (value + value.T))) <= 1e-6
+
+
+@pytest.mark.parametrize("start", ["zero", "identity", "random_psd"])
+def test_value_iteration_on_exact_data_reaches_the_are_weights(start):
+    """Bian & Jiang 2016 on 20 s of windows recorded under the behaviour input: from P0 = 0, I or a
+    seeded random positive semi-definite P0, 1000 steps of eps = 0.1 land within 1e-3 of the ARE."""
+    basis = full_error_basis()
+    recording = zeta_learner(basis, critic_gain=0.0, actor_gain=0.0, behaviour=behaviour_policy(),
+                             improvement="value_iteration")
+    run_zeta(recording, 20.0, every=20000)
+    factor = np.random.default_rng(3).standard_normal((4, 2))
+    p0 = {"zero": np.zeros((4, 4)), "identity": np.eye(4), "random_psd": factor @ factor.T}[start]
+    answer = reference_weights(lqr_solution(MODEL, 0.3, 2.0), basis)
+    assert relative_distance(basis.matrix_to_weights(p0), answer) > 0.5
+    learned = recording._gram.value_iteration(basis.matrix_to_weights(p0), 0.1, 1000)
+    assert learned is not None
+    assert relative_distance(learned, answer) <= 1e-3
