@@ -6,7 +6,7 @@ duration: 80.0
 plants: [mujoco, analytic]
 controller:
   type: irl_do
-  preset: learning
+  preset: learning_direct   # the actor drives from t = 0, as when the bounds below were measured
 terrain:
   patches:
     - {x_range: [36.0, 42.0], y_range: [-100.0, 100.0], friction: 0.02}

@@ -6,7 +6,7 @@ duration: 60.0
 plants: [mujoco, analytic]
 controller:
   type: irl_do
-  preset: learning
+  preset: learning_direct   # the actor drives from t = 0, as when the bounds below were measured
   velocity_source: wheels
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}

@@ -7,7 +7,7 @@ plants: [mujoco, analytic]
 robot: {controller_model: printed, analytic_model: derived}
 controller:
   type: irl_do
-  preset: learning
+  preset: learning_direct   # the actor drives from t = 0, as when the bounds below were measured
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [-0.21213203435596426, 0.7878679656440357, 0.7853981633974483]

@@ -30,6 +30,13 @@ Options where the paper is silent or inconsistent (defaults first; the reasons a
   ~ alpha1 |sigma|^2), and this rescales it without touching the law. 1 is the paper.
 * ``learn_after``: a named frozen phase -- the learner integrates but its gains are zero before
   this time. 0 (no frozen phase) is the default and the paper.
+* ``behaviour_input`` (not the paper's; the paper's actor drives from t = 0): until the supervisor
+  hands over, u_r = -Z^-1 (c1 zeta1 + c2 zeta2) + probe drives, through the tracking layer's damped
+  inverse of Z, while the learner evaluates and improves its own policy off-policy from the applied
+  u_r (``controllers.irl``, ``controllers.supervision``). It uses only G = [0; Z] (which the actor
+  needs anyway) and zeta1' = zeta2 - lambda zeta1: with c1 = 0 it damps zeta2 (zeta2' = -c2 zeta2 up
+  to d and E), and zeta1 follows at rate lambda. From the paper's pose every rand(9) policy backs
+  into a run whose data evaluate no policy at all (docs/wmr_controllers.md).
 """
 
 from __future__ import annotations
@@ -44,9 +51,11 @@ import numpy as np
 
 from controllers.basis import QuadraticBasis, full_error_basis, paper_basis
 from controllers.interface import ReferenceSample, SensedSignals
-from controllers.irl import ACTOR_LAWS, BELLMAN_FORMS, CRITIC_LAWS, ActorLaw, BellmanForm, CriticLaw, IRLActorCritic
+from controllers.irl import (ACTOR_LAWS, BELLMAN_FORMS, CRITIC_LAWS, IMPROVEMENTS, ActorLaw, BellmanForm, CriticLaw,
+                             Improvement, IRLActorCritic)
 from controllers.observer import OBSERVER_INPUTS, DisturbanceObserver, ObserverInput
 from controllers.probing import MultiSineProbe
+from controllers.supervision import HandOverSupervisor
 from controllers.wmr.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, NominalModel, SingularityHandling,
                                   TrackingLayer, VelocitySource)
 from controllers.weights_io import WeightSet
@@ -86,6 +95,17 @@ class IrlDoSettings:
     conditioning_gate : least_squares: smallest accepted lambda_min / lambda_max of the equilibrated
         normal matrix.
     positive_definite_check : least_squares: accept an evaluation only if its P is positive definite.
+    improvement : least_squares: "policy_iteration" (W1 the evaluation of the actor, the default) or
+        "value_iteration" (Bian & Jiang 2016; needs no positive-definite evaluation of the actor).
+    value_iteration_step, value_iteration_sweeps : eps (0.1) and steps per window (100) of value iteration.
+    behaviour_input : least_squares: a behaviour u_r = -Z^-1 (c1 zeta1 + c2 zeta2) (+ probe) drives
+        until the supervisor hands over to the actor (module docstring); False: the actor drives from 0.
+    behaviour_position_gain, behaviour_velocity_gain : c1 >= 0 [1/s], c2 > 0 [1/s]; defaults 0, 1.
+        Measured from the paper's pose on the analytic plant (seeds 0-3): (0, 1) and (0.5, 1) turn the
+        robot round and learn; c2 = 0.5 keeps backing up; (1, 2) saturates the torque and diverges.
+    handover_windows, handover_actor_tolerance, handover_error, fallback_error : the supervisor's
+        thresholds (``controllers.supervision.HandOverSupervisor``): hand over after N = 10 accepted
+        windows over which W2 moved < 2% with P(W2) > 0 and |e| < 0.05 m; fall back at |e| > 0.3 m.
     value_basis : "paper" (the 9 terms of section 4.1, ``controllers.basis.paper_basis``) or "full"
         (all 10 quadratic terms, ``full_error_basis``): the added zeta1a*zeta1b does not change the
         actor but lets a least-squares critic hold the value of a coupled policy. W(0) is the
@@ -121,6 +141,16 @@ class IrlDoSettings:
     forgetting_time: float = math.inf
     conditioning_gate: float = 1e-6
     positive_definite_check: bool = True
+    improvement: Improvement = "policy_iteration"
+    value_iteration_step: float = 0.1
+    value_iteration_sweeps: int = 100
+    behaviour_input: bool = False
+    behaviour_position_gain: float = 0.0
+    behaviour_velocity_gain: float = 1.0
+    handover_windows: int = 10
+    handover_actor_tolerance: float = 0.02
+    handover_error: float = 0.05
+    fallback_error: float = 0.3
     value_basis: ValueBasis = "paper"
     probe_amplitude: float = 0.0
     probe_mode: ProbeMode = "per_wheel"
@@ -139,22 +169,35 @@ class IrlDoSettings:
 
     def __post_init__(self) -> None:
         positive = ("window", "actor_metric", "state_cost", "input_cost", "learner_state_scale",
-                    "observer_gain", "torque_limit", "det_threshold", "damping", "forgetting_time")
+                    "observer_gain", "torque_limit", "det_threshold", "damping", "forgetting_time",
+                    "value_iteration_step", "behaviour_velocity_gain", "handover_actor_tolerance", "handover_error",
+                    "fallback_error")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
                 raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected a positive number")
         for name in ("critic_gain", "actor_gain", "probe_amplitude", "probe_differential_amplitude", "learn_after",
-                     "probe_stop"):
+                     "probe_stop", "behaviour_position_gain"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0):
                 raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected a number >= 0")
+        for name in ("value_iteration_sweeps", "handover_windows"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                raise ValueError(f"IrlDoSettings.{name} = {value!r}: expected an integer >= 1")
+        if not self.handover_error < self.fallback_error:
+            raise ValueError(f"IrlDoSettings.handover_error = {self.handover_error!r}: expected less than "
+                             f"fallback_error = {self.fallback_error!r}")
+        if self.critic_law != "least_squares" and (self.behaviour_input or self.improvement != "policy_iteration"):
+            raise ValueError("IrlDoSettings.behaviour_input and improvement = 'value_iteration' need "
+                             "critic_law = 'least_squares'")
         if not (isinstance(self.conditioning_gate, (int, float)) and 0.0 < self.conditioning_gate < 1.0):
             raise ValueError(f"IrlDoSettings.conditioning_gate = {self.conditioning_gate!r}: expected a ratio in (0, 1)")
         if self.critic_law == "least_squares" and (self.actor_law, self.bellman_form) != ("pull_to_critic", "consistent"):
             raise ValueError("IrlDoSettings.critic_law = 'least_squares' needs actor_law = 'pull_to_critic' and "
                              "bellman_form = 'consistent'")
-        for name, allowed in (("critic_law", CRITIC_LAWS), ("probe_mode", PROBE_MODES), ("value_basis", VALUE_BASES),
+        for name, allowed in (("critic_law", CRITIC_LAWS), ("improvement", IMPROVEMENTS),
+                              ("probe_mode", PROBE_MODES), ("value_basis", VALUE_BASES),
                               ("actor_law", ACTOR_LAWS), ("bellman_form", BELLMAN_FORMS),
                               ("observer_model", OBSERVER_MODELS), ("observer_input", OBSERVER_INPUTS),
                               ("singularity", SINGULARITY_HANDLINGS), ("velocity_source", VELOCITY_SOURCES)):
@@ -219,12 +262,14 @@ def paper_settings(**changes) -> IrlDoSettings:
     return replace(printed, **changes)
 
 
-def learning_settings(**changes) -> IrlDoSettings:
-    """Online learning that converges (docs/wmr_controllers.md, "Least-squares critic"): the
-    off-policy least-squares critic over 0.2 s windows of the learner on zeta / 0.01, the actor
-    pulled toward it at alpha2 F2 = 5 1/s, the observer on the known terms of (14) with l = 500,
-    and a multi-sine probe in 1-10 rad/s with a common (drive) mode of 0.1 N m and a differential
-    (turn) mode three times stronger, kept on: the lateral channel's input gain is 2.75x weaker.
+def learning_direct_settings(**changes) -> IrlDoSettings:
+    """Online learning with the actor driving from t = 0 (docs/wmr_controllers.md, "Least-squares
+    critic"): the off-policy least-squares critic over 0.2 s windows of the learner on zeta / 0.01,
+    the actor pulled toward it at alpha2 F2 = 5 1/s, the observer on the known terms of (14) with
+    l = 500, and a multi-sine probe in 1-10 rad/s with a common (drive) mode of 0.1 N m and a
+    differential (turn) mode three times stronger, kept on: the lateral channel's input gain is
+    2.75x weaker. It learns from a start on the curve; from the paper's pose 1 of 8 seeds (analytic)
+    and 0 of 8 (MuJoCo) do: every rand(9) policy backs into a run whose data evaluate no policy.
     ``changes`` override fields.
     """
     study = IrlDoSettings(critic_law="least_squares", window=0.2, learner_state_scale=0.01, actor_gain=5.0,
@@ -232,6 +277,14 @@ def learning_settings(**changes) -> IrlDoSettings:
                           probe_amplitude=0.1, probe_mode="common_differential", probe_differential_amplitude=0.3,
                           probe_band=(1.0, 10.0), value_basis="full")
     return replace(study, **changes)
+
+
+def learning_settings(**changes) -> IrlDoSettings:
+    """Online learning from any start: ``learning_direct_settings`` with the behaviour input
+    u_r = -Z^-1 zeta2 (c1 = 0, c2 = 1) driving until the supervisor hands over to the actor (module
+    docstring; docs/wmr_controllers.md, "Learning from the paper's pose"). ``changes`` override fields.
+    """
+    return learning_direct_settings(behaviour_input=True, **changes)
 
 
 def learning_gradient_settings(**changes) -> IrlDoSettings:
@@ -309,12 +362,21 @@ class IrlDoController:
                                    stop_time=s.probe_stop, mixing=_COMMON_DIFFERENTIAL)
         elif s.learning and s.probe_amplitude > 0.0:
             probe = MultiSineProbe(2, s.probe_amplitude, frequency_band=s.probe_band, stop_time=s.probe_stop)
+        self.supervisor = None
+        behaviour = None
+        if s.behaviour_input and s.learning:
+            behaviour = self._behaviour_input
+            self._behaviour_out = np.zeros(2)
+            self.supervisor = HandOverSupervisor(self._tracking_error, s.handover_windows, s.handover_actor_tolerance,
+                                                 s.handover_error, s.fallback_error)
         self.learner = IRLActorCritic(
             self.basis, self._learner_input_matrix, s.state_cost * np.eye(4), s.input_cost / s0**2 * np.eye(2),
             s.window, s.critic_gain if s.learning else 0.0, s.actor_gain if s.learning else 0.0,
             self._initial_critic, actor_law=s.actor_law, actor_metric=s.actor_metric,
             bellman_form=s.bellman_form, probe=probe, critic_law=s.critic_law, forgetting_time=s.forgetting_time,
-            conditioning_gate=s.conditioning_gate, positive_definite_check=s.positive_definite_check)
+            conditioning_gate=s.conditioning_gate, positive_definite_check=s.positive_definite_check,
+            improvement=s.improvement, value_iteration_step=s.value_iteration_step,
+            value_iteration_sweeps=s.value_iteration_sweeps, behaviour=behaviour, supervisor=self.supervisor)
         self._gains = (self.learner.critic_gain, self.learner.actor_gain)
         self.observer = None
         if s.disturbance_observer:
@@ -338,6 +400,9 @@ class IrlDoController:
         self._least_squares = s.critic_law == "least_squares" and not self._fast_frozen
         if self._least_squares:
             self.signal_sizes.update(critic_conditioning=2, critic_gate=1, critic_evaluations=2)
+        if self.supervisor is not None and not self._fast_frozen:
+            # mode: 0 behaviour, 1 learned, 2 fallback (controllers.supervision.MODES)
+            self.signal_sizes.update(mode=1, handover_time=1, fallback_count=1)
         self.reset(0)
 
     # -- callables handed to the library: they return buffers refreshed by __call__ ------------
@@ -352,6 +417,22 @@ class IrlDoController:
 
     def _compensation_gain(self, x: np.ndarray) -> np.ndarray:
         return self._beta
+
+    def _behaviour_input(self, x: np.ndarray) -> np.ndarray:
+        """u_r = -Z^-1 (c1 zeta1 + c2 zeta2), Z^-1 the tracking layer's damped inverse (module docstring)."""
+        values, s = self.layer.values, self.settings
+        c1, c2 = s.behaviour_position_gain, s.behaviour_velocity_gain
+        z1, z2, z3, z4 = values[0:4]
+        zi11, zi12, zi21, zi22 = values[22:26]
+        g1, g2 = c1 * z1 + c2 * z3, c1 * z2 + c2 * z4
+        out = self._behaviour_out
+        out[0] = -(zi11 * g1 + zi12 * g2)
+        out[1] = -(zi21 * g1 + zi22 * g2)
+        return out
+
+    def _tracking_error(self, x: np.ndarray) -> float:
+        """|e| [m] from the learner's x = zeta / s0 (the supervisor's bounds are in metres)."""
+        return self.settings.learner_state_scale * math.hypot(x[0], x[1])
 
     def _weights(self, name: str, value) -> np.ndarray:
         weights = np.array(value, dtype=float).reshape(-1)
@@ -482,4 +563,7 @@ class IrlDoController:
         out[i + 1:i + 11] = self._outputs     # d_hat, u_r, u_d, probe, torque
         if self._least_squares:
             learner.write_least_squares_signals(out[i + 11:])
+        if "mode" in self.signal_sizes:
+            supervisor = self.supervisor
+            out[i + 16:i + 19] = supervisor.mode, supervisor.handover_time, supervisor.fallback_count
 

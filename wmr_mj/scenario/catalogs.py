@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Literal, get_type_hints
 
 from controllers.interface import Controller, ControllerContext
-from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, learning_settings,
-                                    paper_settings, value_basis)
+from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_direct_settings,
+                                    learning_gradient_settings, learning_settings, paper_settings, value_basis)
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
 from controllers.weights_io import load_weights
@@ -82,14 +82,17 @@ def _kanayama_entry() -> tuple[type, Callable[..., Controller]]:
 
 
 PRESETS = {"completed": IrlDoSettings(), "paper": paper_settings(), "learning": learning_settings(),
-           "learning_gradient": learning_gradient_settings()}
+           "learning_direct": learning_direct_settings(), "learning_gradient": learning_gradient_settings()}
 _SCENARIO_SET = frozenset({"torque_limit"})  # IrlDoSettings fields that come from the scenario
 # The controller-section fields whose absence means "the preset's value".
 PRESET_FIELDS = frozenset(f.name for f in dataclasses.fields(IrlDoSettings)) - _SCENARIO_SET
 # What the reference mode does not use: its weights are the LQR solution and never learn.
 _LEARNING_ONLY = frozenset({"initial_weights", "learning", "learn_after", "window", "critic_law", "critic_gain",
                             "actor_gain", "actor_metric", "actor_law", "bellman_form", "learner_state_scale",
-                            "forgetting_time", "conditioning_gate", "positive_definite_check",
+                            "forgetting_time", "conditioning_gate", "positive_definite_check", "improvement",
+                            "value_iteration_step", "value_iteration_sweeps", "behaviour_input",
+                            "behaviour_position_gain", "behaviour_velocity_gain", "handover_windows",
+                            "handover_actor_tolerance", "handover_error", "fallback_error",
                             "probe_amplitude", "probe_mode", "probe_differential_amplitude", "probe_band",
                             "probe_stop"})
 _SECTION_DOC = """{title}
@@ -98,8 +101,10 @@ _SECTION_DOC = """{title}
     ----------
     preset : base settings: ``completed`` (the consistent, singularity-free forms, the default),
         ``paper`` (everything as printed where computable: L = 0, plain inverse, (31), (33)),
-        ``learning`` (online learning with the least-squares critic), ``learning_gradient`` (the
-        earlier study configuration on the gradient law (29)); the other keys override it.
+        ``learning`` (online learning with the least-squares critic, a behaviour input driving until
+        the hand-over), ``learning_direct`` (the same with the actor driving from t = 0: learns from a
+        start on the curve, not from the paper's pose), ``learning_gradient`` (the earlier study
+        configuration on the gradient law (29)); the other keys override it.
     initial_weights : .npz file of W1, W2 (``save_weights`` of an earlier run) to start from;
         with ``learning: false`` they stay frozen. Relative to the scenario file's folder. A
         ``{{plant}}`` in the name is replaced by the plant of the run (``weights_{{plant}}.npz``
@@ -115,7 +120,8 @@ def _irl_do_section(name: str, title: str, omit: frozenset[str] = frozenset()) -
     resolved section lists every setting. Infinity is accepted where the preset's value is one."""
     hints = get_type_hints(IrlDoSettings)
     specs: list = [
-        ("preset", Literal["completed", "paper", "learning", "learning_gradient"], field(default="completed")),
+        ("preset", Literal["completed", "paper", "learning", "learning_direct", "learning_gradient"],
+         field(default="completed")),
         ("initial_weights", str | None, path_field()),
         ("save_weights", str | None, path_field()),
     ]
