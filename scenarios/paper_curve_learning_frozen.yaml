@@ -14,12 +14,10 @@ trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
 expect:
-  # measured: analytic: RMS 2.0 mm, max 8.9 mm over 30-60 s: the learned weights leave the start-up
-  # excursion ~12 s after the LQR's (0.40 mm RMS with the same observer); over 50-60 s 0.12 mm and
-  # J_r 0.65x the LQR's. MuJoCo learned nothing (rand(9) frozen): RMS 0.94 m. Bounds about 2.5x.
+  # measured (seed 0, the weights paper_curve_learning learned with the behaviour input of issue 19):
+  # analytic: RMS 0.43 mm, over 50-60 s 0.141 mm and J_r 0.99x the LQR's (LQR with the same observer
+  # 0.396 / 0.141 mm); MuJoCo: 0.49 mm, 0.137 mm, 1.02x (LQR 0.514 / 0.135 mm). Seeds 0-7 in
+  # docs/wmr_controllers.md: the learned weights turn round at 8.8-22.5 s (LQR 11.3 / 8.8 s), RMS over
+  # 30-60 s 0.36-29 mm. Bounds about 2.5x seed 0.
   after: 30.0
-  analytic:
-    rms_error: 0.005
-    max_error: 0.02
-  mujoco:
-    min_rms_error: 0.5
+  rms_error: 0.0012

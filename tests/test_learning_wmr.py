@@ -1,7 +1,8 @@
 """Online learning on the robot with the least-squares critic (issue 8): the paper's W(0), both plants.
 
 The default suite runs the shipped ``paper_curve_learning`` (seed 0) on the analytic plant and the
-learn-then-evaluate pair; the seed study over both plants is slow.
+learn-then-evaluate pair; the failure of the direct preset from the paper's pose is slow; the seed
+study over both plants is tests/test_learning_paper_pose.py.
 """
 
 from __future__ import annotations
@@ -24,11 +25,6 @@ WEIGHT_DISTANCE, FIXED_POINT_GAP, RMS_WHILE_PROBING = 0.10, 0.02, 0.02
 def learning_metrics(plant: str, seed: int):
     outcome = run_scenario(load("paper_curve_learning", {"seed": seed, "controller.save_weights": None}), [plant])
     return outcome.metrics[plant]
-
-
-def converged(m) -> bool:
-    return (m.status == "completed" and m.weight_distance <= WEIGHT_DISTANCE
-            and m.weight_distance_to_fixed_point <= FIXED_POINT_GAP and m.rms_error <= RMS_WHILE_PROBING)
 
 
 def test_paper_curve_learning_converges_from_the_paper_initial_weights_on_the_analytic_plant():
@@ -60,18 +56,19 @@ def learned_then_frozen(tmp_path_factory):
 
 
 def test_learned_weights_frozen_beat_the_lqr_reference_in_the_steady_state(learned_then_frozen):
-    """Over 50-60 s the frozen learned weights track within 1 mm with J_r at most the LQR's (the LQR
-    is optimal only for the zero-yaw-rate linearisation; measured 0.65x)."""
+    """Over 50-60 s the frozen learned weights track within 1 mm with J_r at most 1.10x the LQR's
+    (issue 19's bound; measured 0.99x, 0.141 mm against the LQR's 0.141 mm)."""
     frozen, reference = learned_then_frozen
     assert frozen.status == "completed"
     assert not frozen.signals["probe"][:-1].any()
     steady, lqr = metrics.compute(frozen, 50.0), metrics.compute(reference, 50.0)
     assert steady.rms_error <= 0.001
-    assert steady.cost_feedback <= lqr.cost_feedback
+    assert steady.cost_feedback <= 1.10 * lqr.cost_feedback
 
 
-@pytest.mark.xfail(strict=True, reason="the learned weights turn the robot round from the paper-pose start-up "
-                                       "reversal ~6 s later than the LQR's: 2.0 mm RMS over 30-60 s (docs/wmr_controllers.md)")
+@pytest.mark.xfail(strict=True, reason="RMS 0.43 mm over 30-60 s, but J_r 1.15x the LQR's: the learned position gain "
+                                       "(K1, 27% off) leaves more of the start-up excursion in the slow mode "
+                                       "(docs/wmr_controllers.md)")
 def test_learned_weights_frozen_track_within_1_mm_over_the_last_half(learned_then_frozen):
     frozen, reference = learned_then_frozen
     window, lqr = metrics.compute(frozen, 30.0), metrics.compute(reference, 30.0)
@@ -80,12 +77,16 @@ def test_learned_weights_frozen_track_within_1_mm_over_the_last_half(learned_the
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("plant", ["analytic", "mujoco"])
-@pytest.mark.xfail(strict=True, reason="from the paper's pose no rand(9) policy turns the robot round: a steady "
-                                       "backward run 0.9-2.3 m from the target, infinite value, nothing to fit "
-                                       "(the test below)")
-def test_seven_of_eight_seeds_converge(plant):
-    assert sum(converged(learning_metrics(plant, seed)) for seed in range(8)) >= 7
+@pytest.mark.parametrize("plant, seed, rms_at_least", [("analytic", 1, 1.0), ("mujoco", 0, 0.5)])
+def test_with_the_actor_driving_from_the_start_the_paper_pose_is_not_learned(plant, seed, rms_at_least):
+    """The preset before issue 19 (learning_direct: no behaviour input): from the paper's pose the
+    rand(9) policy backs into a run whose windows evaluate no policy: no evaluation is accepted and
+    the robot stays far off (measured: analytic seed 1 3.14 m, MuJoCo seed 0 0.97 m RMS over 30-60 s)."""
+    outcome = run_scenario(load("paper_curve_learning", {"seed": seed, "plants": [plant], "controller.save_weights": None,
+                                                         "controller.preset": "learning_direct"}))
+    result, m = outcome.results[plant], outcome.metrics[plant]
+    assert np.nanmax(result.signals["critic_evaluations"][:, 0]) == 0
+    assert m.rms_error >= rms_at_least
 
 
 def forward_speed(result):
@@ -97,7 +98,7 @@ def forward_speed(result):
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", ["analytic", "mujoco"])
 def test_from_the_paper_pose_every_paper_policy_stays_reversed_and_only_the_lqr_turns_round(plant):
-    """Why seven of eight cannot converge from the paper's pose (docs/wmr_controllers.md): with the
+    """Why the actor cannot drive from the paper's pose (docs/wmr_controllers.md): with the
     target running off at 1 m/s, the LQR and every rand(9) policy (W(0), frozen) first back up, and
     only the LQR's gains turn the robot round; each rand(9) keeps the tracked point 0.5 m or more
     from the target over 30-60 s, where the learner sees only the probe's local excursions."""

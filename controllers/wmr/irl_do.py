@@ -100,9 +100,11 @@ class IrlDoSettings:
     value_iteration_step, value_iteration_sweeps : eps (0.1) and steps per window (100) of value iteration.
     behaviour_input : least_squares: a behaviour u_r = -Z^-1 (c1 zeta1 + c2 zeta2) (+ probe) drives
         until the supervisor hands over to the actor (module docstring); False: the actor drives from 0.
-    behaviour_position_gain, behaviour_velocity_gain : c1 >= 0 [1/s], c2 > 0 [1/s]; defaults 0, 1.
-        Measured from the paper's pose on the analytic plant (seeds 0-3): (0, 1) and (0.5, 1) turn the
-        robot round and learn; c2 = 0.5 keeps backing up; (1, 2) saturates the torque and diverges.
+    behaviour_position_gain, behaviour_velocity_gain : c1 >= 0 [1/s], c2 > 0 [1/s]; defaults 0.5, 1.
+        Measured from the paper's pose (docs/wmr_controllers.md): (0.5, 1) learns 8 of 8 seeds on both
+        plants, turned round by 4.2 s, hand-over 17.6-28.6 s; (0, 1) learns 8 of 8 too but turns round
+        later (4.6-19.8 s) and hands over at 18.4-44.2 s; c2 = 0.5 keeps backing up and (1, 2)
+        saturates the torque and diverges (analytic, seeds 0-3); c2 = 2 with c1 <= 0.5 is untried.
     handover_windows, handover_actor_tolerance, handover_error, fallback_error : the supervisor's
         thresholds (``controllers.supervision.HandOverSupervisor``): hand over after N = 10 accepted
         windows over which W2 moved < 2% with P(W2) > 0 and |e| < 0.05 m; fall back at |e| > 0.3 m.
@@ -145,7 +147,7 @@ class IrlDoSettings:
     value_iteration_step: float = 0.1
     value_iteration_sweeps: int = 100
     behaviour_input: bool = False
-    behaviour_position_gain: float = 0.0
+    behaviour_position_gain: float = 0.5
     behaviour_velocity_gain: float = 1.0
     handover_windows: int = 10
     handover_actor_tolerance: float = 0.02
@@ -281,7 +283,7 @@ def learning_direct_settings(**changes) -> IrlDoSettings:
 
 def learning_settings(**changes) -> IrlDoSettings:
     """Online learning from any start: ``learning_direct_settings`` with the behaviour input
-    u_r = -Z^-1 zeta2 (c1 = 0, c2 = 1) driving until the supervisor hands over to the actor (module
+    u_r = -Z^-1 (0.5 zeta1 + zeta2) driving until the supervisor hands over to the actor (module
     docstring; docs/wmr_controllers.md, "Learning from the paper's pose"). ``changes`` override fields.
     """
     return learning_direct_settings(behaviour_input=True, **changes)
