@@ -769,9 +769,15 @@ class IRLActorCritic:
         return self._gram.solve(self._weights("actor_weights", actor_weights), np.empty(2))
 
     def least_squares_fixed_point(self) -> np.ndarray | None:
-        """The batch least-squares fixed point of the windows recorded so far, from the current actor
-        (``OffPolicyGram.fixed_point``); None for the gradient law or when it has none."""
-        return None if self._gram is None else self._gram.fixed_point(self.actor_weights)
+        """The batch least-squares fixed point of the windows recorded so far, from the current actor:
+        policy iteration's (``OffPolicyGram.fixed_point``) or, with value iteration, its own
+        (``OffPolicyGram.value_iteration_fixed_point``); None for the gradient law or when it has none."""
+        if self._gram is None:
+            return None
+        if self._value_iteration:
+            return self._gram.value_iteration_fixed_point(self.actor_weights, self.value_iteration_step,
+                                                          self.value_iteration_sweeps)
+        return self._gram.fixed_point(self.actor_weights)
 
     def write_least_squares_signals(self, out: np.ndarray) -> None:
         """critic_conditioning (2), critic_gate, critic_evaluations (accepted, rejected) into ``out``."""

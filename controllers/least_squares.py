@@ -196,8 +196,8 @@ class OffPolicyGram:
         """``sweeps`` steps W <- W + step c(W) of value iteration (module docstring) from ``critic``.
 
         Returns the new weights, or None if the fit of c is not well conditioned (the same gate on
-        the equilibrated normal matrix of Phi, whose extreme eigenvalues go to ``eigenvalues``) or
-        the iteration leaves the finite numbers. Counted in ``accepted`` / ``rejected`` as an
+        the equilibrated normal matrix of Phi, whose extreme eigenvalues go to ``eigenvalues``), the
+        iteration leaves the finite numbers, or (with ``to_matrix``) its P is not positive definite. Counted in ``accepted`` / ``rejected`` as an
         evaluation.
         """
         weights = self._value_iteration_steps(critic, step, sweeps, self.eigenvalues)
@@ -229,7 +229,31 @@ class OffPolicyGram:
         on_a, on_d, on_q = projection[:, :k], projection[:, k:end], projection[:, end]
         rows, cols, multiplicity = self._rows, self._cols, -0.25 * self._pair_multiplicity
         weights = np.array(critic, dtype=float)
-        for _ in range(int(sweeps)):
-            residual = on_a @ weights + on_d @ (multiplicity * weights[rows] * weights[cols]) + on_q
-            weights += step * residual
-        return weights if np.all(np.isfinite(weights)) else None
+        with np.errstate(over="ignore", invalid="ignore"):   # a diverging iteration is refused below
+            for _ in range(int(sweeps)):
+                residual = on_a @ weights + on_d @ (multiplicity * weights[rows] * weights[cols]) + on_q
+                weights += step * residual
+        if not np.all(np.isfinite(weights)) or (
+                self._to_matrix is not None and np.linalg.eigvalsh(self._to_matrix(weights))[0] <= 0.0):
+            # from P >= 0 the Riccati flow stays positive definite; with too few windows the fitted
+            # residual can run it off to a finite escape (measured: 1e30 on 3 of 8 EKF seeds at 3-6 s)
+            return None
+        return weights
+
+    def value_iteration_fixed_point(self, critic: np.ndarray, step: float, sweeps: int = 100,
+                                    rounds: int = 200, tolerance: float = 1e-12) -> np.ndarray | None:
+        """Value iteration on the Gram as it stands, from ``critic``, until W settles: the weights
+        with c(W) = 0 (value iteration's batch least-squares fixed point, which with inexact data is
+        not policy iteration's ``fixed_point``); None if it is refused or does not settle in
+        ``rounds`` rounds of ``sweeps`` steps."""
+        weights = np.array(critic, dtype=float)
+        scratch = np.empty(2)
+        for _ in range(rounds):
+            updated = self._value_iteration_steps(weights, step, sweeps, scratch)
+            if updated is None:
+                return None
+            change = float(np.linalg.norm(updated - weights))
+            weights = updated
+            if change <= tolerance * float(np.linalg.norm(weights)):
+                return weights
+        return None

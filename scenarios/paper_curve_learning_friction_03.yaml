@@ -8,6 +8,7 @@ controller:
   type: irl_do
   preset: learning
 terrain: {floor_friction: 0.3}
+slip: {type: friction}   # the analytic plant slips by the friction law too (MuJoCo by its contacts)
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]

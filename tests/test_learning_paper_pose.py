@@ -114,7 +114,7 @@ def test_the_learned_position_gain_carries_the_error_and_the_rest_of_the_policy_
     slowest linearised pole are within 5% of the LQR's (measured <= 2.2%, <= 2.6%), K1 is off by at
     least 3x K2's relative error and at most 60% (measured 5-50%, 7-20x K2's), and the LQR linearised
     along the curve's yaw rate (|w| <= 0.21 rad/s, its K1 averaged over 30-60 s) explains it on at
-    most 3 seeds (measured 2 of 8 analytic, 0 of 8 MuJoCo closer to it than to the zero-yaw-rate LQR)."""
+    most 3 seeds (measured 2 of 8 analytic, 1 of 8 MuJoCo closer to it than to the zero-yaw-rate LQR)."""
     params = RobotParams()
     model = NominalModel.from_dynamics(params.wheel_radius, params.half_track, wheel_dynamics(params, "derived"))
     settings = learning_settings()
@@ -135,3 +135,16 @@ def test_the_learned_position_gain_carries_the_error_and_the_rest_of_the_policy_
         assert slowest == pytest.approx(lqr.closed_loop_poles.real.max(), rel=0.05)
         closer_to_curve += (np.linalg.norm(gain[:, :2] - along_curve[:, :2]) < np.linalg.norm(gain[:, :2] - lqr.gain[:, :2]))
     assert closer_to_curve <= 3
+
+
+def test_learning_under_the_ekf_reaches_ten_percent_on_six_of_eight_seeds_on_mujoco():
+    """learning_ekf_10um (start on the curve, the EKF's pose, value iteration): at least 6 of 8 seeds
+    within 10% of the LQR weights and 2% of their own fixed point, tracking within 2 cm while probing
+    (measured 8 of 8: 1.6-5.0%, <= 0.29%, 13.9-16.4 mm; with policy iteration and the actor driving
+    0 of 8: 10.3-22.4%, docs/wmr_controllers.md)."""
+    within = 0
+    for seed in SEEDS:
+        m = run_scenario(load("learning_ekf_10um", {"plants": ["mujoco"], "seed": seed})).metrics["mujoco"]
+        within += (m.status == "completed" and m.weight_distance <= WEIGHT_DISTANCE
+                   and m.weight_distance_to_fixed_point <= FIXED_POINT_GAP and m.rms_error <= RMS_WHILE_PROBING)
+    assert within >= 6

@@ -279,3 +279,17 @@ def test_value_iteration_on_exact_data_reaches_the_are_weights(start):
     learned = recording._gram.value_iteration(basis.matrix_to_weights(p0), 0.1, 1000)
     assert learned is not None
     assert relative_distance(learned, answer) <= 1e-3
+
+
+def test_value_iteration_settles_where_policy_iteration_does_on_exact_data():
+    """Both batch fixed points of 20 s recorded under the behaviour input are the ARE weights (1e-3)."""
+    basis = full_error_basis()
+    recording = zeta_learner(basis, critic_gain=0.0, actor_gain=0.0, behaviour=behaviour_policy(),
+                             improvement="value_iteration")
+    run_zeta(recording, 20.0, every=20000)
+    answer = reference_weights(lqr_solution(MODEL, 0.3, 2.0), basis)
+    start = basis.matrix_to_weights(np.eye(4))
+    by_value = recording._gram.value_iteration_fixed_point(start, 0.1)
+    by_policy = recording._gram.fixed_point(answer * 1.1)
+    assert by_value is not None and by_policy is not None
+    assert relative_distance(by_value, answer) <= 1e-3 and relative_distance(by_policy, answer) <= 1e-3

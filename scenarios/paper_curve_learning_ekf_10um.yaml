@@ -1,0 +1,33 @@
+name: paper_curve_learning_ekf_10um
+description: |
+  learning_ekf_10um from the paper's pose: the learning preset (behaviour input until the hand-over)
+  with value iteration, reading the EKF's pose (100 Hz fixes, 10 um and 1e-5 rad noise, fused with
+  4096-count encoders and a gyro); e' from the encoder rates, observer gain 200.
+duration: 60.0
+plants: [mujoco, analytic]
+controller:
+  type: irl_do
+  preset: learning
+  improvement: value_iteration
+  velocity_source: wheels
+  observer_gain: 200.0
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [0.75, 1.0, 0.0]
+sensing:
+  pose_source: ekf
+  fixes: {enabled: true, rate: 100.0, position_noise: 1.0e-5, heading_noise: 1.0e-5, latency: 0.0}
+  encoders: {enabled: true, counts_per_revolution: 4096}
+  gyro: {enabled: true}
+expect:
+  # measured, seeds 0-3: analytic: learns on all four (actor weights 2.8-5.0% from the LQR reference,
+  # <= 0.23% from their own fixed point, hand-over 19.4-28.0 s; seed 0: 5.0%, 0.19%, 28.0 s) while the
+  # true tracked point stays 0.33-0.34 m RMS off over 30-60 s. MuJoCo: seeds 0-2 end 10 s at the torque
+  # limit at 11.7 s, nothing accepted; seed 3 learns (3.9%) but is 1.9 m off. A documented failure.
+  mujoco:
+    diverges: {cause: saturation, between: [9.0, 15.0]}
+  analytic:
+    after: 30.0
+    max_weight_distance: 0.10
+    max_weight_distance_to_fixed_point: 0.02
+    min_rms_error: 0.1
