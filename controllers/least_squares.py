@@ -175,22 +175,33 @@ class OffPolicyGram:
         gram_map = self.gram @ self._map.T               # Gamma M^T, (size, K)
         s = self._map @ gram_map
         c = gram_map.T @ self._cost_map
-        diagonal = np.diag(s)
-        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(s)):
+        gated = self._gated(s, eigenvalues)
+        if gated is None:
+            return None
+        scale, equilibrated = gated
+        # the equilibrated system is the well-scaled one to solve
+        critic = -scale * np.linalg.solve(equilibrated, scale * c)
+        return critic if self._admissible(critic) else None
+
+    def _gated(self, normal: np.ndarray, eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The scale and the unit-diagonal form of a normal matrix if it passes the gate, else None;
+        its extreme eigenvalues go to ``eigenvalues`` (NaN if it has a non-positive diagonal)."""
+        diagonal = np.diag(normal)
+        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(normal)):
             eigenvalues.fill(math.nan)
             return None
         scale = 1.0 / np.sqrt(diagonal)
-        equilibrated = s * np.outer(scale, scale)
+        equilibrated = normal * np.outer(scale, scale)
         spectrum = np.linalg.eigvalsh(equilibrated)
         eigenvalues[:] = spectrum[0], spectrum[-1]
         if not spectrum[0] > self.gate * spectrum[-1]:
             return None
-        # the equilibrated system is the well-scaled one to solve
-        critic = -scale * np.linalg.solve(equilibrated, scale * c)
-        if not np.all(np.isfinite(critic)) or (
-                self._to_matrix is not None and np.linalg.eigvalsh(self._to_matrix(critic))[0] <= 0.0):
-            return None
-        return critic
+        return scale, equilibrated
+
+    def _admissible(self, weights: np.ndarray) -> bool:
+        """Finite, and (with ``to_matrix``) a positive-definite P."""
+        return bool(np.all(np.isfinite(weights))) and (
+            self._to_matrix is None or np.linalg.eigvalsh(self._to_matrix(weights))[0] > 0.0)
 
     def value_iteration(self, critic: np.ndarray, step: float, sweeps: int) -> np.ndarray | None:
         """``sweeps`` steps W <- W + step c(W) of value iteration (module docstring) from ``critic``.
@@ -213,17 +224,10 @@ class OffPolicyGram:
             raise ValueError("value_iteration: the Gram was made without value_iteration = True")
         k, end = self.n_terms, self._cost_index
         phi_rows = self.gram[end + 1:]                     # Phi Gamma, (K, size)
-        normal = phi_rows[:, end + 1:]                     # Phi Gamma Phi^T
-        diagonal = np.diag(normal)
-        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(normal)):
-            eigenvalues.fill(math.nan)
+        gated = self._gated(phi_rows[:, end + 1:], eigenvalues)   # Phi Gamma Phi^T
+        if gated is None:
             return None
-        scale = 1.0 / np.sqrt(diagonal)
-        equilibrated = normal * np.outer(scale, scale)
-        spectrum = np.linalg.eigvalsh(equilibrated)
-        eigenvalues[:] = spectrum[0], spectrum[-1]
-        if not spectrum[0] > self.gate * spectrum[-1]:
-            return None
+        scale, equilibrated = gated
         # c(W) = (Phi Gamma Phi^T)^-1 Phi Gamma m_h(W): the projection once, then a product per sweep
         projection = scale[:, None] * np.linalg.solve(equilibrated, scale[:, None] * phi_rows)
         on_a, on_d, on_q = projection[:, :k], projection[:, k:end], projection[:, end]
@@ -233,12 +237,9 @@ class OffPolicyGram:
             for _ in range(int(sweeps)):
                 residual = on_a @ weights + on_d @ (multiplicity * weights[rows] * weights[cols]) + on_q
                 weights += step * residual
-        if not np.all(np.isfinite(weights)) or (
-                self._to_matrix is not None and np.linalg.eigvalsh(self._to_matrix(weights))[0] <= 0.0):
-            # from P >= 0 the Riccati flow stays positive definite; with too few windows the fitted
-            # residual can run it off to a finite escape (measured: 1e30 on 3 of 8 EKF seeds at 3-6 s)
-            return None
-        return weights
+        # from P >= 0 the Riccati flow stays positive definite; with too few windows the fitted
+        # residual can run it off to a finite escape (measured: 1e30 on 3 of 8 EKF seeds at 3-6 s)
+        return weights if self._admissible(weights) else None
 
     def value_iteration_fixed_point(self, critic: np.ndarray, step: float, sweeps: int = 100,
                                     rounds: int = 200, tolerance: float = 1e-12) -> np.ndarray | None:
