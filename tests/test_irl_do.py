@@ -11,8 +11,8 @@ import pytest
 
 from controllers.basis import paper_basis
 from controllers.interface import ReferenceSample
-from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, paper_settings, scale_to_limit,
-                               scaled_to_limit)
+from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, learning_settings,
+                                    paper_settings, scale_to_limit, scaled_to_limit)
 from controllers.wmr.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
 from controllers.wmr.tracking import NominalModel, TrackingLayer, lumped_disturbance_along_run
 from controllers.weights_io import load_weights, save_weights
@@ -72,6 +72,23 @@ def test_u_r_is_the_actor_of_eq30_in_both_paths(settings):
     assert np.allclose(controller.u_r, expected_actor(controller, weights), rtol=1e-10, atol=1e-12)
     controller(0.001, sensed([0.301, 0.9, 0.2], (0.8, 0.1, 0.3), (6.0, 5.0), controller.torque.copy()), reference)
     assert np.allclose(controller.u_r, expected_actor(controller, weights), rtol=1e-10, atol=1e-12)
+
+
+def test_until_hand_over_u_r_is_the_behaviour_input_through_the_damped_inverse():
+    """learning_settings(): u_r = -Z^-1 (c1 zeta1 + c2 zeta2) + probe while the mode is behaviour."""
+    controller = IrlDoController(MODEL, learning_settings(disturbance_observer=False))
+    reference = ReferenceSample(np.array([1.0, 1.2]), np.array([1.0, 0.4]), np.zeros(2))
+    controller(0.0, sensed([0.3, 0.9, 0.2], (0.8, 0.1, 0.3), (6.0, 5.0)), reference)
+    controller(0.001, sensed([0.301, 0.9, 0.2], (0.8, 0.1, 0.3), (6.0, 5.0), controller.torque.copy()), reference)
+    layer, s = controller.layer, controller.settings
+    behaviour = -layer.z_inv @ (s.behaviour_position_gain * layer.zeta[:2] + s.behaviour_velocity_gain * layer.zeta[2:])
+    assert np.allclose(controller.u_r, behaviour + controller.learner.probe_signal, rtol=1e-10, atol=1e-12)
+    assert not np.allclose(controller.u_r, controller.learner.actor_input + controller.learner.probe_signal)
+    row = np.zeros(sum(controller.signal_sizes.values()))
+    controller.write_signals(row)
+    tail = row[-3:]
+    assert list(controller.signal_sizes)[-3:] == ["mode", "handover_time", "fallback_count"]
+    assert tail[0] == 0 and math.isnan(tail[1]) and tail[2] == 0
 
 
 def test_saturation_keeps_the_direction_and_the_exact_limit():
@@ -183,6 +200,10 @@ def test_weights_saved_after_a_run_load_as_frozen_weights_elsewhere(tmp_path):
     ({"observer_model": "oracle"}, "observer_model"), ({"torque_limit": -1.0}, "torque_limit"),
     ({"observer_input": "compensation_only", "observer_model": "known_terms"}, "compensation_only"),
     ({"probe_band": (2.0, 1.0)}, "probe_band"), ({"critic_gain": -1.0}, "critic_gain"),
+    ({"behaviour_input": True}, "least_squares"), ({"improvement": "newton"}, "improvement"),
+    ({"critic_law": "least_squares", "handover_error": 0.5}, "handover_error"),
+    ({"critic_law": "least_squares", "handover_windows": 0}, "handover_windows"),
+    ({"critic_law": "least_squares", "behaviour_velocity_gain": 0.0}, "behaviour_velocity_gain"),
 ])
 def test_bad_settings_raise_value_error(kwargs, word):
     with pytest.raises(ValueError, match=word):
