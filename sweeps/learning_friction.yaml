@@ -19,3 +19,21 @@ maps:
   - {kind: grid, metric: rms_error, x: terrain.floor_friction, y: seed}
   - {kind: grid, metric: status, x: terrain.floor_friction, y: seed}
   - {kind: threshold, x: terrain.floor_friction, failure: {weight_distance: 0.10, rms_error: 0.02}}
+expect:
+  # measured (branch learning of issue 19, 40 cells, 12.5 min with 1 worker on the loaded machine):
+  # MuJoCo learns on 8 of 8 seeds at friction 1 and 0.7 (1.1-3.0% from the LQR weights, RMS
+  # 13.9-16.4 mm) and loses every seed from 0.5 down, in the start-up, before any evaluation is
+  # accepted (10 s at the torque limit or 20 m behind at 9.9-23.4 s): first failure 0.5 for all 8.
+  # The analytic plant with friction slip: 8 of 8 at 0.7, 5 of 8 at 1 (seeds 1, 2, 4 sit at the
+  # torque limit from t = 0 and end at 10.0 s, which MuJoCo and the no-slip plant do not), none
+  # from 0.5: first failure 1.0 (seeds 1, 2, 4) or 0.5.
+  - {threshold: terrain.floor_friction, where: {plant: mujoco}, first_failure: [0.5, 0.5]}
+  - {threshold: terrain.floor_friction, where: {plant: analytic}, first_failure: [0.5, 1.0]}
+smoke:
+  # one seed at the two frictions either side of MuJoCo's first failure (4 runs of <= 60 s)
+  product:
+    terrain.floor_friction: [0.7, 0.5]
+    seed: [0]
+  expect:
+    - {threshold: terrain.floor_friction, where: {plant: mujoco}, first_failure: [0.5, 0.5]}
+    - {threshold: terrain.floor_friction, where: {plant: analytic}, first_failure: [0.5, 0.5]}

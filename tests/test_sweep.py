@@ -300,7 +300,7 @@ product:
     assert "cell 1: error:" in proc.stdout
 
 
-@pytest.mark.parametrize("name", ["friction_robustness", "disturbance_margin"])
+@pytest.mark.parametrize("name", ["friction_robustness", "disturbance_margin", "learning_friction"])
 def test_shipped_sweeps_and_their_smoke_blocks_load(name):
     full = load_sweep(ROOT / "sweeps" / f"{name}.yaml")
     smoke = load_sweep(ROOT / "sweeps" / f"{name}.yaml", smoke=True)
