@@ -112,7 +112,7 @@ def curve_yaw_rates(start: float = 30.0, end: float = 60.0, count: int = 31) -> 
 def test_the_learned_position_gain_carries_the_error_and_the_rest_of_the_policy_is_the_lqr(study, plant):
     """The K1 study (u_r = -K1 zeta1 - K2 zeta2, K = R^-1 B^T P): on every seed that learned, K2 and the
     slowest linearised pole are within 5% of the LQR's (measured <= 2.2%, <= 2.6%), K1 is off by at
-    least 3x K2's relative error and at most 60% (measured 5-50%, 7-20x K2's), and the LQR linearised
+    least 3x K2's relative error and at most 60% (measured 5-50%, 7-25x K2's), and the LQR linearised
     along the curve's yaw rate (|w| <= 0.21 rad/s, its K1 averaged over 30-60 s) explains it on at
     most 3 seeds (measured 2 of 8 analytic, 1 of 8 MuJoCo closer to it than to the zero-yaw-rate LQR)."""
     params = RobotParams()
