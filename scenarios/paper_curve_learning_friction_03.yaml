@@ -1,7 +1,7 @@
 name: paper_curve_learning_friction_03
 description: |
-  paper_curve_learning (the learning preset: behaviour input until the hand-over, paper W(0), the
-  paper's pose q(0) = (0.75, 1, 0), curve (38), tau_d, 60 s) on a floor of friction 0.3.
+  The paper's pose and W(0) on a floor of friction 0.3: paper_curve_learning (the learning preset,
+  a behaviour input driving until the supervisor hands over; curve (38), tau_d, 60 s).
 duration: 60.0
 plants: [mujoco, analytic]
 controller:

@@ -1,7 +1,8 @@
 name: paper_curve_learning_ice_patch
 description: |
-  paper_curve_learning (the learning preset: behaviour input until the hand-over, paper W(0), the
-  paper's pose) across the 6 m band of wet ice (friction 0.02) at x = 36..42 m of ice_patch; 80 s.
+  The paper's pose and W(0) across the 6 m band of wet ice (friction 0.02) at x = 36..42 m of
+  ice_patch: paper_curve_learning (the learning preset, a behaviour input driving until the
+  supervisor hands over), 80 s.
 duration: 80.0
 plants: [mujoco, analytic]
 controller:
