@@ -21,13 +21,14 @@ sensing:
   gyro: {enabled: true}
 expect:
   # measured, seeds 0-3: analytic: learns on all four (actor weights 2.8-5.0% from the LQR reference,
-  # <= 0.23% from their own fixed point, hand-over 19.4-28.0 s; seed 0: 5.0%, 0.19%, 28.0 s) while the
-  # true tracked point stays 0.33-0.34 m RMS off over 30-60 s. MuJoCo: seeds 0-2 end 10 s at the torque
-  # limit at 11.7 s, nothing accepted; seed 3 learns (3.9%) but is 1.9 m off. A documented failure.
+  # <= 0.23% from their own fixed point, hand-over 19.4-28.0 s); seed 0: 5.0%, 0.19%, hand-over 28.0 s,
+  # RMS 14.5 mm over 30-60 s while probing. MuJoCo: seeds 0-2 end 10 s at the torque limit at 11.7 s
+  # with nothing accepted; seed 3 completes and learns (3.9%, hand-over 33.0 s). Bounds: MuJoCo a
+  # documented failure (seed 0); analytic the acceptance of paper_curve_learning.
   mujoco:
     diverges: {cause: saturation, between: [9.0, 15.0]}
   analytic:
     after: 30.0
+    rms_error: 0.02
     max_weight_distance: 0.10
     max_weight_distance_to_fixed_point: 0.02
-    min_rms_error: 0.1

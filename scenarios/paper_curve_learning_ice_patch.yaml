@@ -19,10 +19,13 @@ expect:
   # measured (seed 0): both plants learn before the band and keep the weights through it: MuJoCo 2.6%
   # from the LQR reference (0.04% from its own fixed point), hand-over at 26.8 s; on the ice the
   # wheels spin (12.4 m/s), the robot slides off, the supervisor falls back to the behaviour input at
-  # 40.6 s (|e| > 0.3 m) and hands over again at 52.7 s; RMS 0.86 m, max 4.47 m over 30-80 s.
-  # Analytic (friction slip): 3.5%, hand-over 27.8 s, fall-back 40.6 s, again 65.3 s, RMS 1.28 m,
-  # max 4.97 m. Bounds: the weights as paper_curve_learning's, the error about 1.6x.
+  # 40.6 s (|e| > 0.3 m) and hands over again at 52.7 s; RMS 0.25 m over 30-80 s. Analytic (friction
+  # slip): 3.5%, hand-over 27.8 s, fall-back 40.6 s, again 65.3 s, RMS 0.91 m. Bounds: the weights as
+  # paper_curve_learning's, the error about 2x (MuJoCo) and 1.6x (analytic).
   after: 30.0
   max_weight_distance: 0.10
   max_weight_distance_to_fixed_point: 0.02
-  rms_error: 2.0
+  mujoco:
+    rms_error: 0.5
+  analytic:
+    rms_error: 1.5
