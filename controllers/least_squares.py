@@ -157,17 +157,8 @@ class OffPolicyGram:
         This is where the learner heads with the data it has (the batch least-squares fixed point);
         None if an evaluation on the way is rejected or it does not settle in ``iterations``.
         """
-        weights = np.array(actor, dtype=float)
         scratch = np.empty(2)
-        for _ in range(iterations):
-            critic = self.solve(weights, scratch)
-            if critic is None:
-                return None
-            change = float(np.linalg.norm(critic - weights))
-            weights = critic
-            if change <= tolerance * float(np.linalg.norm(weights)):
-                return weights
-        return None
+        return _settled(lambda weights: self.solve(weights, scratch), actor, iterations, tolerance)
 
     def solve(self, actor: np.ndarray, eigenvalues: np.ndarray) -> np.ndarray | None:
         """``evaluate`` without the counts: the equilibrated S's extreme eigenvalues go to ``eigenvalues``."""
@@ -247,14 +238,21 @@ class OffPolicyGram:
         with c(W) = 0 (value iteration's batch least-squares fixed point, which with inexact data is
         not policy iteration's ``fixed_point``); None if it is refused or does not settle in
         ``rounds`` rounds of ``sweeps`` steps."""
-        weights = np.array(critic, dtype=float)
         scratch = np.empty(2)
-        for _ in range(rounds):
-            updated = self._value_iteration_steps(weights, step, sweeps, scratch)
-            if updated is None:
-                return None
-            change = float(np.linalg.norm(updated - weights))
-            weights = updated
-            if change <= tolerance * float(np.linalg.norm(weights)):
-                return weights
-        return None
+        return _settled(lambda weights: self._value_iteration_steps(weights, step, sweeps, scratch), critic, rounds,
+                        tolerance)
+
+
+def _settled(iterate, start: np.ndarray, iterations: int, tolerance: float) -> np.ndarray | None:
+    """W <- iterate(W) from ``start`` until a step moves W by at most ``tolerance`` of its norm; None if
+    ``iterate`` refuses (returns None) or W has not settled after ``iterations`` steps."""
+    weights = np.array(start, dtype=float)
+    for _ in range(iterations):
+        updated = iterate(weights)
+        if updated is None:
+            return None
+        change = float(np.linalg.norm(updated - weights))
+        weights = updated
+        if change <= tolerance * float(np.linalg.norm(weights)):
+            return weights
+    return None
