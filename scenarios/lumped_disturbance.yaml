@@ -1,6 +1,6 @@
 name: lumped_disturbance
 description: |
-  The paper's "random disturbance" read as the lumped d of (15) instead of tau_d of (4): injected
+  The paper's "random disturbance" read as the lumped d of (14) instead of tau_d of (4): injected
   as the torque -Z^-1 d at the plant's state, it needs 3-14 N m, beyond the 5 N m limit. The
   completed controller (reference weights) saturates: on MuJoCo the wheels slide and the run
   diverges; the analytic plant does not diverge but does not track either (RMS 1.36 m over the last

@@ -198,7 +198,7 @@ def test_nominal_model_validation():
 
 
 def test_lumped_reading_of_the_disturbance_appears_additively_in_zeta2():
-    """The injector's torque makes the lumped d of (15) equal the no-disturbance d plus d_p(t)."""
+    """The injector's torque makes the lumped d of (14) equal the no-disturbance d plus d_p(t)."""
     trajectory = PaperCurve()
     paper = PaperSinusoid()
     injector = LumpedInputDisturbance(MODEL, paper, trajectory.sample)

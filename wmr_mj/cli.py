@@ -137,6 +137,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args) -> int:
+    if args.command == "list" and not args.controllers:
+        return _list()  # before the imports below (numpy, the scenario schema): it reads only the files
     from wmr_mj.outputs.summary import OutputError
     from wmr_mj.scenario.definition import ScenarioError
 
@@ -297,19 +299,56 @@ def _list_controllers() -> int:
 
 
 def _list() -> int:
-    from wmr_mj.resources import scenario_dir
-    from wmr_mj.scenario.definition import ScenarioError, load
+    """One line per shipped scenario: name, plants, the description shortened at a phrase boundary.
 
+    Read from the files alone (YAML, no validation: ``wmr-mj check --all`` validates and runs them, a
+    test loads every one), so that it answers without importing numpy or the scenario schema; a file
+    without a name, plants or description goes through ``load`` (its default plants, or INVALID).
+    """
+    from wmr_mj.resources import scenario_dir
+    from wmr_mj.scenario import limits
+
+    rows = []
     for path in sorted(scenario_dir().glob("*.yaml")):
         try:
-            scenario = load(str(path))
-        except ScenarioError as err:
-            print(f"{path.stem:<24} INVALID: {err.lines[0]}")
-            continue
-        width = max(40, shutil.get_terminal_size((120, 24)).columns - 42)
-        summary = textwrap.shorten(" ".join(scenario.description.split()), width=width, placeholder=" ...")
-        print(f"{scenario.name:<24} {'+'.join(scenario.plants):<16} {summary}")
+            data, _ = limits.parse_yaml(limits.read_text(path))
+        except Exception:  # noqa: BLE001 - load() below names the problem in its own words
+            data = None
+        fields = data if isinstance(data, dict) else {}
+        name, plants, description = fields.get("name"), fields.get("plants"), fields.get("description")
+        if not (isinstance(name, str) and isinstance(plants, list) and isinstance(description, str)):
+            from wmr_mj.scenario.definition import ScenarioError, load
+
+            try:
+                scenario = load(str(path))
+            except ScenarioError as err:
+                rows.append((path.stem, "INVALID", err.lines[0]))
+                continue
+            name, plants, description = scenario.name, scenario.plants, scenario.description
+        rows.append((name, "+".join(map(str, plants)), " ".join(description.split())))
+    name_width = max(len(row[0]) for row in rows)
+    plants_width = max(len(row[1]) for row in rows)
+    width = max(40, shutil.get_terminal_size((120, 24)).columns - name_width - plants_width - 2)
+    for name, plants, description in rows:
+        print(f"{name:<{name_width}} {plants:<{plants_width}} {_shorten(description, width)}")
     return EXIT_OK
+
+
+def _shorten(text: str, width: int) -> str:
+    """``text`` if it fits in ``width``, else its longest start ending a phrase (at , ; : . or a closing
+    parenthesis, outside parentheses) that fits with " ...", else its longest start of whole words."""
+    if len(text) <= width:
+        return text
+    room = width - len(" ...")
+    depth, phrase_end = 0, 0
+    for position, char in enumerate(text[:room]):
+        depth += {"(": 1, ")": -1}.get(char, 0)
+        ends = char in ",;:." and depth == 0 or char == ")" and depth == 0
+        if ends and (position + 1 == len(text) or text[position + 1] == " "):
+            phrase_end = position + 1
+    if phrase_end:
+        return text[:phrase_end] + " ..."
+    return textwrap.shorten(text, width=width, placeholder=" ...")
 
 
 def _execute(scenario, plants, out, summary_path, write_rrd: bool, weights: dict | None = None):

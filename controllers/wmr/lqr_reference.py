@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.linalg
 
 from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, value_basis
 from controllers.wmr.tracking import NominalModel
@@ -97,6 +96,8 @@ def lqr_solution(model: NominalModel, look_ahead: float, lam: float, state_cost:
         raise ValueError(f"state_cost: expected a symmetric positive semi-definite (4, 4) matrix, got {q!r}")
     if r.shape != (2, 2) or not np.allclose(r, r.T) or np.linalg.eigvalsh(r).min() <= 0.0:
         raise ValueError(f"input_cost: expected a symmetric positive definite (2, 2) matrix, got {r!r}")
+    import scipy.linalg  # on first use: `wmr-mj list` and the scenario catalogs never need it
+
     p = scipy.linalg.solve_continuous_are(a, b, q, r)
     p = 0.5 * (p + p.T)
     gain = np.linalg.solve(r, b.T @ p)

@@ -376,7 +376,7 @@ def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.n
 def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: np.ndarray, velocity: np.ndarray,
                                  wheel_rate: np.ndarray, ref_position: np.ndarray, ref_velocity: np.ndarray,
                                  torque: np.ndarray, reset: bool = True) -> np.ndarray:
-    """The true lumped d of (15) along a recorded run, as the observer of a controller sees it.
+    """The true lumped d of (14) along a recorded run, as the observer of a controller sees it.
 
     d is whatever closes (15) for the nominal E and Z the controller uses:
     ``d = zeta2' - E zeta2 + lambda E zeta1 - Z tau``, with zeta2' from finite differences of the
@@ -421,7 +421,7 @@ def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: n
 
 
 class LumpedInputDisturbance:
-    """The paper's disturbance read as the lumped d of (15), injected through a torque input.
+    """The paper's disturbance read as the lumped d of (14), injected through a torque input.
 
     A plant takes an input disturbance tau_d of eq (4), which enters (15) as -Z tau_d. To make a
     given d_p(t) appear additively in zeta2' (the "lumped" reading of section 4.1), this callable

@@ -32,6 +32,9 @@ import numpy as np
 from wmr_mj.outputs.atomic import atomic_path, write_text
 from wmr_mj.outputs.rerun_log import (REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour,
                                       read_all_series)
+from wmr_mj.outputs.units import metric_unit, signal_unit
+
+TRUTH_COLOUR = (120, 120, 120)  # true values (the lumped d): grey, darker than the dashboard's on white
 
 FIGURE_SIZE = (9.0, 5.0)  # [in] at DPI: 1080 x 600 pixels
 DPI = 120
@@ -123,16 +126,16 @@ def _shades(plant: str, count: int) -> list[tuple[float, ...]]:
     return [_rgb(shade) for shade in component_shades(plant_colour(plant), count)]
 
 
+def _sized_figure(rows: int = 1):
+    """An empty figure as tall as ``rows`` subplot rows need."""
+    return require_matplotlib()(figsize=(FIGURE_SIZE[0], FIGURE_SIZE[1] * (1 if rows == 1 else 0.45 * rows + 0.2)),
+                                dpi=DPI, layout="constrained")
+
+
 def _new_figure(rows: int = 1, columns: int = 1, sharex: bool = True):
-    figure = require_matplotlib()(figsize=(FIGURE_SIZE[0], FIGURE_SIZE[1] * (1 if rows == 1 else 0.45 * rows + 0.2)),
-                           dpi=DPI, layout="constrained")
+    figure = _sized_figure(rows)
     axes = figure.subplots(rows, columns, sharex=sharex, squeeze=False)
     return figure, axes.ravel()
-
-
-def _blank_figure():
-    """A figure whose drawing function makes its own subplots."""
-    return require_matplotlib()(figsize=(FIGURE_SIZE[0] * 1.2, FIGURE_SIZE[1] * 1.1), dpi=DPI, layout="constrained")
 
 
 def _legend(axis, **options) -> None:
@@ -174,23 +177,96 @@ def _time_axes(axes, title: str | None = None) -> None:
         axes[0].set_title(title)
 
 
-def _plot_components(run: RunRecording, axis, entity: str, styles: dict | None = None, prefix: str = "",
-                     components: Sequence[int] | None = None, transform: Callable | None = None) -> bool:
-    """Every plant's ``entity`` on ``axis`` in its shades; False if no plant logged it."""
+def _window_start(run: RunRecording, plant: str) -> float:
+    """Start of the plant's evaluation window [after, end] (the run's own, logged by wmr-mj run; else
+    the middle of the recorded run)."""
+    times = run.series(f"/{plant}/tracking/position_error")[0]
+    return float(run.info[plant].get("after", 0.5 * times[-1]))
+
+
+def _window_label(run: RunRecording, plant: str) -> str:
+    end = float(run.info[plant].get("end_time", run.series(f"/{plant}/tracking/position_error")[0][-1]))
+    return f"[{_window_start(run, plant):g}, {end:g}] s"
+
+
+def _line_style(run: RunRecording, plant: str) -> dict:
+    """Later plants drawn wider and lighter underneath, the first on top: where two plants agree both
+    stay visible (the first, MuJoCo, as a thin line on the second's wide one)."""
+    rank = run.plants.index(plant)
+    return {"lw": 1.0 + 1.4 * rank, "alpha": 1.0 if rank == 0 else 0.55, "zorder": 3 - rank}
+
+
+def _plot_components(run: RunRecording, axis, entity: str, styles: dict | None = None, label: str = "{plant} {name}",
+                     components: Sequence[int] | None = None, colour: Sequence[float] | None = None) -> bool:
+    """Every plant's ``entity`` on ``axis`` in its shades; False if no plant logged it.
+
+    ``label`` is formatted with ``plant`` and ``name`` (the component's name); ``colour`` replaces the
+    plant's shades (a true value in grey)."""
     drawn = False
     for plant in run.plants:
         full = f"/{plant}/{entity}"
         if not run.has(full):
             continue
         times, values = run.series(full)
-        labels = run.labels(plant, entity)
+        names = [name.split(" ", 1)[-1] if " " in name else name for name in run.labels(plant, entity)]
         chosen = range(values.shape[1]) if components is None else components
-        colours = _shades(plant, len(chosen))
-        for colour, k in zip(colours, chosen):
-            data = values[:, k] if transform is None else transform(values[:, k])
-            axis.plot(times, data, **{"color": colour, "lw": 1.0, **(styles or {})}, label=f"{plant} {prefix}{labels[k]}")
+        colours = [colour] * len(chosen) if colour is not None else _shades(plant, len(chosen))
+        for shade, k in zip(colours, chosen):
+            axis.plot(times, values[:, k], **{"color": shade, **_line_style(run, plant), **(styles or {})},
+                      label=label.format(plant=plant, name=names[k]))
         drawn = True
     return drawn
+
+
+# A y range set from the evaluation window hides what lies outside it only if the whole run spans
+# this many times the window's range: otherwise the whole run is shown.
+_CLIP_RATIO = 3.0
+
+
+def _steady_range(run: RunRecording, axis, entity: str, components: Sequence[int] | None = None) -> None:
+    """Set the y range of ``axis`` from the plants' values over their windows [after, end] when the
+    start-up (or a spike) would squash the steady state, and mark what is clipped: a triangle at the
+    edge where a value leaves the range, and the peak beyond it in the corner."""
+    window, whole = [], []
+    for plant in run.plants:
+        if not run.has(f"/{plant}/{entity}"):
+            continue
+        times, values = run.series(f"/{plant}/{entity}")
+        values = values if components is None else values[:, list(components)]
+        finite = np.isfinite(values)
+        whole.append(values[finite])
+        window.append(values[(times >= _window_start(run, plant))[:, None] & finite])
+    window = np.concatenate(window) if window else np.empty(0)
+    whole = np.concatenate(whole) if whole else np.empty(0)
+    if window.size == 0 or whole.size == 0:
+        return
+    low, high = float(window.min()), float(window.max())
+    span = max(high - low, 1e-12, 1e-3 * max(abs(low), abs(high)))
+    low, high = low - 0.15 * span, high + 0.15 * span
+    if float(whole.max() - whole.min()) <= _CLIP_RATIO * (high - low):
+        return
+    axis.set_ylim(low, high)
+    peaks = []
+    for plant in run.plants:
+        if not run.has(f"/{plant}/{entity}"):
+            continue
+        times, values = run.series(f"/{plant}/{entity}")
+        values = values if components is None else values[:, list(components)]
+        colour = _rgb(plant_colour(plant))
+        for edge, beyond, marker in ((high, values > high, "^"), (low, values < low, "v")):
+            rows = np.flatnonzero(beyond.any(axis=1))
+            if rows.size:
+                # one marker per excursion (its first row), not one per row
+                starts = rows[np.insert(np.diff(rows) > 1, 0, True)]
+                axis.plot(times[starts], np.full(starts.size, edge), marker, color=colour, ms=5, clip_on=False,
+                          zorder=5)
+        outside = values[(values > high) | (values < low)]
+        if outside.size:
+            peak = outside[np.argmax(np.abs(outside))]
+            peaks.append(f"{plant} {peak:+.3g}")
+    axis.text(0.995, 0.03, "y range from the window [after, end]; clipped: triangles, peaks " + ", ".join(peaks),
+              transform=axis.transAxes, ha="right", va="bottom", fontsize="x-small", color="0.3", zorder=6,
+              bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1.5})
 
 
 def _figure_tracking_error(run: RunRecording, figure) -> None:
@@ -199,115 +275,183 @@ def _figure_tracking_error(run: RunRecording, figure) -> None:
         times, error = run.series(f"/{plant}/tracking/position_error")
         error = error[:, 0]
         colour = _rgb(plant_colour(plant))
-        axis.semilogy(times, np.where(error > 0, error, np.nan), color=colour, lw=1.0, label=f"{plant} |p_T - p_P|")
-        last_half = times >= 0.5 * times[-1]
-        # Only a completed run has a steady state (a diverged one's "last half" is its collapse).
-        if run.info[plant].get("status") == "completed" and last_half.any() and np.isfinite(error[last_half]).all():
-            rms = float(np.sqrt(np.mean(error[last_half] ** 2)))
-            axis.hlines(rms, times[last_half][0], times[-1], colors=[colour], linestyles="dashed", lw=1.0,
-                        label=f"{plant} RMS last half {rms * 1e3:.3g} mm")
-    axis.set_ylabel("position error [m] (log)")
+        axis.semilogy(times, np.where(error > 0, error, np.nan), color=colour, **_line_style(run, plant),
+                      label=f"{plant} |p_T - p_P|")
+        after = _window_start(run, plant)
+        window = times >= after
+        # Only a completed run has a steady state (a diverged one's window is its collapse).
+        if run.info[plant].get("status") == "completed" and window.any():
+            rms = float(run.info[plant]["rms_error"]) if "rms_error" in run.info[plant] else \
+                float(np.sqrt(np.mean(error[window] ** 2)))
+            axis.hlines(rms, after, times[-1], colors=[colour], linestyles="dashed", lw=1.2,
+                        label=f"{plant} RMS over {_window_label(run, plant)}: {rms * 1e3:.3g} mm")
+    axis.set_ylabel("position error of P [m] (log)")
     _time_axes([axis], "tracking error of the tracked point P")
     _legend(axis)
 
 
 def _figure_error_coordinates(run: RunRecording, figure) -> None:
-    axis = figure.axes[0]
-    entity = "signals/zeta" if any(run.has(f"/{p}/signals/zeta") for p in run.plants) else "signals/e_p"
-    _plot_components(run, axis, entity)
-    axis.set_yscale("symlog", linthresh=1e-4)
-    axis.set_ylabel("error coordinates (symlog)")
-    _time_axes([axis], "error coordinates zeta = (e, e' + lambda e)" if entity.endswith("zeta") else "e_p")
-    _legend(axis)
+    """zeta1 = e [m] above zeta2 = e' + lambda e [m/s] (eq 12), or e_p [m] for a controller without zeta."""
+    has_zeta = any(run.has(f"/{p}/signals/zeta") for p in run.plants)
+    axes = figure.subplots(2 if has_zeta else 1, 1, sharex=True, squeeze=False)[:, 0]
+    panels = ((("signals/zeta", (0, 1), "zeta1 = e (robot frame)"), ("signals/zeta", (2, 3), "zeta2 = e' + lambda e"))
+              if has_zeta else (("signals/e_p", None, "e_p (robot frame)"),))
+    for axis, (entity, components, title) in zip(axes, panels):
+        _plot_components(run, axis, entity, components=components)
+        axis.set_yscale("symlog", linthresh=1e-4)
+        unit = signal_unit(entity, components[0] if components else None)
+        axis.set_ylabel(f"{title}\n[{unit}] (symlog)")
+        _legend(axis)
+    _time_axes(list(axes), "error coordinates (symmetric log scale: linear within 1e-4)")
 
 
 def _figure_torques(run: RunRecording, figure) -> None:
     axes = figure.axes
     for side, axis in zip((0, 1), axes[:2]):
-        _plot_components(run, axis, "torques/applied", components=[side])
-        _plot_components(run, axis, "torques/commanded", components=[side], styles={"ls": "--", "alpha": 0.7})
-        axis.set_ylabel("[N m]")
+        _plot_components(run, axis, "torques/applied", components=[side], label="{plant} applied {name}")
+        _plot_components(run, axis, "torques/commanded", components=[side], styles={"ls": "--", "lw": 0.9},
+                         label="{plant} commanded {name}")
+        axis.set_ylabel(f"{('right', 'left')[side]} wheel [N m]")
+        _steady_range(run, axis, "torques/applied", components=[side])
         _legend(axis)
-    _plot_components(run, axes[2], "torques/disturbance")
-    axes[2].set_ylabel("tau_d [N m]")
+    _plot_components(run, axes[2], "torques/disturbance", label="{plant} tau_d {name}")
+    axes[2].set_ylabel("tau_d (4) [N m]")
     _legend(axes[2])
     axes[0].set_title("wheel torques: applied (solid), commanded (dashed); input disturbance tau_d (4)")
     _time_axes(axes)
 
 
+def _changes(times: np.ndarray, values: np.ndarray) -> tuple[float, float] | None:
+    """(first, last) time at which any weight changed from one recorded row to the next; None if never."""
+    finite = np.all(np.isfinite(values), axis=1)
+    times, values = times[finite], values[finite]
+    moved = np.flatnonzero(np.any(np.diff(values, axis=0) != 0.0, axis=1))
+    return None if moved.size == 0 else (float(times[moved[0] + 1]), float(times[moved[-1] + 1]))
+
+
 def _figure_weights(run: RunRecording, figure) -> None:
-    """One column per plant (its shades, dark to light in basis order), W1 above W2; LQR W* dashed."""
+    """Per plant, how far each weight is from the LQR reference W* (W - W*, symlog), W1 above W2; the
+    weights themselves where the recording holds no reference (L = 0). When the weights stop changing
+    (frozen, or learning off) is marked and said in the title."""
     plants = [p for p in run.plants if run.has(f"/{p}/signals/critic_weights")]
     axes = np.asarray(figure.subplots(2, len(plants), sharex=True, squeeze=False))
     for column, plant in enumerate(plants):
-        for row, (entity, title) in enumerate((("signals/critic_weights", "critic weights W1"),
-                                               ("signals/actor_weights", "actor weights W2"))):
+        reference_entity = f"/{plant}/{REFERENCE_WEIGHTS_ENTITY}"
+        reference = run.series(reference_entity)[1][0] if run.has(reference_entity) else None
+        for row, (entity, title) in enumerate((("signals/critic_weights", "critic W1"),
+                                               ("signals/actor_weights", "actor W2"))):
             axis = axes[row, column]
             times, values = run.series(f"/{plant}/{entity}")
             terms = [label.split(" ", 1)[-1] for label in run.labels(plant, entity)]
+            shown = values - reference if reference is not None and reference.shape == values.shape[1:] else values
             for colour, k in zip(_shades(plant, values.shape[1]), range(values.shape[1])):
-                axis.plot(times, values[:, k], color=colour, lw=1.0, label=terms[k])
-            reference = f"/{plant}/{REFERENCE_WEIGHTS_ENTITY}"
-            if run.has(reference):
-                ref_times, ref_values = run.series(reference)
-                for colour, k in zip(_shades(plant, ref_values.shape[1]), range(ref_values.shape[1])):
-                    axis.plot(ref_times, ref_values[:, k], color=colour, lw=0.8, ls="--",
-                              label="LQR W* (dashed)" if k == 0 else None)
-            axis.set_title(f"{plant}: {title}", fontsize="medium")
+                axis.plot(times, shown[:, k], color=colour, lw=1.2, label=terms[k])
+            changes = _changes(times, values)
+            if changes is None:
+                state = "constant over the whole run (frozen)"
+            elif changes[1] >= times[-1] - 0.01 * (times[-1] - times[0]):
+                state = f"changing from {changes[0]:.3g} s to the end"
+            else:
+                state = f"changing {changes[0]:.3g}-{changes[1]:.3g} s, constant (frozen) after the dotted line"
+                axis.axvline(changes[1], color="0.3", ls=":", lw=1.0)
+            if shown is not values:
+                axis.set_yscale("symlog", linthresh=1e-3)
+                axis.axhline(0.0, color=_rgb(REFERENCE_COLOUR), lw=1.0, zorder=0)
+                axis.set_ylabel(f"{title} - W* [cost units]\n(symlog; red: W = W*)")
+                last = values[np.all(np.isfinite(values), axis=1)][-1:]
+                if last.size:
+                    distance = float(np.linalg.norm(last[0] - reference) / np.linalg.norm(reference))
+                    state += f"; at the end {100 * distance:.3g}% from W*"
+            else:
+                axis.set_ylabel(f"{title} [cost units]\n(no LQR reference)")
+            axis.set_title(f"{plant}: {title}\n{state}", fontsize="small")
             axis.grid(alpha=0.3)
         axes[-1, column].set_xlabel("sim time [s]")
-    _legend(axes[0, -1])
+        axes[-1, column].legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=3, fontsize="x-small",
+                                frameon=False, title=f"{plant}: basis term (shade)", title_fontsize="x-small")
 
 
 def _figure_observer(run: RunRecording, figure) -> None:
     axes = figure.axes
     for k, axis in enumerate(axes):
-        _plot_components(run, axis, "signals/d_hat", components=[k], prefix="d_hat ")
-        _plot_components(run, axis, "signals/d_true", components=[k], prefix="d ", styles={"ls": "--"})
-        axis.set_ylabel(f"component {k + 1}")
+        _plot_components(run, axis, "signals/d_hat", components=[k], label="{plant} d_hat")
+        for plant, dashes in zip(run.plants, ("--", ":", "-.", (0, (5, 1)))):
+            if run.has(f"/{plant}/signals/d_true"):
+                times, values = run.series(f"/{plant}/signals/d_true")
+                axis.plot(times, values[:, k], color=_rgb(TRUTH_COLOUR), ls=dashes, lw=0.9, zorder=4,
+                          label=f"{plant} d (true, grey)")
+        name = run.labels(run.plants[0], "signals/d_hat")[k].split(" ", 1)[-1] if run.has(
+            f"/{run.plants[0]}/signals/d_hat") else f"component {k + 1}"
+        axis.set_ylabel(f"d, {name}\n[{signal_unit('signals/d_hat')}]")
+        _steady_range(run, axis, "signals/d_hat", components=[k])
         _legend(axis)
-    axes[0].set_title("observer: d_hat (solid) against the true lumped d of (15) (dashed)")
+    axes[0].set_title("observer: d_hat (plant colour) against the true lumped d of (14) (grey)")
     _time_axes(axes)
+
+
+def _models_contact(run: RunRecording, plant: str) -> bool:
+    """A plant models contact when it reports normal forces (the analytic plant reports none and a
+    wheel contact that is 1 by construction)."""
+    return run.has(f"/{plant}/contact/normal_force")
 
 
 def _figure_slip_contact(run: RunRecording, figure) -> None:
-    axes = figure.axes
-    for axis, entity, unit in zip(axes, ("slip/longitudinal", "slip/lateral", "contact/normal_force",
-                                         "contact/wheel_contact"), ("[m/s]", "[m/s]", "[N]", "1 = touching")):
-        if _plot_components(run, axis, entity):
+    """Slip of every plant; normal force and contact only of the plants that model contact."""
+    contact = [p for p in run.plants if _models_contact(run, p)]
+    panels = [("slip/longitudinal", run.plants), ("slip/lateral", run.plants)]
+    if contact:
+        panels += [("contact/normal_force", contact), ("contact/wheel_contact", contact)]
+    axes = figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for axis, (entity, plants) in zip(axes, panels):
+        shown = RunRecording(run.path, plants, run.info, run.names, run.static, run._scalars)
+        if _plot_components(shown, axis, entity):
             _legend(axis)
-        axis.set_ylabel(f"{entity.split('/')[1].replace('_', ' ')}\n{unit}")
-    axes[0].set_title("slip, normal force and contact (a plant that does not model one logs none)")
-    _time_axes(axes)
+        scale = ""
+        if entity.startswith("slip/"):
+            # Sliding (m/s) and the steady creep (0.1 mm/s) on one axis: linear within 1 mm/s, log beyond.
+            axis.set_yscale("symlog", linthresh=1e-3)
+            scale = " (symlog)"
+        axis.set_ylabel(f"{entity.split('/')[1].replace('_', ' ')}\n[{signal_unit(entity)}]{scale}")
+        if entity == "contact/wheel_contact":
+            axis.set_ylim(-0.1, 1.1)
+    without = [p for p in run.plants if p not in contact]
+    axes[0].set_title("slip" + (", normal force and wheel contact" if contact else "")
+                      + (f" (contact: {', '.join(without)} does not model it)" if without and contact else ""))
+    _time_axes(list(axes))
 
 
 @dataclass(frozen=True)
 class RunFigure:
-    """One PNG of a run report: its file stem, caption, subplot rows (0: the drawing makes its own),
-    drawing and the entities it needs."""
+    """One PNG of a run report: its file stem, caption, height in subplot rows, drawing, the entities it
+    needs and whether the drawing makes its own subplots (else one column of ``rows`` is given)."""
 
     stem: str
     caption: str
     rows: int
     draw: Callable[[RunRecording, object], None]
     needs: tuple[str, ...]
+    makes_axes: bool = False
 
 
 RUN_FIGURES = (
     RunFigure("path", "Path of every plant's axle midpoint M over the reference (seen from above).", 1,
               _figure_path, ("top_view/path_m",)),
-    RunFigure("tracking_error", "Position error of the tracked point on a log scale; dashed: the RMS over the "
-              "last half of the run.", 1, _figure_tracking_error, ("tracking/position_error",)),
-    RunFigure("error_coordinates", "The controller's error coordinates (symmetric log scale: linear within "
-              "0.1 mm).", 1, _figure_error_coordinates, ("signals/zeta", "signals/e_p")),
-    RunFigure("torques", "Wheel torques, right and left, and the input disturbance.", 3, _figure_torques,
+    RunFigure("tracking_error", "Position error of the tracked point on a log scale; dashed: each plant's RMS "
+              "over its evaluation window [after, end] (the table's).", 1, _figure_tracking_error,
+              ("tracking/position_error",)),
+    RunFigure("error_coordinates", "The controller's error coordinates zeta1 = e [m] and zeta2 = e' + lambda e "
+              "[m/s] (symmetric log scale: linear within 1e-4).", 2, _figure_error_coordinates,
+              ("signals/zeta", "signals/e_p"), makes_axes=True),
+    RunFigure("torques", "Wheel torques, right and left, and the input disturbance; y ranges from the evaluation "
+              "window where the start-up would squash it (clipped excursions marked).", 3, _figure_torques,
               ("torques/applied",)),
-    RunFigure("weights", "Critic and actor weights, one shade per basis term; the LQR reference weights "
-              "dashed where the recording holds them.", 0, _figure_weights, ("signals/critic_weights",)),
-    RunFigure("observer", "Disturbance estimate against the true lumped disturbance.", 2, _figure_observer,
-              ("signals/d_hat",)),
-    RunFigure("slip_contact", "Slip velocities, normal forces and wheel contact.", 4, _figure_slip_contact,
-              ("slip/longitudinal",)),
+    RunFigure("weights", "How far each critic and actor weight is from the LQR reference W* (W - W*, one shade "
+              "per basis term; the weights themselves where there is no reference); when they stop changing.",
+              3, _figure_weights, ("signals/critic_weights",), makes_axes=True),
+    RunFigure("observer", "Disturbance estimate against the true lumped disturbance d of eq (14), y range from the "
+              "evaluation window (start-up spikes clipped and marked).", 2, _figure_observer, ("signals/d_hat",)),
+    RunFigure("slip_contact", "Slip velocities; normal forces and wheel contact of the plants that model contact.",
+              4, _figure_slip_contact, ("slip/longitudinal",), makes_axes=True),
 )
 
 
@@ -318,24 +462,33 @@ def _save(figure, target: Path) -> Path:
 
 
 def _run_table(run: RunRecording) -> str:
-    rows = []
+    """One row per plant: how it ended, its figures over its evaluation window [after, end] (the
+    summary's: at the full rate where the recording holds them, else from the recorded rows, said so),
+    and the whole run's peak error apart, in a column group of its own."""
+    rows, approximate = [], False
     for plant in run.plants:
         info = run.info[plant]
         times, error = run.series(f"/{plant}/tracking/position_error")
-        # The run's own RMS over [after, end] at the full rate when the recording holds it (wmr-mj run
-        # writes it), else the RMS of the recorded (possibly decimated) rows over the last half.
-        after = float(info.get("after", 0.5 * times[-1]))
+        after = _window_start(run, plant)
         window = times >= after
         completed = info.get("status") == "completed" and window.any()
-        rms = (float(info["rms_error"]) if "rms_error" in info else float(np.sqrt(np.mean(error[window, 0] ** 2))))
-        rms = f"{rms * 1e3:.4g}" if completed else "-"
+        figures = []
+        for metric, rows_value in (("rms_error", lambda e: np.sqrt(np.mean(e ** 2))), ("max_error", np.max)):
+            approximate |= completed and metric not in info
+            value = float(info[metric]) if metric in info else float(rows_value(error[window, 0]))
+            figures.append(f"{value * 1e3:.4g}" if completed else "-")
         cells = [plant, info.get("controller", ""), info.get("status", ""), info.get("cause", "") or "",
-                 f"{float(info.get('end_time', times[-1])):.3f}", f"{after:.3g}", rms,
+                 f"{float(info.get('end_time', times[-1])):.3f}", f"{after:g}", *figures,
                  f"{float(np.nanmax(error[:, 0])) * 1e3:.4g}"]
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
-    head = "".join(f"<th>{h}</th>" for h in ("plant", "controller", "status", "cause", "end time [s]",
-                                             "after [s]", "RMS error over [after, end] [mm]", "max error [mm]"))
-    return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
+    groups = ('<tr><th colspan="5">run</th><th colspan="3">evaluation window [after, end]</th>'
+              '<th>whole run</th></tr>')
+    head = "".join(f"<th>{h}</th>" for h in ("plant", "controller", "status", "cause", "end time [s]", "after [s]",
+                                             "RMS error [mm]", "max error [mm]", "peak error [mm] (recorded rows)"))
+    note = ("<p>RMS and max error over [after, end]: "
+            + ("from the recorded (decimated) rows, the recording holds no full-rate values; the summary JSON has "
+               "them.</p>" if approximate else "the run's own, at the full rate (as in the summary JSON).</p>"))
+    return f"<table>{groups}<tr>{head}</tr>{''.join(rows)}</table>{note}"
 
 
 def run_report(rrd: str | Path, out_dir: str | Path) -> list[Path]:
@@ -354,7 +507,7 @@ def run_report(rrd: str | Path, out_dir: str | Path) -> list[Path]:
         if not any(run.has(f"/{plant}/{entity}") or f"/{plant}/{entity}" in run.static
                    for plant in run.plants for entity in spec.needs):
             continue
-        figure = _new_figure(spec.rows, sharex=spec.stem != "path")[0] if spec.rows else _blank_figure()
+        figure = _sized_figure(spec.rows) if spec.makes_axes else _new_figure(spec.rows, sharex=spec.stem != "path")[0]
         spec.draw(run, figure)
         written.append(_save(figure, out_dir / f"{spec.stem}.png"))
         sections.append((spec.stem, spec.caption))

@@ -185,7 +185,7 @@ def _derived_signals(controller) -> list:
 
 
 class TrueLumpedDisturbance:
-    """Signal ``d_true``: the lumped d of (15) the run really had, for the controller's E and Z.
+    """Signal ``d_true``: the lumped d of (14) the run really had, for the controller's E and Z.
 
     It is what the observer's ``d_hat`` estimates (``controllers.wmr.tracking.lumped_disturbance_along_run``,
     from finite differences of zeta2 at the midpoint of each step), computed chunk by chunk on a

@@ -29,7 +29,7 @@ class DisturbanceSection:
     Attributes
     ----------
     injection : where the paper's d enters: ``tau_d`` as the input disturbance of eq (4) (default),
-        or ``lumped`` as the d of eq (15) (converted to the torque that produces it).
+        or ``lumped`` as the d of eq (14) (converted to the torque that produces it).
     """
 
     injection: Literal["tau_d", "lumped"] = "tau_d"

@@ -142,8 +142,14 @@ FALLBACK_RANGE = (-1e9, 1e9)
 _FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)$")
 
 
-class ScenarioLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that also reads ``5e-05``, ``1e+3``, ``1.0e9`` as floats (nothing else changes)."""
+# libyaml's parser with PyYAML's safe constructor where PyYAML was built with it (about 10x faster:
+# `wmr-mj list` parses every shipped scenario); the same documents, tags and values as yaml.SafeLoader.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class ScenarioLoader(_SAFE_LOADER):
+    """``yaml.SafeLoader`` (libyaml's parser when available) that also reads ``5e-05``, ``1e+3``,
+    ``1.0e9`` as floats (nothing else changes)."""
 
 
 ScenarioLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
