@@ -558,38 +558,59 @@ def _check_columns(path: Path, rows: list[dict[str, str]], needed: Sequence[str]
 
 
 def _grid_figure(entry: dict, rows: list[dict[str, str]]):
+    """A metric (in its unit) or the fraction of cells completed over two axes, one panel per group;
+    cells without a finite value (every cell of it diverged or failed) hatched grey, with a key."""
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.patches import Patch, Rectangle
+
     group_by = list(entry.get("group_by", []))
     groups = _groups(rows, group_by)
     xs, ys = _axis_values(rows, entry["x"]), _axis_values(rows, entry["y"])
     figure, axes = _new_figure(1, len(groups), sharex=False)
     figure.set_size_inches(max(FIGURE_SIZE[0], 4.2 * len(groups)), FIGURE_SIZE[1])
     status = entry["metric"] == "status"
-    values = [_number(row["value"]) for row in rows]
+    unit, scale = ("", 1.0) if status else metric_unit(entry["metric"])
+    values = [_number(row["value"]) * scale for row in rows]
     finite = [v for v in values if math.isfinite(v)]
     log_colour = not status and finite and min(finite) > 0 and max(finite) / min(finite) > 100
     low, high = (0.0, 1.0) if status else (min(finite, default=0.0), max(finite, default=1.0))
-    from matplotlib.colors import LogNorm, Normalize
-
     norm = LogNorm(low, high) if log_colour else Normalize(low, high if high > low else low + 1)
+    colour_map = "RdYlGn" if status else "viridis"
     image = None
     for axis, (key, members) in zip(axes, groups.items()):
         table = np.full((len(ys), len(xs)), np.nan)
+        texts = {}
         for row in members:
-            table[ys.index(row[entry["y"]]), xs.index(row[entry["x"]])] = _number(row["value"])
-        image = axis.imshow(table, origin="lower", aspect="auto", norm=norm,
-                            cmap="RdYlGn" if status else "viridis")
-        for (i, j), value in np.ndenumerate(table):
+            cell = ys.index(row[entry["y"]]), xs.index(row[entry["x"]])
+            table[cell] = _number(row["value"]) * scale
+            texts[cell] = (f"{row.get('completed', '?')} of {row.get('count', '?')}\ncompleted" if status
+                           else f"{table[cell]:.3g}" if math.isfinite(table[cell]) else "no finite\nvalue")
+        axis.set_facecolor("0.85")
+        image = axis.imshow(table, origin="lower", aspect="auto", norm=norm, cmap=colour_map)
+        for (i, j), text in texts.items():
+            value = table[i, j]
             if math.isfinite(value):
-                axis.text(j, i, f"{value:.3g}", ha="center", va="center", fontsize="x-small", color="white"
-                          if not status else "black")
+                red, green, blue, _ = image.cmap(norm(value))
+                dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.5
+                axis.text(j, i, text, ha="center", va="center", fontsize="small", color="white" if dark else "black")
+            else:
+                axis.add_patch(Rectangle(
+                    (j - 0.5, i - 0.5), 1, 1, facecolor="0.85", edgecolor="0.5", hatch="//", lw=0))
+                axis.text(j, i, text, ha="center", va="center", fontsize="small", color="0.2")
         axis.set_xticks(range(len(xs)), xs, rotation=45, fontsize="small")
         axis.set_yticks(range(len(ys)), ys, fontsize="small")
         axis.set_xlabel(entry["x"] + (" (log-spaced)" if entry.get("log_x") else ""))
         axis.set_ylabel(entry["y"])
         axis.set_title(_group_title(group_by, key), fontsize="small")
-    label = "fraction completed" if status else f"{entry['metric']} (median over cells)"
+    shown = f"{entry['metric']} [{unit}]" if unit else entry["metric"]
+    label = "fraction of cells completed" if status else f"{shown} (median over cells)"
     figure.colorbar(image, ax=list(axes), label=label)
-    figure.suptitle(f"{entry['metric']} over {entry['x']} and {entry['y']}")
+    if not status and any(not math.isfinite(v) for v in values):
+        figure.legend(handles=[Patch(facecolor="0.85", edgecolor="0.5", hatch="//",
+                                     label="no finite value: every cell diverged or failed (see the status map)")],
+                      loc="outside lower left", fontsize="small", frameon=False)
+    figure.suptitle(f"{shown} over {entry['x']} and {entry['y']}" if not status
+                    else f"cells completed over {entry['x']} and {entry['y']}")
     return figure
 
 
