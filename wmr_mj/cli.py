@@ -527,19 +527,24 @@ def _status_code(outcome) -> int:
     return EXIT_OK
 
 
-def _fmt(value: float, digits: int = 4) -> str:
-    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}g}"
+def _fmt(value: float, digits: int = 4, scale: float = 1.0) -> str:
+    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value * scale:.{digits}g}"
 
 
 def _print_metrics(outcome) -> None:
+    """Each plant's figures over its evaluation window [after, end] (named in its column), then the
+    whole run's peak torque in a column that says so."""
     statuses = {plant: m.status if not m.cause else f"{m.status}:{m.cause}@{m.end_time:.2f}s"
                 for plant, m in outcome.metrics.items()}
-    width = max([22, *map(len, statuses.values())])  # "failed:controller_error@12.34s" is 30
-    print(f"{'plant':<9} {'status':<{width}} {'rms [m]':>9} {'max [m]':>9} {'|tau| [Nm]':>10} {'cost':>9} "
-          f"{'slip [m/s]':>10}")
+    windows = {plant: f"{m.after:g}-{m.end_time:g}" for plant, m in outcome.metrics.items()}
+    width = max([9, *map(len, statuses.values())])  # "failed:controller_error@12.34s" is 30
+    window_width = max([10, *map(len, windows.values())])
+    print(f"{'plant':<9} {'status':<{width}} {'window [s]':<{window_width}} {'rms [mm]':>9} {'max [mm]':>9} "
+          f"{'cost':>9} {'slip [m/s]':>10}  {'whole run: |tau| [N m]'}")
     for plant, m in outcome.metrics.items():
-        print(f"{plant:<9} {statuses[plant]:<{width}} {_fmt(m.rms_error):>9} {_fmt(m.max_error):>9} "
-              f"{_fmt(m.max_torque):>10} {_fmt(m.cost):>9} {_fmt(m.max_slip):>10}")
+        print(f"{plant:<9} {statuses[plant]:<{width}} {windows[plant]:<{window_width}} "
+              f"{_fmt(m.rms_error, scale=1e3):>9} {_fmt(m.max_error, scale=1e3):>9} {_fmt(m.cost):>9} "
+              f"{_fmt(m.max_slip):>10}  {_fmt(m.max_torque)}")
 
 
 def _check(args) -> int:
@@ -570,22 +575,34 @@ def _check(args) -> int:
         raise ScenarioError(problems)
     _outputs_ready(outputs, recording=args.out_dir is not None)
     failed = 0
-    print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
+    from dataclasses import fields
+
+    from wmr_mj.run.metrics import Metrics, stretch_of
+
+    # Widths from what can appear: every scenario's name, every metric a bound can check (a Metrics field).
+    name_width = max([8, *(len(scenario.name) for scenario, _, _ in scenarios)])
+    metric_width = max(len(f.name) for f in fields(Metrics))
+    columns = (f"{{:<{name_width}}} {{:<9}} {{:<{metric_width}}} {{:<16}} {{:<28}} {{:<22}} {{}}")
+    print(columns.format("scenario", "plant", "metric", "over", "bound", "measured", "pass"))
     for scenario, out, weights in scenarios:
         if signals.pending():
             break
         outcome, wall, _ = _execute(scenario, None, out, out.with_suffix(".json") if out else None, out is not None,
                                     weights)
         if _status_code(outcome) == EXIT_INTERRUPTED:
-            print(f"{scenario.name:<24} interrupted: the remaining scenarios were not checked")
+            print(f"{scenario.name:<{name_width}} interrupted: the remaining scenarios were not checked")
             break
         _report_controller_errors(outcome)
         for plant, rows in outcome.checks.items():
+            metrics = outcome.metrics[plant]
             for row in rows:
                 failed += not row.passed
-                print(f"{scenario.name:<24} {plant:<9} {row.metric:<18} {row.bound:<28} {row.measured:<22} "
-                      f"{'ok' if row.passed else 'FAIL'}")
-        print(f"{scenario.name:<24} wall time {wall:.1f} s")
+                stretch = stretch_of(row.metric)
+                over = f"[{metrics.after:g}, {metrics.end_time:g}] s" if stretch == "[after, end]" else stretch
+                print(columns.format(scenario.name, plant, row.metric, over if row.metric not in
+                                     ("status", "cause", "end_time") else "-", row.bound, row.measured,
+                                     "ok" if row.passed else "FAIL"))
+        print(f"{scenario.name:<{name_width}} wall time {wall:.1f} s")
     if signals.pending():
         return signals.exit_status(EXIT_INTERRUPTED)
     print(f"{failed} bound(s) violated" if failed else "all bounds met")

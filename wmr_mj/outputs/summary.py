@@ -71,12 +71,25 @@ def summary_dict(outcome) -> dict[str, Any]:
             "metrics": outcome.metrics[plant].to_dict(),
             "checks": [asdict(row) for row in outcome.checks[plant]],
             "passed": all(row.passed for row in outcome.checks[plant]),
+            "windows": _windows(outcome.metrics[plant]),
             "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
             "signals": outcome.signals[plant],
         }
         if result.error:
             runs[plant].update(error=result.error, traceback=result.traceback)
     return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
+
+
+def _windows(metrics) -> dict[str, Any]:
+    """The stretch of the run each metric covers: the evaluation window [after, end] in seconds, and
+    per metric (estimation's by ``estimation.<name>``) "[after, end]", "whole run" or "at the end"."""
+    from wmr_mj.run.metrics import stretch_of
+
+    names = [name for name in metrics.to_dict() if name not in ("status", "cause", "end_time", "after", "estimation")]
+    if metrics.estimation is not None:
+        names += [f"estimation.{name}" for name in asdict(metrics.estimation)]
+    return {"window": [metrics.after, metrics.end_time],
+            "metrics": {name: stretch_of(name.rsplit(".", 1)[-1]) for name in names}}
 
 
 class OutputError(OSError):

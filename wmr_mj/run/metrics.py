@@ -111,6 +111,28 @@ class Metrics:
         return asdict(self)
 
 
+# The stretch of the run each figure of ``Metrics`` covers, as every table names it (CLI, summary,
+# report): the evaluation window [after, end] unless listed here. ``whole_run`` is the whole run.
+WINDOW = "[after, end]"
+WHOLE_RUN = "whole run"
+AT_THE_END = "at the end"
+_HOW_IT_ENDED = "how the run ended"
+_STRETCHES = {
+    "status": _HOW_IT_ENDED, "cause": _HOW_IT_ENDED, "end_time": _HOW_IT_ENDED, "after": _HOW_IT_ENDED,
+    "max_torque": WHOLE_RUN, "saturated_fraction": WHOLE_RUN, "whole_run": WHOLE_RUN,
+    "final_error": AT_THE_END, "weight_distance": AT_THE_END, "fixed_point_distance": AT_THE_END,
+    "weight_distance_to_fixed_point": AT_THE_END,
+    # estimation (wmr_mj.sensing.metrics.EstimationMetrics), by its field names
+    "final_heading_error": AT_THE_END, "distance": WHOLE_RUN, "drift_per_metre": AT_THE_END,
+}
+
+
+def stretch_of(metric: str) -> str:
+    """Which part of the run ``metric`` (a ``Metrics`` or ``EstimationMetrics`` field, or a check's
+    metric name) covers: ``WINDOW``, ``WHOLE_RUN``, ``AT_THE_END`` or how the run ended."""
+    return _STRETCHES.get(metric, WINDOW)
+
+
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
