@@ -15,7 +15,7 @@ gymnasium = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from wmr_mj.gym import ENV_ID, TrackingEnv  # noqa: E402
+from wmr_mj.gym import DEFAULT_SCENARIO, ENV_ID, TrackingEnv  # noqa: E402
 from wmr_mj.plants.base import Sensed  # noqa: E402
 from wmr_mj.run.experiment import run_scenario  # noqa: E402
 from wmr_mj.scenario import build  # noqa: E402
@@ -38,6 +38,15 @@ def test_gymnasium_env_checker_passes(plant):
         # Expected advice, not failures: torques are not normalised to [-1, 1]; poses are unbounded.
         warnings.filterwarnings("ignore", message=".*(symmetric and normalized|infinity|spec).*")
         check_env(TrackingEnv("circle", plant=plant, overrides=SHORT), skip_render_check=True)
+
+
+def test_made_with_no_arguments_it_is_the_documented_default_and_passes_the_checker():
+    env = gymnasium.make("wmr_mj.gym:" + ENV_ID)  # every registered environment makes with defaults
+    assert env.unwrapped.scenario.name == DEFAULT_SCENARIO == "circle" and env.unwrapped.plant_name == "mujoco"
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*(symmetric and normalized|infinity|spec).*")
+        check_env(env.unwrapped, skip_render_check=True)
+        check_env(TrackingEnv(), skip_render_check=True)
 
 
 def test_the_observation_is_what_a_controller_reads_plus_the_reference():

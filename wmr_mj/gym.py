@@ -1,7 +1,9 @@
 """A Gymnasium environment of any scenario: an agent in the controller's seat (extra ``[gym]``).
 
-``TrackingEnv(scenario, plant="mujoco")``, registered as ``wmr_mj/Tracking-v0`` when this module is
-imported (``gymnasium.make("wmr_mj.gym:wmr_mj/Tracking-v0", scenario="circle")`` imports it). The
+``TrackingEnv(scenario="circle", plant="mujoco")``, registered as ``wmr_mj/Tracking-v0`` when this
+module is imported (``gymnasium.make("wmr_mj.gym:wmr_mj/Tracking-v0")`` imports it; pass
+``scenario=`` for another). The default, ``DEFAULT_SCENARIO``, is the shipped ``circle``: a 2 m
+circle at 0.5 m/s for 60 s, starting on it, so an untrained agent starts with a small error. The
 physics is the runner's own stepping code (``wmr_mj.run.runner.ClosedLoop``), so an episode is a run
 of the scenario in which the agent's action is the torque: the same plant, reference, disturbance,
 seeds, divergence criteria and record (``episode_result()``, ``write_recording(path)``).
@@ -58,6 +60,7 @@ from wmr_mj.scenario import build
 from wmr_mj.scenario.definition import Scenario, load
 
 ENV_ID = "wmr_mj/Tracking-v0"
+DEFAULT_SCENARIO = "circle"
 _POSE, _APPLIED = LAYOUT["pose"].start, LAYOUT["applied_torque"].start
 
 
@@ -98,7 +101,8 @@ class TrackingEnv(gymnasium.Env):
 
     Parameters
     ----------
-    scenario : a ``Scenario``, a scenario file or the name of a shipped scenario.
+    scenario : a ``Scenario``, a scenario file or the name of a shipped scenario (default
+        ``DEFAULT_SCENARIO``, "circle").
     plant : "mujoco" or "analytic" (one of the scenario's plants; not an analytic plant replaying
         MuJoCo's slip, which needs a MuJoCo run first).
     reward : ``f(segment) -> float`` replacing the default reward, or None.
@@ -107,7 +111,7 @@ class TrackingEnv(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, scenario: Scenario | str | Path, plant: str = "mujoco",
+    def __init__(self, scenario: Scenario | str | Path = DEFAULT_SCENARIO, plant: str = "mujoco",
                  reward: Callable[[Segment], float] | None = None, overrides: dict[str, Any] | None = None):
         if not isinstance(scenario, Scenario):
             scenario = load(str(scenario), overrides)
