@@ -138,3 +138,36 @@ def test_outputs_that_cannot_be_written_are_bad_input_before_anything_runs(tmp_p
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 3 and "two different files" in err[0] and "is a folder" in err[1] and "--no-rrd" in err[2]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_copied_scenario_file_writes_outputs_named_after_the_file_not_its_name(tmp_path, capsys):
+    """A copy keeps ``name: short_line``: its outputs must not overwrite the original's (both in one folder)."""
+    copy = tmp_path / "my_study.yaml"
+    copy.write_text(Path(SHORT).read_text())
+    out = tmp_path / "out"
+    assert run("run", SHORT, str(copy), "--out-dir", str(out), "--no-rrd") == 0
+    assert sorted(p.name for p in out.iterdir()) == ["my_study.json", "short_line.json"]
+    assert json.loads((out / "my_study.json").read_text())["scenario"]["name"] == "short_line"
+    assert run("check", str(copy), "--out-dir", str(tmp_path / "checked")) == 0
+    assert sorted(p.name for p in (tmp_path / "checked").iterdir()) == ["my_study.json", "my_study.rrd"]
+
+
+def test_check_table_columns_hold_the_longest_metric_and_name_the_window(capsys):
+    assert run("check", SHORT) == 0
+    from dataclasses import fields
+
+    from wmr_mj.run.metrics import Metrics
+
+    lines = capsys.readouterr().out.splitlines()
+    header = lines[0]
+    # room for any metric a bound can check (weight_distance_to_fixed_point overflowed 18 characters)
+    assert header.index("over") - header.index("metric") > max(len(f.name) for f in fields(Metrics))
+    for row in lines[1:-2]:
+        if " wall time " in row:
+            continue
+        # every cell starts where its header does: no column pushed out of line
+        for title in ("plant", "metric", "over", "bound", "measured"):
+            start = header.index(title)
+            assert row[start - 1] == " " and row[start] != " ", (title, row)
+        over = row[header.index("over"):header.index("bound")].strip()
+        assert over in ("-", "whole run", "at the end") or over.startswith("["), row

@@ -72,7 +72,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="path to a scenario YAML file or the name of a shipped scenario")
     run.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
                      help="run only this plant (repeatable; default: the scenario's plants)")
-    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/NAME.rrd)")
+    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/STEM.rrd, "
+                                              "STEM the scenario file's, which for a shipped name is the name)")
     run.add_argument("--summary", type=Path, help="summary JSON to write, one scenario only (default: beside the recording)")
     run.add_argument("--out-dir", type=Path, default=Path("out"), metavar="DIR",
                      help="folder of the recordings and summaries not named by --out / --summary (default: out)")
@@ -351,6 +352,15 @@ def _shorten(text: str, width: int) -> str:
     return textwrap.shorten(text, width=width, placeholder=" ...")
 
 
+def _output_stem(name_or_path: str) -> str:
+    """The stem of a run's default outputs: the scenario file's, so that a copy of a shipped file
+    (``my_study.yaml`` still saying ``name: circle``) writes ``my_study.rrd`` and never overwrites
+    another scenario's outputs; a shipped name's file is named after it (``circle`` -> ``circle``)."""
+    from wmr_mj.scenario.definition import resolve_path
+
+    return resolve_path(name_or_path).stem
+
+
 def _execute(scenario, plants, out, summary_path, write_rrd: bool, weights: dict | None = None):
     """Run ``scenario`` and write its files as it runs; signals stop the simulation but not the writing."""
     from wmr_mj.outputs.summary import scenario_outputs
@@ -393,7 +403,7 @@ def _run(args) -> int:
         raise ScenarioError(problems)
     targets, outputs = [], []
     for name, scenario in scenarios:
-        out = args.out or args.out_dir / f"{scenario.name}.rrd"
+        out = args.out or args.out_dir / f"{_output_stem(name)}.rrd"
         summary = args.summary or out.with_suffix(".json")
         weights = weights_paths(scenario, args.plant)
         targets.append((scenario, out, summary, weights))
@@ -565,7 +575,7 @@ def _check(args) -> int:
         except ScenarioError as err:
             problems.extend(err.lines)
             continue
-        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
+        out = args.out_dir / f"{_output_stem(name)}.rrd" if args.out_dir else None
         weights = weights_paths(scenario)
         scenarios.append((scenario, out, weights))
         if out is not None:
