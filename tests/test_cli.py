@@ -171,3 +171,14 @@ def test_check_table_columns_hold_the_longest_metric_and_name_the_window(capsys)
             assert row[start - 1] == " " and row[start] != " ", (title, row)
         over = row[header.index("over"):header.index("bound")].strip()
         assert over in ("-", "whole run", "at the end") or over.startswith("["), row
+
+
+def test_the_summary_names_the_stretch_of_the_run_each_metric_covers(tmp_path):
+    summary = tmp_path / "s.json"
+    assert run("run", SHORT, "--no-rrd", "--summary", str(summary)) == 0
+    run_ = json.loads(summary.read_text())["runs"]["analytic"]
+    windows, metrics = run_["windows"], run_["metrics"]
+    assert windows["window"] == [metrics["after"], metrics["end_time"]]
+    assert set(windows["metrics"]) == set(metrics) - {"status", "cause", "end_time", "after", "estimation"}
+    assert windows["metrics"]["rms_error"] == windows["metrics"]["max_error"] == "[after, end]"
+    assert windows["metrics"]["max_torque"] == windows["metrics"]["whole_run"] == "whole run"

@@ -22,7 +22,7 @@ else:
 from matplotlib.image import imread  # noqa: E402
 
 from controllers.basis import paper_basis  # noqa: E402
-from wmr_mj.outputs.report import PAGE_NAME, RUN_FIGURES, load_run  # noqa: E402
+from wmr_mj.outputs.report import PAGE_NAME, RUN_FIGURES, load_run, run_figures  # noqa: E402
 
 
 class Page(HTMLParser):
@@ -94,6 +94,56 @@ def test_report_is_made_later_from_the_recording_alone(tmp_path):
     for plant, run in summary["runs"].items():
         assert f"<td>{plant}</td>" in text
         assert f"<td>{run['metrics']['rms_error'] * 1e3:.4g}</td>" in text
+
+
+def test_every_axis_says_its_unit_and_every_plot_of_several_lines_has_a_legend(lookahead_run):
+    """What a still image must show: a unit on each value axis (in [...]), and a legend (or, for the
+    weights, a legend per plant column) wherever several lines share an axis; both plants named."""
+    run = load_run(lookahead_run)
+    drawn = {spec.stem: figure for spec, figure in run_figures(run)}
+    assert set(drawn) == {figure.stem for figure in RUN_FIGURES}
+    for stem, figure in drawn.items():
+        legends = [text.get_text() for legend in figure.legends + [a.get_legend() for a in figure.axes if a.get_legend()]
+                   for text in legend.get_texts()]
+        for axis in figure.axes:
+            if stem != "path":
+                assert re.search(r"\[[^\]]+\]", axis.get_ylabel()), f"{stem}: y label {axis.get_ylabel()!r} has no unit"
+            assert axis.get_xlabel() == "" or "[" in axis.get_xlabel(), f"{stem}: x label {axis.get_xlabel()!r}"
+            lines = [line for line in axis.get_lines() if not line.get_label().startswith("_")]
+            if len(lines) > 1 and stem != "weights":
+                assert axis.get_legend() is not None, f"{stem}: {axis.get_ylabel()!r} has {len(lines)} lines, no legend"
+        if stem != "weights":
+            assert any("mujoco" in text for text in legends) and any("analytic" in text for text in legends), stem
+    weights = drawn["weights"]
+    titles = [axis.get_legend().get_title().get_text() for axis in weights.axes if axis.get_legend()]
+    assert titles == ["mujoco: basis term (shade)", "analytic: basis term (shade)"]
+    # frozen at W*: drawn as W - W* (all zero) and said in the title
+    assert all("frozen" in axis.get_title() and "0% from W*" in axis.get_title() for axis in weights.axes)
+    assert all(np.allclose(line.get_ydata()[:-1], 0.0) for axis in weights.axes for line in axis.get_lines()[:9])
+
+
+def test_the_observer_range_is_the_window_and_the_spikes_are_marked(lookahead_run):
+    run = load_run(lookahead_run)
+    figure = dict((spec.stem, figure) for spec, figure in run_figures(run))["observer"]
+    for k, axis in enumerate(figure.axes):
+        low, high = axis.get_ylim()
+        for plant in run.plants:
+            times, values = run.series(f"/{plant}/signals/d_hat")
+            window = values[times >= run.info[plant]["after"], k]
+            assert low <= np.nanmin(window) and np.nanmax(window) <= high  # the steady state fills the range
+            assert np.nanmax(np.abs(values[:, k])) > max(abs(low), abs(high))  # the start-up leaves it ...
+        assert any("clipped" in text.get_text() for text in axis.texts)  # ... and is marked
+        assert any(line.get_marker() in ("^", "v") for line in axis.get_lines())
+
+
+def test_the_page_names_one_window_per_column_group(lookahead_run):
+    text = (lookahead_run.with_name("paper_curve_lookahead_report") / PAGE_NAME).read_text()
+    assert '<th colspan="3">evaluation window [after, end]</th><th>whole run</th>' in text
+    summary = json.loads(lookahead_run.with_suffix(".json").read_text())
+    for plant, run in summary["runs"].items():
+        metrics = run["metrics"]
+        # the page's window figures are the summary's (the max error is not the whole run's 300 mm start)
+        assert f"<td>{metrics['rms_error'] * 1e3:.4g}</td><td>{metrics['max_error'] * 1e3:.4g}</td>" in text
 
 
 def test_components_are_read_back_with_their_names(lookahead_run):

@@ -23,7 +23,7 @@ import csv
 import html
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -491,6 +491,17 @@ def _run_table(run: RunRecording) -> str:
     return f"<table>{groups}<tr>{head}</tr>{''.join(rows)}</table>{note}"
 
 
+def run_figures(run: RunRecording) -> Iterator[tuple[RunFigure, object]]:
+    """Each figure of ``RUN_FIGURES`` the recording has data for, drawn (a matplotlib ``Figure``)."""
+    for spec in RUN_FIGURES:
+        if not any(run.has(f"/{plant}/{entity}") or f"/{plant}/{entity}" in run.static
+                   for plant in run.plants for entity in spec.needs):
+            continue
+        figure = _sized_figure(spec.rows) if spec.makes_axes else _new_figure(spec.rows, sharex=spec.stem != "path")[0]
+        spec.draw(run, figure)
+        yield spec, figure
+
+
 def run_report(rrd: str | Path, out_dir: str | Path) -> list[Path]:
     """Draw the figures of one recording into ``out_dir`` and write its page; return the files written.
 
@@ -503,12 +514,7 @@ def run_report(rrd: str | Path, out_dir: str | Path) -> list[Path]:
     run = load_run(rrd)
     out_dir = Path(out_dir)
     written, sections = [], []
-    for spec in RUN_FIGURES:
-        if not any(run.has(f"/{plant}/{entity}") or f"/{plant}/{entity}" in run.static
-                   for plant in run.plants for entity in spec.needs):
-            continue
-        figure = _sized_figure(spec.rows) if spec.makes_axes else _new_figure(spec.rows, sharex=spec.stem != "path")[0]
-        spec.draw(run, figure)
+    for spec, figure in run_figures(run):
         written.append(_save(figure, out_dir / f"{spec.stem}.png"))
         sections.append((spec.stem, spec.caption))
     title = f"wmr-mj run report: {run.path.stem}"
