@@ -17,16 +17,17 @@ from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import lumped_disturbance_along_run
 from wmr_mj import cli
-from wmr_mj.outputs.rerun_log import read_series
+from wmr_mj.outputs.recording.reader import read_series
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.terrain import FrictionPatch
 from wmr_mj.run import experiment, metrics, runner
 from wmr_mj.run.experiment import TrueLumpedDisturbance, run_scenario
-from wmr_mj.run.record import RecordingRates, stride
+from wmr_mj.run.record import stride
+from wmr_mj.scenario.run_sections import RecordingRates
 from wmr_mj.run.result import Result
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import ScenarioError, load, parse
-from wmr_mj.sensing.metrics import normalised_error_squared
+from wmr_mj.run.estimation_metrics import normalised_error_squared
 from wmr_mj.trajectories import Line
 
 SHORT = str(Path(__file__).parent / "scenarios" / "short_line.yaml")
@@ -410,7 +411,7 @@ def static_value(path, entity, component):
 
 
 def test_a_recording_written_in_chunks_holds_what_one_written_at_once_does(tmp_path):
-    from wmr_mj.outputs.rerun_log import RecordingWriter, write_recording
+    from wmr_mj.outputs.recording.writer import RecordingWriter, write_recording
     from wmr_mj.run.record import Chunk, take
 
     result = loop(REFERENCE)

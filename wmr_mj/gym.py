@@ -56,7 +56,7 @@ from controllers.interface import ReferenceSample, SensedSignals
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED, Result
 from wmr_mj.run.runner import ClosedLoop
-from wmr_mj.scenario import build
+from wmr_mj.compose import build
 from wmr_mj.scenario.definition import Scenario, load
 
 ENV_ID = "wmr_mj/Tracking-v0"
@@ -191,8 +191,8 @@ class TrackingEnv(gymnasium.Env):
         return self._loop.result(self._k)
 
     def write_recording(self, path: str | Path) -> Path:
-        """Write the episode to a Rerun recording like a run's (``wmr_mj.outputs.rerun_log``)."""
-        from wmr_mj.outputs.rerun_log import write_recording
+        """Write the episode to a Rerun recording like a run's (``wmr_mj.outputs.recording.writer``)."""
+        from wmr_mj.outputs.recording.writer import write_recording
 
         return write_recording(path, [self.episode_result()], params=self.scenario.robot.table1,
                                terrain=self.scenario.terrain)
