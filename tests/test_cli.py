@@ -182,3 +182,16 @@ def test_the_summary_names_the_stretch_of_the_run_each_metric_covers(tmp_path):
     assert set(windows["metrics"]) == set(metrics) - {"status", "cause", "end_time", "after", "estimation"}
     assert windows["metrics"]["rms_error"] == windows["metrics"]["max_error"] == "[after, end]"
     assert windows["metrics"]["max_torque"] == windows["metrics"]["whole_run"] == "whole run"
+
+
+def test_the_status_panel_of_a_completed_run_says_so_with_its_headline_numbers(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd, summary = tmp_path / "run.rrd", tmp_path / "run.json"
+    assert run("run", SHORT, "--out", str(rrd), "--summary", str(summary)) == 0
+    metrics = json.loads(summary.read_text())["runs"]["analytic"]["metrics"]
+    (text,) = [c.to_record_batch().column("TextLog:text").to_pylist()[0][0]
+               for c in RrdReader(rrd).stream().to_chunks() if c.entity_path == "/analytic/status"]
+    assert text == (f"analytic: completed at t = {metrics['end_time']:.3f} s; error of P over "
+                    f"[{metrics['after']:g}, {metrics['end_time']:g}] s: RMS {metrics['rms_error'] * 1e3:.3g} mm, "
+                    f"max {metrics['max_error'] * 1e3:.3g} mm")

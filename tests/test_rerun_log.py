@@ -80,6 +80,21 @@ class Recording:
     def blueprint_values(self, component):
         return [v for b in self.blueprint_chunks if component in b.schema.names for v in b.column(component).to_pylist()]
 
+    def views(self):
+        """Every view of the blueprint by name: its class, contents, legend (visible, corner) and y range."""
+        reader = RrdReader(self.path)
+        parts: dict[str, dict] = {}
+        for chunk in reader.stream(store=self.blueprints[0]).to_chunks():
+            path = chunk.entity_path
+            if not path.startswith("/view/"):
+                continue
+            batch = chunk.to_record_batch()
+            view = parts.setdefault(path.split("/")[2], {})
+            for name in batch.schema.names:
+                if ":" in name:
+                    view[name] = batch.column(name).to_pylist()[-1]
+        return {v["ViewBlueprint:display_name"][0]: v for v in parts.values() if "ViewBlueprint:display_name" in v}
+
 
 @pytest.fixture(scope="module")
 def two_plants():
@@ -106,9 +121,11 @@ def test_each_plant_has_its_own_subtree(recording):
 
 def test_blueprint_is_embedded_with_the_dashboard(recording):
     assert [b.application_id for b in recording.blueprints] == ["wmr-mj"]
-    # A plot of several components tells their shades after its name: "critic weights W1 [shades ...]".
-    names = {n.split(" [")[0] for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
-    assert {"robots 3D", "top view (x right, y up)", "position error", "position error, last half (steady state)",
+    # A plot names its unit, and one of many components its shades: "critic weights W1 [shades ...] [cost units]".
+    names = {re.sub(r"( \[[^\[\]]*\])+$", "", re.sub(r" \(y: .*?\)", "", n))
+             for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
+    assert {"robots 3D", "top view (x right, y up)", "position error, whole run",
+            "position error [m], window [0.75, 2] s (steady state)", "zeta (z1 = e, z2 = e' + lam e)",
             "wheel torque", "critic weights W1", "actor weights W2", "d_hat vs d", "longitudinal slip",
             "normal force", "probing signal", "status"} <= names
     tabs = {n for names in recording.blueprint_values("ContainerBlueprint:display_name") for n in names}
@@ -229,12 +246,64 @@ def test_visual_shape_matches_the_model_file():
     assert float(wheel_class.find("geom").get("size").split()[1]) == pytest.approx(writer.WHEEL_HALF_WIDTH)
 
 
+def test_every_time_series_view_says_its_unit_and_names_its_lines(recording):
+    """What a still image must show: the unit in every plot's name (signals of unknown unit aside), and
+    a legend wherever a plot has few enough lines to name (the 9 weights per plant name their shades)."""
+    from wmr_mj.outputs.units import SIGNAL_UNITS
+
+    views = {name: view for name, view in recording.views().items()
+             if view["ViewBlueprint:class_identifier"] == ["TimeSeries"]}
+    assert len(views) >= 15
+    for name, view in views.items():
+        entities = [query.split("/", 2)[2] for query in view["ViewContents:query"]]
+        if all(entity in SIGNAL_UNITS for entity in entities):
+            assert re.search(r"\[(m|m/s|m/s\^2|N m|N|m\^2|rad|rad/s|cost units|1 = touching|steps)(; [^\]]+)?\]"
+                             r"($|,| \()", name), name
+        legend = view.get("PlotLegend:visible", [None])[0]
+        if "hover for names" in name:
+            assert legend is False, name
+        else:
+            assert legend is True, name  # every line named in the plot
+    assert any(n.startswith("zeta (z1 = e, z2 = e' + lam e)") and n.endswith("[m; m/s]") for n in views)
+    assert any(n.startswith("d_hat vs d") and n.endswith("[m/s^2]") for n in views)
+
+
+def test_the_contact_plot_leaves_out_a_plant_that_does_not_model_contact(recording):
+    (contact,) = [view for name, view in recording.views().items() if name.startswith("wheel contact")]
+    assert contact["ViewContents:query"] == ["/mujoco/contact/wheel_contact"]  # the analytic fixture has no normal force
+
+
+def test_the_tracked_point_is_drawn_in_a_shade_of_each_plants_colour(recording):
+    shades = set()
+    for plant in ("mujoco", "analytic"):
+        colour = blueprint.plant_colour(plant)
+        expected = tuple(int(c) for c in blueprint.component_shades(colour, 3)[2])
+        packed = recording.static(f"/{plant}/top_view/p", "Points2D:colors")[0]
+        shade = tuple((packed >> shift) & 0xFF for shift in (24, 16, 8))
+        assert shade == expected and shade != tuple(colour)
+        shades.add(shade)
+    assert len(shades) == 2
+
+
+def test_top_view_labels_leave_the_top_left_corner_to_one_label(recording):
+    labels = recording.static("/mujoco/top_view/axes/ticks", "Points2D:labels")
+    positions = recording.static("/mujoco/top_view/axes/ticks", "Points2D:positions")
+    top = max(y for (x, y), label in zip(positions, labels) if label.startswith("x "))
+    left = min(x for (x, y), label in zip(positions, labels) if label.startswith("y "))
+    # no y label in the row of the x labels, so "x -3" and "y 3" cannot meet in the corner
+    assert all(y < top - 1e-9 for (x, y), label in zip(positions, labels) if label.startswith("y "))
+    assert left < top  # (positions read back)
+
+
 def test_a_diverged_run_gets_its_status_text_at_the_end_time(recording, two_plants):
     (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/analytic/status"]
     assert batch.column(blueprint.TIMELINE).cast("int64").to_numpy() * 1e-9 == pytest.approx([two_plants[1].end_time], abs=1e-9)
     assert batch.column("TextLog:text").to_pylist() == [["analytic: diverged at t = 1.500 s (singular)"]]
     assert batch.column("TextLog:level").to_pylist() == [["ERROR"]]
-    assert "/mujoco/status" not in recording.entities
+    # a completed run says so (the status panel is never an empty table)
+    (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/mujoco/status"]
+    assert batch.column("TextLog:text").to_pylist() == [["mujoco: completed at t = 2.000 s"]]
+    assert batch.column("TextLog:level").to_pylist() == [["INFO"]]
 
 
 def test_an_interrupted_run_gets_a_warning(tmp_path):
@@ -450,19 +519,31 @@ def test_the_dashboard_frames_the_robot_and_the_whole_path(recording, two_plants
         for points in (result.states[:, :2], result.reference[:, :2], result.tracked_point):
             assert bounds["x_range"][0] <= points[:, 0].min() and points[:, 0].max() <= bounds["x_range"][1]
             assert bounds["y_range"][0] <= -points[:, 1].max() and -points[:, 1].min() <= bounds["y_range"][1]
-    # The steady-state panel starts at half the longest run.
+    # The steady-state panel starts where the first plant's window does (without windows: half its run).
     ((steady,),) = recording.blueprint_values("VisibleTimeRanges:ranges")
-    assert steady["range"]["start"] == pytest.approx(0.5 * max(r.time[-1] for r in two_plants) * 1e9)
+    assert steady["range"]["start"] == pytest.approx(min(0.5 * r.time[-1] for r in two_plants) * 1e9)
 
 
 def test_legends_only_where_they_fit_and_never_over_the_data(recording, two_plants):
     visible = recording.blueprint_values("PlotLegend:visible")
-    assert [True] in visible and [False] in visible  # one series per plant: shown; components: hidden
-    # A shown legend gets a y range whose top ~40% holds no data.
+    assert [True] in visible and [False] in visible  # a few lines: named; the 9 weights per plant: hidden
+    # The whole-run error's legend gets room above the data, and the range holds two labelled steps.
     error = np.concatenate([r.position_error for r in two_plants])
-    ranges = [tuple(r) for (r,) in recording.blueprint_values("ScalarAxis:range")]
+    (view,) = [v for name, v in recording.views().items() if name.startswith("position error, whole run")]
+    bottom, top = view["ScalarAxis:range"][0]
     low, high = error.min(), error.max()
-    assert any(bottom <= low and top >= high + 0.7 * (high - low) for bottom, top in ranges)
+    assert bottom <= low and top >= high + 0.3 * (high - low)
+    step = 10.0 ** np.floor(np.log10(top - bottom))
+    assert np.floor(top / step) - np.ceil(bottom / step) >= 1  # two multiples of a power of ten: two labels
+
+
+def test_a_range_holds_at_least_two_labelled_steps():
+    for low, high in ((0.0, 5.3), (-0.0116, -0.0110), (2e-4, 2.4e-3), (-1.2, 1.5), (0.5, 0.52), (0.0, 0.0)):
+        bottom, top = blueprint._tick_range(low, high)
+        assert bottom <= low and high <= top
+        labels = [k for k in range(-10, 10) for step in [10.0 ** k]
+                  if np.floor(top / step) - np.ceil(bottom / step) >= 1 and (top - bottom) / step <= 5.5]
+        assert labels, (low, high, bottom, top)
 
 
 def test_dashboard_for_screenshots_opens_a_tab_at_the_end(tmp_path, two_plants):

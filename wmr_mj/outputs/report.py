@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from wmr_mj.outputs.atomic import atomic_path, write_text
-from wmr_mj.outputs.recording.blueprint import REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades, plant_colour
+from wmr_mj.outputs.recording.blueprint import (CLIP_RATIO, REFERENCE_COLOUR, REFERENCE_WEIGHTS_ENTITY, component_shades,
+                                               plant_colour)
 from wmr_mj.outputs.recording.reader import read_all_series
 from wmr_mj.outputs.units import metric_unit, signal_unit
 
@@ -218,11 +219,6 @@ def _plot_components(run: RunRecording, axis, entity: str, styles: dict | None =
     return drawn
 
 
-# A y range set from the evaluation window hides what lies outside it only if the whole run spans
-# this many times the window's range: otherwise the whole run is shown.
-_CLIP_RATIO = 3.0
-
-
 def _steady_range(run: RunRecording, axis, entity: str, components: Sequence[int] | None = None) -> None:
     """Set the y range of ``axis`` from the plants' values over their windows [after, end] when the
     start-up (or a spike) would squash the steady state, and mark what is clipped: a triangle at the
@@ -243,7 +239,7 @@ def _steady_range(run: RunRecording, axis, entity: str, components: Sequence[int
     low, high = float(window.min()), float(window.max())
     span = max(high - low, 1e-12, 1e-3 * max(abs(low), abs(high)))
     low, high = low - 0.15 * span, high + 0.15 * span
-    if float(whole.max() - whole.min()) <= _CLIP_RATIO * (high - low):
+    if float(whole.max() - whole.min()) <= CLIP_RATIO * (high - low):
         return
     axis.set_ylim(low, high)
     peaks = []

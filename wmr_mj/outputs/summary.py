@@ -189,7 +189,7 @@ def finish_outputs(outcome, writer, partial: dict[Path, Path], rrd_path: Path | 
     if writer is not None:
         with _writing(rrd_path):
             for plant, metrics in outcome.metrics.items():
-                writer.log_metrics(plant, metrics.after, metrics.rms_error)
+                writer.log_metrics(plant, metrics.after, metrics.rms_error, metrics.max_error)
             writer.close()
     if summary_path is not None:
         with _writing(summary_path):

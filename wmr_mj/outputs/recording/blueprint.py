@@ -16,6 +16,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from wmr_mj.outputs.units import signal_unit
 from wmr_mj.run.result import Result
 
 TIMELINE = "sim_time"
@@ -25,7 +26,7 @@ RING_ENTITY = "ring"
 TABS = ("tracking", "torques", "learning", "observer", "slip & contact", "estimation", "controller")
 SIGNAL_PANELS = {
     "e_p": ("tracking", "e_p (robot frame)"),
-    "zeta": ("tracking", "zeta"),
+    "zeta": ("tracking", "zeta (z1 = e, z2 = e' + lam e)"),
     "kappa_det": ("tracking", "det kappa"),
     "critic_weights": ("learning", "critic weights W1"),
     "actor_weights": ("learning", "actor weights W2"),
@@ -176,19 +177,34 @@ def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
     """The plant's shades (grey ones for a true value), named with the plant."""
     colour = (_TRUTH_COLOUR if s.entity in _TRUTH_SERIES else REFERENCE_COLOUR if s.entity == REFERENCE_WEIGHTS_ENTITY
               else plant_colour(plant))
-    thin = s.entity in _TRUTH_SERIES or s.entity in _COMMAND_SERIES or s.entity == REFERENCE_WEIGHTS_ENTITY
+    truth = s.entity in _TRUTH_SERIES
+    thin = s.entity in _COMMAND_SERIES or s.entity == REFERENCE_WEIGHTS_ENTITY
+    # The viewer draws the first plant over the second: the second drawn wider, so both show where they agree;
+    # a true value thinnest, over its estimate, whose colour shows on both sides of it.
+    rank = list(PLANT_COLOURS).index(plant) if plant in PLANT_COLOURS else 0
+    width = 0.6 if truth else (1.0 if thin else 1.5) + 1.5 * rank
     return rr.SeriesLines(names=[f"{plant} {label}" for label in s.labels],
-                          colors=component_shades(colour, len(s.labels)), widths=1.0 if thin else 1.75)
+                          colors=component_shades(colour, len(s.labels)), widths=width)
 
 
 def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab: str | None = None,
-              at_end: bool = False, reference_weights: np.ndarray | None = None) -> rrb.Blueprint:
-    """The blueprint ``save_recording`` embeds for ``results`` (with the same ``terrain is not None``
-    and ``reference_weights``); ``active_tab`` and ``at_end`` (time cursor at the end) pick what a
-    viewer opened on it shows first, e.g. for screenshots."""
+              at_end: bool = False, reference_weights: np.ndarray | None = None,
+              windows: dict[str, float] | None = None) -> rrb.Blueprint:
+    """The blueprint ``save_recording`` embeds for ``results`` (with the same ``terrain is not None``,
+    ``reference_weights`` and ``windows``: each plant's evaluation window start ``after`` [s], default
+    the middle of its run); ``active_tab`` and ``at_end`` (time cursor at the end) pick what a viewer
+    opened on it shows first, e.g. for screenshots."""
     results = list(results)
     return _blueprint([_result_overview(r) for r in results], {r.plant: _time_series(r) for r in results},
-                      with_terrain, active_tab, at_end, _reference_weight_series(results, reference_weights))
+                      with_terrain, active_tab, at_end, _reference_weight_series(results, reference_weights),
+                      windows)
+
+
+def dashboard_tabs(results: Sequence[Result], with_terrain: bool = False,
+                   reference_weights: np.ndarray | None = None) -> list[str]:
+    """The names of the tabs ``dashboard`` shows for ``results``, in order (a tab with nothing to show is left out)."""
+    panels = {s.panel[0] for r in results for s in _time_series(r)}
+    return [tab for tab in TABS if tab in panels]
 
 
 def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | None) -> dict[str, _Series]:
@@ -205,13 +221,20 @@ def _reference_weight_series(results: Sequence[Result], weights: np.ndarray | No
 
 def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_terrain: bool,
                active_tab: str | None = None, at_end: bool = False,
-               references: dict[str, _Series] | None = None) -> rrb.Blueprint:
-    """The dashboard: 3D and top view on the left, the time-series tabs on the right."""
+               references: dict[str, _Series] | None = None, windows: dict[str, float] | None = None) -> rrb.Blueprint:
+    """The dashboard: 3D and top view on the left, the time-series tabs on the right.
+
+    ``windows``: each plant's evaluation window start [s] (default: the middle of its run); a plot
+    whose start-up would squash the steady state takes its y range from the windows."""
     plants = [result.plant for result in results]
     end_time = max(result.end_time for result in results)
+    starts = {result.plant: (windows or {}).get(result.plant, 0.5 * result.end_time) for result in results}
+    contact = {plant for plant in plants if any(s.entity == "contact/normal_force" for s in series[plant])}
     panels: dict[str, dict[str, list[tuple[_Overview, _Series]]]] = {tab: {} for tab in TABS}
     for result in results:
         for s in series[result.plant]:
+            if s.entity == "contact/wheel_contact" and result.plant not in contact:
+                continue  # a plant without normal forces does not model contact: its "contact" is 1 by construction
             tab, title = s.panel
             panels[tab].setdefault(title, []).append((result, s))
         if result.plant in (references or {}):
@@ -219,14 +242,19 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
                 panels["learning"].setdefault(title, []).append((result, references[result.plant]))
     tabs = []
     for tab, plots in panels.items():
-        views = [_plot(title, members) for title, members in plots.items()]
-        if tab == "tracking" and "position error" in plots:
-            # The start-up error (metres) hides the steady state (sub-millimetre) on one linear axis.
-            steady = _plot("position error, last half (steady state)", plots["position error"],
-                           since=0.5 * end_time)
-            views[0] = rrb.Horizontal(views[0], steady)
+        views = [(_plot(title, members, starts, end_time, clip=tab not in _WHOLE_RANGE_TABS), _legend_entries(members))
+                 for title, members in plots.items()]
+        if tab == "tracking" and "position error" in plots and min(starts.values()) > 0:
+            # The start-up error (metres) hides the steady state (sub-millimetre) on one linear axis
+            # (a window from t = 0, a run that diverged at once, is the whole run: no second plot).
+            since = min(starts.values())
+            steady = _plot("position error", plots["position error"], starts, end_time, since=since,
+                           suffix=f", window [{since:g}, {end_time:g}] s (steady state)")
+            whole = _plot("position error, whole run", plots["position error"], starts, end_time, clip=False)
+            views[0:1] = [(whole, 1), (steady, 1)]
         if views:
-            tabs.append(rrb.Vertical(*views, name=tab))
+            rows = _rows(views)
+            tabs.append(rrb.Vertical(*(row for row, _ in rows), row_shares=[share for _, share in rows], name=tab))
     x0, y0 = results[0].first_pose
     scene = rrb.Spatial3DView(
         name="robots 3D", origin="/",
@@ -251,7 +279,7 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
         rrb.Horizontal(
             rrb.Vertical(scene, top_view, row_shares=[3, 2]),
             rrb.Vertical(rrb.Tabs(*tabs, active_tab=tab_names.index(active_tab) if active_tab in tab_names else 0),
-                         status, row_shares=[6, 1]),
+                         status, row_shares=[5, 1]),
             column_shares=[1, 1],
         ),
         *([rrb.TimePanel(state="collapsed", play_state="following")] if at_end else []),
@@ -259,39 +287,117 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
     )
 
 
-# Legend entries a plot a few rows high shows without covering the data (one per plant); a plot with
-# more (components) hides its legend and tells the shades in its title, the names show on hover.
-_MAX_LEGEND_ENTRIES = 2
+# Legend entries a plot shows: a legend of more would cover the plot (the 9 weights per plant), so
+# it is hidden and the title names the shades; the names show on hover.
+_MAX_LEGEND_ENTRIES = 8
+# Plots with at most this many legend entries share a row, two side by side: every plot of a tab
+# gets the height its legend needs.
+_PAIRED_ENTRIES = 4
+# A y range set from the evaluation windows hides what lies outside them only if the whole run spans
+# this many times the windows' range (the report's figures use the same rule).
+CLIP_RATIO = 3.0
+# Tabs whose plots keep the whole run's range: slip, normal forces and contact are there to show the
+# events (a wheel sliding on ice, lifting), not a steady state.
+_WHOLE_RANGE_TABS = frozenset({"slip & contact"})
 
 
-def _plot(title: str, members: list[tuple[_Overview, _Series]], since: float | None = None) -> rrb.TimeSeriesView:
-    """One time-series plot of ``members`` (from ``since`` on, if given) with its legend in the top right
-    corner over a y range that leaves room above the data for it."""
-    entries = sum(len(s.labels) for _, s in members)
-    finite = np.concatenate([s.values[(result.time >= since) if since is not None else slice(None)].ravel()
-                             for result, s in members])
-    finite = finite[np.isfinite(finite)]
+def _legend_entries(members: list[tuple[_Overview, _Series]]) -> int:
+    return sum(len(s.labels) for _, s in members)
+
+
+def _rows(views: list[tuple[rrb.TimeSeriesView, int]]) -> list[tuple[object, float]]:
+    """The tab's plots in rows, each with its height share: two plots of small legends side by side, a
+    plot of a larger legend alone and taller (its legend needs the height)."""
+    rows: list[list] = []
+    waiting: list | None = None
+    for view, entries in views:
+        if entries > _PAIRED_ENTRIES:
+            rows.append([view, 1.0 + (min(entries, _MAX_LEGEND_ENTRIES) - _PAIRED_ENTRIES) / _PAIRED_ENTRIES])
+        elif waiting is None:
+            waiting = [view, 1.0]
+            rows.append(waiting)
+        else:
+            waiting[0] = rrb.Horizontal(waiting[0], view)
+            waiting = None
+    return [(row, share) for row, share in rows]
+
+
+def _tick_range(low: float, high: float) -> tuple[float, float]:
+    """[low, high] widened to whole steps of a power of ten: the viewer labels its y axis at powers of
+    ten only (and leaves out labels closer than ~40 px), so a range holding fewer than two of the
+    steps it can label shows one label or none. Up to four steps of 10^k, else whole steps of 10^(k+1)."""
+    if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):  # a constant (a probe that is off: all 0)
+        half = max(0.1 * abs(high), 1.0)
+        low, high = low - half, high + half
+    span = high - low
+    step = 10.0 ** math.floor(math.log10(span))
+    if span / step > 4:
+        step *= 10
+    bottom, top = math.floor(low / step) * step, math.ceil(high / step) * step
+    margin = 0.03 * (top - bottom)
+    return bottom - margin, top + margin
+
+
+def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str, float], end_time: float,
+          since: float | None = None, clip: bool = True, suffix: str = "") -> rrb.TimeSeriesView:
+    """One time-series plot of ``members`` (from ``since`` on, if given), its unit in the title (then
+    ``suffix``), its legend shown when it can name every line.
+
+    Where the start-up would squash the steady state on one linear axis (the whole run spans more
+    than ``CLIP_RATIO`` times the plants' windows [after, end]), the y range is the windows' and the
+    title says the start-up is clipped and its peak; the legend then sits top left, over the clipped
+    start-up. Else the range holds the whole run and leaves room above it for the legend (top right)."""
+    entries = _legend_entries(members)
+    unit = "; ".join(dict.fromkeys(u for _, s in members for u in [signal_unit(s.entity)] if u))
+    shown = [_rows_from(result, s, since).ravel() for result, s in members]
+    window = [_rows_from(result, s, starts[result.plant]).ravel() for result, s in members]
+    whole, steady = (np.concatenate(v) if v else np.empty(0) for v in (shown, window))
+    whole, steady = whole[np.isfinite(whole)], steady[np.isfinite(steady)]
     options = {}
-    if entries <= _MAX_LEGEND_ENTRIES:
-        options["plot_legend"] = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True)
-        if finite.size:
-            low, high = float(finite.min()), float(finite.max())
-            span = high - low if high > low else max(abs(high), 1e-9)
-            # The legend takes the top ~40% of a small plot: the data stays below it.
-            options["axis_y"] = rrb.ScalarAxis(range=(low - 0.05 * span, high + 0.75 * span))
+    clipped, note = False, ""
+    legend = entries <= _MAX_LEGEND_ENTRIES
+    if steady.size and whole.size and clip and since is None:
+        w_low, w_high = float(steady.min()), float(steady.max())
+        w_span = max(w_high - w_low, 1e-12, 1e-3 * max(abs(w_low), abs(w_high)))
+        if float(whole.max() - whole.min()) > CLIP_RATIO * 1.3 * w_span:
+            clipped = True
+            options["axis_y"] = rrb.ScalarAxis(range=_tick_range(w_low - 0.15 * w_span, w_high + 0.15 * w_span))
+            peak = float(whole[np.argmax(np.abs(whole))])
+            note = f" (y from [after, end]; the rest clipped, peak {peak:+.3g})"
+    if not clipped and whole.size:
+        low, high = float(whole.min()), float(whole.max())
+        span = high - low if high > low else max(abs(high), 1e-9)
+        # The legend takes the top of the plot: the data stays below it.
+        room = (0.1 + 0.12 * entries) * span if legend else 0.05 * span
+        options["axis_y"] = rrb.ScalarAxis(range=_tick_range(low, high + room))
+    if legend:
+        options["plot_legend"] = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop if clipped else rrb.Corner2D.RightTop,
+                                                visible=True)
     else:
         options["plot_legend"] = rrb.PlotLegend(visible=False)
-        components = members[0][1].labels
-        names = ", ".join(label.split(" ", 1)[-1] for label in components) if len(components) <= 4 else \
-            f"{len(components)} terms"
+        labels = members[0][1].labels
+        names = ", ".join(label.split(" ", 1)[-1] for label in labels) if len(labels) <= 4 else f"{len(labels)} terms"
         title = f"{title} [shades dark to light: {names}; hover for names]"
+    # The unit right after the name: a narrow plot cuts its title at the end.
+    title = f"{title}{f' [{unit}]' if unit else ''}{suffix}{note}"
+    # The time axis reaches a little past the end: the last tick label is not cut at the edge.
+    start = 0.0 if since is None else since
+    view_range = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=start - 0.01 * (end_time - start)),
+                               end=rrb.TimeRangeBoundary.absolute(seconds=end_time + 0.05 * (end_time - start)))
+    options["axis_x"] = rrb.TimeAxis(view_range=view_range)
     if since is not None:
         options["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=since),
                                                       end=rrb.TimeRangeBoundary.infinite())
-        options["axis_x"] = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=since),
-                                                                  end=rrb.TimeRangeBoundary.infinite()))
     return rrb.TimeSeriesView(name=title, contents=[f"/{result.plant}/{s.entity}" for result, s in members],
                               **options)
+
+
+def _rows_from(result: _Overview, s: _Series, start: float | None) -> np.ndarray:
+    """The rows of ``s`` at or after ``start`` (all without one, and for a series not on the run's
+    times: the reference weights' two rows)."""
+    if start is None or len(s.values) != len(result.time):
+        return s.values
+    return s.values[result.time >= start]
 
 
 def _floor_extent(bounds: Sequence[tuple[np.ndarray, np.ndarray] | None]) -> tuple[tuple[float, float], tuple[float, float]]:

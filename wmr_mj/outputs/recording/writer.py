@@ -13,7 +13,7 @@ tree, one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``a
     /<p>                            AnyValues: controller, dt, control period, L, status, cause
     /<p>/robot                      Transform3D over time: M at (x, y, r), yaw theta
     /<p>/robot/chassis, caster      Boxes3D, Ellipsoids3D (static, robot frame at M)
-    /<p>/robot/markers              Points3D M, G (a ahead) and the tracked point P (L ahead)
+    /<p>/robot/markers              Points3D M, G (a ahead) and the tracked point P (L ahead, a light shade of the plant)
     /<p>/robot/ring                 LineStrips3D: a ring 1 m across around M, followed by the 3D camera
     /<p>/robot/wheel_{right,left}   static Transform3D to (0, -/+b, 0)
         .../spin                    Transform3D over time: rotation by the wheel angle about +y,
@@ -35,7 +35,7 @@ tree, one subtree per plant (``<p>`` is ``Result.plant``, e.g. ``mujoco`` or ``a
                                     estimated_pose, estimated_velocity of a run under sensing
     /<p>/top_view/path_estimated    LineStrips2D (static): the path of M the controller believed
     /<p>/learning/reference_weights Scalars at the first and last time: LQR weights W* (if given)
-    /<p>/status                     TextLog at the end time if the run did not complete
+    /<p>/status                     TextLog at the end time: how the run ended (with the headline errors of log_metrics)
 
 A slope is drawn as an arrow, not as a tilted floor: both plants report poses in floor-frame
 coordinates (the MuJoCo plant's floor is an inclined plane, it rotates its state into the plane's
@@ -66,7 +66,7 @@ import rerun as rr
 from wmr_mj.outputs.atomic import atomic_path
 from wmr_mj.outputs.recording.blueprint import (REFERENCE_COLOUR, RING_ENTITY, TIMELINE, _blueprint, _floor_extent,
                                                _Overview, _path_overview, _reference_weight_series, _Series,
-                                               _series_style, _time_series, plant_colour)
+                                               _series_style, _time_series, component_shades, plant_colour)
 from wmr_mj.params import RobotParams
 from wmr_mj.run.record import Chunk, Consumer, selected, take
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, Result
@@ -86,7 +86,6 @@ RING_RADIUS = 0.5  # [m] of the scale ring (1 m across) drawn on the floor aroun
 # The second plant's chassis is a wire frame: where both plants agree, the solid one shows through it
 # instead of the two flickering through each other.
 _WIREFRAME_PLANTS = frozenset({"analytic"})
-_TRACKED_POINT_COLOUR = (255, 200, 0)
 _ESTIMATE_COLOUR = (150, 150, 150)
 _GRID_COLOUR = (110, 110, 110)
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
@@ -204,6 +203,8 @@ class RecordingWriter:
         self.reference_weights = None if reference_weights is None else np.asarray(reference_weights, dtype=float)
         self.pose_rate, self.series_stride = pose_rate, int(series_stride)
         self._plants: dict[str, _PlantLog] = {}
+        self._windows: dict[str, float] = {}  # each plant's evaluation window start, from log_metrics
+        self._headlines: dict[str, tuple[float, float, float | None]] = {}  # after, rms, max, from log_metrics
         rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
         if not rec.is_enabled():
             raise RuntimeError(f"Rerun logging is disabled (RERUN={os.environ.get('RERUN')}): {path} not written")
@@ -232,11 +233,17 @@ class RecordingWriter:
         self._plants[name] = log
         return log
 
-    def log_metrics(self, plant: str, after: float, rms_error: float) -> None:
-        """The RMS position error of ``plant``'s run over [``after``, end], computed at the full rate
-        (``wmr_mj.run.metrics``), beside its run info: a reader of the decimated series (``wmr-mj
-        report``) shows it instead of an RMS over the kept rows."""
-        self._rec.log(f"/{plant}", rr.AnyValues(after=float(after), rms_error=float(rms_error)), static=True)
+    def log_metrics(self, plant: str, after: float, rms_error: float, max_error: float | None = None) -> None:
+        """The RMS (and max) position error of ``plant``'s run over [``after``, end], computed at the full
+        rate (``wmr_mj.run.metrics``), beside its run info: a reader of the decimated series (``wmr-mj
+        report``) shows them instead of figures of the kept rows. They are the headline of the status
+        panel too, and ``after`` sets the window the dashboard's plots take their y ranges from."""
+        values = {"after": float(after), "rms_error": float(rms_error)}
+        if max_error is not None:
+            values["max_error"] = float(max_error)
+        self._rec.log(f"/{plant}", rr.AnyValues(**values), static=True)
+        self._windows[plant] = float(after)
+        self._headlines[plant] = (float(after), float(rms_error), max_error)
 
     def close(self) -> None:
         """Log the blueprint of what was logged, flush and close the file."""
@@ -245,11 +252,14 @@ class RecordingWriter:
             extent = _floor_extent([log.overview.bounds for log in logs])
             for log in logs:
                 _log_top_view_axes(self._rec, log.plant, extent)
+                if log.completed:
+                    _log_completed(self._rec, log.plant, log.overview.end_time, self._headlines.get(log.plant))
             if logs:
                 self._rec.send_blueprint(
                     _blueprint([log.overview for log in logs], {log.plant: log.envelopes() for log in logs},
                                self.terrain is not None, references={log.plant: log.reference for log in logs
-                                                                     if log.reference is not None}),
+                                                                     if log.reference is not None},
+                               windows=self._windows),
                     make_active=True, make_default=True)
             # A bounded wait: when the file sink fails (a full disk), Rerun 0.41's flush sometimes never
             # returns (1 run in 6 here); past the timeout it raises, like the failure itself.
@@ -286,6 +296,7 @@ class _PlantLog:
         self._envelopes: dict[str, list[np.ndarray]] = {}
         self.reference: _Series | None = None  # the reference weights beside this plant's weights
         self.overview: _Overview | None = None  # once the final chunk is logged
+        self.completed = False  # its status line is logged on closing, with the headline numbers
 
     def __call__(self, chunk: Chunk) -> None:
         rec, writer, rows = self.writer._rec, self.writer, chunk.rows
@@ -302,7 +313,9 @@ class _PlantLog:
         if chunk.final:
             self._log_paths(rec, float(rows.time[-1]))
             _log_run_info(rec, rows)
-            _log_status(rec, rows)
+            self.completed = rows.status == COMPLETED
+            if not self.completed:
+                _log_status(rec, rows)
             if self.reference is not None:
                 _log_reference_weights(rec, self.plant, self.reference, self._first_time, float(rows.time[-1]))
 
@@ -449,8 +462,11 @@ def _log_top_view_axes(rec: rr.RecordingStream, plant: str,
                                                      draw_order=1.0), static=True)
     inset = 0.02 * max(x_high - x_low, y_high - y_low)  # tick labels inside the view's bounds
     # x labels along the top edge, y labels along the left one: a label is drawn below its point.
-    ticks = [(x, y_high - inset) for x in xs] + [(x_low + inset, y) for y in ys]
-    labels = [f"x {x:g}" for x in xs] + [f"y {y:g}" for y in ys]
+    # A y label within the x labels' row at the top would overlap the x label of the left corner
+    # ("x -3" over "y 3"): it is left out (its grid line stays).
+    ys_labelled = [y for y in ys if y_high - y > 4 * inset]
+    ticks = [(x, y_high - inset) for x in xs] + [(x_low + inset, y) for y in ys_labelled]
+    labels = [f"x {x:g}" for x in xs] + [f"y {y:g}" for y in ys_labelled]
     rec.log(f"{root}/ticks", rr.Points2D(ticks, labels=labels, show_labels=True, colors=[_GRID_COLOUR],
                                                   radii=rr.Radius.ui_points(2.0), draw_order=2.0), static=True)
     bar = [(x_high - step - 2 * inset, y_low + 3 * inset)]
@@ -499,7 +515,8 @@ def _log_robot_shape(rec: rr.RecordingStream, plant: str, tracking_offset: float
                                            labels=["M", "G", "P"], radii=0.015,
                                            # one plant's labels: two sets on top of each other are unreadable
                                            show_labels=plant not in _WIREFRAME_PLANTS,
-                                           colors=[(255, 255, 255), (0, 0, 0), _TRACKED_POINT_COLOUR]), static=True)
+                                           colors=[(255, 255, 255), (0, 0, 0), _tracked_point_colour(colour)]),
+            static=True)
     # A ring 1 m across on the floor around M: a scale in the 3D view, and the entity the camera follows
     # (the viewer frames a tracked entity by its size: the chassis alone would fill the view).
     ring = np.linspace(0.0, 2 * np.pi, 65)
@@ -541,7 +558,12 @@ def _log_robot_motion(rec: rr.RecordingStream, frames: Result, params: RobotPara
 def _top_view_layers(colour: tuple[int, int, int]) -> tuple[tuple[str, str, tuple[int, int, int], float], ...]:
     """(path entity, marker entity, colour, marker radius [screen points]) of T, M and P in a top view."""
     return (("reference", "target", REFERENCE_COLOUR, _MARKER_POINTS), ("path_m", "m", colour, _MARKER_POINTS),
-            ("path_p", "p", _TRACKED_POINT_COLOUR, 0.6 * _MARKER_POINTS))
+            ("path_p", "p", _tracked_point_colour(colour), 0.6 * _MARKER_POINTS))
+
+
+def _tracked_point_colour(colour: tuple[int, int, int]) -> tuple[int, int, int]:
+    """P, the tracked point, in a light shade of its plant's colour (M is the plant's colour itself)."""
+    return tuple(int(c) for c in component_shades(colour, 3)[2])
 
 
 def _log_top_view_style(rec: rr.RecordingStream, plant: str, colour: tuple[int, int, int]) -> None:
@@ -642,9 +664,23 @@ def _log_terrain_top_view(rec: rr.RecordingStream, plant: str, terrain: Terrain)
 
 
 def _log_status(rec: rr.RecordingStream, result: Result) -> None:
-    if result.status == COMPLETED:
-        return
+    """How a run that did not complete ended, at its end time: ERROR (WARN for an interruption)."""
     level = rr.TextLogLevel.ERROR if result.status in (DIVERGED, FAILED) else rr.TextLogLevel.WARN
-    text = f"{result.plant}: {result.status} at t = {result.end_time:.3f} s ({result.error or result.cause or 'no cause given'})"
+    text = (f"{result.plant}: {result.status} at t = {result.end_time:.3f} s "
+            f"({result.error or result.cause or 'no cause given'})")
     rec.send_columns(f"/{result.plant}/status", indexes=_time_column([result.end_time]),
                      columns=rr.TextLog.columns(text=[text], level=[level]))
+
+
+def _log_completed(rec: rr.RecordingStream, plant: str, end_time: float,
+                   headline: tuple[float, float, float | None] | None) -> None:
+    """A completed run's line in the status panel (INFO at its end time), with the headline numbers of
+    ``log_metrics`` (the summary's, full rate) when given: the panel is never an empty table."""
+    text = f"{plant}: completed at t = {end_time:.3f} s"
+    if headline is not None:
+        after, rms_error, max_error = headline
+        if math.isfinite(rms_error):
+            largest = f", max {max_error * 1e3:.3g} mm" if max_error is not None and math.isfinite(max_error) else ""
+            text += f"; error of P over [{after:g}, {end_time:g}] s: RMS {rms_error * 1e3:.3g} mm{largest}"
+    rec.send_columns(f"/{plant}/status", indexes=_time_column([end_time]),
+                     columns=rr.TextLog.columns(text=[text], level=[rr.TextLogLevel.INFO]))
