@@ -178,11 +178,13 @@ def _series_style(plant: str, s: _Series) -> rr.SeriesLines:
     colour = (_TRUTH_COLOUR if s.entity in _TRUTH_SERIES else REFERENCE_COLOUR if s.entity == REFERENCE_WEIGHTS_ENTITY
               else plant_colour(plant))
     truth = s.entity in _TRUTH_SERIES
-    thin = s.entity in _COMMAND_SERIES or s.entity == REFERENCE_WEIGHTS_ENTITY
+    thin = s.entity in _COMMAND_SERIES
     # The viewer draws the first plant over the second: the second drawn wider, so both show where they agree;
-    # a true value thinnest, over its estimate, whose colour shows on both sides of it.
+    # a true value thinnest, over its estimate, whose colour shows on both sides of it; the LQR weights
+    # widest, beneath the learned ones: a weight at W* shows a red edge.
     rank = list(PLANT_COLOURS).index(plant) if plant in PLANT_COLOURS else 0
-    width = 0.6 if truth else (1.0 if thin else 1.5) + 1.5 * rank
+    width = (0.6 if truth else 6.0 if s.entity == REFERENCE_WEIGHTS_ENTITY
+             else (1.0 if thin else 1.5) + 1.5 * rank)
     return rr.SeriesLines(names=[f"{plant} {label}" for label in s.labels],
                           colors=component_shades(colour, len(s.labels)), widths=width)
 
