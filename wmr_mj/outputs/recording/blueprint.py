@@ -301,6 +301,8 @@ CLIP_RATIO = 3.0
 # Tabs whose plots keep the whole run's range: slip, normal forces and contact are there to show the
 # events (a wheel sliding on ice, lifting), not a steady state.
 _WHOLE_RANGE_TABS = frozenset({"slip & contact"})
+# Series of known bounds: wheel contact is 0 or 1 (room above 1 for the legend).
+_FIXED_RANGES = {"contact/wheel_contact": (-0.1, 1.6)}
 
 
 def _legend_entries(members: list[tuple[_Overview, _Series]]) -> int:
@@ -366,7 +368,10 @@ def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str
             options["axis_y"] = rrb.ScalarAxis(range=_tick_range(w_low - 0.15 * w_span, w_high + 0.15 * w_span))
             peak = float(whole[np.argmax(np.abs(whole))])
             note = f" (y from [after, end]; the rest clipped, peak {peak:+.3g})"
-    if not clipped and whole.size:
+    fixed = {_FIXED_RANGES.get(s.entity) for _, s in members}
+    if len(fixed) == 1 and None not in fixed:
+        options["axis_y"] = rrb.ScalarAxis(range=fixed.pop())
+    elif not clipped and whole.size:
         low, high = float(whole.min()), float(whole.max())
         span = high - low if high > low else max(abs(high), 1e-9)
         # The legend takes the top of the plot: the data stays below it.
