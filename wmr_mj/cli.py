@@ -138,20 +138,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args) -> int:
+    # Before the imports below (the outputs, numpy): list reads only the files, schema the field tables.
     if args.command == "list" and not args.controllers:
-        return _list()  # before the imports below (numpy, the scenario schema): it reads only the files
+        return _list()
+    if args.command == "schema":
+        from wmr_mj.scenario.definition import reference_table
+        from wmr_mj.checks.limits import range_table
+
+        print(range_table() if args.ranges else reference_table())
+        return EXIT_OK
     from wmr_mj.outputs.summary import OutputError
     from wmr_mj.scenario.definition import ScenarioError
 
     try:
         if args.command == "list":
             return _list_controllers() if args.controllers else _list()
-        if args.command == "schema":
-            from wmr_mj.scenario.definition import reference_table
-            from wmr_mj.checks.limits import range_table
-
-            print(range_table() if args.ranges else reference_table())
-            return EXIT_OK
         if args.command == "audit":
             from wmr_mj import audit
 

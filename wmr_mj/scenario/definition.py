@@ -185,7 +185,8 @@ class Scenario:
 
     Attributes
     ----------
-    name : identifier (default: the file name without .yaml); names the output files.
+    name : identifier (default: the file name without .yaml), shown in the recording and the summary; a
+        run names its output files after the scenario file (a shipped name: after the name).
     description : what the scenario studies, first line shown by ``wmr-mj list``.
     duration : simulated time [s].
     dt : physics step of both plants [s] (MuJoCo needs dt <= half the contact time constant, 2 ms).
@@ -234,7 +235,7 @@ class Scenario:
     def __post_init__(self) -> None:
         check_fields([
             ("name", re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", self.name) is not None,
-             f"got {self.name!r} (expected letters, digits, '_', '-', '.'; it names the output files)"),
+             f"got {self.name!r} (expected letters, digits, '_', '-', '.'; it names the recording)"),
             ("seed", self.seed >= 0, f"got {self.seed} (expected a whole number >= 0)"),
             ("duration", self.duration > 0 and _whole_steps(self.duration, self.dt),
              f"got {self.duration} (expected > 0 s, a whole multiple of dt = {self.dt} s, at most "
