@@ -224,6 +224,19 @@ def parse_yaml(text: str) -> tuple[Any, list[tuple[int, str]]]:
 
 
 def _check_structure(text: str) -> None:
+    try:
+        _check_events(text)
+    except yaml.YAMLError as err:
+        # libyaml's scanner reads a flow collection's brackets ahead of its events and stops at its own
+        # limit (1000 levels) before the count below reaches MAX_DEPTH: the same refusal, at its line.
+        mark = getattr(err, "problem_mark", None)
+        if mark is None or "nesting depth" not in str(getattr(err, "problem", "")):
+            raise
+        raise InputError(f"line {mark.line + 1}", f"nested more than {MAX_DEPTH} levels deep "
+                                                  "(expected a scenario's few levels)") from None
+
+
+def _check_events(text: str) -> None:
     depth, counts = 0, []
     for event in yaml.parse(text, Loader=ScenarioLoader):
         line = f"line {event.start_mark.line + 1}"
