@@ -538,11 +538,12 @@ def test_legends_only_where_they_fit_and_never_over_the_data(recording, two_plan
 
 
 def test_a_range_holds_at_least_two_labelled_steps():
-    for low, high in ((0.0, 5.3), (-0.0116, -0.0110), (2e-4, 2.4e-3), (-1.2, 1.5), (0.5, 0.52), (0.0, 0.0)):
+    for low, high in ((0.0, 5.3), (-0.0116, -0.0110), (2e-4, 2.4e-3), (-1.2, 1.5), (0.5, 0.52), (0.0, 0.0),
+                      (-8.0, 32.8)):
         bottom, top = blueprint._tick_range(low, high)
-        assert bottom <= low and high <= top
+        assert bottom <= low and high <= top and top - bottom <= 12 * max(high - low, 0.2)  # not a decade wider
         labels = [k for k in range(-10, 10) for step in [10.0 ** k]
-                  if np.floor(top / step) - np.ceil(bottom / step) >= 1 and (top - bottom) / step <= 5.5]
+                  if np.floor(top / step) - np.ceil(bottom / step) >= 1 and (top - bottom) / step <= 7.5]
         assert labels, (low, high, bottom, top)
 
 

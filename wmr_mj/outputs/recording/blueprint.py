@@ -328,16 +328,24 @@ def _rows(views: list[tuple[rrb.TimeSeriesView, int]]) -> list[tuple[object, flo
 
 def _tick_range(low: float, high: float) -> tuple[float, float]:
     """[low, high] widened to whole steps of a power of ten: the viewer labels its y axis at powers of
-    ten only (and leaves out labels closer than ~40 px), so a range holding fewer than two of the
-    steps it can label shows one label or none. Up to four steps of 10^k, else whole steps of 10^(k+1)."""
+    ten only, and leaves out labels closer than ~15-40 px, so a range holding fewer than two of the
+    steps it can label shows one label or none (a 0-9.5 m range: only "0"). Steps of 10^k with at most
+    four in the span; more, and the range is taken to whole steps of 10^(k+1) where that widens it at
+    most 2.5 times (0-5.3 -> 0-10), else kept at 10^k (-8-33 -> -10-40, not -100-100)."""
     if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):  # a constant (a probe that is off: all 0)
         half = max(0.1 * abs(high), 1.0)
         low, high = low - half, high + half
     span = high - low
     step = 10.0 ** math.floor(math.log10(span))
+
+    def aligned(size: float) -> tuple[float, float]:
+        return math.floor(low / size) * size, math.ceil(high / size) * size
+
+    bottom, top = aligned(step)
     if span / step > 4:
-        step *= 10
-    bottom, top = math.floor(low / step) * step, math.ceil(high / step) * step
+        coarse = aligned(10 * step)
+        if coarse[1] - coarse[0] <= 2.5 * span:
+            bottom, top = coarse
     margin = 0.03 * (top - bottom)
     return bottom - margin, top + margin
 
