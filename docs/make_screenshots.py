@@ -77,7 +77,7 @@ def scenario_pictures(name: str, out: Path, scratch: Path, with_dashboard: bool,
         return
     weights = reference_weights(scenario)
     with_terrain = scenario.terrain is not None
-    for tab in tabs or dashboard_tabs(results, with_terrain, reference_weights=weights):
+    for tab in tabs or dashboard_tabs(results):
         blueprint = scratch / f"{name}_{tab}.rbl"
         dashboard(results, with_terrain, active_tab=tab, at_end=True, reference_weights=weights,
                   windows={plant: metrics.after for plant, metrics in outcome.metrics.items()}).save("wmr-mj", blueprint)

@@ -202,8 +202,7 @@ def dashboard(results: Sequence[Result], with_terrain: bool = False, active_tab:
                       windows)
 
 
-def dashboard_tabs(results: Sequence[Result], with_terrain: bool = False,
-                   reference_weights: np.ndarray | None = None) -> list[str]:
+def dashboard_tabs(results: Sequence[Result]) -> list[str]:
     """The names of the tabs ``dashboard`` shows for ``results``, in order (a tab with nothing to show is left out)."""
     panels = {s.panel[0] for r in results for s in _time_series(r)}
     return [tab for tab in TABS if tab in panels]

@@ -203,8 +203,9 @@ class RecordingWriter:
         self.reference_weights = None if reference_weights is None else np.asarray(reference_weights, dtype=float)
         self.pose_rate, self.series_stride = pose_rate, int(series_stride)
         self._plants: dict[str, _PlantLog] = {}
-        self._windows: dict[str, float] = {}  # each plant's evaluation window start, from log_metrics
-        self._headlines: dict[str, tuple[float, float, float | None]] = {}  # after, rms, max, from log_metrics
+        # each plant's evaluation window start, RMS and max error (log_metrics): the window the plots'
+        # ranges come from and the status panel's headline
+        self._headlines: dict[str, tuple[float, float, float | None]] = {}
         rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
         if not rec.is_enabled():
             raise RuntimeError(f"Rerun logging is disabled (RERUN={os.environ.get('RERUN')}): {path} not written")
@@ -242,7 +243,6 @@ class RecordingWriter:
         if max_error is not None:
             values["max_error"] = float(max_error)
         self._rec.log(f"/{plant}", rr.AnyValues(**values), static=True)
-        self._windows[plant] = float(after)
         self._headlines[plant] = (float(after), float(rms_error), max_error)
 
     def close(self) -> None:
@@ -259,7 +259,7 @@ class RecordingWriter:
                     _blueprint([log.overview for log in logs], {log.plant: log.envelopes() for log in logs},
                                self.terrain is not None, references={log.plant: log.reference for log in logs
                                                                      if log.reference is not None},
-                               windows=self._windows),
+                               windows={plant: headline[0] for plant, headline in self._headlines.items()}),
                     make_active=True, make_default=True)
             # A bounded wait: when the file sink fails (a full disk), Rerun 0.41's flush sometimes never
             # returns (1 run in 6 here); past the timeout it raises, like the failure itself.
