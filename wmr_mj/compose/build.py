@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
 
 from controllers.interface import Controller, ControllerContext
+from controllers.weights_io import WeightSet, save_weights
 from controllers.wmr.lqr_reference import lqr_weights
 from controllers.wmr.tracking import LumpedInputDisturbance, NominalModel
 from wmr_mj.params import wheel_dynamics
 from wmr_mj.plants.base import Plant
 from wmr_mj.scenario.registry import CONTROLLERS, call_factory, protocol_problem
-from wmr_mj.scenario.definition import Scenario
+from wmr_mj.scenario.definition import Scenario, load
 from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip, ReplayedSlip, SlipSource
 from wmr_mj.sensing.actuation import ActuatedPlant
@@ -75,13 +77,40 @@ def controller_context(scenario: Scenario, plant: str | None = None) -> Controll
                              control_period=scenario.control_period, folder=Path(scenario._folder or "."))
 
 
-def controller(scenario: Scenario, plant: str | None = None) -> Controller:
+def learning_stage(scenario: Scenario, plant: str) -> Scenario | None:
+    """The scenario whose final weights start the run on ``plant`` (``controller.initial_weights_from``),
+    on that plant alone, with the run's seed and ``controller.initial_weights_overrides`` and no
+    bounds (``run_scenario`` writes nothing of it); None when the weights do not come from another
+    scenario.
+
+    Raises ScenarioError if it cannot be loaded.
+    """
+    params = scenario.controller.params
+    source = getattr(params, "initial_weights_from", None)
+    if source is None:
+        return None
+    overrides = {**params.initial_weights_overrides.to_plain(), "plants": [plant], "seed": scenario.seed,
+                 "expect": {}}
+    return load(source, overrides, "controller.initial_weights_overrides")
+
+
+def controller(scenario: Scenario, plant: str | None = None, weights: WeightSet | None = None) -> Controller:
     """The scenario's controller on its nominal model for the run on ``plant``, from its registered
     type's factory (see ``controller_context``); behind its sensors and estimator when ``sensing``
-    is on (``wmr_mj.sensing.loop.SensingController``).
+    is on (``wmr_mj.sensing.loop.SensingController``). ``weights`` (those a learning stage ended
+    with, ``learning_stage``) are its initial weights.
 
     Raises ValueError (one line) if it cannot be built or is not a ``Controller``.
     """
+    if weights is not None:
+        # Handed to the factory as the file it reads (checked as any weights file), outside the
+        # scenario's and the installation's folders.
+        with tempfile.TemporaryDirectory(prefix="wmr-mj-learned-") as folder:
+            path = save_weights(Path(folder) / "learned.npz", weights)
+            params = dataclasses.replace(scenario.controller.params, initial_weights=str(path),
+                                         initial_weights_from=None)
+            return controller(dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
+                                                                                           params=params)), plant)
     kind = scenario.controller.type
     entry = CONTROLLERS.entry(kind)
     context = controller_context(scenario, plant)

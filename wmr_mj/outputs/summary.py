@@ -75,6 +75,8 @@ def summary_dict(outcome) -> dict[str, Any]:
             "samples": int(round(result.end_time / result.dt)) + 1,  # simulated rows, whatever was kept
             "signals": outcome.signals[plant],
         }
+        if plant in outcome.learning:  # how the run its initial weights came from ended
+            runs[plant]["initial_weights_from"] = outcome.learning[plant]
         if result.error:
             runs[plant].update(error=result.error, traceback=result.traceback)
     return json_safe({"scenario": outcome.scenario.to_dict(), "runs": runs, "provenance": provenance()})
@@ -189,7 +191,7 @@ def finish_outputs(outcome, writer, partial: dict[Path, Path], rrd_path: Path | 
     if writer is not None:
         with _writing(rrd_path):
             for plant, metrics in outcome.metrics.items():
-                writer.log_metrics(plant, metrics.after, metrics.rms_error, metrics.max_error)
+                writer.log_metrics(plant, metrics.after, metrics.rms_error, metrics.whole_run, metrics.max_error)
             writer.close()
     if summary_path is not None:
         with _writing(summary_path):

@@ -20,6 +20,7 @@ SIGNAL_UNITS: dict[str, str | tuple[str, ...]] = {
     "slip/lateral": "m/s",
     "contact/normal_force": "N",
     "contact/wheel_contact": "1 = touching",
+    "contact/tilt": "rad",
     "estimation/true_pose": ("m", "m", "rad"),
     "estimation/true_velocity": ("m/s", "m/s", "rad/s"),
     "estimation/position_error": "m",

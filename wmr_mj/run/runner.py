@@ -19,6 +19,7 @@ import numpy as np
 
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT, SIZE, Plant
+from wmr_mj.run import signals
 from wmr_mj.run.record import CHUNK_STEPS, Chunk, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
 from wmr_mj.scenario.run_sections import DivergenceLimits, step_count
@@ -28,6 +29,27 @@ from wmr_mj.trajectories import Trajectory, sample_views
 # these, then the controller's and the derived signals (_Layout).
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
+_PAIR = (2,)
+_EXPECTED_TORQUE = "(expected a torque of shape (2,): right, left [N m], real numbers)"
+
+
+def torque_problem(value) -> str:
+    """What keeps ``value`` from being a wheel torque pair, in words ("" if nothing): a shape other
+    than (2,), a complex, boolean or non-numeric value (NaN and infinity are numbers: the run's
+    divergence criteria stop them)."""
+    try:
+        array = np.asarray(value)
+    except Exception:  # noqa: BLE001 - numpy refuses a ragged or strange object: it is not a torque
+        array = np.asarray(None)
+    kind = array.dtype.kind
+    if kind == "c":
+        return f"a complex torque {np.array2string(array, threshold=4)} {_EXPECTED_TORQUE}"
+    if kind not in "fiu":
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        return f"{shown if value is None else f'{shown} of type {type(value).__name__}'} {_EXPECTED_TORQUE}"
+    if array.shape != _PAIR:
+        return f"shape {array.shape} {_EXPECTED_TORQUE}"
+    return ""
 
 
 def simulate(
@@ -72,7 +94,11 @@ def simulate(
         run ends it with status "interrupted" and keeps what was recorded (one during the hand-over
         of a chunk is held until the chunk is complete, so consumers never see half of one).
     """
-    controller.reset(seed)
+    try:
+        controller.reset(seed)
+        reset_error = None
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - reported as a failure at its first call
+        reset_error = err
     loop = ClosedLoop(plant, trajectory, initial_pose, duration, control_period, controller.tracking_offset, limits,
                       controller.signal_sizes, progress, controller_name=controller.name, record_stride=record_stride,
                       derived=derived, consumers=consumers, chunk_steps=chunk_steps)
@@ -83,17 +109,25 @@ def simulate(
     details = ""
     try:
         k = next(steps)
-        while True:
-            try:
-                tau = controller(k * dt, sensed, reference)
-                write_signals(signals[k - loop.base])
-            except Exception as err:  # noqa: BLE001 - a controller's bug (a plug-in's, or ours): keep the run so far
-                signals[k - loop.base] = np.nan  # write_signals may have written part of the row
-                details = "".join(traceback.format_exception(err))
-                loop.fail(steps, describe_error(err))
-                break
-            fault = controller.fault
-            k = send(tau if fault is None else fault)
+        if reset_error is not None:
+            details = "".join(traceback.format_exception(reset_error))
+            loop.fail(steps, describe_error(reset_error))
+        else:
+            while True:
+                try:
+                    tau = controller(k * dt, sensed, reference)
+                    write_signals(signals[k - loop.base])
+                    fault = controller.fault
+                # A controller's bug (a plug-in's, or ours), sys.exit in it included: keep the run so far
+                except (Exception, SystemExit) as err:  # noqa: BLE001
+                    signals[k - loop.base] = np.nan  # write_signals may have written part of the row
+                    details = "".join(traceback.format_exception(err))
+                    loop.fail(steps, describe_error(err))
+                    break
+                if fault is None and tau.__class__ is str:  # a string sent is a fault: this one is no torque
+                    loop.fail(steps, f"returned {torque_problem(tau)}")
+                    break
+                k = send(tau if fault is None else fault)
     except StopIteration:
         pass
     except KeyboardInterrupt:
@@ -113,7 +147,8 @@ class ClosedLoop:
     ``steps()`` is a generator that records every physics step into a bounded buffer, checks the
     divergence criteria and yields the index k of each control instant t_k = k dt; the caller
     writes its signals into ``signals[k - base]`` and sends back the torque to hold for the next
-    ``control_period`` steps (or a fault string, which stops the run). The runner sends a
+    ``control_period`` steps (or a fault string, which stops the run as diverged; anything that is
+    not two real numbers, ``torque_problem``, stops it as failed). The runner sends a
     controller's torque, ``wmr_mj.gym.TrackingEnv`` an agent's action: one stepping code for both.
     Full-rate chunks go to the consumers as the buffer fills; when the generator ends, ``result()``
     holds the rows kept at ``record_stride``.
@@ -241,7 +276,14 @@ class ClosedLoop:
                         status, cause = DIVERGED, command
                         complete = k
                         break
-                    tau = np.asarray(command, dtype=float)
+                    tau = np.asarray(command)
+                    if tau.shape != _PAIR or tau.dtype.kind != "f":
+                        problem = torque_problem(command)
+                        if problem:  # as a fault of the controller at this instant: the row has no command
+                            status, cause, complete = FAILED, "controller_error", k
+                            self.error = f"returned {problem}"
+                            break
+                        tau = tau.astype(float)
                 else:
                     signal_view[j] = signal_view[j - 1]
                 row[s_cmd] = tau
@@ -275,7 +317,7 @@ class ClosedLoop:
         # The last row starts no step: its per-step entries are NaN (the row after it may hold a
         # partly written step).
         buffer[last + 1] = np.nan
-        with _interrupts_held():
+        with _interrupts_held(run_ended=True):
             layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause, self.error)
         self._ended = True
         if progress is not None:
@@ -310,12 +352,18 @@ class ClosedLoop:
 
 
 @contextlib.contextmanager
-def _interrupts_held() -> Iterator[None]:
+def _interrupts_held(run_ended: bool = False) -> Iterator[None]:
     """Hold a Ctrl-C (SIGINT) that arrives in the block and raise it when the block is done.
 
-    Only where Python's default handler is installed in the main thread; elsewhere (worker
-    threads, a caller's own handler) the block runs as it is.
+    Under the CLI's handlers (``wmr_mj.run.signals.install``) through ``signals.held``, where a
+    signal after the run has ended (``run_ended``) is only noted (it sets the exit status); with
+    Python's default handler in the main thread by swapping it; elsewhere (worker threads, a
+    caller's own handler) the block runs as it is.
     """
+    if signals.installed():
+        with signals.held(reraise=not run_ended):
+            yield
+        return
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         yield
@@ -400,5 +448,7 @@ class _Layout:
             normal_force=step("normal_force"),
             wheel_contact=step("wheel_contact"),
             disturbance=step("disturbance"),
+            tilt=cols("tilt"),
+            lift=step("lift"),
             signals={name: cols(name) for name in self.signal_names},
         )
