@@ -72,7 +72,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="path to a scenario YAML file or the name of a shipped scenario")
     run.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
                      help="run only this plant (repeatable; default: the scenario's plants)")
-    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/NAME.rrd)")
+    run.add_argument("--out", type=Path, help="Rerun recording to write, one scenario only (default: OUT_DIR/STEM.rrd, "
+                                              "STEM the scenario file's, which for a shipped name is the name)")
     run.add_argument("--summary", type=Path, help="summary JSON to write, one scenario only (default: beside the recording)")
     run.add_argument("--out-dir", type=Path, default=Path("out"), metavar="DIR",
                      help="folder of the recordings and summaries not named by --out / --summary (default: out)")
@@ -139,18 +140,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args) -> int:
+    # Before the imports below (the outputs, numpy): list reads only the files, schema the field tables.
+    if args.command == "list" and not args.controllers:
+        return _list()
+    if args.command == "schema":
+        from wmr_mj.scenario.definition import reference_table
+        from wmr_mj.checks.limits import range_table
+
+        print(range_table() if args.ranges else reference_table())
+        return EXIT_OK
     from wmr_mj.outputs.summary import OutputError
     from wmr_mj.scenario.definition import ScenarioError
 
     try:
         if args.command == "list":
             return _list_controllers() if args.controllers else _list()
-        if args.command == "schema":
-            from wmr_mj.scenario.definition import reference_table
-            from wmr_mj.checks.limits import range_table
-
-            print(range_table() if args.ranges else reference_table())
-            return EXIT_OK
         if args.command == "audit":
             from wmr_mj import audit
 
@@ -308,19 +312,65 @@ def _list_controllers() -> int:
 
 
 def _list() -> int:
-    from wmr_mj.resources import scenario_dir
-    from wmr_mj.scenario.definition import ScenarioError, load
+    """One line per shipped scenario: name, plants, the description shortened at a phrase boundary.
 
+    Read from the files alone (YAML, no validation: ``wmr-mj check --all`` validates and runs them, a
+    test loads every one), so that it answers without importing numpy or the scenario schema; a file
+    without a name, plants or description goes through ``load`` (its default plants, or INVALID).
+    """
+    from wmr_mj.resources import scenario_dir
+    from wmr_mj.checks import limits
+
+    rows = []
     for path in sorted(scenario_dir().glob("*.yaml")):
         try:
-            scenario = load(str(path))
-        except ScenarioError as err:
-            print(f"{path.stem:<24} INVALID: {err.lines[0]}")
-            continue
-        width = max(40, shutil.get_terminal_size((120, 24)).columns - 42)
-        summary = textwrap.shorten(" ".join(scenario.description.split()), width=width, placeholder=" ...")
-        print(f"{scenario.name:<24} {'+'.join(scenario.plants):<16} {summary}")
+            data, _ = limits.parse_yaml(limits.read_text(path))
+        except Exception:  # noqa: BLE001 - load() below names the problem in its own words
+            data = None
+        fields = data if isinstance(data, dict) else {}
+        name, plants, description = fields.get("name"), fields.get("plants"), fields.get("description")
+        if not (isinstance(name, str) and isinstance(plants, list) and isinstance(description, str)):
+            from wmr_mj.scenario.definition import ScenarioError, load
+
+            try:
+                scenario = load(str(path))
+            except ScenarioError as err:
+                rows.append((path.stem, "INVALID", err.lines[0]))
+                continue
+            name, plants, description = scenario.name, scenario.plants, scenario.description
+        rows.append((name, "+".join(map(str, plants)), " ".join(description.split())))
+    name_width = max(len(row[0]) for row in rows)
+    plants_width = max(len(row[1]) for row in rows)
+    width = max(40, shutil.get_terminal_size((120, 24)).columns - name_width - plants_width - 2)
+    for name, plants, description in rows:
+        print(f"{name:<{name_width}} {plants:<{plants_width}} {_shorten(description, width)}")
     return EXIT_OK
+
+
+def _shorten(text: str, width: int) -> str:
+    """``text`` if it fits in ``width``, else its longest start ending a phrase (at , ; : . or a closing
+    parenthesis, outside parentheses) that fits with " ...", else its longest start of whole words."""
+    if len(text) <= width:
+        return text
+    room = width - len(" ...")
+    depth, phrase_end = 0, 0
+    for position, char in enumerate(text[:room]):
+        depth += {"(": 1, ")": -1}.get(char, 0)
+        ends = char in ",;:." and depth == 0 or char == ")" and depth == 0
+        if ends and (position + 1 == len(text) or text[position + 1] == " "):
+            phrase_end = position + 1
+    if phrase_end:
+        return text[:phrase_end] + " ..."
+    return textwrap.shorten(text, width=width, placeholder=" ...")
+
+
+def _output_stem(name_or_path: str) -> str:
+    """The stem of a run's default outputs: the scenario file's, so that a copy of a shipped file
+    (``my_study.yaml`` still saying ``name: circle``) writes ``my_study.rrd`` and never overwrites
+    another scenario's outputs; a shipped name's file is named after it (``circle`` -> ``circle``)."""
+    from wmr_mj.scenario.definition import resolve_path
+
+    return resolve_path(name_or_path).stem
 
 
 def _execute(scenario, plants, out, summary_path, write_rrd: bool, weights: dict | None = None):
@@ -365,7 +415,7 @@ def _run(args) -> int:
         raise ScenarioError(list(dict.fromkeys(problems)))  # an override's problem once, whatever the scenarios
     targets, outputs = [], []
     for name, scenario in scenarios:
-        out = args.out or args.out_dir / f"{scenario.name}.rrd"
+        out = args.out or args.out_dir / f"{_output_stem(name)}.rrd"
         summary = args.summary or out.with_suffix(".json")
         weights = weights_paths(scenario, args.plant)
         targets.append((scenario, out, summary, weights))
@@ -501,19 +551,24 @@ def _status_code(outcome) -> int:
     return EXIT_OK
 
 
-def _fmt(value: float, digits: int = 4) -> str:
-    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}g}"
+def _fmt(value: float, digits: int = 4, scale: float = 1.0) -> str:
+    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value * scale:.{digits}g}"
 
 
 def _print_metrics(outcome) -> None:
+    """Each plant's figures over its evaluation window [after, end] (named in its column), then the
+    whole run's peak torque in a column that says so."""
     statuses = {plant: m.status if not m.cause else f"{m.status}:{m.cause}@{m.end_time:.2f}s"
                 for plant, m in outcome.metrics.items()}
-    width = max([22, *map(len, statuses.values())])  # "failed:controller_error@12.34s" is 30
-    print(f"{'plant':<9} {'status':<{width}} {'rms [m]':>9} {'max [m]':>9} {'|tau| [Nm]':>10} {'cost':>9} "
-          f"{'slip [m/s]':>10}")
+    windows = {plant: f"{m.after:g}-{m.end_time:g}" for plant, m in outcome.metrics.items()}
+    width = max([9, *map(len, statuses.values())])  # "failed:controller_error@12.34s" is 30
+    window_width = max([10, *map(len, windows.values())])
+    print(f"{'plant':<9} {'status':<{width}} {'window [s]':<{window_width}} {'rms [mm]':>9} {'max [mm]':>9} "
+          f"{'cost':>9} {'slip [m/s]':>10}  {'whole run: |tau| [N m]'}")
     for plant, m in outcome.metrics.items():
-        print(f"{plant:<9} {statuses[plant]:<{width}} {_fmt(m.rms_error):>9} {_fmt(m.max_error):>9} "
-              f"{_fmt(m.max_torque):>10} {_fmt(m.cost):>9} {_fmt(m.max_slip):>10}")
+        print(f"{plant:<9} {statuses[plant]:<{width}} {windows[plant]:<{window_width}} "
+              f"{_fmt(m.rms_error, scale=1e3):>9} {_fmt(m.max_error, scale=1e3):>9} {_fmt(m.cost):>9} "
+              f"{_fmt(m.max_slip):>10}  {_fmt(m.max_torque)}")
 
 
 def _check(args) -> int:
@@ -534,7 +589,7 @@ def _check(args) -> int:
         except ScenarioError as err:
             problems.extend(err.lines)
             continue
-        out = args.out_dir / f"{scenario.name}.rrd" if args.out_dir else None
+        out = args.out_dir / f"{_output_stem(name)}.rrd" if args.out_dir else None
         weights = weights_paths(scenario)
         scenarios.append((scenario, out, weights))
         if out is not None:
@@ -544,22 +599,34 @@ def _check(args) -> int:
         raise ScenarioError(list(dict.fromkeys(problems)))
     _outputs_ready(outputs, recording=args.out_dir is not None, inputs=_sources(names))
     failed = 0
-    print(f"{'scenario':<24} {'plant':<9} {'metric':<18} {'bound':<28} {'measured':<22} pass")
+    from dataclasses import fields
+
+    from wmr_mj.run.metrics import Metrics, stretch_of
+
+    # Widths from what can appear: every scenario's name, every metric a bound can check (a Metrics field).
+    name_width = max([8, *(len(scenario.name) for scenario, _, _ in scenarios)])
+    metric_width = max(len(f.name) for f in fields(Metrics))
+    columns = (f"{{:<{name_width}}} {{:<9}} {{:<{metric_width}}} {{:<16}} {{:<28}} {{:<22}} {{}}")
+    print(columns.format("scenario", "plant", "metric", "over", "bound", "measured", "pass"))
     for scenario, out, weights in scenarios:
         if signals.pending():
             break
         outcome, wall, _ = _execute(scenario, None, out, out.with_suffix(".json") if out else None, out is not None,
                                     weights)
         if _status_code(outcome) == EXIT_INTERRUPTED:
-            print(f"{scenario.name:<24} interrupted: the remaining scenarios were not checked")
+            print(f"{scenario.name:<{name_width}} interrupted: the remaining scenarios were not checked")
             break
         _report_controller_errors(outcome)
         for plant, rows in outcome.checks.items():
+            metrics = outcome.metrics[plant]
             for row in rows:
                 failed += not row.passed
-                print(f"{scenario.name:<24} {plant:<9} {row.metric:<18} {row.bound:<28} {row.measured:<22} "
-                      f"{'ok' if row.passed else 'FAIL'}")
-        print(f"{scenario.name:<24} wall time {wall:.1f} s")
+                stretch = stretch_of(row.metric)
+                over = f"[{metrics.after:g}, {metrics.end_time:g}] s" if stretch == "[after, end]" else stretch
+                print(columns.format(scenario.name, plant, row.metric, over if row.metric not in
+                                     ("status", "cause", "end_time") else "-", row.bound, row.measured,
+                                     "ok" if row.passed else "FAIL"))
+        print(f"{scenario.name:<{name_width}} wall time {wall:.1f} s")
     if signals.pending():
         return signals.exit_status(EXIT_INTERRUPTED)
     print(f"{failed} bound(s) violated" if failed else "all bounds met")

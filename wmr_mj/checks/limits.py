@@ -150,8 +150,14 @@ FALLBACK_RANGE = (-1e9, 1e9)
 _FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)$")
 
 
-class ScenarioLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that also reads ``5e-05``, ``1e+3``, ``1.0e9`` as floats (nothing else changes)."""
+# libyaml's parser with PyYAML's safe constructor where PyYAML was built with it (about 10x faster:
+# `wmr-mj list` parses every shipped scenario); the same documents, tags and values as yaml.SafeLoader.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class ScenarioLoader(_SAFE_LOADER):
+    """``yaml.SafeLoader`` (libyaml's parser when available) that also reads ``5e-05``, ``1e+3``,
+    ``1.0e9`` as floats (nothing else changes)."""
 
 
 ScenarioLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
@@ -226,6 +232,19 @@ def parse_yaml(text: str) -> tuple[Any, list[tuple[int, str]]]:
 
 
 def _check_structure(text: str) -> None:
+    try:
+        _check_events(text)
+    except yaml.YAMLError as err:
+        # libyaml's scanner reads a flow collection's brackets ahead of its events and stops at its own
+        # limit (1000 levels) before the count below reaches MAX_DEPTH: the same refusal, at its line.
+        mark = getattr(err, "problem_mark", None)
+        if mark is None or "nesting depth" not in str(getattr(err, "problem", "")):
+            raise
+        raise InputError(f"line {mark.line + 1}", f"nested more than {MAX_DEPTH} levels deep "
+                                                  "(expected a scenario's few levels)") from None
+
+
+def _check_events(text: str) -> None:
     depth, counts = 0, []
     for event in yaml.parse(text, Loader=ScenarioLoader):
         line = f"line {event.start_mark.line + 1}"

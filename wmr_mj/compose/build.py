@@ -168,7 +168,7 @@ def slip_source(scenario: Scenario, mujoco_result: SlipTrace | None) -> SlipSour
 def plant(scenario: Scenario, name: str, mujoco_result: SlipTrace | None = None) -> Plant:
     """Plant ``name`` ("mujoco" or "analytic") of the scenario, with its own disturbance instance.
 
-    With ``disturbance.injection: lumped`` the signal is the lumped d of eq (15), turned into the
+    With ``disturbance.injection: lumped`` the signal is the lumped d of eq (14), turned into the
     input torque -Z^-1 d at the plant's state (``controllers.wmr.tracking.LumpedInputDisturbance``).
     """
     params = scenario.robot.table1
