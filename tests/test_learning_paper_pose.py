@@ -66,7 +66,8 @@ def study(tmp_path_factory):
                                  "mode": last_finite(result.signals["mode"]), "weights": learned.weights[plant]}
             path = save_weights(folder / f"learned_{seed}_{plant}.npz", learned.weights[plant])
             frozen = run_scenario(load("paper_curve_learning_frozen", {
-                "plants": [plant], "seed": seed, "controller.initial_weights": str(path), **FULL_RATE}))
+                "plants": [plant], "seed": seed, "controller.initial_weights": str(path),
+                "controller.initial_weights_from": None, **FULL_RATE}))  # the weights of the run above
             runs[plant, seed]["frozen"] = frozen.results[plant]
     return runs
 
