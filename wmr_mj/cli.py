@@ -100,6 +100,19 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                        help="a fixed override added to the sweep's set block (repeatable)")
 
+    validate = sub.add_parser("validate", help="run what the paper's claims need on both plants; write claims.json, "
+                                               "the figures and index.html (docs/validate.md)")
+    validate.add_argument("--out-dir", type=Path, default=Path("out/validate"), metavar="DIR",
+                          help="folder of claims.json, index.html, the figures and the linked scenarios (default: out/validate)")
+    validate.add_argument("--plant", action="append", choices=("mujoco", "analytic"),
+                          help="judge only this plant (repeatable; default: both)")
+    validate.add_argument("--seeds", type=int, metavar="N",
+                          help="seeds 0..N-1 of each seed study (default: 8; 2 with --reduced)")
+    validate.add_argument("--reduced", action="store_true",
+                          help="CI's form: 2 seeds unless --seeds, and runs stopped where their claim is decided")
+    validate.add_argument("--readme", type=Path, metavar="FILE",
+                          help="also rewrite the generated claims block of this README from the new claims.json")
+
     listing = sub.add_parser("list", help="list the shipped scenarios")
     listing.add_argument("--controllers", action="store_true",
                          help="list the registered controller types instead (built-in and installed plug-ins)")
@@ -166,6 +179,8 @@ def _dispatch(args) -> int:
             return _report(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "validate":
+            return _validate(args)
         return _check(args)
     except ScenarioError as err:
         for line in err.lines:
@@ -389,6 +404,53 @@ def _run(args) -> int:
         if codes[-1] == EXIT_INTERRUPTED:
             break
     return signals.exit_status(max(codes, default=EXIT_OK))
+
+
+def _validate(args) -> int:
+    """``wmr-mj validate``: the runs of the claims catalogue, their verdicts checked, then the folder."""
+    from wmr_mj.outputs.summary import provenance
+    from wmr_mj.outputs.targets import Output
+    from wmr_mj.scenario.definition import ScenarioError
+    from wmr_mj.validate import claims, document, evidence, figures, page
+
+    seeds = args.seeds if args.seeds is not None else (2 if args.reduced else 8)
+    if seeds < 1:
+        raise ScenarioError([f"--seeds {seeds}: expected a whole number >= 1"])
+    readme_text = None
+    if args.readme is not None:
+        try:
+            readme_text = args.readme.read_text()
+            document.replace_readme_block(readme_text, "")
+        except (OSError, ValueError) as err:
+            raise ScenarioError([f"--readme {args.readme}: {err}"]) from None
+    plants = [p for p in claims.PLANTS if p in (args.plant or claims.PLANTS)]
+    _outputs_ready([Output("validate", args.out_dir / page.CLAIMS_NAME), Output("validate", args.out_dir / page.PAGE_NAME)],
+                   recording=False)
+    needed = claims.runs(claims.CLAIMS)
+    wanted = {run.key: {t.metric for c in claims.CLAIMS for t in c.tests() if t.run.key == run.key} for run in needed}
+    started = time.perf_counter()
+    measured = evidence.collect(needed, lambda run: wanted[run.key], plants, seeds, args.reduced,
+                                keep=[key for key, _ in figures.CONTROLLERS.values()],
+                                progress=lambda line: print(f"running {line}", flush=True))
+    built = document.build_document(measured, plants, seeds, args.reduced, provenance())
+    problems = document.audit_document(built)
+    written, note = page.write_validation(built, measured.results, args.out_dir)
+    if note:
+        print(f"wmr-mj validate: {note}", file=sys.stderr)
+    for entry in built["claims"]:
+        verdicts = "; ".join(f"{p}: {v['verdict']}" + (f" ({v['change']})" if v["change"] else "")
+                             for p, v in entry["plants"].items())
+        print(f"{entry['id']:<18} {verdicts}")
+    print(f"wall time {time.perf_counter() - started:.0f} s; wrote {len(written)} files in {args.out_dir}, "
+          f"open {args.out_dir / page.PAGE_NAME}")
+    if readme_text is not None:
+        from wmr_mj.outputs.atomic import write_text
+
+        write_text(args.readme, document.replace_readme_block(readme_text, document.readme_block(built)))
+        print(f"rewrote the claims block of {args.readme}")
+    for line in problems:
+        print(f"wmr-mj validate: claims.json inconsistent: {line}", file=sys.stderr)
+    return EXIT_ERROR if problems else EXIT_OK
 
 
 def _add_report_parser(sub) -> None:
