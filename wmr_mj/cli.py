@@ -416,13 +416,8 @@ def _validate(args) -> int:
     seeds = args.seeds if args.seeds is not None else (2 if args.reduced else 8)
     if seeds < 1:
         raise ScenarioError([f"--seeds {seeds}: expected a whole number >= 1"])
-    readme_text = None
     if args.readme is not None:
-        try:
-            readme_text = args.readme.read_text()
-            document.replace_readme_block(readme_text, "")
-        except (OSError, ValueError) as err:
-            raise ScenarioError([f"--readme {args.readme}: {err}"]) from None
+        _readme_block_replaced(args.readme, "")  # before any run: the file has the block
     plants = [p for p in claims.PLANTS if p in (args.plant or claims.PLANTS)]
     _outputs_ready([Output("validate", args.out_dir / page.CLAIMS_NAME), Output("validate", args.out_dir / page.PAGE_NAME)],
                    recording=False)
@@ -443,14 +438,25 @@ def _validate(args) -> int:
         print(f"{entry['id']:<18} {verdicts}")
     print(f"wall time {time.perf_counter() - started:.0f} s; wrote {len(written)} files in {args.out_dir}, "
           f"open {args.out_dir / page.PAGE_NAME}")
-    if readme_text is not None:
+    if args.readme is not None and not problems:
         from wmr_mj.outputs.atomic import write_text
 
-        write_text(args.readme, document.replace_readme_block(readme_text, document.readme_block(built)))
+        write_text(args.readme, _readme_block_replaced(args.readme, document.readme_block(built)))  # read again: edits made meanwhile stay
         print(f"rewrote the claims block of {args.readme}")
     for line in problems:
         print(f"wmr-mj validate: claims.json inconsistent: {line}", file=sys.stderr)
     return EXIT_ERROR if problems else EXIT_OK
+
+
+def _readme_block_replaced(readme: Path, block: str) -> str:
+    """The text of ``readme`` with its generated claims block replaced by ``block`` (else ScenarioError, exit 2)."""
+    from wmr_mj.scenario.definition import ScenarioError
+    from wmr_mj.validate.document import replace_readme_block
+
+    try:
+        return replace_readme_block(readme.read_text(), block)
+    except (OSError, ValueError) as err:
+        raise ScenarioError([f"--readme {readme}: {err}"]) from None
 
 
 def _add_report_parser(sub) -> None:

@@ -54,37 +54,40 @@ def observer_error(result: Result, measured: Metrics) -> float:
     return float(np.sqrt(np.mean((estimate[finite] - truth[finite]) ** 2)) / scale) if scale > 0 else NAN
 
 
+def _weights(result: Result) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """(time, rows) of the finite rows of the critic and the actor weights; None without them."""
+    if "actor_weights" not in result.signals:
+        return None
+    networks = []
+    for name in ("critic_weights", "actor_weights"):
+        weights = result.signals[name]
+        finite = np.all(np.isfinite(weights), axis=1)
+        if finite.sum() < 2:
+            return None
+        networks.append((result.time[finite], weights[finite]))
+    return networks
+
+
+def _relative_change(later: np.ndarray, earlier: np.ndarray, scale: np.ndarray) -> float:
+    return float(np.linalg.norm(later - earlier) / max(np.linalg.norm(scale), 1e-9))
+
+
 def weight_settling(result: Result, measured: Metrics) -> float:
     """The largest relative change of the critic and the actor weights over the last
     ``SETTLING_WINDOW`` of a completed run, ``|W(end) - W(end - window)| / max(|W(end)|, 1e-9)``."""
-    if result.status != COMPLETED or "actor_weights" not in result.signals:
+    networks = _weights(result)
+    if result.status != COMPLETED or networks is None:
         return NAN
-    start = np.searchsorted(result.time, result.time[-1] - SETTLING_WINDOW)
-    changes = []
-    for name in ("critic_weights", "actor_weights"):
-        weights = result.signals[name]
-        finite = np.flatnonzero(np.all(np.isfinite(weights), axis=1))
-        if finite.size < 2:
-            return NAN
-        last, first = weights[finite[-1]], weights[finite[finite >= start][0]]
-        changes.append(np.linalg.norm(last - first) / max(np.linalg.norm(last), 1e-9))
-    return float(max(changes))
+    return max(_relative_change(w[-1], w[t >= t[-1] - SETTLING_WINDOW][0], w[-1]) for t, w in networks)
 
 
 def weight_travel(result: Result, measured: Metrics) -> float:
     """How far the weights moved: the larger of ``|W(end) - W(0)| / max(|W(0)|, 1e-9)`` for the critic
     and the actor (a run whose weights never move has "converged" without learning)."""
-    if "actor_weights" not in result.signals:
+    networks = _weights(result)
+    if networks is None:
         return NAN
-    travels = []
-    for name in ("critic_weights", "actor_weights"):
-        weights = result.signals[name]
-        finite = np.flatnonzero(np.all(np.isfinite(weights), axis=1))
-        if finite.size < 2:
-            return NAN
-        first, last = weights[finite[0]], weights[finite[-1]]
-        travels.append(np.linalg.norm(last - first) / max(np.linalg.norm(first), 1e-9))
-    return float(max(travels))
+    return max(_relative_change(w[-1], w[0], w[0]) for _, w in networks)
 
 
 METRICS: dict[str, Callable[[Result, Metrics], float]] = {
@@ -117,11 +120,12 @@ class Measured:
 def _audit(measured: Measured, run: Run, plants: Sequence[str]) -> None:
     from wmr_mj import audit
 
-    report = audit.audit_report()
-    if "mujoco" in plants:
-        measured.values[(run.key, "printed_model_drift")] = {"mujoco": [report.drift["printed"].final]}
-        measured.values[(run.key, "derived_model_drift")] = {"mujoco": [report.drift["derived"].final]}
     measured.seeds[run.key] = [None]
+    if "mujoco" not in plants:
+        return  # it compares MuJoCo with the model: nothing to measure on the analytic plant alone
+    report = audit.audit_report()
+    for variant in ("printed", "derived"):
+        measured.values[(run.key, f"{variant}_model_drift")] = {"mujoco": [report.drift[variant].final]}
 
 
 def collect(needed: Sequence[Run], metrics_of: Callable[[Run], set[str]], plants: Sequence[str], seeds: int,
