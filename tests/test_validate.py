@@ -14,13 +14,13 @@ from wmr_mj.resources import scenario_dir
 from wmr_mj.scenario.definition import load
 from wmr_mj.validate import claims, document, evidence, figures, page
 from wmr_mj.validate.claims import (AUDIT, CLAIMS, DOES_NOT_HOLD, HOLDS, HOLDS_CHANGED, UNTESTABLE, VERDICTS, Change,
-                                    Claim, Run, Test, verdict)
+                                    Claim, Run, Criterion, verdict)
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "docs" / "validation" / "claims.json"
 PRINTED_RUN, CHANGED_RUN = Run("paper_curve"), Run("paper_curve_lookahead", seeds=True)
-TOY = Claim("toy", "eq (0)", "it tracks", (Test(PRINTED_RUN, "rms_error", "<=", 0.01),),
-            (Change("the look-ahead", (Test(CHANGED_RUN, "rms_error", "<=", 0.01, share=0.5),)),))
+TOY = Claim("toy", "eq (0)", "it tracks", (Criterion(PRINTED_RUN, "rms_error", "<=", 0.01),),
+            (Change("the look-ahead", (Criterion(CHANGED_RUN, "rms_error", "<=", 0.01, share=0.5),)),))
 
 
 def test_a_verdict_follows_from_the_values_and_never_says_holds_on_a_miss():

@@ -58,7 +58,7 @@ class Run:
 
 
 @dataclass(frozen=True)
-class Test:
+class Criterion:
     """``metric`` of ``run`` compared (``op``: "<=" or ">=") with ``threshold``; of a seed study, at
     least the share ``share`` of the seeds must pass. A NaN (a run that ended first) never passes."""
 
@@ -84,7 +84,7 @@ class Change:
     """What had to change for the claim to be tested again, and the tests of the changed form."""
 
     name: str
-    tests: tuple[Test, ...]
+    tests: tuple[Criterion, ...]
 
 
 @dataclass(frozen=True)
@@ -94,11 +94,11 @@ class Claim:
     id: str
     where: str
     quote: str
-    as_printed: tuple[Test, ...]
+    as_printed: tuple[Criterion, ...]
     changes: tuple[Change, ...] = ()
     untestable: Mapping[str, str] = field(default_factory=dict)
 
-    def tests(self) -> list[Test]:
+    def tests(self) -> list[Criterion]:
         return [*self.as_printed, *(t for change in self.changes for t in change.tests)]
 
 
@@ -121,7 +121,7 @@ def verdict(claim: Claim, plant: str, values: Values) -> Verdict:
     if not claim.tests():
         return Verdict(UNTESTABLE, reason="no run tests it")
 
-    def all_pass(tests: Sequence[Test]) -> bool:
+    def all_pass(tests: Sequence[Criterion]) -> bool:
         return all(t.passes(values.get((t.run.key, t.metric), ())) for t in tests)
 
     if all_pass(claim.as_printed):
@@ -163,16 +163,16 @@ NO_SLIP = "the analytic plant has no slip in these scenarios (the paper's own mo
 MODEL_ITSELF = "the analytic plant is the model of eqs (1)-(4) itself: only MuJoCo can test it"
 
 
-def _lower(run: Run, metric: str, threshold: float, share: float = EVERY_SEED) -> Test:
-    return Test(run, metric, "<=", threshold, share)
+def _lower(run: Run, metric: str, threshold: float, share: float = EVERY_SEED) -> Criterion:
+    return Criterion(run, metric, "<=", threshold, share)
 
 
-def _learned(run: Run, share: float = EVERY_SEED) -> Test:
-    return Test(run, "weight_travel", ">=", LEARNED, share)
+def _learned(run: Run, share: float = EVERY_SEED) -> Criterion:
+    return Criterion(run, "weight_travel", ">=", LEARNED, share)
 
 
-def _completed(run: Run) -> Test:
-    return Test(run, "completed", ">=", 1.0)
+def _completed(run: Run) -> Criterion:
+    return Criterion(run, "completed", ">=", 1.0)
 
 
 # ------------------------------------------------------------------ the claims
@@ -234,7 +234,7 @@ CLAIMS: tuple[Claim, ...] = (
           (_lower(PRINTED, "rms_error", ALMOST_ZERO_ERROR),),
           (Change(FROZEN + "; without the observer the same run misses by 10 cm or more",
                   (_lower(COMPLETED_LQR, "rms_error", ALMOST_ZERO_ERROR),
-                   Test(WITHOUT_OBSERVER, "rms_error", ">=", WITHOUT_OBSERVER_ERROR))),)),
+                   Criterion(WITHOUT_OBSERVER, "rms_error", ">=", WITHOUT_OBSERVER_ERROR))),)),
     Claim("slip", "abstract; section 2 (slip mu_R, mu_L, delta in eqs (1)-(4))",
           "wheel slippage of the WMR [is] estimated by the DO and compensated for",
           (_lower(PRINTED, "rms_error", ALMOST_ZERO_ERROR),),

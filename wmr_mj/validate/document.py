@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from wmr_mj.outputs.summary import json_safe
-from wmr_mj.validate.claims import AUDIT, CLAIMS, PLANTS, VERDICTS, Claim, Run, Test, verdict
+from wmr_mj.validate.claims import AUDIT, CLAIMS, PLANTS, VERDICTS, Claim, Run, Criterion, verdict
 
 PAPER = ("Doan Van Hoa et al., Trajectory Tracking Control for Wheeled Mobile Robot System with Uncertain "
          "Nonlinear Model based on Integral Reinforcement Learning Algorithm, IJETT 72(5), 2024")
@@ -27,7 +27,7 @@ def scenario_link(scenario: str) -> str | None:
     return None if scenario == AUDIT else f"scenarios/{scenario}.yaml"
 
 
-def _evidence(group: str, test: Test, values: Sequence[float], seeds: Sequence[int | None]) -> dict:
+def _evidence(group: str, test: Criterion, values: Sequence[float], seeds: Sequence[int | None]) -> dict:
     return {"group": group, "scenario": test.run.scenario, "overrides": {k: v for k, v in test.run.overrides},
             "run": test.run.key, "link": scenario_link(test.run.scenario), "metric": test.metric, "op": test.op,
             "threshold": test.threshold, "share": test.share, "values": list(values), "seeds": list(seeds),
@@ -112,8 +112,8 @@ def evidence_line(e: Mapping) -> str:
 
 
 def _row_passes(e: Mapping, value: float) -> bool:
-    """One value against its row's threshold (as ``Test.value_passes``)."""
-    return Test(Run(e["scenario"]), e["metric"], e["op"], e["threshold"]).value_passes(value)
+    """One value against its row's threshold (as ``Criterion.value_passes``)."""
+    return Criterion(Run(e["scenario"]), e["metric"], e["op"], e["threshold"]).value_passes(value)
 
 
 def readme_block(document: Mapping) -> str:

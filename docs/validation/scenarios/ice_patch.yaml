@@ -1,0 +1,34 @@
+name: ice_patch
+description: |
+  The completed controller (reference weights) crosses a 6 m band of wet ice (friction 0.02) at
+  x = 36..42 m while tracking the paper's curve. At friction 0.05 the band has no visible effect
+  (steady tracking needs almost no traction: tau_d acts at the wheel joints); at 0.02 the robot
+  slides off the curve by up to 2.8 m and the wheels spin (up to 18 m/s). When the spinning right
+  wheel regains grip at the band's edge (42 s) the robot yaws hard and the gyroscopic roll moment of
+  the spinning wheels lifts one wheel: airborne in 1.3% of the run's wheel-steps, mostly 43-45 s
+  (docs/mujoco_plant.md). It is within 6 cm of the target 20 s later, 1.5 mm 28 s later.
+duration: 80.0
+plants: [mujoco, analytic]
+controller:
+  type: reference
+terrain:
+  patches:
+    - {x_range: [36.0, 42.0], y_range: [-100.0, 100.0], friction: 0.02}
+trajectory: {type: paper_curve}
+disturbance: {type: paper_sinusoid}
+initial_pose: [0.75, 1.0, 0.0]
+expect:
+  mujoco:
+    # measured over 70-80 s (contact of issue 14): RMS 0.61 mm, max 1.5 mm, the same with the start
+    # moved by 1e-15..1e-9 m; bounds about 3x. Before the contact fix the wheels hopped off the ice
+    # (3.2 % airborne, 19 kN spikes) and the run was within 1.3 mm over 65-80 s; now it recovers
+    # from a lifted wheel and needs 5 s longer (14.5 mm at 65 s).
+    after: 70.0
+    rms_error: 0.002
+    max_error: 0.005
+  analytic:
+    # measured over 65-80 s: RMS 0.41 mm, max 0.7 mm; with the start moved by 1e-12 or 1e-9 m:
+    # 0.49 mm RMS, 1.2 mm max; bounds about 4x
+    after: 65.0
+    rms_error: 0.002
+    max_error: 0.005
