@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from wmr_mj.outputs.summary import json_safe
-from wmr_mj.validate.claims import AUDIT, CLAIMS, PLANTS, VERDICTS, Claim, Run, Criterion, verdict
+from wmr_mj.validate.claims import AUDIT, CLAIMS, DOES_NOT_HOLD, HOLDS, PLANTS, VERDICTS, Claim, Run, Criterion, verdict
 
 PAPER = ("Doan Van Hoa et al., Trajectory Tracking Control for Wheeled Mobile Robot System with Uncertain "
          "Nonlinear Model based on Integral Reinforcement Learning Algorithm, IJETT 72(5), 2024")
@@ -97,10 +97,14 @@ def _short(value: float) -> str:
     return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.3g}"
 
 
-def deciding_evidence(judged: Mapping) -> list[Mapping]:
-    """The evidence rows behind a verdict: the change's when it needed one, else the as-printed rows."""
-    group = judged["change"] or AS_PRINTED
-    return [e for e in judged["evidence"] if e["group"] == group]
+def deciding_evidence(judged: Mapping) -> tuple[str, list[Mapping]]:
+    """The form and evidence rows behind a verdict: the change's when it needed one, the as-printed
+    rows when it holds, and the last (most complete) change tried when it does not hold."""
+    groups = list(dict.fromkeys(e["group"] for e in judged["evidence"]))
+    if not groups:
+        return "", []
+    group = judged["change"] or (AS_PRINTED if judged["verdict"] == HOLDS else groups[-1])
+    return group, [e for e in judged["evidence"] if e["group"] == group]
 
 
 def evidence_line(e: Mapping) -> str:
@@ -130,8 +134,10 @@ def readme_block(document: Mapping) -> str:
                 text += f" ({judged['change']})"
             if judged["reason"]:
                 text += f": {judged['reason']}"
-            shown = deciding_evidence(judged) or judged["evidence"][:1]
-            if shown and not judged["reason"]:
+            group, shown = deciding_evidence(judged)
+            if judged["verdict"] == DOES_NOT_HOLD and group != AS_PRINTED:
+                text += f"; the most complete form tried ({group})"
+            if shown:
                 text += ": " + "; ".join(evidence_line(e) for e in shown)
             cells.append(text.replace("|", "/"))
         rows.append(f"| {entry['quote'][:90]}{'...' if len(entry['quote']) > 90 else ''} | {entry['where']} | "
