@@ -139,3 +139,27 @@ def test_the_committed_claims_json_is_consistent_and_the_readme_block_is_generat
     assert readme[start:end] == document.readme_block(built), (
         "README.md: the claims block differs from docs/validation/claims.json; regenerate with "
         "wmr-mj validate --out-dir docs/validation --readme README.md")
+
+
+def test_bad_input_is_refused_before_any_run(tmp_path, capsys):
+    from wmr_mj import cli
+
+    assert cli.main(["validate", "--seeds", "0", "--out-dir", str(tmp_path / "v")]) == cli.EXIT_BAD_INPUT
+    plain = tmp_path / "README.md"
+    plain.write_text("# no generated block\n")
+    assert cli.main(["validate", "--readme", str(plain), "--out-dir", str(tmp_path / "v")]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "--seeds 0: expected a whole number >= 1"
+    assert err[1].startswith(f"--readme {plain}: no generated block")
+    assert not (tmp_path / "v").exists()
+
+
+def test_an_interrupted_validation_writes_nothing(tmp_path, monkeypatch):
+    from wmr_mj import cli
+
+    def interrupted(*args, **kwargs):
+        raise evidence.Interrupted("paper_curve")
+
+    monkeypatch.setattr(evidence, "collect", interrupted)
+    assert cli.main(["validate", "--out-dir", str(tmp_path / "v")]) == cli.EXIT_INTERRUPTED
+    assert not (tmp_path / "v" / page.CLAIMS_NAME).exists()

@@ -421,6 +421,7 @@ def _validate(args) -> int:
     """``wmr-mj validate``: the runs of the claims catalogue, their verdicts checked, then the folder."""
     from wmr_mj.outputs.summary import provenance
     from wmr_mj.outputs.targets import Output
+    from wmr_mj.run import signals
     from wmr_mj.scenario.definition import ScenarioError
     from wmr_mj.validate import claims, document, evidence, figures, page
 
@@ -435,9 +436,13 @@ def _validate(args) -> int:
     needed = claims.runs(claims.CLAIMS)
     wanted = {run.key: {t.metric for c in claims.CLAIMS for t in c.tests() if t.run.key == run.key} for run in needed}
     started = time.perf_counter()
-    measured = evidence.collect(needed, lambda run: wanted[run.key], plants, seeds, args.reduced,
-                                keep=[key for key, _ in figures.CONTROLLERS.values()],
-                                progress=lambda line: print(f"running {line}", flush=True))
+    try:
+        measured = evidence.collect(needed, lambda run: wanted[run.key], plants, seeds, args.reduced,
+                                    keep=[key for key, _ in figures.CONTROLLERS.values()],
+                                    progress=lambda line: print(f"running {line}", flush=True))
+    except evidence.Interrupted as stopped:
+        print(f"wmr-mj validate: interrupted during {stopped}; nothing was written", file=sys.stderr)
+        return signals.exit_status(EXIT_INTERRUPTED)
     built = document.build_document(measured, plants, seeds, args.reduced, provenance())
     problems = document.audit_document(built)
     written, note = page.write_validation(built, measured.results, args.out_dir)

@@ -18,7 +18,8 @@ import numpy as np
 from wmr_mj.run.experiment import run_scenario
 from wmr_mj.run.metrics import Metrics
 from wmr_mj.run.prepare import prepared
-from wmr_mj.run.result import COMPLETED, Result
+from wmr_mj.run import signals
+from wmr_mj.run.result import COMPLETED, INTERRUPTED, Result
 from wmr_mj.validate.claims import AUDIT, Run
 
 SETTLING_WINDOW = 10.0  # [s] the weights' change over the last SETTLING_WINDOW of a run ("weight_settling")
@@ -102,6 +103,10 @@ METRICS: dict[str, Callable[[Result, Metrics], float]] = {
 AUDIT_METRICS = ("printed_model_drift", "derived_model_drift")
 
 
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM during a run: the validation stops and writes nothing (half the evidence is none)."""
+
+
 @dataclass
 class Measured:
     """What the runs gave: ``values[(run key, metric)][plant]`` one value per seed, ``seeds`` the
@@ -164,6 +169,8 @@ def collect(needed: Sequence[Run], metrics_of: Callable[[Run], set[str]], plants
             scenario = prepared(run.scenario, {**overrides, **({} if seed is None else {"seed": seed})}, plants,
                                 recording=False)
             outcome = run_scenario(scenario, plants=[p for p in plants if p in scenario.plants])
+            if signals.pending() or any(r.status == INTERRUPTED for r in outcome.results.values()):
+                raise Interrupted(run.key)
             for plant, result in outcome.results.items():
                 if plant not in plants:
                     continue  # the MuJoCo run an analytic replay needed
