@@ -76,5 +76,5 @@ def write_figures(results: Mapping[str, Mapping[str, Result]], out_dir: Path) ->
             name = f"{stem}_{controller}.png"
             with atomic_path(out_dir / name) as temporary:
                 figure.savefig(temporary, format="png")
-            written.append((name, f"{title}: {label}; MuJoCo left, analytic right"))
+            written.append((name, f"{title}: {label}; left to right: {', '.join(plants)}"))
     return written
