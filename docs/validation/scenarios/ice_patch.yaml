@@ -5,8 +5,13 @@ description: |
   (steady tracking needs almost no traction: tau_d acts at the wheel joints); at 0.02 the robot
   slides off the curve by up to 2.8 m and the wheels spin (up to 18 m/s). When the spinning right
   wheel regains grip at the band's edge (42 s) the robot yaws hard and the gyroscopic roll moment of
-  the spinning wheels lifts one wheel: airborne in 1.3% of the run's wheel-steps, mostly 43-45 s
-  (docs/mujoco_plant.md). It is within 6 cm of the target 20 s later, 1.5 mm 28 s later.
+  the spinning wheels lifts one wheel: airborne in 1.28% of the run's wheel-steps (mujoco 4.2.0,
+  issue 23), 1.05% tipping: the robot rolls onto its right wheel from 42.8 s to 43.7 s, up to 25.6
+  deg of roll and 18.1 deg of pitch, the lifted left wheel spinning at 8 m/s, and falls back; 0.22%
+  hopping: the rebounds of that landing (both wheels off, 43.7-44.0 s) and of the sliding left wheel
+  with the chassis level (44.4-44.6 s), and the right wheel at 17.6 m/s at 42.0 s: the sliding
+  contact's weak damping (docs/mujoco_plant.md, "Tips and hops"). It is within 6 cm of the target
+  20 s later, 1.5 mm 28 s later.
 duration: 80.0
 plants: [mujoco, analytic]
 controller:
