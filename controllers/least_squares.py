@@ -21,6 +21,17 @@ which replaces the gradient law (29). It is accepted only when S is well conditi
 the smallest over the largest eigenvalue of S equilibrated to a unit diagonal, so that the
 test measures collinearity of the regressors and not the units of the basis terms) and, for a
 quadratic basis, when W1 is a positive-definite P: a spurious non-PD fixed point is rejected.
+
+Value iteration (Bian & Jiang, Automatica 71:348-360, 2016), for a target policy whose evaluation
+is not positive definite (it needs no admissible policy, only the same rank condition on the
+data): with Phi_j = int phi dt added to the window sums, the integral of the HJB residual of the
+value W^T phi over window j is linear in r_j too,
+
+    h_j(W) = q_j + W^T a_j - 1/4 W^T D_j W   (= int [grad V f + Q - 1/4 grad V G R^-1 G^T grad V^T] dt),
+
+and its least-squares fit on the basis, c(W) = argmin sum_j w_j (h_j(W) - c^T Phi_j)^2, is the
+residual's weights; W <- W + eps c(W) is an Euler step of the Riccati flow P' = A^T P + P A + Q -
+P B R^-1 B^T P in the linear case, which converges from any P(0) >= 0 to the stabilising solution.
 """
 
 from __future__ import annotations
@@ -44,6 +55,8 @@ class OffPolicyGram:
     to_matrix : callable W -> (n, n) ndarray, optional
         The basis's map from weights to P (V = x^T P x); given, an evaluation is accepted only if P
         is positive definite.
+    value_iteration : bool, default False
+        Also keep Phi_j = int phi dt of each window (K more sums) for ``value_iteration``.
 
     Attributes
     ----------
@@ -55,7 +68,7 @@ class OffPolicyGram:
         Evaluations that passed or failed the gate and the positive-definiteness check.
     """
 
-    def __init__(self, n_terms: int, forgetting: float, gate: float, to_matrix=None):
+    def __init__(self, n_terms: int, forgetting: float, gate: float, to_matrix=None, value_iteration: bool = False):
         if not 0.0 < forgetting <= 1.0:
             raise ValueError(f"forgetting: expected a factor in (0, 1], got {forgetting}")
         if not 0.0 < gate < 1.0:
@@ -64,7 +77,11 @@ class OffPolicyGram:
         self.forgetting, self.gate, self._to_matrix = float(forgetting), float(gate), to_matrix
         rows, cols = np.triu_indices(k)
         self._pairs = len(rows)
-        size = self.size = k + self._pairs + 1
+        # r = [a; vech D; q] (+ Phi with value iteration): the Phi sums sit at the end, where the
+        # policy-evaluation maps have zeros
+        self._value_iteration = bool(value_iteration)
+        self._cost_index = k + self._pairs
+        size = self.size = k + self._pairs + 1 + (k if self._value_iteration else 0)
         self._rows, self._cols = rows, cols
         # vech(D) holds D_ij once (i <= j): the rows of D W2 that use it, and the W2 entry each needs
         off_diagonal = rows != cols
@@ -78,7 +95,7 @@ class OffPolicyGram:
         self._map = np.zeros((k, size))
         self._map[:, :k] = np.eye(k)
         self._cost_map = np.zeros(size)
-        self._cost_map[-1] = 1.0
+        self._cost_map[self._cost_index] = 1.0
         self._r = np.zeros(size)
         self.eigenvalues = np.full(2, math.nan)
         self.reset()
@@ -89,13 +106,18 @@ class OffPolicyGram:
         self.windows = self.accepted = self.rejected = 0
         self.eigenvalues.fill(math.nan)
 
-    def window_sums(self, a: np.ndarray, d: np.ndarray, q: float) -> np.ndarray:
-        """r = [a; vech D; q] of one window (an internal buffer)."""
-        k = self.n_terms
+    def window_sums(self, a: np.ndarray, d: np.ndarray, q: float, phi_integral: np.ndarray | None = None) -> np.ndarray:
+        """r = [a; vech D; q] of one window (+ ``phi_integral``, Phi = int phi dt, with value
+        iteration; an internal buffer)."""
+        k, end = self.n_terms, self._cost_index
         r = self._r
         r[:k] = a
-        r[k:-1] = d[self._rows, self._cols]
-        r[-1] = q
+        r[k:end] = d[self._rows, self._cols]
+        r[end] = q
+        if self._value_iteration:
+            if phi_integral is None:
+                raise ValueError("phi_integral: expected int phi dt of the window (value_iteration = True)")
+            r[end + 1:] = phi_integral
         return r
 
     def add(self, r: np.ndarray, weight: float) -> None:
@@ -115,7 +137,7 @@ class OffPolicyGram:
     def _build_maps(self, actor: np.ndarray) -> None:
         self._map[self._m_rows, self._m_cols] = -0.5 * actor[self._m_partner]
         k = self.n_terms
-        self._cost_map[k:-1] = 0.25 * self._pair_multiplicity * actor[self._rows] * actor[self._cols]
+        self._cost_map[k:self._cost_index] = 0.25 * self._pair_multiplicity * actor[self._rows] * actor[self._cols]
 
     def evaluate(self, actor: np.ndarray) -> np.ndarray | None:
         """The critic weights of the actor's policy, or None if the gate or the PD check rejects them.
@@ -135,17 +157,8 @@ class OffPolicyGram:
         This is where the learner heads with the data it has (the batch least-squares fixed point);
         None if an evaluation on the way is rejected or it does not settle in ``iterations``.
         """
-        weights = np.array(actor, dtype=float)
         scratch = np.empty(2)
-        for _ in range(iterations):
-            critic = self.solve(weights, scratch)
-            if critic is None:
-                return None
-            change = float(np.linalg.norm(critic - weights))
-            weights = critic
-            if change <= tolerance * float(np.linalg.norm(weights)):
-                return weights
-        return None
+        return _settled(lambda weights: self.solve(weights, scratch), actor, iterations, tolerance)
 
     def solve(self, actor: np.ndarray, eigenvalues: np.ndarray) -> np.ndarray | None:
         """``evaluate`` without the counts: the equilibrated S's extreme eigenvalues go to ``eigenvalues``."""
@@ -153,19 +166,93 @@ class OffPolicyGram:
         gram_map = self.gram @ self._map.T               # Gamma M^T, (size, K)
         s = self._map @ gram_map
         c = gram_map.T @ self._cost_map
-        diagonal = np.diag(s)
-        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(s)):
+        gated = self._gated(s, eigenvalues)
+        if gated is None:
+            return None
+        scale, equilibrated = gated
+        # the equilibrated system is the well-scaled one to solve
+        critic = -scale * np.linalg.solve(equilibrated, scale * c)
+        return critic if self._admissible(critic) else None
+
+    def _gated(self, normal: np.ndarray, eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The scale and the unit-diagonal form of a normal matrix if it passes the gate, else None;
+        its extreme eigenvalues go to ``eigenvalues`` (NaN if it has a non-positive diagonal)."""
+        diagonal = np.diag(normal)
+        if not np.all(diagonal > 0.0) or not np.all(np.isfinite(normal)):
             eigenvalues.fill(math.nan)
             return None
         scale = 1.0 / np.sqrt(diagonal)
-        equilibrated = s * np.outer(scale, scale)
+        equilibrated = normal * np.outer(scale, scale)
         spectrum = np.linalg.eigvalsh(equilibrated)
         eigenvalues[:] = spectrum[0], spectrum[-1]
         if not spectrum[0] > self.gate * spectrum[-1]:
             return None
-        # the equilibrated system is the well-scaled one to solve
-        critic = -scale * np.linalg.solve(equilibrated, scale * c)
-        if not np.all(np.isfinite(critic)) or (
-                self._to_matrix is not None and np.linalg.eigvalsh(self._to_matrix(critic))[0] <= 0.0):
+        return scale, equilibrated
+
+    def _admissible(self, weights: np.ndarray) -> bool:
+        """Finite, and (with ``to_matrix``) a positive-definite P."""
+        return bool(np.all(np.isfinite(weights))) and (
+            self._to_matrix is None or np.linalg.eigvalsh(self._to_matrix(weights))[0] > 0.0)
+
+    def value_iteration(self, critic: np.ndarray, step: float, sweeps: int) -> np.ndarray | None:
+        """``sweeps`` steps W <- W + step c(W) of value iteration (module docstring) from ``critic``.
+
+        Returns the new weights, or None if the fit of c is not well conditioned (the same gate on
+        the equilibrated normal matrix of Phi, whose extreme eigenvalues go to ``eigenvalues``), the
+        iteration leaves the finite numbers, or (with ``to_matrix``) its P is not positive definite. Counted in ``accepted`` / ``rejected`` as an
+        evaluation.
+        """
+        weights = self._value_iteration_steps(critic, step, sweeps, self.eigenvalues)
+        if weights is None:
+            self.rejected += 1
+        else:
+            self.accepted += 1
+        return weights
+
+    def _value_iteration_steps(self, critic: np.ndarray, step: float, sweeps: int,
+                               eigenvalues: np.ndarray) -> np.ndarray | None:
+        if not self._value_iteration:
+            raise ValueError("value_iteration: the Gram was made without value_iteration = True")
+        k, end = self.n_terms, self._cost_index
+        phi_rows = self.gram[end + 1:]                     # Phi Gamma, (K, size)
+        gated = self._gated(phi_rows[:, end + 1:], eigenvalues)   # Phi Gamma Phi^T
+        if gated is None:
             return None
-        return critic
+        scale, equilibrated = gated
+        # c(W) = (Phi Gamma Phi^T)^-1 Phi Gamma m_h(W): the projection once, then a product per sweep
+        projection = scale[:, None] * np.linalg.solve(equilibrated, scale[:, None] * phi_rows)
+        on_a, on_d, on_q = projection[:, :k], projection[:, k:end], projection[:, end]
+        rows, cols, multiplicity = self._rows, self._cols, -0.25 * self._pair_multiplicity
+        weights = np.array(critic, dtype=float)
+        with np.errstate(over="ignore", invalid="ignore"):   # a diverging iteration is refused below
+            for _ in range(int(sweeps)):
+                residual = on_a @ weights + on_d @ (multiplicity * weights[rows] * weights[cols]) + on_q
+                weights += step * residual
+        # from P >= 0 the Riccati flow stays positive definite; with too few windows the fitted
+        # residual can run it off to a finite escape (measured: 1e30 on 3 of 8 EKF seeds at 3-6 s)
+        return weights if self._admissible(weights) else None
+
+    def value_iteration_fixed_point(self, critic: np.ndarray, step: float, sweeps: int = 100,
+                                    rounds: int = 200, tolerance: float = 1e-12) -> np.ndarray | None:
+        """Value iteration on the Gram as it stands, from ``critic``, until W settles: the weights
+        with c(W) = 0 (value iteration's batch least-squares fixed point, which with inexact data is
+        not policy iteration's ``fixed_point``); None if it is refused or does not settle in
+        ``rounds`` rounds of ``sweeps`` steps."""
+        scratch = np.empty(2)
+        return _settled(lambda weights: self._value_iteration_steps(weights, step, sweeps, scratch), critic, rounds,
+                        tolerance)
+
+
+def _settled(iterate, start: np.ndarray, iterations: int, tolerance: float) -> np.ndarray | None:
+    """W <- iterate(W) from ``start`` until a step moves W by at most ``tolerance`` of its norm; None if
+    ``iterate`` refuses (returns None) or W has not settled after ``iterations`` steps."""
+    weights = np.array(start, dtype=float)
+    for _ in range(iterations):
+        updated = iterate(weights)
+        if updated is None:
+            return None
+        change = float(np.linalg.norm(updated - weights))
+        weights = updated
+        if change <= tolerance * float(np.linalg.norm(weights)):
+            return weights
+    return None
