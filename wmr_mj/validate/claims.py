@@ -151,13 +151,19 @@ COMPLETED_LQR = Run("paper_curve_lookahead")
 WITHOUT_OBSERVER = Run("paper_curve_lookahead", (("controller.disturbance_observer", False),))
 OBSERVER_AS_33 = Run("paper_curve_lookahead", (("controller.observer_input", "compensation_only"),))
 GRADIENT = Run("paper_curve_learning_gradient", seeds=True)
-LEAST_SQUARES = Run("paper_curve_learning", seeds=True)
+LEAST_SQUARES = Run("paper_curve_learning", seeds=True)  # the testbed's learner (preset learning)
+DIRECT = Run("paper_curve_learning", (("controller.preset", "learning_direct"),), seeds=True)
+LEARNING_UNDER_SLIP = (Run("paper_curve_learning_friction_05"), Run("paper_curve_learning_friction_03"),
+                       Run("paper_curve_learning_ice_patch"))
 MISMATCH = Run("model_mismatch")
 SLIP_CASES = (Run("ice_patch"), Run("asymmetric_friction"), Run("low_friction"))
 
 LOOKAHEAD = "look-ahead point L = 0.3 m and the damped inverse of kappa near the axle line (the printed laws otherwise)"
 CONSISTENT = "look-ahead L = 0.3 m and the consistent forms of (24)-(33), with the paper's gradient critic law (29)"
-LEARNER = "look-ahead L = 0.3 m, the consistent forms, and the testbed's least-squares critic (the learner)"
+DIRECT_LEARNER = ("look-ahead L = 0.3 m, the consistent forms, and the least-squares critic with the actor driving "
+                  "from t = 0 (preset learning_direct)")
+LEARNER = ("look-ahead L = 0.3 m, the consistent forms, and the testbed's learner: the least-squares critic "
+           "evaluating off-policy while the behaviour input -Z^-1 zeta2 drives, then a supervised hand-over (preset learning)")
 FROZEN = "look-ahead L = 0.3 m, the consistent forms, the weights frozen at the LQR solution (no learning)"
 NO_SLIP = "the analytic plant has no slip in these scenarios (the paper's own model): only MuJoCo's contact slips"
 MODEL_ITSELF = "the analytic plant is the model of eqs (1)-(4) itself: only MuJoCo can test it"
@@ -194,6 +200,7 @@ CLAIMS: tuple[Claim, ...] = (
           (_lower(PRINTED, "rms_error", ALMOST_ZERO_ERROR),),
           (Change(LOOKAHEAD, (_lower(LOOKAHEAD_ONLY, "rms_error", ALMOST_ZERO_ERROR),)),
            Change(CONSISTENT, (_lower(GRADIENT, "rms_error", ALMOST_ZERO_ERROR, SEED_SHARE),)),
+           Change(DIRECT_LEARNER, (_lower(DIRECT, "rms_error", ALMOST_ZERO_ERROR, SEED_SHARE),)),
            Change(LEARNER, (_lower(LEAST_SQUARES, "rms_error", ALMOST_ZERO_ERROR, SEED_SHARE),)),
            Change(FROZEN, (_lower(COMPLETED_LQR, "rms_error", ALMOST_ZERO_ERROR),)))),
     Claim("weights_converge", "section 4.2, Figs. 5-6",
@@ -205,6 +212,8 @@ CLAIMS: tuple[Claim, ...] = (
                                      _learned(LOOKAHEAD_ONLY))),
            Change(CONSISTENT, (_completed(GRADIENT), _lower(GRADIENT, "weight_settling", SETTLED, SEED_SHARE),
                                      _learned(GRADIENT, SEED_SHARE))),
+           Change(DIRECT_LEARNER, (_completed(DIRECT), _lower(DIRECT, "weight_settling", SETTLED, SEED_SHARE),
+                                   _learned(DIRECT, SEED_SHARE))),
            Change(LEARNER, (_completed(LEAST_SQUARES), _lower(LEAST_SQUARES, "weight_settling", SETTLED, SEED_SHARE),
                                      _learned(LEAST_SQUARES, SEED_SHARE))))),
     Claim("optimal", "section 4.2; eqs (24)-(31); section 5",
@@ -213,6 +222,7 @@ CLAIMS: tuple[Claim, ...] = (
           (_lower(PRINTED, "weight_distance", NEAR_OPTIMAL),),
           (Change(LOOKAHEAD, (_lower(LOOKAHEAD_ONLY, "weight_distance", NEAR_OPTIMAL),)),
            Change(CONSISTENT, (_lower(GRADIENT, "weight_distance", NEAR_OPTIMAL, SEED_SHARE),)),
+           Change(DIRECT_LEARNER, (_lower(DIRECT, "weight_distance", NEAR_OPTIMAL, SEED_SHARE),)),
            Change(LEARNER, (_lower(LEAST_SQUARES, "weight_distance", NEAR_OPTIMAL, SEED_SHARE),)))),
     Claim("stability", "section 5",
           "parameter tuning algorithms have been proposed to learn the optimal control solution online "
@@ -220,7 +230,15 @@ CLAIMS: tuple[Claim, ...] = (
           (_completed(PRINTED), _lower(PRINTED, "max_error", STABLE_MAX_ERROR)),
           (Change(LOOKAHEAD, (_completed(LOOKAHEAD_ONLY), _lower(LOOKAHEAD_ONLY, "max_error", STABLE_MAX_ERROR))),
            Change(CONSISTENT, (_completed(GRADIENT), _lower(GRADIENT, "max_error", STABLE_MAX_ERROR))),
+           Change(DIRECT_LEARNER, (_completed(DIRECT), _lower(DIRECT, "max_error", STABLE_MAX_ERROR))),
            Change(LEARNER, (_completed(LEAST_SQUARES), _lower(LEAST_SQUARES, "max_error", STABLE_MAX_ERROR))))),
+    Claim("learning_under_slip", "abstract; section 5",
+          "an Integral Reinforcement Learning (IRL) method combined with a disturbance observer to design a robust "
+          "adaptive optimal controller ... wheel slippage of the WMR [is] estimated by the DO and compensated for",
+          (_lower(PRINTED, "weight_distance", NEAR_OPTIMAL),),
+          (Change(LEARNER + "; from the paper's pose on friction 0.5, 0.3 and through a 0.02 ice band",
+                  tuple(t for run in LEARNING_UNDER_SLIP
+                        for t in (_completed(run), _lower(run, "weight_distance", NEAR_OPTIMAL)))),)),
     Claim("estimation", "section 5; eqs (32)-(33)",
           "the disturbance estimation results are of good quality ... the turbulence estimation error [is] small",
           (_lower(PRINTED, "observer_error", GOOD_ESTIMATE),),
