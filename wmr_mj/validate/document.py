@@ -143,8 +143,10 @@ def readme_block(document: Mapping) -> str:
         rows.append(f"| {entry['quote'][:90]}{'...' if len(entry['quote']) > 90 else ''} | {entry['where']} | "
                     + " | ".join(cells) + " |")
     form = "reduced (CI) form" if document["reduced"] else "full form"
-    return (f"{README_BEGIN}\n`wmr-mj validate` ({form}, {document['seeds']} seeds per seed study; "
-            f"thresholds and runs in `wmr_mj/validate/claims.py`, the page and figures: `docs/validate.md`):\n\n"
+    return (f"{README_BEGIN}\nThe paper's claims, each quoted with its section or equation, judged on each plant by "
+            f"`wmr-mj validate` ({form}, {document['seeds']} seeds per seed study) against the thresholds of "
+            f"`wmr_mj/validate/claims.py` (`docs/validate.md`; evidence, Figs. 3, 5, 6 and the scenarios: "
+            f"`docs/validation/index.html`):\n\n"
             + head + "\n".join(rows) + f"\n{README_END}")
 
 
