@@ -1,0 +1,302 @@
+"""The batch controllers (controllers.batch, controllers.wmr.batch) against the per-robot ones.
+
+Each per-robot controller is driven for a few seconds on a planar unicycle with the nominal wheel
+dynamics (numpy only, below), its inputs recorded; the batch is then fed the same inputs, cell by
+cell, and must give the same torques and signals, bit for bit, with cells that differ in gains,
+look-ahead, model, seeds and trajectory, one that meets the singular line and one whose sensor
+goes NaN. A cell must also give the same bits in batches of 1, 7 and 64.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+
+from controllers.batch import BatchReference, BatchSensed, PerCellBatch
+from controllers.interface import ReferenceSample
+from controllers.wmr.batch import FrozenIrlDoBatch, KanayamaBatch, batch_key, batch_of
+from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, learning_settings
+from controllers.wmr.kanayama import KanayamaController
+from controllers.wmr.lqr_reference import reference_controller
+from controllers.wmr.tracking import NominalModel
+
+DT = 1e-3
+STEPS = 1500
+BASE = NominalModel(0.15, 0.3, ((0.4825, -0.225), (-0.225, 0.4825)), 0.075)
+
+
+def _model(scale: float) -> NominalModel:
+    """BASE with the inertia scaled (a payload)."""
+    (a, b), (c, d) = BASE.inertia
+    return NominalModel(0.15, 0.3, ((a * scale, b * scale), (c * scale, d * scale)), 0.075 * scale)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One robot's run: its controller's builder, seed, start pose, circle and a NaN glitch step."""
+
+    build: object
+    seed: int = 0
+    pose: tuple = (0.0, -0.3, 0.0)
+    radius: float = 2.0
+    speed: float = 1.0
+    nan_at: int | None = None
+
+
+def _reference(cell: Cell, t: float) -> ReferenceSample:
+    w = cell.speed / cell.radius
+    c, s = math.cos(w * t), math.sin(w * t)
+    return ReferenceSample(np.array([cell.radius * s, cell.radius * (1 - c)]),
+                           np.array([cell.speed * c, cell.speed * s]),
+                           np.array([-cell.speed * w * s, cell.speed * w * c]))
+
+
+class _Sensed:
+    def __init__(self):
+        self.time = 0.0
+        self.pose, self.velocity = np.zeros(3), np.zeros(3)
+        self.wheel_angle, self.wheel_rate, self.applied_torque = np.zeros(2), np.zeros(2), np.zeros(2)
+
+
+def _drive(cell: Cell, steps: int = STEPS):
+    """Run the per-robot controller on the unicycle; returns its inputs and outputs per step, up to
+    and including the step it faulted at (or stops: a NaN glitch's command ends the run)."""
+    controller = cell.build()
+    model = controller.model if isinstance(controller, KanayamaController) else controller.layer.model
+    m_inv = np.linalg.inv(model.inertia_matrix)
+    r, b, c_b = model.wheel_radius, model.half_track, model.coriolis_coefficient
+    controller.reset(cell.seed)
+    sensed = _Sensed()
+    sensed.pose[:] = cell.pose
+    width = sum(controller.signal_sizes.values())
+    inputs = {name: [] for name in ("pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque",
+                                    "position", "ref_velocity", "acceleration")}
+    torques, signals = [], []
+    rng = np.random.default_rng(cell.seed)
+    for k in range(steps):
+        t = k * DT
+        sensed.time = t
+        reference = _reference(cell, t)
+        if k == cell.nan_at:
+            sensed.pose[0] = math.nan
+        for name in ("pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque"):
+            inputs[name].append(getattr(sensed, name).copy())
+        inputs["position"].append(reference.position)
+        inputs["ref_velocity"].append(reference.velocity)
+        inputs["acceleration"].append(reference.acceleration)
+        tau = np.array(controller(t, sensed, reference), dtype=float)
+        row = np.zeros(width)
+        controller.write_signals(row)
+        torques.append(tau)
+        signals.append(row)
+        if controller.fault is not None or not np.all(np.isfinite(tau)):
+            break
+        # the plant: saturation, nominal wheel dynamics with a disturbance, no slip (eqs 1-4)
+        applied = np.clip(tau, -5.0, 5.0)
+        nu = sensed.wheel_rate
+        w = 0.5 * r / b * (nu[0] - nu[1])
+        disturbance = 0.3 * np.sin(2.0 * t + np.array([0.0, 1.0])) + 0.01 * rng.standard_normal(2)
+        nu_dot = m_inv @ (applied - c_b * w * np.array([nu[1], -nu[0]]) - disturbance)
+        v = 0.5 * r * (nu[0] + nu[1])
+        x, y, th = sensed.pose
+        sensed.velocity[:] = v * math.cos(th), v * math.sin(th), w
+        sensed.pose[:] = x + DT * v * math.cos(th), y + DT * v * math.sin(th), th + DT * w
+        sensed.wheel_angle += DT * nu
+        sensed.wheel_rate += DT * nu_dot
+        sensed.applied_torque[:] = applied
+    return ({name: np.array(rows) for name, rows in inputs.items()}, np.array(torques), np.array(signals),
+            controller.fault)
+
+
+def _replay(batch, records):
+    """Feed the recorded inputs of each cell to ``batch`` in lockstep; returns its torques and signals
+    (steps, N, .) and the faults. A cell is retired after its last recorded step (as the runner does);
+    it is then fed NaN, which must not reach the others."""
+    n = len(records)
+    steps = max(len(rec[1]) for rec in records)
+    width = sum(batch.signal_sizes.values())
+    sensed = BatchSensed.zeros(n)
+    reference = BatchReference(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)))
+    torques, signals = np.full((steps, n, 2), np.nan), np.full((steps, n, width), np.nan)
+    out = np.zeros((n, width))
+    for k in range(steps):
+        sensed.time = k * DT
+        for i, (inputs, tau, _, _) in enumerate(records):
+            if k < len(tau):
+                for name in ("pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque"):
+                    getattr(sensed, name)[i] = inputs[name][k]
+                reference.position[i] = inputs["position"][k]
+                reference.velocity[i] = inputs["ref_velocity"][k]
+                reference.acceleration[i] = inputs["acceleration"][k]
+            else:
+                sensed.pose[i] = np.nan
+        torques[k] = batch(k * DT, sensed, reference)
+        batch.write_signals(out)
+        signals[k] = out
+        batch.retire([i for i, rec in enumerate(records) if len(rec[1]) == k + 1])
+    return torques, signals, list(batch.faults)
+
+
+def _assert_cells_equal(records, torques, signals, faults):
+    for i, (_, tau, rows, fault) in enumerate(records):
+        steps = len(tau)
+        assert np.array_equal(torques[:steps, i], tau, equal_nan=True), f"cell {i}: torques differ"
+        assert np.array_equal(signals[:steps, i], rows, equal_nan=True), f"cell {i}: signals differ"
+        if fault is not None:
+            assert faults[i] == fault, f"cell {i}: fault {faults[i]!r}, alone {fault!r}"
+
+
+def _kanayama(**gains):
+    model = gains.pop("model", BASE)
+    return lambda: KanayamaController(model, **gains)
+
+
+def _frozen(settings: IrlDoSettings, model: NominalModel = BASE):
+    return lambda: reference_controller(model, settings)
+
+
+def _frozen_weights(settings: IrlDoSettings, weights, model: NominalModel = BASE):
+    return lambda: IrlDoController(model, replace(settings, learning=False), weights, weights)
+
+
+KANAYAMA_CELLS = [
+    Cell(_kanayama()),
+    Cell(_kanayama(k_x=3.0, k_y=6.0, torque_limit=2.0), pose=(0.2, -0.5, 0.3), radius=1.5),
+    Cell(_kanayama(k_theta=2.0, k_p=30.0, k_i=0.0, model=_model(1.4)), pose=(-0.3, 0.1, -0.4), speed=1.3),
+    Cell(_kanayama(torque_limit=0.5), pose=(1.0, -1.0, 2.0)),                 # saturated: integral frozen
+    Cell(_kanayama(), pose=(0.0, -0.4, 0.1), nan_at=700),                    # a NaN fix ends this one
+    Cell(_kanayama(k_i=250.0, model=_model(0.8)), radius=3.0, speed=0.6),
+    Cell(_kanayama(), speed=0.0),                                            # a reference at rest
+]
+
+REFERENCE = IrlDoSettings()
+FROZEN_CELLS = [
+    Cell(_frozen(REFERENCE)),
+    Cell(_frozen(replace(REFERENCE, look_ahead=0.2, lam=3.0, observer_gain=100.0, torque_limit=3.0), _model(1.3)),
+         pose=(0.2, -0.6, 0.4), radius=1.5),
+    Cell(_frozen(replace(REFERENCE, look_ahead=0.02, det_threshold=3e-3, damping=2e-4)),
+         pose=(0.0, -0.05, 1.5)),                                            # starts on the axle line: damped
+    Cell(_frozen(replace(REFERENCE, torque_limit=0.8)), pose=(1.0, -1.0, 2.5)),   # saturated
+    Cell(_frozen(REFERENCE), pose=(0.1, -0.2, 0.0), nan_at=600),             # non_finite
+    Cell(_frozen(replace(REFERENCE, look_ahead=0.5, lam=1.0), _model(0.7)), speed=1.4, radius=2.5),
+    Cell(_frozen(REFERENCE), speed=0.0, pose=(0.3, 0.3, -1.0)),
+]
+_W = np.array([2.0, 0.3, 1.0, 0.0, 1.5, 0.0, 0.4, 0.0, 0.5])
+PAPER_FROZEN = replace(REFERENCE, look_ahead=0.0, singularity="none", observer_input="compensation_only")
+SINGULAR_CELLS = [
+    Cell(_frozen_weights(PAPER_FROZEN, _W), pose=(0.0, -0.5, 0.2)),
+    Cell(_frozen_weights(PAPER_FROZEN, 2 * _W), pose=(-0.4, -0.5, 0.0)),   # e1 = 0 soon: singular
+    Cell(_frozen_weights(replace(PAPER_FROZEN, observer_gain=50.0), _W), pose=(0.0, 0.0, math.pi / 2)),
+]
+KNOWN_TERMS = replace(REFERENCE, observer_model="known_terms", observer_gain=500.0)
+KNOWN_CELLS = [Cell(_frozen(KNOWN_TERMS)),
+               Cell(_frozen(replace(KNOWN_TERMS, look_ahead=0.25)), pose=(0.3, -0.5, 0.5), nan_at=400),
+               Cell(_frozen(replace(KNOWN_TERMS, lam=1.5)), pose=(0.0, 0.2, 0.0))]
+WHEELS = replace(REFERENCE, disturbance_observer=False, velocity_source="wheels")
+NO_OBSERVER = [Cell(_frozen(WHEELS)), Cell(_frozen(replace(WHEELS, look_ahead=0.4)), pose=(0.5, -0.5, 1.0))]
+
+
+@pytest.mark.parametrize("cells, kind", [(KANAYAMA_CELLS, KanayamaBatch), (FROZEN_CELLS, FrozenIrlDoBatch),
+                                         (SINGULAR_CELLS, FrozenIrlDoBatch), (KNOWN_CELLS, FrozenIrlDoBatch),
+                                         (NO_OBSERVER, FrozenIrlDoBatch)],
+                         ids=["kanayama", "reference", "paper_singular", "known_terms", "no_observer"])
+def test_a_batch_of_mixed_cells_equals_the_per_robot_controllers_bit_for_bit(cells, kind):
+    records = [_drive(cell) for cell in cells]
+    batch = batch_of([cell.build() for cell in cells])
+    assert isinstance(batch, kind)
+    batch.reset([cell.seed for cell in cells])
+    _assert_cells_equal(records, *_replay(batch, records))
+
+
+def test_the_mixes_exercise_what_they_claim():
+    """The singular, NaN, saturated and damped cases happen (else the equality above proves less)."""
+    singular = [_drive(cell)[3] for cell in SINGULAR_CELLS]
+    assert "singular" in singular
+    frozen = [_drive(cell) for cell in FROZEN_CELLS]
+    assert frozen[4][3] == "non_finite" and len(frozen[4][1]) == 601
+    assert frozen[2][2][:, 7].max() > 0                            # near_singular_steps: the damped inverse ran
+    assert np.abs(frozen[3][1]).max() == pytest.approx(0.8)          # the torque limit scaled it
+    kanayama = [_drive(cell) for cell in KANAYAMA_CELLS]
+    assert not np.all(np.isfinite(kanayama[4][1][-1]))
+    assert np.abs(kanayama[3][1]).max() == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("cells", [KANAYAMA_CELLS, FROZEN_CELLS], ids=["kanayama", "reference"])
+def test_a_cell_gives_the_same_bits_in_batches_of_1_7_and_64(cells):
+    records = [_drive(cell, 400) for cell in cells]
+    seeds = [cell.seed for cell in cells]
+    results = []
+    for size in (1, 7, 64):
+        chosen = [(3 + j) % len(cells) for j in range(size)]   # cell 3 first, then the others repeated
+        batch = batch_of([cells[j].build() for j in chosen])
+        batch.reset([seeds[j] for j in chosen])
+        torques, signals, _ = _replay(batch, [records[j] for j in chosen])
+        results.append((torques[:, 0], signals[:, 0]))
+    for torques, signals in results[1:]:
+        assert np.array_equal(torques, results[0][0], equal_nan=True)
+        assert np.array_equal(signals, results[0][1], equal_nan=True)
+
+
+class _RaisesAt:
+    """A plug-in that raises at its third call."""
+
+    name, tracking_offset, signal_sizes, fault = "flaky", 0.0, {"calls": 1}, None
+
+    def reset(self, seed):
+        self.calls = 0
+
+    def __call__(self, t, sensed, reference):
+        self.calls += 1
+        if self.calls == 3:
+            raise RuntimeError("flaky")
+        return np.full(2, float(self.calls))
+
+    def write_signals(self, out):
+        out[0] = self.calls
+
+
+class _Steady(_RaisesAt):
+    def __call__(self, t, sensed, reference):
+        self.calls += 1
+        return np.full(2, float(self.calls))
+
+
+def test_per_cell_batch_fails_only_the_cell_that_raised():
+    batch = PerCellBatch([_Steady(), _RaisesAt(), _Steady()])
+    batch.reset([0, 1, 2])
+    sensed, reference = BatchSensed.zeros(3), BatchReference(*(np.zeros((3, 2)) for _ in range(3)))
+    out = np.zeros((3, 1))
+    for _ in range(5):
+        torque = batch(0.0, sensed, reference)
+        batch.write_signals(out)
+    assert isinstance(batch.errors[1], RuntimeError) and "flaky" in batch.tracebacks[1]
+    assert batch.errors[0] is None and batch.errors[2] is None
+    assert list(batch.active) == [True, False, True]
+    assert np.array_equal(torque, [[5.0, 5.0], [0.0, 0.0], [5.0, 5.0]])
+    assert np.array_equal(out[:, 0], [5.0, 2.0, 5.0])
+
+
+def test_learning_cells_run_per_cell_and_equal_the_per_robot_controller():
+    settings = learning_settings()
+    cells = [Cell(lambda: IrlDoController(BASE, settings), seed=3),
+             Cell(lambda: IrlDoController(_model(1.2), replace(settings, probe_amplitude=0.2)), seed=4,
+                  pose=(0.2, -0.4, 0.3)),
+             Cell(lambda: IrlDoController(BASE, settings), seed=5, nan_at=500)]
+    records = [_drive(cell, 800) for cell in cells]
+    batch = batch_of([cell.build() for cell in cells])
+    assert isinstance(batch, PerCellBatch)
+    batch.reset([cell.seed for cell in cells])
+    _assert_cells_equal(records, *_replay(batch, records))
+
+
+def test_batch_keys_separate_structure_and_ignore_numbers():
+    a, b = reference_controller(BASE, REFERENCE), reference_controller(_model(1.5), replace(
+        REFERENCE, look_ahead=0.2, observer_gain=10.0, torque_limit=1.0))
+    assert batch_key(a) == batch_key(b)
+    assert batch_key(a) != batch_key(reference_controller(BASE, replace(REFERENCE, observer_model="known_terms")))
+    assert batch_key(KanayamaController(BASE)) == batch_key(KanayamaController(_model(2.0), k_x=9.0))
+    with pytest.raises(ValueError, match="one batch key"):
+        batch_of([a, KanayamaController(BASE)])
