@@ -40,6 +40,13 @@ from controllers.wmr.tracking import TrackingLayer
 _ZETA, _E, _ED, _XI, _K, _KI, _Z, _ZI, _EM = 0, 4, 6, 8, 10, 14, 18, 22, 26
 _C, _S, _NU, _W, _G, _T = 30, 31, 32, 34, 35, 36
 _ROWS = 40
+# a 2x2 product X = A B, entries (row by row) as rows of (4, N) blocks: X = A[_LEFT] B[_RIGHT_LEFT] +
+# A[_RIGHT] B[_RIGHT_RIGHT], i.e. x_ij = a_i1 b_1j + a_i2 b_2j, the per-robot layer's order of terms
+_LEFT, _RIGHT = [0, 0, 2, 2], [1, 1, 3, 3]
+_RIGHT_LEFT, _RIGHT_RIGHT = [0, 1, 0, 1], [2, 3, 2, 3]
+# the inverse of a 2x2 matrix: (k22, -k12, -k21, k11) / det
+_ADJUGATE = [3, 1, 2, 0]
+_ADJUGATE_SIGN = np.array([1.0, -1.0, -1.0, 1.0])[:, None]
 
 
 def _per_cell(values) -> np.ndarray:
@@ -80,9 +87,16 @@ class BatchTrackingLayer:
         self._half_r = 0.5 * self._r
         self._half_r_over_b = 0.5 * self._r / self._b
         # M, M^-1 and M^-1 J entries per cell: (4, N), as the per-robot layer's tuples
-        self._m = np.array([layer._m for layer in layers]).T.copy()
-        self._m_inv = np.array([layer._m_inv for layer in layers]).T.copy()
-        self._m_inv_j = np.array([layer._m_inv_j for layer in layers]).T.copy()
+        # M, M^-1 and M^-1 J entries per cell, gathered as the 2x2 products use them (_LEFT ...)
+        m = np.array([layer._m for layer in layers]).T
+        m_inv = np.array([layer._m_inv for layer in layers]).T
+        m_inv_j = np.array([layer._m_inv_j for layer in layers]).T
+        self._m_left, self._m_right = m[_LEFT], m[_RIGHT]
+        self._m_inv_left, self._m_inv_right = m_inv[_RIGHT_LEFT], m_inv[_RIGHT_RIGHT]
+        self._m_inv_j_left, self._m_inv_j_right = m_inv_j[_RIGHT_LEFT], m_inv_j[_RIGHT_RIGHT]
+        self._minus_plus_one = np.array([-1.0, 1.0])[:, None]
+        self._rotation = np.zeros((2, 2, n))
+        self._vectors = np.zeros((2, 3, n))
         self.values = np.zeros((_ROWS, n))
         self.kappa_det = np.zeros(n)
         self.near_singular_steps = np.zeros(n, dtype=np.int64)
@@ -98,84 +112,98 @@ class BatchTrackingLayer:
 
     def update(self, pose: np.ndarray, velocity: np.ndarray, wheel_rate: np.ndarray, ref_position: np.ndarray,
                ref_velocity: np.ndarray) -> None:
-        """``TrackingLayer.update`` on (N, .) rows; the results go to ``values`` (see the class)."""
+        """``TrackingLayer.update`` on (N, .) rows; the results go to ``values`` (see the class).
+
+        The same products and sums per cell as the per-robot layer's, grouped into (k, N) blocks so
+        that one numpy call does the entries that share an operation (the 2x2 products: ``_product``).
+        """
         v = self.values
-        x, y, th = pose.T
+        L, lam = self._look_ahead, self.lam
+        rotation = self._rotation        # (2, 2, N): [[c, -s], [s, c]] as the factors of x and y
+        c, s = np.cos(pose[:, 2], out=rotation[0, 0]), np.sin(pose[:, 2], out=rotation[1, 0])
+        rotation[1, 1] = c
+        np.negative(s, out=rotation[0, 1])
+        # the vectors rotated into the robot frame: p_T - p_P, p_T' (and p_T' - p_P' from the pose's motion)
+        vectors = self._vectors          # (2, 3, N): component, vector
+        np.subtract(ref_position.T, pose[:, :2].T, out=vectors[:, 0])
+        vectors[:, 0] -= L * rotation[:, 0]
+        vectors[:, 1] = ref_velocity.T
         nu_r, nu_l = wheel_rate.T
-        xt, yt = ref_position.T
-        vxt, vyt = ref_velocity.T
-        r, b, L, lam = self._r, self._b, self._look_ahead, self.lam
-        c, s = np.cos(th, out=v[_C]), np.sin(th, out=v[_S])
-        dx = (xt - x) - L * c
-        dy = (yt - y) - L * s
-        e1 = c * dx + s * dy
-        e2 = (-s) * dx + c * dy
-        xi1 = c * vxt + s * vyt
-        xi2 = (-s) * vxt + c * vyt
         speed = self._half_r * (nu_r + nu_l)
-        w = self._half_r_over_b * (nu_r - nu_l)
-        if self.velocity_source == "wheels":
-            ed1 = (w * e2 - speed) + xi1
-            ed2 = (-w) * (e1 + L) + xi2
+        w = np.multiply(self._half_r_over_b, nu_r - nu_l, out=v[_W])
+        pose_motion = self.velocity_source != "wheels"
+        if pose_motion:
+            lw = L * velocity[:, 2]
+            np.subtract(ref_velocity.T, velocity[:, :2].T, out=vectors[:, 2])
+            vectors[0, 2] += lw * s
+            vectors[1, 2] -= lw * c
+        x_terms = rotation[0][:, None] * vectors[0]     # c x, -s x of each vector
+        y_terms = rotation[1][:, None] * vectors[1]     # s y, c y
+        np.add(x_terms[0, :2], y_terms[0, :2], out=v[_E:_XI + 1:4])        # e1, xi1
+        np.add(x_terms[1, :2], y_terms[1, :2], out=v[_E + 1:_XI + 2:4])    # e2, xi2
+        e = v[_E:_E + 2]
+        ed = v[_ED:_ED + 2]
+        if pose_motion:
+            # e' = w_m J e + R (p_T' - p_P'): (w_m e2 + c pdx) + s pdy, (-w_m e1 - s pdx) + c pdy
+            np.multiply(velocity[:, 2], e[::-1], out=ed)
+            np.negative(ed[1], out=ed[1])
+            ed += x_terms[:, 2]
+            ed += y_terms[:, 2]
         else:
-            xd, yd, wm = velocity.T
-            lw = L * wm
-            pdx = (vxt - xd) + lw * s
-            pdy = (vyt - yd) - lw * c
-            ed1 = (wm * e2 + c * pdx) + s * pdy
-            ed2 = ((-wm) * e1 - s * pdx) + c * pdy
-        k11 = ((e2 / b - 1.0) * 0.5) * r
-        k12 = ((-(e2 / b + 1.0)) * 0.5) * r
-        k21 = (((-(e1 + L)) * 0.5) * r) / b
-        k22 = -k21
-        det = k11 * k22 - k12 * k21
+            # eq (6) without slip: (w e2 - v) + xi1, -w (e1 + L) + xi2
+            np.add(w * e[1] - speed, v[_XI], out=ed[0])
+            np.add((-w) * (e[0] + L), v[_XI + 1], out=ed[1])
+        v[_ZETA:_ZETA + 2] = e
+        np.add(ed, lam * e, out=v[_ZETA + 2:_ZETA + 4])
+        # kappa of (6) with the look-ahead: ((e2/b -+ 1) 0.5) r with the second negated, then row 2
+        kappa = v[_K:_K + 4]
+        np.add(e[1] / self._b, self._minus_plus_one, out=kappa[0:2])
+        np.negative(kappa[1], out=kappa[1])
+        kappa[0:2] *= 0.5
+        kappa[0:2] *= self._r
+        np.divide(((-(e[0] + L)) * 0.5) * self._r, self._b, out=kappa[2])
+        np.negative(kappa[2], out=kappa[3])
+        pairs = kappa[0:2] * kappa[3:1:-1]            # k11 k22, k12 k21
+        det = np.subtract(pairs[0], pairs[1], out=self.kappa_det)
         near = np.abs(det) < self._threshold
         self.near_singular_steps += near
+        inverse = v[_KI:_KI + 4]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            inv = [k22 / det, -k12 / det, -k21 / det, k11 / det]
+            np.divide(kappa[_ADJUGATE] * _ADJUGATE_SIGN, det, out=inverse)
             if near.any():
-                if self.singularity == "none":
-                    # the plain inverse is unusable there: the cell faults, its last regular inverse stays
-                    self.singular |= near
-                    for q in range(4):
-                        inv[q] = np.where(near, self._inv[q], inv[q])
-                else:
-                    ratio = det / self._threshold
-                    delta2 = self._damping * (1.0 - ratio * ratio)
-                    a11 = (k11 * k11 + k12 * k12) + delta2
-                    a12 = k11 * k21 + k12 * k22
-                    a22 = (k21 * k21 + k22 * k22) + delta2
-                    det_a = a11 * a22 - a12 * a12
-                    b11, b12, b22 = a22 / det_a, -a12 / det_a, a11 / det_a
-                    damped = (k11 * b11 + k21 * b12, k11 * b12 + k21 * b22, k12 * b11 + k22 * b12,
-                              k12 * b12 + k22 * b22)
-                    for q in range(4):
-                        inv[q] = np.where(near, damped[q], inv[q])
-        i11, i12, i21, i22 = inv
-        self._inv[:] = inv
-        mi11, mi12, mi21, mi22 = self._m_inv
-        m11, m12, m21, m22 = self._m
-        j11, j12, j21, j22 = self._m_inv_j
+                self._near_inverse(near, kappa, det, inverse)
+        self._inv[:] = inverse
+        # Z = kappa M^-1, Z^-1 = M kappa^-1, E = g (kappa M^-1 J) kappa^-1 with g = -c_B w
+        kappa_left, kappa_right = kappa[_LEFT], kappa[_RIGHT]
+        np.add(kappa_left * self._m_inv_left, kappa_right * self._m_inv_right, out=v[_Z:_Z + 4])
+        t = np.add(kappa_left * self._m_inv_j_left, kappa_right * self._m_inv_j_right, out=v[_T:_T + 4])
+        inverse_left, inverse_right = inverse[_RIGHT_LEFT], inverse[_RIGHT_RIGHT]
+        np.add(self._m_left * inverse_left, self._m_right * inverse_right, out=v[_ZI:_ZI + 4])
         g = np.multiply(self._neg_coriolis, w, out=v[_G])
-        t11 = np.add(k11 * j11, k12 * j21, out=v[_T])
-        t12 = np.add(k11 * j12, k12 * j22, out=v[_T + 1])
-        t21 = np.add(k21 * j11, k22 * j21, out=v[_T + 2])
-        t22 = np.add(k21 * j12, k22 * j22, out=v[_T + 3])
-        rows = (e1, e2, ed1 + lam * e1, ed2 + lam * e2, e1, e2, ed1, ed2, xi1, xi2,
-                k11, k12, k21, k22, i11, i12, i21, i22,
-                k11 * mi11 + k12 * mi21, k11 * mi12 + k12 * mi22, k21 * mi11 + k22 * mi21, k21 * mi12 + k22 * mi22,
-                m11 * i11 + m12 * i21, m11 * i12 + m12 * i22, m21 * i11 + m22 * i21, m21 * i12 + m22 * i22,
-                g * (t11 * i11 + t12 * i21), g * (t11 * i12 + t12 * i22), g * (t21 * i11 + t22 * i21),
-                g * (t21 * i12 + t22 * i22))
-        for q, row in enumerate(rows):
-            v[q] = row
-        v[_NU] = nu_r
-        v[_NU + 1] = nu_l
-        v[_W] = w
-        self.kappa_det[:] = det
+        np.multiply(g, t[_LEFT] * inverse_left + t[_RIGHT] * inverse_right, out=v[_EM:_EM + 4])
+        v[_C], v[_S] = c, s
+        v[_NU], v[_NU + 1] = nu_r, nu_l
 
-    def model_disturbance_of(self, ref_acceleration: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``TrackingLayer.model_disturbance_of(axt, ayt, 0, 0)`` for every cell: (d1, d2), each (N,)."""
+    def _near_inverse(self, near: np.ndarray, kappa: np.ndarray, det: np.ndarray, inverse: np.ndarray) -> None:
+        """The inverse of the near-singular cells: frozen at its last regular value (a fault) with
+        ``singularity="none"``, else the damped kappa^T (kappa kappa^T + delta^2 I)^-1 of the per-robot layer."""
+        if self.singularity == "none":
+            self.singular |= near
+            np.copyto(inverse, self._inv, where=near)
+            return
+        k11, k12, k21, k22 = kappa
+        ratio = det / self._threshold
+        delta2 = self._damping * (1.0 - ratio * ratio)
+        a11 = (k11 * k11 + k12 * k12) + delta2
+        a12 = k11 * k21 + k12 * k22
+        a22 = (k21 * k21 + k22 * k22) + delta2
+        det_a = a11 * a22 - a12 * a12
+        b11, b12, b22 = a22 / det_a, -a12 / det_a, a11 / det_a
+        damped = np.array([k11 * b11 + k21 * b12, k11 * b12 + k21 * b22, k12 * b11 + k22 * b12, k12 * b12 + k22 * b22])
+        np.copyto(inverse, damped, where=near)
+
+    def model_disturbance_of(self, ref_acceleration: np.ndarray) -> np.ndarray:
+        """``TrackingLayer.model_disturbance_of(axt, ayt, 0, 0)`` for every cell: (2, N)."""
         v = self.values
         axt, ayt = ref_acceleration.T
         c, s, ed1, ed2, xi1, xi2, w, g = v[_C], v[_S], v[_ED], v[_ED + 1], v[_XI], v[_XI + 1], v[_W], v[_G]
@@ -194,7 +222,7 @@ class BatchTrackingLayer:
               - (e11 * ed1 + e12 * ed2))
         d2 = ((((-(z21 * 0.0 + z22 * 0.0)) + g * (t21 * nu_r + t22 * nu_l)) + kd_nu2 + xid2) + lam * ed2
               - (e21 * ed1 + e22 * ed2))
-        return d1, d2
+        return np.array((d1, d2))
 
 
 class FrozenIrlDoBatch:
@@ -227,7 +255,7 @@ class FrozenIrlDoBatch:
         k = first.basis.n_terms
         self._n_terms = k
         self.weights = np.zeros((n, 2 * k))
-        self._policy = np.zeros((8, n))
+        self._policy = np.zeros((2, 4, n))    # rows of P[2:] / R: g = P[2:] zeta / R
         # the observer's G_u at the previous and the current state, per cell, as its (previous |
         # current) block: products of the same BLAS calls as the per-robot observer
         self._input_pair = np.zeros((n, 8, 2))
@@ -238,8 +266,8 @@ class FrozenIrlDoBatch:
         self._compensation = np.zeros((n, 2, 1))
         self._beta = np.zeros((n, 2, 2))
         self._carried = np.zeros((2, n))
-        # d_hat, u_r, u_d, probe, torque per cell, as the per-robot ``_outputs`` rows
-        self._outputs = np.zeros((n, 10))
+        # d_hat, u_r, u_d, probe, torque: the per-robot ``_outputs``, one row each entry (10, N)
+        self._outputs = np.zeros((10, n))
         self.torque = np.zeros((n, 2))
         self._peak, self._scale, self._saturated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
         self.active = np.ones(n, dtype=bool)
@@ -255,7 +283,7 @@ class FrozenIrlDoBatch:
         halves = set()
         for i, (controller, seed) in enumerate(zip(self.cells, seeds)):
             controller.reset(int(seed))
-            self._policy[:, i] = controller._frozen_policy
+            self._policy[:, :, i] = np.reshape(controller._frozen_policy, (2, 4))
             self.weights[i] = controller.learner.weights
             if self._observer:
                 halves.add(controller.observer._input_half)
@@ -279,40 +307,37 @@ class FrozenIrlDoBatch:
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """(N, 2) torques; ``IrlDoController.__call__`` per cell."""
-        layer = self.layer
+        layer, out = self.layer, self._outputs
         with np.errstate(all="ignore"):   # a cell's NaN or overflow is its fault below, not a warning
             layer.update(sensed.pose, sensed.velocity, sensed.wheel_rate, reference.position, reference.velocity)
             # a cell meeting the singular line returns at once alone: its other outputs keep the last call's
-            before = self._outputs.copy() if (layer.singular & self.active).any() else None
+            before = out.copy() if (layer.singular & self.active).any() else None
             h = None if self._t_prev is None else t - self._t_prev
             if h is not None and not h > 0.0:
                 raise ValueError(f"t = {t!r}: expected a time after the previous call ({self._t_prev!r})")
             v = layer.values
-            z1, z2, z3, z4 = v[_ZETA:_ZETA + 4]
-            z11, z12, z21, z22 = v[_Z:_Z + 4]
-            zi11, zi12, zi21, zi22 = v[_ZI:_ZI + 4]
-            out = self._outputs
+            zeta, z = v[_ZETA:_ZETA + 4], v[_Z:_Z + 4]
             if self._observer:
-                d1, d2 = self._observe(v, sensed.applied_torque, reference.acceleration, h)
-                ud_r = -(zi11 * d1 + zi12 * d2)
-                ud_l = -(zi21 * d1 + zi22 * d2)
-                out[:, 0], out[:, 1], out[:, 4], out[:, 5] = d1, d2, ud_r, ud_l
-            p = self._policy
-            g1 = ((p[0] * z1 + p[1] * z2) + p[2] * z3) + p[3] * z4
-            g2 = ((p[4] * z1 + p[5] * z2) + p[6] * z3) + p[7] * z4
-            ur_r = out[:, 2]
-            ur_l = out[:, 3]
-            np.negative(z11 * g1 + z21 * g2, out=ur_r)
-            np.negative(z12 * g1 + z22 * g2, out=ur_l)
-            tau_r, tau_l = out[:, 8], out[:, 9]
-            np.add(ur_r, out[:, 4], out=tau_r)
-            np.add(ur_l, out[:, 5], out=tau_l)
-            finite = np.isfinite(tau_r) & np.isfinite(tau_l)
-            scaled_to_limit_batch(tau_r, tau_l, self._torque_limit, self._peak, self._scale, self._saturated)
+                d = self._observe(v, sensed.applied_torque, reference.acceleration, h)
+                # u_d = -Z^-1 d_hat (37): -(zi11 d1 + zi12 d2), -(zi21 d1 + zi22 d2)
+                zi, ud = v[_ZI:_ZI + 4], out[4:6]
+                np.add(zi[0::2] * d[0], zi[1::2] * d[1], out=ud)
+                np.negative(ud, out=ud)
+            # the frozen actor (30): g = P[2:] zeta / R, u_r = -Z^T g
+            terms = self._policy * zeta
+            g = terms[:, 0] + terms[:, 1]
+            g += terms[:, 2]
+            g += terms[:, 3]
+            ur = out[2:4]
+            np.add(z[0:2] * g[0], z[2:4] * g[1], out=ur)
+            np.negative(ur, out=ur)
+            tau = np.add(ur, out[4:6], out=out[8:10])
+            finite = np.isfinite(tau).all(axis=0)
+            scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
         ended = ~finite | layer.singular
         if ended.any():
             self._end(ended, finite, before)
-        self.torque[:] = out[:, 8:10]
+        self.torque[:] = tau.T
         self.torque[~self.active] = 0.0
         self._t_prev = t
         return self.torque
@@ -323,55 +348,59 @@ class FrozenIrlDoBatch:
         for i in np.flatnonzero(ended & self.active).tolist():
             if self.layer.singular[i]:
                 self.faults[i] = "singular"
-                out[i] = before[i]
-                out[i, 8:10] = 0.0
-            elif not finite[i]:
+                out[:, i] = before[:, i]
+            else:
                 self.faults[i] = "non_finite"
-                out[i, 8:10] = 0.0
+            out[8:10, i] = 0.0
             self.active[i] = False
 
-    def _observe(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray, h: float | None):
-        """The observer (32)-(33) on the rows [0 I] picks, as ``DisturbanceObserver._update_selected``; returns
-        d_hat (the lumped estimate, the known terms added back), each (N,)."""
-        lam = self.layer.lam
-        z1, z2, z3, z4 = v[_ZETA:_ZETA + 4]
-        e11, e12, e21, e22 = v[_EM:_EM + 4]
-        ed1, ed2 = z3 - lam * z1, z4 - lam * z2
-        drift3, drift4 = e11 * ed1 + e12 * ed2, e21 * ed1 + e22 * ed2
+    def _observe(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray, h: float | None) -> np.ndarray:
+        """The observer (32)-(33) on the rows [0 I] picks, as ``DisturbanceObserver._update_selected``;
+        returns d_hat (2, N), the lumped estimate (the known terms added back), in the outputs' rows."""
+        zeta = v[_ZETA:_ZETA + 4]
+        ed = zeta[2:4] - self.layer.lam * zeta[0:2]          # e' = zeta2 - lambda zeta1
+        e_matrix = v[_EM:_EM + 4]
+        drift = e_matrix[0::2] * ed[0]                       # F's rows 3, 4: E e' (+ the known terms of d)
+        drift += e_matrix[1::2] * ed[1]
         if self._known_terms:
-            known1, known2 = self.layer.model_disturbance_of(acceleration)
-            drift3, drift4 = drift3 + known1, drift4 + known2
+            known = self.layer.model_disturbance_of(acceleration)
+            drift += known
         # G_u = [0; Z] into the block's other half, which becomes the current one
         half = self._half = 1 - self._half
-        current = self._input_pair[:, 4 * half:4 * half + 4]
-        current[:, 2, 0], current[:, 2, 1], current[:, 3, 0], current[:, 3, 1] = v[_Z:_Z + 4]
-        gain = self._observer_gain
+        self._input_pair[:, 4 * half + 2:4 * half + 4] = v[_Z:_Z + 4].T.reshape(self.size, 2, 2)
+        half_drift = 0.5 * drift
+        gain, eta = self._observer_gain, self._eta
         if self._started:
-            held = self._held
-            held[:, :, 0] = self._compensation[:, :, 0] if self._compensation_only else applied
-            products = np.matmul(self._input_pair, held, out=self._products)[:, :, 0].T
-            before, now = (4, 0) if half == 0 else (0, 4)
-            eta, carried = self._eta, self._carried
-            for q, (row, drift) in enumerate(((2, drift3), (3, drift4))):
-                bracket = ((products[before + row] + products[now + row]) * 0.5 + carried[q]) + 0.5 * drift
-                eta[q] -= (gain[q] * bracket) * h
-            estimate1, estimate2 = gain[0] * z3 + eta[0], gain[1] * z4 + eta[1]
+            self._held[:, :, 0] = self._compensation[:, :, 0] if self._compensation_only else applied
+            products = np.matmul(self._input_pair, self._held, out=self._products)[:, :, 0].T
+            before, now = (6, 2) if half == 0 else (2, 6)
+            # eta' = -l P [G_d d_hat + F + G_u u], G_u u by the trapezoid over the step
+            bracket = products[before:before + 2] + products[now:now + 2]
+            bracket *= 0.5
+            bracket += self._carried
+            bracket += half_drift
+            bracket *= gain
+            bracket *= h
+            eta -= bracket
+            estimate = gain * zeta[2:4]
+            estimate += eta
         else:
             # eta such that d_hat = 0 (the initial estimate) at the first state
-            self._eta[0], self._eta[1] = 0.0 - gain[0] * z3, 0.0 - gain[1] * z4
-            estimate1, estimate2 = np.zeros(self.size), np.zeros(self.size)
+            np.subtract(0.0, gain * zeta[2:4], out=eta)
+            estimate = np.zeros_like(eta)
             self._started = True
-        self._estimate[:, 0, 0], self._estimate[:, 1, 0] = estimate1, estimate2
         if self._compensation_only:
-            beta = self._beta
-            beta[:, 0, 0], beta[:, 0, 1], beta[:, 1, 0], beta[:, 1, 1] = (-q for q in v[_ZI:_ZI + 4])
-            np.matmul(beta, self._estimate, out=self._compensation)
+            self._estimate[:, :, 0] = estimate.T
+            np.negative(v[_ZI:_ZI + 4].T.reshape(self.size, 2, 2), out=self._beta)
+            np.matmul(self._beta, self._estimate, out=self._compensation)
         # G_d d_hat + F / 2 on the picked rows
-        self._carried[0] = 0.5 * drift3 + estimate1
-        self._carried[1] = 0.5 * drift4 + estimate2
+        np.add(half_drift, estimate, out=self._carried)
+        d = self._outputs[0:2]
         if self._known_terms:
-            return estimate1 + known1, estimate2 + known2
-        return estimate1, estimate2
+            np.add(estimate, known, out=d)
+        else:
+            d[:] = estimate
+        return d
 
     def write_signals(self, out: np.ndarray) -> None:
         """Each cell's ``IrlDoController.write_signals`` into its row of ``out`` (N, width)."""
@@ -382,7 +411,7 @@ class FrozenIrlDoBatch:
         out[:, 8:8 + 2 * k] = self.weights
         i = 8 + 2 * k
         out[:, i] = math.nan
-        out[:, i + 1:i + 11] = self._outputs
+        out[:, i + 1:i + 11] = self._outputs.T
 
 
 class KanayamaBatch:
