@@ -47,6 +47,7 @@ _RIGHT_LEFT, _RIGHT_RIGHT = [0, 1, 0, 1], [2, 3, 2, 3]
 # the inverse of a 2x2 matrix: (k22, -k12, -k21, k11) / det
 _ADJUGATE = [3, 1, 2, 0]
 _ADJUGATE_SIGN = np.array([1.0, -1.0, -1.0, 1.0])[:, None]
+_PLUS_MINUS = np.array([1.0, -1.0])[:, None]
 
 
 def _per_cell(values) -> np.ndarray:
@@ -432,7 +433,9 @@ class KanayamaBatch:
         models = [c.model for c in self.cells]
         self._r = _per_cell(m.wheel_radius for m in models)
         self._b = _per_cell(m.half_track for m in models)
-        self._m = np.array([c._m for c in self.cells]).T.copy()
+        m = np.array([c._m for c in self.cells]).T
+        self._m_left, self._m_right = m[0::2], m[1::2]     # (m11, m21) and (m12, m22): tau = M a + B nu
+        self._rotation = np.zeros((2, 2, n))
         self._coriolis_rate = _per_cell(m.coriolis_coefficient * 0.5 * m.wheel_radius / m.half_track
                                         for m in models)
         self._k_x, self._k_y, self._k_theta, self._k_p, self._k_i = (
@@ -476,61 +479,57 @@ class KanayamaBatch:
             return self._torques(t, sensed, reference)
 
     def _torques(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
-        r, b = self._r, self._b
-        x, y, th = sensed.pose.T
-        nu_r, nu_l = sensed.wheel_rate.T
-        xt, yt = reference.position.T
-        vxt, vyt = reference.velocity.T
-        axt, ayt = reference.acceleration.T
-        speed2 = vxt * vxt + vyt * vyt
+        """The per-robot arithmetic per cell, the right and left (or x and y) entries as the rows of (2, N) blocks."""
+        sig = self._signals
+        velocity, acceleration = reference.velocity.T, reference.acceleration.T
+        th = sensed.pose[:, 2]
+        squares = velocity * velocity
+        speed2 = squares[0] + squares[1]
         v_r = np.sqrt(speed2)
         moving = v_r > 1e-6
         # a reference at rest has no heading: keep the last one (the robot's at the start)
         held = self._heading_ref if self._started else th
-        theta_r = np.where(moving, np.arctan2(vyt, vxt), held)
-        w_r = np.where(moving, (vxt * ayt - vyt * axt) / speed2, 0.0)
+        theta_r = np.where(moving, np.arctan2(velocity[1], velocity[0]), held)
+        cross = velocity * acceleration[::-1]            # x' y'', y' x''
+        w_r = np.where(moving, (cross[0] - cross[1]) / speed2, 0.0)
         self._heading_ref = theta_r
-        c, s = np.cos(th), np.sin(th)
-        dx, dy = xt - x, yt - y
-        sig = self._signals
-        ex = np.add(c * dx, s * dy, out=sig[0])
-        ey = np.add((-s) * dx, c * dy, out=sig[1])
+        rotation = self._rotation                        # [[c, -s], [s, c]] as the factors of dx and dy
+        c, s = np.cos(th, out=rotation[0, 0]), np.sin(th, out=rotation[1, 0])
+        rotation[1, 1] = c
+        np.negative(s, out=rotation[0, 1])
+        d = (reference.position - sensed.pose[:, :2]).T
+        error = np.add(rotation[0] * d[0], rotation[1] * d[1], out=sig[0:2])   # e_x, e_y in the robot frame
         turn = theta_r - th
         eth = np.arctan2(np.sin(turn), np.cos(turn), out=sig[2])
-        v_c = np.add(v_r * np.cos(eth), self._k_x * ex, out=sig[3])
-        w_c = np.add(w_r, v_r * (self._k_y * ey + self._k_theta * np.sin(eth)), out=sig[4])
-        bw = b * w_c
-        nu_cr = np.divide(v_c + bw, r, out=sig[5])
-        nu_cl = np.divide(v_c - bw, r, out=sig[6])
+        v_c = np.add(v_r * np.cos(eth), self._k_x * error[0], out=sig[3])
+        w_c = np.add(w_r, v_r * (self._k_y * error[1] + self._k_theta * np.sin(eth)), out=sig[4])
+        # eqs (2)-(3) inverted without slip: (v_c +- b w_c) / r
+        command = np.add(v_c, (self._b * w_c) * _PLUS_MINUS, out=sig[5:7])
+        command /= self._r
+        rate = sensed.wheel_rate.T
         integral = self._integral
         if not self._started or t <= self._previous_time:
-            acc_r = acc_l = 0.0
+            acc = 0.0
         else:
             h = t - self._previous_time
-            acc_r = (nu_cr - self._previous_command[0]) / h
-            acc_l = (nu_cl - self._previous_command[1]) / h
-            applied_r, applied_l = sensed.applied_torque.T
+            acc = (command - self._previous_command) / h
             # integrate the rate error over the last period unless the last command was saturated
-            unsaturated = (~self._saturated & (np.abs(applied_r - self._last_torque[0]) < 1e-9)
-                           & (np.abs(applied_l - self._last_torque[1]) < 1e-9))
-            for q in range(2):
-                np.add(integral[q], h * (self._previous_command[q] - self._previous_rate[q]), out=integral[q],
-                       where=unsaturated)
-        self._previous_command[0], self._previous_command[1] = nu_cr, nu_cl
-        self._previous_rate[0], self._previous_rate[1] = nu_r, nu_l
+            unchanged = (np.abs(sensed.applied_torque.T - self._last_torque) < 1e-9).all(axis=0)
+            np.add(integral, h * (self._previous_command - self._previous_rate), out=integral,
+                   where=unchanged & ~self._saturated)
+        self._previous_command[:] = command
+        self._previous_rate[:] = rate
         self._previous_time = t
         self._started = True
-        a_r = (acc_r + self._k_p * (nu_cr - nu_r)) + self._k_i * integral[0]
-        a_l = (acc_l + self._k_p * (nu_cl - nu_l)) + self._k_i * integral[1]
-        m11, m12, m21, m22 = self._m
+        a = (acc + self._k_p * (command - rate)) + self._k_i * integral
         # B(w) nu = c_B w [nu_l, -nu_r] with w from the measured wheel rates (eq 3)
-        cw = self._coriolis_rate * (nu_r - nu_l)
-        tau_r = np.add(m11 * a_r + m12 * a_l, cw * nu_l, out=sig[9])
-        tau_l = np.subtract(m21 * a_r + m22 * a_l, cw * nu_r, out=sig[10])
-        scaled_to_limit_batch(tau_r, tau_l, self._limit, self._peak, self._scale, self._saturated)
-        self._last_torque[:] = sig[9:11]
+        cw = self._coriolis_rate * (rate[0] - rate[1])
+        tau = np.add(self._m_left * a[0], self._m_right * a[1], out=sig[9:11])
+        tau += cw * (rate[::-1] * _PLUS_MINUS)
+        scaled_to_limit_batch(tau[0], tau[1], self._limit, self._peak, self._scale, self._saturated)
+        self._last_torque[:] = tau
         sig[7:9] = integral
-        self.torque[:] = sig[9:11].T
+        self.torque[:] = tau.T
         self.torque[~self.active] = 0.0
         return self.torque
 
