@@ -233,13 +233,13 @@ def scaled_to_limit_batch(right: np.ndarray, left: np.ndarray, limit: np.ndarray
     """``controllers.wmr.irl_do.scaled_to_limit`` on (N,) arrays, in place, bit for bit.
 
     ``peak``, ``scale`` are (N,) scratch, ``saturated`` (N,) bool receives which cells scaled. The
-    per-robot form's min/max of the scaled entries against +-limit are ``np.clip`` here (equal for
-    finite numbers).
+    per-robot form's min/max of the scaled entries against +-limit are ``np.minimum``/``np.maximum``
+    here (equal for finite numbers; the per-robot ``max`` of a NaN and a number depends on their order).
     """
     np.maximum(np.abs(right, out=peak), np.abs(left, out=scale), out=peak)
     np.greater(peak, limit, out=saturated)
-    if saturated.any():
+    if np.count_nonzero(saturated):
         np.divide(limit, peak, out=scale)
         negative = -limit
-        np.copyto(right, np.clip(right * scale, negative, limit), where=saturated)
-        np.copyto(left, np.clip(left * scale, negative, limit), where=saturated)
+        np.copyto(right, np.minimum(np.maximum(right * scale, negative), limit), where=saturated)
+        np.copyto(left, np.minimum(np.maximum(left * scale, negative), limit), where=saturated)

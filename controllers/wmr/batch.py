@@ -35,17 +35,20 @@ from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.tracking import TrackingLayer
 
-# rows of BatchTrackingLayer.values: the per-robot layer's 30 values (zeta, e, e', xi1, kappa,
-# kappa^-1, Z, Z^-1, E), then what model_disturbance_of reads from its ``_last``
-_ZETA, _E, _ED, _XI, _K, _KI, _Z, _ZI, _EM = 0, 4, 6, 8, 10, 14, 18, 22, 26
-_C, _S, _NU, _W, _G, _T = 30, 31, 32, 34, 35, 36
+# rows of BatchTrackingLayer.values: zeta, e, e', xi1, kappa, kappa^-1, Z, T = kappa M^-1 J, Z^-1, E
+# (2x2 matrices row by row), then c, s, nu, w and g = -c_B w (what model_disturbance_of reads)
+_ZETA, _E, _ED, _XI, _K, _KI, _Z, _T, _ZI, _EM = 0, 4, 6, 8, 10, 14, 18, 22, 26, 30
+_C, _S, _NU, _W, _G = 34, 35, 36, 38, 39
 _ROWS = 40
 # a 2x2 product X = A B, entries (row by row) as rows of (4, N) blocks: X = A[_LEFT] B[_RIGHT_LEFT] +
-# A[_RIGHT] B[_RIGHT_RIGHT], i.e. x_ij = a_i1 b_1j + a_i2 b_2j, the per-robot layer's order of terms
-_LEFT, _RIGHT = [0, 0, 2, 2], [1, 1, 3, 3]
-_RIGHT_LEFT, _RIGHT_RIGHT = [0, 1, 0, 1], [2, 3, 2, 3]
+# A[_RIGHT] B[_RIGHT_RIGHT], i.e. x_ij = a_i1 b_1j + a_i2 b_2j, the per-robot layer's order of terms;
+# two products at once with the indices twice (the ``2`` forms)
+_LEFT, _RIGHT = np.array([0, 0, 2, 2]), np.array([1, 1, 3, 3])
+_RIGHT_LEFT, _RIGHT_RIGHT = np.array([0, 1, 0, 1]), np.array([2, 3, 2, 3])
+_LEFT2, _RIGHT2 = np.tile(_LEFT, 2), np.tile(_RIGHT, 2)
+_RIGHT_LEFT2, _RIGHT_RIGHT2 = np.tile(_RIGHT_LEFT, 2), np.tile(_RIGHT_RIGHT, 2)
 # the inverse of a 2x2 matrix: (k22, -k12, -k21, k11) / det
-_ADJUGATE = [3, 1, 2, 0]
+_ADJUGATE = np.array([3, 1, 2, 0])
 _ADJUGATE_SIGN = np.array([1.0, -1.0, -1.0, 1.0])[:, None]
 _PLUS_MINUS = np.array([1.0, -1.0])[:, None]
 
@@ -92,12 +95,18 @@ class BatchTrackingLayer:
         m = np.array([layer._m for layer in layers]).T
         m_inv = np.array([layer._m_inv for layer in layers]).T
         m_inv_j = np.array([layer._m_inv_j for layer in layers]).T
-        self._m_left, self._m_right = m[_LEFT], m[_RIGHT]
-        self._m_inv_left, self._m_inv_right = m_inv[_RIGHT_LEFT], m_inv[_RIGHT_RIGHT]
-        self._m_inv_j_left, self._m_inv_j_right = m_inv_j[_RIGHT_LEFT], m_inv_j[_RIGHT_RIGHT]
+        # [M^-1; M^-1 J] as the right factors of (Z | T) = kappa (M^-1 | M^-1 J)
+        self._z_t_left = np.concatenate((m_inv[_RIGHT_LEFT], m_inv_j[_RIGHT_LEFT]))
+        self._z_t_right = np.concatenate((m_inv[_RIGHT_RIGHT], m_inv_j[_RIGHT_RIGHT]))
         self._minus_plus_one = np.array([-1.0, 1.0])[:, None]
         self._rotation = np.zeros((2, 2, n))
         self._vectors = np.zeros((2, 3, n))
+        # the gathered entries of kappa, kappa^-1 for the 2x2 products (``take`` into these), and the
+        # left factors of (Z^-1 | T kappa^-1) = (M | T) kappa^-1: M's entries fixed, T's filled per update
+        self._adjugate = np.zeros((4, n))
+        self._gathered = np.zeros((4, 8, n))
+        self._zi_e_left = np.concatenate((m[_LEFT], np.zeros((4, n))))
+        self._zi_e_right = np.concatenate((m[_RIGHT], np.zeros((4, n))))
         self.values = np.zeros((_ROWS, n))
         self.kappa_det = np.zeros(n)
         self.near_singular_steps = np.zeros(n, dtype=np.int64)
@@ -116,8 +125,15 @@ class BatchTrackingLayer:
         """``TrackingLayer.update`` on (N, .) rows; the results go to ``values`` (see the class).
 
         The same products and sums per cell as the per-robot layer's, grouped into (k, N) blocks so
-        that one numpy call does the entries that share an operation (the 2x2 products: ``_product``).
+        that one numpy call does the entries that share an operation (the 2x2 products as two). A
+        cell's division by zero or overflow is its own NaN or infinity, without a warning.
         """
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            self.update_unchecked(pose, velocity, wheel_rate, ref_position, ref_velocity)
+
+    def update_unchecked(self, pose: np.ndarray, velocity: np.ndarray, wheel_rate: np.ndarray,
+                         ref_position: np.ndarray, ref_velocity: np.ndarray) -> None:
+        """``update`` for a caller that has silenced numpy's floating-point warnings itself."""
         v = self.values
         L, lam = self._look_ahead, self.lam
         rotation = self._rotation        # (2, 2, N): [[c, -s], [s, c]] as the factors of x and y
@@ -169,19 +185,29 @@ class BatchTrackingLayer:
         near = np.abs(det) < self._threshold
         self.near_singular_steps += near
         inverse = v[_KI:_KI + 4]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            np.divide(kappa[_ADJUGATE] * _ADJUGATE_SIGN, det, out=inverse)
-            if near.any():
-                self._near_inverse(near, kappa, det, inverse)
+        gathered = self._gathered
+        adjugate = kappa.take(_ADJUGATE, axis=0, out=self._adjugate, mode="wrap")
+        adjugate *= _ADJUGATE_SIGN
+        np.divide(adjugate, det, out=inverse)
+        if np.count_nonzero(near):
+            self._near_inverse(near, kappa, det, inverse)
         self._inv[:] = inverse
-        # Z = kappa M^-1, Z^-1 = M kappa^-1, E = g (kappa M^-1 J) kappa^-1 with g = -c_B w
-        kappa_left, kappa_right = kappa[_LEFT], kappa[_RIGHT]
-        np.add(kappa_left * self._m_inv_left, kappa_right * self._m_inv_right, out=v[_Z:_Z + 4])
-        t = np.add(kappa_left * self._m_inv_j_left, kappa_right * self._m_inv_j_right, out=v[_T:_T + 4])
-        inverse_left, inverse_right = inverse[_RIGHT_LEFT], inverse[_RIGHT_RIGHT]
-        np.add(self._m_left * inverse_left, self._m_right * inverse_right, out=v[_ZI:_ZI + 4])
+        # Z = kappa M^-1 and T = kappa M^-1 J in one product; then Z^-1 = M kappa^-1 and
+        # E = g T kappa^-1 (g = -c_B w) in one: the per-robot layer's sums, term by term
+        kappa_left = kappa.take(_LEFT2, axis=0, out=gathered[0], mode="wrap")
+        kappa_right = kappa.take(_RIGHT2, axis=0, out=gathered[1], mode="wrap")
+        z_t = np.multiply(kappa_left, self._z_t_left, out=v[_Z:_T + 4])
+        z_t += kappa_right * self._z_t_right
+        t = v[_T:_T + 4]
+        left, right = self._zi_e_left, self._zi_e_right
+        t.take(_LEFT, axis=0, out=left[4:], mode="wrap")
+        t.take(_RIGHT, axis=0, out=right[4:], mode="wrap")
+        inverse_left = inverse.take(_RIGHT_LEFT2, axis=0, out=gathered[2], mode="wrap")
+        inverse_right = inverse.take(_RIGHT_RIGHT2, axis=0, out=gathered[3], mode="wrap")
+        zi_e = np.multiply(left, inverse_left, out=v[_ZI:_EM + 4])
+        zi_e += right * inverse_right
         g = np.multiply(self._neg_coriolis, w, out=v[_G])
-        np.multiply(g, t[_LEFT] * inverse_left + t[_RIGHT] * inverse_right, out=v[_EM:_EM + 4])
+        zi_e[4:] *= g
         v[_C], v[_S] = c, s
         v[_NU], v[_NU + 1] = nu_r, nu_l
 
@@ -299,20 +325,23 @@ class FrozenIrlDoBatch:
         self._compensation.fill(0.0)
         self.torque.fill(0.0)
         self.active[:] = True
+        self._retired = False
         self.faults[:] = [None] * self.size
         self.errors[:] = [None] * self.size
 
     def retire(self, cells) -> None:
         """Stop reporting ``cells``: their torque stays zero (they are still computed, masked)."""
         self.active[cells] = False
+        self._retired = not self.active.all()
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """(N, 2) torques; ``IrlDoController.__call__`` per cell."""
         layer, out = self.layer, self._outputs
         with np.errstate(all="ignore"):   # a cell's NaN or overflow is its fault below, not a warning
-            layer.update(sensed.pose, sensed.velocity, sensed.wheel_rate, reference.position, reference.velocity)
+            layer.update_unchecked(sensed.pose, sensed.velocity, sensed.wheel_rate, reference.position,
+                                   reference.velocity)
             # a cell meeting the singular line returns at once alone: its other outputs keep the last call's
-            before = out.copy() if (layer.singular & self.active).any() else None
+            before = out.copy() if np.count_nonzero(layer.singular) else None
             h = None if self._t_prev is None else t - self._t_prev
             if h is not None and not h > 0.0:
                 raise ValueError(f"t = {t!r}: expected a time after the previous call ({self._t_prev!r})")
@@ -336,10 +365,11 @@ class FrozenIrlDoBatch:
             finite = np.isfinite(tau).all(axis=0)
             scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
         ended = ~finite | layer.singular
-        if ended.any():
+        if np.count_nonzero(ended):
             self._end(ended, finite, before)
         self.torque[:] = tau.T
-        self.torque[~self.active] = 0.0
+        if self._retired:
+            self.torque[~self.active] = 0.0
         self._t_prev = t
         return self.torque
 
@@ -354,6 +384,7 @@ class FrozenIrlDoBatch:
                 self.faults[i] = "non_finite"
             out[8:10, i] = 0.0
             self.active[i] = False
+            self._retired = True
 
     def _observe(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray, h: float | None) -> np.ndarray:
         """The observer (32)-(33) on the rows [0 I] picks, as ``DisturbanceObserver._update_selected``;
@@ -466,12 +497,14 @@ class KanayamaBatch:
         self._signals.fill(0.0)
         self.torque.fill(0.0)
         self.active[:] = True
+        self._retired = False
         self.faults[:] = [None] * self.size
         self.errors[:] = [None] * self.size
 
     def retire(self, cells) -> None:
         """Stop reporting ``cells``: their torque stays zero."""
         self.active[cells] = False
+        self._retired = not self.active.all()
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """(N, 2) torques; ``KanayamaController.__call__`` per cell."""
@@ -489,9 +522,12 @@ class KanayamaBatch:
         moving = v_r > 1e-6
         # a reference at rest has no heading: keep the last one (the robot's at the start)
         held = self._heading_ref if self._started else th
-        theta_r = np.where(moving, np.arctan2(velocity[1], velocity[0]), held)
+        theta_r = np.arctan2(velocity[1], velocity[0])
         cross = velocity * acceleration[::-1]            # x' y'', y' x''
-        w_r = np.where(moving, (cross[0] - cross[1]) / speed2, 0.0)
+        w_r = (cross[0] - cross[1]) / speed2
+        if np.count_nonzero(moving) < self.size:
+            theta_r = np.where(moving, theta_r, held)
+            w_r = np.where(moving, w_r, 0.0)
         self._heading_ref = theta_r
         rotation = self._rotation                        # [[c, -s], [s, c]] as the factors of dx and dy
         c, s = np.cos(th, out=rotation[0, 0]), np.sin(th, out=rotation[1, 0])
@@ -530,7 +566,8 @@ class KanayamaBatch:
         self._last_torque[:] = tau
         sig[7:9] = integral
         self.torque[:] = tau.T
-        self.torque[~self.active] = 0.0
+        if self._retired:
+            self.torque[~self.active] = 0.0
         return self.torque
 
     def write_signals(self, out: np.ndarray) -> None:
