@@ -137,7 +137,40 @@ class BatchController(Protocol):
         ...
 
 
-class PerCellBatch:
+class CellEnds:
+    """The per-cell end bookkeeping every batch controller shares: ``active``, ``faults``, ``errors``.
+
+    A subclass calls ``_start_cells(n)`` once and ``_restart_cells()`` in its ``reset``; ``retired``
+    says whether any cell has ended (so that the per-call masking can be skipped until one has).
+    """
+
+    def _start_cells(self, size: int) -> None:
+        self.size = size
+        self.active = np.ones(size, dtype=bool)
+        self.faults: list[str | None] = [None] * size
+        self.errors: list[BaseException | None] = [None] * size
+        self.retired = False
+
+    def _restart_cells(self) -> None:
+        self.active[:] = True
+        self.faults[:] = [None] * self.size
+        self.errors[:] = [None] * self.size
+        self.retired = False
+
+    def _end_cell(self, i: int, fault: str | None = None) -> None:
+        if fault is not None:
+            self.faults[i] = fault
+        self.active[i] = False
+        self.retired = True
+
+    def retire(self, cells) -> None:
+        """Stop computing (or reporting) ``cells``, indices or a boolean mask: their runs ended; their
+        torque stays zero."""
+        self.active[cells] = False
+        self.retired = not self.active.all()
+
+
+class PerCellBatch(CellEnds):
     """The batch protocol over N per-robot controllers, called cell by cell.
 
     The route for every controller without a vectorised batch form (plug-ins, and the built-in modes
@@ -160,28 +193,26 @@ class PerCellBatch:
             if other.name != first.name or dict(other.signal_sizes) != dict(first.signal_sizes):
                 raise ValueError(f"controllers[{i}]: expected the name and signal_sizes of controllers[0] "
                                  f"({first.name!r}), got {other.name!r}")
-        self.name, self.size = first.name, len(self.cells)
+        self.name = first.name
+        self._start_cells(len(self.cells))
         self.signal_sizes = dict(first.signal_sizes)
         self.tracking_offset = np.array([float(c.tracking_offset) for c in self.cells])
         self.torque = np.zeros((self.size, 2))
-        self.active = np.ones(self.size, dtype=bool)
-        self.faults: list[str | None] = [None] * self.size
-        self.errors: list[BaseException | None] = [None] * self.size
         self.tracebacks: list[str] = [""] * self.size
+        self._called: list[int] = []
 
     def _fail(self, i: int, err: BaseException) -> None:
         self.errors[i] = err
         self.tracebacks[i] = "".join(traceback.format_exception(err))
-        self.active[i] = False
+        self._end_cell(i)
         self.torque[i] = 0.0
 
     def reset(self, seeds: Sequence[int]) -> None:
         """``reset(seeds[i])`` of each cell's controller; a cell whose reset raises fails."""
         if len(seeds) != self.size:
             raise ValueError(f"seeds: expected {self.size} seeds, got {len(seeds)}")
-        self.active[:] = True
-        self.faults[:] = [None] * self.size
-        self.errors[:] = [None] * self.size
+        self._restart_cells()
+        self._called: list[int] = []
         self.tracebacks[:] = [""] * self.size
         self.torque.fill(0.0)
         for i, (controller, seed) in enumerate(zip(self.cells, seeds)):
@@ -192,7 +223,8 @@ class PerCellBatch:
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """Each active cell's torque from its own controller; a raised exception ends that cell."""
-        for i in np.flatnonzero(self.active).tolist():
+        self._called = np.flatnonzero(self.active).tolist()
+        for i in self._called:
             controller = self.cells[i]
             try:
                 tau = controller(t, sensed.cell(i), reference.cell(i))
@@ -202,22 +234,21 @@ class PerCellBatch:
                 self._fail(i, err)
                 continue
             if fault is not None:
-                self.faults[i] = fault
+                self._end_cell(i, fault)
                 self.torque[i] = 0.0
         return self.torque
 
     def write_signals(self, out: np.ndarray) -> None:
-        """Each active cell's ``write_signals`` into its row; a raised exception ends that cell (row NaN)."""
-        for i in np.flatnonzero(self.active).tolist():
+        """The ``write_signals`` of each cell called last (also one that faulted there, as the runner
+        records a faulted step alone) into its row; a raised exception ends that cell (row NaN)."""
+        for i in self._called:
+            if self.errors[i] is not None:
+                continue
             try:
                 self.cells[i].write_signals(out[i])
             except (Exception, SystemExit) as err:  # noqa: BLE001
                 out[i] = np.nan
                 self._fail(i, err)
-
-    def retire(self, cells) -> None:
-        """Stop calling ``cells`` (indices or a boolean mask)."""
-        self.active[cells] = False
 
 
 BatchKey = Hashable

@@ -28,8 +28,8 @@ from typing import Sequence
 import numpy as np
 
 from controllers.basis import QuadraticBasis
-from controllers.batch import BatchKey, BatchReference, BatchSensed, PerCellBatch, per_cell_batch_key, \
-    scaled_to_limit_batch
+from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, PerCellBatch, per_cell_batch_key,
+                               scaled_to_limit_batch)
 from controllers.interface import Controller
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.kanayama import KanayamaController
@@ -252,7 +252,7 @@ class BatchTrackingLayer:
         return np.array((d1, d2))
 
 
-class FrozenIrlDoBatch:
+class FrozenIrlDoBatch(CellEnds):
     """IRL+DO with frozen weights (``IrlDoController`` whose ``_fast_frozen`` path runs) for N cells.
 
     Parameters
@@ -267,7 +267,8 @@ class FrozenIrlDoBatch:
                              f"(controllers.wmr.batch.frozen_batch_key), got {sorted(map(str, keys))}")
         self.cells = list(controllers)
         first = self.cells[0]
-        n = self.size = len(self.cells)
+        n = len(self.cells)
+        self._start_cells(n)
         self.name = first.name
         self.signal_sizes = dict(first.signal_sizes)
         self.tracking_offset = _per_cell(c.tracking_offset for c in self.cells)
@@ -297,9 +298,6 @@ class FrozenIrlDoBatch:
         self._outputs = np.zeros((10, n))
         self.torque = np.zeros((n, 2))
         self._peak, self._scale, self._saturated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
-        self.active = np.ones(n, dtype=bool)
-        self.faults: list[str | None] = [None] * n
-        self.errors: list[BaseException | None] = [None] * n
         self.reset(range(n))
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -324,15 +322,7 @@ class FrozenIrlDoBatch:
         self._outputs.fill(0.0)
         self._compensation.fill(0.0)
         self.torque.fill(0.0)
-        self.active[:] = True
-        self._retired = False
-        self.faults[:] = [None] * self.size
-        self.errors[:] = [None] * self.size
-
-    def retire(self, cells) -> None:
-        """Stop reporting ``cells``: their torque stays zero (they are still computed, masked)."""
-        self.active[cells] = False
-        self._retired = not self.active.all()
+        self._restart_cells()
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """(N, 2) torques; ``IrlDoController.__call__`` per cell."""
@@ -368,7 +358,7 @@ class FrozenIrlDoBatch:
         if np.count_nonzero(ended):
             self._end(ended, finite, before)
         self.torque[:] = tau.T
-        if self._retired:
+        if self.retired:
             self.torque[~self.active] = 0.0
         self._t_prev = t
         return self.torque
@@ -378,13 +368,11 @@ class FrozenIrlDoBatch:
         out = self._outputs
         for i in np.flatnonzero(ended & self.active).tolist():
             if self.layer.singular[i]:
-                self.faults[i] = "singular"
+                self._end_cell(i, "singular")
                 out[:, i] = before[:, i]
             else:
-                self.faults[i] = "non_finite"
+                self._end_cell(i, "non_finite")
             out[8:10, i] = 0.0
-            self.active[i] = False
-            self._retired = True
 
     def _observe(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray, h: float | None) -> np.ndarray:
         """The observer (32)-(33) on the rows [0 I] picks, as ``DisturbanceObserver._update_selected``;
@@ -446,7 +434,7 @@ class FrozenIrlDoBatch:
         out[:, i + 1:i + 11] = self._outputs.T
 
 
-class KanayamaBatch:
+class KanayamaBatch(CellEnds):
     """``KanayamaController`` for N cells (gains, torque limit and model per cell).
 
     Parameters
@@ -458,7 +446,8 @@ class KanayamaBatch:
 
     def __init__(self, controllers: Sequence[KanayamaController]):
         self.cells = list(controllers)
-        n = self.size = len(self.cells)
+        n = len(self.cells)
+        self._start_cells(n)
         self.signal_sizes = dict(self.cells[0].signal_sizes)
         self.tracking_offset = np.zeros(n)
         models = [c.model for c in self.cells]
@@ -480,9 +469,6 @@ class KanayamaBatch:
         self._previous_rate = np.zeros((2, n))
         self._last_torque = np.zeros((2, n))
         self._heading_ref = np.zeros(n)
-        self.active = np.ones(n, dtype=bool)
-        self.faults: list[str | None] = [None] * n
-        self.errors: list[BaseException | None] = [None] * n
         self.reset(range(n))
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -496,15 +482,7 @@ class KanayamaBatch:
         self._saturated.fill(False)
         self._signals.fill(0.0)
         self.torque.fill(0.0)
-        self.active[:] = True
-        self._retired = False
-        self.faults[:] = [None] * self.size
-        self.errors[:] = [None] * self.size
-
-    def retire(self, cells) -> None:
-        """Stop reporting ``cells``: their torque stays zero."""
-        self.active[cells] = False
-        self._retired = not self.active.all()
+        self._restart_cells()
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """(N, 2) torques; ``KanayamaController.__call__`` per cell."""
@@ -566,7 +544,7 @@ class KanayamaBatch:
         self._last_torque[:] = tau
         sig[7:9] = integral
         self.torque[:] = tau.T
-        if self._retired:
+        if self.retired:
             self.torque[~self.active] = 0.0
         return self.torque
 
