@@ -17,8 +17,9 @@ import pytest
 
 from controllers.batch import BatchReference, BatchSensed, PerCellBatch
 from controllers.interface import ReferenceSample
-from controllers.wmr.batch import FrozenIrlDoBatch, KanayamaBatch, batch_key, batch_of
-from controllers.wmr.irl_do import IrlDoController, IrlDoSettings, learning_settings
+from controllers.wmr.batch import FrozenIrlDoBatch, KanayamaBatch, LearningIrlDoBatch, batch_key, batch_of
+from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_direct_settings,
+                                    learning_gradient_settings, learning_settings)
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
 from controllers.wmr.tracking import NominalModel
@@ -199,6 +200,27 @@ WHEELS = replace(REFERENCE, disturbance_observer=False, velocity_source="wheels"
 NO_OBSERVER = [Cell(_frozen(WHEELS)), Cell(_frozen(replace(WHEELS, look_ahead=0.4)), pose=(0.5, -0.5, 1.0))]
 
 
+# the learning preset with a quicker hand-over (2 windows, 50%, 0.3 m), so that a 6 s run hands over
+LEARNING = replace(learning_settings(), handover_windows=2, handover_actor_tolerance=0.5, handover_error=0.3,
+                   fallback_error=0.4)
+LEARNING_STEPS = 6000
+LEARNING_CELLS = [
+    Cell(lambda: IrlDoController(BASE, LEARNING), seed=3, pose=(0.0, -0.5, 0.0)),          # hands over at 5.4 s
+    Cell(lambda: IrlDoController(_model(1.2), replace(LEARNING, probe_amplitude=0.2, actor_gain=8.0,
+                                                      handover_error=0.2)), seed=4, pose=(0.2, -0.4, 0.3)),
+    Cell(lambda: IrlDoController(BASE, replace(LEARNING, conditioning_gate=1e-3, forgetting_time=5.0,
+                                               behaviour_position_gain=0.3, learn_after=0.9)), seed=5),
+    Cell(lambda: IrlDoController(BASE, replace(LEARNING, input_cost=2.0, state_cost=0.5, probe_stop=1.1,
+                                               fallback_error=0.35)),
+         seed=6, radius=1.2, speed=1.2, pose=(0.0, -0.1, 0.2)),
+    Cell(lambda: IrlDoController(BASE, LEARNING), seed=3, pose=(0.0, -0.5, 0.0), nan_at=5800),  # falls back, ends
+]
+DIRECT = learning_direct_settings()
+DIRECT_CELLS = [Cell(lambda: IrlDoController(BASE, DIRECT), seed=1, pose=(0.0, 0.0, 0.0)),
+                Cell(lambda: IrlDoController(_model(0.9), replace(DIRECT, positive_definite_check=False,
+                                                                  probe_amplitude=0.3)), seed=2, pose=(0.1, -0.1, 0.1))]
+
+
 @pytest.mark.parametrize("cells, kind", [(KANAYAMA_CELLS, KanayamaBatch), (FROZEN_CELLS, FrozenIrlDoBatch),
                                          (SINGULAR_CELLS, FrozenIrlDoBatch), (KNOWN_CELLS, FrozenIrlDoBatch),
                                          (NO_OBSERVER, FrozenIrlDoBatch)],
@@ -224,9 +246,10 @@ def test_the_mixes_exercise_what_they_claim():
     assert np.abs(kanayama[3][1]).max() == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("cells", [KANAYAMA_CELLS, FROZEN_CELLS], ids=["kanayama", "reference"])
-def test_a_cell_gives_the_same_bits_in_batches_of_1_7_and_64(cells):
-    records = [_drive(cell, 400) for cell in cells]
+@pytest.mark.parametrize("cells, steps", [(KANAYAMA_CELLS, 400), (FROZEN_CELLS, 400), (LEARNING_CELLS, 1300)],
+                         ids=["kanayama", "reference", "learning"])
+def test_a_cell_gives_the_same_bits_in_batches_of_1_7_and_64(cells, steps):
+    records = [_drive(cell, steps) for cell in cells]
     seeds = [cell.seed for cell in cells]
     results = []
     for size in (1, 7, 64):
@@ -279,8 +302,27 @@ def test_per_cell_batch_fails_only_the_cell_that_raised():
     assert np.array_equal(out[:, 0], [5.0, 2.0, 5.0])
 
 
-def test_learning_cells_run_per_cell_and_equal_the_per_robot_controller():
-    settings = learning_settings()
+@pytest.mark.parametrize("cells", [LEARNING_CELLS, DIRECT_CELLS], ids=["learning", "learning_direct"])
+def test_least_squares_learning_cells_equal_the_per_robot_controllers_bit_for_bit(cells):
+    records = [_drive(cell, LEARNING_STEPS) for cell in cells]
+    batch = batch_of([cell.build() for cell in cells])
+    assert isinstance(batch, LearningIrlDoBatch)
+    batch.reset([cell.seed for cell in cells])
+    _assert_cells_equal(records, *_replay(batch, records))
+
+
+def test_the_learning_mix_evaluates_accepts_rejects_hands_over_and_falls_back():
+    """What the mix above goes through (else its equality proves less)."""
+    records = [_drive(cell, LEARNING_STEPS) for cell in LEARNING_CELLS]
+    i = 8 + 2 * 10 + 11                       # critic_conditioning, gate, evaluations, mode, hand-over, fall-backs
+    last = np.array([rows[-1, i:i + 8] for _, _, rows, _ in records])
+    assert last[:, 3].max() > 0 and last[:, 4].min() > 0            # accepted and rejected evaluations
+    assert last[0, 5] == 1 and 5.0 < last[0, 6] < 6.0                # cell 0 handed over
+    assert records[4][3] == "non_finite" and last[4, 5] == 2 and last[4, 7] == 1   # cell 4 fell back at its NaN
+
+
+def test_the_gradient_law_runs_per_cell_and_equals_the_per_robot_controller():
+    settings = learning_gradient_settings()
     cells = [Cell(lambda: IrlDoController(BASE, settings), seed=3),
              Cell(lambda: IrlDoController(_model(1.2), replace(settings, probe_amplitude=0.2)), seed=4,
                   pose=(0.2, -0.4, 0.3)),

@@ -28,6 +28,7 @@ from typing import Sequence
 import numpy as np
 
 from controllers.basis import QuadraticBasis
+from controllers.batch_irl import BatchLeastSquaresLearner, batch_learner_problem
 from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, PerCellBatch, per_cell_batch_key,
                                scaled_to_limit_batch)
 from controllers.interface import Controller
@@ -252,19 +253,17 @@ class BatchTrackingLayer:
         return np.array((d1, d2))
 
 
-class FrozenIrlDoBatch(CellEnds):
-    """IRL+DO with frozen weights (``IrlDoController`` whose ``_fast_frozen`` path runs) for N cells.
+class _IrlDoBatch(CellEnds):
+    """What the IRL+DO batches share: the tracking layer, the observer and u_d, the torque, the ends.
 
-    Parameters
-    ----------
-    controllers : per-robot ``IrlDoController`` s, one per cell, with equal ``frozen_batch_key``.
+    A subclass computes u_r (and the probe's row of the outputs) in ``_regulate``.
     """
 
     def __init__(self, controllers: Sequence[IrlDoController]):
-        keys = {frozen_batch_key(c) for c in controllers}
-        if len(keys) != 1 or None in keys:
-            raise ValueError("controllers: expected frozen IRL+DO controllers of one batch key "
-                             f"(controllers.wmr.batch.frozen_batch_key), got {sorted(map(str, keys))}")
+        keys = {batch_key(c) for c in controllers}
+        if len(keys) != 1:
+            raise ValueError(f"controllers: expected IRL+DO controllers of one batch key "
+                             f"(controllers.wmr.batch.batch_key), got {len(keys)} different ones")
         self.cells = list(controllers)
         first = self.cells[0]
         n = len(self.cells)
@@ -280,10 +279,7 @@ class FrozenIrlDoBatch(CellEnds):
         if self._observer:
             # rho = l [0 I] zeta: the observer's row gains l P[i, r_i] on the rows it picks (2, 3)
             self._observer_gain = np.array([c.observer._row_gains for c in self.cells]).T.copy()   # (2, N)
-        k = first.basis.n_terms
-        self._n_terms = k
-        self.weights = np.zeros((n, 2 * k))
-        self._policy = np.zeros((2, 4, n))    # rows of P[2:] / R: g = P[2:] zeta / R
+        self._n_terms = first.basis.n_terms
         # the observer's G_u at the previous and the current state, per cell, as its (previous |
         # current) block: products of the same BLAS calls as the per-robot observer
         self._input_pair = np.zeros((n, 8, 2))
@@ -298,18 +294,15 @@ class FrozenIrlDoBatch(CellEnds):
         self._outputs = np.zeros((10, n))
         self.torque = np.zeros((n, 2))
         self._peak, self._scale, self._saturated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
-        self.reset(range(n))
 
     def reset(self, seeds: Sequence[int]) -> None:
-        """Each cell's ``IrlDoController.reset(seeds[i])``; its frozen policy and weights are copied."""
+        """Each cell's ``IrlDoController.reset(seeds[i])`` (its draws), then the batch's state from it."""
         seeds = list(seeds)
         if len(seeds) != self.size:
             raise ValueError(f"seeds: expected {self.size} seeds, got {len(seeds)}")
         halves = set()
-        for i, (controller, seed) in enumerate(zip(self.cells, seeds)):
+        for controller, seed in zip(self.cells, seeds):
             controller.reset(int(seed))
-            self._policy[:, :, i] = np.reshape(controller._frozen_policy, (2, 4))
-            self.weights[i] = controller.learner.weights
             if self._observer:
                 halves.add(controller.observer._input_half)
         if len(halves) > 1:
@@ -336,21 +329,13 @@ class FrozenIrlDoBatch(CellEnds):
             if h is not None and not h > 0.0:
                 raise ValueError(f"t = {t!r}: expected a time after the previous call ({self._t_prev!r})")
             v = layer.values
-            zeta, z = v[_ZETA:_ZETA + 4], v[_Z:_Z + 4]
             if self._observer:
                 d = self._observe(v, sensed.applied_torque, reference.acceleration, h)
                 # u_d = -Z^-1 d_hat (37): -(zi11 d1 + zi12 d2), -(zi21 d1 + zi22 d2)
                 zi, ud = v[_ZI:_ZI + 4], out[4:6]
                 np.add(zi[0::2] * d[0], zi[1::2] * d[1], out=ud)
                 np.negative(ud, out=ud)
-            # the frozen actor (30): g = P[2:] zeta / R, u_r = -Z^T g
-            terms = self._policy * zeta
-            g = terms[:, 0] + terms[:, 1]
-            g += terms[:, 2]
-            g += terms[:, 3]
-            ur = out[2:4]
-            np.add(z[0:2] * g[0], z[2:4] * g[1], out=ur)
-            np.negative(ur, out=ur)
+            ur = self._regulate(t, v, sensed.applied_torque, h)
             tau = np.add(ur, out[4:6], out=out[8:10])
             finite = np.isfinite(tau).all(axis=0)
             scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
@@ -430,8 +415,127 @@ class FrozenIrlDoBatch(CellEnds):
         out[:, 7] = layer.near_singular_steps
         out[:, 8:8 + 2 * k] = self.weights
         i = 8 + 2 * k
-        out[:, i] = math.nan
+        out[:, i] = self._bellman
         out[:, i + 1:i + 11] = self._outputs.T
+        self._write_learning_signals(out[:, i + 11:])
+
+    def _write_learning_signals(self, out: np.ndarray) -> None:
+        """The signals after the per-robot controller's outputs (none when frozen)."""
+
+
+class FrozenIrlDoBatch(_IrlDoBatch):
+    """IRL+DO with frozen weights (``IrlDoController`` whose ``_fast_frozen`` path runs) for N cells.
+
+    Parameters
+    ----------
+    controllers : per-robot ``IrlDoController`` s, one per cell, with equal ``frozen_batch_key``.
+    """
+
+    def __init__(self, controllers: Sequence[IrlDoController]):
+        if frozen_batch_key(controllers[0]) is None:
+            raise ValueError("controllers: expected IRL+DO controllers with frozen weights")
+        super().__init__(controllers)
+        n = self.size
+        self.weights = np.zeros((n, 2 * self._n_terms))
+        self._policy = np.zeros((2, 4, n))    # rows of P[2:] / R: g = P[2:] zeta / R
+        self._bellman = math.nan
+        self.reset(range(n))
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        """Each cell's ``IrlDoController.reset(seeds[i])``; its frozen policy and weights are copied."""
+        super().reset(seeds)
+        for i, controller in enumerate(self.cells):
+            self._policy[:, :, i] = np.reshape(controller._frozen_policy, (2, 4))
+            self.weights[i] = controller.learner.weights
+
+    def _regulate(self, t: float, v: np.ndarray, applied: np.ndarray, h: float | None) -> np.ndarray:
+        """The frozen actor (30): g = P[2:] zeta / R, u_r = -Z^T g, into the outputs' u_r rows."""
+        zeta, z = v[_ZETA:_ZETA + 4], v[_Z:_Z + 4]
+        terms = self._policy * zeta
+        g = terms[:, 0] + terms[:, 1]
+        g += terms[:, 2]
+        g += terms[:, 3]
+        ur = self._outputs[2:4]
+        np.add(z[0:2] * g[0], z[2:4] * g[1], out=ur)
+        np.negative(ur, out=ur)
+        return ur
+
+
+class LearningIrlDoBatch(_IrlDoBatch):
+    """IRL+DO learning with the off-policy least-squares critic (policy iteration; a behaviour input
+    and the hand-over supervisor or not; any probe) for N cells, ``controllers.batch_irl`` underneath.
+
+    Parameters
+    ----------
+    controllers : per-robot ``IrlDoController`` s with equal ``batch_key`` whose learner
+        ``controllers.batch_irl.batch_learner_problem`` accepts.
+    """
+
+    def __init__(self, controllers: Sequence[IrlDoController]):
+        super().__init__(controllers)
+        n, cells = self.size, self.cells
+        settings = [c.settings for c in cells]
+        self.learner = BatchLeastSquaresLearner([c.learner for c in cells])
+        self.weights = self.learner.weights
+        self._state_scale = _per_cell(s.learner_state_scale for s in settings)
+        self._scale_inverse = _per_cell(c._s0_inv for c in cells)
+        self._learn_after = _per_cell(s.learn_after for s in settings)
+        self._gains = np.array([c._gains for c in cells]).T.copy()         # (2, N) alpha1, alpha2 as configured
+        self._behaviour_gains = np.array([(s.behaviour_position_gain, s.behaviour_velocity_gain)
+                                          for s in settings]).T.copy()
+        self._x = np.zeros((n, 4))
+        self._input_matrix = np.zeros((n, 4, 2))
+        self._ud_then = np.zeros((n, 2))
+        self.reset(range(n))
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        """Each cell's ``IrlDoController.reset(seeds[i])`` (W2(0) and the probe drawn from it), copied."""
+        super().reset(seeds)
+        self._learning_on = np.array([c._learning_on for c in self.cells])
+        self.learner.reset()
+        self._ud_then.fill(0.0)
+        self._bellman = self.learner.bellman_residual
+
+    def _regulate(self, t: float, v: np.ndarray, applied: np.ndarray, h: float | None) -> np.ndarray:
+        """u_r from the batched learner on zeta / s0 with G = [0; Z] / s0 (``IrlDoController.__call__``)."""
+        learner = self.learner
+        starting = ~self._learning_on & (t >= self._learn_after)
+        if np.count_nonzero(starting):
+            self._learning_on |= starting
+            learner.critic_gain[starting], learner.actor_gain[starting] = self._gains[:, starting]
+        s0_inv = self._scale_inverse
+        zeta = v[_ZETA:_ZETA + 4]
+        x = self._x
+        np.multiply(zeta, s0_inv, out=x.T)
+        g = self._input_matrix
+        g[:, 2:4] = (v[_Z:_Z + 4] * s0_inv).T.reshape(self.size, 2, 2)
+        # what reached the u_r channel last step: the applied torque minus the u_d then
+        u_applied = applied - self._ud_then
+        self._ud_then[:] = self._outputs[4:6].T
+        behaviour = error = None
+        if learner.behaviour:
+            # u_r = -Z^-1 (c1 zeta1 + c2 zeta2) through the layer's damped inverse
+            c1, c2 = self._behaviour_gains
+            gz = c1 * zeta[0:2] + c2 * zeta[2:4]
+            zi = v[_ZI:_ZI + 4]
+            behaviour = np.negative(zi[0::2] * gz[0] + zi[1::2] * gz[1]).T
+        if learner.supervisor is not None:
+            # |e| [m] from the learner's x (np.hypot: the per-robot math.hypot can differ in the last
+            # bit; the error is only compared with the supervisor's bounds)
+            error = self._state_scale * np.hypot(x[:, 0], x[:, 1])
+        command = learner.advance(x, g, None if h is None else u_applied, h, behaviour, error)
+        ur = self._outputs[2:4]
+        ur[:] = command.T
+        self._outputs[6:8] = learner.probe_signal.T
+        return ur
+
+    def _write_learning_signals(self, out: np.ndarray) -> None:
+        """critic_conditioning, critic_gate, critic_evaluations, and with a supervisor mode,
+        handover_time, fallback_count."""
+        out[:, 0:5] = self.learner.least_squares_signals
+        supervisor = self.learner.supervisor
+        if supervisor is not None:
+            out[:, 5], out[:, 6], out[:, 7] = supervisor.mode, supervisor.handover_time, supervisor.fallback_count
 
 
 class KanayamaBatch(CellEnds):
@@ -569,6 +673,28 @@ def frozen_batch_key(controller: IrlDoController) -> BatchKey | None:
             s.observer_model if observer else None, s.observer_input if observer else None)
 
 
+def learning_batch_key(controller: IrlDoController) -> BatchKey | None:
+    """What learning IRL+DO cells of one batch share (None if the learner is not batched: the gradient
+    law, value iteration).
+
+    The structure: ``frozen_batch_key``'s (the layer and the observer), and the learner's basis,
+    window T (its length decides when the windows close: in steps, equal), whether it has a probe
+    (its number of modes), a behaviour input and a supervisor (its number of windows). Gains, R, Q,
+    the gate, the forgetting time, the probe's amplitudes, band and stop, the behaviour gains, the
+    supervisor's thresholds and every weight may differ per cell.
+    """
+    if controller._fast_frozen or batch_learner_problem(controller.learner) is not None:
+        return None
+    s, learner = controller.settings, controller.learner
+    observer = controller.observer is not None
+    probe = learner.probe
+    return ("irl_do_least_squares", controller.name, controller.basis.labels, s.singularity, s.velocity_source,
+            observer, s.observer_model if observer else None, s.observer_input if observer else None,
+            learner.window, None if probe is None else (probe.n_modes, probe.n_tones),
+            learner.behaviour is not None,
+            None if learner.supervisor is None else learner.supervisor.windows)
+
+
 def batch_key(controller: Controller) -> BatchKey:
     """What every cell of a batch with ``controller`` must share: equal keys can share a batch.
 
@@ -580,6 +706,9 @@ def batch_key(controller: Controller) -> BatchKey:
         return ("kanayama",)
     if isinstance(controller, IrlDoController):
         key = frozen_batch_key(controller)
+        if key is not None:
+            return key
+        key = learning_batch_key(controller)
         if key is not None:
             return key
     return per_cell_batch_key(controller)
@@ -597,6 +726,8 @@ def batch_of(controllers: Sequence[Controller]):
         return KanayamaBatch(controllers)
     if key[0] == "irl_do_frozen":
         return FrozenIrlDoBatch(controllers)
+    if key[0] == "irl_do_least_squares":
+        return LearningIrlDoBatch(controllers)
     return PerCellBatch(controllers)
 
 

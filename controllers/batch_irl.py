@@ -1,0 +1,483 @@
+"""The IRL library over a leading cell axis: probe, hand-over supervisor and the off-policy
+least-squares learner (``controllers.irl`` with ``critic_law="least_squares"``), for N cells.
+
+Each is built from N configured per-robot objects and reproduces them cell by cell, bit for bit
+(tests/test_batch_controllers.py): the per-robot products that go through BLAS (``np.dot``, ``@``)
+are the same BLAS calls here, one per cell through a stacked ``np.matmul`` (for ``@`` it is the very
+same kernel; for ``np.dot`` the test holds them equal); ``eigvalsh`` and ``solve`` over stacked
+matrices call LAPACK once per matrix, as the per-robot calls do; the step sums reduce over the
+steps of one cell, never across cells. The window structure (T in steps, the batch of 128 steps
+summed at once) is common to the batch; every number (gains, R, Q, the gate, the forgetting, the
+supervisor's thresholds, the probe's tones and amplitudes) is per cell.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from controllers.basis import QuadraticBasis
+from controllers.irl import _BATCH, IRLActorCritic
+from controllers.probing import _REANCHOR, MultiSineProbe
+from controllers.supervision import FALLBACK, LEARNED, HandOverSupervisor
+
+
+def _per_cell(values) -> np.ndarray:
+    return np.array([float(v) for v in values])
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per-cell a_i . b_i of (N, k) rows: the BLAS dot of each pair, as ``np.dot`` of two vectors."""
+    return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0]
+
+
+def _lowest_eigenvalue(matrices: np.ndarray) -> np.ndarray:
+    """The smallest eigenvalue of each symmetric matrix (NaN where LAPACK fails on one: that cell's, alone)."""
+    try:
+        return np.linalg.eigvalsh(matrices)[:, 0]
+    except np.linalg.LinAlgError:
+        return np.array([_eigenvalues_or_nan(m)[0] for m in matrices])
+
+
+def _eigenvalues_or_nan(matrix: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.eigvalsh(matrix)
+    except np.linalg.LinAlgError:
+        return np.full(matrix.shape[-1], math.nan)
+
+
+class BatchProbe:
+    """``MultiSineProbe`` for N cells (tones, amplitudes, mixing and stop time per cell).
+
+    Parameters
+    ----------
+    probes : per-robot probes with equal n_inputs, n_modes and n_tones.
+    """
+
+    def __init__(self, probes: Sequence[MultiSineProbe]):
+        self.probes = list(probes)
+        first = self.probes[0]
+        if any((p.n_inputs, p.n_modes, p.n_tones) != (first.n_inputs, first.n_modes, first.n_tones)
+               for p in self.probes):
+            raise ValueError("probes: expected one n_inputs, n_modes and n_tones for the batch")
+        n = len(self.probes)
+        self._gains = np.array([p._tone_gains for p in self.probes])            # (N, m, modes x tones)
+        self._stop = _per_cell(p.stop_time for p in self.probes)
+        self.signal = np.zeros((n, first.n_inputs))
+        self._sines = np.zeros((n, first.n_modes * first.n_tones, 1))
+        self._out = np.zeros((n, first.n_inputs, 1))
+
+    def reset(self) -> None:
+        """Take each cell's frequencies and phases from its probe (reset by the caller, from its seed)."""
+        self._rates = np.array([p._rates for p in self.probes])
+        self._offsets = np.array([p._offsets for p in self.probes])
+        self.signal.fill(0.0)
+        self._last_time = self._step = math.nan
+        self._turns = 0
+
+    def __call__(self, t: float) -> np.ndarray:
+        """``MultiSineProbe.__call__(t)`` per cell, (N, m), written into ``signal``."""
+        step = t - self._last_time
+        if abs(step - self._step) <= 1e-9 * self._step and self._turns < _REANCHOR:
+            self._phasors *= self._turn
+            self._turns += 1
+        else:
+            self._phasors = np.exp(1j * (self._rates * t + self._offsets))
+            self._turns = 0
+            if step > 0.0:
+                self._step = step
+                self._turn = np.exp(1j * self._rates * step)
+        self._last_time = t
+        self._sines[:, :, 0] = self._phasors.imag
+        np.matmul(self._gains, self._sines, out=self._out)
+        self.signal[:] = self._out[:, :, 0]
+        stopped = t >= self._stop
+        if np.count_nonzero(stopped):
+            self.signal[stopped] = 0.0
+        return self.signal
+
+
+class BatchSupervisor:
+    """``HandOverSupervisor`` for N cells (thresholds per cell; the number of windows common).
+
+    Parameters
+    ----------
+    supervisors : per-robot supervisors with equal ``windows``.
+    n_terms : K, the size of the actor weights it keeps.
+    """
+
+    def __init__(self, supervisors: Sequence[HandOverSupervisor], n_terms: int):
+        first = supervisors[0]
+        if any(s.windows != first.windows for s in supervisors):
+            raise ValueError("supervisors: expected one number of hand-over windows for the batch")
+        n, self.windows = len(supervisors), first.windows
+        self._tolerance = _per_cell(s.actor_tolerance for s in supervisors)
+        self._handover_error = _per_cell(s.handover_error for s in supervisors)
+        self._fallback_error = _per_cell(s.fallback_error for s in supervisors)
+        # the last windows + 1 closed windows, oldest first: (accepted, largest error, actor weights)
+        depth = self.windows + 1
+        self._accepted = np.zeros((n, depth), dtype=bool)
+        self._errors = np.zeros((n, depth))
+        self._weights = np.zeros((n, depth, n_terms))
+        self._held = np.zeros(n, dtype=np.int64)
+        self.mode = np.zeros(n, dtype=np.int64)
+        self.handover_time = np.zeros(n)
+        self.fallback_count = np.zeros(n, dtype=np.int64)
+        self._window_error = np.zeros(n)
+        self.reset()
+
+    def reset(self) -> None:
+        """Every cell back to the behaviour policy, no history."""
+        self.mode.fill(0)
+        self.handover_time.fill(math.nan)
+        self.fallback_count.fill(0)
+        self._held.fill(0)
+        self._window_error.fill(0.0)
+
+    @property
+    def learned(self) -> np.ndarray:
+        """(N,) whether the learned policy drives."""
+        return self.mode == LEARNED
+
+    def observe(self, error: np.ndarray) -> None:
+        """``HandOverSupervisor.observe`` with each cell's tracking error (N,)."""
+        np.copyto(self._window_error, error, where=~(error <= self._window_error))   # NaN counts as the largest
+        falls = (self.mode == LEARNED) & ~(error <= self._fallback_error)
+        if np.count_nonzero(falls):
+            self.mode[falls] = FALLBACK
+            self.fallback_count[falls] += 1
+            self._held[falls] = 0
+
+    def window_closed(self, time: float, accepted: np.ndarray, actor_weights: np.ndarray,
+                      positive_definite: np.ndarray) -> None:
+        """``HandOverSupervisor.window_closed`` for every cell (a window closes in all of them at once)."""
+        for history in (self._accepted, self._errors, self._weights):
+            history[:, :-1] = history[:, 1:]
+        self._accepted[:, -1] = accepted
+        self._errors[:, -1] = self._window_error
+        self._weights[:, -1] = actor_weights
+        np.minimum(self._held + 1, self.windows + 1, out=self._held)
+        self._window_error.fill(0.0)
+        candidates = (self.mode != LEARNED) & (self._held > self.windows) & positive_definite
+        if not np.count_nonzero(candidates):
+            return
+        recent = (self._accepted[:, 1:] & (self._errors[:, 1:] < self._handover_error[:, None])).all(axis=1)
+        newest, oldest = self._weights[:, -1], self._weights[:, 0]
+        change = newest - oldest
+        settled = np.sqrt(_dot(change, change)) < self._tolerance * np.sqrt(_dot(newest, newest))
+        hands = candidates & recent & settled
+        self.mode[hands] = LEARNED
+        np.copyto(self.handover_time, time, where=hands & np.isnan(self.handover_time))
+
+
+def batch_learner_problem(learner: IRLActorCritic) -> str | None:
+    """Why ``learner`` has no batched form (None if ``BatchLeastSquaresLearner`` takes it)."""
+    if learner.critic_law != "least_squares":
+        return "critic_law: the gradient law (29) runs per cell"
+    if learner.improvement != "policy_iteration":
+        return "improvement: value iteration runs per cell"
+    if not isinstance(learner.basis, QuadraticBasis):
+        return "basis: a polynomial basis runs per cell"
+    if learner._state_cost_scalar is None or learner._neg_half_rinv_diagonal is None:
+        return "state_cost, input_cost: only Q = q I and a diagonal R are batched"
+    if not isinstance(learner.actor_metric, float) or learner._input_matrix_fn is None:
+        return "actor_metric, input_matrix: only a scalar F2 and a state-dependent G are batched"
+    return None
+
+
+class BatchLeastSquaresLearner:
+    """``IRLActorCritic`` with the off-policy least-squares critic (policy iteration), for N cells.
+
+    Parameters
+    ----------
+    learners : per-robot learners (``batch_learner_problem`` None for each) with the same basis, the
+        same window T and the same options (a probe or none, a supervisor or none, a behaviour or none).
+
+    Attributes
+    ----------
+    weights : (N, 2K) W1 then W2 of each cell.
+    bellman_residual : (N,) e of the last closed window.
+    probe_signal : (N, m).
+    least_squares_signals : (N, 5) critic_conditioning (2), critic_gate, critic_evaluations (2).
+    supervisor : ``BatchSupervisor`` or None.
+    """
+
+    def __init__(self, learners: Sequence[IRLActorCritic]):
+        self.learners = list(learners)
+        first = self.learners[0]
+        for learner in self.learners:
+            problem = batch_learner_problem(learner)
+            if problem is not None:
+                raise ValueError(f"learners: {problem}")
+            if (learner.basis.labels, learner.window, learner.probe is None, learner.supervisor is None,
+                    learner.behaviour is None) != (first.basis.labels, first.window, first.probe is None,
+                                                   first.supervisor is None, first.behaviour is None):
+                raise ValueError("learners: expected one basis, window and set of options for the batch")
+        n, k, m = len(self.learners), first.n_terms, first.n_inputs
+        self.size, self.n_terms, self.n_inputs, self.n_states = n, k, m, first.n_states
+        self.window = first.window
+        self.behaviour = first.behaviour is not None
+        self._jacobian_map = first.basis._jacobian_map
+        self._state_cost = _per_cell(lr._state_cost_scalar for lr in self.learners)
+        self._neg_half_rinv = np.array([lr._neg_half_rinv_diagonal for lr in self.learners])      # (N, m)
+        self._rinv_pair = np.array([lr._rinv_pair for lr in self.learners])                      # (N, 2m, 2m)
+        self._metric = _per_cell(lr.actor_metric for lr in self.learners)
+        grams = [lr._gram for lr in self.learners]
+        self._forgetting = _per_cell(g.forgetting for g in grams)
+        self._gate = _per_cell(g.gate for g in grams)
+        self._pd_check = np.array([g._to_matrix is not None for g in grams])
+        g0 = grams[0]
+        self._rows, self._cols, self._cost_index = g0._rows, g0._cols, g0._cost_index
+        self._m_rows, self._m_cols, self._m_partner = g0._m_rows, g0._m_cols, g0._m_partner
+        self._pair_weight = 0.25 * g0._pair_multiplicity
+        size = self._gram_size = g0.size
+        basis = first.basis
+        self._pair_i, self._pair_j = basis._i, basis._j
+        self._half_weight = np.where(basis._i == basis._j, 1.0, 0.5)
+        self._diagonal = basis._i == basis._j
+        self.probe = None if first.probe is None else BatchProbe([lr.probe for lr in self.learners])
+        self.supervisor = (None if first.supervisor is None
+                           else BatchSupervisor([lr.supervisor for lr in self.learners], k))
+        self.weights = np.zeros((n, 2 * k))
+        self.critic_weights, self.actor_weights = self.weights[:, :k], self.weights[:, k:]
+        self.critic_gain, self.actor_gain = np.zeros(n), np.zeros(n)
+        self.probe_signal = np.zeros((n, m)) if self.probe is None else self.probe.signal
+        self._grad = np.zeros((n, k * self.n_states, 1))
+        self._pair = np.zeros((n, 2 * m, k))              # (grad(phi) G)^T at the previous | current state
+        self._actor_input = np.zeros((n, 2, m))
+        self._phi = np.zeros((n, k, 1))
+        self._window_start_phi = np.zeros((n, k))
+        self._window_input = np.zeros((n, k))
+        self._window_d = np.zeros((n, k, k))
+        self._batch_pairs = np.zeros((n, _BATCH, 2 * m, k))
+        self._batch_held = np.zeros((n, _BATCH, 1, 2 * m))
+        self._batch_input = np.zeros((n, _BATCH + 1, 1, k))
+        self._batch_d = np.zeros((n, _BATCH + 1, k, k))
+        self.gram = np.zeros((n, size, size))
+        self._map = np.zeros((n, k, size))
+        self._map[:, :, :k] = np.eye(k)
+        self._cost_map = np.zeros((n, size))
+        self._cost_map[:, self._cost_index] = 1.0
+        self._r = np.zeros((n, size))
+        self.least_squares_signals = np.zeros((n, 5))
+        self.bellman_residual = np.zeros(n)
+        self.command = np.zeros((n, m))
+
+    def reset(self) -> None:
+        """Take W1(0), W2(0), the gains and the probe's draws from the per-robot learners (reset by the
+        caller, from their seeds) and clear the record."""
+        self.weights[:] = [lr.weights for lr in self.learners]
+        self.critic_gain[:] = [lr.critic_gain for lr in self.learners]
+        self.actor_gain[:] = [lr.actor_gain for lr in self.learners]
+        if self.probe is not None:
+            self.probe.reset()
+        if self.supervisor is not None:
+            self.supervisor.reset()
+        self.time = 0.0
+        self.bellman_residual.fill(0.0)
+        self._actor_input.fill(0.0)
+        self._half = 0
+        self._started = False
+        self.gram.fill(0.0)
+        self._accepted = np.zeros(self.size, dtype=np.int64)
+        self._rejected = np.zeros(self.size, dtype=np.int64)
+        self._eigenvalues = np.full((self.size, 2), math.nan)
+        self._actor_on = np.zeros(self.size, dtype=bool)
+        self._critic_gate = np.zeros(self.size)
+        self._publish()
+
+    def _publish(self) -> None:
+        block = self.least_squares_signals
+        block[:, 0:2] = self._eigenvalues
+        block[:, 2], block[:, 3], block[:, 4] = self._critic_gate, self._accepted, self._rejected
+
+    def _clear_window(self, state_cost: np.ndarray) -> None:
+        self._window_start_phi[:] = self._phi[:, :, 0]
+        self._window_input.fill(0.0)
+        self._window_d.fill(0.0)
+        self._steps = 0
+        self._half_h: list[float] = []
+        self._window_cost = np.zeros(self.size)
+        self._window_elapsed = 0.0
+        self._state_cost_prev = state_cost
+
+    def advance(self, x: np.ndarray, input_matrix: np.ndarray, u_applied: np.ndarray | None, h: float | None,
+                behaviour: np.ndarray | None = None, tracking_error: np.ndarray | None = None) -> np.ndarray:
+        """``IRLActorCritic.advance`` for every cell.
+
+        Parameters
+        ----------
+        x : (N, n) states; input_matrix : (N, n, m) G(x); u_applied : (N, m) or None (first call);
+        h : the step [s] (common), None on the first call.
+        behaviour : (N, m) the behaviour policy's input at x (with a behaviour policy).
+        tracking_error : (N,) the supervisor's error at x (with a supervisor).
+
+        Returns
+        -------
+        (N, m) what to apply over the next step (an internal buffer).
+        """
+        m = self.n_inputs
+        half = self._half = 1 - self._half if self._started else 0
+        grad = np.matmul(self._jacobian_map, x[:, :, None], out=self._grad).reshape(self.size, self.n_terms, -1)
+        grad_g_t = self._pair[:, half * m:(half + 1) * m]
+        np.matmul(input_matrix.transpose(0, 2, 1), grad.transpose(0, 2, 1), out=grad_g_t)
+        # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2
+        u_actor = self._actor_input[:, half]
+        np.multiply(self._neg_half_rinv, np.matmul(grad_g_t, self.actor_weights[:, :, None])[:, :, 0], out=u_actor)
+        state_cost = self._state_cost * _dot(x, x)
+        if self.supervisor is not None:
+            self.supervisor.observe(tracking_error)
+        self._least_squares_step(x, grad, u_applied, h, state_cost)
+        command = self.command
+        if self.behaviour:
+            if self.supervisor is None:
+                command[:] = behaviour
+            else:
+                np.copyto(command, behaviour)
+                np.copyto(command, u_actor, where=self.supervisor.learned[:, None])
+        else:
+            command[:] = u_actor
+        if self.probe is not None:
+            command += self.probe(self.time)
+        return command
+
+    def _least_squares_step(self, x: np.ndarray, grad: np.ndarray, u_applied: np.ndarray | None, h: float | None,
+                            state_cost: np.ndarray) -> None:
+        if not self._started:
+            self._started = True
+            self._fill_value(x, grad)
+            self._clear_window(state_cost)
+            return
+        self.time += h
+        half_h = 0.5 * h
+        n, m = self._steps, self.n_inputs
+        self._batch_pairs[:, n] = self._pair
+        held = u_applied * half_h
+        self._batch_held[:, n, 0, :m] = held
+        self._batch_held[:, n, 0, m:] = held
+        self._half_h.append(half_h)
+        self._steps = n + 1
+        if n + 1 == _BATCH:
+            self._sum_batch()
+        self._window_cost += half_h * (self._state_cost_prev + state_cost)
+        self._state_cost_prev = state_cost
+        self._window_elapsed += h
+        if self._window_elapsed >= self.window * (1.0 - 1e-9):
+            self._fill_value(x, grad)
+            self._close_window(state_cost)
+        pulling = self._actor_on & (self.actor_gain > 0.0)
+        if np.count_nonzero(pulling):
+            # W2' = -alpha2 F2 (W2 - W1) solved exactly over the step (W1 is held between windows)
+            decay = -np.expm1(-self.actor_gain * self._metric * h)
+            pull = self.actor_weights - self.critic_weights
+            pull *= decay[:, None]
+            np.subtract(self.actor_weights, pull, out=self.actor_weights, where=pulling[:, None])
+
+    def _fill_value(self, x: np.ndarray, grad: np.ndarray) -> None:
+        """phi = grad(phi) x / 2 (``QuadraticBasis.fill_value``)."""
+        np.matmul(grad, x[:, :, None], out=self._phi)
+        self._phi *= 0.5
+
+    def _sum_batch(self) -> None:
+        """``IRLActorCritic._sum_batch`` for every cell: the steps' terms added in step order."""
+        n = self._steps
+        if n == 0:
+            return
+        pairs = self._batch_pairs[:, :n]
+        terms = self._batch_input
+        terms[:, 0, 0] = self._window_input
+        np.matmul(self._batch_held[:, :n], pairs, out=terms[:, 1:n + 1])
+        np.add.reduce(terms[:, :n + 1], axis=1, out=self._window_input[:, None, :])
+        half_h = np.array(self._half_h).reshape(1, n, 1, 1)
+        weighted = np.matmul(self._rinv_pair[:, None] * half_h, pairs)
+        terms = self._batch_d
+        terms[:, 0] = self._window_d
+        np.matmul(pairs.transpose(0, 1, 3, 2), weighted, out=terms[:, 1:n + 1])
+        np.add.reduce(terms[:, :n + 1], axis=1, out=self._window_d)
+        self._steps = 0
+        self._half_h = []
+
+    def _build_maps(self) -> None:
+        actor = self.actor_weights
+        self._map[:, self._m_rows, self._m_cols] = -0.5 * actor[:, self._m_partner]
+        self._cost_map[:, self.n_terms:self._cost_index] = self._pair_weight * actor[:, self._rows] * actor[:, self._cols]
+
+    def _close_window(self, state_cost: np.ndarray) -> None:
+        """``IRLActorCritic._close_window`` with ``OffPolicyGram`` for every cell."""
+        k, end = self.n_terms, self._cost_index
+        self._sum_batch()
+        a = self._phi[:, :, 0] - self._window_start_phi
+        a -= self._window_input
+        r = self._r
+        r[:, :k] = a
+        r[:, k:end] = self._window_d[:, self._rows, self._cols]
+        r[:, end] = self._window_cost
+        self._build_maps()
+        sigma = np.matmul(self._map, r[:, :, None])[:, :, 0]
+        self.bellman_residual[:] = _dot(self._cost_map, r) + _dot(self.critic_weights, sigma)
+        weight = 1.0 / np.square(1.0 + _dot(a, a))
+        self.gram *= self._forgetting[:, None, None]
+        self.gram += weight[:, None, None] * (r[:, :, None] * r[:, None, :])
+        evaluating = self.critic_gain > 0.0
+        accepted = np.zeros(self.size, dtype=bool)
+        if np.count_nonzero(evaluating):
+            critic, accepted, eigenvalues = self._evaluate()
+            np.copyto(self._eigenvalues, eigenvalues, where=evaluating[:, None])
+            accepted &= evaluating
+            self._accepted += accepted
+            self._rejected += evaluating & ~accepted
+            np.copyto(self._critic_gate, accepted.astype(float), where=evaluating)
+            np.copyto(self.critic_weights, critic, where=accepted[:, None])
+            self._actor_on |= accepted
+        if self.supervisor is not None:
+            positive = _lowest_eigenvalue(self._to_matrix(self.actor_weights)) > 0.0
+            self.supervisor.window_closed(self.time, accepted, self.actor_weights, positive)
+        self._publish()
+        self._clear_window(state_cost)
+
+    def _to_matrix(self, weights: np.ndarray) -> np.ndarray:
+        """``QuadraticBasis.weights_to_matrix`` for each row of ``weights`` (rows, K)."""
+        n = self.n_states
+        matrix = np.zeros((len(weights), n, n))
+        half = self._half_weight * weights
+        matrix[:, self._pair_i, self._pair_j] += half
+        matrix[:, self._pair_j, self._pair_i] += np.where(self._diagonal, 0.0, half)
+        return matrix
+
+    def _evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``OffPolicyGram.solve`` of the current actor for every cell: critic (N, K), accepted (N,) and the
+        equilibrated S's extreme eigenvalues (N, 2) (NaN where its diagonal is not positive)."""
+        gram_map = np.matmul(self.gram, self._map.transpose(0, 2, 1))
+        s = np.matmul(self._map, gram_map)
+        c = np.matmul(gram_map.transpose(0, 2, 1), self._cost_map[:, :, None])[:, :, 0]
+        diagonal = np.diagonal(s, axis1=1, axis2=2)
+        regular = (diagonal > 0.0).all(axis=1) & np.isfinite(s).all(axis=(1, 2))
+        critic = np.full((self.size, self.n_terms), math.nan)
+        accepted = np.zeros(self.size, dtype=bool)
+        eigenvalues = np.full((self.size, 2), math.nan)
+        if not np.count_nonzero(regular):
+            return critic, accepted, eigenvalues
+        scale = 1.0 / np.sqrt(diagonal[regular])
+        equilibrated = s[regular] * (scale[:, :, None] * scale[:, None, :])
+        try:
+            spectrum = np.linalg.eigvalsh(equilibrated)
+        except np.linalg.LinAlgError:
+            spectrum = np.array([_eigenvalues_or_nan(e) for e in equilibrated])
+        eigenvalues[regular] = spectrum[:, [0, -1]]
+        gated = spectrum[:, 0] > self._gate[regular] * spectrum[:, -1]
+        if not np.count_nonzero(gated):
+            return critic, accepted, eigenvalues
+        cells = np.flatnonzero(regular)[gated]
+        rhs = (scale[gated] * c[cells])[:, :, None]
+        solved = -scale[gated] * np.linalg.solve(equilibrated[gated], rhs)[:, :, 0]
+        finite = np.isfinite(solved).all(axis=1)
+        admissible = finite.copy()
+        checked = finite & self._pd_check[cells]
+        if np.count_nonzero(checked):
+            lowest = _lowest_eigenvalue(self._to_matrix(solved[checked]))
+            admissible[checked] = lowest > 0.0
+        critic[cells] = solved
+        accepted[cells] = admissible
+        return critic, accepted, eigenvalues
