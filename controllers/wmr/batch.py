@@ -231,26 +231,26 @@ class BatchTrackingLayer:
         np.copyto(inverse, damped, where=near)
 
     def model_disturbance_of(self, ref_acceleration: np.ndarray) -> np.ndarray:
-        """``TrackingLayer.model_disturbance_of(axt, ayt, 0, 0)`` for every cell: (2, N)."""
+        """``TrackingLayer.model_disturbance_of(axt, ayt, 0, 0)`` for every cell: (2, N), its sums term by term.
+
+        d = -Z tau_d - kappa M^-1 B nu + kappa' nu + xi1' + lambda e' - E e' with tau_d = 0 (kept, for its
+        signed zeros), the two rows of each term in one call.
+        """
         v = self.values
         axt, ayt = ref_acceleration.T
-        c, s, ed1, ed2, xi1, xi2, w, g = v[_C], v[_S], v[_ED], v[_ED + 1], v[_XI], v[_XI + 1], v[_W], v[_G]
+        ed, xi, w, g = v[_ED:_ED + 2], v[_XI:_XI + 2], v[_W], v[_G]
         nu_r, nu_l = v[_NU], v[_NU + 1]
-        t11, t12, t21, t22 = v[_T:_T + 4]
-        z11, z12, z21, z22 = v[_Z:_Z + 4]
-        e11, e12, e21, e22 = v[_EM:_EM + 4]
-        lam = self.lam
-        spin = nu_r - nu_l
-        kd_nu1 = (ed2 * self._half_r_over_b) * spin
-        kd_nu2 = ((-ed1) * self._half_r_over_b) * spin
-        xid1 = (w * xi2 + c * axt) + s * ayt
-        xid2 = ((-w) * xi1 - s * axt) + c * ayt
-        # tau_d = 0, kept as the per-robot form has it (its signed zeros)
-        d1 = ((((-(z11 * 0.0 + z12 * 0.0)) + g * (t11 * nu_r + t12 * nu_l)) + kd_nu1 + xid1) + lam * ed1
-              - (e11 * ed1 + e12 * ed2))
-        d2 = ((((-(z21 * 0.0 + z22 * 0.0)) + g * (t21 * nu_r + t22 * nu_l)) + kd_nu2 + xid2) + lam * ed2
-              - (e21 * ed1 + e22 * ed2))
-        return np.array((d1, d2))
+        t, e_matrix = v[_T:_T + 4], v[_EM:_EM + 4]
+        no_torque = v[_Z:_Z + 4] * 0.0
+        d = np.add(no_torque[0::2], no_torque[1::2])
+        np.negative(d, out=d)
+        d += g * (t[0::2] * nu_r + t[1::2] * nu_l)                      # -kappa M^-1 B nu = g (kappa M^-1 J) nu
+        d += ((ed[::-1] * _PLUS_MINUS) * self._half_r_over_b) * (nu_r - nu_l)   # kappa' nu: (e2', -e1') r/(2b) (nu_R - nu_L)
+        # xi1' = w J xi1 + R(theta) p_T'': (w xi2 + c axt) + s ayt, (-w xi1 - s axt) + c ayt
+        d += ((w * xi[::-1]) * _PLUS_MINUS + self._rotation[0] * axt) + self._rotation[1] * ayt
+        d += self.lam * ed
+        d -= e_matrix[0::2] * ed[0] + e_matrix[1::2] * ed[1]
+        return d
 
 
 class _IrlDoBatch(CellEnds):
