@@ -2,7 +2,8 @@
 
     python benchmarks/batch_controllers.py [--repeats 5] [--sizes 1 8 64 256]
 
-For each batch size N and controller (the frozen reference, Kanayama, and learning IRL+DO, which
+For each batch size N and controller (the frozen reference, Kanayama, IRL+DO learning with the
+``learning`` preset (least squares, behaviour input), and the ``learning_gradient`` preset, which
 runs cell by cell through ``PerCellBatch``), the batch controller is called on N cells that follow
 a circle with per-cell offsets, and the time per call is divided by N: what the controller adds
 to one robot-step of a batched run. The per-robot controller (``single``) is timed on the same
@@ -26,7 +27,7 @@ import numpy as np
 
 from controllers.batch import BatchReference, BatchSensed
 from controllers.wmr.batch import batch_of
-from controllers.wmr.irl_do import IrlDoController, learning_settings
+from controllers.wmr.irl_do import IrlDoController, learning_gradient_settings, learning_settings
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
 from wmr_mj.compose.build import nominal_model
@@ -61,6 +62,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256])
     parser.add_argument("--robot-steps", type=int, default=20000, help="cells x calls per case")
+    parser.add_argument("--kinds", nargs="+", default=None, help="controllers to time (default: all)")
     args = parser.parse_args()
 
     model = nominal_model(parse({"name": "benchmark"}, "benchmark"))
@@ -68,7 +70,8 @@ def main() -> None:
     data = mujoco.MjData(mj_model)
     builders = {"reference": lambda: reference_controller(model),
                 "kanayama": lambda: KanayamaController(model),
-                "learning (per cell)": lambda: IrlDoController(model, learning_settings())}
+                "learning": lambda: IrlDoController(model, learning_settings()),
+                "learning_gradient (per cell)": lambda: IrlDoController(model, learning_gradient_settings())}
 
     def bare():
         def run():
@@ -105,12 +108,14 @@ def main() -> None:
             return run, len(cells)
         return prepare
 
+    if args.kinds is not None:
+        builders = {kind: builders[kind] for kind in args.kinds}
     cases = {"bare mj_step": bare}
     for kind in builders:
         one = _inputs(1, args.robot_steps)
         cases[f"{kind}: single"] = single(kind, one)
         for n in args.sizes:
-            calls = max(50, args.robot_steps // n)
+            calls = max(400, args.robot_steps // n)   # at least two of the learners' 0.2 s windows
             cases[f"{kind}: batch {n}"] = batched(kind, n, one if n == 1 else _inputs(n, calls))
     per_step = {label: [] for label in cases}
     for _ in range(args.repeats):

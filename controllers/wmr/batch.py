@@ -2,22 +2,26 @@
 
 Vectorised here, cell i bit for bit its per-robot controller (tests/test_batch_controllers.py):
 
-* ``BatchTrackingLayer``: ``controllers.wmr.tracking.TrackingLayer.update`` (eqs 5-16) on (N,) arrays;
+* ``BatchTrackingLayer``: ``controllers.wmr.tracking.TrackingLayer.update`` (eqs 5-16) on (k, N) blocks;
 * ``FrozenIrlDoBatch``: IRL+DO with frozen weights (the "reference" controller, and ``irl_do`` with
   ``learning: false``): the tracking layer, the observer (32)-(33) in its selection form, the
   frozen actor (30) and the torque scaling;
+* ``LearningIrlDoBatch``: IRL+DO learning with the off-policy least-squares critic (the ``learning``
+  and ``learning_direct`` presets), on ``controllers.batch_irl``;
 * ``KanayamaBatch``: ``controllers.wmr.kanayama.KanayamaController``.
 
 Each is built from N configured per-robot controllers (``batch_of``), which stay the one place
 where settings are checked and random draws made: ``reset(seeds)`` resets them and copies what
-their reset drew. Every other mode (learning) runs through ``controllers.batch.PerCellBatch``.
+their reset drew. The other modes (the gradient law (29), value iteration) and plug-ins run
+through ``controllers.batch.PerCellBatch``.
 
 Bit for bit: the per-robot code computes on Python floats, and numpy's elementwise +, -, *, /
-round as they do; the expressions here keep the per-robot order of operations. numpy's sin, cos,
-atan2 and sqrt gave math's results on every one of 6e5 arguments here (no SIMD libm in this numpy
-build; with one, e.g. SVML on AVX-512, they may differ by an ulp: the test says which). The
-per-robot observer's BLAS products (G_u u over its (previous | current) block) are the same BLAS
-calls here, once per cell through a stacked ``np.matmul``. Nothing reduces over the cell axis.
+round as they do; the expressions here keep the per-robot order of operations, with the entries
+that share an operation as the rows of one block. numpy's sin, cos, atan2 and sqrt gave math's
+results on every one of 6e5 arguments here (no SIMD libm in this numpy build; with one, e.g. SVML
+on AVX-512, they may differ by an ulp: the tests would say so). The per-robot observer's BLAS
+products (G_u u over its (previous | current) block) are the same BLAS calls here, once per cell
+through a stacked ``np.matmul``. Nothing reduces over the cell axis.
 """
 
 from __future__ import annotations
