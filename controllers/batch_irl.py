@@ -1,5 +1,5 @@
-"""The IRL library over a leading cell axis: probe, hand-over supervisor and the off-policy
-least-squares learner (``controllers.irl`` with ``critic_law="least_squares"``), for N cells.
+"""The IRL library over a leading cell axis: probe, hand-over supervisor and the learner
+(``controllers.irl.IRLActorCritic`` with the gradient law (29) or the off-policy least-squares critic), for N cells.
 
 Each is built from N configured per-robot objects and reproduces them cell by cell, bit for bit
 (tests/test_batch_controllers.py): the per-robot products that go through BLAS (``np.dot``, ``@``)
@@ -173,27 +173,246 @@ class BatchSupervisor:
 
 
 def batch_learner_problem(learner: IRLActorCritic) -> str | None:
-    """Why ``learner`` has no batched form (None if ``BatchLeastSquaresLearner`` takes it)."""
-    if learner.critic_law != "least_squares":
-        return "critic_law: the gradient law (29) runs per cell"
+    """Why ``learner`` has no batched form (None if ``batch_learner`` takes it)."""
     if learner.improvement != "policy_iteration":
         return "improvement: value iteration runs per cell"
     if not isinstance(learner.basis, QuadraticBasis):
         return "basis: a polynomial basis runs per cell"
     if learner._state_cost_scalar is None or learner._neg_half_rinv_diagonal is None:
         return "state_cost, input_cost: only Q = q I and a diagonal R are batched"
-    if not isinstance(learner.actor_metric, float) or learner._input_matrix_fn is None:
-        return "actor_metric, input_matrix: only a scalar F2 and a state-dependent G are batched"
+    if not (isinstance(learner.actor_metric, float) and isinstance(learner.actor_drive, float)):
+        return "actor_metric, actor_drive: only scalar F2, F1 are batched"
+    if learner._input_matrix_fn is None:
+        return "input_matrix: only a state-dependent G (a function) is batched"
     return None
 
 
-class BatchLeastSquaresLearner:
+def learner_batch_key(learner: IRLActorCritic) -> tuple:
+    """What the learners of one batch share: the basis, the window T (when its windows close or its
+    record slides: in steps, equal), the law and its forms, whether there is a probe (its modes and
+    tones), a behaviour policy and a supervisor (its number of windows)."""
+    probe, supervisor = learner.probe, learner.supervisor
+    return (learner.basis.labels, learner.window, learner.critic_law, learner.bellman_form, learner.actor_law,
+            learner.critic_integrator, learner.probe_correction,
+            None if probe is None else (probe.n_modes, probe.n_tones), learner.behaviour is not None,
+            None if supervisor is None else supervisor.windows)
+
+
+def batch_learner(learners: Sequence[IRLActorCritic]):
+    """The batched learner of ``learners`` (equal ``learner_batch_key``): least squares or the gradient law."""
+    cls = BatchLeastSquaresLearner if learners[0].critic_law == "least_squares" else BatchGradientLearner
+    return cls(learners)
+
+
+class _BatchLearner:
+    """What the batched learners share: the actor's input (30) and the state cost at x, the probe."""
+
+    def __init__(self, learners: Sequence[IRLActorCritic]):
+        self.learners = list(learners)
+        first = self.learners[0]
+        for learner in self.learners:
+            problem = batch_learner_problem(learner)
+            if problem is not None:
+                raise ValueError(f"learners: {problem}")
+            if learner_batch_key(learner) != learner_batch_key(first):
+                raise ValueError("learners: expected one basis, window, law and set of options for the batch "
+                                 "(controllers.batch_irl.learner_batch_key)")
+        n, k, m = len(self.learners), first.n_terms, first.n_inputs
+        self.size, self.n_terms, self.n_inputs, self.n_states = n, k, m, first.n_states
+        self.window = first.window
+        self.behaviour = first.behaviour is not None
+        self._jacobian_map = first.basis._jacobian_map
+        self._state_cost = _per_cell(lr._state_cost_scalar for lr in self.learners)
+        self._neg_half_rinv = np.array([lr._neg_half_rinv_diagonal for lr in self.learners])      # (N, m)
+        self._metric = _per_cell(lr.actor_metric for lr in self.learners)
+        self.probe = None if first.probe is None else BatchProbe([lr.probe for lr in self.learners])
+        self.supervisor = None
+        self.weights = np.zeros((n, 2 * k))
+        self.critic_weights, self.actor_weights = self.weights[:, :k], self.weights[:, k:]
+        self.critic_gain, self.actor_gain = np.zeros(n), np.zeros(n)
+        self.probe_signal = np.zeros((n, m)) if self.probe is None else self.probe.signal
+        self._grad = np.zeros((n, k * self.n_states, 1))
+        self._pair = np.zeros((n, 2 * m, k))              # (grad(phi) G)^T at the previous | current state
+        self._actor_input = np.zeros((n, 2, m))
+        self._phi = np.zeros((n, k, 1))
+        self._actor_products = np.zeros((n, m, 1))
+        self.bellman_residual = np.zeros(n)
+        self.command = np.zeros((n, m))
+
+    def reset(self) -> None:
+        """Take W1(0), W2(0), the gains and the probe's draws from the per-robot learners (reset by the
+        caller, from their seeds) and clear the record."""
+        self.weights[:] = [lr.weights for lr in self.learners]
+        self.critic_gain[:] = [lr.critic_gain for lr in self.learners]
+        self.actor_gain[:] = [lr.actor_gain for lr in self.learners]
+        if self.probe is not None:
+            self.probe.reset()
+        self.time = 0.0
+        self.bellman_residual.fill(0.0)
+        self._actor_input.fill(0.0)
+        self._half = 0
+        self._started = False
+
+    def _features(self, x: np.ndarray, input_matrix: np.ndarray):
+        """grad(phi) at x, (grad(phi) G)^T into the current half of the pair, u_actor (30) and the
+        state cost: the opening of ``IRLActorCritic.advance``; returns (grad, grad_g_t, u_actor, state_cost)."""
+        m = self.n_inputs
+        half = self._half = 1 - self._half if self._started else 0
+        grad = np.matmul(self._jacobian_map, x[:, :, None], out=self._grad).reshape(self.size, self.n_terms, -1)
+        grad_g_t = self._pair[:, half * m:(half + 1) * m]
+        np.matmul(input_matrix.transpose(0, 2, 1), grad.transpose(0, 2, 1), out=grad_g_t)
+        # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2 (G^T grad(phi)^T W2 kept in _actor_products)
+        u_actor = self._actor_input[:, half]
+        np.matmul(grad_g_t, self.actor_weights[:, :, None], out=self._actor_products)
+        np.multiply(self._neg_half_rinv, self._actor_products[:, :, 0], out=u_actor)
+        return grad, grad_g_t, u_actor, self._state_cost * _dot(x, x)
+
+    def _fill_value(self, x: np.ndarray, grad: np.ndarray) -> None:
+        """phi = grad(phi) x / 2 (``QuadraticBasis.fill_value``)."""
+        np.matmul(grad, x[:, :, None], out=self._phi)
+        self._phi *= 0.5
+
+    def _probed(self, command: np.ndarray) -> np.ndarray:
+        if self.probe is not None:
+            command += self.probe(self.time)
+        return command
+
+
+class BatchGradientLearner(_BatchLearner):
+    """``IRLActorCritic`` with the normalised gradient law (29) (either Bellman form, either integrator,
+    either actor law, the probe correction on or off), for N cells.
+
+    Parameters
+    ----------
+    learners : per-robot learners with equal ``learner_batch_key``.
+
+    Attributes
+    ----------
+    weights : (N, 2K) W1 then W2; bellman_residual : (N,) e of the last step; probe_signal : (N, m).
+    """
+
+    def __init__(self, learners: Sequence[IRLActorCritic]):
+        super().__init__(learners)
+        first = self.learners[0]
+        self._drive = _per_cell(lr.actor_drive for lr in self.learners)
+        self._printed = first.bellman_form == "printed"
+        self._exponential = first.critic_integrator == "exponential"
+        self._paper_31 = first.actor_law == "paper_31"
+        self._probe_correction = first.probe_correction
+        k = self.n_terms
+        self._current = np.zeros((self.size, 2 * k + 1))   # [phi | cumulative correction | cumulative cost]
+        self.sigma = np.zeros((self.size, k))
+
+    def reset(self) -> None:
+        super().reset()
+        self.sigma.fill(0.0)
+        self._current.fill(0.0)
+        self._cost_rate_prev = np.zeros(self.size)
+        self._ring = np.empty((self.size, 16, self._current.shape[1]))
+        self._ring_times = [0.0] * 16
+        self._head = self._count = 0
+
+    def advance(self, x: np.ndarray, input_matrix: np.ndarray, u_applied: np.ndarray | None, h: float | None,
+                behaviour: np.ndarray | None = None, tracking_error: np.ndarray | None = None) -> np.ndarray:
+        """``IRLActorCritic.advance`` (gradient law) for every cell; as ``BatchLeastSquaresLearner.advance``
+        (``behaviour`` and ``tracking_error`` unused)."""
+        k = self.n_terms
+        grad, grad_g_t, u_actor, state_cost = self._features(x, input_matrix)
+        self._fill_value(x, grad)
+        self._current[:, :k] = self._phi[:, :, 0]
+        # u^T R u = -1/2 u^T (G^T grad(phi)^T W2) for u of (30)
+        cost_rate = state_cost - 0.5 * _dot(u_actor, self._actor_products[:, :, 0])
+        if self._started:
+            self.time += h
+            if self._probe_correction:
+                # trapezoid of grad(phi) G (u_applied - u_actor(x(t))) over the step, input held
+                deviation = self._actor_input - u_applied[:, None, :]
+                deviation *= -0.5 * h
+                self._current[:, k:2 * k] += np.matmul(deviation.reshape(self.size, 1, -1), self._pair)[:, 0]
+            self._current[:, -1] += 0.5 * h * (self._cost_rate_prev + cost_rate)
+        start = self._record()
+        if start is not None:
+            self._learn(start, h, grad_g_t, u_actor)
+        self._started = True
+        self._cost_rate_prev = cost_rate
+        self.command[:] = u_actor
+        return self._probed(self.command)
+
+    def _record(self) -> int | None:
+        """``IRLActorCritic._record``: the ring's rows per cell, its times (common) in a list."""
+        capacity, head, count = len(self._ring_times), self._head, self._count
+        if count == capacity:
+            oldest = (head - count) % capacity
+            self._ring = np.concatenate([np.roll(self._ring, -oldest, axis=1), np.empty_like(self._ring)], axis=1)
+            self._ring_times = self._ring_times[oldest:] + self._ring_times[:oldest] + [0.0] * capacity
+            head, capacity = count, 2 * capacity
+        times, now = self._ring_times, self.time
+        self._ring[:, head] = self._current
+        times[head] = now
+        head = (head + 1) % capacity
+        count += 1
+        horizon = now - self.window + 1e-9 * self.window
+        oldest = (head - count) % capacity
+        while count > 1 and times[(oldest + 1) % capacity] <= horizon:
+            oldest = (oldest + 1) % capacity
+            count -= 1
+        self._head, self._count = head, count
+        return oldest if times[oldest] <= horizon else None
+
+    def _learn(self, start: int, h: float, grad_g_t: np.ndarray, u_actor: np.ndarray) -> None:
+        """``IRLActorCritic._learn`` for every cell: the residual, the critic law (29), the actor law."""
+        k = self.n_terms
+        window_diff = self._current - self._ring[:, start]
+        sigma = self.sigma
+        if self._probe_correction:
+            np.subtract(window_diff[:, :k], window_diff[:, k:2 * k], out=sigma)
+        else:
+            sigma[:] = window_diff[:, :k]
+        rho = window_diff[:, -1]
+        # the critic's regressor: sigma (consistent), or (25)'s phi(t-T) - phi(t) = -sigma (printed)
+        regressor = -sigma if self._printed else sigma
+        critic = self.critic_weights
+        s = _dot(regressor, regressor)
+        residual = rho + _dot(critic, regressor)
+        self.bellman_residual[:] = residual
+        moving = (s > 0.0) & (self.critic_gain > 0.0)
+        if np.count_nonzero(moving):
+            normalised_gain = self.critic_gain / ((1.0 + s) * (1.0 + s))
+            if self._exponential:
+                # exact solution over the step of W1' = -a v (v^T W1 + rho) / (1+s)^2, v and rho held
+                step = residual * -np.expm1(-h * normalised_gain * s) / s
+            else:
+                step = h * normalised_gain * residual
+            np.subtract(critic, regressor * step[:, None], out=critic, where=moving[:, None])
+        acting = self.actor_gain > 0.0
+        if np.count_nonzero(acting):
+            self._actor_step(h, s, grad_g_t, u_actor, acting)
+
+    def _actor_step(self, h: float, s: np.ndarray, grad_g_t: np.ndarray, u_actor: np.ndarray,
+                    acting: np.ndarray) -> None:
+        actor, critic = self.actor_weights, self.critic_weights
+        if not self._paper_31:
+            # W2' = -alpha2 F2 (W2 - W1)
+            step = actor - critic
+            step *= self._metric[:, None]
+        else:
+            # (31) with (25)'s dphi = -sigma; D1 W2 = -2 grad(phi) G u_actor (``IRLActorCritic._actor_step``)
+            step = actor * self._metric[:, None]
+            step -= critic * self._drive[:, None]
+            paper_dphi_w1 = -_dot(self.sigma, critic)
+            drive = np.matmul(u_actor[:, None, :], grad_g_t)[:, 0]
+            drive *= (-0.5 * paper_dphi_w1 / ((1.0 + s) * (1.0 + s)))[:, None]
+            step += drive
+        step *= (h * self.actor_gain)[:, None]
+        np.subtract(actor, step, out=actor, where=acting[:, None])
+
+
+class BatchLeastSquaresLearner(_BatchLearner):
     """``IRLActorCritic`` with the off-policy least-squares critic (policy iteration), for N cells.
 
     Parameters
     ----------
-    learners : per-robot learners (``batch_learner_problem`` None for each) with the same basis, the
-        same window T and the same options (a probe or none, a supervisor or none, a behaviour or none).
+    learners : per-robot learners with equal ``learner_batch_key``.
 
     Attributes
     ----------
@@ -205,25 +424,10 @@ class BatchLeastSquaresLearner:
     """
 
     def __init__(self, learners: Sequence[IRLActorCritic]):
-        self.learners = list(learners)
+        super().__init__(learners)
         first = self.learners[0]
-        for learner in self.learners:
-            problem = batch_learner_problem(learner)
-            if problem is not None:
-                raise ValueError(f"learners: {problem}")
-            if (learner.basis.labels, learner.window, learner.probe is None, learner.supervisor is None,
-                    learner.behaviour is None) != (first.basis.labels, first.window, first.probe is None,
-                                                   first.supervisor is None, first.behaviour is None):
-                raise ValueError("learners: expected one basis, window and set of options for the batch")
-        n, k, m = len(self.learners), first.n_terms, first.n_inputs
-        self.size, self.n_terms, self.n_inputs, self.n_states = n, k, m, first.n_states
-        self.window = first.window
-        self.behaviour = first.behaviour is not None
-        self._jacobian_map = first.basis._jacobian_map
-        self._state_cost = _per_cell(lr._state_cost_scalar for lr in self.learners)
-        self._neg_half_rinv = np.array([lr._neg_half_rinv_diagonal for lr in self.learners])      # (N, m)
+        n, k, m = self.size, self.n_terms, self.n_inputs
         self._rinv_pair = np.array([lr._rinv_pair for lr in self.learners])                      # (N, 2m, 2m)
-        self._metric = _per_cell(lr.actor_metric for lr in self.learners)
         grams = [lr._gram for lr in self.learners]
         self._forgetting = _per_cell(g.forgetting for g in grams)
         self._gate = _per_cell(g.gate for g in grams)
@@ -232,22 +436,13 @@ class BatchLeastSquaresLearner:
         self._rows, self._cols, self._cost_index = g0._rows, g0._cols, g0._cost_index
         self._m_rows, self._m_cols, self._m_partner = g0._m_rows, g0._m_cols, g0._m_partner
         self._pair_weight = 0.25 * g0._pair_multiplicity
-        size = self._gram_size = g0.size
+        size = g0.size
         basis = first.basis
         self._pair_i, self._pair_j = basis._i, basis._j
         self._half_weight = np.where(basis._i == basis._j, 1.0, 0.5)
         self._diagonal = basis._i == basis._j
-        self.probe = None if first.probe is None else BatchProbe([lr.probe for lr in self.learners])
         self.supervisor = (None if first.supervisor is None
                            else BatchSupervisor([lr.supervisor for lr in self.learners], k))
-        self.weights = np.zeros((n, 2 * k))
-        self.critic_weights, self.actor_weights = self.weights[:, :k], self.weights[:, k:]
-        self.critic_gain, self.actor_gain = np.zeros(n), np.zeros(n)
-        self.probe_signal = np.zeros((n, m)) if self.probe is None else self.probe.signal
-        self._grad = np.zeros((n, k * self.n_states, 1))
-        self._pair = np.zeros((n, 2 * m, k))              # (grad(phi) G)^T at the previous | current state
-        self._actor_input = np.zeros((n, 2, m))
-        self._phi = np.zeros((n, k, 1))
         self._window_start_phi = np.zeros((n, k))
         self._window_input = np.zeros((n, k))
         self._window_d = np.zeros((n, k, k))
@@ -262,24 +457,11 @@ class BatchLeastSquaresLearner:
         self._cost_map[:, self._cost_index] = 1.0
         self._r = np.zeros((n, size))
         self.least_squares_signals = np.zeros((n, 5))
-        self.bellman_residual = np.zeros(n)
-        self.command = np.zeros((n, m))
 
     def reset(self) -> None:
-        """Take W1(0), W2(0), the gains and the probe's draws from the per-robot learners (reset by the
-        caller, from their seeds) and clear the record."""
-        self.weights[:] = [lr.weights for lr in self.learners]
-        self.critic_gain[:] = [lr.critic_gain for lr in self.learners]
-        self.actor_gain[:] = [lr.actor_gain for lr in self.learners]
-        if self.probe is not None:
-            self.probe.reset()
+        super().reset()
         if self.supervisor is not None:
             self.supervisor.reset()
-        self.time = 0.0
-        self.bellman_residual.fill(0.0)
-        self._actor_input.fill(0.0)
-        self._half = 0
-        self._started = False
         self.gram.fill(0.0)
         self._accepted = np.zeros(self.size, dtype=np.int64)
         self._rejected = np.zeros(self.size, dtype=np.int64)
@@ -318,15 +500,7 @@ class BatchLeastSquaresLearner:
         -------
         (N, m) what to apply over the next step (an internal buffer).
         """
-        m = self.n_inputs
-        half = self._half = 1 - self._half if self._started else 0
-        grad = np.matmul(self._jacobian_map, x[:, :, None], out=self._grad).reshape(self.size, self.n_terms, -1)
-        grad_g_t = self._pair[:, half * m:(half + 1) * m]
-        np.matmul(input_matrix.transpose(0, 2, 1), grad.transpose(0, 2, 1), out=grad_g_t)
-        # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2
-        u_actor = self._actor_input[:, half]
-        np.multiply(self._neg_half_rinv, np.matmul(grad_g_t, self.actor_weights[:, :, None])[:, :, 0], out=u_actor)
-        state_cost = self._state_cost * _dot(x, x)
+        grad, grad_g_t, u_actor, state_cost = self._features(x, input_matrix)
         if self.supervisor is not None:
             self.supervisor.observe(tracking_error)
         self._least_squares_step(x, grad, u_applied, h, state_cost)
@@ -339,9 +513,7 @@ class BatchLeastSquaresLearner:
                 np.copyto(command, u_actor, where=self.supervisor.learned[:, None])
         else:
             command[:] = u_actor
-        if self.probe is not None:
-            command += self.probe(self.time)
-        return command
+        return self._probed(command)
 
     def _least_squares_step(self, x: np.ndarray, grad: np.ndarray, u_applied: np.ndarray | None, h: float | None,
                             state_cost: np.ndarray) -> None:
@@ -374,11 +546,6 @@ class BatchLeastSquaresLearner:
             pull = self.actor_weights - self.critic_weights
             pull *= decay[:, None]
             np.subtract(self.actor_weights, pull, out=self.actor_weights, where=pulling[:, None])
-
-    def _fill_value(self, x: np.ndarray, grad: np.ndarray) -> None:
-        """phi = grad(phi) x / 2 (``QuadraticBasis.fill_value``)."""
-        np.matmul(grad, x[:, :, None], out=self._phi)
-        self._phi *= 0.5
 
     def _sum_batch(self) -> None:
         """``IRLActorCritic._sum_batch`` for every cell: the steps' terms added in step order."""

@@ -19,7 +19,7 @@ from controllers.batch import BatchReference, BatchSensed, PerCellBatch
 from controllers.interface import ReferenceSample
 from controllers.wmr.batch import FrozenIrlDoBatch, KanayamaBatch, LearningIrlDoBatch, batch_key, batch_of
 from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_direct_settings,
-                                    learning_gradient_settings, learning_settings)
+                                    learning_gradient_settings, learning_settings, paper_settings)
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
 from controllers.wmr.tracking import NominalModel
@@ -221,6 +221,21 @@ DIRECT_CELLS = [Cell(lambda: IrlDoController(BASE, DIRECT), seed=1, pose=(0.0, 0
                                                                   probe_amplitude=0.3)), seed=2, pose=(0.1, -0.1, 0.1))]
 
 
+GRADIENT = learning_gradient_settings()
+GRADIENT_CELLS = [Cell(lambda: IrlDoController(BASE, GRADIENT), seed=3),
+                  Cell(lambda: IrlDoController(_model(1.2), replace(GRADIENT, probe_amplitude=0.2, critic_gain=3e3,
+                                                                    actor_gain=4.0, learn_after=0.5)),
+                       seed=4, pose=(0.2, -0.4, 0.3)),
+                  Cell(lambda: IrlDoController(BASE, GRADIENT), seed=5, nan_at=500)]
+PAPER = paper_settings(look_ahead=0.2, singularity="damped")     # (25)-(29) printed, (31), (33) as printed
+PAPER_CELLS = [Cell(lambda: IrlDoController(BASE, PAPER), seed=1),
+               Cell(lambda: IrlDoController(_model(0.8), replace(PAPER, critic_gain=5.0, lam=1.0)), seed=2,
+                    pose=(0.3, -0.3, 0.4))]
+COMPLETED_CELLS = [Cell(lambda: IrlDoController(BASE, IrlDoSettings()), seed=8),
+                   Cell(lambda: IrlDoController(BASE, IrlDoSettings(window=0.05, actor_gain=3.0)), seed=9,
+                        pose=(0.5, -0.5, 0.0))]
+
+
 @pytest.mark.parametrize("cells, kind", [(KANAYAMA_CELLS, KanayamaBatch), (FROZEN_CELLS, FrozenIrlDoBatch),
                                          (SINGULAR_CELLS, FrozenIrlDoBatch), (KNOWN_CELLS, FrozenIrlDoBatch),
                                          (NO_OBSERVER, FrozenIrlDoBatch)],
@@ -246,8 +261,9 @@ def test_the_mixes_exercise_what_they_claim():
     assert np.abs(kanayama[3][1]).max() == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("cells, steps", [(KANAYAMA_CELLS, 400), (FROZEN_CELLS, 400), (LEARNING_CELLS, 1300)],
-                         ids=["kanayama", "reference", "learning"])
+@pytest.mark.parametrize("cells, steps", [(KANAYAMA_CELLS, 400), (FROZEN_CELLS, 400), (LEARNING_CELLS, 1300),
+                                          (GRADIENT_CELLS, 600)],
+                         ids=["kanayama", "reference", "learning", "learning_gradient"])
 def test_a_cell_gives_the_same_bits_in_batches_of_1_7_and_64(cells, steps):
     records = [_drive(cell, steps) for cell in cells]
     seeds = [cell.seed for cell in cells]
@@ -321,13 +337,24 @@ def test_the_learning_mix_evaluates_accepts_rejects_hands_over_and_falls_back():
     assert records[4][3] == "non_finite" and last[4, 5] == 2 and last[4, 7] == 1   # cell 4 fell back at its NaN
 
 
-def test_the_gradient_law_runs_per_cell_and_equals_the_per_robot_controller():
-    settings = learning_gradient_settings()
+@pytest.mark.parametrize("cells", [GRADIENT_CELLS, PAPER_CELLS, COMPLETED_CELLS],
+                         ids=["learning_gradient", "paper", "completed"])
+def test_gradient_law_cells_equal_the_per_robot_controllers_bit_for_bit(cells):
+    records = [_drive(cell, 1500) for cell in cells]
+    k = (records[0][2].shape[1] - 19) // 2
+    moved = [not np.array_equal(rows[-1, 8:8 + 2 * k], rows[0, 8:8 + 2 * k]) for _, _, rows, _ in records]
+    assert all(moved)                                              # the laws moved the weights in every cell
+    batch = batch_of([cell.build() for cell in cells])
+    assert isinstance(batch, LearningIrlDoBatch)
+    batch.reset([cell.seed for cell in cells])
+    _assert_cells_equal(records, *_replay(batch, records))
+
+
+def test_value_iteration_runs_per_cell_and_equals_the_per_robot_controller():
+    settings = learning_settings(improvement="value_iteration")
     cells = [Cell(lambda: IrlDoController(BASE, settings), seed=3),
-             Cell(lambda: IrlDoController(_model(1.2), replace(settings, probe_amplitude=0.2)), seed=4,
-                  pose=(0.2, -0.4, 0.3)),
-             Cell(lambda: IrlDoController(BASE, settings), seed=5, nan_at=500)]
-    records = [_drive(cell, 800) for cell in cells]
+             Cell(lambda: IrlDoController(BASE, settings), seed=5, nan_at=300)]
+    records = [_drive(cell, 600) for cell in cells]
     batch = batch_of([cell.build() for cell in cells])
     assert isinstance(batch, PerCellBatch)
     batch.reset([cell.seed for cell in cells])

@@ -32,7 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from controllers.basis import QuadraticBasis
-from controllers.batch_irl import BatchLeastSquaresLearner, batch_learner_problem
+from controllers.batch_irl import BatchLeastSquaresLearner, batch_learner, batch_learner_problem, learner_batch_key
 from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, PerCellBatch, per_cell_batch_key,
                                scaled_to_limit_batch)
 from controllers.interface import Controller
@@ -466,8 +466,9 @@ class FrozenIrlDoBatch(_IrlDoBatch):
 
 
 class LearningIrlDoBatch(_IrlDoBatch):
-    """IRL+DO learning with the off-policy least-squares critic (policy iteration; a behaviour input
-    and the hand-over supervisor or not; any probe) for N cells, ``controllers.batch_irl`` underneath.
+    """IRL+DO learning for N cells, ``controllers.batch_irl`` underneath: the gradient law (29) in
+    every form, or the off-policy least-squares critic (policy iteration; a behaviour input and the
+    hand-over supervisor or not); any probe.
 
     Parameters
     ----------
@@ -479,7 +480,8 @@ class LearningIrlDoBatch(_IrlDoBatch):
         super().__init__(controllers)
         n, cells = self.size, self.cells
         settings = [c.settings for c in cells]
-        self.learner = BatchLeastSquaresLearner([c.learner for c in cells])
+        self.learner = batch_learner([c.learner for c in cells])
+        self._least_squares = isinstance(self.learner, BatchLeastSquaresLearner)
         self.weights = self.learner.weights
         self._state_scale = _per_cell(s.learner_state_scale for s in settings)
         self._scale_inverse = _per_cell(c._s0_inv for c in cells)
@@ -536,7 +538,8 @@ class LearningIrlDoBatch(_IrlDoBatch):
     def _write_learning_signals(self, out: np.ndarray) -> None:
         """critic_conditioning, critic_gate, critic_evaluations, and with a supervisor mode,
         handover_time, fallback_count."""
-        out[:, 0:5] = self.learner.least_squares_signals
+        if self._least_squares:
+            out[:, 0:5] = self.learner.least_squares_signals
         supervisor = self.learner.supervisor
         if supervisor is not None:
             out[:, 5], out[:, 6], out[:, 7] = supervisor.mode, supervisor.handover_time, supervisor.fallback_count
@@ -678,25 +681,22 @@ def frozen_batch_key(controller: IrlDoController) -> BatchKey | None:
 
 
 def learning_batch_key(controller: IrlDoController) -> BatchKey | None:
-    """What learning IRL+DO cells of one batch share (None if the learner is not batched: the gradient
-    law, value iteration).
+    """What learning IRL+DO cells of one batch share (None if the learner is not batched: value iteration).
 
-    The structure: ``frozen_batch_key``'s (the layer and the observer), and the learner's basis,
-    window T (its length decides when the windows close: in steps, equal), whether it has a probe
-    (its number of modes), a behaviour input and a supervisor (its number of windows). Gains, R, Q,
-    the gate, the forgetting time, the probe's amplitudes, band and stop, the behaviour gains, the
-    supervisor's thresholds and every weight may differ per cell.
+    The structure: ``frozen_batch_key``'s (the layer and the observer), and the learner's
+    (``controllers.batch_irl.learner_batch_key``: the basis, the window T, ``critic_law``,
+    ``bellman_form``, ``actor_law``, the critic integrator, the probe correction, whether there is a
+    probe (its modes and tones), a behaviour input and a supervisor (its number of windows)). Gains,
+    R, Q, s0, the gate, the forgetting time, the probe's amplitudes, band and stop, the behaviour
+    gains, the supervisor's thresholds, ``learn_after`` and every weight may differ per cell.
     """
     if controller._fast_frozen or batch_learner_problem(controller.learner) is not None:
         return None
-    s, learner = controller.settings, controller.learner
+    s = controller.settings
     observer = controller.observer is not None
-    probe = learner.probe
-    return ("irl_do_least_squares", controller.name, controller.basis.labels, s.singularity, s.velocity_source,
-            observer, s.observer_model if observer else None, s.observer_input if observer else None,
-            learner.window, None if probe is None else (probe.n_modes, probe.n_tones),
-            learner.behaviour is not None,
-            None if learner.supervisor is None else learner.supervisor.windows)
+    return ("irl_do_learning", controller.name, s.singularity, s.velocity_source, observer,
+            s.observer_model if observer else None, s.observer_input if observer else None,
+            learner_batch_key(controller.learner))
 
 
 def batch_key(controller: Controller) -> BatchKey:
@@ -730,7 +730,7 @@ def batch_of(controllers: Sequence[Controller]):
         return KanayamaBatch(controllers)
     if key[0] == "irl_do_frozen":
         return FrozenIrlDoBatch(controllers)
-    if key[0] == "irl_do_least_squares":
+    if key[0] == "irl_do_learning":
         return LearningIrlDoBatch(controllers)
     return PerCellBatch(controllers)
 
