@@ -19,8 +19,8 @@ from typing import Sequence
 import numpy as np
 
 from controllers.basis import QuadraticBasis
-from controllers.irl import _BATCH, IRLActorCritic
-from controllers.probing import _REANCHOR, MultiSineProbe
+from controllers.irl import _BATCH, IRLActorCritic, record_row
+from controllers.probing import MultiSineProbe, TonePhasors
 from controllers.supervision import FALLBACK, LEARNED, HandOverSupervisor
 
 
@@ -71,26 +71,13 @@ class BatchProbe:
 
     def reset(self) -> None:
         """Take each cell's frequencies and phases from its probe (reset by the caller, from its seed)."""
-        self._rates = np.array([p._rates for p in self.probes])
-        self._offsets = np.array([p._offsets for p in self.probes])
+        self._tones = TonePhasors(np.array([p.tones.rates for p in self.probes]),
+                                  np.array([p.tones.offsets for p in self.probes]))
         self.signal.fill(0.0)
-        self._last_time = self._step = math.nan
-        self._turns = 0
 
     def __call__(self, t: float) -> np.ndarray:
         """``MultiSineProbe.__call__(t)`` per cell, (N, m), written into ``signal``."""
-        step = t - self._last_time
-        if abs(step - self._step) <= 1e-9 * self._step and self._turns < _REANCHOR:
-            self._phasors *= self._turn
-            self._turns += 1
-        else:
-            self._phasors = np.exp(1j * (self._rates * t + self._offsets))
-            self._turns = 0
-            if step > 0.0:
-                self._step = step
-                self._turn = np.exp(1j * self._rates * step)
-        self._last_time = t
-        self._sines[:, :, 0] = self._phasors.imag
+        self._sines[:, :, 0] = self._tones.sines(t)   # contiguous: the BLAS product the per-robot dot makes
         np.matmul(self._gains, self._sines, out=self._out)
         self.signal[:] = self._out[:, :, 0]
         stopped = t >= self._stop
@@ -308,7 +295,7 @@ class BatchGradientLearner(_BatchLearner):
         self.sigma.fill(0.0)
         self._current.fill(0.0)
         self._cost_rate_prev = np.zeros(self.size)
-        self._ring = np.empty((self.size, 16, self._current.shape[1]))
+        self._ring = np.empty((16, self.size, self._current.shape[1]))
         self._ring_times = [0.0] * 16
         self._head = self._count = 0
 
@@ -339,30 +326,15 @@ class BatchGradientLearner(_BatchLearner):
         return self._probed(self.command)
 
     def _record(self) -> int | None:
-        """``IRLActorCritic._record``: the ring's rows per cell, its times (common) in a list."""
-        capacity, head, count = len(self._ring_times), self._head, self._count
-        if count == capacity:
-            oldest = (head - count) % capacity
-            self._ring = np.concatenate([np.roll(self._ring, -oldest, axis=1), np.empty_like(self._ring)], axis=1)
-            self._ring_times = self._ring_times[oldest:] + self._ring_times[:oldest] + [0.0] * capacity
-            head, capacity = count, 2 * capacity
-        times, now = self._ring_times, self.time
-        self._ring[:, head] = self._current
-        times[head] = now
-        head = (head + 1) % capacity
-        count += 1
-        horizon = now - self.window + 1e-9 * self.window
-        oldest = (head - count) % capacity
-        while count > 1 and times[(oldest + 1) % capacity] <= horizon:
-            oldest = (oldest + 1) % capacity
-            count -= 1
-        self._head, self._count = head, count
-        return oldest if times[oldest] <= horizon else None
+        """``IRLActorCritic._record``: ring rows (time first) hold every cell's record row."""
+        self._ring, self._ring_times, self._head, self._count, start = record_row(
+            self._ring, self._ring_times, self._head, self._count, self._current, self.time, self.window)
+        return start
 
     def _learn(self, start: int, h: float, grad_g_t: np.ndarray, u_actor: np.ndarray) -> None:
         """``IRLActorCritic._learn`` for every cell: the residual, the critic law (29), the actor law."""
         k = self.n_terms
-        window_diff = self._current - self._ring[:, start]
+        window_diff = self._current - self._ring[start]
         sigma = self.sigma
         if self._probe_correction:
             np.subtract(window_diff[:, :k], window_diff[:, k:2 * k], out=sigma)

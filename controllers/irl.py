@@ -121,6 +121,39 @@ def _gain_matrix(name: str, value, size: int) -> np.ndarray | float:
     return array
 
 
+def record_row(ring: np.ndarray, times: list[float], head: int, count: int, row: np.ndarray, now: float,
+               window: float) -> tuple[np.ndarray, list[float], int, int, int | None]:
+    """Append ``row`` (recorded at ``now``) to the ring of a window sliding one step at a time.
+
+    The window start is the latest recorded instant at least ``window`` before now; older rows are
+    dropped as the window slides. The ring's rows are ``ring[i]`` (any trailing shape: one learner's
+    record row, or a batch's rows of all its cells), their times ``times[i]``; it grows (doubles) if a
+    smaller step ever needs more rows per window.
+
+    Returns
+    -------
+    ring, times : the ring (a new one if it grew), head (the next row to write), count (rows held,
+        the oldest at (head - count) mod capacity), and the window start row, None if not yet full.
+    """
+    capacity = len(times)
+    if count == capacity:
+        oldest = (head - count) % capacity
+        ring = np.concatenate([np.roll(ring, -oldest, axis=0), np.empty_like(ring)])
+        times = times[oldest:] + times[:oldest] + [0.0] * capacity
+        head, capacity = count, 2 * capacity
+    ring[head] = row
+    times[head] = now
+    head = (head + 1) % capacity
+    count += 1
+    # tolerance against the round-off of summed steps, far below any step
+    horizon = now - window + 1e-9 * window
+    oldest = (head - count) % capacity
+    while count > 1 and times[(oldest + 1) % capacity] <= horizon:
+        oldest = (oldest + 1) % capacity
+        count -= 1
+    return ring, times, head, count, (oldest if times[oldest] <= horizon else None)
+
+
 class IRLActorCritic:
     """Online IRL actor-critic for a control-affine system with unknown drift.
 
@@ -667,30 +700,10 @@ class IRLActorCritic:
         block[2:] = self.critic_gate, gram.accepted, gram.rejected
 
     def _record(self) -> int | None:
-        """Append the current row to the ring; return the window start row (None if not yet full).
-
-        The window start is the latest recorded instant at least T before now; older rows are
-        dropped as the window slides, one step at a time.
-        """
-        capacity, head, count = len(self._ring_times), self._head, self._count
-        if count == capacity:
-            oldest = (head - count) % capacity
-            self._ring = np.concatenate([np.roll(self._ring, -oldest, axis=0), np.empty_like(self._ring)])
-            self._ring_times = self._ring_times[oldest:] + self._ring_times[:oldest] + [0.0] * capacity
-            head, capacity = count, 2 * capacity
-        times, now = self._ring_times, self.time
-        self._ring[head] = self._current
-        times[head] = now
-        head = (head + 1) % capacity
-        count += 1
-        # tolerance against the round-off of summed steps, far below any step
-        horizon = now - self.window + 1e-9 * self.window
-        oldest = (head - count) % capacity
-        while count > 1 and times[(oldest + 1) % capacity] <= horizon:
-            oldest = (oldest + 1) % capacity
-            count -= 1
-        self._head, self._count = head, count
-        return oldest if times[oldest] <= horizon else None
+        """Append the current row to the ring; return the window start row (None if not yet full)."""
+        self._ring, self._ring_times, self._head, self._count, start = record_row(
+            self._ring, self._ring_times, self._head, self._count, self._current, self.time, self.window)
+        return start
 
     def _learn(self, start: int, h: float, grad_g_t: np.ndarray, u_actor: np.ndarray) -> None:
         np.subtract(self._current, self._ring[start], out=self._window_diff)

@@ -97,35 +97,50 @@ class MultiSineProbe:
         self.frequencies = np.exp(rng.uniform(edges[:-1], edges[1:], (self.n_modes, self.n_tones)))
         self.phases = rng.uniform(0.0, 2.0 * np.pi, (self.n_modes, self.n_tones))
         self.signal.fill(0.0)
-        self._rates = self.frequencies.reshape(-1)
-        self._offsets = self.phases.reshape(-1)
-        self._last_time = self._step = math.nan
-        self._turns = 0
+        self.tones = TonePhasors(self.frequencies.reshape(-1), self.phases.reshape(-1))
 
     def __call__(self, t: float) -> np.ndarray:
-        """The probe at time ``t`` [s], shape (n_inputs,), written into ``signal``.
-
-        Called at times a constant step apart (a control loop), each tone's phasor is turned by
-        that step, one complex product for all tones instead of a sine each; any other time, and
-        every ``_REANCHOR`` calls against the round-off of the turns, evaluates the phases anew.
-        """
+        """The probe at time ``t`` [s], shape (n_inputs,), written into ``signal`` (``TonePhasors``)."""
         if t >= self.stop_time:
             self.signal.fill(0.0)
             return self.signal
+        dot(self._tone_gains, self.tones.sines(t), out=self.signal)
+        return self.signal
+
+
+_REANCHOR = 1000   # the phase error of 1000 turns stays below 1e-13 rad
+
+
+class TonePhasors:
+    """sin(omega t + psi) of many tones at once, for calls at a steady rate.
+
+    Called at times a constant step apart (a control loop), each tone's phasor is turned by that
+    step, one complex product for all tones instead of a sine each; any other time, and every
+    ``_REANCHOR`` calls against the round-off of the turns, evaluates the phases anew.
+
+    Parameters
+    ----------
+    rates, offsets : ndarray of equal shape
+        omega [rad/s] and psi [rad] of each tone (any shape: a batch of probes is one (N, tones) set).
+    """
+
+    def __init__(self, rates: np.ndarray, offsets: np.ndarray):
+        self.rates, self.offsets = rates, offsets
+        self._last_time = self._step = math.nan
+        self._turns = 0
+
+    def sines(self, t: float) -> np.ndarray:
+        """sin(rates t + offsets), the imaginary part of the phasors (a view, renewed at each anchor)."""
         step = t - self._last_time
         if abs(step - self._step) <= 1e-9 * self._step and self._turns < _REANCHOR:
             self._phasors *= self._turn
             self._turns += 1
         else:
-            self._phasors = np.exp(1j * (self._rates * t + self._offsets))
-            self._phasor_sines = self._phasors.imag   # a view, made once per anchor
+            self._phasors = np.exp(1j * (self.rates * t + self.offsets))
+            self._sines = self._phasors.imag   # a view, made once per anchor
             self._turns = 0
             if step > 0.0:
                 self._step = step
-                self._turn = np.exp(1j * self._rates * step)
+                self._turn = np.exp(1j * self.rates * step)
         self._last_time = t
-        dot(self._tone_gains, self._phasor_sines, out=self.signal)
-        return self.signal
-
-
-_REANCHOR = 1000   # the phase error of 1000 turns stays below 1e-13 rad
+        return self._sines
