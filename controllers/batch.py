@@ -20,7 +20,6 @@ batches.
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import dataclass
 from typing import Hashable, NamedTuple, Protocol, Sequence
 
@@ -175,8 +174,8 @@ class PerCellBatch(CellEnds):
 
     The route for every controller without a vectorised batch form (plug-ins, and the built-in modes
     listed in docs/controllers.md): cell i is exactly its per-robot controller, and an exception in
-    one cell (in ``reset``, ``__call__`` or ``write_signals``) lands in ``errors[i]`` and retires
-    that cell only.
+    one cell (in ``reset``, ``__call__`` or ``write_signals``) lands in ``errors[i]`` (with its
+    traceback, ``traceback.format_exception(errors[i])``) and retires that cell only.
 
     Parameters
     ----------
@@ -198,12 +197,10 @@ class PerCellBatch(CellEnds):
         self.signal_sizes = dict(first.signal_sizes)
         self.tracking_offset = np.array([float(c.tracking_offset) for c in self.cells])
         self.torque = np.zeros((self.size, 2))
-        self.tracebacks: list[str] = [""] * self.size
         self._called: list[int] = []
 
     def _fail(self, i: int, err: BaseException) -> None:
         self.errors[i] = err
-        self.tracebacks[i] = "".join(traceback.format_exception(err))
         self._end_cell(i)
         self.torque[i] = 0.0
 
@@ -212,8 +209,7 @@ class PerCellBatch(CellEnds):
         if len(seeds) != self.size:
             raise ValueError(f"seeds: expected {self.size} seeds, got {len(seeds)}")
         self._restart_cells()
-        self._called: list[int] = []
-        self.tracebacks[:] = [""] * self.size
+        self._called = []
         self.torque.fill(0.0)
         for i, (controller, seed) in enumerate(zip(self.cells, seeds)):
             try:

@@ -10,6 +10,7 @@ goes NaN. A cell must also give the same bits in batches of 1, 7 and 64.
 from __future__ import annotations
 
 import math
+import traceback
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -311,7 +312,8 @@ def test_per_cell_batch_fails_only_the_cell_that_raised():
     for _ in range(5):
         torque = batch(0.0, sensed, reference)
         batch.write_signals(out)
-    assert isinstance(batch.errors[1], RuntimeError) and "flaky" in batch.tracebacks[1]
+    assert isinstance(batch.errors[1], RuntimeError)
+    assert "in __call__" in "".join(traceback.format_exception(batch.errors[1]))   # the runner's traceback
     assert batch.errors[0] is None and batch.errors[2] is None
     assert list(batch.active) == [True, False, True]
     assert np.array_equal(torque, [[5.0, 5.0], [0.0, 0.0], [5.0, 5.0]])
