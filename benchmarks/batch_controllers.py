@@ -3,8 +3,8 @@
     python benchmarks/batch_controllers.py [--repeats 5] [--sizes 1 8 64 256]
 
 For each batch size N and controller (the frozen reference, Kanayama, IRL+DO learning with the
-``learning`` preset (least squares, behaviour input), and the ``learning_gradient`` preset, which
-runs cell by cell through ``PerCellBatch``), the batch controller is called on N cells that follow
+``learning`` preset (least squares, behaviour input) and with the ``learning_gradient`` preset
+(the gradient law (29))), the batch controller is called on N cells that follow
 a circle with per-cell offsets, and the time per call is divided by N: what the controller adds
 to one robot-step of a batched run. The per-robot controller (``single``) is timed on the same
 inputs: ``batch 1 / single`` is the cost of running a single run as a batch of one. The cases take
@@ -71,7 +71,7 @@ def main() -> None:
     builders = {"reference": lambda: reference_controller(model),
                 "kanayama": lambda: KanayamaController(model),
                 "learning": lambda: IrlDoController(model, learning_settings()),
-                "learning_gradient (per cell)": lambda: IrlDoController(model, learning_gradient_settings())}
+                "learning_gradient": lambda: IrlDoController(model, learning_gradient_settings())}
 
     def bare():
         def run():

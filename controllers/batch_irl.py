@@ -48,6 +48,21 @@ def _eigenvalues_or_nan(matrix: np.ndarray) -> np.ndarray:
         return np.full(matrix.shape[-1], math.nan)
 
 
+def _solve_or_nan(matrices: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve`` of each system; a system LAPACK finds singular gives NaN (that cell's
+    evaluation is then refused), not an exception for the batch."""
+    try:
+        return np.linalg.solve(matrices, rhs)
+    except np.linalg.LinAlgError:
+        solved = np.full(rhs.shape, math.nan)
+        for i, (matrix, b) in enumerate(zip(matrices, rhs)):
+            try:
+                solved[i] = np.linalg.solve(matrix, b)
+            except np.linalg.LinAlgError:
+                pass
+        return solved
+
+
 class BatchProbe:
     """``MultiSineProbe`` for N cells (tones, amplitudes, mixing and stop time per cell).
 
@@ -610,7 +625,7 @@ class BatchLeastSquaresLearner(_BatchLearner):
             return critic, accepted, eigenvalues
         cells = np.flatnonzero(regular)[gated]
         rhs = (scale[gated] * c[cells])[:, :, None]
-        solved = -scale[gated] * np.linalg.solve(equilibrated[gated], rhs)[:, :, 0]
+        solved = -scale[gated] * _solve_or_nan(equilibrated[gated], rhs)[:, :, 0]
         finite = np.isfinite(solved).all(axis=1)
         admissible = finite.copy()
         checked = finite & self._pd_check[cells]

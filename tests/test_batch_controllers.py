@@ -371,3 +371,13 @@ def test_batch_keys_separate_structure_and_ignore_numbers():
     assert batch_key(KanayamaController(BASE)) == batch_key(KanayamaController(_model(2.0), k_x=9.0))
     with pytest.raises(ValueError, match="one batch key"):
         batch_of([a, KanayamaController(BASE)])
+
+
+def test_a_singular_system_in_one_cell_refuses_that_cells_evaluation_only():
+    from controllers.batch_irl import _lowest_eigenvalue, _solve_or_nan
+    matrices = np.stack([np.eye(3), np.zeros((3, 3)), 2 * np.eye(3)])
+    solved = _solve_or_nan(matrices, np.ones((3, 3, 1)))
+    assert np.array_equal(solved[0], np.ones((3, 1))) and np.all(np.isnan(solved[1]))
+    assert np.array_equal(solved[2], np.full((3, 1), 0.5))
+    lowest = _lowest_eigenvalue(np.stack([np.eye(2), np.full((2, 2), np.inf)]))
+    assert lowest[0] == 1.0 and not lowest[1] > 0.0
