@@ -176,8 +176,6 @@ class BatchSupervisor:
 
 def batch_learner_problem(learner: IRLActorCritic) -> str | None:
     """Why ``learner`` has no batched form (None if ``batch_learner`` takes it)."""
-    if learner.improvement != "policy_iteration":
-        return "improvement: value iteration runs per cell"
     if not isinstance(learner.basis, QuadraticBasis):
         return "basis: a polynomial basis runs per cell"
     if learner._state_cost_scalar is None or learner._neg_half_rinv_diagonal is None:
@@ -194,8 +192,9 @@ def learner_batch_key(learner: IRLActorCritic) -> tuple:
     record slides: in steps, equal), the law and its forms, whether there is a probe (its modes and
     tones), a behaviour policy and a supervisor (its number of windows)."""
     probe, supervisor = learner.probe, learner.supervisor
-    return (learner.basis.labels, learner.window, learner.critic_law, learner.bellman_form, learner.actor_law,
-            learner.critic_integrator, learner.probe_correction,
+    return (learner.basis.labels, learner.window, learner.critic_law, learner.improvement,
+            learner.value_iteration_sweeps if learner.improvement == "value_iteration" else None,
+            learner.bellman_form, learner.actor_law, learner.critic_integrator, learner.probe_correction,
             None if probe is None else (probe.n_modes, probe.n_tones), learner.behaviour is not None,
             None if supervisor is None else supervisor.windows)
 
@@ -395,7 +394,7 @@ class BatchGradientLearner(_BatchLearner):
 
 
 class BatchLeastSquaresLearner(_BatchLearner):
-    """``IRLActorCritic`` with the off-policy least-squares critic (policy iteration), for N cells.
+    """``IRLActorCritic`` with the off-policy least-squares critic (policy or value iteration), for N cells.
 
     Parameters
     ----------
@@ -444,6 +443,11 @@ class BatchLeastSquaresLearner(_BatchLearner):
         self._cost_map[:, self._cost_index] = 1.0
         self._r = np.zeros((n, size))
         self.least_squares_signals = np.zeros((n, 5))
+        self._value_iteration = first.improvement == "value_iteration"
+        self._value_iteration_step = _per_cell(lr.value_iteration_step for lr in self.learners)
+        self._sweeps = first.value_iteration_sweeps
+        self._phi_prev = np.zeros((n, k))
+        self._window_phi_integral = np.zeros((n, k))
 
     def reset(self) -> None:
         super().reset()
@@ -464,6 +468,8 @@ class BatchLeastSquaresLearner(_BatchLearner):
 
     def _clear_window(self, state_cost: np.ndarray) -> None:
         self._window_start_phi[:] = self._phi[:, :, 0]
+        self._phi_prev[:] = self._phi[:, :, 0]
+        self._window_phi_integral.fill(0.0)
         self._window_input.fill(0.0)
         self._window_d.fill(0.0)
         self._steps = 0
@@ -488,6 +494,8 @@ class BatchLeastSquaresLearner(_BatchLearner):
         (N, m) what to apply over the next step (an internal buffer).
         """
         grad, grad_g_t, u_actor, state_cost = self._features(x, input_matrix)
+        if self._value_iteration:
+            self._fill_value(x, grad)   # phi every step, for int phi dt
         if self.supervisor is not None:
             self.supervisor.observe(tracking_error)
         self._least_squares_step(x, grad, u_applied, h, state_cost)
@@ -522,6 +530,12 @@ class BatchLeastSquaresLearner(_BatchLearner):
             self._sum_batch()
         self._window_cost += half_h * (self._state_cost_prev + state_cost)
         self._state_cost_prev = state_cost
+        if self._value_iteration:
+            # int phi dt by the trapezoid, as the other sums
+            trapezoid = self._phi_prev + self._phi[:, :, 0]
+            trapezoid *= half_h
+            self._window_phi_integral += trapezoid
+            self._phi_prev[:] = self._phi[:, :, 0]
         self._window_elapsed += h
         if self._window_elapsed >= self.window * (1.0 - 1e-9):
             self._fill_value(x, grad)
@@ -568,6 +582,8 @@ class BatchLeastSquaresLearner(_BatchLearner):
         r[:, :k] = a
         r[:, k:end] = self._window_d[:, self._rows, self._cols]
         r[:, end] = self._window_cost
+        if self._value_iteration:
+            r[:, end + 1:] = self._window_phi_integral
         self._build_maps()
         sigma = np.matmul(self._map, r[:, :, None])[:, :, 0]
         self.bellman_residual[:] = _dot(self._cost_map, r) + _dot(self.critic_weights, sigma)
@@ -600,38 +616,72 @@ class BatchLeastSquaresLearner(_BatchLearner):
         matrix[:, self._pair_j, self._pair_i] += np.where(self._diagonal, 0.0, half)
         return matrix
 
-    def _evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``OffPolicyGram.solve`` of the current actor for every cell: critic (N, K), accepted (N,) and the
-        equilibrated S's extreme eigenvalues (N, 2) (NaN where its diagonal is not positive)."""
-        gram_map = np.matmul(self.gram, self._map.transpose(0, 2, 1))
-        s = np.matmul(self._map, gram_map)
-        c = np.matmul(gram_map.transpose(0, 2, 1), self._cost_map[:, :, None])[:, :, 0]
-        diagonal = np.diagonal(s, axis1=1, axis2=2)
-        regular = (diagonal > 0.0).all(axis=1) & np.isfinite(s).all(axis=(1, 2))
-        critic = np.full((self.size, self.n_terms), math.nan)
-        accepted = np.zeros(self.size, dtype=bool)
-        eigenvalues = np.full((self.size, 2), math.nan)
+    def _gated(self, normal: np.ndarray, eigenvalues: np.ndarray):
+        """``OffPolicyGram._gated`` for every cell's normal matrix (N, K, K): (cells that pass, their scale
+        and unit-diagonal form); the extreme eigenvalues go to ``eigenvalues`` (NaN where the diagonal is
+        not positive or the matrix not finite)."""
+        diagonal = np.diagonal(normal, axis1=1, axis2=2)
+        regular = (diagonal > 0.0).all(axis=1) & np.isfinite(normal).all(axis=(1, 2))
+        eigenvalues.fill(math.nan)
         if not np.count_nonzero(regular):
-            return critic, accepted, eigenvalues
+            return np.zeros(0, dtype=np.int64), None, None
         scale = 1.0 / np.sqrt(diagonal[regular])
-        equilibrated = s[regular] * (scale[:, :, None] * scale[:, None, :])
+        equilibrated = normal[regular] * (scale[:, :, None] * scale[:, None, :])
         try:
             spectrum = np.linalg.eigvalsh(equilibrated)
         except np.linalg.LinAlgError:
             spectrum = np.array([_eigenvalues_or_nan(e) for e in equilibrated])
         eigenvalues[regular] = spectrum[:, [0, -1]]
         gated = spectrum[:, 0] > self._gate[regular] * spectrum[:, -1]
-        if not np.count_nonzero(gated):
-            return critic, accepted, eigenvalues
-        cells = np.flatnonzero(regular)[gated]
-        rhs = (scale[gated] * c[cells])[:, :, None]
-        solved = -scale[gated] * _solve_or_nan(equilibrated[gated], rhs)[:, :, 0]
-        finite = np.isfinite(solved).all(axis=1)
-        admissible = finite.copy()
-        checked = finite & self._pd_check[cells]
+        return np.flatnonzero(regular)[gated], scale[gated], equilibrated[gated]
+
+    def _admissible(self, weights: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``OffPolicyGram._admissible`` of each row of ``weights`` (the cells ``cells``)."""
+        admissible = np.isfinite(weights).all(axis=1)
+        checked = admissible & self._pd_check[cells]
         if np.count_nonzero(checked):
-            lowest = _lowest_eigenvalue(self._to_matrix(solved[checked]))
-            admissible[checked] = lowest > 0.0
-        critic[cells] = solved
-        accepted[cells] = admissible
+            admissible[checked] = _lowest_eigenvalue(self._to_matrix(weights[checked])) > 0.0
+        return admissible
+
+    def _evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``OffPolicyGram.solve`` of the current actor for every cell, or with value iteration
+        ``OffPolicyGram.value_iteration`` from W1: critic (N, K), accepted (N,) and the equilibrated
+        normal matrix's extreme eigenvalues (N, 2)."""
+        critic = np.full((self.size, self.n_terms), math.nan)
+        accepted = np.zeros(self.size, dtype=bool)
+        eigenvalues = np.full((self.size, 2), math.nan)
+        if self._value_iteration:
+            cells, solved = self._value_iterate(eigenvalues)
+        else:
+            gram_map = np.matmul(self.gram, self._map.transpose(0, 2, 1))
+            s = np.matmul(self._map, gram_map)
+            c = np.matmul(gram_map.transpose(0, 2, 1), self._cost_map[:, :, None])[:, :, 0]
+            cells, scale, equilibrated = self._gated(s, eigenvalues)
+            if len(cells):
+                rhs = (scale * c[cells])[:, :, None]
+                solved = -scale * _solve_or_nan(equilibrated, rhs)[:, :, 0]
+        if len(cells):
+            critic[cells] = solved
+            accepted[cells] = self._admissible(solved, cells)
         return critic, accepted, eigenvalues
+
+    def _value_iterate(self, eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """``OffPolicyGram._value_iteration_steps`` for every cell: (the cells whose fit of c passed the
+        gate, their weights after the sweeps)."""
+        k, end = self.n_terms, self._cost_index
+        phi_rows = self.gram[:, end + 1:]                     # Phi Gamma, (N, K, size)
+        cells, scale, equilibrated = self._gated(phi_rows[:, :, end + 1:], eigenvalues)
+        if not len(cells):
+            return cells, None
+        # c(W) = (Phi Gamma Phi^T)^-1 Phi Gamma m_h(W): the projection once, then a product per sweep
+        projection = scale[:, :, None] * _solve_or_nan(equilibrated, scale[:, :, None] * phi_rows[cells])
+        on_a, on_d, on_q = projection[:, :, :k], projection[:, :, k:end], projection[:, :, end]
+        rows, cols, multiplicity = self._rows, self._cols, -self._pair_weight   # -1/4 of the pair multiplicity
+        weights = self.critic_weights[cells].copy()
+        step = self._value_iteration_step[cells][:, None]
+        for _ in range(self._sweeps):
+            quadratic = multiplicity * weights[:, rows] * weights[:, cols]
+            residual = np.matmul(on_a, weights[:, :, None])[:, :, 0] + np.matmul(on_d, quadratic[:, :, None])[:, :, 0]
+            residual += on_q
+            weights += step * residual
+        return cells, weights

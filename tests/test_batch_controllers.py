@@ -352,15 +352,27 @@ def test_gradient_law_cells_equal_the_per_robot_controllers_bit_for_bit(cells):
     _assert_cells_equal(records, *_replay(batch, records))
 
 
-def test_value_iteration_runs_per_cell_and_equals_the_per_robot_controller():
-    settings = learning_settings(improvement="value_iteration")
-    cells = [Cell(lambda: IrlDoController(BASE, settings), seed=3),
-             Cell(lambda: IrlDoController(BASE, settings), seed=5, nan_at=300)]
-    records = [_drive(cell, 600) for cell in cells]
+def test_value_iteration_cells_equal_the_per_robot_controllers_bit_for_bit():
+    settings = replace(LEARNING, improvement="value_iteration")
+    cells = [Cell(lambda: IrlDoController(BASE, settings), seed=3, pose=(0.0, -0.5, 0.0)),
+             Cell(lambda: IrlDoController(_model(1.1), replace(settings, value_iteration_step=0.3)), seed=4),
+             Cell(lambda: IrlDoController(BASE, settings), seed=3, pose=(0.0, -0.5, 0.0), nan_at=4500)]
+    records = [_drive(cell, 5000) for cell in cells]
+    i = 8 + 2 * 10 + 11
+    assert max(rows[-1, i + 3] for _, _, rows, _ in records) > 0        # accepted value-iteration steps
     batch = batch_of([cell.build() for cell in cells])
-    assert isinstance(batch, PerCellBatch)
+    assert isinstance(batch, LearningIrlDoBatch)
     batch.reset([cell.seed for cell in cells])
     _assert_cells_equal(records, *_replay(batch, records))
+
+
+def test_a_polynomial_basis_runs_per_cell():
+    from controllers.basis import PolynomialBasis
+    from controllers.irl import IRLActorCritic
+    from controllers.batch_irl import batch_learner_problem
+    learner = IRLActorCritic(PolynomialBasis.of_degrees(2, (2, 4)), lambda x: np.ones((2, 1)), np.eye(2), 1.0, 0.1,
+                             1.0, 1.0, np.ones(8))
+    assert "polynomial" in batch_learner_problem(learner)
 
 
 def test_batch_keys_separate_structure_and_ignore_numbers():

@@ -6,14 +6,14 @@ Vectorised here, cell i bit for bit its per-robot controller (tests/test_batch_c
 * ``FrozenIrlDoBatch``: IRL+DO with frozen weights (the "reference" controller, and ``irl_do`` with
   ``learning: false``): the tracking layer, the observer (32)-(33) in its selection form, the
   frozen actor (30) and the torque scaling;
-* ``LearningIrlDoBatch``: IRL+DO learning with the off-policy least-squares critic (the ``learning``
-  and ``learning_direct`` presets), on ``controllers.batch_irl``;
+* ``LearningIrlDoBatch``: IRL+DO learning, the gradient law (29) in every form or the off-policy
+  least-squares critic with policy or value iteration (every preset that learns), on ``controllers.batch_irl``;
 * ``KanayamaBatch``: ``controllers.wmr.kanayama.KanayamaController``.
 
 Each is built from N configured per-robot controllers (``batch_of``), which stay the one place
 where settings are checked and random draws made: ``reset(seeds)`` resets them and copies what
-their reset drew. The other modes (the gradient law (29), value iteration) and plug-ins run
-through ``controllers.batch.PerCellBatch``.
+their reset drew. Plug-ins (and the library's options no scenario builds: ``batch_learner_problem``)
+run through ``controllers.batch.PerCellBatch``.
 
 Bit for bit: the per-robot code computes on Python floats, and numpy's elementwise +, -, *, /
 round as they do; the expressions here keep the per-robot order of operations, with the entries
@@ -681,7 +681,7 @@ def frozen_batch_key(controller: IrlDoController) -> BatchKey | None:
 
 
 def learning_batch_key(controller: IrlDoController) -> BatchKey | None:
-    """What learning IRL+DO cells of one batch share (None if the learner is not batched: value iteration).
+    """What learning IRL+DO cells of one batch share (None if the learner has no batched form).
 
     The structure: ``frozen_batch_key``'s (the layer and the observer), and the learner's
     (``controllers.batch_irl.learner_batch_key``: the basis, the window T, ``critic_law``,
