@@ -702,13 +702,14 @@ def learning_batch_key(controller: IrlDoController) -> BatchKey | None:
 def batch_key(controller: Controller) -> BatchKey:
     """What every cell of a batch with ``controller`` must share: equal keys can share a batch.
 
-    Kanayama: nothing but its type (every gain is per cell). Frozen IRL+DO: ``frozen_batch_key``.
-    Any other controller (learning IRL+DO, plug-ins) runs cell by cell (``PerCellBatch``) and
-    needs the same name and signal layout (``per_cell_batch_key``).
+    Kanayama: nothing but its type (every gain is per cell). IRL+DO: ``frozen_batch_key`` or
+    ``learning_batch_key``. Any other controller (plug-ins, subclasses of the built-in ones, which
+    may change what a call does) runs cell by cell (``PerCellBatch``) and needs the same name and
+    signal layout (``per_cell_batch_key``).
     """
-    if isinstance(controller, KanayamaController):
+    if type(controller) is KanayamaController:
         return ("kanayama",)
-    if isinstance(controller, IrlDoController):
+    if type(controller) is IrlDoController:
         key = frozen_batch_key(controller)
         if key is not None:
             return key
