@@ -9,6 +9,7 @@ goes NaN. A cell must also give the same bits in batches of 1, 7 and 64.
 
 from __future__ import annotations
 
+import functools
 import math
 import traceback
 from dataclasses import dataclass, replace
@@ -27,6 +28,15 @@ from controllers.wmr.tracking import NominalModel
 
 DT = 1e-3
 STEPS = 1500
+
+# The batch's sin, cos, atan2 are numpy's, the per-robot controllers' math's: equal to the bit only
+# where numpy's build uses the system libm (here). A SIMD libm (e.g. SVML on AVX-512) can differ in
+# the last bit, and then no bit-for-bit comparison holds.
+_ANGLES = np.random.default_rng(0).uniform(-20.0, 20.0, 20000)
+LIBM_TRIG = (np.array_equal(np.cos(_ANGLES), [math.cos(a) for a in _ANGLES])
+             and np.array_equal(np.sin(_ANGLES), [math.sin(a) for a in _ANGLES])
+             and np.array_equal(np.arctan2(_ANGLES, _ANGLES[::-1]),
+                                [math.atan2(a, b) for a, b in zip(_ANGLES, _ANGLES[::-1])]))
 BASE = NominalModel(0.15, 0.3, ((0.4825, -0.225), (-0.225, 0.4825)), 0.075)
 
 
@@ -63,6 +73,7 @@ class _Sensed:
         self.wheel_angle, self.wheel_rate, self.applied_torque = np.zeros(2), np.zeros(2), np.zeros(2)
 
 
+@functools.lru_cache(maxsize=None)
 def _drive(cell: Cell, steps: int = STEPS):
     """Run the per-robot controller on the unicycle; returns its inputs and outputs per step, up to
     and including the step it faulted at (or stops: a NaN glitch's command ends the run)."""
@@ -143,6 +154,8 @@ def _replay(batch, records):
 
 
 def _assert_cells_equal(records, torques, signals, faults):
+    if not LIBM_TRIG:
+        pytest.skip("numpy's sin/cos/atan2 differ from math's in the last bit on this build (a SIMD libm)")
     for i, (_, tau, rows, fault) in enumerate(records):
         steps = len(tau)
         assert np.array_equal(torques[:steps, i], tau, equal_nan=True), f"cell {i}: torques differ"
