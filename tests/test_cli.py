@@ -95,6 +95,29 @@ def test_list_names_every_shipped_scenario(capsys):
     assert not any("INVALID" in line for line in lines)
 
 
+@pytest.mark.parametrize("command", [["list"], ["schema"], ["schema", "--ranges"], ["--help"]])
+def test_the_quick_commands_load_neither_numpy_scipy_nor_mujoco(command):
+    """What keeps them under 0.3 s in a fresh process (benchmarks/cli_startup.py measures the time)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "wmr_mj.cli", *command],
+                          capture_output=True, text=True, cwd=Path(__file__).parents[1], timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip(), proc.stderr
+    imported = {line.rsplit("|", 1)[1].strip() for line in proc.stderr.splitlines() if line.startswith("import time:")}
+    assert not {name.split(".")[0] for name in imported} & {"numpy", "scipy", "mujoco", "rerun"}
+
+
+def test_the_shipped_field_reference_is_the_live_schema():
+    """``wmr-mj schema`` prints the shipped file when no plug-in is installed: it must be reference_table()."""
+    from wmr_mj.scenario.definition import reference_table
+    from wmr_mj.scenario.shipped_reference import REFERENCE_FILE
+
+    assert REFERENCE_FILE.read_text() == reference_table() + "\n", \
+        ("the schema changed: run python -c 'from wmr_mj.scenario.definition import reference_table; "
+         "print(reference_table())' > wmr_mj/scenario/reference.md")
+
+
 def test_plant_not_in_the_scenario_is_bad_input(capsys):
     assert run("run", SHORT, "--plant", "mujoco", "--no-rrd") == cli.EXIT_BAD_INPUT
     assert "--plant mujoco" in capsys.readouterr().err

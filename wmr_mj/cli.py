@@ -153,14 +153,23 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args) -> int:
-    # Before the imports below (the outputs, numpy): list reads only the files, schema the field tables.
+    # Before the imports below (the outputs, numpy): list reads only the files, schema a shipped table.
     if args.command == "list" and not args.controllers:
         return _list()
-    if args.command == "schema":
-        from wmr_mj.scenario.definition import reference_table
+    if args.command == "schema" and args.ranges:
         from wmr_mj.checks.limits import range_table
 
-        print(range_table() if args.ranges else reference_table())
+        print(range_table())
+        return EXIT_OK
+    if args.command == "schema":
+        from wmr_mj.scenario.shipped_reference import shipped_table
+
+        table = shipped_table()
+        if table is None:  # an installed plug-in's fields: only the live schema knows them
+            from wmr_mj.scenario.definition import reference_table
+
+            table = reference_table()
+        print(table)
         return EXIT_OK
     from wmr_mj.outputs.summary import OutputError
     from wmr_mj.scenario.definition import ScenarioError

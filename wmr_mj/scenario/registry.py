@@ -28,8 +28,8 @@ from typing import Annotated, Any, Callable
 
 from controllers.interface import Controller, ControllerContext
 from wmr_mj.checks.schema import Problems, path_field
+from wmr_mj.scenario.shipped_reference import ENTRY_POINT_GROUP
 
-ENTRY_POINT_GROUP = "wmr_mj.controllers"
 Factory = Callable[[ControllerContext], Controller]
 _PROTOCOL = ("name", "tracking_offset", "signal_sizes", "fault", "reset", "__call__", "write_signals")
 _loaded: list[str] = []
