@@ -215,6 +215,7 @@ def test_the_status_panel_of_a_completed_run_says_so_with_its_headline_numbers(t
     metrics = json.loads(summary.read_text())["runs"]["analytic"]["metrics"]
     (text,) = [c.to_record_batch().column("TextLog:text").to_pylist()[0][0]
                for c in RrdReader(rrd).stream().to_chunks() if c.entity_path == "/analytic/status"]
-    assert text == (f"analytic: completed at t = {metrics['end_time']:.3f} s; error of P over "
-                    f"[{metrics['after']:g}, {metrics['end_time']:g}] s: RMS {metrics['rms_error'] * 1e3:.3g} mm, "
+    assert text == (f"analytic: completed at {metrics['end_time']:.3f} s; P error over "
+                    f"[{metrics['after']:g}, {metrics['end_time']:g}] s: RMS {metrics['rms_error'] * 1e3:.3g}, "
                     f"max {metrics['max_error'] * 1e3:.3g} mm")
+    assert len(text) <= 80  # whole in a narrow status pane

@@ -125,13 +125,13 @@ def test_each_plant_has_its_own_subtree(recording):
 
 def test_blueprint_is_embedded_with_the_dashboard(recording):
     assert [b.application_id for b in recording.blueprints] == ["wmr-mj"]
-    # A plot names its unit, and one of many components its shades: "critic weights W1 [shades ...] [cost units]".
-    names = {re.sub(r"( \[[^\[\]]*\])+$", "", re.sub(r" \(y: .*?\)", "", n))
-             for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
-    assert {"robots 3D", "top view (x right, y up)", "position error, whole run",
-            "position error [m], window [0.75, 2] s (steady state)", "zeta (z1 = e, z2 = e' + lam e)",
-            "wheel torque", "critic weights W1", "actor weights W2", "d_hat vs d", "longitudinal slip",
-            "normal force", "probing signal", "status"} <= names
+    # A plot names its unit right after its name, then what else it says: "critic weights W1 [cost units]; shades ...".
+    names = {n for names in recording.blueprint_values("ViewBlueprint:display_name") for n in names}
+    for expected in ("robots 3D", "top view (x right, y up)", "position error, whole run [m]",
+                     "position error [m] over [0.75, 2] s", "zeta [m; m/s]", "wheel torque [N m]",
+                     "critic weights W1 [cost units]", "actor weights W2 [cost units]", "d_hat vs d [m/s^2]",
+                     "longitudinal slip [m/s]", "normal force [N]", "probing signal [N m]", "status"):
+        assert any(name.startswith(expected) for name in names), expected
     tabs = {n for names in recording.blueprint_values("ContainerBlueprint:display_name") for n in names}
     assert {"tracking", "torques", "learning", "observer", "slip & contact", "controller"} <= tabs
     queries = [tuple(q) for q in recording.blueprint_values("ViewContents:query")]
@@ -266,13 +266,13 @@ def test_every_time_series_view_says_its_unit_and_names_its_lines(recording):
         entities = [query.split("/", 2)[2] for query in view["ViewContents:query"]]
         if all(entity in SIGNAL_UNITS for entity in entities):
             assert re.search(r"\[(m|m/s|m/s\^2|N m|N|m\^2|rad|rad/s|cost units|1 = touching|steps)(; [^\]]+)?\]"
-                             r"($|,| \()", name), name
+                             r"($|,|;| \(| over )", name), name
         legend = view.get("PlotLegend:visible", [None])[0]
         if "hover for names" in name:
             assert legend is False, name
         else:
             assert legend is True, name  # every line named in the plot
-    assert any(n.startswith("zeta (z1 = e, z2 = e' + lam e)") and n.endswith("[m; m/s]") for n in views)
+    assert any(n.startswith("zeta [m; m/s]") for n in views)
     assert any(n.startswith("d_hat vs d") and n.endswith("[m/s^2]") for n in views)
 
 
@@ -306,11 +306,11 @@ def test_top_view_labels_leave_the_top_left_corner_to_one_label(recording):
 def test_a_diverged_run_gets_its_status_text_at_the_end_time(recording, two_plants):
     (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/analytic/status"]
     assert batch.column(blueprint.TIMELINE).cast("int64").to_numpy() * 1e-9 == pytest.approx([two_plants[1].end_time], abs=1e-9)
-    assert batch.column("TextLog:text").to_pylist() == [["analytic: diverged at t = 1.500 s (singular)"]]
+    assert batch.column("TextLog:text").to_pylist() == [["analytic: diverged at 1.500 s (singular)"]]
     assert batch.column("TextLog:level").to_pylist() == [["ERROR"]]
     # a completed run says so (the status panel is never an empty table)
     (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/mujoco/status"]
-    assert batch.column("TextLog:text").to_pylist() == [["mujoco: completed at t = 2.000 s"]]
+    assert batch.column("TextLog:text").to_pylist() == [["mujoco: completed at 2.000 s"]]
     assert batch.column("TextLog:level").to_pylist() == [["INFO"]]
 
 
@@ -319,7 +319,7 @@ def test_an_interrupted_run_gets_a_warning(tmp_path):
     recording = Recording(write_recording(tmp_path / "stopped.rrd", [result]))
     (batch,) = [c.to_record_batch() for c in recording.chunks if c.entity_path == "/mujoco/status"]
     assert batch.column("TextLog:level").to_pylist() == [["WARN"]]
-    assert batch.column("TextLog:text").to_pylist() == [["mujoco: interrupted at t = 0.050 s (interrupted)"]]
+    assert batch.column("TextLog:text").to_pylist() == [["mujoco: interrupted at 0.050 s (interrupted)"]]
 
 
 def _fail_on_the_fifth_send(monkeypatch, error):
@@ -541,18 +541,80 @@ def test_legends_only_where_they_fit_and_never_over_the_data(recording, two_plan
     bottom, top = view["ScalarAxis:range"][0]
     low, high = error.min(), error.max()
     assert bottom <= low and top >= high + 0.3 * (high - low)
-    step = 10.0 ** np.floor(np.log10(top - bottom))
-    assert np.floor(top / step) - np.ceil(bottom / step) >= 1  # two multiples of a power of ten: two labels
+    assert labelled(bottom, top, 4.0)
 
 
-def test_a_range_holds_at_least_two_labelled_steps():
+def labelled(bottom, top, max_steps):
+    """The viewer labels [bottom, top] twice or more: two multiples of a power of ten inside, at most
+    ``max_steps`` of them (with the 3% margins) in the range, so that the labels stand apart."""
+    return any(np.floor(top / step + 1e-9) - np.ceil(bottom / step - 1e-9) >= 1
+               and (top - bottom) / step <= 1.07 * max_steps for step in 10.0 ** np.arange(-12, 12))
+
+
+@pytest.mark.parametrize("max_steps", [4.5, 7.0])
+def test_a_range_holds_at_least_two_labelled_steps(max_steps):
+    # (-0.2, 0.7): the ice patch's chassis tilt, 9 steps of 0.1 and one multiple of 1: it showed a lone "0".
     for low, high in ((0.0, 5.3), (-0.0116, -0.0110), (2e-4, 2.4e-3), (-1.2, 1.5), (0.5, 0.52), (0.0, 0.0),
-                      (-8.0, 32.8)):
-        bottom, top = blueprint._tick_range(low, high)
-        assert bottom <= low and high <= top and top - bottom <= 12 * max(high - low, 0.2)  # not a decade wider
-        labels = [k for k in range(-10, 10) for step in [10.0 ** k]
-                  if np.floor(top / step) - np.ceil(bottom / step) >= 1 and (top - bottom) / step <= 7.5]
-        assert labels, (low, high, bottom, top)
+                      (-8.0, 32.8), (-0.2, 0.7), (-0.227, 0.727), (0.01, 0.012)):
+        bottom, top = blueprint._tick_range(low, high, max_steps)
+        # not a decade wider (a constant: +-1 about it)
+        assert bottom <= low and high <= top and top - bottom <= 2.5 * ((high - low) or 2.0), (low, high, bottom, top)
+        assert labelled(bottom, top, max_steps), (low, high, bottom, top)
+    assert blueprint._tick_range(0.0, 5.3, 7.0)[1] < 6  # where the height can label 6 steps of 1, no wider
+
+
+def layout(recording):
+    """Every time-series view by name: (its height in points at ``blueprint.TAB_PX``, "half" or "full" width)."""
+    reader = RrdReader(recording.path)
+    containers, views = {}, {}
+    for chunk in reader.stream(store=recording.blueprints[0]).to_chunks():
+        batch = chunk.to_record_batch()
+        values = {name: batch.column(name).to_pylist()[-1] for name in batch.schema.names if ":" in name}
+        (containers if chunk.entity_path.startswith("/container/") else views)[chunk.entity_path.strip("/")] = values
+    tabs = [c for c in containers.values() if (c.get("ContainerBlueprint:display_name") or [None])[0] in blueprint.TABS]
+    placed = {}
+    for tab in tabs:
+        children, shares = tab["ContainerBlueprint:contents"], tab["ContainerBlueprint:row_shares"]
+        for child, share in zip(children, shares):
+            height = share / sum(shares) * blueprint.TAB_PX
+            members = containers[child]["ContainerBlueprint:contents"] if child in containers else [child]
+            for member in members:
+                placed[views[member]["ViewBlueprint:display_name"][0]] = (height, "half" if len(members) > 1 else "full")
+    return placed
+
+
+def test_every_legend_fits_its_plot_every_title_its_width_and_every_y_axis_gets_two_labels(recording):
+    """At the screenshots' size: a plot's height holds its legend, its title is short enough for its
+    pane, its y range holds two labelled steps far enough apart for the plot's height."""
+    placed, views = layout(recording), recording.views()
+    assert len(placed) >= 15 and {width for _, width in placed.values()} == {"half", "full"}
+    for name, (height, width) in placed.items():
+        view = views[name]
+        if view["PlotLegend:visible"] == [True]:
+            lines = sum(len(recording.static(query, "SeriesLines:names")) for query in view["ViewContents:query"])
+            assert height >= blueprint.needed_height(lines), name
+        assert len(name) <= blueprint.TITLE_CHARS[width], name
+        bottom, top = view["ScalarAxis:range"][0]
+        assert labelled(bottom, top, blueprint.labelled_steps(height)) or (bottom, top) in blueprint._FIXED_RANGES.values(), name
+
+
+def test_a_flat_tilt_gets_the_least_span_of_its_unit_not_its_noise(tmp_path):
+    """A level run's chassis tilt is 1e-6 rad of solver noise: shown as a flat line at 0 in +-0.01 rad."""
+    result = make_result("mujoco", seed=3, duration=0.5)
+    result.tilt[:] = 1e-6 * np.random.default_rng(3).standard_normal(result.tilt.shape)
+    path = tmp_path / "flat.rrd"
+    write_recording(path, [result])
+    (tilt,) = [v for name, v in Recording(path).views().items() if name.startswith("chassis tilt [rad]")]
+    bottom, top = tilt["ScalarAxis:range"][0]
+    assert top - bottom >= blueprint.MIN_SPANS["rad"] and bottom < -0.005 and top > 0.005
+    assert labelled(bottom, top, 4.0)
+
+
+def test_the_status_panel_shows_the_time_and_the_line_only(recording):
+    """Each line names its plant and how the run ended: the entity path and level columns are hidden."""
+    (columns,) = recording.blueprint_values("TextLogColumns:text_log_columns") or [None]
+    shown = {column["kind"]: column["visible"] for column in columns}
+    assert shown == {1: False, 2: False, 3: True}  # entity path, level, body
 
 
 def test_dashboard_for_screenshots_opens_a_tab_at_the_end(tmp_path, two_plants):

@@ -7,6 +7,7 @@ entity tree it shows is described there.
 
 from __future__ import annotations
 
+import functools
 import math
 import zlib
 from collections.abc import Collection, Sequence
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun.blueprint.encodings as rrbe
 
 from wmr_mj.outputs.units import signal_unit
 from wmr_mj.run.result import Result
@@ -26,7 +28,7 @@ RING_ENTITY = "ring"
 TABS = ("tracking", "torques", "learning", "observer", "slip & contact", "estimation", "controller")
 SIGNAL_PANELS = {
     "e_p": ("tracking", "e_p (robot frame)"),
-    "zeta": ("tracking", "zeta (z1 = e, z2 = e' + lam e)"),
+    "zeta": ("tracking", "zeta"),  # the legend names z1 = e and z2 = e' + lam e
     "kappa_det": ("tracking", "det kappa"),
     "critic_weights": ("learning", "critic weights W1"),
     "actor_weights": ("learning", "actor weights W2"),
@@ -141,7 +143,7 @@ def _time_series(result: Result, keep: Collection[str] = ()) -> list[_Series]:
         _Series("contact/normal_force", result.normal_force, wheels("normal"), (slip_contact, "normal force")),
         _Series("contact/wheel_contact", result.wheel_contact, wheels("contact"), (slip_contact, "wheel contact")),
         _Series("contact/lift", result.lift, wheels("lift"),
-                (slip_contact, "wheel lift: 0 on the floor, 1 tipping, 2 hopping")),
+                (slip_contact, "wheel lift: 0 floor, 1 tipping, 2 hopping")),
         _Series("contact/tilt", result.tilt, ("roll", "pitch"), (slip_contact, "chassis tilt")),  # unit from outputs.units
     ]
     estimated = result.signals.get("estimated_pose")
@@ -246,19 +248,27 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
                 panels["learning"].setdefault(title, []).append((result, references[result.plant]))
     tabs = []
     for tab, plots in panels.items():
-        views = [(_plot(title, members, starts, end_time, clip=tab not in _WHOLE_RANGE_TABS), _legend_entries(members))
+        # Each plot as (its lines, legend lines shown, its plot given its height's y steps and title width).
+        specs = [(_legend_entries(members), _shown_entries(members),
+                  functools.partial(_plot, title, members, starts, end_time, clip=tab not in _WHOLE_RANGE_TABS))
                  for title, members in plots.items()]
         if tab == "tracking" and "position error" in plots and min(starts.values()) > 0:
             # The start-up error (metres) hides the steady state (sub-millimetre) on one linear axis
             # (a window from t = 0, a run that diverged at once, is the whole run: no second plot).
-            since = min(starts.values())
-            steady = _plot("position error", plots["position error"], starts, end_time, since=since,
-                           suffix=f", window [{since:g}, {end_time:g}] s (steady state)")
-            whole = _plot("position error, whole run", plots["position error"], starts, end_time, clip=False)
-            views[0:1] = [(whole, 1), (steady, 1)]
-        if views:
-            rows = _rows(views)
-            tabs.append(rrb.Vertical(*(row for row, _ in rows), row_shares=[share for _, share in rows], name=tab))
+            since, members = min(starts.values()), plots["position error"]
+            specs[0:1] = [(*specs[0][:2], functools.partial(_plot, "position error, whole run", members, starts,
+                                                            end_time, clip=False)),
+                          (*specs[0][:2], functools.partial(_plot, "position error", members, starts, end_time,
+                                                            since=since, suffix=f" over [{since:g}, {end_time:g}] s"))]
+        if specs:
+            rows = _rows([(lines, shown) for lines, shown, _ in specs])
+            total = sum(share for _, share in rows)
+            views = []
+            for members, share in rows:
+                steps, width = labelled_steps(share / total * TAB_PX), TITLE_CHARS["half" if len(members) > 1 else "full"]
+                row = [specs[i][2](max_steps=steps, title_chars=width) for i in members]
+                views.append(row[0] if len(row) == 1 else rrb.Horizontal(*row))
+            tabs.append(rrb.Vertical(*views, row_shares=[share for _, share in rows], name=tab))
     x0, y0 = results[0].first_pose
     scene = rrb.Spatial3DView(
         name="robots 3D", origin="/",
@@ -277,7 +287,13 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
         # The view's coordinates are (x, -y) (the flip of /<p>/top_view).
         visual_bounds=rrb.VisualBounds2D(x_range=(x_low, x_high), y_range=(-y_high, -y_low)),
     )
-    status = rrb.TextLogView(name="status", contents=[f"/{p}/status" for p in plants])
+    # Each line names its plant and how the run ended: the entity path and level columns would only
+    # take the width the line needs in a narrow pane.
+    status = rrb.TextLogView(name="status", contents=[f"/{p}/status" for p in plants],
+                             columns=rrb.TextLogColumns(text_log_columns=[
+                                 rrbe.TextLogColumn(rrbe.TextLogColumnKind.EntityPath, visible=False),
+                                 rrbe.TextLogColumn(rrbe.TextLogColumnKind.LogLevel, visible=False),
+                                 rrbe.TextLogColumn(rrbe.TextLogColumnKind.Body)]))
     tab_names = [tab for tab, plots in panels.items() if plots]
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -294,99 +310,153 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
 # Legend entries a plot shows: a legend of more would cover the plot (the 9 weights per plant), so
 # it is hidden and the title names the shades; the names show on hover.
 _MAX_LEGEND_ENTRIES = 8
-# Plots with at most this many legend entries share a row, two side by side: every plot of a tab
-# gets the height its legend needs.
+# Plots with at most this many legend entries share a row, two side by side.
 _PAIRED_ENTRIES = 4
+# Heights in points of the screenshots' 1600x900 window (docs/make_screenshots.py): the tabs' area
+# (without the status panel), a plot's title bar and time axis, one legend line, the legend's
+# padding, and the least height of a plot's data area. Rows get heights in proportion to what they
+# need (``_rows``), and each plot's y range as many labelled steps as its height can show.
+TAB_PX = 620
+PLOT_FRAME_PX = 45
+LEGEND_LINE_PX = 22
+LEGEND_PADDING_PX = 15
+MIN_DATA_PX = 105
+# The viewer labels its y axis at multiples of powers of ten only, and leaves a label out where they
+# are less than 20 points apart (fading it in up to 30): at least this far apart, labels read well.
+LABEL_SPACING_PX = 26
+# What a title may hold and still show whole at that size: a plot beside another gets half the
+# tab's width, a plot alone all of it (the unit comes right after the name, so a narrower pane cuts
+# the note after it first).
+TITLE_CHARS = {"half": 42, "full": 84}
 # A y range set from the evaluation windows hides what lies outside them only if the whole run spans
 # this many times the windows' range (the report's figures use the same rule).
 CLIP_RATIO = 3.0
 # Tabs whose plots keep the whole run's range: slip, normal forces and contact are there to show the
 # events (a wheel sliding on ice, lifting), not a steady state.
 _WHOLE_RANGE_TABS = frozenset({"slip & contact"})
-# Series of known bounds: wheel contact is 0 or 1 (room above 1 for the legend).
-_FIXED_RANGES = {"contact/wheel_contact": (-0.1, 1.6)}
+# Series of known levels: wheel contact is 0 or 1, lift 0, 1 or 2 (room above for the legend).
+_FIXED_RANGES = {"contact/wheel_contact": (-0.1, 1.6), "contact/lift": (-0.15, 3.4)}
+# The least y span a plot of each unit shows: below it a signal's variation is numerical noise (the
+# chassis tilt of a level run, 1e-5 rad; a slip of 1e-9 m/s) that a range set from the data would
+# blow up to fill the plot. Chosen as 2 x 10^k, so that a flat line at 0 gets the ticks -10^k, 0, 10^k.
+MIN_SPANS = {"m": 2e-4, "m/s": 2e-3, "m/s^2": 2e-2, "m^2": 2e-4, "rad": 2e-2, "rad/s": 2e-2, "N": 2.0,
+             "N m": 2e-2, "cost units": 2e-3, "steps": 2.0}
 
 
 def _legend_entries(members: list[tuple[_Overview, _Series]]) -> int:
     return sum(len(s.labels) for _, s in members)
 
 
-def _rows(views: list[tuple[rrb.TimeSeriesView, int]]) -> list[tuple[object, float]]:
-    """The tab's plots in rows, each with its height share: two plots of small legends side by side, a
-    plot of a larger legend alone and taller (its legend needs the height)."""
-    rows: list[list] = []
-    waiting: list | None = None
-    for view, entries in views:
-        if entries > _PAIRED_ENTRIES:
-            rows.append([view, 1.0 + (min(entries, _MAX_LEGEND_ENTRIES) - _PAIRED_ENTRIES) / _PAIRED_ENTRIES])
-        elif waiting is None:
-            waiting = [view, 1.0]
-            rows.append(waiting)
+def _shown_entries(members: list[tuple[_Overview, _Series]]) -> int:
+    """Lines the plot's legend names (0 when there are too many to show one)."""
+    entries = _legend_entries(members)
+    return entries if entries <= _MAX_LEGEND_ENTRIES else 0
+
+
+def needed_height(entries: int) -> float:
+    """Points a plot whose legend names ``entries`` lines needs to show it whole (and label its y axis)."""
+    return PLOT_FRAME_PX + max(MIN_DATA_PX, LEGEND_PADDING_PX + LEGEND_LINE_PX * entries)
+
+
+def labelled_steps(height: float) -> float:
+    """How many steps of the labelled power of ten a y range may hold in a plot ``height`` points high."""
+    return max(height - PLOT_FRAME_PX, MIN_DATA_PX) / LABEL_SPACING_PX
+
+
+def _rows(plots: list[tuple[int, int]]) -> list[tuple[list[int], float]]:
+    """The tab's plots, each as (its lines, the lines its legend names), in rows: (the plots' indices,
+    the row's height share). Two plots of few lines side by side, a plot of more alone (the width
+    shows them apart); a row's share is the height its largest legend needs."""
+    rows: list[tuple[list[int], float]] = []
+    for index, (lines, shown) in enumerate(plots):
+        if lines <= _PAIRED_ENTRIES and rows and len(rows[-1][0]) == 1 and plots[rows[-1][0][0]][0] <= _PAIRED_ENTRIES:
+            rows[-1] = (rows[-1][0] + [index], max(rows[-1][1], needed_height(shown)))
         else:
-            waiting[0] = rrb.Horizontal(waiting[0], view)
-            waiting = None
-    return [(row, share) for row, share in rows]
+            rows.append(([index], needed_height(shown)))
+    return rows
 
 
-def _tick_range(low: float, high: float) -> tuple[float, float]:
-    """[low, high] widened to whole steps of a power of ten: the viewer labels its y axis at powers of
-    ten only, and leaves out labels closer than ~15-40 px, so a range holding fewer than two of the
-    steps it can label shows one label or none (a 0-9.5 m range: only "0"). Steps of 10^k with at most
-    four in the span; more, and the range is taken to whole steps of 10^(k+1) where that widens it at
-    most 2.5 times (0-5.3 -> 0-10), else kept at 10^k (-8-33 -> -10-40, not -100-100)."""
-    if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):  # a constant (a probe that is off: all 0)
+def _at_least(low: float, high: float, min_span: float | None) -> tuple[float, float]:
+    """[low, high] widened about its middle to ``min_span`` (None: as it is)."""
+    if min_span is None or high - low >= min_span:
+        return low, high
+    middle = 0.5 * (low + high)
+    return middle - 0.5 * min_span, middle + 0.5 * min_span
+
+
+def _tick_range(low: float, high: float, max_steps: float) -> tuple[float, float]:
+    """[low, high] widened as little as needed for the viewer to label its y axis at two values or more.
+
+    The viewer labels multiples of a power of ten only, and only where they are far enough apart: the
+    range must hold two multiples of some 10^k and at most ``max_steps`` steps of it (in a plot 130
+    points high, -0.2 to 0.7 holds 9 steps of 0.1, too dense to label, and one multiple of 1: the plot
+    showed a single "0"). Of the powers of ten that qualify, the one that widens the range least is taken,
+    extended to its next multiple on the cheaper side where it holds only one; then a 3% margin. A
+    constant (of a unit without ``MIN_SPANS``) is first widened to +-max(10% of it, 1)."""
+    if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):  # a probe that is off: all 0
         half = max(0.1 * abs(high), 1.0)
         low, high = low - half, high + half
     span = high - low
-    step = 10.0 ** math.floor(math.log10(span))
-
-    def aligned(size: float) -> tuple[float, float]:
-        return math.floor(low / size) * size, math.ceil(high / size) * size
-
-    bottom, top = aligned(step)
-    if span / step > 4:
-        coarse = aligned(10 * step)
-        if coarse[1] - coarse[0] <= 2.5 * span:
-            bottom, top = coarse
+    best: tuple[float, float] | None = None
+    for k in range(math.floor(math.log10(span)), math.floor(math.log10(span)) + 3):
+        step = 10.0 ** k
+        first, last = math.ceil(low / step - 1e-9), math.floor(high / step + 1e-9)
+        if last > first:
+            bottom, top = low, high
+        elif last == first:  # one multiple inside: reach the next one on the cheaper side
+            bottom, top = min(((min(low, (first - 1) * step), high), (low, max(high, (first + 1) * step))),
+                              key=lambda r: r[1] - r[0])
+        else:  # between two multiples
+            bottom, top = first * step - step, first * step
+        if (top - bottom) / step <= max_steps and (best is None or top - bottom < best[1] - best[0]):
+            best = (bottom, top)
+    bottom, top = best
     margin = 0.03 * (top - bottom)
     return bottom - margin, top + margin
 
 
 def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str, float], end_time: float,
-          since: float | None = None, clip: bool = True, suffix: str = "") -> rrb.TimeSeriesView:
+          *, max_steps: float, title_chars: int, since: float | None = None, clip: bool = True,
+          suffix: str = "") -> rrb.TimeSeriesView:
     """One time-series plot of ``members`` (from ``since`` on, if given), its unit in the title (then
-    ``suffix``), its legend shown when it can name every line.
+    ``suffix`` and a note, the note shortened where the title would exceed ``title_chars``), its
+    legend shown when it can name every line.
 
     Where the start-up would squash the steady state on one linear axis (the whole run spans more
     than ``CLIP_RATIO`` times the plants' windows [after, end]), the y range is the windows' and the
-    title says the start-up is clipped and its peak; the legend then sits top left, over the clipped
-    start-up. Else the range holds the whole run and leaves room above it for the legend (top right)."""
+    title ends "peak X clipped"; the legend then sits top left, over the clipped start-up. Else the
+    range holds the whole run and leaves room above it for the legend (top right). Either range
+    spans at least the unit's ``MIN_SPANS`` and is widened for two y labels at most ``max_steps``
+    apart (``_tick_range``)."""
     entries = _legend_entries(members)
-    unit = "; ".join(dict.fromkeys(u for _, s in members for u in [signal_unit(s.entity)] if u))
+    units = list(dict.fromkeys(u for _, s in members for u in [signal_unit(s.entity)] if u))
+    unit = "; ".join(units)
+    # Of mixed units (zeta: m and m/s) the smallest least span: no component is flattened.
+    min_span = min((MIN_SPANS[u] for u in units if u in MIN_SPANS), default=None)
     shown = [_rows_from(result, s, since).ravel() for result, s in members]
     window = [_rows_from(result, s, starts[result.plant]).ravel() for result, s in members]
     whole, steady = (np.concatenate(v) if v else np.empty(0) for v in (shown, window))
     whole, steady = whole[np.isfinite(whole)], steady[np.isfinite(steady)]
     options = {}
-    clipped, note = False, ""
+    clipped, notes = False, []  # (note, its short form)
     legend = entries <= _MAX_LEGEND_ENTRIES
     if steady.size and whole.size and clip and since is None:
-        w_low, w_high = float(steady.min()), float(steady.max())
+        w_low, w_high = _at_least(float(steady.min()), float(steady.max()), min_span)
         w_span = max(w_high - w_low, 1e-12, 1e-3 * max(abs(w_low), abs(w_high)))
         if float(whole.max() - whole.min()) > CLIP_RATIO * 1.3 * w_span:
             clipped = True
-            options["axis_y"] = rrb.ScalarAxis(range=_tick_range(w_low - 0.15 * w_span, w_high + 0.15 * w_span))
-            peak = float(whole[np.argmax(np.abs(whole))])
-            note = f" (y from [after, end]; the rest clipped, peak {peak:+.3g})"
+            options["axis_y"] = rrb.ScalarAxis(range=_tick_range(w_low - 0.15 * w_span, w_high + 0.15 * w_span,
+                                                                 max_steps))
+            notes.append((f", peak {_signed(float(whole[np.argmax(np.abs(whole))]))} clipped", ", clipped"))
     fixed = {_FIXED_RANGES.get(s.entity) for _, s in members}
     if len(fixed) == 1 and None not in fixed:
         options["axis_y"] = rrb.ScalarAxis(range=fixed.pop())
     elif not clipped and whole.size:
-        low, high = float(whole.min()), float(whole.max())
+        low, high = _at_least(float(whole.min()), float(whole.max()), min_span)
         span = high - low if high > low else max(abs(high), 1e-9)
         # The legend takes the top of the plot: the data stays below it.
         room = (0.1 + 0.12 * entries) * span if legend else 0.05 * span
-        options["axis_y"] = rrb.ScalarAxis(range=_tick_range(low, high + room))
+        options["axis_y"] = rrb.ScalarAxis(range=_tick_range(low, high + room, max_steps))
     if legend:
         options["plot_legend"] = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop if clipped else rrb.Corner2D.RightTop,
                                                 visible=True)
@@ -394,9 +464,12 @@ def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str
         options["plot_legend"] = rrb.PlotLegend(visible=False)
         labels = members[0][1].labels
         names = ", ".join(label.split(" ", 1)[-1] for label in labels) if len(labels) <= 4 else f"{len(labels)} terms"
-        title = f"{title} [shades dark to light: {names}; hover for names]"
+        notes.append((f"; shades dark to light: {names}, hover for names", "; hover for names"))
     # The unit right after the name: a narrow plot cuts its title at the end.
-    title = f"{title}{f' [{unit}]' if unit else ''}{suffix}{note}"
+    head = f"{title}{f' [{unit}]' if unit else ''}{suffix}"
+    title = head + "".join(long for long, _ in notes)
+    if len(title) > title_chars:
+        title = head + "".join(short for _, short in notes)
     # The time axis reaches a little past the end: the last tick label is not cut at the edge.
     start = 0.0 if since is None else since
     view_range = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=start - 0.01 * (end_time - start)),
@@ -407,6 +480,11 @@ def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str
                                                       end=rrb.TimeRangeBoundary.infinite())
     return rrb.TimeSeriesView(name=title, contents=[f"/{result.plant}/{s.entity}" for result, s in members],
                               **options)
+
+
+def _signed(value: float) -> str:
+    """``value`` with its sign in 3 significant digits, without an exponent from 0.001 to 99 999."""
+    return f"{value:+.3g}" if not 1e3 <= abs(value) < 1e5 else f"{value:+.0f}"
 
 
 def _rows_from(result: _Overview, s: _Series, start: float | None) -> np.ndarray:

@@ -681,7 +681,7 @@ def _log_terrain_top_view(rec: rr.RecordingStream, plant: str, terrain: Terrain)
 def _log_status(rec: rr.RecordingStream, result: Result) -> None:
     """How a run that did not complete ended, at its end time: ERROR (WARN for an interruption)."""
     level = rr.TextLogLevel.ERROR if result.status in (DIVERGED, FAILED) else rr.TextLogLevel.WARN
-    text = (f"{result.plant}: {result.status} at t = {result.end_time:.3f} s "
+    text = (f"{result.plant}: {result.status} at {result.end_time:.3f} s "
             f"({result.error or result.cause or 'no cause given'})")
     rec.send_columns(f"/{result.plant}/status", indexes=_time_column([result.end_time]),
                      columns=rr.TextLog.columns(text=[text], level=[level]))
@@ -691,11 +691,12 @@ def _log_completed(rec: rr.RecordingStream, plant: str, end_time: float,
                    headline: tuple[float, float, float | None] | None) -> None:
     """A completed run's line in the status panel (INFO at its end time), with the headline numbers of
     ``log_metrics`` (the summary's, full rate) when given: the panel is never an empty table."""
-    text = f"{plant}: completed at t = {end_time:.3f} s"
+    # Short enough for a narrow status pane (about 80 characters): the plant and how it ended first.
+    text = f"{plant}: completed at {end_time:.3f} s"
     if headline is not None:
         after, rms_error, max_error = headline
         if math.isfinite(rms_error):
-            largest = f", max {max_error * 1e3:.3g} mm" if max_error is not None and math.isfinite(max_error) else ""
-            text += f"; error of P over [{after:g}, {end_time:g}] s: RMS {rms_error * 1e3:.3g} mm{largest}"
+            largest = f", max {max_error * 1e3:.3g}" if max_error is not None and math.isfinite(max_error) else ""
+            text += f"; P error over [{after:g}, {end_time:g}] s: RMS {rms_error * 1e3:.3g}{largest} mm"
     rec.send_columns(f"/{plant}/status", indexes=_time_column([end_time]),
                      columns=rr.TextLog.columns(text=[text], level=[rr.TextLogLevel.INFO]))
