@@ -265,8 +265,8 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
             total = sum(share for _, share in rows)
             views = []
             for members, share in rows:
-                steps, width = labelled_steps(share / total * TAB_PX), TITLE_CHARS["half" if len(members) > 1 else "full"]
-                row = [specs[i][2](max_steps=steps, title_chars=width) for i in members]
+                steps, width = labelled_steps(share / total * TAB_PX), "half" if len(members) > 1 else "full"
+                row = [specs[i][2](max_steps=steps, width=width) for i in members]
                 views.append(row[0] if len(row) == 1 else rrb.Horizontal(*row))
             tabs.append(rrb.Vertical(*views, row_shares=[share for _, share in rows], name=tab))
     x0, y0 = results[0].first_pose
@@ -324,10 +324,13 @@ MIN_DATA_PX = 105
 # The viewer labels its y axis at multiples of powers of ten only, and leaves a label out where they
 # are less than 20 points apart (fading it in up to 30): at least this far apart, labels read well.
 LABEL_SPACING_PX = 26
-# What a title may hold and still show whole at that size: a plot beside another gets half the
-# tab's width, a plot alone all of it (the unit comes right after the name, so a narrower pane cuts
-# the note after it first).
+# A plot beside another gets half the tab's width, a plot alone all of it: the points of its data
+# area, and the characters its title may hold and still show whole (the unit comes right after the
+# name, so a narrower pane cuts the note after it first).
+PLOT_WIDTH_PX = {"half": 330, "full": 690}
 TITLE_CHARS = {"half": 42, "full": 84}
+# Half the width of the last time label ("+1m 20s"): the time axis reaches that far past the end.
+TIME_LABEL_HALF_PX = 30
 # A y range set from the evaluation windows hides what lies outside them only if the whole run spans
 # this many times the windows' range (the report's figures use the same rule).
 CLIP_RATIO = 3.0
@@ -416,11 +419,11 @@ def _tick_range(low: float, high: float, max_steps: float) -> tuple[float, float
 
 
 def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str, float], end_time: float,
-          *, max_steps: float, title_chars: int, since: float | None = None, clip: bool = True,
+          *, max_steps: float, width: str, since: float | None = None, clip: bool = True,
           suffix: str = "") -> rrb.TimeSeriesView:
     """One time-series plot of ``members`` (from ``since`` on, if given), its unit in the title (then
-    ``suffix`` and a note, the note shortened where the title would exceed ``title_chars``), its
-    legend shown when it can name every line.
+    ``suffix`` and a note, the note shortened where the title would exceed its ``width``'s
+    ``TITLE_CHARS``), its legend shown when it can name every line.
 
     Where the start-up would squash the steady state on one linear axis (the whole run spans more
     than ``CLIP_RATIO`` times the plants' windows [after, end]), the y range is the windows' and the
@@ -468,12 +471,13 @@ def _plot(title: str, members: list[tuple[_Overview, _Series]], starts: dict[str
     # The unit right after the name: a narrow plot cuts its title at the end.
     head = f"{title}{f' [{unit}]' if unit else ''}{suffix}"
     title = head + "".join(long for long, _ in notes)
-    if len(title) > title_chars:
+    if len(title) > TITLE_CHARS[width]:
         title = head + "".join(short for _, short in notes)
     # The time axis reaches a little past the end: the last tick label is not cut at the edge.
     start = 0.0 if since is None else since
+    past_end = TIME_LABEL_HALF_PX / PLOT_WIDTH_PX[width] * (end_time - start)
     view_range = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=start - 0.01 * (end_time - start)),
-                               end=rrb.TimeRangeBoundary.absolute(seconds=end_time + 0.05 * (end_time - start)))
+                               end=rrb.TimeRangeBoundary.absolute(seconds=end_time + past_end))
     options["axis_x"] = rrb.TimeAxis(view_range=view_range)
     if since is not None:
         options["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=since),
