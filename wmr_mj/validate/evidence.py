@@ -42,7 +42,7 @@ def _window(result: Result, after: float) -> np.ndarray:
 
 
 def observer_error(result: Result, measured: Metrics) -> float:
-    """RMS(d_hat - d) / RMS(d) over [after, end] of the kept rows, d the true lumped d of (15)
+    """RMS(d_hat - d) / RMS(d) over [after, end] of the kept rows, d the true lumped d of (14)
     (``wmr_mj.run.experiment.TrueLumpedDisturbance``); NaN without an observer or a completed run."""
     if result.status != COMPLETED or "d_hat" not in result.signals or "d_true" not in result.signals:
         return NAN
