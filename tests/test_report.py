@@ -96,6 +96,20 @@ def test_report_is_made_later_from_the_recording_alone(tmp_path):
         assert f"<td>{run['metrics']['rms_error'] * 1e3:.4g}</td>" in text
 
 
+def test_the_slip_figure_shows_lift_and_tilt_of_the_plant_that_reports_them(lookahead_run):
+    """MuJoCo reports wheel lift and chassis tilt (the dashboard plots them): the report draws them too,
+    lift on its three named levels, and only for MuJoCo (the analytic plant is planar)."""
+    run = load_run(lookahead_run)
+    (figure,) = [figure for spec, figure in run_figures(run) if spec.stem == "slip_contact"]
+    axes = {axis.get_ylabel().split("\n")[0]: axis for axis in figure.axes}
+    assert list(axes) == ["longitudinal", "lateral", "normal force", "wheel contact", "wheel lift", "chassis tilt"]
+    assert [label.get_text() for label in axes["wheel lift"].get_yticklabels()] == ["0 floor", "1 tipping", "2 hopping"]
+    assert axes["chassis tilt"].get_ylabel().endswith("[rad]")
+    for name in ("wheel lift", "chassis tilt"):
+        labels = [line.get_label() for line in axes[name].get_lines() if not line.get_label().startswith("_")]
+        assert labels and all(label.startswith("mujoco") for label in labels), (name, labels)
+
+
 def test_every_axis_says_its_unit_and_every_plot_of_several_lines_has_a_legend(lookahead_run):
     """What a still image must show: a unit on each value axis (in [...]), and a legend (or, for the
     weights, a legend per plant column) wherever several lines share an axis; both plants named."""

@@ -14,7 +14,7 @@ Figures of a run, each left out when the recording has nothing for it (the file 
     torques.png           applied (solid) and commanded (dashed) wheel torques, tau_d
     weights.png           critic W1 and actor W2 per plant; the LQR reference weights dashed when logged
     observer.png          d_hat (solid) against the true lumped d (dashed)
-    slip_contact.png      longitudinal and lateral slip, normal force, wheel contact
+    slip_contact.png      longitudinal and lateral slip, normal force, wheel contact, wheel lift, chassis tilt
 """
 
 from __future__ import annotations
@@ -401,12 +401,21 @@ def _models_contact(run: RunRecording, plant: str) -> bool:
     return run.has(f"/{plant}/contact/normal_force")
 
 
+# Wheel lift is a level per step (wmr_mj.plants.mujoco: Truth.lift), named on its axis.
+_LIFT_LEVELS = ("0 floor", "1 tipping", "2 hopping")
+
+
 def _figure_slip_contact(run: RunRecording, figure) -> None:
-    """Slip of every plant; normal force and contact only of the plants that model contact."""
+    """Slip of every plant; normal force and contact only of the plants that model contact, and wheel
+    lift and chassis tilt of those that report them (MuJoCo; the planar plants have neither)."""
     contact = [p for p in run.plants if _models_contact(run, p)]
     panels = [("slip/longitudinal", run.plants), ("slip/lateral", run.plants)]
     if contact:
         panels += [("contact/normal_force", contact), ("contact/wheel_contact", contact)]
+    for entity in ("contact/lift", "contact/tilt"):
+        tilting = [p for p in contact if run.has(f"/{p}/{entity}")]
+        if tilting:
+            panels.append((entity, tilting))
     axes = figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for axis, (entity, plants) in zip(axes, panels):
         shown = RunRecording(run.path, plants, run.info, run.names, run.static, run._scalars)
@@ -417,11 +426,15 @@ def _figure_slip_contact(run: RunRecording, figure) -> None:
             # Sliding (m/s) and the steady creep (0.1 mm/s) on one axis: linear within 1 mm/s, log beyond.
             axis.set_yscale("symlog", linthresh=1e-3)
             scale = " (symlog)"
-        axis.set_ylabel(f"{entity.split('/')[1].replace('_', ' ')}\n[{signal_unit(entity)}]{scale}")
+        name = {"contact/lift": "wheel lift", "contact/tilt": "chassis tilt"}.get(entity, entity.split("/")[1])
+        axis.set_ylabel(f"{name.replace('_', ' ')}\n[{signal_unit(entity) or 'level'}]{scale}")
         if entity == "contact/wheel_contact":
             axis.set_ylim(-0.1, 1.1)
+        if entity == "contact/lift":
+            axis.set_ylim(-0.2, 2.2)
+            axis.set_yticks(range(len(_LIFT_LEVELS)), _LIFT_LEVELS)
     without = [p for p in run.plants if p not in contact]
-    axes[0].set_title("slip" + (", normal force and wheel contact" if contact else "")
+    axes[0].set_title("slip" + (", normal force, wheel contact, lift and tilt" if contact else "")
                       + (f" (contact: {', '.join(without)} does not model it)" if without and contact else ""))
     _time_axes(list(axes))
 
@@ -456,8 +469,9 @@ RUN_FIGURES = (
               3, _figure_weights, ("signals/critic_weights",), makes_axes=True),
     RunFigure("observer", "Disturbance estimate against the true lumped disturbance d of eq (14), y range from the "
               "evaluation window (start-up spikes clipped and marked).", 2, _figure_observer, ("signals/d_hat",)),
-    RunFigure("slip_contact", "Slip velocities; normal forces and wheel contact of the plants that model contact.",
-              4, _figure_slip_contact, ("slip/longitudinal",), makes_axes=True),
+    RunFigure("slip_contact", "Slip velocities; normal forces, wheel contact, wheel lift (on the floor, tipping, "
+              "hopping) and chassis tilt of the plants that model contact.",
+              6, _figure_slip_contact, ("slip/longitudinal",), makes_axes=True),
 )
 
 
