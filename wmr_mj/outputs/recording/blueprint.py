@@ -264,9 +264,9 @@ def _blueprint(results: list[_Overview], series: dict[str, list[_Series]], with_
             rows = _rows([(lines, shown) for lines, shown, _ in specs])
             total = sum(share for _, share in rows)
             views = []
-            for members, share in rows:
-                steps, width = labelled_steps(share / total * TAB_PX), "half" if len(members) > 1 else "full"
-                row = [specs[i][2](max_steps=steps, width=width) for i in members]
+            for indices, share in rows:
+                steps, width = labelled_steps(share / total * TAB_PX), "half" if len(indices) > 1 else "full"
+                row = [specs[i][2](max_steps=steps, width=width) for i in indices]
                 views.append(row[0] if len(row) == 1 else rrb.Horizontal(*row))
             tabs.append(rrb.Vertical(*views, row_shares=[share for _, share in rows], name=tab))
     x0, y0 = results[0].first_pose
