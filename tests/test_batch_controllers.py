@@ -406,3 +406,54 @@ def test_a_singular_system_in_one_cell_refuses_that_cells_evaluation_only():
     assert np.array_equal(solved[2], np.full((3, 1), 0.5))
     lowest = _lowest_eigenvalue(np.stack([np.eye(2), np.full((2, 2), np.inf)]))
     assert lowest[0] == 1.0 and not lowest[1] > 0.0
+
+
+@pytest.mark.parametrize("options", [dict(critic_integrator="euler"), dict(probe_correction=False),
+                                     dict(bellman_form="printed", actor_law="paper_31", actor_drive=3.0)],
+                         ids=["euler", "no_probe_correction", "printed_paper_31"])
+def test_the_library_learner_options_no_preset_reaches_batch_bit_for_bit(options):
+    """``BatchGradientLearner`` on a linear 4-state system, options IrlDoSettings does not expose."""
+    from controllers.basis import full_error_basis
+    from controllers.batch_irl import batch_learner
+    from controllers.irl import IRLActorCritic
+    from controllers.probing import MultiSineProbe
+
+    a = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0], [0.5, 0.0, -0.2, 0.3], [0.0, 0.4, -0.3, -0.1]])
+    gains = (1.0, 2.5, 0.7)
+
+    def learner(i):
+        g = np.zeros((4, 2))
+        g[2:] = [[1.0 + 0.1 * i, 0.2], [0.0, 0.8]]
+        return IRLActorCritic(full_error_basis(), lambda x: g, (1.0 + i) * np.eye(4), 0.5 + i, 0.05,
+                              50.0 * gains[i], 2.0 * gains[i], np.ones(10),
+                              probe=MultiSineProbe(2, 0.3, seed=i), **options)
+
+    learners = [learner(i) for i in range(3)]
+    for i, single in enumerate(learners):
+        single.reset(seed=i)
+    inputs = [learner(i) for i in range(3)]              # per-robot twins to drive, one per cell
+    states, commands, weights = [], [], []
+    for i, single in enumerate(inputs):
+        single.reset(seed=i)
+        x = np.array([0.5, -0.3, 0.2, 0.1]) * (1 + i)
+        g = single._input_matrix_fn(x)
+        path, out, w = [], [], []
+        u_applied = None
+        for k in range(600):
+            u = single.update(x, u_applied, None if k == 0 else 1e-3).copy()
+            path.append((x.copy(), g.copy(), None if u_applied is None else u_applied.copy()))
+            out.append(u)
+            w.append(single.weights.copy())
+            u_applied = np.clip(u, -2.0, 2.0)
+            x = x + 1e-3 * (a @ x + g @ u_applied)
+        states.append(path), commands.append(out), weights.append(w)
+    batch = batch_learner(learners)
+    batch.reset()
+    for k in range(600):
+        x = np.array([states[i][k][0] for i in range(3)])
+        g = np.array([states[i][k][1] for i in range(3)])
+        u = None if k == 0 else np.array([states[i][k][2] for i in range(3)])
+        command = batch.advance(x, g, u, None if k == 0 else 1e-3)
+        assert np.array_equal(command, [commands[i][k] for i in range(3)]), f"step {k}"
+        assert np.array_equal(batch.weights, [weights[i][k] for i in range(3)]), f"step {k}"
+    assert not np.array_equal(weights[0][-1], weights[0][0])
