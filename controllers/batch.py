@@ -236,9 +236,10 @@ class PerCellBatch(CellEnds):
 
     def write_signals(self, out: np.ndarray) -> None:
         """The ``write_signals`` of each cell called last (also one that faulted there, as the runner
-        records a faulted step alone) into its row; a raised exception ends that cell (row NaN)."""
+        records a faulted step alone) into its row; a cell that raised has a NaN row, as alone."""
         for i in self._called:
             if self.errors[i] is not None:
+                out[i] = np.nan
                 continue
             try:
                 self.cells[i].write_signals(out[i])

@@ -330,7 +330,7 @@ def test_per_cell_batch_fails_only_the_cell_that_raised():
     assert batch.errors[0] is None and batch.errors[2] is None
     assert list(batch.active) == [True, False, True]
     assert np.array_equal(torque, [[5.0, 5.0], [0.0, 0.0], [5.0, 5.0]])
-    assert np.array_equal(out[:, 0], [5.0, 2.0, 5.0])
+    assert np.array_equal(out[:, 0], [5.0, np.nan, 5.0], equal_nan=True)   # its row of the failed step: NaN
 
 
 @pytest.mark.parametrize("cells", [LEARNING_CELLS, DIRECT_CELLS], ids=["learning", "learning_direct"])
