@@ -6,14 +6,26 @@
     implicitfast: implicit in the velocity-dependent forces, the MuJoCo recommendation.
     cone elliptic: the Coulomb cone itself; a sliding wheel then has friction / normal = mu exactly
       (pyramidal: 0.94 +- 0.10 at mu = 0.2, and twice the slip in a turn).
-    impratio 10: friction dimensions stiffer than the normal one; halves the longitudinal creep of
-      a rolling wheel with the soft-onset solimp of wmr.xml.
-  The floor's solref/solimp only matter for geoms of equal priority; the robot's geoms win.
+    impratio 9600: the friction rows' impedance relative to the normal row's. The wheel-floor pairs
+      below hold the normal row at impedance 0.001 (a soft spring-damper); 9600 x 0.001 / 0.999 = 9.6
+      puts the friction rows at imp / (1 - imp) = 9.6 (imp 0.906), the friction stiffness that the
+      issue 14 contact had (impedance 0.49 x impratio 10): the same creep of a rolling wheel.
+  Wheel-floor contact: the explicit pairs below (the wheel geoms of wmr.xml take part in no other
+  collision), so that the normal row and the friction rows get their own reference dynamics
+  (solref vs solreffriction; issue 23, docs/mujoco_plant.md "A tyre-like normal law"):
+    solimp 0 0.001 0.0001 0.5 1: impedance rising from 0 at first touch to 0.001 at 0.1 mm, then flat.
+    solref -9000 -95 (direct form): on the flat part the normal row is the spring-damper
+      p'' = -9000 p - 95 p' (per unit of the row's effective mass): 15 Hz, damping ratio 0.5, a static
+      sag of 0.50 mm (a stiff rubber tyre, 94 kN/m under the 46.9 N wheel load).
+    solreffriction -1 -0.505: the friction rows' reference -505 v_slip [1/s], the damping of the
+      issue 14 contact's friction rows (2 / (0.99 x 4 ms)).
+  The pairs' friction is the plant's: it writes the friction rule's value into pair_friction.
+  The floor's own solref/solimp matter only for the caster (priority 2 wins, frictionless).
 -->
 <mujoco model="wmr scene">
   <include file="wmr.xml"/>
 
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="9600"/>
 
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
@@ -29,4 +41,11 @@
     <geom name="floor" type="plane" size="50 50 0.05" material="grid" condim="3" priority="0"
           friction="1 0.005 0.0001" solref="0.004 1" solimp="0 0.99 0.0003 0.5 3"/>
   </worldbody>
+
+  <contact>
+    <pair name="wheel_right_floor" geom1="floor" geom2="wheel_right" condim="3" friction="1 1 0.005 0.0001 0.0001"
+          solimp="0 0.001 0.0001 0.5 1" solref="-9000 -95" solreffriction="-1 -0.505"/>
+    <pair name="wheel_left_floor" geom1="floor" geom2="wheel_left" condim="3" friction="1 1 0.005 0.0001 0.0001"
+          solimp="0 0.001 0.0001 0.5 1" solref="-9000 -95" solreffriction="-1 -0.505"/>
+  </contact>
 </mujoco>

@@ -14,13 +14,11 @@
   Robot collision geoms have contype 2 / conaffinity 1: they touch the floor (contype 1) but never
   each other, whatever b and r are set to.
   Contact parameters (why: docs/mujoco_plant.md):
-    solref 0.004 1: time constant 4 ms (>= 2 timesteps at 1 ms), critically damped;
-    solimp 0 0.99 0.0003 0.5 3: impedance rising from 0 at first touch to 0.99 at 0.3 mm
-      penetration, as a cubic (power 3) about the midpoint 0.15 mm where the wheel rests. dmin = 0
-      removes the hopping of the notes' open-loop profile (54-82 % of steps airborne with the
-      usual dmin 0.95); the cubic keeps a sliding wheel on the floor up to mu x slip ~14-21 m/s
-      instead of ~0.9 m/s with a linear ramp (the plant also caps the friction rows' slip).
-      Static sag 0.15 mm.
+    the wheels touch the floor only through the explicit pairs of scene.xml (a tyre-like normal
+      spring-damper, 15 Hz, damping ratio 0.5, static sag 0.50 mm, with friction rows of their own);
+    the caster: solref 0.004 1 (time constant 4 ms, >= 2 timesteps at 1 ms, critically damped),
+      solimp 0 0.99 0.0003 0.5 3 (impedance rising from 0 at first touch to 0.99 at 0.3 mm, a cubic
+      about the midpoint 0.15 mm).
 -->
 <mujoco model="wmr">
   <compiler angle="radian" autolimits="true"/>
@@ -38,10 +36,10 @@
         <geom group="3" density="0" mass="0" contype="2" conaffinity="1"
               solref="0.004 1" solimp="0 0.99 0.0003 0.5 3"/>
         <default class="wheel">
-          <!-- priority 1 beats the floor (priority 0), so this geom alone sets the contact's friction,
-               solref and solimp; the plant sets its sliding friction to min(wheel, surface under the
-               wheel) (wmr_mj/terrain.py) -->
-          <geom type="sphere" size="0.15" condim="3" priority="1" friction="1 0.005 0.0001"/>
+          <!-- contype/conaffinity 0: no dynamic collision; scene.xml's explicit wheel-floor pairs
+               define the wheel's contact (friction, solref, solreffriction, solimp); the plant sets
+               the pairs' sliding friction to min(wheel, surface under the wheel) (wmr_mj/terrain.py) -->
+          <geom type="sphere" size="0.15" condim="3" priority="1" friction="1 0.005 0.0001" contype="0" conaffinity="0"/>
         </default>
         <default class="caster">
           <!-- priority 2: its condim 1 and zero friction win against the floor -->

@@ -1,5 +1,5 @@
 """The MuJoCo contact under hard sliding (issues 14, 23): no eruption, Coulomb friction, capped reference,
-a sliding wheel at the rolling depth, tips told from hops.
+a sliding wheel near the rolling depth, landings below five times the load, tips told from hops.
 
 Before the issue 14 fix (linear soft-onset solimp, uncapped friction reference) the two stress runs
 below erupted: 22.6 % and 25.9 % of wheel-steps airborne, normal-force peaks of 100x and 133x the
@@ -104,24 +104,40 @@ def test_surface_velocity_only_while_faster_than_the_cap():
     assert np.all(plant.model.geom_surfacevel[wheels] == 0.0)
 
 
-def test_sliding_wheels_ride_at_the_rolling_depth():
-    # Issue 23: on the model's ramp a sliding wheel rode at a third of its rolling depth (the cone's
-    # push holding the load), where the impedance climbs steeply: a stiff spring under every landing.
+def test_sliding_wheels_ride_near_the_rolling_depth():
+    # Issue 23: on the issue 14 contact (a soft-onset impedance ramp) a sliding wheel rode at a third of
+    # its rolling depth (the cone's push holding the load), where the impedance climbs steeply: a stiff
+    # spring under every landing. On the flat impedance of the wheel-floor pairs the push is a small
+    # bias on the same linear spring: a sliding wheel sinks as a rolling wheel under its load would.
     plant = plant_at(0.5)
-    plant.reset(np.zeros(3))
-    rest = float(plant.data.qpos[2])
-    width = float(plant.model.geom_solimp[plant.model.geom("wheel_right").id, 2])
-    heights = []
+    static = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
+    sag = plant.params.wheel_radius - float(plant.data.qpos[2])
+    depths, loads = [], []
     for k in range(1000):
-        obs = plant.step((10.0, 10.0))  # both wheels spin up and slide at 1-6 m/s
+        obs = plant.step((10.0, 10.0))  # both wheels spin up and slide at 1-6 m/s (and the robot wheelies)
         if k >= 500:
-            heights.append(float(plant.data.qpos[2]))
+            depths.append(plant.params.wheel_radius - float(plant.data.qpos[2]))
+            loads.append(float(obs.truth.normal_force.mean()))
     assert np.all(np.abs(obs.truth.slip_longitudinal) > SLIP_REFERENCE_CAP)
-    assert np.all(plant.model.geom_solimp[[plant.model.geom(n).id for n in ("wheel_right", "wheel_left")], 2] > 2 * width)
-    sag = plant.params.wheel_radius - rest
-    assert abs(np.mean(heights) - rest) < 0.2 * sag  # uncapped ramp: 0.1 mm higher, two thirds of the sag
+    rolling_depth = sag * np.mean(loads) / static  # the pairs' spring is linear in the penetration
+    assert abs(np.mean(depths) - rolling_depth) < 0.2 * sag  # issue 14 contact: two thirds of the sag higher
+
+
+def test_the_wheel_floor_contact_is_the_pairs_tyre_law():
+    # models/scene.xml: explicit wheel-floor pairs, a 15 Hz spring-damper with a 0.50 mm static sag;
+    # the friction rule writes the pairs' friction (both tangent directions).
+    plant = MujocoPlant(Terrain(floor_friction=0.3, wheel_friction=(1.0, 0.2)))
+    model = plant.model
+    assert model.npair == 2
+    assert model.pair_friction[:, 0:2].tolist() == [[0.3, 0.3], [0.2, 0.2]]
+    assert plant.wheel_friction() == (0.3, 0.2)
+    assert plant.params.wheel_radius - float(plant.data.qpos[2]) == pytest.approx(0.503e-3, abs=0.005e-3)
     plant.reset(np.zeros(3))
-    assert plant.model.geom_solimp[plant.model.geom("wheel_right").id, 2] == width
+    plant.step((0.0, 0.0))
+    assert plant.observation.truth.normal_force == pytest.approx([46.87, 46.87], abs=0.01)
+    wheels = {model.geom(name).id for name in ("wheel_right", "wheel_left")}
+    contacts = [c for c in plant.data.contact[:plant.data.ncon] if {c.geom1, c.geom2} & wheels]
+    assert len(contacts) == 2 and [c.friction[0] for c in contacts] == [0.3, 0.2]
 
 
 def test_roll_moment_is_gyroscopic_plus_lateral_friction_times_the_axle_height():
@@ -161,7 +177,8 @@ def test_a_stress_run_that_rolls_the_robot_onto_one_wheel_is_tipping_not_hopping
 def test_a_robot_dropped_onto_the_floor_hops_and_its_tilt_is_reported():
     plant = plant_at(1.0, disc_wheels())
     obs = plant.reset(np.zeros(3))
-    assert np.all(obs.truth.lift == ON_FLOOR) and np.abs(obs.truth.tilt).max() < 1e-4
+    # at rest the chassis pitches 0.8 mrad nose up: the wheels sag 0.50 mm, the caster 0.15 mm, 0.45 m ahead
+    assert np.all(obs.truth.lift == ON_FLOOR) and np.abs(obs.truth.tilt).max() < 1e-3
     plant.data.qpos[2] += 0.002  # 2 mm up, no moment anywhere: its wheels leave the floor unexplained
     lifts = [plant.step((0.0, 0.0)).truth.lift.copy() for _ in range(300)]
     assert np.all(lifts[0] == HOPPING)
@@ -172,12 +189,16 @@ def test_a_robot_dropped_onto_the_floor_hops_and_its_tilt_is_reported():
 # a wheel peaked at 5.4-5.7x the static load with the issue 14 contact (a landing after a wheelie,
 # the caster's impact lifting the axle), and three tips (a wheel rolled off the floor by the moment
 # about the other wheel's contact: Table 1's wheel inertia, and the disc wheel at friction 0.5).
-LEVEL_LANDINGS = [("table1", 0.2, 0), ("disc", 0.5, 0), ("disc", 0.2, 0)]
+# Issue 23's tyre-like pairs add the two tip landings that peaked at 8.1x and 13.6x with the widened
+# ramp (table1, friction 1, seeds 20 and 37; chassis within 1.7 deg) and a disc-wheel run whose two
+# sliding wheels rocked the chassis in roll at 37 Hz, unloading a wheel 7 steps at a time (seed 15).
+LEVEL_LANDINGS = [("table1", 0.2, 0), ("disc", 0.5, 0), ("disc", 0.2, 0), ("disc", 1.0, 15)]
+TIP_LANDINGS = [("table1", 1.0, 20), ("table1", 1.0, 37)]
 TIPS = [("table1", 1.0, 4), ("table1", 0.5, 15), ("disc", 0.5, 15)]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot, mu, seed", LEVEL_LANDINGS + TIPS)
+@pytest.mark.parametrize("robot, mu, seed", LEVEL_LANDINGS + TIPS + TIP_LANDINGS)
 def test_stress_runs_land_below_five_times_the_load_and_their_lifts_are_tips(robot, mu, seed):
     plant = plant_at(mu, disc_wheels() if robot == "disc" else None)
     static = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
@@ -190,8 +211,9 @@ def test_stress_runs_land_below_five_times_the_load_and_their_lifts_are_tips(rob
         moments.append(max(plant.lifting_moments))
     lifts = np.array(lifts)
     assert max(tilt) < math.radians(5.0)
-    assert max(normal) < 5.0 * static  # issue 14's contact: 5.4-5.7x in LEVEL_LANDINGS
-    assert not np.any(lifts == HOPPING)
-    if (robot, mu, seed) in TIPS:
+    assert max(normal) < 5.0 * static  # issue 14's contact: 5.4-5.7x in LEVEL_LANDINGS, 13.1x and 16.4x in TIP_LANDINGS
+    if (robot, mu, seed) != ("table1", 1.0, 37):  # its tip's landing rebounds (docs/mujoco_plant.md)
+        assert not np.any(lifts == HOPPING)
+    if (robot, mu, seed) in TIPS + TIP_LANDINGS:
         assert np.count_nonzero(lifts == TIPPING) > 10
         assert max(moments) >= plant.tipping_moment

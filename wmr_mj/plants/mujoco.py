@@ -57,9 +57,6 @@ SETTLE_TIME = 0.3
 # (docs/mujoco_plant.md). 0.5 m/s is ~20x the creep of a rolling wheel at its friction limit, so a
 # contact above it still slides at exactly mu N, opposite its slip.
 SLIP_REFERENCE_CAP = 0.5
-# Slip speed [m/s] above which a contact counts as sliding for its impedance ramp (twice the largest
-# creep of a rolling wheel, docs/mujoco_plant.md): below it the wheel geom keeps the model's solimp.
-ROLLING_SLIP = 0.01
 
 # A wheel that leaves the floor within this time [s] after the roll moment lifting it reached the
 # tipping moment is tipping, and so is a wheel leaving it within this time after the caster landed
@@ -185,11 +182,26 @@ def _add_patch_visuals(spec: mujoco.MjSpec, terrain: Terrain, floor: tuple[float
 
 
 def _contact_time_constant(model: mujoco.MjModel) -> float:
-    """Smallest positive solref time constant of the geoms that can collide [s]."""
+    """Smallest positive solref time constant of the geoms that can collide and of the explicit contact
+    pairs (their solref and solreffriction) [s]; direct-form (negative) solrefs have none."""
     collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
-    time_constants = model.geom_solref[collides, 0]
+    time_constants = np.concatenate([model.geom_solref[collides, 0], model.pair_solref[:, 0],
+                                     model.pair_solreffriction[:, 0]])
     positive = time_constants[time_constants > 0.0]
     return float(positive.min()) if positive.size else _INF
+
+
+def _wheel_pairs(model: mujoco.MjModel, wheel_geoms: tuple[int, ...]) -> tuple[int, ...]:
+    """The explicit contact pair of each wheel geom (models/scene.xml: wheel and floor), -1 where a
+    wheel has none (its geom's own friction then sets the contact's)."""
+    pairs = []
+    for geom in wheel_geoms:
+        found = [k for k in range(model.npair) if geom in (model.pair_geom1[k], model.pair_geom2[k])]
+        if len(found) > 1:
+            raise ValueError(f"model: {len(found)} contact pairs for the wheel geom "
+                             f"{mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom)!r} (expected one, with the floor)")
+        pairs.append(found[0] if found else -1)
+    return tuple(pairs)
 
 
 class MujocoPlant:
@@ -323,6 +335,8 @@ class MujocoPlant:
         self._bad_acceleration = int(mujoco.mjtWarning.mjWARN_BADQACC)
         self._contact_block = data.sensordata[adr[0] : adr[0] + 2 * CONTACT_SENSOR_SIZE]
         self._geom_friction = model.geom_friction
+        self._pair_friction = model.pair_friction
+        self._wheel_pairs = _wheel_pairs(model, self._wheel_geoms)
         self._step = mujoco.mj_step
         self._surface_velocity = model.geom_surfacevel
         model.flg_surfacevel = 1  # MuJoCo sets it at compile time only; the cap writes the velocities
@@ -331,10 +345,10 @@ class MujocoPlant:
         self._half_track = params.half_track
         self._radius = params.wheel_radius
         self._has_patches = bool(terrain.patches)
+        self._friction = [math.nan, math.nan]
         if not self._has_patches:
-            for wheel, geom in enumerate(self._wheel_geoms):
-                self._geom_friction[geom, 0] = terrain.pair_friction(wheel, 0.0, 0.0)
-        self._friction = [float(self._geom_friction[g, 0]) for g in self._wheel_geoms]
+            for wheel in range(2):
+                self._set_friction(wheel, terrain.pair_friction(wheel, 0.0, 0.0))
         floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         if floor >= 0:  # for anyone inspecting the model; the wheels' priority makes it inert
             self._geom_friction[floor, 0] = terrain.floor_friction
@@ -367,9 +381,6 @@ class MujocoPlant:
         self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
         self._tipping = [False, False]  # the current lift of each wheel is a tip
         self._last_caster_off = -self._tip_window - 1  # step at which the caster was last off the floor
-        self._solimp = model.geom_solimp
-        self._ramp = self._sliding_ramp()
-        self._widened = [False, False]
         self.reset(np.zeros(3))
 
     # ------------------------------------------------------------------ setup helpers
@@ -434,53 +445,14 @@ class MujocoPlant:
         self._tipping[wheel] = self._tipping[wheel] or tipped
         return TIPPING if self._tipping[wheel] else HOPPING
 
-    def _sliding_ramp(self) -> tuple[float, float, float, float, float, float, float, float]:
-        """Constants of the wheels' impedance ramp for ``_widen_ramp``: the friction rows' damping B
-        [1/s], the normal stiffness K [1/s^2] times the static sag, the load term Q of a wheel at rest,
-        the static sag [m], the model's ramp width [m], dmax, midpoint and power."""
-        geom = self._wheel_geoms[0]
-        time_constant, damping_ratio = (float(v) for v in self.model.geom_solref[geom])
-        dmin, dmax, width, midpoint, power = (float(v) for v in self._solimp[geom])
-        if dmin != 0.0 or not 0.0 < midpoint < 1.0 or time_constant <= 0.0:
-            return (0.0, 0.0, 0.0, 0.0, width, dmax, midpoint, power)  # no soft onset to widen: the model's ramp stays
-        sag = self.params.wheel_radius - self._settled_height
-        x = sag / width
-        y = x**power / midpoint ** (power - 1.0) if x <= midpoint else 1.0 - (1.0 - x) ** power / (1.0 - midpoint) ** (power - 1.0)
-        rest = dmax * y  # impedance of a wheel at rest
-        stiffness_sag = sag / (dmax * dmax * time_constant**2 * damping_ratio**2)
-        load = rest / (1.0 - rest) * stiffness_sag * rest
-        return (2.0 / (dmax * time_constant), stiffness_sag, load, sag, width, dmax, midpoint, power)
-
-    def _widen_ramp(self, wheel: int, seen: float) -> None:
-        """Widen wheel ``wheel``'s impedance ramp so that, sliding with friction rows that see ``seen`` m/s,
-        its contact carries the load at the depth a rolling wheel does.
-
-        A sliding contact of MuJoCo's elliptic cone has the normal force
-        D0 (mu |jar_t| + K imp p) / (1 + mu_r^2), D0 = imp / ((1 - imp) A) (mj_constraintUpdate, middle
-        zone): the friction rows' push mu |jar_t| ~ mu B seen is ~50x the elastic term K imp p of a wheel
-        at rest (mu = 1, 0.5 m/s), so on the model's ramp the wheel rides at a third of the rolling depth,
-        where D0 climbs 50-fold over the next 0.1 mm: a stiff spring that turns every push into the
-        floor (a landing, a load transfer) into a spike of 5-16x the static load and throws the wheel
-        off (issue 23). Here the impedance at the rolling depth p solves
-        imp / (1 - imp) (P + K imp p) = Q (P = mu B (seen - ROLLING_SLIP), Q that of a wheel at rest)
-        and the ramp (same shape) is widened to put it there.
-        """
-        damping, stiffness_sag, load, sag, width, dmax, midpoint, power = self._ramp
-        push = self._friction[wheel] * damping * (seen - ROLLING_SLIP)
-        geom = self._wheel_geoms[wheel]
-        if push <= 0.0 or load <= 0.0:
-            self._solimp[geom, 2] = width
-            self._widened[wheel] = False
-            return
-        total = push + load
-        impedance = 2.0 * load / (total + math.sqrt(total * total + 4.0 * stiffness_sag * load))
-        x = (impedance / dmax * midpoint ** (power - 1.0)) ** (1.0 / power)  # below the midpoint: load < rest's
-        self._solimp[geom, 2] = sag / x
-        self._widened[wheel] = True
-
     def _set_friction(self, wheel: int, value: float) -> None:
+        """Sliding friction of wheel ``wheel``'s contact: its pair's (both tangent directions) or its geom's."""
         if value != self._friction[wheel]:
-            self._geom_friction[self._wheel_geoms[wheel], 0] = value
+            pair = self._wheel_pairs[wheel]
+            if pair >= 0:
+                self._pair_friction[pair, 0:2] = value
+            else:
+                self._geom_friction[self._wheel_geoms[wheel], 0] = value
             self._friction[wheel] = value
 
     def _update_friction(self) -> None:
@@ -645,17 +617,10 @@ class MujocoPlant:
             self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
         # The state just read is the one the next step's contact is solved at: cap its friction reference.
         cap_squared = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
-        rolling_squared = ROLLING_SLIP * ROLLING_SLIP
         lateral_squared = lateral * lateral
-        speed_squared = slip_r * slip_r + lateral_squared
-        if speed_squared > rolling_squared or self._widened[0]:
-            self._widen_ramp(0, min(math.sqrt(speed_squared), SLIP_REFERENCE_CAP))
-        if speed_squared > cap_squared or self._capped[0]:
+        if slip_r * slip_r + lateral_squared > cap_squared or self._capped[0]:
             self._cap_friction_reference(0, slip_r, lateral, hx, hy, phi_r, r00, r01, r10, r11, qw, qx, qy, qz)
-        speed_squared = slip_l * slip_l + lateral_squared
-        if speed_squared > rolling_squared or self._widened[1]:
-            self._widen_ramp(1, min(math.sqrt(speed_squared), SLIP_REFERENCE_CAP))
-        if speed_squared > cap_squared or self._capped[1]:
+        if slip_l * slip_l + lateral_squared > cap_squared or self._capped[1]:
             self._cap_friction_reference(1, slip_l, lateral, hx, hy, phi_l, r00, r01, r10, r11, qw, qx, qy, qz)
 
         # Tilt and lift. Roll moment about the body x axis (+ lifts the left wheel): the gyroscopic moment
