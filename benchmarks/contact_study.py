@@ -296,17 +296,28 @@ def verdict_table(verdicts: list[Verdict]) -> str:
     return "\n".join(lines)
 
 
-def settings(plant: MujocoPlant) -> str:
-    """The contact settings of the compiled model, as measured (wheel geoms set the contact: priority 1)."""
+def wheel_contact(plant: MujocoPlant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """solref, solreffriction and solimp of the right wheel's contact: its wheel-floor pair's (models/scene.xml),
+    else its geom's (priority 1 beats the floor; solreffriction (0, 0): the friction rows take solref)."""
     model = plant.model
     wheel = model.geom("wheel_right").id
+    pairs = [k for k in range(model.npair) if wheel in (model.pair_geom1[k], model.pair_geom2[k])]
+    if pairs:
+        return model.pair_solref[pairs[0]], model.pair_solreffriction[pairs[0]], model.pair_solimp[pairs[0]]
+    return model.geom_solref[wheel], np.zeros(2), model.geom_solimp[wheel]
+
+
+def settings(plant: MujocoPlant) -> str:
+    """The contact settings of the compiled model, as measured."""
+    model = plant.model
     cone = "elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal"
+    solref, solreffriction, solimp = wheel_contact(plant)
 
     def numbers(values) -> str:
         return " ".join(f"{v:g}" for v in values)
 
     return (f"cone {cone}, impratio {model.opt.impratio:g}, noslip_iterations {model.opt.noslip_iterations}, "
-            f"wheel solref {numbers(model.geom_solref[wheel])}, solimp {numbers(model.geom_solimp[wheel])}, "
+            f"wheel solref {numbers(solref)}, solreffriction {numbers(solreffriction)}, solimp {numbers(solimp)}, "
             f"dt {plant.dt * 1e3:g} ms, torque limit {plant.torque_limit:g} N m, "
             f"friction reference capped at {SLIP_REFERENCE_CAP:g} m/s")
 
@@ -341,11 +352,14 @@ RIG_XML = """
       <body name="wheel">
         <joint name="spin" type="hinge" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="{wheel_mass}" diaginertia="{i_diameter} {i_spin} {i_diameter}"/>
-        <geom name="wheel" type="sphere" size="{radius}" condim="3" priority="1" friction="{mu} 0.005 0.0001"
-              solref="{solref}" solimp="{solimp}"/>
+        <geom name="wheel" type="sphere" size="{radius}" contype="0" conaffinity="0"/>
       </body>
     </body>
   </worldbody>
+  <contact>
+    <pair geom1="floor" geom2="wheel" condim="3" friction="{mu} {mu} 0.005 0.0001 0.0001" solref="{solref}"
+          solreffriction="{solreffriction}" solimp="{solimp}"/>
+  </contact>
   <sensor><contact geom1="wheel" num="1" data="found force" reduce="mindist"/></sensor>
 </mujoco>
 """
@@ -357,7 +371,7 @@ RIG_SPEEDS = tuple(0.25 * 1.25**k for k in range(40))  # [m/s] geometric grid, 0
 def rig_model(plant: MujocoPlant, mu: float) -> mujoco.MjModel:
     """The single-wheel rig with ``plant``'s contact settings, time step and static wheel load."""
     model = plant.model
-    wheel = model.geom("wheel_right").id
+    solref, solreffriction, solimp = wheel_contact(plant)
     params = plant.params
     load = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
     gravity = float(np.linalg.norm(model.opt.gravity))
@@ -365,8 +379,8 @@ def rig_model(plant: MujocoPlant, mu: float) -> mujoco.MjModel:
         dt=plant.dt, cone="elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
         impratio=model.opt.impratio, radius=params.wheel_radius, carriage_mass=load / gravity - params.m_wheel,
         wheel_mass=params.m_wheel, i_diameter=params.i_wheel_diameter, i_spin=params.i_wheel_spin, mu=mu,
-        solref=" ".join(f"{v:.17g}" for v in model.geom_solref[wheel]),
-        solimp=" ".join(f"{v:.17g}" for v in model.geom_solimp[wheel])))
+        solref=" ".join(f"{v:.17g}" for v in solref), solreffriction=" ".join(f"{v:.17g}" for v in solreffriction),
+        solimp=" ".join(f"{v:.17g}" for v in solimp)))
 
 
 def rig_lifts(model: mujoco.MjModel, speed: float) -> bool:
@@ -399,10 +413,9 @@ def rig_threshold(plant: MujocoPlant, mu: float) -> float:
 
 def rig_prediction(plant: MujocoPlant) -> float:
     """1.5 w / (B dt^2): the mu x v at which the cone's normal push becomes an unstable spring (linear solimp)."""
-    model = plant.model
-    wheel = model.geom("wheel_right").id
-    timeconst, _ = model.geom_solref[wheel]
-    _, dmax, width, _, power = model.geom_solimp[wheel]
+    (timeconst, _), solreffriction, (dmin, dmax, width, _, power) = wheel_contact(plant)
+    if timeconst <= 0.0 or np.any(solreffriction != 0.0) or dmin == dmax:
+        return np.nan  # the fit is for a linear ramp with the standard solref shared by all rows
     damping = 2.0 / (dmax * timeconst)
     return 1.5 * width / (damping * plant.dt**2) if power == 1.0 else np.nan  # fitted 1.5 (docs)
 
