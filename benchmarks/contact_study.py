@@ -447,7 +447,6 @@ def main() -> None:
               for robot in dict.fromkeys(args.robots) for mu in dict.fromkeys(args.frictions)}
     rows, verdicts = study(plants, args.seed, random_runs)
     reference = next(iter(plants.values()))
-    reference.reset(np.zeros(3))  # the model's own contact settings (a sliding wheel's ramp is widened)
     print(f"MujocoPlant, {args.model or 'shipped models'}: {settings(reference)}")
     print(f"random: {random_runs} run(s) of {RANDOM_DURATION:g} s, seeds {args.seed}-{args.seed + random_runs - 1}, "
           f"uniform in +-torque limit, held {RANDOM_HOLD:g} s; turn measured after {TURN_STEADY_AFTER:g} s; "

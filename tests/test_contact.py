@@ -217,3 +217,42 @@ def test_stress_runs_land_below_five_times_the_load_and_their_lifts_are_tips(rob
     if (robot, mu, seed) in TIPS + TIP_LANDINGS:
         assert np.count_nonzero(lifts == TIPPING) > 10
         assert max(moments) >= plant.tipping_moment
+
+
+def _models_without_pairs(folder, pair_solref=None):
+    """A copy of the shipped models whose wheels collide by contype/conaffinity (the issue 14 layout), or,
+    with ``pair_solref``, keep the pairs with that solref."""
+    from wmr_mj.resources import model_path
+
+    shipped = model_path().parent
+    robot = (shipped / "wmr.xml").read_text()
+    scene = (shipped / "scene.xml").read_text()
+    if pair_solref is None:
+        robot = robot.replace(' contype="0" conaffinity="0"/>', '/>')
+        scene = scene[:scene.index("  <contact>")] + "</mujoco>\n"
+    else:
+        scene = scene.replace('solref="-9000 -95"', f'solref="{pair_solref}"')
+    (folder / "wmr.xml").write_text(robot)
+    (folder / "scene.xml").write_text(scene)
+    return folder / "scene.xml"
+
+
+def test_a_model_without_wheel_pairs_takes_the_friction_on_the_wheel_geoms(tmp_path):
+    plant = MujocoPlant(Terrain(floor_friction=0.3, wheel_friction=(1.0, 0.2)), model_path=_models_without_pairs(tmp_path))
+    model, data = plant.model, plant.data
+    assert model.npair == 0
+    wheels = [model.geom(name).id for name in ("wheel_right", "wheel_left")]
+    assert model.geom_friction[wheels, 0].tolist() == [0.3, 0.2]
+    plant.reset(np.zeros(3))
+    plant.step((0.0, 0.0))
+    contacts = {c.geom2 if c.geom2 in wheels else c.geom1: c.friction[0] for c in data.contact[:data.ncon]}
+    assert [contacts[w] for w in wheels] == [0.3, 0.2]
+
+
+def test_the_time_step_check_reads_the_pairs_time_constants(tmp_path):
+    # the shipped pairs' direct-form solref has no time constant: the caster's 4 ms allows dt = 2 ms
+    MujocoPlant(dt=0.002)
+    path = _models_without_pairs(tmp_path, pair_solref="0.003 1")
+    MujocoPlant(model_path=path, dt=0.0015)
+    with pytest.raises(ValueError, match="dt = 0.002"):
+        MujocoPlant(model_path=path, dt=0.002)

@@ -2,8 +2,10 @@
 
 Physics choices (measured in ``docs/mujoco_plant.md``):
 
-- Friction: one floor plane; the wheel geoms have a higher ``priority`` than the floor, so each
-  wheel's own geom friction is the contact's friction. Before every step the plant sets it to
+- Friction: one floor plane; each wheel touches it through an explicit contact pair of
+  ``models/scene.xml`` (a tyre-like normal law with friction rows of their own, issue 23), whose
+  friction is the contact's (a model without pairs: the wheel geom's, by its higher ``priority``).
+  Before every step the plant sets it to
   ``terrain.pair_friction(wheel, ground point)`` (the smaller of wheel and surface), the ground
   point being the wheel centre projected on the floor at the state the step starts from, which is
   the state MuJoCo's collision detection uses. A wheel crossing a patch edge therefore has exactly
