@@ -111,12 +111,13 @@ def test_sliding_wheels_ride_near_the_rolling_depth():
     # bias on the same linear spring: a sliding wheel sinks as a rolling wheel under its load would.
     plant = plant_at(0.5)
     static = float(plant.reset(np.zeros(3)).truth.normal_force.mean())
-    sag = plant.params.wheel_radius - float(plant.data.qpos[2])
+    sphere = float(plant.model.geom_size[plant.model.geom("wheel_right").id, 0])
+    sag = sphere - float(plant.data.qpos[2])
     depths, loads = [], []
     for k in range(1000):
         obs = plant.step((10.0, 10.0))  # both wheels spin up and slide at 1-6 m/s (and the robot wheelies)
         if k >= 500:
-            depths.append(plant.params.wheel_radius - float(plant.data.qpos[2]))
+            depths.append(sphere - float(plant.data.qpos[2]))
             loads.append(float(obs.truth.normal_force.mean()))
     assert np.all(np.abs(obs.truth.slip_longitudinal) > SLIP_REFERENCE_CAP)
     rolling_depth = sag * np.mean(loads) / static  # the pairs' spring is linear in the penetration
@@ -131,7 +132,11 @@ def test_the_wheel_floor_contact_is_the_pairs_tyre_law():
     assert model.npair == 2
     assert model.pair_friction[:, 0:2].tolist() == [[0.3, 0.3], [0.2, 0.2]]
     assert plant.wheel_friction() == (0.3, 0.2)
-    assert plant.params.wheel_radius - float(plant.data.qpos[2]) == pytest.approx(0.503e-3, abs=0.005e-3)
+    sphere = float(model.geom_size[model.geom("wheel_right").id, 0])
+    sag = sphere - float(plant.data.qpos[2])
+    assert sag == pytest.approx(0.503e-3, abs=0.005e-3)
+    # the sphere is r + sag / 2: a wheel under its static load rolls on Table 1's r (contact point mid-penetration)
+    assert sphere - 0.5 * sag == pytest.approx(plant.params.wheel_radius, abs=1e-7)
     plant.reset(np.zeros(3))
     plant.step((0.0, 0.0))
     assert plant.observation.truth.normal_force == pytest.approx([46.87, 46.87], abs=0.01)
@@ -256,3 +261,17 @@ def test_the_time_step_check_reads_the_pairs_time_constants(tmp_path):
     MujocoPlant(model_path=path, dt=0.0015)
     with pytest.raises(ValueError, match="dt = 0.002"):
         MujocoPlant(model_path=path, dt=0.002)
+
+
+def test_a_wheel_under_its_static_load_rolls_on_the_table1_radius():
+    # Straight at (2, 2) N m on friction 1: the wheels' longitudinal slip, v - r phi', is the rolling
+    # radius' error times the speed: -0.17 % of it on a sphere of radius r sunk 0.50 mm (issue 23 before
+    # the radius r + sag / 2), -0.05 % with the issue 14 contact's 0.15 mm.
+    plant = plant_at(1.0)
+    obs = plant.reset(np.zeros(3))
+    for _ in range(1500):
+        obs = plant.step((2.0, 2.0))
+    speed = plant.params.wheel_radius * obs.sensed.wheel_rate
+    assert np.all(speed > 1.0)
+    # accelerating, the motors' reaction puts 51.3 N on each wheel, 0.05 mm deeper: -0.025 %
+    assert np.all(np.abs(obs.truth.slip_longitudinal / speed) < 5e-4)

@@ -261,7 +261,10 @@ def test_table_1_overrides_are_written_into_the_compiled_model():
     for wheel in (right, left):
         assert model.body_mass[wheel] == pytest.approx(3.0)
         assert np.allclose(model.body_inertia[wheel], (0.12, 0.2, 0.12))
-    assert model.geom_size[model.geom("wheel_right").id, 0] == pytest.approx(0.2)
+    # the collision sphere is r plus half the settled sag: the wheel rolls on r under its static load
+    sphere = float(model.geom_size[model.geom("wheel_right").id, 0])
+    assert sphere - 0.5 * (sphere - plant._settled_height) == pytest.approx(0.2, abs=1e-7)
+    assert model.geom_size[model.geom("wheel_right_visual").id, 0] == pytest.approx(0.2)
     # The whole model is Table 1 + overrides: its projected mass matrix is the derived M of eq (4).
     plant.reset(np.zeros(3))
     expected = wheel_dynamics(params).inertia

@@ -305,6 +305,8 @@ class MujocoPlant:
         self._gravity = model.opt.gravity.copy()
         self._floor_normal_gravity = -terrain.slope.normal_acceleration(float(np.linalg.norm(self._gravity))) * np.array(
             _rotate(self._floor, (0.0, 0.0, 1.0)))
+        self.model, self.data = self._roll_on_the_table1_radius(spec)
+        model, data = self.model, self.data
 
         # Bind names to indices once; the per-step path relies on this layout (qpos: root 0-6, wheels
         # 7, 8; qvel: root 0-5, wheels 6, 7; ctrl: right, left).
@@ -386,6 +388,23 @@ class MujocoPlant:
         self.reset(np.zeros(3))
 
     # ------------------------------------------------------------------ setup helpers
+
+    def _roll_on_the_table1_radius(self, spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """The model recompiled with wheel spheres of radius r + p / 2, p a wheel's settled sag, and its data.
+
+        MuJoCo puts a contact point in the middle of the penetration, so a sphere of radius R sunk p
+        rolls on R - p / 2; Table 1's r (v = r phi' of the paper's kinematics) is then the rolling radius
+        of a wheel under its static load, as for a tyre (issue 23: the tyre-like wheel-floor pairs sink
+        0.50 mm, which on a sphere of radius r would make the wheels roll 0.17 % short).
+        """
+        radius = self.params.wheel_radius
+        sag = radius - self._settle()[0]
+        if sag <= 0.0:
+            return self.model, self.data
+        for name in WHEELS:
+            spec.geom(name).size = [radius + 0.5 * sag, 0.0, 0.0]
+        model = spec.compile()
+        return model, mujoco.MjData(model)
 
     def _settle(self) -> tuple[float, tuple[float, float, float, float]]:
         """Height of M and tilt quaternion of the robot at rest on the floor (heading 0).
