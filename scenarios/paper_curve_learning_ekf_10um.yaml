@@ -22,11 +22,18 @@ sensing:
 expect:
   # measured, seeds 0-3: analytic: learns on all four (actor weights 2.8-5.0% from the LQR reference,
   # <= 0.23% from their own fixed point, hand-over 19.4-28.0 s); seed 0: 5.0%, 0.19%, hand-over 28.0 s,
-  # RMS 14.5 mm over 30-60 s while probing. MuJoCo: seeds 0-2 end 10 s at the torque limit at 11.7 s
-  # with nothing accepted; seed 3 completes and learns (3.9%, hand-over 33.0 s). Bounds: MuJoCo a
-  # documented failure (seed 0); analytic the acceptance of paper_curve_learning.
+  # RMS 14.5 mm over 30-60 s while probing. MuJoCo (widened-ramp contact): seeds 0-2 end 10 s at the
+  # torque limit at 11.7 s with nothing accepted; seed 3 completes and learns (3.9%, hand-over 33.0 s).
+  # MuJoCo with issue 23's tyre-like wheel-floor pairs, seed 0: completes and learns, RMS 14.2 mm over
+  # 30-60 s, actor weights 6.6% from the LQR reference (5.7% / 5.1% with the start moved by 1e-9 /
+  # 1e-6 m), 0.25% from their own fixed point; its start-up tips the robot (3.1% of wheel-steps
+  # airborne, 2.98% tipping, up to 11 deg of roll) and recovers, where the earlier contact held the
+  # torque at the limit for 10 s. Bounds: both plants the acceptance of paper_curve_learning.
   mujoco:
-    diverges: {cause: saturation, between: [9.0, 15.0]}
+    after: 30.0
+    rms_error: 0.02
+    max_weight_distance: 0.10
+    max_weight_distance_to_fixed_point: 0.02
   analytic:
     after: 30.0
     rms_error: 0.02

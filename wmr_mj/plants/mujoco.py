@@ -354,7 +354,7 @@ class MujocoPlant:
             for wheel in range(2):
                 self._set_friction(wheel, terrain.pair_friction(wheel, 0.0, 0.0))
         floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        if floor >= 0:  # for anyone inspecting the model; the wheels' priority makes it inert
+        if floor >= 0:  # for anyone inspecting the model; the wheel pairs (or the wheels' priority) make it inert
             self._geom_friction[floor, 0] = terrain.floor_friction
 
         self.observation = Observation()
