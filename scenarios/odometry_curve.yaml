@@ -18,7 +18,9 @@ sensing:
 expect:
   # measured on main b0d49dc (Contact: cb902cc) merged, MuJoCo / analytic, t >= 30 s: true RMS 26.7 /
   # 0.41 mm, max 35.1 / 0.65 mm, believed RMS 0.39 / 0.39 mm; estimation RMS 26.6 / 0.13 mm; drift 0.50 /
-  # 0.0023 mm per metre over 69.2 m (the same to 3 digits with the start moved by 1e-9 m). MuJoCo's true error is the odometry drift (contact creep),
+  # 0.0023 mm per metre over 69.2 m (the same to 3 digits with the start moved by 1e-9 m). With issue 23's
+  # tyre-like wheel-floor pairs (wheels rolling on r under their static load), MuJoCo: true RMS 20.0 mm,
+  # max 24.8 mm, estimation RMS 19.8 mm, drift 0.35 mm per metre. MuJoCo's true error is the odometry drift (contact creep),
   # not tracking: bounds 3x, the drift at the issue's 1 mm per metre
   after: 30.0
   mujoco: {rms_error: 0.08, max_error: 0.1, estimation_rms_error: 0.08, max_drift_per_metre: 0.001}
