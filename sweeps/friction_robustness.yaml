@@ -27,8 +27,14 @@ expect:
   # Kanayama 0.277 (0.49 mm down to 0.4249, then saturated at 23.1 s). Before the contact fix the
   # reference's start-up was chaotic at 0.6518 (2 of 4 seeds lost): it is not any more. The bounds
   # are the grid values measured: a grid step either way is a change of the result, not noise.
+  # Issue 23's tyre-like wheel-floor pairs (mujoco 4.2.0, 2026-12-22; the reference rows re-measured,
+  # 32 cells, irl_do not): reference 0.6518 on all 4 seeds: at 0.6518 (a wheel's traction 4.6 N m,
+  # under the 5 N m limit) the start-up's saturated torques now spin the wheels (17 m/s) and the yawing
+  # wheels' gyroscopic moment tips the robot (22 deg of roll, 3.7 % of wheel-steps airborne, 3.6 %
+  # tipping), which completes but is 54.9 mm RMS over 30-40 s (> 5 cm); at 0.4249 20 m behind at 14.3 s
+  # (before, 10 s at the limit at 10.0 s); 1.0 unchanged (0.90 mm). Kanayama (smoke, seed 0) still 0.277.
   - {threshold: terrain.floor_friction, where: {controller.type: irl_do}, first_failure: [1.0, 1.0]}
-  - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.4249]}
+  - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.6518, 0.6518]}
   - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}
 smoke:
   # CI: the grid values around the two model-based controllers' failures, one seed (8 cells; the
@@ -38,5 +44,5 @@ smoke:
     controller: [{type: reference}, {type: kanayama}]
     seed: [0]
   expect:
-    - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.4249, 0.4249]}
+    - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.6518, 0.6518]}
     - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}
