@@ -5,13 +5,11 @@ description: |
   (steady tracking needs almost no traction: tau_d acts at the wheel joints); at 0.02 the robot
   slides off the curve by up to 2.8 m and the wheels spin (up to 18 m/s). When the spinning right
   wheel regains grip at the band's edge (42 s) the robot yaws hard and the gyroscopic roll moment of
-  the spinning wheels lifts one wheel: airborne in 1.28% of the run's wheel-steps (mujoco 4.2.0,
-  issue 23), 1.05% tipping: the robot rolls onto its right wheel from 42.8 s to 43.7 s, up to 25.6
-  deg of roll and 18.1 deg of pitch, the lifted left wheel spinning at 8 m/s, and falls back; 0.22%
-  hopping: the rebounds of that landing (both wheels off, 43.7-44.0 s) and of the sliding left wheel
-  with the chassis level (44.4-44.6 s), and the right wheel at 17.6 m/s at 42.0 s: the sliding
-  contact's weak damping (docs/mujoco_plant.md, "Tips and hops"). It is within 6 cm of the target
-  20 s later, 1.5 mm 28 s later.
+  the spinning wheels lifts one wheel: airborne in 0.95% of the run's wheel-steps (mujoco 4.2.0,
+  issue 23's tyre-like wheel-floor pairs), 0.944% tipping: the robot rolls onto its right wheel
+  after 42.8 s, up to 25.4 deg of roll and 18.0 deg of pitch, and falls back; 0.003% hopping (the
+  widened-ramp contact before it: 1.28% airborne, 1.05% tipping, 0.22% hopping, the rebounds of the
+  landing and of the sliding left wheel). It recovers 20.0 s after the band (25.1 s before).
 duration: 80.0
 plants: [mujoco, analytic]
 controller:
@@ -22,10 +20,18 @@ terrain:
 trajectory: {type: paper_curve}
 disturbance: {type: paper_sinusoid}
 initial_pose: [0.75, 1.0, 0.0]
+limits:
+  # The left wheel's torque sits at its 5 N m limit from the band's entry (36.48 s) until the robot is
+  # back on its wheels: 9.59 s with the widened-ramp contact, 10.37 s with the tyre-like pairs (issue 23),
+  # over the default 10 s, which would end the run as diverged 0.37 s before the torque leaves the
+  # limit; the run then recovers (RMS 0.41 mm over 70-80 s). 12 s: the crossing's own saturation with
+  # a margin, still far below a robot that never regains the curve.
+  max_saturation_time: 12.0
 expect:
   mujoco:
     # measured over 70-80 s (contact of issue 14): RMS 0.61 mm, max 1.5 mm, the same with the start
-    # moved by 1e-15..1e-9 m; bounds about 3x. Before the contact fix the wheels hopped off the ice
+    # moved by 1e-15..1e-9 m; bounds about 3x. Issue 23's tyre-like pairs: RMS 0.414 mm, max 0.646 mm
+    # (the widened ramp: 0.585 / 1.425 mm). Before the contact fix the wheels hopped off the ice
     # (3.2 % airborne, 19 kN spikes) and the run was within 1.3 mm over 65-80 s; now it recovers
     # from a lifted wheel and needs 5 s longer (14.5 mm at 65 s).
     after: 70.0

@@ -17,10 +17,12 @@ expect:
   # start-up before any evaluation is accepted: the behaviour input's demand -Z^-1 (0.5 zeta1 + zeta2)
   # far from the path holds the torque at the 5 N m limit, above the traction of a wheel
   # (0.5 * 47 N * 0.15 m = 3.5 N m), the wheels spin and the run ends 10 s at the limit: MuJoCo at
-  # 19.63 s, the analytic plant (friction slip) at 16.86 s. The frozen LQR reference (same observer)
+  # 19.60 s with the widened-ramp contact, at 10.001 s (10 s at the limit from the start; the same with
+  # the start moved by 1e-9 and 1e-6 m) with issue 23's tyre-like wheel-floor pairs, the analytic
+  # plant (friction slip) at 16.86 s. The frozen LQR reference (same observer)
   # completes at 0.5 on the analytic plant (0.18 mm RMS over 30-60 s). With torque_limit 3 N m the
   # analytic run learns (1.9%, hand-over 26.8 s) but lags behind: 1.23 m RMS over 30-60 s.
   mujoco:
-    diverges: {cause: saturation, between: [17.0, 22.0]}
+    diverges: {cause: saturation, between: [9.0, 13.0]}
   analytic:
     diverges: {cause: saturation, between: [14.0, 19.0]}

@@ -17,13 +17,14 @@ initial_pose: [0.75, 1.0, 0.0]
 limits: {max_position_error: 8.0}
 expect:
   mujoco:
-    # measured (contact of issue 23, mujoco 4.2.0): 8 m behind at 16.819 s (16.818 s with the start
-    # moved by 1e-6 m, 16.788 s by 1 mm), 1.74 % of wheel-steps airborne (1.70 % tipping, 0.04 %
-    # hopping). With the contact of issue 14 it completed 60 s at RMS 4.29 m over 30-60 s: the
-    # sliding start-up (wheels at up to 4.6 m/s) now rides its sliding wheels at the rolling depth
-    # instead of a third of it, and this learner, which tracks in neither case, loses the curve.
-    # Before issue 14: 8 m behind at 16.28 s, the start-up erupting (2.9 % airborne, 3.6 kN).
-    diverges: {cause: position_error, between: [15.0, 19.0]}
+    # measured (issue 23's tyre-like wheel-floor pairs, mujoco 4.2.0): completes 60 s and does not
+    # track: RMS 5.80 m over 30-60 s (the same with the start moved by 1e-9 and 1e-6 m), actor weights
+    # 77 % from the LQR reference, 0.36 % of wheel-steps airborne (all tipping). With the widened-ramp
+    # contact it lost the curve (8 m behind at 16.819 s), with the contact of issue 14 it completed at
+    # RMS 4.29 m, before issue 14 it lost it at 16.28 s: this learner tracks with none of them, and
+    # which way its sliding start-up ends depends on the contact. Bound: the failure to track.
+    after: 30.0
+    min_rms_error: 1.0
   analytic:
     # measured: 8 m at 29.76 s
     diverges: {cause: position_error, between: [27.0, 33.0]}
