@@ -102,8 +102,16 @@ class Interrupting:
             signal.raise_signal(signal.SIGINT)
 
 
-def test_ctrl_c_during_a_hand_over_waits_for_the_chunk_then_ends_the_run():
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+@pytest.fixture
+def python_ctrl_c():
+    """Python's own SIGINT handler for the test: a process started with SIGINT ignored (under nohup, as a
+    background job of a non-interactive shell) keeps it ignored, and the raised signal would do nothing."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_ctrl_c_during_a_hand_over_waits_for_the_chunk_then_ends_the_run(python_ctrl_c):
     first, second = Interrupting(), []
     result = loop(REFERENCE, consumers=[first, lambda c: second.append((c.start, c.rows.time.size, c.final))],
                   chunk_steps=200)
