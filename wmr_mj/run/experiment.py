@@ -108,54 +108,75 @@ def run_scenario(scenario: Scenario, plants: Sequence[str] | None = None,
                     initial = first.weights.get(name)
                     if initial is None or signals.pending():
                         break  # interrupted (or its controller raised): this plant's run cannot start
-                plant = build.plant(scenario, name, mujoco_result=trace)
-                controller = build.controller(scenario, name, initial)
-                core = getattr(controller, "inner", controller)  # behind its sensing loop (wmr_mj.sensing.loop)
-                duration = _duration(scenario, name, results.get("mujoco"))
-                rows = step_count(duration, scenario.dt) + 1
-                accumulator = metrics.Accumulator(rows, scenario.expect.for_plant(name).after or 0.0,
-                                                  None if trace is None else trace.position, scenario.terrain.patches)
-                signal_summary = metrics.SignalSummary(accumulator.after)
-                consumers: list[Consumer] = [accumulator, signal_summary]
-                if name == "mujoco" and len(order) > 1:
-                    trace = FullRateTrace(rows)
-                    consumers.append(trace)
-                if recording is not None:
-                    consumers.append(recording(name))
+                cell = _Cell(scenario, name, order, trace, initial, results.get("mujoco"), recording)
+                trace = cell.trace if cell.trace is not None else trace
                 with signals.closed_loop(progress_factory(name) if progress_factory else None) as progress:
                     result = simulate(
-                        plant,
-                        controller,
+                        cell.plant,
+                        cell.controller,
                         build.trajectory(scenario),
                         initial_pose=scenario.initial_pose,
-                        duration=duration,
+                        duration=cell.duration,
                         control_period=scenario.control_period,
                         seed=scenario.seed,
                         limits=scenario.limits,
                         progress=progress,
-                        record_stride=stride(scenario.recording.series_rate, scenario.dt),
-                        derived=_derived_signals(core),
-                        consumers=consumers,
+                        record_stride=cell.record_stride,
+                        derived=cell.derived,
+                        consumers=cell.consumers,
                     )
             except KeyboardInterrupt:  # only without signals.install (the library used from Python)
                 if not results:
                     raise
                 break
             results[name] = result
-            learned = None
-            if isinstance(core, IrlDoController) and not core.settings.frozen:
-                try:
-                    learned = learning_distances(core)
-                except ValueError:  # no LQR reference to measure against (L = 0, the printed controller)
-                    pass
-            measured[name] = accumulator.metrics(learned)
-            summaries[name] = signal_summary.to_dict()
-            if isinstance(core, IrlDoController) and result.status != FAILED:
-                weights[name] = core.weight_set()  # not the weights of a controller that raised
+            measured[name], summaries[name], learned_weights = cell.conclude(result)
+            if learned_weights is not None:
+                weights[name] = learned_weights
             if result.status == "interrupted":
                 break
     checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured.items()}
     return Outcome(scenario, results, measured, checks, summaries, weights, learning)
+
+
+class _Cell:
+    """One closed loop of a scenario on one plant, built for a run: its plant, controller, duration and
+    the consumers of its chunks (metrics, signal summary, the MuJoCo run's full-rate trace when the
+    analytic run needs it, a recording); ``conclude`` turns its ``Result`` into what ``Outcome`` holds."""
+
+    def __init__(self, scenario: Scenario, name: str, order: Sequence[str], trace: "FullRateTrace | None",
+                 initial: WeightSet | None, mujoco_result: Result | None,
+                 recording: Callable[[str], Consumer] | None) -> None:
+        self.scenario, self.name = scenario, name
+        self.plant = build.plant(scenario, name, mujoco_result=trace)
+        self.controller = build.controller(scenario, name, initial)
+        self.core = getattr(self.controller, "inner", self.controller)  # behind its sensing loop (wmr_mj.sensing.loop)
+        self.duration = _duration(scenario, name, mujoco_result)
+        rows = step_count(self.duration, scenario.dt) + 1
+        self.accumulator = metrics.Accumulator(rows, scenario.expect.for_plant(name).after or 0.0,
+                                               None if trace is None else trace.position, scenario.terrain.patches)
+        self.signal_summary = metrics.SignalSummary(self.accumulator.after)
+        self.consumers: list[Consumer] = [self.accumulator, self.signal_summary]
+        self.trace: FullRateTrace | None = None
+        if name == "mujoco" and len(order) > 1:
+            self.trace = FullRateTrace(rows)
+            self.consumers.append(self.trace)
+        if recording is not None:
+            self.consumers.append(recording(name))
+        self.record_stride = stride(scenario.recording.series_rate, scenario.dt)
+        self.derived = _derived_signals(self.core)
+
+    def conclude(self, result: Result) -> tuple[metrics.Metrics, dict, WeightSet | None]:
+        """The run's metrics, signal summary and final weights (those of an IRL+DO controller that did not fail)."""
+        core = self.core
+        learned = None
+        if isinstance(core, IrlDoController) and not core.settings.frozen:
+            try:
+                learned = learning_distances(core)
+            except ValueError:  # no LQR reference to measure against (L = 0, the printed controller)
+                pass
+        final = core.weight_set() if isinstance(core, IrlDoController) and result.status != FAILED else None
+        return self.accumulator.metrics(learned), self.signal_summary.to_dict(), final
 
 
 class FullRateTrace:
@@ -228,3 +249,116 @@ class TrueLumpedDisturbance:
             self._started = True
         elif offset:
             out[offset:] = out[offset - 1]
+
+
+def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthread: int = 1) -> list[Outcome]:
+    """Run each scenario on each of its plants as ``run_scenario`` does, the closed loops of many scenarios
+    stepped together in batches (``wmr_mj.run.batch``); one ``Outcome`` per scenario, in order.
+
+    Cells (a scenario on one plant) share a batch when they share what must be equal: the plant kind
+    and its compiled model (``wmr_mj.plants.mujoco_batch.batch_key``), the time step, the control
+    period, the controller type and its signals. The MuJoCo cells run on ``mujoco.batch``; the
+    analytic ones (and MuJoCo cells behind motors, ``actuation``) step their single plants cell by
+    cell inside the batch. Each controller is called for its own cell (``PerCellController``) unless
+    its type registers a ``batch_factory``. The MuJoCo runs come first (an analytic run may replay
+    their slip and measures its gap to them); learning stages (``controller.initial_weights_from``)
+    run as a batch of their own before.
+
+    Parameters
+    ----------
+    scenarios : resolved scenarios.
+    batch_size : most cells per batch (default: all cells of a group in one batch).
+    nthread : threads of each MuJoCo batch.
+    """
+    n = len(scenarios)
+    orders = [plant_order(s) for s in scenarios]
+    results: list[dict[str, Result]] = [{} for _ in range(n)]
+    measured: list[dict[str, metrics.Metrics]] = [{} for _ in range(n)]
+    summaries: list[dict[str, dict]] = [{} for _ in range(n)]
+    weights: list[dict[str, WeightSet]] = [{} for _ in range(n)]
+    learning: list[dict[str, dict[str, object]]] = [{} for _ in range(n)]
+    traces: list[FullRateTrace | None] = [None] * n
+    stopped = [False] * n  # a learning stage that ended without weights stops the scenario's later plants
+    for name in ("mujoco", "analytic"):
+        members = [i for i in range(n) if name in orders[i] and not stopped[i]]
+        initial: dict[int, WeightSet] = {}
+        stages = [(i, build.learning_stage(scenarios[i], name)) for i in members]
+        stages = [(i, stage) for i, stage in stages if stage is not None]
+        if stages:
+            for (i, stage), first in zip(stages, run_batch([stage for _, stage in stages], batch_size, nthread)):
+                if name in first.results:
+                    run = first.results[name]
+                    learning[i][name] = {"scenario": stage.name, "status": run.status, "cause": run.cause,
+                                         "end_time": run.end_time}
+                if first.weights.get(name) is None:
+                    stopped[i] = True
+                else:
+                    initial[i] = first.weights[name]
+            members = [i for i in members if not stopped[i]]
+        cells = {i: _Cell(scenarios[i], name, orders[i], traces[i], initial.get(i), results[i].get("mujoco"), None)
+                 for i in members}
+        for i, cell in cells.items():
+            if cell.trace is not None:
+                traces[i] = cell.trace
+        groups: dict[tuple, list[int]] = {}
+        for i, cell in cells.items():
+            groups.setdefault(_batch_group(cell), []).append(i)
+        for ids in groups.values():
+            size = batch_size or len(ids)
+            for start in range(0, len(ids), size):
+                part = ids[start:start + size]
+                for i, result in zip(part, _run_cells([cells[i] for i in part], nthread)):
+                    results[i][name] = result
+                    measured[i][name], summaries[i][name], final = cells[i].conclude(result)
+                    if final is not None:
+                        weights[i][name] = final
+    outcomes = []
+    for i, scenario in enumerate(scenarios):
+        checks = {name: metrics.check(m, scenario.expect.for_plant(name)) for name, m in measured[i].items()}
+        outcomes.append(Outcome(scenario, results[i], measured[i], checks, summaries[i], weights[i], learning[i]))
+    return outcomes
+
+
+def _vectorised_mujoco(plant) -> tuple | None:
+    """(MujocoPlant, payload or None) of a plant ``MujocoBatchPlant`` can take, else None (behind motors)."""
+    from wmr_mj.plants.mujoco import MujocoPlant
+    from wmr_mj.plants.payload import PayloadSchedule
+
+    if isinstance(plant, PayloadSchedule) and isinstance(plant.plant, MujocoPlant):
+        return plant.plant, plant.payload
+    return (plant, None) if isinstance(plant, MujocoPlant) else None
+
+
+def _batch_group(cell: _Cell) -> tuple:
+    """What cells must share to run in one batch (``run_batch``)."""
+    scenario = cell.scenario
+    vectorised = _vectorised_mujoco(cell.plant)
+    if vectorised is not None:
+        from wmr_mj.plants.mujoco_batch import batch_key
+
+        plant_key = batch_key(vectorised[0])
+    else:
+        plant_key = ("cells", cell.plant.name)
+    return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
+            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key)
+
+
+def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
+    """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
+    from wmr_mj.plants.cells import PlantCells
+    from wmr_mj.run.batch import PerCellController, simulate_batch
+
+    vectorised = [_vectorised_mujoco(c.plant) for c in cells]
+    if all(v is not None for v in vectorised):
+        from wmr_mj.plants.mujoco_batch import MujocoBatchPlant
+
+        plant = MujocoBatchPlant([v[0] for v in vectorised], [v[1] for v in vectorised], nthread)
+    else:
+        plant = PlantCells([c.plant for c in cells])
+    controller = PerCellController([c.controller for c in cells])
+    scenarios = [c.scenario for c in cells]
+    return simulate_batch(
+        plant, controller, [build.trajectory(s) for s in scenarios], np.array([s.initial_pose for s in scenarios]),
+        [c.duration for c in cells], control_period=scenarios[0].control_period, seeds=[s.seed for s in scenarios],
+        limits=[s.limits for s in scenarios], record_strides=[c.record_stride for c in cells],
+        derived=[c.derived for c in cells], consumers=[c.consumers for c in cells])

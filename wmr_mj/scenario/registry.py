@@ -24,7 +24,7 @@ import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Callable
+from typing import Annotated, Any, Callable, Sequence
 
 from controllers.interface import Controller, ControllerContext
 from wmr_mj.checks.schema import Problems, path_field
@@ -157,12 +157,16 @@ class ControllerType:
         ``wmr-mj schema``), or None for a free ``params: {...}`` mapping.
     description : one line for ``wmr-mj list --controllers``.
     origin : where it comes from ("built-in", or the entry point and distribution).
+    batch_factory : ``batch_factory(contexts) -> BatchController`` (``wmr_mj.run.batch``), one
+        controller over the cells of a batch from their contexts; None (every type for now): the
+        batch drives one ``factory`` controller per cell (``wmr_mj.run.batch.PerCellController``).
     """
 
     factory: Factory
     settings: type | None = None
     description: str = ""
     origin: str = "built-in"
+    batch_factory: Callable[[Sequence[ControllerContext]], Any] | None = None
 
 
 class ControllerRegistry(Mapping):

@@ -1,0 +1,72 @@
+"""Plants over a batch of cells: N closed loops' plants stepped together (issue 20).
+
+A batch plant has ``name``, ``dt``, ``torque_limit`` (N,), ``observations`` (a ``CellObservations``),
+``reset(poses (N, 3)) -> values (N, SIZE)`` and ``step(torque (N, 2), ids)``, which steps the cells
+``ids`` (sorted) and leaves the others as they are. ``MujocoBatchPlant`` (``wmr_mj.plants.mujoco_batch``)
+is the MuJoCo one on ``mujoco.batch``; ``PlantCells`` steps single plants one after the other (the
+analytic plants, a plant behind motors), whose numbers are then those of the single run by construction.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from wmr_mj.plants.base import SIZE, Observation, Plant
+
+
+class CellObservations:
+    """The observations of N cells as one (N, SIZE) array, and one ``Observation`` per cell viewing its row."""
+
+    def __init__(self, n: int) -> None:
+        self.values = np.zeros((n, SIZE))
+        self.cells = [Observation(self.values[i]) for i in range(n)]
+        self.values[:] = Observation().values  # a new Observation's defaults (NaN normal force, contact 1, ...)
+
+    def set_time(self, times: Sequence[float], ids: Sequence[int]) -> None:
+        """Write the ``sensed.time`` of the cells ``ids`` (a float attribute, not in ``values``)."""
+        cells = self.cells
+        for i in ids:
+            cells[i].sensed.time = times[i]
+
+
+class PlantCells:
+    """N single plants as one batch plant: each steps alone, its observation copied into the batch's row.
+
+    Parameters
+    ----------
+    plants : one ``Plant`` per cell, of one name and time step.
+    """
+
+    def __init__(self, plants: Sequence[Plant]) -> None:
+        if not plants:
+            raise ValueError("plants: expected at least one plant")
+        if len({(p.name, p.dt) for p in plants}) != 1:
+            raise ValueError("plants: expected one plant kind and time step")
+        self.plants = list(plants)
+        self.n = len(self.plants)
+        self.name, self.dt = self.plants[0].name, self.plants[0].dt
+        self.torque_limit = np.array([p.torque_limit for p in self.plants])
+        self.observations = CellObservations(self.n)
+        self._own: list[Observation] = []
+
+    def reset(self, poses: np.ndarray) -> np.ndarray:
+        """Reset each plant to its pose; returns the (N, SIZE) observation values."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        self._own = [plant.reset(pose) for plant, pose in zip(self.plants, poses)]
+        self._copy(range(self.n))
+        return self.observations.values
+
+    def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
+        """Step the plants ``ids`` with their rows of ``torque``."""
+        plants = self.plants
+        for i in ids.tolist():
+            plants[i].step(torque[i])
+        self._copy(ids.tolist())
+
+    def _copy(self, ids) -> None:
+        values, cells, own = self.observations.values, self.observations.cells, self._own
+        for i in ids:
+            values[i] = own[i].values
+            cells[i].sensed.time = own[i].sensed.time

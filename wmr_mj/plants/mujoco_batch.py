@@ -1,0 +1,424 @@
+"""The MuJoCo plant over a batch of cells: N robots of one compiled model stepped together on
+``mujoco.batch.Batch`` (issue 20).
+
+Each cell is built as a ``MujocoPlant`` (its checks, settling, tipping moment and ramp constants are
+those of a single run); the batch steps the first cell's model with per-cell values of the fields
+the cells may differ in (``expand``): wheel friction, impedance ramp and surface velocity (the
+per-step contact treatment), the motors' control range (torque limit) and the base body's mass,
+centre and inertia (a payload). Everything else of the compiled model must be equal
+(``batch_key``). MuJoCo's batch is bit-identical to a loop over one MjData per cell at any thread
+count, and the per-step code below is the scalar code of ``MujocoPlant`` written elementwise over
+cells (no reduction across cells), so a cell's numbers do not depend on the batch it runs in.
+
+Per-wheel contact forces come from the model's contact sensors (``wheel_*_contact``: found, normal,
+two tangent forces), as in ``MujocoPlant``: ``sensordata`` is bound as a live (N, nsensordata)
+array that the batch refreshes after every step, one substep behind the state as with ``mj_step``.
+
+The contact treatment per step (``widen_ramps``, ``cap_friction_references``, ``classify_lifts``)
+is kept in separate functions, the vectorised twins of ``MujocoPlant._widen_ramp``,
+``_cap_friction_reference`` and ``_classify_lift``: a change there must be made here too
+(``tests/test_batch.py`` holds both to the same numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from wmr_mj.plants.base import HOPPING, ON_FLOOR, TIPPING
+from wmr_mj.plants.cells import CellObservations
+from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, PLATFORM_PITCH_FRACTION,
+                                  PLATFORM_ROLL_FRACTION, ROLLING_SLIP, SLIP_REFERENCE_CAP, MujocoPlant,
+                                  _conjugate, _quaternion_product, _rotate, _yaw_quaternion)
+from wmr_mj.plants.payload import Payload, combined_platform
+
+_RIGHT_DOF, _LEFT_DOF = 6, 7
+_TWO_PI = 2.0 * math.pi
+# Model fields that must be equal in every cell of a batch (the rest of the structure follows from
+# the scene file, which is part of the key): compared at construction.
+_SHARED_FIELDS = ("body_pos", "body_mass", "body_ipos", "body_inertia", "geom_size", "geom_pos",
+                  "geom_quat", "geom_solref", "opt.timestep", "opt.gravity")
+
+
+def batch_key(plant: MujocoPlant) -> tuple:
+    """What must be equal for MuJoCo plants to share a batch: the scene, Table 1, the slope, dt, the
+    number of friction patches (each adds a visual geom) and whether the torque is limited."""
+    terrain = plant.terrain
+    return ("mujoco", plant.params, terrain.slope, plant.dt, len(terrain.patches), math.isfinite(plant.torque_limit),
+            plant.model.ngeom)
+
+
+class MujocoBatchPlant:
+    """N ``MujocoPlant`` cells stepped together on one ``mujoco.batch.Batch``.
+
+    Parameters
+    ----------
+    cells : the cells' plants, built as for a single run (``wmr_mj.compose.build.plant``'s
+        MujocoPlant); they must share ``batch_key``. Their models are not stepped.
+    payloads : per cell, the payload added at its time (``PayloadSchedule``) or None.
+    nthread : threads of the batch (1: the caller's only).
+
+    Attributes
+    ----------
+    name, dt : "mujoco" and the common time step.
+    torque_limit : (N,) per-cell limits [N m].
+    observations : the cells' observations (``values`` (N, SIZE) and one ``Observation`` per cell).
+    """
+
+    name = "mujoco"
+
+    def __init__(self, cells: Sequence[MujocoPlant], payloads: Sequence[Payload | None] | None = None,
+                 nthread: int = 1) -> None:
+        if not cells:
+            raise ValueError("cells: expected at least one MujocoPlant")
+        keys = {batch_key(p) for p in cells}
+        if len(keys) != 1:
+            raise ValueError(f"cells: {len(keys)} different batch keys (expected plants that share the compiled model)")
+        first = cells[0]
+        for p in cells[1:]:
+            for field in _SHARED_FIELDS:
+                a = getattr(first.model.opt, field[4:]) if field.startswith("opt.") else getattr(first.model, field)
+                b = getattr(p.model.opt, field[4:]) if field.startswith("opt.") else getattr(p.model, field)
+                if field == "geom_size" or field == "geom_pos" or field == "geom_quat":
+                    a, b = a[:self._collision_geoms(first)], b[:self._collision_geoms(first)]
+                if not np.array_equal(a, b):
+                    raise ValueError(f"cells: model field {field} differs (expected one compiled model)")
+        n = len(cells)
+        self.cells = list(cells)
+        self.n = n
+        self.dt = first.dt
+        self.torque_limit = np.array([p.torque_limit for p in cells])
+        self._payloads = list(payloads) if payloads is not None else [None] * n
+        self._payload_steps = np.array([-1 if pl is None or pl.mass <= 0.0 else
+                                        int(math.ceil(pl.time / first.dt - 1e-9)) for pl in self._payloads])
+        model = first.model  # flg_surfacevel is set on it (MujocoPlant): the batch copies it now
+        self.batch = mujoco.batch.Batch(model, n, nthread)
+        batch = self.batch
+        self._qpos, self._qvel = batch.bind("qpos"), batch.bind("qvel")
+        self._ctrl, self._qfrc = batch.bind("ctrl"), batch.bind("qfrc_applied")
+        adr = int(model.sensor(CONTACT_SENSORS[0]).adr[0])
+        self._sensors = batch.bind("sensordata")
+        self._contact_slice = slice(adr, adr + 2 * CONTACT_SENSOR_SIZE)
+        self._warnings = batch.warning
+        self._bad_acceleration = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._wheel_geoms = first._wheel_geoms
+        self._friction_table = batch.expand("geom_friction")
+        self._solimp = batch.expand("geom_solimp")
+        self._surface = batch.expand("geom_surfacevel")
+        ctrlrange = batch.expand("actuator_ctrlrange")
+        for i, p in enumerate(cells):
+            ctrlrange[i] = p.model.actuator_ctrlrange
+            self._friction_table[i] = p.model.geom_friction
+        if (self._payload_steps >= 0).any():
+            self._body_mass = batch.expand("body_mass")
+            self._body_ipos = batch.expand("body_ipos")
+            self._body_inertia = batch.expand("body_inertia")
+
+        # Per-cell constants of the single plants, as (N,) arrays
+        def per_cell(get) -> np.ndarray:
+            return np.array([get(p) for p in cells], dtype=float)
+
+        self._half_track = per_cell(lambda p: p._half_track)
+        self._radius = per_cell(lambda p: p._radius)
+        self._spin_inertia = per_cell(lambda p: p._spin_inertia)
+        self._tipping_moment = per_cell(lambda p: p.tipping_moment)
+        self._caster_place = np.array([p._caster_place for p in cells])
+        self._tip_line = np.array([p._tip_line for p in cells])
+        self._tangents = np.array([p._tangents for p in cells])  # (N, 2, 3)
+        self._ramp = np.array([p._ramp for p in cells])  # (N, 8)
+        self._tip_window = np.array([p._tip_window for p in cells])
+        self._settled = [(p._settled_height, p._settled_tilt) for p in cells]
+        self._floor = first._floor
+        self._into_floor = _conjugate(self._floor)
+        self._inclined = first._inclined
+        self._has_patches = first._has_patches
+        self._terrains = [p.terrain for p in cells]
+        self._disturbances: list[Callable[[float], np.ndarray] | None] = [p._disturbance for p in cells]
+        self._disturbed = [i for i, d in enumerate(self._disturbances) if d is not None]
+
+        self.observations = CellObservations(n)
+        for disturbance, cell in zip(self._disturbances, self.observations.cells):
+            if hasattr(disturbance, "bind"):  # the lumped d of eq (14) reads the state each step starts from
+                disturbance.bind(cell.sensed)
+        self._values = self.observations.values
+        # Per-cell state of the observation and the contact treatment (MujocoPlant's scalars)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._theta = np.zeros(n)
+        self._previous_rates = np.zeros((n, 2))
+        self._torque = np.zeros((n, 2))
+        self._tau_d = np.zeros((n, 2))
+        self._ground = np.zeros((n, 4))
+        self._friction = np.array([[p.model.geom_friction[g, 0] for g in self._wheel_geoms] for p in cells])
+        self._widened = np.zeros((n, 2), dtype=bool)
+        self._capped = np.zeros((n, 2), dtype=bool)
+        self._tipping = np.zeros((n, 2), dtype=bool)
+        self._last_tip_moment = np.zeros((n, 2), dtype=np.int64)
+        self._last_caster_off = np.zeros(n, dtype=np.int64)
+        self.roll_moment = np.zeros(n)
+        self.lifting_moments = np.zeros((n, 2))
+
+    @staticmethod
+    def _collision_geoms(plant: MujocoPlant) -> int:
+        """Geoms of the scene before the patches' visual boxes (added last, per cell)."""
+        return plant.model.ngeom - len(plant.terrain.patches)
+
+    # ------------------------------------------------------------------ Plant interface over cells
+
+    def reset(self, poses: np.ndarray) -> np.ndarray:
+        """Place each cell's M at ``poses[i]`` = (x, y, theta) at rest, time 0 (``MujocoPlant.reset``);
+        returns the (N, SIZE) observation values."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("poses: expected finite (x, y, theta) per cell")
+        batch = self.batch
+        batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for i, (x, y, theta) in enumerate(poses.tolist()):
+            height, tilt = self._settled[i]
+            self._qpos[i, 0:3] = _rotate(self._floor, (x, y, height))
+            self._qpos[i, 3:7] = _quaternion_product(self._floor, _quaternion_product(_yaw_quaternion(theta), tilt))
+            if self._payload_steps[i] >= 0:
+                self._set_platform(i, None)
+        self._steps[:] = 0
+        self._previous_rates[:] = 0.0
+        self._last_tip_moment[:] = -self._tip_window[:, None] - 1
+        self._tipping[:] = False
+        self._last_caster_off[:] = -self._tip_window - 1
+        self._theta[:] = poses[:, 2]
+        self._torque[:] = 0.0
+        self._tau_d[:] = 0.0
+        self._qfrc[:] = 0.0
+        self._ctrl[:] = 0.0
+        contact = np.zeros((self.n, 2 * CONTACT_SENSOR_SIZE))  # zero after mj_resetData, as the sensors
+        self._observe(contact)
+        if self._has_patches:
+            self._update_friction(np.arange(self.n))
+        batch.forward()
+        self._observe(self._sensors[:, self._contact_slice])
+        self.observations.set_time([0.0] * self.n, range(self.n))
+        return self._values
+
+    def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
+        """Apply (N, 2) wheel torques (saturated per cell) for one ``dt`` to the cells ``ids`` (sorted);
+        the others keep their state. Updates ``observations``."""
+        limit = self.torque_limit[ids, None]
+        tau = torque[ids]
+        tau = np.where(tau > limit, limit, np.where(tau < -limit, -limit, tau))
+        self._ctrl[ids] = tau
+        self._torque[ids] = tau
+        steps, dt = self._steps, self.dt
+        disturbances = self._disturbances
+        qfrc, tau_d = self._qfrc, self._tau_d
+        active = set(ids.tolist()) if len(ids) != self.n else None
+        for i in self._disturbed:
+            if active is None or i in active:
+                # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d.
+                value = disturbances[i](int(steps[i]) * dt)
+                d_r, d_l = float(value[0]), float(value[1])
+                qfrc[i, _RIGHT_DOF] = -d_r
+                qfrc[i, _LEFT_DOF] = -d_l
+                tau_d[i, 0], tau_d[i, 1] = d_r, d_l
+        for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
+            self._set_platform(int(ids[i]), self._payloads[int(ids[i])])
+        if self._has_patches:
+            self._update_friction(ids)
+        resets = self._warnings[ids, self._bad_acceleration, 1].copy()
+        self.batch.step(ids if len(ids) != self.n else None)
+        steps[ids] += 1
+        self._observe(self._sensors[:, self._contact_slice])
+        reset = ids[self._warnings[ids, self._bad_acceleration, 1] != resets]
+        if reset.size:
+            self._values[reset, 0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
+        self.observations.set_time((steps * dt).tolist(), ids.tolist())
+
+    # ------------------------------------------------------------------ per-cell parts of the model
+
+    def _set_platform(self, i: int, payload: Payload | None) -> None:
+        """The base body of cell ``i`` with ``payload`` (None: without), as ``MujocoPlant.add_payload``."""
+        plant = self.cells[i]
+        base, params = plant._base, plant.params
+        if payload is None:
+            mass, centre, inertia = plant._platform
+        else:
+            combined = combined_platform(params, payload)
+            shift_old = params.com_offset - combined.com_offset
+            shift_payload = payload.position[0] - combined.com_offset
+            mass, centre = combined.m_platform, (combined.com_offset, 0.0, 0.0)
+            inertia = (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
+                       PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
+                       + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
+                       combined.i_platform)
+        self._body_mass[i, base] = mass
+        self._body_ipos[i, base] = centre
+        self._body_inertia[i, base] = inertia
+        self.batch.set_const([i])
+
+    def _update_friction(self, ids: np.ndarray) -> None:
+        """The friction rule at each wheel's ground point (``MujocoPlant._update_friction``), per cell."""
+        ground, terrains, table, friction = self._ground, self._terrains, self._friction_table, self._friction
+        right, left = self._wheel_geoms
+        for i in ids.tolist():
+            xr, yr, xl, yl = ground[i].tolist()
+            terrain = terrains[i]
+            value_r, value_l = terrain.pair_friction(0, xr, yr), terrain.pair_friction(1, xl, yl)
+            if value_r != friction[i, 0]:
+                table[i, right, 0] = value_r
+                friction[i, 0] = value_r
+            if value_l != friction[i, 1]:
+                table[i, left, 0] = value_l
+                friction[i, 1] = value_l
+
+    # ------------------------------------------------------------------ observation
+
+    def _observe(self, contact: np.ndarray) -> None:
+        """``MujocoPlant._observe`` elementwise over the cells (each line its scalar twin)."""
+        with np.errstate(all="ignore"):  # a diverged cell's NaN state; the runner stops it
+            self._observe_cells(contact)
+
+    def _observe_cells(self, contact: np.ndarray) -> None:
+        qpos, qvel = self._qpos, self._qvel
+        px, py, pz = qpos[:, 0], qpos[:, 1], qpos[:, 2]
+        qw, qx, qy, qz = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
+        phi_r, phi_l = qpos[:, 7], qpos[:, 8]
+        vx, vy, vz = qvel[:, 0], qvel[:, 1], qvel[:, 2]
+        bx, by, bz = qvel[:, 3], qvel[:, 4], qvel[:, 5]
+        rate_r, rate_l = qvel[:, 6], qvel[:, 7]
+        if self._inclined:
+            into_floor = self._into_floor
+            px, py, pz = _rotate(into_floor, (px, py, pz))
+            vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
+            qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
+        found_r, normal_r, t1_r, t2_r = contact[:, 0], contact[:, 1], contact[:, 2], contact[:, 3]
+        found_l, normal_l, t1_l, t2_l = contact[:, 4], contact[:, 5], contact[:, 6], contact[:, 7]
+        b = self._half_track
+
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+        planar = r00 * r00 + r10 * r10
+        norm = np.sqrt(planar)
+        turn = np.arctan2(r10, r00) - self._theta
+        turn = np.where(turn > math.pi, turn - _TWO_PI, np.where(turn < -math.pi, turn + _TWO_PI, turn))
+        theta = self._theta + turn
+        self._theta = theta
+        yaw_rate = (r21 * by + r22 * bz) / planar
+        hx, hy = r00 / norm, r10 / norm
+
+        forward = vx * hx + vy * hy
+        spin_forward = -(bz * planar + bx * r20 * r22) / norm
+        radius = self._radius
+        slip_r = forward - b * spin_forward - radius * rate_r
+        slip_l = forward + b * spin_forward - radius * rate_l
+        lateral = vy * hx - vx * hy
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        if self._has_patches:
+            self._ground = np.stack((px - b * r01, py - b * r11, px + b * r01, py + b * r11), axis=1)
+        lateral_squared = lateral * lateral
+        for wheel, slip, phi in ((0, slip_r, phi_r), (1, slip_l, phi_l)):
+            speed_squared = slip * slip + lateral_squared
+            widen_ramps(self, wheel, speed_squared, self._widened[:, wheel] | (speed_squared > ROLLING_SLIP * ROLLING_SLIP))
+            cap_friction_references(self, wheel, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
+                                    self._capped[:, wheel] | (speed_squared > SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP))
+
+        roll = np.arctan2(r21, r22)
+        pitch = np.arcsin(np.maximum(-1.0, np.minimum(1.0, -r20)))
+        tangents = self._tangents
+        a1, b1, c1 = tangents[:, 0, 0], tangents[:, 0, 1], tangents[:, 0, 2]
+        a2, b2, c2 = tangents[:, 1, 0], tangents[:, 1, 1], tangents[:, 1, 2]
+        lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21
+        lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
+        lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
+        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
+        self.roll_moment = moment
+        longitudinal_friction = (t1_r + t1_l) * (a1 * r00 + b1 * r10 + c1 * r20) + (t2_r + t2_l) * (a2 * r00 + b2 * r10 + c2 * r20)
+        previous = self._previous_rates
+        spin_acceleration = (rate_r - previous[:, 0] + rate_l - previous[:, 1]) / self.dt
+        self._previous_rates = np.stack((rate_r, rate_l), axis=1)
+        pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
+        along, across = self._tip_line[:, 0], self._tip_line[:, 1]
+        lifting = np.stack((np.maximum(across * pitch_moment - along * moment, -moment),
+                            np.maximum(along * moment + across * pitch_moment, moment)), axis=1)
+        self.lifting_moments = lifting
+        ahead, below, caster_radius = self._caster_place[:, 0], self._caster_place[:, 1], self._caster_place[:, 2]
+        caster_off = pz + ahead * r20 + below * r22 > caster_radius
+        self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
+        airborne = np.stack((~((found_r > 0.0) & (normal_r > 0.0)), ~((found_l > 0.0) & (normal_l > 0.0))), axis=1)
+        lift = classify_lifts(self, airborne, lifting)
+
+        values = self._values
+        values[:, 0], values[:, 1], values[:, 2] = px, py, theta
+        values[:, 3], values[:, 4], values[:, 5] = vx, vy, yaw_rate
+        values[:, 6], values[:, 7] = phi_r, phi_l
+        values[:, 8], values[:, 9] = rate_r, rate_l
+        values[:, 10:12] = self._torque
+        values[:, 12], values[:, 13] = slip_r, slip_l
+        values[:, 14] = lateral
+        values[:, 15], values[:, 16] = normal_r, normal_l
+        values[:, 17] = found_r > 0.0
+        values[:, 18] = found_l > 0.0
+        values[:, 19:21] = self._tau_d
+        values[:, 21], values[:, 22] = roll, pitch
+        values[:, 23:25] = lift
+
+
+# ---------------------------------------------------------------------- contact treatment per step
+# The vectorised twins of MujocoPlant._widen_ramp, _cap_friction_reference and _classify_lift. Each
+# computes every cell and writes only the cells where the scalar code would run (``where``).
+
+def widen_ramps(plant: MujocoBatchPlant, wheel: int, speed_squared: np.ndarray, where: np.ndarray) -> None:
+    """``MujocoPlant._widen_ramp(wheel, min(sqrt(speed_squared), SLIP_REFERENCE_CAP))`` in the cells ``where``."""
+    if not where.any():
+        return
+    ramp = plant._ramp
+    damping, stiffness_sag, load, sag, width = ramp[:, 0], ramp[:, 1], ramp[:, 2], ramp[:, 3], ramp[:, 4]
+    dmax, midpoint, power = ramp[:, 5], ramp[:, 6], ramp[:, 7]
+    seen = np.minimum(np.sqrt(speed_squared), SLIP_REFERENCE_CAP)
+    push = plant._friction[:, wheel] * damping * (seen - ROLLING_SLIP)
+    keep = (push <= 0.0) | (load <= 0.0)
+    total = push + load
+    impedance = 2.0 * load / (total + np.sqrt(total * total + 4.0 * stiffness_sag * load))
+    x = (impedance / dmax * midpoint ** (power - 1.0)) ** (1.0 / power)
+    geom = plant._wheel_geoms[wheel]
+    column = plant._solimp[:, geom, 2]
+    plant._solimp[:, geom, 2] = np.where(where, np.where(keep, width, sag / x), column)
+    plant._widened[:, wheel] = np.where(where, ~keep, plant._widened[:, wheel])
+
+
+def cap_friction_references(plant: MujocoBatchPlant, wheel: int, slip, lateral, hx, hy, phi, r00, r01, r10, r11,
+                            qw, qx, qy, qz, where: np.ndarray) -> None:
+    """``MujocoPlant._cap_friction_reference`` in the cells ``where``: the wheel geom's surface velocity
+    that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it)."""
+    if not where.any():
+        return
+    speed = np.sqrt(slip * slip + lateral * lateral)
+    capped = speed > SLIP_REFERENCE_CAP
+    scale = SLIP_REFERENCE_CAP / speed - 1.0
+    ux = scale * (slip * hx - lateral * hy)
+    uy = scale * (slip * hy + lateral * hx)
+    bx = r00 * ux + r10 * uy
+    by = r01 * ux + r11 * uy
+    bz = 2.0 * (qx * qz + qw * qy) * ux + 2.0 * (qy * qz - qw * qx) * uy
+    c, s = np.cos(phi), np.sin(phi)
+    surface = np.stack((c * bx - s * bz, by, s * bx + c * bz), axis=1)
+    geom = plant._wheel_geoms[wheel]
+    write = where[:, None]
+    plant._surface[:, geom, 0:3] = np.where(write, np.where(capped[:, None], surface, 0.0), plant._surface[:, geom, 0:3])
+    plant._capped[:, wheel] = np.where(where, capped, plant._capped[:, wheel])
+
+
+def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
+    """``MujocoPlant._classify_lift`` for both wheels of every cell: (N, 2) ON_FLOOR, TIPPING or HOPPING."""
+    steps = plant._steps[:, None]
+    plant._last_tip_moment = np.where(lifting >= plant._tipping_moment[:, None], steps, plant._last_tip_moment)
+    window = plant._tip_window[:, None]
+    caster_off = plant._last_caster_off[:, None]
+    tipped = (steps - plant._last_tip_moment <= window) | ((caster_off != steps) & (steps - caster_off <= window))
+    plant._tipping = np.where(airborne, plant._tipping | tipped, False)
+    return np.where(airborne, np.where(plant._tipping, TIPPING, HOPPING), ON_FLOOR)
