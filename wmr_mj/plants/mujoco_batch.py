@@ -113,6 +113,8 @@ class MujocoBatchPlant:
         for i, p in enumerate(cells):
             ctrlrange[i] = p.model.actuator_ctrlrange
             self._friction_table[i] = p.model.geom_friction
+        inert = np.flatnonzero((model.geom_contype == 0) & (model.geom_conaffinity == 0))
+        self._flag_geom = int(inert[0]) if inert.size else -1  # a visual geom (``_set_platform``)
         if (self._payload_steps >= 0).any():
             self._body_mass = batch.expand("body_mass")
             self._body_ipos = batch.expand("body_ipos")
@@ -138,7 +140,18 @@ class MujocoBatchPlant:
         self._has_patches = first._has_patches
         self._terrains = [p.terrain for p in cells]
         self._disturbances: list[Callable[[float], np.ndarray] | None] = [p._disturbance for p in cells]
-        self._disturbed = [i for i, d in enumerate(self._disturbances) if d is not None]
+        # Cells with equal disturbances (frozen dataclasses of d(t)) share one call per step; the others
+        # (the lumped d of eq 14 reads each cell's state) are called cell by cell.
+        shared: dict = {}
+        self._own_disturbance = []
+        for i, d in enumerate(self._disturbances):
+            if d is None:
+                continue
+            if hasattr(d, "bind"):
+                self._own_disturbance.append(i)
+            else:
+                shared.setdefault(d, []).append(i)
+        self._shared_disturbance = [(d, np.array(ids)) for d, ids in shared.items()]
 
         self.observations = CellObservations(n)
         for disturbance, cell in zip(self._disturbances, self.observations.cells):
@@ -210,17 +223,25 @@ class MujocoBatchPlant:
         self._ctrl[ids] = tau
         self._torque[ids] = tau
         steps, dt = self._steps, self.dt
-        disturbances = self._disturbances
         qfrc, tau_d = self._qfrc, self._tau_d
-        active = set(ids.tolist()) if len(ids) != self.n else None
-        for i in self._disturbed:
-            if active is None or i in active:
-                # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d.
-                value = disturbances[i](int(steps[i]) * dt)
-                d_r, d_l = float(value[0]), float(value[1])
-                qfrc[i, _RIGHT_DOF] = -d_r
-                qfrc[i, _LEFT_DOF] = -d_l
-                tau_d[i, 0], tau_d[i, 1] = d_r, d_l
+        # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d. The cells
+        # stepped together have taken the same number of steps (ended cells are not stepped): one t.
+        t = int(steps[ids[0]]) * dt
+        for disturbance, cells in self._shared_disturbance:
+            value = disturbance(t)
+            tau_d[cells, 0], tau_d[cells, 1] = float(value[0]), float(value[1])
+            qfrc[cells, _RIGHT_DOF] = -tau_d[cells, 0]
+            qfrc[cells, _LEFT_DOF] = -tau_d[cells, 1]
+        if self._own_disturbance:
+            active = set(ids.tolist())
+            disturbances = self._disturbances
+            for i in self._own_disturbance:
+                if i in active:
+                    value = disturbances[i](t)
+                    d_r, d_l = float(value[0]), float(value[1])
+                    qfrc[i, _RIGHT_DOF] = -d_r
+                    qfrc[i, _LEFT_DOF] = -d_l
+                    tau_d[i, 0], tau_d[i, 1] = d_r, d_l
         for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
             self._set_platform(int(ids[i]), self._payloads[int(ids[i])])
         if self._has_patches:
@@ -254,7 +275,15 @@ class MujocoBatchPlant:
         self._body_mass[i, base] = mass
         self._body_ipos[i, base] = centre
         self._body_inertia[i, base] = inertia
+        # mj_setConst sets flg_surfacevel from the surface velocities, zero unless capped, and a batch's
+        # flag is not expandable: a visual geom (it never collides) holds a nonzero one across the call,
+        # so that the flag stays set as MujocoPlant._set_platform sets it.
+        if self._flag_geom < 0:
+            raise ValueError("model: a payload on the batch needs a visual geom (contype and conaffinity 0)")
+        marker = self._surface[i, self._flag_geom]
+        marker[0] = 1e-300
         self.batch.set_const([i])
+        marker[0] = 0.0
 
     def _update_friction(self, ids: np.ndarray) -> None:
         """The friction rule at each wheel's ground point (``MujocoPlant._update_friction``), per cell."""

@@ -25,7 +25,7 @@ from controllers.interface import Controller, ReferenceSample
 from wmr_mj.plants.base import LAYOUT, SIZE
 from wmr_mj.run.record import CHUNK_STEPS, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
-from wmr_mj.run.runner import _OBS, _Layout, _interrupts_held, torque_problem
+from wmr_mj.run.runner import _OBS, _PAIR, _Layout, _interrupts_held, torque_problem
 from wmr_mj.scenario.run_sections import DivergenceLimits, step_count
 from wmr_mj.trajectories import Trajectory
 
@@ -146,10 +146,11 @@ class PerCellController:
             faults[i] = fault
             if fault is not None:
                 continue
-            problem = torque_problem(value)
-            if problem:
-                errors[i] = (f"returned {problem}", "")
-                continue
+            if not (value.__class__ is np.ndarray and value.shape == _PAIR and value.dtype.kind == "f"):
+                problem = torque_problem(value)
+                if problem:
+                    errors[i] = (f"returned {problem}", "")
+                    continue
             torque[i] = value
         return torque
 
