@@ -1,0 +1,203 @@
+"""Closed loops on a batch axis (issue 20): a cell of a batch is the run it would be alone.
+
+``run_batch`` steps many scenarios together (``wmr_mj.run.batch``, the MuJoCo cells on
+``mujoco.batch``); a single run keeps its own loop (``wmr_mj.run.runner``, faster for one robot:
+docs/speed.md), and these tests hold the two equal: bit for bit against a single run of the same
+code, in any batch size, and against the summaries of the code before the batch axis
+(``tests/fixtures/batch_summaries.json``, made by ``tests/fixtures/make_batch_summaries.py``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmr_mj.resources import scenario_dir
+from wmr_mj.run.experiment import run_batch, run_scenario
+from wmr_mj.scenario.definition import load
+from wmr_mj.scenario.registry import CONTROLLERS
+
+FIXTURE = Path(__file__).parent / "fixtures" / "batch_summaries.json"
+SERIES = ("time", "states", "inputs", "commanded", "velocity", "reference", "reference_acceleration",
+          "slip_longitudinal", "slip_lateral", "normal_force", "wheel_contact", "disturbance", "tilt", "lift")
+SHIPPED = sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+
+
+def differences(a, b) -> list[str]:
+    """What differs between two Results, bit for bit (NaN equal to NaN)."""
+    found = [f"{name}: {getattr(a, name)!r} != {getattr(b, name)!r}" for name in
+             ("status", "cause", "end_time", "error", "plant", "controller", "torque_limit", "stride")
+             if getattr(a, name) != getattr(b, name)]
+    for name in SERIES:
+        x, y = getattr(a, name), getattr(b, name)
+        if x.shape != y.shape or not np.array_equal(x, y, equal_nan=True):
+            found.append(name)
+    if set(a.signals) != set(b.signals):
+        found.append(f"signals {sorted(a.signals)} != {sorted(b.signals)}")
+    found += [f"signals.{k}" for k in a.signals if k in b.signals
+              and not np.array_equal(a.signals[k], b.signals[k], equal_nan=True)]
+    return found
+
+
+def outcome_differences(a, b) -> list[str]:
+    found = [] if set(a.results) == set(b.results) else [f"plants {sorted(a.results)} != {sorted(b.results)}"]
+    for plant in a.results:
+        if plant in b.results:
+            found += [f"{plant}: {d}" for d in differences(a.results[plant], b.results[plant])]
+            if repr(a.metrics[plant]) != repr(b.metrics[plant]):  # repr: NaN fields compare equal
+                found.append(f"{plant}: metrics")
+            if [c.passed for c in a.checks[plant]] != [c.passed for c in b.checks[plant]]:
+                found.append(f"{plant}: verdicts")
+    return found
+
+
+def short(name: str, seconds: float = 1.0, **overrides):
+    return load(name, {"duration": seconds, "expect": {}, **overrides})
+
+
+def mixed(name: str, count: int, **overrides) -> list:
+    """``name`` and ``count - 1`` cells that differ from it in seed, start and tyre friction (one batch)."""
+    base = load(name, overrides or None)
+    x, y, theta = base.initial_pose
+    right, left = base.terrain.wheel_friction
+    cells = [base]
+    for k in range(1, count):
+        cells.append(load(name, {**overrides, "seed": base.seed + k, "initial_pose": [x, y + 0.002 * k, theta],
+                                 "terrain.wheel_friction": [right * (1.0 - 0.01 * (k % 7)), left]}))
+    return cells
+
+
+# ---- a batch of one is the single run, on every kind of cell ---------------------------------------
+
+@pytest.mark.parametrize("name, overrides", [
+    ("ice_patch", {"terrain.patches[0].x_range": [0.0, 2.0]}),   # patches from the start: sliding, capped
+    ("payload_step", {"payload.time": 0.5}),
+    ("lumped_disturbance", {}),
+    ("slip_replay", {}),                                          # the analytic plant replays MuJoCo's slip
+    ("odometry_ice_patch", {}),                                   # sensing and estimation per cell
+    ("learning_friction_05", {}),
+])
+def test_a_batch_of_one_is_the_single_run_bit_for_bit(name, overrides):
+    scenario = short(name, 1.5, **overrides)
+    assert outcome_differences(run_scenario(scenario), run_batch([scenario])[0]) == []
+
+
+def test_a_cell_is_the_same_in_batches_of_1_7_and_64():
+    cells = mixed("ice_patch", 64, **{"terrain.patches[0].x_range": [0.0, 2.0], "duration": 0.6, "expect": {},
+                                      "plants": ["mujoco"]})
+    alone = run_batch(cells[:1])[0].results["mujoco"]
+    for size in (7, 64):
+        outcome = run_batch(cells[:size])
+        assert differences(alone, outcome[0].results["mujoco"]) == [], size
+    # the cells differ (the test would pass for copies of one cell otherwise)
+    assert not np.array_equal(outcome[0].results["mujoco"].states, outcome[5].results["mujoco"].states)
+    assert outcome[0].results["mujoco"].status == "completed"
+
+
+def test_cells_that_diverge_stop_alone_at_their_own_step_with_their_own_cause():
+    cells = [short("paper_curve", 1.0, **{"limits.max_position_error": 0.05}),  # starts 0.35 m off: at t = 0
+             short("paper_curve", 1.0, **{"limits.max_saturation_time": 0.02}),
+             short("paper_curve", 1.0, seed=3)]
+    batched = run_batch(cells)
+    alone = [run_scenario(c) for c in cells]
+    causes = [o.results["mujoco"].cause for o in batched]
+    assert causes[:2] == ["position_error", "saturation"] and batched[2].results["mujoco"].status == "completed"
+    assert batched[0].results["mujoco"].end_time == 0.0 < batched[1].results["mujoco"].end_time < 1.0
+    for b, a in zip(batched, alone):
+        assert outcome_differences(a, b) == []
+
+
+LATE = """
+import sys
+import numpy as np
+
+class Late:
+    name, tracking_offset, signal_sizes, fault = "late", 0.0, {"calls": 1}, None
+    def __init__(self, kind): self.kind, self.calls = kind, 0
+    def reset(self, seed):
+        self.calls = 0
+    def __call__(self, t, sensed, reference):
+        self.calls += 1
+        if t < 0.05 or self.kind == "fine":
+            return np.array([0.2, 0.1])
+        if self.kind == "exit":
+            sys.exit(3)
+        if self.kind == "raise":
+            raise RuntimeError("lost the encoder")
+        return None
+    def write_signals(self, out): out[0] = self.calls
+
+def make(context):
+    return Late(context.params["kind"])
+"""
+
+
+def test_a_plug_in_that_raises_exits_or_returns_no_torque_fails_its_cell_only(tmp_path):
+    (tmp_path / "late.py").write_text(LATE)
+    cells = []
+    for kind in ("fine", "raise", "exit", "none", "fine"):
+        path = tmp_path / f"late_{kind}.yaml"
+        path.write_text(f"name: late_{kind}\nduration: 0.3\nplants: [mujoco]\n"
+                        f"controller: {{type: python, factory: late.py:make, params: {{kind: {kind}}}}}\n")
+        cells.append(load(str(path)))
+    batched = run_batch(cells)
+    for scenario, outcome in zip(cells, batched):
+        alone = run_scenario(scenario)
+        assert outcome_differences(alone, outcome) == []
+        assert bool(outcome.results["mujoco"].traceback) == bool(alone.results["mujoco"].traceback)
+    status = [(o.results["mujoco"].status, o.results["mujoco"].end_time) for o in batched]
+    assert status == [("completed", 0.3), ("failed", 0.05), ("failed", 0.05), ("failed", 0.05), ("completed", 0.3)]
+    assert "RuntimeError: lost the encoder" in batched[1].results["mujoco"].error
+    assert "RuntimeError: lost the encoder" in batched[1].results["mujoco"].traceback
+    assert batched[2].results["mujoco"].error.startswith("SystemExit: 3")
+    assert batched[3].results["mujoco"].error.startswith("returned None")
+
+
+def test_no_controller_type_has_a_batch_factory_yet():
+    """The slot is there for batched controllers (``wmr_mj.run.batch.BatchController``); until one is
+    registered every type is driven cell by cell."""
+    assert {name: CONTROLLERS.entry(name).batch_factory for name in ("irl_do", "reference", "kanayama")} == \
+        dict.fromkeys(("irl_do", "reference", "kanayama"))
+
+
+# ---- against the code before the batch axis ----------------------------------------------------------
+
+def _relative(a, b) -> float:
+    if not (isinstance(a, float) and isinstance(b, float)):
+        return 0.0 if a == b else math.inf
+    if a == b or (math.isnan(a) and math.isnan(b)):
+        return 0.0
+    if math.isnan(a) or math.isnan(b):
+        return math.inf
+    return abs(a - b) / max(abs(a), abs(b))
+
+
+def test_the_fixture_covers_every_shipped_scenario_and_names_the_chaotic_ones():
+    table = json.loads(FIXTURE.read_text())
+    assert sorted(table) == SHIPPED
+    chaotic = sorted(name for name, entry in table.items() if any(entry["chaotic"].values()))
+    assert 0 < len(chaotic) < len(SHIPPED)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED)
+def test_a_shipped_scenario_in_a_batch_of_7_mixed_cells_gives_the_summaries_of_before(name):
+    """Metrics to 1e-9 relative where the scenario is not chaotic (its metrics move < 1e-6 relative
+    when the start moves by 1e-9 m, fixture's ``chaotic``), check verdicts equal everywhere."""
+    from tests.fixtures.make_batch_summaries import flat_metrics
+
+    entry = json.loads(FIXTURE.read_text())[name]
+    outcome = run_batch(mixed(name, 7), batch_size=7)[0]
+    assert sorted(outcome.metrics) == sorted(entry["plants"])
+    worst = {}
+    for plant, before in entry["plants"].items():
+        assert [c.passed for c in outcome.checks[plant]] == before["verdicts"], plant
+        now = flat_metrics(outcome.metrics[plant])
+        assert sorted(now) == sorted(before["metrics"])
+        worst[plant] = max(_relative(now[key], value) for key, value in before["metrics"].items())
+        if not entry["chaotic"][plant]:
+            assert worst[plant] <= 1e-9, (plant, worst[plant])
