@@ -97,6 +97,11 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on Dask: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster (extra [dask])")
     sweep.add_argument("--record", action="store_true", help="also write each cell's Rerun recording (cells/KEY.rrd)")
+    sweep.add_argument("--batch", type=int, default=None, metavar="N",
+                       help="most cells stepped together in one batch (default: the cells shared out over the "
+                            "workers, at most 64; 1: cell by cell); see docs/sweeps.md")
+    sweep.add_argument("--batch-threads", type=int, default=1, metavar="T",
+                       help="threads of each batch's MuJoCo simulations (default 1: the workers take the cores)")
     sweep.add_argument("--smoke", action="store_true", help="use the sweep file's reduced smoke block (CI)")
     sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD.PATH=VALUE",
                        help="a fixed override added to the sweep's set block (repeatable)")
@@ -718,6 +723,10 @@ def _sweep(args) -> int:
     problems = []
     if args.workers < 1:
         problems.append(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.batch is not None and args.batch < 1:
+        problems.append(f"--batch {args.batch}: expected a whole number >= 1")
+    if args.batch_threads < 1:
+        problems.append(f"--batch-threads {args.batch_threads}: expected a whole number >= 1")
     if args.max_cells is not None and args.max_cells < 1:
         problems.append(f"--max-cells {args.max_cells}: expected a whole number >= 1")
     if args.scheduler is not None and not executors.dask_available():
@@ -734,9 +743,19 @@ def _sweep(args) -> int:
         executor = executors.ProcessPool(run_cell, min(args.workers, max(1, len(sweep.cells))))
     else:
         executor = executors.DaskCluster(run_cell, args.scheduler, args.workers)
-    print(f"== sweep {sweep.name}: {len(sweep.cells)} cells, {type(executor).__name__} of {executor.workers} worker(s)")
+    from wmr_mj.sweep.cell import default_batch_size
+
+    batch = args.batch if args.batch is not None else default_batch_size(len(sweep.cells), executor.workers)
+    if args.record and batch > 1:
+        batch_note = "batch 1 (--record: each cell's recording comes from its single run)"
+    else:
+        batch_note = f"batch {batch}" + ("" if args.batch is not None else " (default: cells / workers, at most 64)")
+        if batch > 1:
+            batch_note += f", {args.batch_threads} thread(s) each"
+    print(f"== sweep {sweep.name}: {len(sweep.cells)} cells, {type(executor).__name__} of {executor.workers} worker(s), "
+          f"{batch_note}")
     try:
-        report = run_sweep(sweep, args.out_dir, executor, record=args.record)
+        report = run_sweep(sweep, args.out_dir, executor, record=args.record, batch=batch, nthread=args.batch_threads)
     except ConnectionError as err:
         raise ScenarioError([str(err)]) from None
     print(f"{report.skipped} cell(s) already done, {report.ran} run, {len(report.errors)} error(s), "

@@ -7,17 +7,19 @@ the caller writes the files).
 
 from __future__ import annotations
 
+import json
+import math
 import resource
 import sys
 import tempfile
 import time
 import traceback
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 
 def run_cell(task: dict[str, Any]) -> dict[str, Any]:
-    """Run one cell.
+    """Run one cell, or a batch of cells (``run_batch_cells``) when ``task`` has ``scenarios``.
 
     Parameters
     ----------
@@ -31,6 +33,8 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
         ``wmr_mj.run.result.describe_error``), ``seconds`` and
         ``cpu_seconds`` (wall and CPU time of the cell) and ``peak_rss_mb`` (the worker process's peak resident memory so far).
     """
+    if "scenarios" in task:
+        return run_batch_cells(task)
     started, cpu_started = time.perf_counter(), time.process_time()
     summary = recording = error = None
     try:
@@ -55,6 +59,76 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     return {"summary": summary, "recording": recording, "error": error,
             "seconds": time.perf_counter() - started, "cpu_seconds": time.process_time() - cpu_started,
             "peak_rss_mb": peak_rss_mb()}
+
+
+def run_batch_cells(task: dict[str, Any]) -> dict[str, Any]:
+    """Run the cells of one batch together (``wmr_mj.run.experiment.run_batch``).
+
+    Parameters
+    ----------
+    task : ``{"scenarios": [resolved scenario as plain data, ...], "nthread": threads of the MuJoCo batch}``.
+
+    Returns
+    -------
+    dict
+        ``cells``: one ``run_cell`` answer per scenario, in order (``seconds`` and ``cpu_seconds`` the
+        batch's shared out over its cells). If the batch as a whole raises, each cell runs alone, so
+        that an error is its own cell's.
+    """
+    started, cpu_started = time.perf_counter(), time.process_time()
+    try:
+        from wmr_mj.outputs.summary import scenario_outputs, summary_dict
+        from wmr_mj.run.experiment import run_batch, weights_paths
+        from wmr_mj.scenario.definition import parse
+
+        scenarios = [parse(plain, "<sweep cell>") for plain in task["scenarios"]]
+        outcomes = run_batch(scenarios, nthread=int(task.get("nthread", 1)))
+        summaries = []
+        for scenario, outcome in zip(scenarios, outcomes):
+            with scenario_outputs(scenario, None, None, weights_paths(scenario)) as outputs:
+                outputs.summarise(outcome)
+            summaries.append(summary_dict(outcome))
+    except Exception:  # noqa: BLE001 - then each cell alone: its own error, or its own result
+        print(traceback.format_exc(), file=sys.stderr)
+        return {"cells": [run_cell({"scenario": plain, "record": False}) for plain in task["scenarios"]]}
+    share = len(summaries)
+    seconds, cpu_seconds = (time.perf_counter() - started) / share, (time.process_time() - cpu_started) / share
+    return {"cells": [{"summary": summary, "recording": None, "error": None, "seconds": seconds,
+                       "cpu_seconds": cpu_seconds, "peak_rss_mb": peak_rss_mb()} for summary in summaries]}
+
+
+def batch_group(scenario: dict[str, Any]) -> str:
+    """What cells (resolved scenarios as plain data) must share to run in one batch, as a string
+    (``wmr_mj.run.experiment.run_batch`` groups its cells finer by the models it builds)."""
+    terrain = scenario.get("terrain") or {}
+    controller = scenario.get("controller") or {}
+    torque_limit = scenario.get("torque_limit")
+    return json.dumps([scenario.get("dt"), scenario.get("control_period"), scenario.get("plants"),
+                       controller.get("type"), len(terrain.get("patches") or ()), terrain.get("slope"),
+                       scenario.get("robot"), scenario.get("actuation"), (scenario.get("slip") or {}).get("type"),
+                       isinstance(torque_limit, (int, float)) and math.isfinite(torque_limit)],
+                      sort_keys=True, default=str)
+
+
+def batches(scenarios: Sequence[dict[str, Any]], size: int, workers: int) -> list[list[int]]:
+    """Indices of ``scenarios`` in batches of at most ``size`` cells that share ``batch_group``, each
+    group split into batches of even sizes and into at least as many as there are ``workers`` (while
+    it has cells for them), so that the workers finish together."""
+    groups: dict[str, list[int]] = {}
+    for index, scenario in enumerate(scenarios):
+        groups.setdefault(batch_group(scenario), []).append(index)
+    out: list[list[int]] = []
+    for members in groups.values():
+        count = max(math.ceil(len(members) / max(size, 1)), min(workers, len(members)))
+        per = math.ceil(len(members) / count)
+        out.extend(members[start:start + per] for start in range(0, len(members), per))
+    return out
+
+
+def default_batch_size(cells: int, workers: int) -> int:
+    """The batch size ``wmr-mj sweep`` takes without ``--batch``: the cells shared out over the workers,
+    at most 64 (docs/speed.md: the cost per robot-step has flattened by then)."""
+    return max(1, min(64, math.ceil(cells / max(workers, 1))))
 
 
 def peak_rss_mb() -> float:

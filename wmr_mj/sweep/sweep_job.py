@@ -22,6 +22,8 @@ from wmr_mj.outputs import results_table
 from wmr_mj.sweep import maps
 from wmr_mj.outputs.atomic import atomic_paths, write_text
 from wmr_mj.run import signals
+from wmr_mj.sweep.cell import batches as cell_batches
+from wmr_mj.sweep.executors import Done
 from wmr_mj.sweep.sweep import Cell, Sweep, flatten
 
 
@@ -111,7 +113,8 @@ def _controller_errors(summary: dict) -> str:
                      if isinstance(run, dict) and run.get("metrics", {}).get("status") == "failed")
 
 
-def run_sweep(sweep: Sweep, folder: Path, executor, record: bool = False, progress: TextIO | None = sys.stderr) -> SweepReport:
+def run_sweep(sweep: Sweep, folder: Path, executor, record: bool = False, progress: TextIO | None = sys.stderr,
+              batch: int = 1, nthread: int = 1) -> SweepReport:
     """Run the cells of ``sweep`` that ``folder`` does not hold yet, then write the table and maps.
 
     Parameters
@@ -122,6 +125,10 @@ def run_sweep(sweep: Sweep, folder: Path, executor, record: bool = False, progre
         started (it is started only if there is a cell to run).
     record : also keep each cell's Rerun recording (``cells/KEY.rrd``).
     progress : stream of the progress line (shown only if it is a terminal).
+    batch : most cells per batch (``wmr_mj.sweep.cell.batches``; 1: cell by cell). The executor runs
+        batches; each cell's files, resume and rows are as without batches. A recording needs the
+        single run: with ``record`` the cells run one by one.
+    nthread : threads of each batch's MuJoCo simulations.
     """
     started = time.perf_counter()
     report = SweepReport(cells=len(sweep.cells))
@@ -139,11 +146,24 @@ def run_sweep(sweep: Sweep, folder: Path, executor, record: bool = False, progre
         if todo:
             with executor:
                 line(len(outcomes), 0, 0, 0, len(todo))
-                payloads = [{"scenario": cell.scenario, "record": record} for cell in todo]
+                if batch > 1 and not record:
+                    groups = cell_batches([cell.scenario for cell in todo], batch, executor.workers)
+                    payloads = [{"scenarios": [todo[i].scenario for i in group], "nthread": nthread} for group in groups]
+                else:
+                    groups = [[i] for i in range(len(todo))]
+                    payloads = [{"scenario": cell.scenario, "record": record} for cell in todo]
                 for done in executor.run(payloads):
-                    cell = todo[done.index]
-                    with signals.deferred():  # a finished cell's files are written whole
-                        outcomes[cell.index] = _keep(folder, cell, done, report)
+                    members = groups[done.index]
+                    answers = (done.value or {}).get("cells") if "scenarios" in payloads[done.index] else None
+                    for position, member in enumerate(members):
+                        cell = todo[member]
+                        if answers is not None:
+                            cell_done = Done(member, answers[position])
+                        else:
+                            cell_done = Done(member, done.value, done.lost) if len(members) == 1 or done.lost \
+                                else Done(member, lost="its batch returned no cells")
+                        with signals.deferred():  # a finished cell's files are written whole
+                            outcomes[cell.index] = _keep(folder, cell, cell_done, report)
                     signals.deliver_pending()
                     line(len(outcomes), report.ran, len(report.errors), executor.running, len(sweep.cells) - len(outcomes))
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (wmr_mj.run.signals): the cells that finished are kept
