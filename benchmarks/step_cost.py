@@ -1,6 +1,7 @@
 """Cost per simulated step of each layer, as ratios to a bare ``mujoco.mj_step``, measured in one run.
 
     python benchmarks/step_cost.py [--seconds 5] [--controller irl_do] [--preset learning] [--profile]
+    python benchmarks/step_cost.py --batch [--sizes 1 8 64 256] [--threads 1 2] [--robot-steps 32000]
 
 Every case simulates the same number of 1 ms steps. Each is timed ``--repeats`` times, the cases
 taking turns (so that a slow spell of a shared machine spreads over all of them); the median of
@@ -18,6 +19,14 @@ The sensing cases (``docs/sensing.md``) run the robot's sensing loop with the EK
 encoders, gyro, 10 Hz fixes 50 ms late, replayed): once alone, fed the recorded MuJoCo closed loop
 row by row around a constant-torque controller (the feeding included), and once in the MuJoCo
 closed loop.
+
+``--batch`` times the batched runs instead (``wmr_mj.run.batch``, issue 20): per robot-step at each
+batch size N and thread count, as a ratio to a bare ``mj_step`` re-measured in every round, with
+``--robot-steps`` robot-steps per case (N cells of robot-steps / N steps each). Cases: the bare
+``mujoco.batch`` step, the batched loop with a constant torque (runner and plant alone), the frozen
+reference controller, Kanayama and the learning IRL+DO controller (each driven cell by cell,
+``PerCellController``, until batched controllers exist), and the analytic plant's reference loop.
+Times are wall-clock (the CPU time of a process sums its threads).
 """
 
 from __future__ import annotations
@@ -111,7 +120,14 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="print a cProfile of the MuJoCo closed loop")
     parser.add_argument("--clock", choices=tuple(CLOCKS), default="cpu",
                         help="cpu: this process's CPU time (default; steady on a shared machine); wall: elapsed time")
+    parser.add_argument("--batch", action="store_true", help="time the batched runs (issue 20) instead")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256], help="batch sizes N (--batch)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="threads of the MuJoCo batch (--batch)")
+    parser.add_argument("--robot-steps", type=int, default=32000, help="robot-steps per case (--batch)")
     args = parser.parse_args()
+    if args.batch:
+        batched_table(args)
+        return
 
     controller = {"type": args.controller}
     if args.preset is not None:
@@ -260,6 +276,87 @@ def main() -> None:
         out = io.StringIO()
         pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(12)
         print(out.getvalue())
+
+
+def batched_table(args) -> None:
+    """Per robot-step cost of the batched loop at each N and thread count (``--batch``)."""
+    from wmr_mj.plants.cells import PlantCells
+    from wmr_mj.plants.mujoco_batch import MujocoBatchPlant
+    from wmr_mj.run.batch import PerCellController, simulate_batch
+
+    import mujoco.batch
+
+    def scenario_of(kind: str, seconds: float):
+        controller = {"type": kind} if kind != "learning" else {"type": "irl_do", "preset": "learning"}
+        return parse({"name": "benchmark", "duration": seconds, "controller": controller,
+                      "expect": {"after": 0.0}}, "benchmark")
+
+    model = mujoco.MjModel.from_xml_path(str(model_path()))
+    data = mujoco.MjData(model)
+    bare_steps = args.robot_steps
+
+    def bare():
+        def run() -> None:
+            mujoco.mj_resetData(model, data)
+            data.ctrl[:] = (1.0, 0.9)
+            for _ in range(bare_steps):
+                mujoco.mj_step(model, data)
+        return run
+
+    def batch_step(n: int, threads: int):
+        steps = max(1, args.robot_steps // n)
+
+        def prepare():
+            plant = build.plant(scenario_of("reference", 1.0), "mujoco")
+            batch = mujoco.batch.Batch(plant.model, n, threads)
+
+            def run() -> None:
+                batch.reset()
+                batch.ctrl = (1.0, 0.9)
+                for _ in range(steps):
+                    batch.step()
+            return run
+        return prepare
+
+    def loop(n: int, threads: int, kind: str, plant_name: str = "mujoco"):
+        steps = max(1, args.robot_steps // n)
+        scenario = scenario_of("reference" if kind == "constant" else kind, steps * 0.001)
+
+        def prepare():
+            plants = [build.plant(scenario, plant_name) for _ in range(n)]
+            plant = MujocoBatchPlant(plants, None, threads) if plant_name == "mujoco" else PlantCells(plants)
+            controllers = [ConstantTorque() if kind == "constant" else build.controller(scenario, plant_name)
+                           for _ in range(n)]
+            controller = PerCellController(controllers)
+            trajectory = build.trajectory(scenario)
+
+            def run() -> None:
+                results = simulate_batch(plant, controller, [trajectory] * n, np.array([scenario.initial_pose] * n),
+                                         [scenario.duration] * n, seeds=[scenario.seed] * n)
+                if results[0].status != "completed":
+                    raise SystemExit(f"{kind} N={n}: the cell ended {results[0].status} ({results[0].cause})")
+            return run
+        return prepare
+
+    cases = {"bare mj_step": bare}
+    for n in args.sizes:
+        for threads in args.threads:
+            cases[f"N={n:<3} t={threads} mujoco.batch step"] = batch_step(n, threads)
+            cases[f"N={n:<3} t={threads} constant torque"] = loop(n, threads, "constant")
+            for kind in ("reference", "kanayama", "learning"):
+                cases[f"N={n:<3} t={threads} {kind}"] = loop(n, threads, kind)
+        cases[f"N={n:<3} analytic reference"] = loop(n, 1, "reference", "analytic")
+    rounds = round_times(args.repeats, cases, CLOCKS["wall"])
+    bare_rounds = np.array(rounds["bare mj_step"]) / bare_steps
+    print(f"{args.robot_steps} robot-steps of 1 ms per case, median of {args.repeats} interleaved rounds (wall time); "
+          f"bare mj_step {np.median(bare_rounds) * 1e6:.2f} us/step")
+    print(f"{'case':<36} {'us/robot-step':>14} {'x bare mj_step':>15} {'spread':>15}")
+    for label, seconds in rounds.items():
+        n = int(label.split("=")[1].split()[0]) if label.startswith("N=") else 1
+        per_step = np.array(seconds) / (max(1, args.robot_steps // n) * n)
+        ratios = per_step / bare_rounds
+        print(f"{label:<36} {np.median(per_step) * 1e6:14.2f} {np.median(ratios):15.2f} "
+              f"{ratios.min():7.2f}-{ratios.max():<7.2f}")
 
 
 if __name__ == "__main__":

@@ -173,6 +173,13 @@ class MujocoBatchPlant:
         self._last_caster_off = np.zeros(n, dtype=np.int64)
         self.roll_moment = np.zeros(n)
         self.lifting_moments = np.zeros((n, 2))
+        # Broadcast shapes of the per-cell constants for the (N, 2) arrays of both wheels
+        self._sides = np.array([-1.0, 1.0])
+        self._radius_column = self._radius[:, None]
+        self._ramp_columns = tuple(self._ramp[:, k:k + 1] for k in range(8))
+        self._tangent_columns = tuple(tuple(self._tangents[:, axis, k] for k in range(3)) for axis in range(2))
+        self._wheel_geom_list = list(self._wheel_geoms)
+        self._surface_buffer = np.zeros((n, 2, 3))
 
     @staticmethod
     def _collision_geoms(plant: MujocoPlant) -> int:
@@ -308,20 +315,22 @@ class MujocoBatchPlant:
             self._observe_cells(contact)
 
     def _observe_cells(self, contact: np.ndarray) -> None:
+        # The two wheels side by side as (N, 2) arrays (right, left); scalars of a cell as (N,) arrays
         qpos, qvel = self._qpos, self._qvel
         px, py, pz = qpos[:, 0], qpos[:, 1], qpos[:, 2]
         qw, qx, qy, qz = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
-        phi_r, phi_l = qpos[:, 7], qpos[:, 8]
+        phi = qpos[:, 7:9]
         vx, vy, vz = qvel[:, 0], qvel[:, 1], qvel[:, 2]
         bx, by, bz = qvel[:, 3], qvel[:, 4], qvel[:, 5]
-        rate_r, rate_l = qvel[:, 6], qvel[:, 7]
+        rates = qvel[:, 6:8]
+        rate_r, rate_l = rates[:, 0], rates[:, 1]
         if self._inclined:
             into_floor = self._into_floor
             px, py, pz = _rotate(into_floor, (px, py, pz))
             vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
             qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
-        found_r, normal_r, t1_r, t2_r = contact[:, 0], contact[:, 1], contact[:, 2], contact[:, 3]
-        found_l, normal_l, t1_l, t2_l = contact[:, 4], contact[:, 5], contact[:, 6], contact[:, 7]
+        found, normal = contact[:, 0::CONTACT_SENSOR_SIZE], contact[:, 1::CONTACT_SENSOR_SIZE]
+        t1, t2 = contact[:, 2::CONTACT_SENSOR_SIZE], contact[:, 3::CONTACT_SENSOR_SIZE]
         b = self._half_track
 
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
@@ -341,91 +350,85 @@ class MujocoBatchPlant:
 
         forward = vx * hx + vy * hy
         spin_forward = -(bz * planar + bx * r20 * r22) / norm
-        radius = self._radius
-        slip_r = forward - b * spin_forward - radius * rate_r
-        slip_l = forward + b * spin_forward - radius * rate_l
+        # forward -+ b spin_forward - r rate: the sign (-1, +1) multiplies exactly, a + (-x) is a - x
+        slip = forward[:, None] + self._sides * (b * spin_forward)[:, None] - self._radius_column * rates
         lateral = vy * hx - vx * hy
         r01 = 2.0 * (qx * qy - qw * qz)
         r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         if self._has_patches:
             self._ground = np.stack((px - b * r01, py - b * r11, px + b * r01, py + b * r11), axis=1)
-        lateral_squared = lateral * lateral
-        for wheel, slip, phi in ((0, slip_r, phi_r), (1, slip_l, phi_l)):
-            speed_squared = slip * slip + lateral_squared
-            widen_ramps(self, wheel, speed_squared, self._widened[:, wheel] | (speed_squared > ROLLING_SLIP * ROLLING_SLIP))
-            cap_friction_references(self, wheel, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
-                                    self._capped[:, wheel] | (speed_squared > SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP))
+        lateral_column = lateral[:, None]
+        speed_squared = slip * slip + lateral_column * lateral_column
+        widen_ramps(self, speed_squared, self._widened | (speed_squared > ROLLING_SLIP * ROLLING_SLIP))
+        cap_friction_references(self, slip, lateral_column, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
+                                self._capped | (speed_squared > SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP))
 
         roll = np.arctan2(r21, r22)
         pitch = np.arcsin(np.maximum(-1.0, np.minimum(1.0, -r20)))
-        tangents = self._tangents
-        a1, b1, c1 = tangents[:, 0, 0], tangents[:, 0, 1], tangents[:, 0, 2]
-        a2, b2, c2 = tangents[:, 1, 0], tangents[:, 1, 1], tangents[:, 1, 2]
-        lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21
-        lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
-        lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
-        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
+        (a1, b1, c1), (a2, b2, c2) = self._tangent_columns
+        t1_sum, t2_sum = t1[:, 0] + t1[:, 1], t2[:, 0] + t2[:, 1]
+        lateral_friction = t1_sum * (a1 * r01 + b1 * r11 + c1 * r21) + t2_sum * (a2 * r01 + b2 * r11 + c2 * r21)
+        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + self._radius * lateral_friction
         self.roll_moment = moment
-        longitudinal_friction = (t1_r + t1_l) * (a1 * r00 + b1 * r10 + c1 * r20) + (t2_r + t2_l) * (a2 * r00 + b2 * r10 + c2 * r20)
+        longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous = self._previous_rates
         spin_acceleration = (rate_r - previous[:, 0] + rate_l - previous[:, 1]) / self.dt
-        self._previous_rates = np.stack((rate_r, rate_l), axis=1)
-        pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
+        previous[:] = rates
+        pitch_moment = -(self._radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
         along, across = self._tip_line[:, 0], self._tip_line[:, 1]
-        lifting = np.stack((np.maximum(across * pitch_moment - along * moment, -moment),
-                            np.maximum(along * moment + across * pitch_moment, moment)), axis=1)
-        self.lifting_moments = lifting
+        lifting = self.lifting_moments
+        lifting[:, 0] = np.maximum(across * pitch_moment - along * moment, -moment)
+        lifting[:, 1] = np.maximum(along * moment + across * pitch_moment, moment)
         ahead, below, caster_radius = self._caster_place[:, 0], self._caster_place[:, 1], self._caster_place[:, 2]
         caster_off = pz + ahead * r20 + below * r22 > caster_radius
         self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
-        airborne = np.stack((~((found_r > 0.0) & (normal_r > 0.0)), ~((found_l > 0.0) & (normal_l > 0.0))), axis=1)
+        airborne = ~((found > 0.0) & (normal > 0.0))
         lift = classify_lifts(self, airborne, lifting)
 
         values = self._values
         values[:, 0], values[:, 1], values[:, 2] = px, py, theta
         values[:, 3], values[:, 4], values[:, 5] = vx, vy, yaw_rate
-        values[:, 6], values[:, 7] = phi_r, phi_l
-        values[:, 8], values[:, 9] = rate_r, rate_l
+        values[:, 6:8] = phi
+        values[:, 8:10] = rates
         values[:, 10:12] = self._torque
-        values[:, 12], values[:, 13] = slip_r, slip_l
+        values[:, 12:14] = slip
         values[:, 14] = lateral
-        values[:, 15], values[:, 16] = normal_r, normal_l
-        values[:, 17] = found_r > 0.0
-        values[:, 18] = found_l > 0.0
+        values[:, 15:17] = normal
+        values[:, 17:19] = found > 0.0
         values[:, 19:21] = self._tau_d
         values[:, 21], values[:, 22] = roll, pitch
         values[:, 23:25] = lift
 
 
 # ---------------------------------------------------------------------- contact treatment per step
-# The vectorised twins of MujocoPlant._widen_ramp, _cap_friction_reference and _classify_lift. Each
-# computes every cell and writes only the cells where the scalar code would run (``where``).
+# The vectorised twins of MujocoPlant._widen_ramp, _cap_friction_reference and _classify_lift, over
+# (N, 2) arrays of both wheels of every cell (each line the scalar code's, in the same order of
+# operations). Each computes every wheel and writes only where the scalar code would run (``where``).
 
-def widen_ramps(plant: MujocoBatchPlant, wheel: int, speed_squared: np.ndarray, where: np.ndarray) -> None:
-    """``MujocoPlant._widen_ramp(wheel, min(sqrt(speed_squared), SLIP_REFERENCE_CAP))`` in the cells ``where``."""
+def widen_ramps(plant: MujocoBatchPlant, speed_squared: np.ndarray, where: np.ndarray) -> None:
+    """``MujocoPlant._widen_ramp(wheel, min(sqrt(speed_squared), SLIP_REFERENCE_CAP))`` of the wheels ``where``."""
     if not where.any():
         return
-    ramp = plant._ramp
-    damping, stiffness_sag, load, sag, width = ramp[:, 0], ramp[:, 1], ramp[:, 2], ramp[:, 3], ramp[:, 4]
-    dmax, midpoint, power = ramp[:, 5], ramp[:, 6], ramp[:, 7]
+    damping, stiffness_sag, load, sag, width, dmax, midpoint, power = plant._ramp_columns
     seen = np.minimum(np.sqrt(speed_squared), SLIP_REFERENCE_CAP)
-    push = plant._friction[:, wheel] * damping * (seen - ROLLING_SLIP)
+    push = plant._friction * damping * (seen - ROLLING_SLIP)
     keep = (push <= 0.0) | (load <= 0.0)
     total = push + load
     impedance = 2.0 * load / (total + np.sqrt(total * total + 4.0 * stiffness_sag * load))
     x = (impedance / dmax * midpoint ** (power - 1.0)) ** (1.0 / power)
-    geom = plant._wheel_geoms[wheel]
-    column = plant._solimp[:, geom, 2]
-    plant._solimp[:, geom, 2] = np.where(where, np.where(keep, width, sag / x), column)
-    plant._widened[:, wheel] = np.where(where, ~keep, plant._widened[:, wheel])
+    geoms = plant._wheel_geom_list
+    plant._solimp[:, geoms, 2] = np.where(where, np.where(keep, width, sag / x), plant._solimp[:, geoms, 2])
+    plant._widened = np.where(where, ~keep, plant._widened)
 
 
-def cap_friction_references(plant: MujocoBatchPlant, wheel: int, slip, lateral, hx, hy, phi, r00, r01, r10, r11,
+def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi, r00, r01, r10, r11,
                             qw, qx, qy, qz, where: np.ndarray) -> None:
-    """``MujocoPlant._cap_friction_reference`` in the cells ``where``: the wheel geom's surface velocity
-    that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it)."""
+    """``MujocoPlant._cap_friction_reference`` of the wheels ``where``: each wheel geom's surface velocity
+    that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it). ``slip``, ``phi`` (N, 2),
+    ``lateral`` (N, 1), the rest (N,)."""
     if not where.any():
         return
+    hx, hy, r00, r01, r10, r11 = hx[:, None], hy[:, None], r00[:, None], r01[:, None], r10[:, None], r11[:, None]
     speed = np.sqrt(slip * slip + lateral * lateral)
     capped = speed > SLIP_REFERENCE_CAP
     scale = SLIP_REFERENCE_CAP / speed - 1.0
@@ -433,13 +436,16 @@ def cap_friction_references(plant: MujocoBatchPlant, wheel: int, slip, lateral, 
     uy = scale * (slip * hy + lateral * hx)
     bx = r00 * ux + r10 * uy
     by = r01 * ux + r11 * uy
-    bz = 2.0 * (qx * qz + qw * qy) * ux + 2.0 * (qy * qz - qw * qx) * uy
+    bz = (2.0 * (qx * qz + qw * qy))[:, None] * ux + (2.0 * (qy * qz - qw * qx))[:, None] * uy
     c, s = np.cos(phi), np.sin(phi)
-    surface = np.stack((c * bx - s * bz, by, s * bx + c * bz), axis=1)
-    geom = plant._wheel_geoms[wheel]
-    write = where[:, None]
-    plant._surface[:, geom, 0:3] = np.where(write, np.where(capped[:, None], surface, 0.0), plant._surface[:, geom, 0:3])
-    plant._capped[:, wheel] = np.where(where, capped, plant._capped[:, wheel])
+    surface = plant._surface_buffer
+    surface[:, :, 0] = c * bx - s * bz
+    surface[:, :, 1] = by
+    surface[:, :, 2] = s * bx + c * bz
+    geoms = plant._wheel_geom_list
+    plant._surface[:, geoms, 0:3] = np.where(where[:, :, None], np.where(capped[:, :, None], surface, 0.0),
+                                             plant._surface[:, geoms, 0:3])
+    plant._capped = np.where(where, capped, plant._capped)
 
 
 def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
