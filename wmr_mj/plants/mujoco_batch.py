@@ -29,7 +29,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from wmr_mj.plants.base import HOPPING, ON_FLOOR, TIPPING
+from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, PLATFORM_PITCH_FRACTION,
                                   PLATFORM_ROLL_FRACTION, ROLLING_SLIP, SLIP_REFERENCE_CAP, MujocoPlant,
@@ -161,25 +161,26 @@ class MujocoBatchPlant:
         # Per-cell state of the observation and the contact treatment (MujocoPlant's scalars)
         self._steps = np.zeros(n, dtype=np.int64)
         self._theta = np.zeros(n)
-        self._previous_rates = np.zeros((n, 2))
         self._torque = np.zeros((n, 2))
         self._tau_d = np.zeros((n, 2))
         self._ground = np.zeros((n, 4))
         self._friction = np.array([[p.model.geom_friction[g, 0] for g in self._wheel_geoms] for p in cells])
-        self._widened = np.zeros((n, 2), dtype=bool)
-        self._capped = np.zeros((n, 2), dtype=bool)
-        self._tipping = np.zeros((n, 2), dtype=bool)
-        self._last_tip_moment = np.zeros((n, 2), dtype=np.int64)
         self._last_caster_off = np.zeros(n, dtype=np.int64)
         self.roll_moment = np.zeros(n)
         self.lifting_moments = np.zeros((n, 2))
-        # Broadcast shapes of the per-cell constants for the (N, 2) arrays of both wheels
-        self._sides = np.array([-1.0, 1.0])
-        self._radius_column = self._radius[:, None]
-        self._ramp_columns = tuple(self._ramp[:, k:k + 1] for k in range(8))
-        self._tangent_columns = tuple(tuple(self._tangents[:, axis, k] for k in range(3)) for axis in range(2))
+        # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
+        self._sides = np.array([[-1.0], [1.0]])
+        self._ramp_rows = tuple(self._ramp[:, k].copy() for k in range(8))
+        self._tangent_rows = tuple(tuple(self._tangents[:, axis, k].copy() for k in range(3)) for axis in range(2))
+        self._tip_along, self._tip_across = self._tip_line[:, 0].copy(), self._tip_line[:, 1].copy()
+        self._caster_ahead, self._caster_below, self._caster_radius = (self._caster_place[:, k].copy() for k in range(3))
         self._wheel_geom_list = list(self._wheel_geoms)
-        self._surface_buffer = np.zeros((n, 2, 3))
+        self._rows = np.empty((SIZE, n))
+        self._widened = np.zeros((2, n), dtype=bool)
+        self._capped = np.zeros((2, n), dtype=bool)
+        self._tipping = np.zeros((2, n), dtype=bool)
+        self._last_tip_moment = np.zeros((2, n), dtype=np.int64)
+        self._previous_rates = np.zeros((2, n))
 
     @staticmethod
     def _collision_geoms(plant: MujocoPlant) -> int:
@@ -204,7 +205,7 @@ class MujocoBatchPlant:
                 self._set_platform(i, None)
         self._steps[:] = 0
         self._previous_rates[:] = 0.0
-        self._last_tip_moment[:] = -self._tip_window[:, None] - 1
+        self._last_tip_moment[:] = -self._tip_window - 1
         self._tipping[:] = False
         self._last_caster_off[:] = -self._tip_window - 1
         self._theta[:] = poses[:, 2]
@@ -315,22 +316,21 @@ class MujocoBatchPlant:
             self._observe_cells(contact)
 
     def _observe_cells(self, contact: np.ndarray) -> None:
-        # The two wheels side by side as (N, 2) arrays (right, left); scalars of a cell as (N,) arrays
-        qpos, qvel = self._qpos, self._qvel
-        px, py, pz = qpos[:, 0], qpos[:, 1], qpos[:, 2]
-        qw, qx, qy, qz = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
-        phi = qpos[:, 7:9]
-        vx, vy, vz = qvel[:, 0], qvel[:, 1], qvel[:, 2]
-        bx, by, bz = qvel[:, 3], qvel[:, 4], qvel[:, 5]
-        rates = qvel[:, 6:8]
-        rate_r, rate_l = rates[:, 0], rates[:, 1]
+        # Rows of contiguous copies (a numpy call on a strided column costs twice one on a row): the
+        # scalars of a cell as (N,) arrays, the two wheels as (2, N) arrays (right, left)
+        q, v, sensed = self._qpos.T.copy(), self._qvel.T.copy(), contact.T.copy()
+        px, py, pz, qw, qx, qy, qz = q[0], q[1], q[2], q[3], q[4], q[5], q[6]
+        phi = q[7:9]
+        vx, vy, vz, bx, by, bz = v[0], v[1], v[2], v[3], v[4], v[5]
+        rates = v[6:8]
+        rate_r, rate_l = v[6], v[7]
         if self._inclined:
             into_floor = self._into_floor
             px, py, pz = _rotate(into_floor, (px, py, pz))
             vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
             qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
-        found, normal = contact[:, 0::CONTACT_SENSOR_SIZE], contact[:, 1::CONTACT_SENSOR_SIZE]
-        t1, t2 = contact[:, 2::CONTACT_SENSOR_SIZE], contact[:, 3::CONTACT_SENSOR_SIZE]
+        found, normal = sensed[0::CONTACT_SENSOR_SIZE], sensed[1::CONTACT_SENSOR_SIZE]
+        t1, t2 = sensed[2::CONTACT_SENSOR_SIZE], sensed[3::CONTACT_SENSOR_SIZE]
         b = self._half_track
 
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
@@ -351,84 +351,83 @@ class MujocoBatchPlant:
         forward = vx * hx + vy * hy
         spin_forward = -(bz * planar + bx * r20 * r22) / norm
         # forward -+ b spin_forward - r rate: the sign (-1, +1) multiplies exactly, a + (-x) is a - x
-        slip = forward[:, None] + self._sides * (b * spin_forward)[:, None] - self._radius_column * rates
+        slip = forward + self._sides * (b * spin_forward) - self._radius * rates
         lateral = vy * hx - vx * hy
         r01 = 2.0 * (qx * qy - qw * qz)
         r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         if self._has_patches:
             self._ground = np.stack((px - b * r01, py - b * r11, px + b * r01, py + b * r11), axis=1)
-        lateral_column = lateral[:, None]
-        speed_squared = slip * slip + lateral_column * lateral_column
+        speed_squared = slip * slip + lateral * lateral
         widen_ramps(self, speed_squared, self._widened | (speed_squared > ROLLING_SLIP * ROLLING_SLIP))
-        cap_friction_references(self, slip, lateral_column, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
+        cap_friction_references(self, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
                                 self._capped | (speed_squared > SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP))
 
         roll = np.arctan2(r21, r22)
         pitch = np.arcsin(np.maximum(-1.0, np.minimum(1.0, -r20)))
-        (a1, b1, c1), (a2, b2, c2) = self._tangent_columns
-        t1_sum, t2_sum = t1[:, 0] + t1[:, 1], t2[:, 0] + t2[:, 1]
+        (a1, b1, c1), (a2, b2, c2) = self._tangent_rows
+        t1_sum, t2_sum = t1[0] + t1[1], t2[0] + t2[1]
         lateral_friction = t1_sum * (a1 * r01 + b1 * r11 + c1 * r21) + t2_sum * (a2 * r01 + b2 * r11 + c2 * r21)
         moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + self._radius * lateral_friction
         self.roll_moment = moment
         longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous = self._previous_rates
-        spin_acceleration = (rate_r - previous[:, 0] + rate_l - previous[:, 1]) / self.dt
-        previous[:] = rates
+        spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self.dt
+        self._previous_rates = rates
         pitch_moment = -(self._radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
-        along, across = self._tip_line[:, 0], self._tip_line[:, 1]
-        lifting = self.lifting_moments
-        lifting[:, 0] = np.maximum(across * pitch_moment - along * moment, -moment)
-        lifting[:, 1] = np.maximum(along * moment + across * pitch_moment, moment)
-        ahead, below, caster_radius = self._caster_place[:, 0], self._caster_place[:, 1], self._caster_place[:, 2]
-        caster_off = pz + ahead * r20 + below * r22 > caster_radius
+        along, across = self._tip_along, self._tip_across
+        lifting = np.empty((2, self.n))
+        lifting[0] = np.maximum(across * pitch_moment - along * moment, -moment)
+        lifting[1] = np.maximum(along * moment + across * pitch_moment, moment)
+        self.lifting_moments = lifting.T
+        caster_off = pz + self._caster_ahead * r20 + self._caster_below * r22 > self._caster_radius
         self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
         airborne = ~((found > 0.0) & (normal > 0.0))
         lift = classify_lifts(self, airborne, lifting)
 
-        values = self._values
-        values[:, 0], values[:, 1], values[:, 2] = px, py, theta
-        values[:, 3], values[:, 4], values[:, 5] = vx, vy, yaw_rate
-        values[:, 6:8] = phi
-        values[:, 8:10] = rates
-        values[:, 10:12] = self._torque
-        values[:, 12:14] = slip
-        values[:, 14] = lateral
-        values[:, 15:17] = normal
-        values[:, 17:19] = found > 0.0
-        values[:, 19:21] = self._tau_d
-        values[:, 21], values[:, 22] = roll, pitch
-        values[:, 23:25] = lift
+        rows = self._rows  # the observation as rows, written into the cells' values at once
+        rows[0], rows[1], rows[2] = px, py, theta
+        rows[3], rows[4], rows[5] = vx, vy, yaw_rate
+        rows[6:8] = phi
+        rows[8:10] = rates
+        rows[10:12] = self._torque.T
+        rows[12:14] = slip
+        rows[14] = lateral
+        rows[15:17] = normal
+        rows[17:19] = found > 0.0
+        rows[19:21] = self._tau_d.T
+        rows[21], rows[22] = roll, pitch
+        rows[23:25] = lift
+        self._values[:] = rows.T
 
 
 # ---------------------------------------------------------------------- contact treatment per step
 # The vectorised twins of MujocoPlant._widen_ramp, _cap_friction_reference and _classify_lift, over
-# (N, 2) arrays of both wheels of every cell (each line the scalar code's, in the same order of
+# (2, N) arrays of both wheels of every cell (each line the scalar code's, in the same order of
 # operations). Each computes every wheel and writes only where the scalar code would run (``where``).
 
 def widen_ramps(plant: MujocoBatchPlant, speed_squared: np.ndarray, where: np.ndarray) -> None:
     """``MujocoPlant._widen_ramp(wheel, min(sqrt(speed_squared), SLIP_REFERENCE_CAP))`` of the wheels ``where``."""
     if not where.any():
         return
-    damping, stiffness_sag, load, sag, width, dmax, midpoint, power = plant._ramp_columns
+    damping, stiffness_sag, load, sag, width, dmax, midpoint, power = plant._ramp_rows
     seen = np.minimum(np.sqrt(speed_squared), SLIP_REFERENCE_CAP)
-    push = plant._friction * damping * (seen - ROLLING_SLIP)
+    push = plant._friction.T * damping * (seen - ROLLING_SLIP)
     keep = (push <= 0.0) | (load <= 0.0)
     total = push + load
     impedance = 2.0 * load / (total + np.sqrt(total * total + 4.0 * stiffness_sag * load))
     x = (impedance / dmax * midpoint ** (power - 1.0)) ** (1.0 / power)
     geoms = plant._wheel_geom_list
-    plant._solimp[:, geoms, 2] = np.where(where, np.where(keep, width, sag / x), plant._solimp[:, geoms, 2])
+    plant._solimp[:, geoms, 2] = np.where(where, np.where(keep, width, sag / x), plant._solimp[:, geoms, 2].T).T
     plant._widened = np.where(where, ~keep, plant._widened)
 
 
 def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi, r00, r01, r10, r11,
                             qw, qx, qy, qz, where: np.ndarray) -> None:
     """``MujocoPlant._cap_friction_reference`` of the wheels ``where``: each wheel geom's surface velocity
-    that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it). ``slip``, ``phi`` (N, 2),
-    ``lateral`` (N, 1), the rest (N,)."""
+    that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it). ``slip``, ``phi`` (2, N),
+    the rest (N,)."""
     if not where.any():
         return
-    hx, hy, r00, r01, r10, r11 = hx[:, None], hy[:, None], r00[:, None], r01[:, None], r10[:, None], r11[:, None]
     speed = np.sqrt(slip * slip + lateral * lateral)
     capped = speed > SLIP_REFERENCE_CAP
     scale = SLIP_REFERENCE_CAP / speed - 1.0
@@ -436,24 +435,24 @@ def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi,
     uy = scale * (slip * hy + lateral * hx)
     bx = r00 * ux + r10 * uy
     by = r01 * ux + r11 * uy
-    bz = (2.0 * (qx * qz + qw * qy))[:, None] * ux + (2.0 * (qy * qz - qw * qx))[:, None] * uy
+    bz = 2.0 * (qx * qz + qw * qy) * ux + 2.0 * (qy * qz - qw * qx) * uy
     c, s = np.cos(phi), np.sin(phi)
-    surface = plant._surface_buffer
-    surface[:, :, 0] = c * bx - s * bz
-    surface[:, :, 1] = by
-    surface[:, :, 2] = s * bx + c * bz
+    surface = np.empty((3, 2, plant.n))
+    surface[0] = c * bx - s * bz
+    surface[1] = by
+    surface[2] = s * bx + c * bz
     geoms = plant._wheel_geom_list
-    plant._surface[:, geoms, 0:3] = np.where(where[:, :, None], np.where(capped[:, :, None], surface, 0.0),
-                                             plant._surface[:, geoms, 0:3])
+    current = plant._surface[:, geoms, 0:3].transpose(2, 1, 0)
+    plant._surface[:, geoms, 0:3] = np.where(where, np.where(capped, surface, 0.0), current).transpose(2, 1, 0)
     plant._capped = np.where(where, capped, plant._capped)
 
 
 def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
-    """``MujocoPlant._classify_lift`` for both wheels of every cell: (N, 2) ON_FLOOR, TIPPING or HOPPING."""
-    steps = plant._steps[:, None]
-    plant._last_tip_moment = np.where(lifting >= plant._tipping_moment[:, None], steps, plant._last_tip_moment)
-    window = plant._tip_window[:, None]
-    caster_off = plant._last_caster_off[:, None]
+    """``MujocoPlant._classify_lift`` for both wheels of every cell: (2, N) ON_FLOOR, TIPPING or HOPPING."""
+    steps = plant._steps
+    plant._last_tip_moment = np.where(lifting >= plant._tipping_moment, steps, plant._last_tip_moment)
+    window = plant._tip_window
+    caster_off = plant._last_caster_off
     tipped = (steps - plant._last_tip_moment <= window) | ((caster_off != steps) & (steps - caster_off <= window))
     plant._tipping = np.where(airborne, plant._tipping | tipped, False)
     return np.where(airborne, np.where(plant._tipping, TIPPING, HOPPING), ON_FLOOR)
