@@ -86,7 +86,25 @@ def test_a_batch_of_one_is_the_single_run_bit_for_bit(name, overrides):
     assert outcome_differences(run_scenario(scenario), run_batch([scenario])[0]) == []
 
 
+@pytest.mark.parametrize("name, overrides", [
+    ("ice_patch", {"terrain.patches[0].x_range": [0.0, 2.0]}),
+    ("payload_step", {"payload.time": 0.5}),
+    ("lumped_disturbance", {}),
+    ("asymmetric_friction", {}),
+])
+def test_the_plant_code_elementwise_over_cells_is_the_plant_s_own_bit_for_bit(name, overrides, monkeypatch):
+    """``MujocoBatchPlant`` (the per-step code written over cells, for large batches) against
+    ``MujocoCells`` (each cell's ``MujocoPlant`` code), here for a batch of one."""
+    import wmr_mj.plants.mujoco_batch as mujoco_batch
+
+    scenario = short(name, 1.5, plants=["mujoco"], **overrides)
+    alone = run_batch([scenario])[0]
+    monkeypatch.setattr(mujoco_batch, "VECTORISED_FROM", 1)
+    assert outcome_differences(alone, run_batch([scenario])[0]) == []
+
+
 def test_a_cell_is_the_same_in_batches_of_1_7_and_64():
+    # batches of 1 and 7 run each cell's MujocoPlant code (MujocoCells), 64 the code over cells (MujocoBatchPlant)
     cells = mixed("ice_patch", 64, **{"terrain.patches[0].x_range": [0.0, 2.0], "duration": 0.6, "expect": {},
                                       "plants": ["mujoco"]})
     alone = run_batch(cells[:1])[0].results["mujoco"]
@@ -166,6 +184,16 @@ def test_no_controller_type_has_a_batch_factory_yet():
 
 # ---- against the code before the batch axis ----------------------------------------------------------
 
+def _fixture_script():
+    """The script that made the fixture (its flattening of Metrics is the one compared here)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_batch_summaries", FIXTURE.with_name("make_batch_summaries.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _relative(a, b) -> float:
     if not (isinstance(a, float) and isinstance(b, float)):
         return 0.0 if a == b else math.inf
@@ -188,8 +216,7 @@ def test_the_fixture_covers_every_shipped_scenario_and_names_the_chaotic_ones():
 def test_a_shipped_scenario_in_a_batch_of_7_mixed_cells_gives_the_summaries_of_before(name):
     """Metrics to 1e-9 relative where the scenario is not chaotic (its metrics move < 1e-6 relative
     when the start moves by 1e-9 m, fixture's ``chaotic``), check verdicts equal everywhere."""
-    from tests.fixtures.make_batch_summaries import flat_metrics
-
+    flat_metrics = _fixture_script().flat_metrics
     entry = json.loads(FIXTURE.read_text())[name]
     outcome = run_batch(mixed(name, 7), batch_size=7)[0]
     assert sorted(outcome.metrics) == sorted(entry["plants"])

@@ -524,6 +524,15 @@ class MujocoPlant:
 
     def step(self, torque: np.ndarray) -> Observation:
         """Apply (right, left) wheel torque, saturated to +-``torque_limit``, for one ``dt``."""
+        resets = self.prepare_step(torque)
+        self._step(self.model, self.data)
+        self.finish_step(resets)
+        return self.observation
+
+    def prepare_step(self, torque: np.ndarray) -> int:
+        """The part of ``step`` before ``mj_step``: the torque, tau_d and the friction rule are set; returns
+        the count of MuJoCo's state resets for ``finish_step`` (``wmr_mj.plants.mujoco_batch.MujocoCells``
+        steps many plants' MuJoCo states in between, on ``mujoco.batch``)."""
         tau_r = float(torque[0])
         tau_l = float(torque[1])
         if not (-_INF < tau_r < _INF and -_INF < tau_l < _INF):
@@ -545,13 +554,14 @@ class MujocoPlant:
             self._tau_d = (d_r, d_l)
         if self._has_patches:
             self._update_friction()
-        resets = self._warning_counts[self._bad_acceleration]
-        self._step(self.model, self.data)
+        return self._warning_counts[self._bad_acceleration]
+
+    def finish_step(self, resets: int) -> None:
+        """The part of ``step`` after ``mj_step``: the observation of the new state."""
         self._steps += 1
         self._observe()
         if self._warning_counts[self._bad_acceleration] != resets:
             self._buffer[0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
-        return self.observation
 
     # ------------------------------------------------------------------ payload
 

@@ -34,9 +34,12 @@ from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, PLATFORM_PITCH_FRACTION,
                                   PLATFORM_ROLL_FRACTION, ROLLING_SLIP, SLIP_REFERENCE_CAP, MujocoPlant,
                                   _conjugate, _quaternion_product, _rotate, _yaw_quaternion)
-from wmr_mj.plants.payload import Payload, combined_platform
+from wmr_mj.plants.payload import Payload, PayloadSchedule, combined_platform
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7
+# Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs less
+# than each cell's own (``MujocoCells``), measured with benchmarks/step_cost.py --batch (docs/speed.md).
+VECTORISED_FROM = 32
 _TWO_PI = 2.0 * math.pi
 # Model fields that must be equal in every cell of a batch (the rest of the structure follows from
 # the scene file, which is part of the key): compared at construction.
@@ -50,6 +53,99 @@ def batch_key(plant: MujocoPlant) -> tuple:
     terrain = plant.terrain
     return ("mujoco", plant.params, terrain.slope, plant.dt, len(terrain.patches), math.isfinite(plant.torque_limit),
             plant.model.ngeom)
+
+
+class MujocoCells:
+    """N ``MujocoPlant`` cells, each running its own per-step code, their MuJoCo states stepped together
+    on one ``mujoco.batch.Batch`` (each simulation on its cell's own model, ``Batch.set_models``).
+
+    Each plant's ``step`` is split around ``mj_step`` (``prepare_step``, ``finish_step``): the
+    batch steps every cell's state between the two, in C (on ``nthread`` threads), and the plant's
+    own code reads and writes the batch's rows (state, sensors, warnings) and its own model, which
+    the batch reads. A cell's numbers are those of the single run by construction; the Python per
+    cell is that of ``MujocoPlant.step``, so this is the batch plant of small batches (below
+    ``VECTORISED_FROM`` cells), where ``MujocoBatchPlant``'s numpy calls cost more than it saves.
+
+    Parameters
+    ----------
+    plants : one plant per cell, a ``MujocoPlant`` or a ``PayloadSchedule`` of one.
+    nthread : threads of the batch.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, plants: Sequence, nthread: int = 1) -> None:
+        if not plants:
+            raise ValueError("plants: expected at least one plant")
+        self.schedules = [p if isinstance(p, PayloadSchedule) else None for p in plants]
+        self.cells = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
+        if not all(isinstance(p, MujocoPlant) for p in self.cells):
+            raise ValueError("plants: expected MujocoPlant cells (or PayloadSchedule of one)")
+        if len({batch_key(p) for p in self.cells}) != 1:
+            raise ValueError("plants: expected plants that share one batch_key")
+        self.n = len(self.cells)
+        self.dt = self.cells[0].dt
+        self.torque_limit = np.array([p.torque_limit for p in self.cells])
+        self.observations = CellObservations(self.n)
+        self._models = [p.model for p in self.cells]
+        self.batch = mujoco.batch.Batch(self._models[0], self.n, nthread)
+        self.batch.set_models(self._models)
+        self._own_views = [(p._qpos, p._qvel, p._ctrl, p._qfrc_applied, p._contact_block, p._warning_counts)
+                           for p in self.cells]
+        qpos, qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        ctrl, qfrc = self.batch.bind("ctrl"), self.batch.bind("qfrc_applied")
+        sensors, warnings = self.batch.bind("sensordata"), self.batch.warning
+        start = int(self._models[0].sensor(CONTACT_SENSORS[0]).adr[0])
+        block = slice(start, start + 2 * CONTACT_SENSOR_SIZE)
+        self._batch_views = [(qpos[i], qvel[i], memoryview(ctrl[i]), memoryview(qfrc[i]), sensors[i, block],
+                              warnings[i, :, 1]) for i in range(self.n)]
+        self._integration = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+    @staticmethod
+    def _point(plant: MujocoPlant, views) -> None:
+        plant._qpos, plant._qvel, plant._ctrl, plant._qfrc_applied, plant._contact_block, plant._warning_counts = views
+
+    def reset(self, poses: np.ndarray) -> np.ndarray:
+        """Reset each plant on its own MjData (``MujocoPlant.reset``, or its ``PayloadSchedule``'s) and
+        load that state into its simulation of the batch; returns the (N, SIZE) observation values."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        state = self.batch.state
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for i, plant in enumerate(self.cells):
+            self._point(plant, self._own_views[i])
+            (self.schedules[i] or plant).reset(poses[i])
+            mujoco.mj_getState(plant.model, plant.data, state[i], self._integration)
+            self._point(plant, self._batch_views[i])
+        self.batch.set_models(self._models)  # after any mj_setConst of a reset payload
+        self._copy(range(self.n))
+        return self.observations.values
+
+    def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
+        """Step the cells ``ids`` (sorted) with their rows of ``torque``."""
+        cells, schedules = self.cells, self.schedules
+        resets = []
+        edited = False
+        for i in ids.tolist():
+            schedule = schedules[i]
+            if schedule is not None:  # PayloadSchedule.step, around the batch's step
+                if schedule._steps == schedule._step_at:
+                    schedule.plant.add_payload(schedule.payload)
+                    edited = True
+                schedule._steps += 1
+            resets.append(cells[i].prepare_step(torque[i]))
+        if edited:
+            self.batch.set_models(self._models)  # the payload's mj_setConst changed a model
+        self.batch.step(None if len(ids) == self.n else ids)
+        for i, count in zip(ids.tolist(), resets):
+            cells[i].finish_step(count)
+        self._copy(ids.tolist())
+
+    def _copy(self, ids) -> None:
+        values, observations, cells = self.observations.values, self.observations.cells, self.cells
+        for i in ids:
+            own = cells[i].observation
+            values[i] = own.values
+            observations[i].sensed.time = own.sensed.time
 
 
 class MujocoBatchPlant:

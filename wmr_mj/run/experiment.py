@@ -350,9 +350,12 @@ def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
 
     vectorised = [_vectorised_mujoco(c.plant) for c in cells]
     if all(v is not None for v in vectorised):
-        from wmr_mj.plants.mujoco_batch import MujocoBatchPlant
+        from wmr_mj.plants.mujoco_batch import VECTORISED_FROM, MujocoBatchPlant, MujocoCells
 
-        plant = MujocoBatchPlant([v[0] for v in vectorised], [v[1] for v in vectorised], nthread)
+        if len(cells) >= VECTORISED_FROM:
+            plant = MujocoBatchPlant([v[0] for v in vectorised], [v[1] for v in vectorised], nthread)
+        else:
+            plant = MujocoCells([c.plant for c in cells], nthread)
     else:
         plant = PlantCells([c.plant for c in cells])
     controller = PerCellController([c.controller for c in cells])
