@@ -11,6 +11,11 @@ compared with the estimate, and the acceptance band is +-20 %.
 
     python benchmarks/memory_estimate.py                 # every shipped scenario
     python benchmarks/memory_estimate.py circle ice_patch --set duration=30 --set expect.after=10
+    python benchmarks/memory_estimate.py baseline_curve --batch 256 --set plants=[mujoco] --rounds 1
+
+With ``--batch N`` each measurement runs N cells of the scenario (seeds 0 .. N-1) as one batch
+(``wmr_mj.run.experiment.run_batch``, no recording, the summaries made as a sweep's worker makes
+them) against ``wmr_mj.run.memory.estimate_batch_bytes``.
 """
 
 from __future__ import annotations
@@ -62,8 +67,30 @@ def measure_one(name: str, overrides: list[str]) -> dict:
             "record": estimate.record, "recording": estimate.recording, "peak_reset": reset}
 
 
-def _child(name: str, overrides: list[str]) -> dict | str:
-    extra = [item for o in overrides for item in ("--set", o)]
+def measure_batch(name: str, overrides: list[str], size: int) -> dict:
+    """Run ``size`` cells of scenario ``name`` as one batch in this process; the estimate and the rise [bytes]."""
+    from wmr_mj.cli import _overrides
+    from wmr_mj.outputs.summary import summary_dict
+    from wmr_mj.run.experiment import run_batch
+    from wmr_mj.run.memory import estimate_batch_bytes
+    from wmr_mj.run.prepare import prepared
+
+    fixed = _overrides(overrides)
+    scenarios = [prepared(name, {**fixed, "seed": seed}, recording=False) for seed in range(size)]
+    estimate = estimate_batch_bytes(scenarios)
+    Path("/proc/self/clear_refs").write_text("5")
+    before = _status("VmRSS")
+    outcomes = run_batch(scenarios)
+    summaries = [summary_dict(outcome) for outcome in outcomes]
+    peak = _status("VmHWM")
+    steps = sum(int(round(r.end_time / r.dt)) + 1 for o in outcomes for r in o.results.values())
+    return {"name": f"{name} x {size}", "estimate": estimate.total, "rise": peak - before, "plant_steps": steps,
+            "record": estimate.record, "recording": estimate.recording, "peak_reset": True,
+            "peak_rss": peak, "cells": len(summaries)}
+
+
+def _child(name: str, overrides: list[str], batch: int = 0) -> dict | str:
+    extra = [item for o in overrides for item in ("--set", o)] + (["--batch", str(batch)] if batch else [])
     child = subprocess.run([sys.executable, __file__, "--one", name, *extra], capture_output=True, text=True,
                            check=False)
     if child.returncode != 0:
@@ -76,10 +103,13 @@ def main() -> int:
     parser.add_argument("scenarios", nargs="*", help="shipped names or files (default: every shipped scenario)")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--rounds", type=int, default=3, help="measurements per scenario, interleaved (default 3)")
+    parser.add_argument("--batch", type=int, default=0, metavar="N",
+                        help="measure N cells of each scenario run as one batch (no recording)")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child mode
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(measure_one(args.scenarios[0], args.overrides)))
+        print(json.dumps(measure_batch(args.scenarios[0], args.overrides, args.batch) if args.batch
+                         else measure_one(args.scenarios[0], args.overrides)))
         return 0
     from wmr_mj.resources import scenario_dir
 
@@ -88,7 +118,7 @@ def main() -> int:
     failures: dict[str, str] = {}
     for _ in range(args.rounds):  # interleaved: each round measures every scenario once
         for name in names:
-            row = _child(name, args.overrides)
+            row = _child(name, args.overrides, args.batch)
             if isinstance(row, str):
                 failures[name] = row
             else:
@@ -109,6 +139,8 @@ def main() -> int:
         spread = f"{median / 1e6:.1f} ({rises[0] / 1e6:.1f}-{rises[-1] / 1e6:.1f})"
         print(f"{name:<24} {rows[name][0]['plant_steps']:>11} {estimate / 1e6:>11.1f} {spread:>30} {ratio:>6.2f}  "
               f"{'yes' if abs(ratio - 1) <= BAND else 'NO'}")
+        if "peak_rss" in rows[name][0]:
+            print(f"{'':<24} peak RSS of the process {max(r['peak_rss'] for r in rows[name]) / 2**30:.2f} GiB")
     print(f"largest deviation of the estimate from the median measured rise: {worst:.1%} (band {BAND:.0%}, "
           f"{args.rounds} interleaved rounds)")
     return 0 if worst <= BAND else 1

@@ -14,6 +14,10 @@ when the record or the recording changes). It counts what grows with the run:
 - the recording, streamed to its file as the runs go: Rerun's buffers, in proportion to the kept rows;
 - the seeded-noise grid of each plant, ``duration / grid_step`` samples of two wheels;
 - a constant for the interpreter's working set beyond what is loaded before the run.
+
+``estimate_batch_bytes`` adds up the cells of a batch (``wmr_mj.run.experiment.run_batch``): each
+cell's kept rows, per-step metrics and trace as alone, one buffer of ``batch_chunk_steps(N)`` rows
+per cell instead of each run's own, a plant and a controller per cell, one constant.
 """
 
 from __future__ import annotations
@@ -104,6 +108,44 @@ def estimate_run_bytes(scenario, plants: Sequence[str] | None = None, recording:
         noise = NOISE_BYTES_PER_SAMPLE * len(chosen) * (math.ceil(scenario.duration / grid_step) + 2)
         drivers.append(f"disturbance.grid_step = {grid_step:g} s")
     return Estimate(record, float(recorded), noise, CONSTANT_BYTES, tuple(drivers))
+
+
+# Per cell of a batch beyond its rows: its MujocoPlant (MjModel, MjData, the batch's state row and
+# views), its controller and its consumers' fixed parts (benchmarks/memory_estimate.py --batch).
+CELL_BYTES = 1.0e6
+
+
+def estimate_batch_bytes(scenarios: Sequence, signal_width: int | None = None) -> Estimate:
+    """Estimate the peak-RSS rise of running ``scenarios`` as one batch without recordings (``run_batch``).
+
+    Parameters
+    ----------
+    scenarios : resolved ``Scenario`` s of one batch (the outcomes of all of them are kept).
+    signal_width : controller signal columns, if known (else counted on the first scenario's controller).
+    """
+    from wmr_mj.run.batch import batch_chunk_steps
+
+    if not scenarios:
+        return Estimate(0.0, 0.0, 0.0, CONSTANT_BYTES, ())
+    n = len(scenarios)
+    if signal_width is None:
+        from wmr_mj.compose.build import controller
+        from wmr_mj.run.experiment import plant_order
+
+        signal_width = sum(controller(scenarios[0], plant_order(scenarios[0])[0]).signal_sizes.values())
+    row_bytes = 8 * (SIZE + _RUNNER_COLUMNS + signal_width)
+    record = recorded = noise = 0.0
+    longest = 0
+    for scenario in scenarios:
+        alone = estimate_run_bytes(scenario, recording=False, signal_width=signal_width)
+        rows = math.floor(scenario.duration / scenario.dt + 0.5) + 1
+        longest = max(longest, rows)
+        record += alone.record
+        recorded += alone.recording - (min(rows, CHUNK_STEPS + 2) + 3) * row_bytes  # its own buffer: not in a batch
+        noise += alone.noise
+    buffer = n * (min(longest, batch_chunk_steps(n) + 2) + 3) * row_bytes
+    drivers = (f"{n} cells", f"duration up to {(longest - 1) * scenarios[0].dt:g} s", f"dt = {scenarios[0].dt:g} s")
+    return Estimate(record, recorded + buffer + CELL_BYTES * n, noise, CONSTANT_BYTES, drivers)
 
 
 def _expected_end(scenario, plant: str) -> float:
