@@ -10,7 +10,6 @@ code, in any batch size, and against the summaries of the code before the batch 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -194,16 +193,6 @@ def _fixture_script():
     return module
 
 
-def _relative(a, b) -> float:
-    if not (isinstance(a, float) and isinstance(b, float)):
-        return 0.0 if a == b else math.inf
-    if a == b or (math.isnan(a) and math.isnan(b)):
-        return 0.0
-    if math.isnan(a) or math.isnan(b):
-        return math.inf
-    return abs(a - b) / max(abs(a), abs(b))
-
-
 def test_the_fixture_covers_every_shipped_scenario_and_names_the_chaotic_ones():
     table = json.loads(FIXTURE.read_text())
     assert sorted(table) == SHIPPED
@@ -216,15 +205,15 @@ def test_the_fixture_covers_every_shipped_scenario_and_names_the_chaotic_ones():
 def test_a_shipped_scenario_in_a_batch_of_7_mixed_cells_gives_the_summaries_of_before(name):
     """Metrics to 1e-9 relative where the scenario is not chaotic (its metrics move < 1e-6 relative
     when the start moves by 1e-9 m, fixture's ``chaotic``), check verdicts equal everywhere."""
-    flat_metrics = _fixture_script().flat_metrics
+    script = _fixture_script()
     entry = json.loads(FIXTURE.read_text())[name]
     outcome = run_batch(mixed(name, 7), batch_size=7)[0]
     assert sorted(outcome.metrics) == sorted(entry["plants"])
     worst = {}
     for plant, before in entry["plants"].items():
         assert [c.passed for c in outcome.checks[plant]] == before["verdicts"], plant
-        now = flat_metrics(outcome.metrics[plant])
+        now = script.flat_metrics(outcome.metrics[plant])
         assert sorted(now) == sorted(before["metrics"])
-        worst[plant] = max(_relative(now[key], value) for key, value in before["metrics"].items())
+        worst[plant] = max(script.relative(now[key], value) for key, value in before["metrics"].items())
         if not entry["chaotic"][plant]:
             assert worst[plant] <= 1e-9, (plant, worst[plant])

@@ -192,6 +192,19 @@ def _contact_time_constant(model: mujoco.MjModel) -> float:
     return float(positive.min()) if positive.size else _INF
 
 
+def platform_with_payload(params: RobotParams, payload: Payload) -> tuple[float, tuple, tuple]:
+    """Mass, centre (base frame) and principal inertia of the base body with ``payload`` on the platform
+    (``combined_platform``; roll and pitch inertia at the platform's ratios, pitch by parallel axes)."""
+    combined = combined_platform(params, payload)
+    shift_old = params.com_offset - combined.com_offset
+    shift_payload = payload.position[0] - combined.com_offset
+    return (combined.m_platform, (combined.com_offset, 0.0, 0.0),
+            (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
+             PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
+             + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
+             combined.i_platform))
+
+
 class MujocoPlant:
     """The Table 1 WMR simulated by MuJoCo on a configurable terrain (``Plant`` protocol).
 
@@ -572,16 +585,7 @@ class MujocoPlant:
         ``mj_setConst`` recomputes what MuJoCo derives from them (subtree masses, the inverse
         weights behind the constraint impedances). The state is kept.
         """
-        base, params = self._base, self.params
-        combined = combined_platform(params, payload)
-        shift_old = params.com_offset - combined.com_offset
-        shift_payload = payload.position[0] - combined.com_offset
-        self._set_platform(
-            combined.m_platform, (combined.com_offset, 0.0, 0.0),
-            (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
-             PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
-             + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
-             combined.i_platform))
+        self._set_platform(*platform_with_payload(self.params, payload))
 
     def remove_payload(self) -> None:
         """Back to the platform the plant was built with."""

@@ -31,10 +31,9 @@ import numpy as np
 
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
-from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, PLATFORM_PITCH_FRACTION,
-                                  PLATFORM_ROLL_FRACTION, ROLLING_SLIP, SLIP_REFERENCE_CAP, MujocoPlant,
-                                  _conjugate, _quaternion_product, _rotate, _yaw_quaternion)
-from wmr_mj.plants.payload import Payload, PayloadSchedule, combined_platform
+from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, ROLLING_SLIP, SLIP_REFERENCE_CAP, MujocoPlant,
+                                  _conjugate, _quaternion_product, _rotate, _yaw_quaternion, platform_with_payload)
+from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7
 # Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs less
@@ -364,18 +363,8 @@ class MujocoBatchPlant:
     def _set_platform(self, i: int, payload: Payload | None) -> None:
         """The base body of cell ``i`` with ``payload`` (None: without), as ``MujocoPlant.add_payload``."""
         plant = self.cells[i]
-        base, params = plant._base, plant.params
-        if payload is None:
-            mass, centre, inertia = plant._platform
-        else:
-            combined = combined_platform(params, payload)
-            shift_old = params.com_offset - combined.com_offset
-            shift_payload = payload.position[0] - combined.com_offset
-            mass, centre = combined.m_platform, (combined.com_offset, 0.0, 0.0)
-            inertia = (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
-                       PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
-                       + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
-                       combined.i_platform)
+        base = plant._base
+        mass, centre, inertia = plant._platform if payload is None else platform_with_payload(plant.params, payload)
         self._body_mass[i, base] = mass
         self._body_ipos[i, base] = centre
         self._body_inertia[i, base] = inertia

@@ -22,7 +22,7 @@ from typing import Callable, Protocol, Sequence
 import numpy as np
 
 from controllers.interface import Controller, ReferenceSample
-from wmr_mj.plants.base import LAYOUT, SIZE
+from wmr_mj.plants.base import LAYOUT
 from wmr_mj.run.record import CHUNK_STEPS, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
 from wmr_mj.run.runner import _OBS, _PAIR, _Layout, _interrupts_held, torque_problem
