@@ -349,20 +349,23 @@ class BatchLoop:
                 self._sample_into(t)
                 row[:, s_ref] = reference
                 # The tracked point's error (runner.ClosedLoop.steps, elementwise over the active cells)
-                cells = active
-                theta, cell_offset = values[cells, 2], offset[cells]
+                # (a slice while every cell runs: views, not the copies of an index array)
+                cells, sel = active, (slice(None) if len(active) == n else active)
+                theta, cell_offset = values[sel, 2], offset[sel]
                 with np.errstate(all="ignore"):
-                    ex = reference[cells, 0] - values[cells, 0] - cell_offset * np.cos(theta)
-                    ey = reference[cells, 1] - values[cells, 1] - cell_offset * np.sin(theta)
+                    ex = reference[sel, 0] - values[sel, 0] - cell_offset * np.cos(theta)
+                    ey = reference[sel, 1] - values[sel, 1] - cell_offset * np.sin(theta)
                     error = np.sqrt(ex * ex + ey * ey)
                 bad = ~np.isfinite(error)
-                far = ~bad & (error > max_error[cells])
-                done = ~bad & ~far & (n_steps[cells] == k)
-                end(cells[bad], DIVERGED, "non_finite", k)
-                end(cells[far], DIVERGED, "position_error", k)
-                end(cells[done], COMPLETED, "", k)
-                if not active.size:
-                    break
+                far = ~bad & (error > max_error[sel])
+                done = ~bad & ~far & (n_steps[sel] == k)
+                if bad.any() or far.any() or done.any():
+                    end(cells[bad], DIVERGED, "non_finite", k)
+                    end(cells[far], DIVERGED, "position_error", k)
+                    end(cells[done], COMPLETED, "", k)
+                    if not active.size:
+                        break
+                    sel = slice(None) if len(active) == n else active
                 if k % control_period == 0:
                     self.sensed.time[:] = t
                     try:
@@ -389,23 +392,25 @@ class BatchLoop:
                         end(np.array(ids, dtype=np.int64), DIVERGED, cause, k)
                     if not active.size:
                         break
-                    tau[active] = command[active]
+                    sel = slice(None) if len(active) == n else active
+                    tau[sel] = command[sel]
                 else:
-                    signal_view[active, j] = signal_view[active, j - 1]
+                    signal_view[sel, j] = signal_view[sel, j - 1]
                 row[:, s_cmd] = tau
-                finite = np.isfinite(tau[active]).all(axis=1)
-                end(active[~finite], DIVERGED, "non_finite", k)
-                if not active.size:
-                    break
-                complete[active] = k
+                finite = np.isfinite(tau[sel]).all(axis=1)
+                if not finite.all():
+                    end(active[~finite], DIVERGED, "non_finite", k)
+                    if not active.size:
+                        break
+                cells, sel = active, (slice(None) if len(active) == n else active)
+                complete[sel] = k
                 plant.step(tau, active)
-                cells = active
-                torque = values[cells, applied]
-                limit = at_limit[cells]
+                torque = values[sel, applied]
+                limit = at_limit[sel]
                 saturated = (np.abs(torque[:, 0]) >= limit) | (np.abs(torque[:, 1]) >= limit)
-                counts = np.where(saturated, saturated_steps[cells] + 1, 0)
-                saturated_steps[cells] = counts
-                over = cells[counts > self.saturation_limit[cells]]
+                counts = np.where(saturated, saturated_steps[sel] + 1, 0)
+                saturated_steps[sel] = counts
+                over = cells[counts > self.saturation_limit[sel]]
                 if over.size:
                     buffer[over, j + 1, s_obs] = values[over]
                     self._sample_into(t + dt, over)
