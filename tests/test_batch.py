@@ -58,15 +58,17 @@ def short(name: str, seconds: float = 1.0, **overrides):
     return load(name, {"duration": seconds, "expect": {}, **overrides})
 
 
-def mixed(name: str, count: int, **overrides) -> list:
-    """``name`` and ``count - 1`` cells that differ from it in seed, start and tyre friction (one batch)."""
+def mixed(name: str, count: int, companion_duration: float | None = None, **overrides) -> list:
+    """``name`` and ``count - 1`` cells that differ from it in seed, start and tyre friction (one batch),
+    lasting ``companion_duration`` (default: as long as ``name``)."""
     base = load(name, overrides or None)
     x, y, theta = base.initial_pose
     right, left = base.terrain.wheel_friction
+    shorter = {} if companion_duration is None else {"duration": companion_duration, "expect": {}}
     cells = [base]
     for k in range(1, count):
         cells.append(load(name, {**overrides, "seed": base.seed + k, "initial_pose": [x, y + 0.002 * k, theta],
-                                 "terrain.wheel_friction": [right * (1.0 - 0.01 * (k % 7)), left]}))
+                                 "terrain.wheel_friction": [right * (1.0 - 0.01 * (k % 7)), left], **shorter}))
     return cells
 
 
@@ -204,10 +206,11 @@ def test_the_fixture_covers_every_shipped_scenario_and_names_the_chaotic_ones():
 @pytest.mark.parametrize("name", SHIPPED)
 def test_a_shipped_scenario_in_a_batch_of_7_mixed_cells_gives_the_summaries_of_before(name):
     """Metrics to 1e-9 relative where the scenario is not chaotic (its metrics move < 1e-6 relative
-    when the start moves by 1e-9 m, fixture's ``chaotic``), check verdicts equal everywhere."""
+    when the start moves by 1e-9 m, fixture's ``chaotic``), check verdicts equal everywhere. The six
+    other cells of the batch last 1 s (they end, masked, while the scenario's cell goes on)."""
     script = _fixture_script()
     entry = json.loads(FIXTURE.read_text())[name]
-    outcome = run_batch(mixed(name, 7), batch_size=7)[0]
+    outcome = run_batch(mixed(name, 7, companion_duration=1.0), batch_size=7)[0]
     assert sorted(outcome.metrics) == sorted(entry["plants"])
     worst = {}
     for plant, before in entry["plants"].items():
