@@ -26,7 +26,8 @@ batch size N and thread count, as a ratio to a bare ``mj_step`` re-measured in e
 ``mujoco.batch`` step, the batched loop with a constant torque (runner and plant alone), the frozen
 reference controller, Kanayama and the learning IRL+DO controller (each driven cell by cell,
 ``PerCellController``, until batched controllers exist), and the analytic plant's reference loop.
-Times are wall-clock (the CPU time of a process sums its threads).
+``--clock cpu`` (the default) counts this process's CPU time, steady on a shared machine but the sum
+of both threads with t=2; ``--clock wall`` the elapsed time, which shows what a second thread gains.
 """
 
 from __future__ import annotations
@@ -346,9 +347,10 @@ def batched_table(args) -> None:
             for kind in ("reference", "kanayama", "learning"):
                 cases[f"N={n:<3} t={threads} {kind}"] = loop(n, threads, kind)
         cases[f"N={n:<3} analytic reference"] = loop(n, 1, "reference", "analytic")
-    rounds = round_times(args.repeats, cases, CLOCKS["wall"])
+    rounds = round_times(args.repeats, cases, CLOCKS[args.clock])
     bare_rounds = np.array(rounds["bare mj_step"]) / bare_steps
-    print(f"{args.robot_steps} robot-steps of 1 ms per case, median of {args.repeats} interleaved rounds (wall time); "
+    print(f"{args.robot_steps} robot-steps of 1 ms per case, median of {args.repeats} interleaved rounds "
+          f"({args.clock} time{'; with t=2 the CPU time of both threads' if args.clock == 'cpu' else ''}); "
           f"bare mj_step {np.median(bare_rounds) * 1e6:.2f} us/step")
     print(f"{'case':<36} {'us/robot-step':>14} {'x bare mj_step':>15} {'spread':>15}")
     for label, seconds in rounds.items():
