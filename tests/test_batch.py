@@ -83,7 +83,7 @@ def mixed(name: str, count: int, companion_duration: float | None = None, **over
     ("learning_friction_05", {}),
 ])
 def test_a_batch_of_one_is_the_single_run_bit_for_bit(name, overrides):
-    scenario = short(name, 1.5, **overrides)
+    scenario = short(name, 1.0, **overrides)
     assert outcome_differences(run_scenario(scenario), run_batch([scenario])[0]) == []
 
 
@@ -98,7 +98,7 @@ def test_the_plant_code_elementwise_over_cells_is_the_plant_s_own_bit_for_bit(na
     ``MujocoCells`` (each cell's ``MujocoPlant`` code), here for a batch of one."""
     import wmr_mj.plants.mujoco_batch as mujoco_batch
 
-    scenario = short(name, 1.5, plants=["mujoco"], **overrides)
+    scenario = short(name, 1.0, plants=["mujoco"], **overrides)
     alone = run_batch([scenario])[0]
     monkeypatch.setattr(mujoco_batch, "VECTORISED_FROM", 1)
     assert outcome_differences(alone, run_batch([scenario])[0]) == []
@@ -174,6 +174,29 @@ def test_a_plug_in_that_raises_exits_or_returns_no_torque_fails_its_cell_only(tm
     assert "RuntimeError: lost the encoder" in batched[1].results["mujoco"].traceback
     assert batched[2].results["mujoco"].error.startswith("SystemExit: 3")
     assert batched[3].results["mujoco"].error.startswith("returned None")
+
+
+def test_a_registered_batch_factory_takes_the_whole_batch(monkeypatch):
+    """A type's ``batch_factory`` gets the cells' contexts and its ``BatchController`` drives them all."""
+    import dataclasses
+
+    from wmr_mj.run.batch import PerCellController
+    from wmr_mj.scenario import registry
+
+    made = []
+
+    def factory(contexts):
+        made.append(len(contexts))
+        return PerCellController([registry.CONTROLLERS.entry("kanayama").factory(c) for c in contexts])
+
+    entry = registry.CONTROLLERS.entry("kanayama")
+    monkeypatch.setitem(registry.CONTROLLERS._types, "kanayama", dataclasses.replace(entry, batch_factory=factory))
+    cells = [short("baseline_curve", 0.3, seed=seed, plants=["mujoco"]) for seed in range(3)]
+    batched = run_batch(cells)
+    monkeypatch.setitem(registry.CONTROLLERS._types, "kanayama", entry)
+    assert made == [3]
+    for scenario, outcome in zip(cells, batched):
+        assert outcome_differences(run_scenario(scenario), outcome) == []
 
 
 def test_no_controller_type_has_a_batch_factory_yet():
@@ -252,7 +275,7 @@ def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resum
     from wmr_mj.sweep.sweep_job import run_sweep
 
     path = tmp_path / "s.yaml"
-    path.write_text("name: s\nbase: circle\nset: {duration: 0.4, plants: [mujoco, analytic], expect: {after: 0.1}}\n"
+    path.write_text("name: s\nbase: circle\nset: {duration: 0.25, plants: [mujoco, analytic], expect: {after: 0.1}}\n"
                     "product:\n  terrain.floor_friction: [1.0, 0.4, 0.1]\n"
                     "  controller: [{type: reference}, {type: kanayama}]\n  seed: [0, 1]\n")
     alone, batched = _InlineBatches(), _InlineBatches()

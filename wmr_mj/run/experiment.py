@@ -147,7 +147,7 @@ class _Cell:
     def __init__(self, scenario: Scenario, name: str, order: Sequence[str], trace: "FullRateTrace | None",
                  initial: WeightSet | None, mujoco_result: Result | None,
                  recording: Callable[[str], Consumer] | None) -> None:
-        self.scenario, self.name = scenario, name
+        self.scenario, self.name, self.initial = scenario, name, initial
         self.plant = build.plant(scenario, name, mujoco_result=trace)
         self.controller = build.controller(scenario, name, initial)
         self.core = getattr(self.controller, "inner", self.controller)  # behind its sensing loop (wmr_mj.sensing.loop)
@@ -343,6 +343,19 @@ def _batch_group(cell: _Cell) -> tuple:
             tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key)
 
 
+def _batch_controller(cells: Sequence[_Cell]):
+    """The controller type's own ``BatchController`` over ``cells`` (its registry entry's
+    ``batch_factory``), or None: none registered, sensing on (the sensing loop is per robot), or
+    initial weights from a learning stage (handed to the per-cell factory as a file)."""
+    from wmr_mj.scenario.registry import CONTROLLERS
+
+    first = cells[0].scenario
+    entry = CONTROLLERS.entry(first.controller.type)
+    if entry.batch_factory is None or any(c.scenario.sensing.active or c.initial is not None for c in cells):
+        return None
+    return entry.batch_factory([build.controller_context(c.scenario, c.name) for c in cells])
+
+
 def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
     from wmr_mj.plants.cells import PlantCells
@@ -358,8 +371,8 @@ def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
             plant = MujocoCells([c.plant for c in cells], nthread)
     else:
         plant = PlantCells([c.plant for c in cells])
-    controller = PerCellController([c.controller for c in cells])
     scenarios = [c.scenario for c in cells]
+    controller = _batch_controller(cells) or PerCellController([c.controller for c in cells])
     return simulate_batch(
         plant, controller, [build.trajectory(s) for s in scenarios], np.array([s.initial_pose for s in scenarios]),
         [c.duration for c in cells], control_period=scenarios[0].control_period, seeds=[s.seed for s in scenarios],
