@@ -125,10 +125,20 @@ def batches(scenarios: Sequence[dict[str, Any]], size: int, workers: int) -> lis
     return out
 
 
+# Measured (docs/speed.md, "Scaling over a batch"): with controllers called cell by cell a batch costs
+# less per robot-step than single runs only from about 64 cells (the runner's numpy calls per step are
+# shared by the cells; below that they cost more than a single run's scalar loop), and little changes
+# above 256.
+SMALLEST_USEFUL_BATCH = 64
+LARGEST_DEFAULT_BATCH = 256
+
+
 def default_batch_size(cells: int, workers: int) -> int:
-    """The batch size ``wmr-mj sweep`` takes without ``--batch``: the cells shared out over the workers,
-    at most 64 (docs/speed.md: the cost per robot-step has flattened by then)."""
-    return max(1, min(64, math.ceil(cells / max(workers, 1))))
+    """The batch size ``wmr-mj sweep`` takes without ``--batch``: the cells shared out over the workers
+    (at most ``LARGEST_DEFAULT_BATCH``) when that gives batches of ``SMALLEST_USEFUL_BATCH`` cells or
+    more, else 1 (cell by cell)."""
+    share = math.ceil(cells / max(workers, 1))
+    return min(share, LARGEST_DEFAULT_BATCH) if share >= SMALLEST_USEFUL_BATCH else 1
 
 
 def peak_rss_mb() -> float:
