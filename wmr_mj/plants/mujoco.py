@@ -206,6 +206,19 @@ def _wheel_pairs(model: mujoco.MjModel, wheel_geoms: tuple[int, ...]) -> tuple[i
     return tuple(pairs)
 
 
+def platform_with_payload(params: RobotParams, payload: Payload) -> tuple[float, tuple, tuple]:
+    """Mass, centre (base frame) and principal inertia of the base body with ``payload`` on the platform
+    (``combined_platform``; roll and pitch inertia at the platform's ratios, pitch by parallel axes)."""
+    combined = combined_platform(params, payload)
+    shift_old = params.com_offset - combined.com_offset
+    shift_payload = payload.position[0] - combined.com_offset
+    return (combined.m_platform, (combined.com_offset, 0.0, 0.0),
+            (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
+             PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
+             + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
+             combined.i_platform))
+
+
 class MujocoPlant:
     """The Table 1 WMR simulated by MuJoCo on a configurable terrain (``Plant`` protocol).
 
@@ -517,6 +530,15 @@ class MujocoPlant:
 
     def step(self, torque: np.ndarray) -> Observation:
         """Apply (right, left) wheel torque, saturated to +-``torque_limit``, for one ``dt``."""
+        resets = self.prepare_step(torque)
+        self._step(self.model, self.data)
+        self.finish_step(resets)
+        return self.observation
+
+    def prepare_step(self, torque: np.ndarray) -> int:
+        """The part of ``step`` before ``mj_step``: the torque, tau_d and the friction rule are set; returns
+        the count of MuJoCo's state resets for ``finish_step`` (``wmr_mj.plants.mujoco_batch.MujocoCells``
+        steps many plants' MuJoCo states in between, on ``mujoco.batch``)."""
         tau_r = float(torque[0])
         tau_l = float(torque[1])
         if not (-_INF < tau_r < _INF and -_INF < tau_l < _INF):
@@ -538,13 +560,14 @@ class MujocoPlant:
             self._tau_d = (d_r, d_l)
         if self._has_patches:
             self._update_friction()
-        resets = self._warning_counts[self._bad_acceleration]
-        self._step(self.model, self.data)
+        return self._warning_counts[self._bad_acceleration]
+
+    def finish_step(self, resets: int) -> None:
+        """The part of ``step`` after ``mj_step``: the observation of the new state."""
         self._steps += 1
         self._observe()
         if self._warning_counts[self._bad_acceleration] != resets:
             self._buffer[0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
-        return self.observation
 
     # ------------------------------------------------------------------ payload
 
@@ -555,16 +578,7 @@ class MujocoPlant:
         ``mj_setConst`` recomputes what MuJoCo derives from them (subtree masses, the inverse
         weights behind the constraint impedances). The state is kept.
         """
-        base, params = self._base, self.params
-        combined = combined_platform(params, payload)
-        shift_old = params.com_offset - combined.com_offset
-        shift_payload = payload.position[0] - combined.com_offset
-        self._set_platform(
-            combined.m_platform, (combined.com_offset, 0.0, 0.0),
-            (PLATFORM_ROLL_FRACTION * (params.i_platform + payload.yaw_inertia),
-             PLATFORM_PITCH_FRACTION * (params.i_platform + payload.yaw_inertia)
-             + params.m_platform * shift_old**2 + payload.mass * shift_payload**2,
-             combined.i_platform))
+        self._set_platform(*platform_with_payload(self.params, payload))
 
     def remove_payload(self) -> None:
         """Back to the platform the plant was built with."""

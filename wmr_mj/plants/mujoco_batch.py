@@ -1,0 +1,534 @@
+"""The MuJoCo plant over a batch of cells: N robots of one compiled model stepped together on
+``mujoco.batch.Batch`` (issue 20).
+
+Each cell is built as a ``MujocoPlant`` (its checks, settling, the recompilation with wheel spheres
+of r + sag / 2 and its tipping moment are those of a single run); the batch steps the first cell's
+recompiled model with per-cell values of the fields the cells may differ in (``expand``): the wheel
+contacts' friction (``pair_friction``, or the wheel geoms' ``geom_friction`` in a model without
+wheel-floor pairs) and surface velocity (the per-step contact treatment), the motors' control range (torque limit) and the base body's mass,
+centre and inertia (a payload). Everything else of the compiled model must be equal
+(``batch_key``). MuJoCo's batch is bit-identical to a loop over one MjData per cell at any thread
+count, and the per-step code below is the scalar code of ``MujocoPlant`` written elementwise over
+cells (no reduction across cells), so a cell's numbers do not depend on the batch it runs in.
+
+Per-wheel contact forces come from the model's contact sensors (``wheel_*_contact``: found, normal,
+two tangent forces), as in ``MujocoPlant``: ``sensordata`` is bound as a live (N, nsensordata)
+array that the batch refreshes after every step, one substep behind the state as with ``mj_step``.
+
+The contact treatment per step (``cap_friction_references``, ``classify_lifts``) is kept in
+separate functions, the vectorised twins of ``MujocoPlant._cap_friction_reference`` and
+``_classify_lift``: a change there must be made here too
+(``tests/test_batch.py`` holds both to the same numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
+from wmr_mj.plants.cells import CellObservations
+from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant,
+                                  _conjugate, _quaternion_product, _rotate, _yaw_quaternion, platform_with_payload)
+from wmr_mj.plants.payload import Payload, PayloadSchedule
+
+_RIGHT_DOF, _LEFT_DOF = 6, 7
+# Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs less
+# than each cell's own (``MujocoCells``), measured with benchmarks/step_cost.py --batch (docs/speed.md).
+VECTORISED_FROM = 32
+_TWO_PI = 2.0 * math.pi
+# Model fields that must be equal in every cell of a batch (the rest of the structure follows from
+# the scene file, which is part of the key): compared at construction.
+_SHARED_FIELDS = ("body_pos", "body_mass", "body_ipos", "body_inertia", "geom_size", "geom_pos",
+                  "geom_quat", "geom_solref", "opt.timestep", "opt.gravity")
+
+
+def batch_key(plant: MujocoPlant) -> tuple:
+    """What must be equal for MuJoCo plants to share a batch: the scene, Table 1, the slope, dt, the
+    number of friction patches (each adds a visual geom) and whether the torque is limited."""
+    terrain = plant.terrain
+    return ("mujoco", plant.params, terrain.slope, plant.dt, len(terrain.patches), math.isfinite(plant.torque_limit),
+            plant.model.ngeom)
+
+
+class MujocoCells:
+    """N ``MujocoPlant`` cells, each running its own per-step code, their MuJoCo states stepped together
+    on one ``mujoco.batch.Batch`` (each simulation on its cell's own model, ``Batch.set_models``).
+
+    Each plant's ``step`` is split around ``mj_step`` (``prepare_step``, ``finish_step``): the
+    batch steps every cell's state between the two, in C (on ``nthread`` threads), and the plant's
+    own code reads and writes the batch's rows (state, sensors, warnings) and its own model, which
+    the batch reads. A cell's numbers are those of the single run by construction; the Python per
+    cell is that of ``MujocoPlant.step``, so this is the batch plant of small batches (below
+    ``VECTORISED_FROM`` cells), where ``MujocoBatchPlant``'s numpy calls cost more than it saves.
+
+    Parameters
+    ----------
+    plants : one plant per cell, a ``MujocoPlant`` or a ``PayloadSchedule`` of one.
+    nthread : threads of the batch.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, plants: Sequence, nthread: int = 1) -> None:
+        if not plants:
+            raise ValueError("plants: expected at least one plant")
+        self.schedules = [p if isinstance(p, PayloadSchedule) else None for p in plants]
+        self.cells = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
+        if not all(isinstance(p, MujocoPlant) for p in self.cells):
+            raise ValueError("plants: expected MujocoPlant cells (or PayloadSchedule of one)")
+        if len({batch_key(p) for p in self.cells}) != 1:
+            raise ValueError("plants: expected plants that share one batch_key")
+        self.n = len(self.cells)
+        self.dt = self.cells[0].dt
+        self.torque_limit = np.array([p.torque_limit for p in self.cells])
+        self.observations = CellObservations(self.n)
+        self._models = [p.model for p in self.cells]
+        self.batch = mujoco.batch.Batch(self._models[0], self.n, nthread)
+        self.batch.set_models(self._models)
+        self._own_views = [(p._qpos, p._qvel, p._ctrl, p._qfrc_applied, p._contact_block, p._warning_counts)
+                           for p in self.cells]
+        qpos, qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        ctrl, qfrc = self.batch.bind("ctrl"), self.batch.bind("qfrc_applied")
+        sensors, warnings = self.batch.bind("sensordata"), self.batch.warning
+        start = int(self._models[0].sensor(CONTACT_SENSORS[0]).adr[0])
+        block = slice(start, start + 2 * CONTACT_SENSOR_SIZE)
+        self._batch_views = [(qpos[i], qvel[i], memoryview(ctrl[i]), memoryview(qfrc[i]), sensors[i, block],
+                              warnings[i, :, 1]) for i in range(self.n)]
+        self._integration = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+    @staticmethod
+    def _point(plant: MujocoPlant, views) -> None:
+        plant._qpos, plant._qvel, plant._ctrl, plant._qfrc_applied, plant._contact_block, plant._warning_counts = views
+
+    def reset(self, poses: np.ndarray) -> np.ndarray:
+        """Reset each plant on its own MjData (``MujocoPlant.reset``, or its ``PayloadSchedule``'s) and
+        load that state into its simulation of the batch; returns the (N, SIZE) observation values."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        state = self.batch.state
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for i, plant in enumerate(self.cells):
+            self._point(plant, self._own_views[i])
+            (self.schedules[i] or plant).reset(poses[i])
+            mujoco.mj_getState(plant.model, plant.data, state[i], self._integration)
+            self._point(plant, self._batch_views[i])
+        self.batch.set_models(self._models)  # after any mj_setConst of a reset payload
+        self._copy(range(self.n))
+        return self.observations.values
+
+    def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
+        """Step the cells ``ids`` (sorted) with their rows of ``torque``."""
+        cells, schedules = self.cells, self.schedules
+        resets = []
+        edited = False
+        for i in ids.tolist():
+            schedule = schedules[i]
+            if schedule is not None:  # PayloadSchedule.step, around the batch's step
+                if schedule._steps == schedule._step_at:
+                    schedule.plant.add_payload(schedule.payload)
+                    edited = True
+                schedule._steps += 1
+            resets.append(cells[i].prepare_step(torque[i]))
+        if edited:
+            self.batch.set_models(self._models)  # the payload's mj_setConst changed a model
+        self.batch.step(None if len(ids) == self.n else ids)
+        for i, count in zip(ids.tolist(), resets):
+            cells[i].finish_step(count)
+        self._copy(ids.tolist())
+
+    def _copy(self, ids) -> None:
+        values, observations, cells = self.observations.values, self.observations.cells, self.cells
+        for i in ids:
+            own = cells[i].observation
+            values[i] = own.values
+            observations[i].sensed.time = own.sensed.time
+
+
+class MujocoBatchPlant:
+    """N ``MujocoPlant`` cells stepped together on one ``mujoco.batch.Batch``.
+
+    Parameters
+    ----------
+    cells : the cells' plants, built as for a single run (``wmr_mj.compose.build.plant``'s
+        MujocoPlant); they must share ``batch_key``. Their models are not stepped.
+    payloads : per cell, the payload added at its time (``PayloadSchedule``) or None.
+    nthread : threads of the batch (1: the caller's only).
+
+    Attributes
+    ----------
+    name, dt : "mujoco" and the common time step.
+    torque_limit : (N,) per-cell limits [N m].
+    observations : the cells' observations (``values`` (N, SIZE) and one ``Observation`` per cell).
+    """
+
+    name = "mujoco"
+
+    def __init__(self, cells: Sequence[MujocoPlant], payloads: Sequence[Payload | None] | None = None,
+                 nthread: int = 1) -> None:
+        if not cells:
+            raise ValueError("cells: expected at least one MujocoPlant")
+        keys = {batch_key(p) for p in cells}
+        if len(keys) != 1:
+            raise ValueError(f"cells: {len(keys)} different batch keys (expected plants that share the compiled model)")
+        first = cells[0]
+        for p in cells[1:]:
+            for field in _SHARED_FIELDS:
+                a = getattr(first.model.opt, field[4:]) if field.startswith("opt.") else getattr(first.model, field)
+                b = getattr(p.model.opt, field[4:]) if field.startswith("opt.") else getattr(p.model, field)
+                if field == "geom_size" or field == "geom_pos" or field == "geom_quat":
+                    a, b = a[:self._collision_geoms(first)], b[:self._collision_geoms(first)]
+                if not np.array_equal(a, b):
+                    raise ValueError(f"cells: model field {field} differs (expected one compiled model)")
+        n = len(cells)
+        self.cells = list(cells)
+        self.n = n
+        self.dt = first.dt
+        self.torque_limit = np.array([p.torque_limit for p in cells])
+        self._payloads = list(payloads) if payloads is not None else [None] * n
+        self._payload_steps = np.array([-1 if pl is None or pl.mass <= 0.0 else
+                                        int(math.ceil(pl.time / first.dt - 1e-9)) for pl in self._payloads])
+        model = first.model  # flg_surfacevel is set on it (MujocoPlant): the batch copies it now
+        self.batch = mujoco.batch.Batch(model, n, nthread)
+        batch = self.batch
+        self._qpos, self._qvel = batch.bind("qpos"), batch.bind("qvel")
+        self._ctrl, self._qfrc = batch.bind("ctrl"), batch.bind("qfrc_applied")
+        adr = int(model.sensor(CONTACT_SENSORS[0]).adr[0])
+        self._sensors = batch.bind("sensordata")
+        self._contact_slice = slice(adr, adr + 2 * CONTACT_SENSOR_SIZE)
+        self._warnings = batch.warning
+        self._bad_acceleration = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._wheel_geoms = first._wheel_geoms
+        # The friction rule's target per wheel (MujocoPlant._set_friction): its pair's friction (both
+        # tangent directions) or, without a wheel-floor pair, its geom's
+        self._wheel_pairs = first._wheel_pairs
+        self._pair_table = batch.expand("pair_friction") if model.npair else None
+        self._geom_table = batch.expand("geom_friction")
+        self._surface = batch.expand("geom_surfacevel")
+        ctrlrange = batch.expand("actuator_ctrlrange")
+        for i, p in enumerate(cells):
+            ctrlrange[i] = p.model.actuator_ctrlrange
+            self._geom_table[i] = p.model.geom_friction
+            if self._pair_table is not None:
+                self._pair_table[i] = p.model.pair_friction
+        inert = np.flatnonzero((model.geom_contype == 0) & (model.geom_conaffinity == 0))
+        self._flag_geom = int(inert[0]) if inert.size else -1  # a visual geom (``_set_platform``)
+        if (self._payload_steps >= 0).any():
+            self._body_mass = batch.expand("body_mass")
+            self._body_ipos = batch.expand("body_ipos")
+            self._body_inertia = batch.expand("body_inertia")
+
+        # Per-cell constants of the single plants, as (N,) arrays
+        def per_cell(get) -> np.ndarray:
+            return np.array([get(p) for p in cells], dtype=float)
+
+        self._half_track = per_cell(lambda p: p._half_track)
+        self._radius = per_cell(lambda p: p._radius)
+        self._spin_inertia = per_cell(lambda p: p._spin_inertia)
+        self._tipping_moment = per_cell(lambda p: p.tipping_moment)
+        self._caster_place = np.array([p._caster_place for p in cells])
+        self._tip_line = np.array([p._tip_line for p in cells])
+        self._tangents = np.array([p._tangents for p in cells])  # (N, 2, 3)
+        self._tip_window = np.array([p._tip_window for p in cells])
+        self._settled = [(p._settled_height, p._settled_tilt) for p in cells]
+        self._floor = first._floor
+        self._into_floor = _conjugate(self._floor)
+        self._inclined = first._inclined
+        self._has_patches = first._has_patches
+        self._terrains = [p.terrain for p in cells]
+        self._disturbances: list[Callable[[float], np.ndarray] | None] = [p._disturbance for p in cells]
+        # Cells with equal disturbances (frozen dataclasses of d(t)) share one call per step; the others
+        # (the lumped d of eq 14 reads each cell's state) are called cell by cell.
+        shared: dict = {}
+        self._own_disturbance = []
+        for i, d in enumerate(self._disturbances):
+            if d is None:
+                continue
+            if hasattr(d, "bind"):
+                self._own_disturbance.append(i)
+            else:
+                shared.setdefault(d, []).append(i)
+        self._shared_disturbance = [(d, np.array(ids)) for d, ids in shared.items()]
+
+        self.observations = CellObservations(n)
+        for disturbance, cell in zip(self._disturbances, self.observations.cells):
+            if hasattr(disturbance, "bind"):  # the lumped d of eq (14) reads the state each step starts from
+                disturbance.bind(cell.sensed)
+        self._values = self.observations.values
+        # Per-cell state of the observation and the contact treatment (MujocoPlant's scalars)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._theta = np.zeros(n)
+        self._torque = np.zeros((n, 2))
+        self._tau_d = np.zeros((n, 2))
+        self._ground = np.zeros((n, 4))
+        self._friction = np.array([p.wheel_friction() for p in cells])  # NaN with patches: the rule sets it
+        self._last_caster_off = np.zeros(n, dtype=np.int64)
+        self.roll_moment = np.zeros(n)
+        self.lifting_moments = np.zeros((n, 2))
+        # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
+        self._sides = np.array([[-1.0], [1.0]])
+        self._tangent_rows = tuple(tuple(self._tangents[:, axis, k].copy() for k in range(3)) for axis in range(2))
+        self._tip_along, self._tip_across = self._tip_line[:, 0].copy(), self._tip_line[:, 1].copy()
+        self._caster_ahead, self._caster_below, self._caster_radius = (self._caster_place[:, k].copy() for k in range(3))
+        self._wheel_geom_list = list(self._wheel_geoms)
+        self._rows = np.empty((SIZE, n))
+        self._capped = np.zeros((2, n), dtype=bool)
+        self._tipping = np.zeros((2, n), dtype=bool)
+        self._last_tip_moment = np.zeros((2, n), dtype=np.int64)
+        self._previous_rates = np.zeros((2, n))
+
+    @staticmethod
+    def _collision_geoms(plant: MujocoPlant) -> int:
+        """Geoms of the scene before the patches' visual boxes (added last, per cell)."""
+        return plant.model.ngeom - len(plant.terrain.patches)
+
+    # ------------------------------------------------------------------ Plant interface over cells
+
+    def reset(self, poses: np.ndarray) -> np.ndarray:
+        """Place each cell's M at ``poses[i]`` = (x, y, theta) at rest, time 0 (``MujocoPlant.reset``);
+        returns the (N, SIZE) observation values."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("poses: expected finite (x, y, theta) per cell")
+        batch = self.batch
+        batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for i, (x, y, theta) in enumerate(poses.tolist()):
+            height, tilt = self._settled[i]
+            self._qpos[i, 0:3] = _rotate(self._floor, (x, y, height))
+            self._qpos[i, 3:7] = _quaternion_product(self._floor, _quaternion_product(_yaw_quaternion(theta), tilt))
+            if self._payload_steps[i] >= 0:
+                self._set_platform(i, None)
+        self._steps[:] = 0
+        self._previous_rates[:] = 0.0
+        self._last_tip_moment[:] = -self._tip_window - 1
+        self._tipping[:] = False
+        self._last_caster_off[:] = -self._tip_window - 1
+        self._theta[:] = poses[:, 2]
+        self._torque[:] = 0.0
+        self._tau_d[:] = 0.0
+        self._qfrc[:] = 0.0
+        self._ctrl[:] = 0.0
+        contact = np.zeros((self.n, 2 * CONTACT_SENSOR_SIZE))  # zero after mj_resetData, as the sensors
+        self._observe(contact)
+        if self._has_patches:
+            self._update_friction(np.arange(self.n))
+        batch.forward()
+        self._observe(self._sensors[:, self._contact_slice])
+        self.observations.set_time([0.0] * self.n, range(self.n))
+        return self._values
+
+    def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
+        """Apply (N, 2) wheel torques (saturated per cell) for one ``dt`` to the cells ``ids`` (sorted);
+        the others keep their state. Updates ``observations``."""
+        limit = self.torque_limit[ids, None]
+        tau = torque[ids]
+        tau = np.where(tau > limit, limit, np.where(tau < -limit, -limit, tau))
+        self._ctrl[ids] = tau
+        self._torque[ids] = tau
+        steps, dt = self._steps, self.dt
+        qfrc, tau_d = self._qfrc, self._tau_d
+        # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d. The cells
+        # stepped together have taken the same number of steps (ended cells are not stepped): one t.
+        t = int(steps[ids[0]]) * dt
+        for disturbance, cells in self._shared_disturbance:
+            value = disturbance(t)
+            tau_d[cells, 0], tau_d[cells, 1] = float(value[0]), float(value[1])
+            qfrc[cells, _RIGHT_DOF] = -tau_d[cells, 0]
+            qfrc[cells, _LEFT_DOF] = -tau_d[cells, 1]
+        if self._own_disturbance:
+            active = set(ids.tolist())
+            disturbances = self._disturbances
+            for i in self._own_disturbance:
+                if i in active:
+                    value = disturbances[i](t)
+                    d_r, d_l = float(value[0]), float(value[1])
+                    qfrc[i, _RIGHT_DOF] = -d_r
+                    qfrc[i, _LEFT_DOF] = -d_l
+                    tau_d[i, 0], tau_d[i, 1] = d_r, d_l
+        for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
+            self._set_platform(int(ids[i]), self._payloads[int(ids[i])])
+        if self._has_patches:
+            self._update_friction(ids)
+        resets = self._warnings[ids, self._bad_acceleration, 1].copy()
+        self.batch.step(ids if len(ids) != self.n else None)
+        steps[ids] += 1
+        self._observe(self._sensors[:, self._contact_slice])
+        reset = ids[self._warnings[ids, self._bad_acceleration, 1] != resets]
+        if reset.size:
+            self._values[reset, 0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
+        self.observations.set_time((steps * dt).tolist(), ids.tolist())
+
+    # ------------------------------------------------------------------ per-cell parts of the model
+
+    def _set_platform(self, i: int, payload: Payload | None) -> None:
+        """The base body of cell ``i`` with ``payload`` (None: without), as ``MujocoPlant.add_payload``."""
+        plant = self.cells[i]
+        base = plant._base
+        mass, centre, inertia = plant._platform if payload is None else platform_with_payload(plant.params, payload)
+        self._body_mass[i, base] = mass
+        self._body_ipos[i, base] = centre
+        self._body_inertia[i, base] = inertia
+        # mj_setConst sets flg_surfacevel from the surface velocities, zero unless capped, and a batch's
+        # flag is not expandable: a visual geom (it never collides) holds a nonzero one across the call,
+        # so that the flag stays set as MujocoPlant._set_platform sets it.
+        if self._flag_geom < 0:
+            raise ValueError("model: a payload on the batch needs a visual geom (contype and conaffinity 0)")
+        marker = self._surface[i, self._flag_geom]
+        marker[0] = 1e-300
+        self.batch.set_const([i])
+        marker[0] = 0.0
+
+    def _update_friction(self, ids: np.ndarray) -> None:
+        """The friction rule at each wheel's ground point (``MujocoPlant._update_friction``), per cell."""
+        ground, terrains = self._ground, self._terrains
+        for i in ids.tolist():
+            xr, yr, xl, yl = ground[i].tolist()
+            terrain = terrains[i]
+            self._set_friction(i, 0, terrain.pair_friction(0, xr, yr))
+            self._set_friction(i, 1, terrain.pair_friction(1, xl, yl))
+
+    def _set_friction(self, i: int, wheel: int, value: float) -> None:
+        """``MujocoPlant._set_friction`` of cell ``i``: its pair's sliding friction (both tangent
+        directions) or, without a pair, its geom's."""
+        if value != self._friction[i, wheel]:
+            pair = self._wheel_pairs[wheel]
+            if pair >= 0:
+                self._pair_table[i, pair, 0:2] = value
+            else:
+                self._geom_table[i, self._wheel_geoms[wheel], 0] = value
+            self._friction[i, wheel] = value
+
+    # ------------------------------------------------------------------ observation
+
+    def _observe(self, contact: np.ndarray) -> None:
+        """``MujocoPlant._observe`` elementwise over the cells (each line its scalar twin)."""
+        with np.errstate(all="ignore"):  # a diverged cell's NaN state; the runner stops it
+            self._observe_cells(contact)
+
+    def _observe_cells(self, contact: np.ndarray) -> None:
+        # Rows of contiguous copies (a numpy call on a strided column costs twice one on a row): the
+        # scalars of a cell as (N,) arrays, the two wheels as (2, N) arrays (right, left)
+        q, v, sensed = self._qpos.T.copy(), self._qvel.T.copy(), contact.T.copy()
+        px, py, pz, qw, qx, qy, qz = q[0], q[1], q[2], q[3], q[4], q[5], q[6]
+        phi = q[7:9]
+        vx, vy, vz, bx, by, bz = v[0], v[1], v[2], v[3], v[4], v[5]
+        rates = v[6:8]
+        rate_r, rate_l = v[6], v[7]
+        if self._inclined:
+            into_floor = self._into_floor
+            px, py, pz = _rotate(into_floor, (px, py, pz))
+            vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
+            qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
+        found, normal = sensed[0::CONTACT_SENSOR_SIZE], sensed[1::CONTACT_SENSOR_SIZE]
+        t1, t2 = sensed[2::CONTACT_SENSOR_SIZE], sensed[3::CONTACT_SENSOR_SIZE]
+        b = self._half_track
+
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+        planar = r00 * r00 + r10 * r10
+        norm = np.sqrt(planar)
+        turn = np.arctan2(r10, r00) - self._theta
+        turn = np.where(turn > math.pi, turn - _TWO_PI, np.where(turn < -math.pi, turn + _TWO_PI, turn))
+        theta = self._theta + turn
+        self._theta = theta
+        yaw_rate = (r21 * by + r22 * bz) / planar
+        hx, hy = r00 / norm, r10 / norm
+
+        forward = vx * hx + vy * hy
+        spin_forward = -(bz * planar + bx * r20 * r22) / norm
+        # forward -+ b spin_forward - r rate: the sign (-1, +1) multiplies exactly, a + (-x) is a - x
+        slip = forward + self._sides * (b * spin_forward) - self._radius * rates
+        lateral = vy * hx - vx * hy
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        if self._has_patches:
+            self._ground = np.stack((px - b * r01, py - b * r11, px + b * r01, py + b * r11), axis=1)
+        speed_squared = slip * slip + lateral * lateral
+        cap_friction_references(self, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
+                                self._capped | (speed_squared > SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP))
+
+        roll = np.arctan2(r21, r22)
+        pitch = np.arcsin(np.maximum(-1.0, np.minimum(1.0, -r20)))
+        (a1, b1, c1), (a2, b2, c2) = self._tangent_rows
+        t1_sum, t2_sum = t1[0] + t1[1], t2[0] + t2[1]
+        lateral_friction = t1_sum * (a1 * r01 + b1 * r11 + c1 * r21) + t2_sum * (a2 * r01 + b2 * r11 + c2 * r21)
+        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + self._radius * lateral_friction
+        self.roll_moment = moment
+        longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
+        previous = self._previous_rates
+        spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self.dt
+        self._previous_rates = rates
+        pitch_moment = -(self._radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
+        along, across = self._tip_along, self._tip_across
+        lifting = np.empty((2, self.n))
+        lifting[0] = np.maximum(across * pitch_moment - along * moment, -moment)
+        lifting[1] = np.maximum(along * moment + across * pitch_moment, moment)
+        self.lifting_moments = lifting.T
+        caster_off = pz + self._caster_ahead * r20 + self._caster_below * r22 > self._caster_radius
+        self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
+        airborne = ~((found > 0.0) & (normal > 0.0))
+        lift = classify_lifts(self, airborne, lifting)
+
+        rows = self._rows  # the observation as rows, written into the cells' values at once
+        rows[0], rows[1], rows[2] = px, py, theta
+        rows[3], rows[4], rows[5] = vx, vy, yaw_rate
+        rows[6:8] = phi
+        rows[8:10] = rates
+        rows[10:12] = self._torque.T
+        rows[12:14] = slip
+        rows[14] = lateral
+        rows[15:17] = normal
+        rows[17:19] = found > 0.0
+        rows[19:21] = self._tau_d.T
+        rows[21], rows[22] = roll, pitch
+        rows[23:25] = lift
+        self._values[:] = rows.T
+
+
+# ---------------------------------------------------------------------- contact treatment per step
+# The vectorised twins of MujocoPlant._cap_friction_reference and _classify_lift, over
+# (2, N) arrays of both wheels of every cell (each line the scalar code's, in the same order of
+# operations). Each computes every wheel and writes only where the scalar code would run (``where``).
+
+def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi, r00, r01, r10, r11,
+                            qw, qx, qy, qz, where: np.ndarray) -> None:
+    """``MujocoPlant._cap_friction_reference`` of the wheels ``where``: each wheel geom's surface velocity
+    that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it). ``slip``, ``phi`` (2, N),
+    the rest (N,)."""
+    if not where.any():
+        return
+    speed = np.sqrt(slip * slip + lateral * lateral)
+    capped = speed > SLIP_REFERENCE_CAP
+    scale = SLIP_REFERENCE_CAP / speed - 1.0
+    ux = scale * (slip * hx - lateral * hy)
+    uy = scale * (slip * hy + lateral * hx)
+    bx = r00 * ux + r10 * uy
+    by = r01 * ux + r11 * uy
+    bz = 2.0 * (qx * qz + qw * qy) * ux + 2.0 * (qy * qz - qw * qx) * uy
+    c, s = np.cos(phi), np.sin(phi)
+    surface = np.empty((3, 2, plant.n))
+    surface[0] = c * bx - s * bz
+    surface[1] = by
+    surface[2] = s * bx + c * bz
+    geoms = plant._wheel_geom_list
+    current = plant._surface[:, geoms, 0:3].transpose(2, 1, 0)
+    plant._surface[:, geoms, 0:3] = np.where(where, np.where(capped, surface, 0.0), current).transpose(2, 1, 0)
+    plant._capped = np.where(where, capped, plant._capped)
+
+
+def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
+    """``MujocoPlant._classify_lift`` for both wheels of every cell: (2, N) ON_FLOOR, TIPPING or HOPPING."""
+    steps = plant._steps
+    plant._last_tip_moment = np.where(lifting >= plant._tipping_moment, steps, plant._last_tip_moment)
+    window = plant._tip_window
+    caster_off = plant._last_caster_off
+    tipped = (steps - plant._last_tip_moment <= window) | ((caster_off != steps) & (steps - caster_off <= window))
+    plant._tipping = np.where(airborne, plant._tipping | tipped, False)
+    return np.where(airborne, np.where(plant._tipping, TIPPING, HOPPING), ON_FLOOR)
