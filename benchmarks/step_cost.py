@@ -24,8 +24,10 @@ closed loop.
 batch size N and thread count, as a ratio to a bare ``mj_step`` re-measured in every round, with
 ``--robot-steps`` robot-steps per case (N cells of robot-steps / N steps each). Cases: the bare
 ``mujoco.batch`` step, the batched loop with a constant torque (runner and plant alone), the frozen
-reference controller, Kanayama and the learning IRL+DO controller (each driven cell by cell,
-``PerCellController``, until batched controllers exist), and the analytic plant's reference loop.
+reference controller, Kanayama and the learning IRL+DO controller on their batched forms
+(``controllers.wmr.batch.batch_of``, as ``run_batch`` builds them), the reference controller driven
+cell by cell (``wmr_mj.run.batch.per_cell``) for comparison, and the analytic plant's batched
+reference loop. ``--kinds`` picks the controller cases.
 ``--clock cpu`` (the default) counts this process's CPU time, steady on a shared machine but the sum
 of both threads with t=2; ``--clock wall`` the elapsed time, which shows what a second thread gains.
 """
@@ -125,6 +127,8 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256], help="batch sizes N (--batch)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="threads of the MuJoCo batch (--batch)")
     parser.add_argument("--robot-steps", type=int, default=32000, help="robot-steps per case (--batch)")
+    parser.add_argument("--kinds", nargs="+", default=["reference", "kanayama", "learning"],
+                        choices=["reference", "kanayama", "learning"], help="controller cases (--batch)")
     args = parser.parse_args()
     if args.batch:
         batched_table(args)
@@ -283,7 +287,8 @@ def batched_table(args) -> None:
     """Per robot-step cost of the batched loop at each N and thread count (``--batch``)."""
     from wmr_mj.plants.cells import PlantCells
     from wmr_mj.plants.mujoco_batch import MujocoBatchPlant
-    from wmr_mj.run.batch import PerCellController, simulate_batch
+    from controllers.wmr.batch import batch_of
+    from wmr_mj.run.batch import per_cell, simulate_batch
 
     import mujoco.batch
 
@@ -319,7 +324,7 @@ def batched_table(args) -> None:
             return run
         return prepare
 
-    def loop(n: int, threads: int, kind: str, plant_name: str = "mujoco"):
+    def loop(n: int, threads: int, kind: str, plant_name: str = "mujoco", batched: bool = True):
         steps = max(1, args.robot_steps // n)
         scenario = scenario_of("reference" if kind == "constant" else kind, steps * 0.001)
 
@@ -328,7 +333,7 @@ def batched_table(args) -> None:
             plant = MujocoBatchPlant(plants, None, threads) if plant_name == "mujoco" else PlantCells(plants)
             controllers = [ConstantTorque() if kind == "constant" else build.controller(scenario, plant_name)
                            for _ in range(n)]
-            controller = PerCellController(controllers)
+            controller = batch_of(controllers) if batched and kind != "constant" else per_cell(controllers)
             trajectory = build.trajectory(scenario)
 
             def run() -> None:
@@ -344,9 +349,12 @@ def batched_table(args) -> None:
         for threads in args.threads:
             cases[f"N={n:<3} t={threads} mujoco.batch step"] = batch_step(n, threads)
             cases[f"N={n:<3} t={threads} constant torque"] = loop(n, threads, "constant")
-            for kind in ("reference", "kanayama", "learning"):
+            for kind in args.kinds:
                 cases[f"N={n:<3} t={threads} {kind}"] = loop(n, threads, kind)
-        cases[f"N={n:<3} analytic reference"] = loop(n, 1, "reference", "analytic")
+            if "reference" in args.kinds:
+                cases[f"N={n:<3} t={threads} reference per cell"] = loop(n, threads, "reference", batched=False)
+        if "reference" in args.kinds:
+            cases[f"N={n:<3} analytic reference"] = loop(n, 1, "reference", "analytic")
     rounds = round_times(args.repeats, cases, CLOCKS[args.clock])
     bare_rounds = np.array(rounds["bare mj_step"]) / bare_steps
     print(f"{args.robot_steps} robot-steps of 1 ms per case, median of {args.repeats} interleaved rounds "

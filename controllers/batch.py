@@ -21,7 +21,7 @@ batches.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Hashable, NamedTuple, Protocol, Sequence
+from typing import Callable, Hashable, NamedTuple, Protocol, Sequence
 
 import numpy as np
 
@@ -169,6 +169,11 @@ class CellEnds:
         self.retired = not self.active.all()
 
 
+class NotATorque(ValueError):
+    """A per-robot controller returned something that is not a wheel torque pair (``PerCellBatch``'s
+    ``torque_problem``); the message is the one-line error a single run reports ("returned ...")."""
+
+
 class PerCellBatch(CellEnds):
     """The batch protocol over N per-robot controllers, called cell by cell.
 
@@ -181,9 +186,12 @@ class PerCellBatch(CellEnds):
     ----------
     controllers : sequence of ``controllers.interface.Controller``, one per cell, of one type
         (the same ``name`` and ``signal_sizes``).
+    torque_problem : optional ``value -> str``, what keeps a returned value from being a torque pair
+        ("" if nothing; a runner's check, e.g. ``wmr_mj.run.runner.torque_problem``): a cell whose
+        controller returns such a value fails with ``errors[i]`` a ``NotATorque``. None: no check.
     """
 
-    def __init__(self, controllers: Sequence[Controller]):
+    def __init__(self, controllers: Sequence[Controller], torque_problem: Callable[[object], str] | None = None):
         self.cells = list(controllers)
         if not self.cells:
             raise ValueError("controllers: expected at least one per-robot controller")
@@ -198,6 +206,7 @@ class PerCellBatch(CellEnds):
         self.tracking_offset = np.array([float(c.tracking_offset) for c in self.cells])
         self.torque = np.zeros((self.size, 2))
         self._called: list[int] = []
+        self._torque_problem = torque_problem
 
     def _fail(self, i: int, err: BaseException) -> None:
         self.errors[i] = err
@@ -224,8 +233,13 @@ class PerCellBatch(CellEnds):
             controller = self.cells[i]
             try:
                 tau = controller(t, sensed.cell(i), reference.cell(i))
-                self.torque[i] = tau
                 fault = controller.fault
+                if fault is None and not (tau.__class__ is np.ndarray and tau.shape == (2,) and tau.dtype.kind == "f"):
+                    problem = self._torque_problem(tau) if self._torque_problem is not None else ""
+                    if problem:
+                        self._fail(i, NotATorque(f"returned {problem}"))
+                        continue
+                self.torque[i] = tau
             except (Exception, SystemExit) as err:  # noqa: BLE001 - a plug-in's bug fails its cell
                 self._fail(i, err)
                 continue
@@ -236,9 +250,10 @@ class PerCellBatch(CellEnds):
 
     def write_signals(self, out: np.ndarray) -> None:
         """The ``write_signals`` of each cell called last (also one that faulted there, as the runner
-        records a faulted step alone) into its row; a cell that raised has a NaN row, as alone."""
+        records a faulted step alone, and one that returned no torque) into its row; a cell that raised
+        has a NaN row, as alone."""
         for i in self._called:
-            if self.errors[i] is not None:
+            if self.errors[i] is not None and not isinstance(self.errors[i], NotATorque):
                 out[i] = np.nan
                 continue
             try:

@@ -180,14 +180,14 @@ def test_a_registered_batch_factory_takes_the_whole_batch(monkeypatch):
     """A type's ``batch_factory`` gets the cells' contexts and its ``BatchController`` drives them all."""
     import dataclasses
 
-    from wmr_mj.run.batch import PerCellController
+    from wmr_mj.run.batch import per_cell
     from wmr_mj.scenario import registry
 
     made = []
 
     def factory(contexts):
         made.append(len(contexts))
-        return PerCellController([registry.CONTROLLERS.entry("kanayama").factory(c) for c in contexts])
+        return per_cell([registry.CONTROLLERS.entry("kanayama").factory(c) for c in contexts])
 
     entry = registry.CONTROLLERS.entry("kanayama")
     monkeypatch.setitem(registry.CONTROLLERS._types, "kanayama", dataclasses.replace(entry, batch_factory=factory))
@@ -199,11 +199,54 @@ def test_a_registered_batch_factory_takes_the_whole_batch(monkeypatch):
         assert outcome_differences(run_scenario(scenario), outcome) == []
 
 
-def test_no_controller_type_has_a_batch_factory_yet():
-    """The slot is there for batched controllers (``wmr_mj.run.batch.BatchController``); until one is
-    registered every type is driven cell by cell."""
-    assert {name: CONTROLLERS.entry(name).batch_factory for name in ("irl_do", "reference", "kanayama")} == \
-        dict.fromkeys(("irl_do", "reference", "kanayama"))
+def test_mixed_cells_with_the_batched_built_in_controllers_are_the_runs_alone(tmp_path, monkeypatch):
+    """Reference, frozen IRL+DO and Kanayama cells run on their vectorised batches (controllers.wmr.batch),
+    the others (sensing on, learning, a plug-in) cell by cell, all in one ``run_batch``: every cell is its
+    single run bit for bit, a cell that diverges and one that fails included."""
+    import dataclasses
+
+    from controllers.batch import PerCellBatch
+    from wmr_mj.scenario import registry
+
+    used = []
+    for name in ("reference", "irl_do", "kanayama"):
+        entry = registry.CONTROLLERS.entry(name)
+
+        def spy(contexts, make=entry.batch_factory):
+            batch = make(contexts)
+            used.append((type(batch).__name__, len(contexts)))
+            return batch
+        monkeypatch.setitem(registry.CONTROLLERS._types, name, dataclasses.replace(entry, batch_factory=spy))
+    (tmp_path / "late.py").write_text(LATE)
+    (tmp_path / "late_raise.yaml").write_text("name: late_raise\nduration: 0.3\nplants: [mujoco]\n"
+                                              "controller: {type: python, factory: late.py:make, params: {kind: raise}}\n")
+    mujoco = {"plants": ["mujoco"]}
+    cells = [short("paper_curve_lookahead", 0.4, **mujoco), short("paper_curve_lookahead", 0.4, seed=4, **mujoco),
+             short("paper_curve_lookahead", 0.4, **{"limits.max_saturation_time": 0.02}, **mujoco),  # diverges
+             short("ice_patch", 0.4, **{"terrain.patches[0].x_range": [0.0, 2.0]}, **mujoco),
+             short("paper_curve_learning_frozen", 0.4, **mujoco),
+             short("baseline_curve", 0.4, **mujoco), short("baseline_curve", 0.4, seed=2, **mujoco),
+             short("odometry_curve", 0.4, **mujoco),                                            # sensing: per cell
+             short("learning_friction_05", 0.4, **mujoco),                                      # learning: per cell
+             load(str(tmp_path / "late_raise.yaml"))]                                           # fails at 0.05 s
+    batched = run_batch(cells)
+    # ice_patch (a patch: another compiled model) batches apart; the learning preset with learning off
+    # keeps the learner's path (no fast frozen form): per cell, as learning_friction_05
+    assert sorted(used) == [("FrozenIrlDoBatch", 1), ("FrozenIrlDoBatch", 3), ("KanayamaBatch", 2)]
+    monkeypatch.undo()
+    for scenario, outcome in zip(cells, batched):
+        assert outcome_differences(run_scenario(scenario), outcome) == [], scenario.name
+    ends = [(o.results["mujoco"].status, o.results["mujoco"].cause) for o in batched]
+    assert ends[2] == ("diverged", "saturation") and ends[-1] == ("failed", "controller_error")
+    assert [status for status, _ in ends].count("completed") == len(cells) - 2
+    assert "RuntimeError: lost the encoder" in batched[-1].results["mujoco"].error
+    assert PerCellBatch is not None  # the cell-by-cell adapter is the library's (no runner twin)
+
+
+def test_the_built_in_types_register_their_batch_factory():
+    """The built-in types batch their cells (``controllers.wmr.batch.batch_factory``)."""
+    assert all(CONTROLLERS.entry(name).batch_factory is not None for name in ("irl_do", "reference", "kanayama"))
+    assert CONTROLLERS.entry("python").batch_factory is None
 
 
 # ---- against the code before the batch axis ----------------------------------------------------------

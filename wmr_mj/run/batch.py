@@ -7,9 +7,11 @@ derived signals, consumers and ``Result``. A cell that diverges or fails stops a
 own status, cause and time (it is masked: neither stepped nor controlled again) while the others
 go on; its last chunk reaches its consumers when it stops.
 
-``BatchController`` is the protocol a controller over the batch implements; ``PerCellController``
-is one built from N per-robot ``Controller``s, called cell by cell, where a controller that raises
-(sys.exit included) or returns no torque fails its own cell with the single run's one-line error.
+The controller side is ``controllers.batch``'s protocol (``BatchController`` over ``BatchSensed`` and
+``BatchReference``, views of the batch's observation and reference rows): a type's vectorised batch
+(``controllers.wmr.batch``) or ``per_cell`` (``PerCellBatch`` over N per-robot ``Controller``s), where a
+controller that raises (sys.exit included) or returns no torque fails its own cell with the single
+run's one-line error and traceback.
 """
 
 from __future__ import annotations
@@ -17,15 +19,16 @@ from __future__ import annotations
 import math
 import traceback
 from types import SimpleNamespace
-from typing import Callable, Protocol, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-from controllers.interface import Controller, ReferenceSample
+from controllers.batch import BatchController, BatchReference, BatchSensed, NotATorque, PerCellBatch
+from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.run.record import CHUNK_STEPS, Consumer, DerivedSignal, RowKeeper
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
-from wmr_mj.run.runner import _OBS, _PAIR, _Layout, _interrupts_held, torque_problem
+from wmr_mj.run.runner import _OBS, _Layout, _interrupts_held, torque_problem
 from wmr_mj.scenario.run_sections import DivergenceLimits, step_count
 from wmr_mj.trajectories import Trajectory
 
@@ -35,137 +38,17 @@ _BATCH_BUFFER_ROWS = 500_000
 _MIN_CHUNK_STEPS = 500
 
 
-class BatchSensed:
-    """What the controllers of a batch read: (N, ...) views of the cells' observations, and each cell's
-    own ``Sensed`` (``cells``) for per-robot controllers. ``time`` (N,) is each cell's."""
-
-    def __init__(self, observations) -> None:
-        values = observations.values
-        self.pose, self.velocity = values[:, LAYOUT["pose"]], values[:, LAYOUT["velocity"]]
-        self.wheel_angle, self.wheel_rate = values[:, LAYOUT["wheel_angle"]], values[:, LAYOUT["wheel_rate"]]
-        self.applied_torque = values[:, LAYOUT["applied_torque"]]
-        self.cells = [cell.sensed for cell in observations.cells]
-        self.time = np.zeros(len(self.cells))
+def per_cell(controllers: Sequence[Controller]) -> PerCellBatch:
+    """The batch over N per-robot controllers called cell by cell, with the single run's torque check."""
+    return PerCellBatch(controllers, torque_problem)
 
 
-class BatchReference:
-    """The target points of the cells, (N, 2) each, and one ``ReferenceSample`` per cell viewing its row."""
-
-    def __init__(self, n: int) -> None:
-        self.values = np.zeros((n, 6))
-        self.position, self.velocity, self.acceleration = self.values[:, 0:2], self.values[:, 2:4], self.values[:, 4:6]
-        self.cells = [ReferenceSample(row[0:2], row[2:4], row[4:6]) for row in self.values]
-
-
-class BatchController(Protocol):
-    """A controller over a batch of N cells (the opt-in protocol of a controller that takes the whole batch).
-
-    Attributes
-    ----------
-    name : as ``Controller.name``.
-    size : N.
-    tracking_offset : (N,) L of each cell [m].
-    signal_sizes : as ``Controller.signal_sizes``, the same for every cell.
-    faults : length N, None or a cause that stops the cell as diverged (as ``Controller.fault``).
-    errors : optional, length N, None or (one-line error, traceback) of a cell whose controller
-        failed (raised, or returned no torque) at the last call: the cell stops as failed.
-    """
-
-    name: str
-    size: int
-    tracking_offset: np.ndarray
-    signal_sizes: dict[str, int]
-    faults: list
-
-    def reset(self, seeds: Sequence[int]) -> None: ...
-
-    def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
-        """(N, 2) wheel torques; the rows of retired cells are not read."""
-        ...
-
-    def write_signals(self, out: np.ndarray) -> None:
-        """Write each active cell's signals of the last call into its row of ``out`` (N, width)."""
-        ...
-
-    def retire(self, ids: Sequence[int]) -> None:
-        """The cells ``ids`` have ended: they are not read again (a controller may stop computing them)."""
-        ...
-
-
-class PerCellController:
-    """A ``BatchController`` from N per-robot ``Controller``s of one type, each called for its own cell.
-
-    A controller that raises (or calls sys.exit) or returns something that is not a torque fails its
-    cell only, with the one-line error and traceback a single run reports.
-    """
-
-    def __init__(self, controllers: Sequence[Controller]) -> None:
-        if not controllers:
-            raise ValueError("controllers: expected at least one")
-        self.controllers = list(controllers)
-        self.size = len(self.controllers)
-        first = self.controllers[0]
-        self.name = first.name
-        self.signal_sizes = dict(first.signal_sizes)
-        if any(dict(c.signal_sizes) != self.signal_sizes for c in self.controllers):
-            raise ValueError("controllers: signal_sizes differ between cells (expected one layout of signals)")
-        self.tracking_offset = np.array([float(c.tracking_offset) for c in self.controllers])
-        self.faults: list = [None] * self.size
-        self.errors: list = [None] * self.size
-        self._raised: set[int] = set()  # cells whose controller raised: their signals of that call are void
-        self._active = list(range(self.size))
-        self._torque = np.zeros((self.size, 2))
-
-    def reset(self, seeds: Sequence[int]) -> None:
-        """Reset each controller with its seed; one that raises fails its cell at its first call."""
-        for i, (controller, seed) in enumerate(zip(self.controllers, seeds)):
-            try:
-                controller.reset(seed)
-            except (Exception, SystemExit) as err:  # noqa: BLE001 - a plug-in's failure is its cell's
-                self.errors[i] = (describe_error(err), "".join(traceback.format_exception(err)))
-                self._raised.add(i)
-
-    def retire(self, ids: Sequence[int]) -> None:
-        gone = set(int(i) for i in ids)
-        self._active = [i for i in self._active if i not in gone]
-
-    def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
-        torque, faults, errors = self._torque, self.faults, self.errors
-        cells_sensed, cells_reference = sensed.cells, reference.cells
-        for i in self._active:
-            if errors[i] is not None:
-                continue
-            controller = self.controllers[i]
-            try:
-                value = controller(t, cells_sensed[i], cells_reference[i])
-                fault = controller.fault
-            except (Exception, SystemExit) as err:  # noqa: BLE001 - a controller's bug fails its own cell
-                errors[i] = (describe_error(err), "".join(traceback.format_exception(err)))
-                self._raised.add(i)
-                continue
-            faults[i] = fault
-            if fault is not None:
-                continue
-            if not (value.__class__ is np.ndarray and value.shape == _PAIR and value.dtype.kind == "f"):
-                problem = torque_problem(value)
-                if problem:
-                    errors[i] = (f"returned {problem}", "")
-                    continue
-            torque[i] = value
-        return torque
-
-    def write_signals(self, out: np.ndarray) -> None:
-        errors, raised = self.errors, self._raised
-        for i in self._active:
-            if i in raised:
-                out[i] = np.nan
-                continue
-            try:
-                self.controllers[i].write_signals(out[i])
-            except (Exception, SystemExit) as err:  # noqa: BLE001
-                out[i] = np.nan  # write_signals may have written part of the row
-                errors[i] = (describe_error(err), "".join(traceback.format_exception(err)))
-                raised.add(i)
+def cell_error(err: BaseException) -> tuple[str, str]:
+    """(one-line error, traceback) of a cell's failure as a single run reports it (``errors[i]`` of a
+    ``BatchController``): a returned non-torque has its line and no traceback."""
+    if isinstance(err, NotATorque):
+        return str(err), ""
+    return describe_error(err), "".join(traceback.format_exception(err))
 
 
 def batch_chunk_steps(n: int) -> int:
@@ -193,7 +76,7 @@ def simulate_batch(
     Parameters
     ----------
     plant : a batch plant of N cells (``wmr_mj.plants.cells``).
-    controller : a ``BatchController`` of N cells (e.g. ``PerCellController``); ``reset(seeds)`` first.
+    controller : a ``BatchController`` of N cells (e.g. ``per_cell``); ``reset(seeds)`` first.
     trajectories, initial_poses, durations, seeds, limits, record_strides, derived, consumers : per cell,
         as ``simulate``'s arguments of one run.
     control_period : physics steps per controller call, common to the cells.
@@ -263,7 +146,9 @@ class BatchLoop:
         self._flush_at = whole
         self.record = np.full((n, whole + 3, layout.width), np.nan)
         self.signals = self.record[:, :, layout.signals]
-        self.reference = BatchReference(n)
+        self.reference_values = np.zeros((n, 6))  # position, velocity, acceleration of each cell's target
+        values = self.reference_values
+        self.reference = BatchReference(values[:, 0:2], values[:, 2:4], values[:, 4:6])
         # Cells that follow one trajectory share its sample (trajectories are frozen dataclasses)
         groups: dict = {}
         for i, trajectory in enumerate(trajectories):
@@ -271,7 +156,9 @@ class BatchLoop:
         self._trajectory_groups = [(trajectory, np.array(ids)) for trajectory, ids in groups.items()]
         self._sample = np.zeros(6)
         plant.reset(np.asarray(initial_poses, dtype=float).reshape(n, 3))
-        self.sensed = BatchSensed(plant.observations)
+        observed = plant.observations.values
+        self.sensed = BatchSensed(0.0, *(observed[:, LAYOUT[name]] for name in
+                                         ("pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque")))
         self.status = [INTERRUPTED] * n
         self.cause = ["interrupted"] * n
         self.error = [""] * n
@@ -279,7 +166,7 @@ class BatchLoop:
 
     def _sample_into(self, t: float, ids: np.ndarray | None = None) -> None:
         """Each cell's reference at ``t`` into ``reference.values`` (of the cells ``ids``; None: all)."""
-        sample, values = self._sample, self.reference.values
+        sample, values = self._sample, self.reference_values
         for trajectory, cells in self._trajectory_groups:
             if ids is not None:
                 cells = np.intersect1d(cells, ids)
@@ -292,7 +179,7 @@ class BatchLoop:
         """Step every cell until it ends (its ``n_steps``, a divergence or a failure)."""
         plant, buffer, dt, control_period = self.plant, self.record, self.dt, self.control_period
         values = plant.observations.values
-        reference = self.reference.values
+        reference = self.reference_values
         s_cmd, s_ref, s_obs = self.slices["commanded"], self.slices["reference"], _OBS
         signal_view = self.signals
         layouts, consumers, flush_at, n = self._layouts, self._consumers, self._flush_at, self.n
@@ -367,7 +254,7 @@ class BatchLoop:
                         break
                     sel = slice(None) if len(active) == n else active
                 if k % control_period == 0:
-                    self.sensed.time[:] = t
+                    self.sensed.time = t
                     try:
                         command = controller(t, self.sensed, self.reference)
                         controller.write_signals(signal_view[:, j])
@@ -380,10 +267,11 @@ class BatchLoop:
                         break
                     if errors is not None:
                         failed = [i for i in active.tolist() if errors[i] is not None]
+                        lines = []
                         for i in failed:
-                            details[i] = errors[i][1]
-                        end(np.array(failed, dtype=np.int64), FAILED, "controller_error", k,
-                            [errors[i][0] for i in failed])
+                            line, details[i] = cell_error(errors[i])
+                            lines.append(line)
+                        end(np.array(failed, dtype=np.int64), FAILED, "controller_error", k, lines)
                     by_cause: dict[str, list[int]] = {}
                     for i in active.tolist():
                         if faults[i] is not None:

@@ -14,6 +14,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from controllers.wmr.batch import batch_key as controller_batch_key
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
 from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
@@ -259,8 +260,11 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     and its compiled model (``wmr_mj.plants.mujoco_batch.batch_key``), the time step, the control
     period, the controller type and its signals. The MuJoCo cells run on ``mujoco.batch``; the
     analytic ones (and MuJoCo cells behind motors, ``actuation``) step their single plants cell by
-    cell inside the batch. Each controller is called for its own cell (``PerCellController``) unless
-    its type registers a ``batch_factory``. The MuJoCo runs come first (an analytic run may replay
+    cell inside the batch. Cells are further grouped by ``controllers.wmr.batch.batch_key``: a group that
+    its type's registered ``batch_factory`` can take runs on that one batch controller (the built-in
+    reference, Kanayama and frozen IRL+DO: vectorised over the cells); the others (plug-ins without
+    one, sensing on, learning IRL+DO, initial weights from a learning stage) call each cell's own
+    controller (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
     their slip and measures its gap to them); learning stages (``controller.initial_weights_from``)
     run as a batch of their own before.
 
@@ -340,26 +344,41 @@ def _batch_group(cell: _Cell) -> tuple:
     else:
         plant_key = ("cells", cell.plant.name)
     return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
-            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key)
+            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key,
+            _batchable(cell), controller_batch_key(cell.controller))
+
+
+def _batchable(cell: _Cell) -> bool:
+    """Whether the type's ``batch_factory`` may take the cell: not with sensing on (the sensing loop is
+    per robot), initial weights from a learning stage (handed to the per-cell factory as a file), or a
+    learning IRL+DO (``conclude`` reads the final weights and the least-squares record from the
+    per-robot learner, which the batched learner does not hand back)."""
+    return not (cell.scenario.sensing.active or cell.initial is not None
+                or controller_batch_key(cell.controller)[0] == "irl_do_learning")
 
 
 def _batch_controller(cells: Sequence[_Cell]):
-    """The controller type's own ``BatchController`` over ``cells`` (its registry entry's
-    ``batch_factory``), or None: none registered, sensing on (the sensing loop is per robot), or
-    initial weights from a learning stage (handed to the per-cell factory as a file)."""
+    """The batch controller of one group: its type's ``batch_factory`` over the cells' contexts where
+    ``_batchable`` (each cell's ``core`` becomes the per-robot controller the batch was built from,
+    for ``conclude``), else each cell's own controller called cell by cell."""
+    from wmr_mj.run.batch import per_cell
     from wmr_mj.scenario.registry import CONTROLLERS
 
-    first = cells[0].scenario
-    entry = CONTROLLERS.entry(first.controller.type)
-    if entry.batch_factory is None or any(c.scenario.sensing.active or c.initial is not None for c in cells):
-        return None
-    return entry.batch_factory([build.controller_context(c.scenario, c.name) for c in cells])
+    entry = CONTROLLERS.entry(cells[0].scenario.controller.type)
+    if entry.batch_factory is None or not _batchable(cells[0]):
+        return per_cell([c.controller for c in cells])
+    batch = entry.batch_factory([build.controller_context(c.scenario, c.name) for c in cells])
+    built = getattr(batch, "cells", None)
+    if built is not None and len(built) == len(cells):
+        for cell, controller in zip(cells, built):
+            cell.core = controller
+    return batch
 
 
 def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
     from wmr_mj.plants.cells import PlantCells
-    from wmr_mj.run.batch import PerCellController, simulate_batch
+    from wmr_mj.run.batch import simulate_batch
 
     vectorised = [_vectorised_mujoco(c.plant) for c in cells]
     if all(v is not None for v in vectorised):
@@ -372,7 +391,7 @@ def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     else:
         plant = PlantCells([c.plant for c in cells])
     scenarios = [c.scenario for c in cells]
-    controller = _batch_controller(cells) or PerCellController([c.controller for c in cells])
+    controller = _batch_controller(cells)
     return simulate_batch(
         plant, controller, [build.trajectory(s) for s in scenarios], np.array([s.initial_pose for s in scenarios]),
         [c.duration for c in cells], control_period=scenarios[0].control_period, seeds=[s.seed for s in scenarios],

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Annotated, Any, Callable, Literal, get_type_hints
 
 from controllers.interface import Controller, ControllerContext
+from controllers.wmr.batch import batch_factory
 from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_direct_settings,
                                     learning_gradient_settings, learning_settings, paper_settings, value_basis)
 from controllers.wmr.kanayama import KanayamaController
@@ -205,9 +206,14 @@ def _reference(context: ControllerContext) -> Controller:
 
 _KANAYAMA = _kanayama_entry()
 # The built-in types are registrations like any plug-in's (wmr_mj.scenario.registry).
-CONTROLLERS.register("irl_do", _irl_do, IrlDoSection, "the paper's IRL actor-critic + disturbance observer (eqs 17-37)")
-CONTROLLERS.register("reference", _reference, ReferenceSection, "IRL+DO with the weights frozen at the LQR solution")
-CONTROLLERS.register("kanayama", _KANAYAMA[1], _KANAYAMA[0], "Kanayama kinematic tracking + computed-torque PI")
+# Their batch_factory: the per-robot controllers of a batch's cells over the cell axis
+# (controllers.wmr.batch.batch_of: vectorised where the structure allows, else cell by cell).
+CONTROLLERS.register("irl_do", _irl_do, IrlDoSection, "the paper's IRL actor-critic + disturbance observer (eqs 17-37)",
+                     batch_factory=batch_factory(_irl_do))
+CONTROLLERS.register("reference", _reference, ReferenceSection, "IRL+DO with the weights frozen at the LQR solution",
+                     batch_factory=batch_factory(_reference))
+CONTROLLERS.register("kanayama", _KANAYAMA[1], _KANAYAMA[0], "Kanayama kinematic tracking + computed-torque PI",
+                     batch_factory=batch_factory(_KANAYAMA[1]))
 CONTROLLERS.register("python", python_factory, PythonSection,
                      "your own factory(context) -> Controller, from a module or a file (docs/own_controller.md)")
 CONTROLLER = Catalog(CONTROLLERS, default="irl_do")

@@ -157,9 +157,10 @@ class ControllerType:
         ``wmr-mj schema``), or None for a free ``params: {...}`` mapping.
     description : one line for ``wmr-mj list --controllers``.
     origin : where it comes from ("built-in", or the entry point and distribution).
-    batch_factory : ``batch_factory(contexts) -> BatchController`` (``wmr_mj.run.batch``), one
-        controller over the cells of a batch from their contexts; None (every type for now): the
-        batch drives one ``factory`` controller per cell (``wmr_mj.run.batch.PerCellController``).
+    batch_factory : ``batch_factory(contexts) -> BatchController`` (``controllers.batch``), one
+        controller over the cells of a batch from their contexts (the built-in types:
+        ``controllers.wmr.batch.batch_factory``); None: the batch calls one ``factory`` controller
+        per cell (``wmr_mj.run.batch.per_cell``).
     """
 
     factory: Factory
@@ -185,7 +186,8 @@ class ControllerRegistry(Mapping):
         self._discovered = False
 
     def register(self, name: str, factory: Factory, settings: type | None = None, description: str = "",
-                 origin: str = "built-in") -> None:
+                 origin: str = "built-in",
+                 batch_factory: Callable[[Sequence[ControllerContext]], Any] | None = None) -> None:
         """Make ``type: name`` available in scenario files (see ``ControllerType``)."""
         if not name.isidentifier():
             raise ValueError(f"name = {name!r}: expected an identifier")
@@ -195,7 +197,9 @@ class ControllerRegistry(Mapping):
             raise ValueError(f"factory = {factory!r}: expected a callable factory(context) -> Controller")
         if settings is not None and not dataclasses.is_dataclass(settings):
             raise ValueError(f"settings = {settings!r}: expected a dataclass or None")
-        self._types[name] = ControllerType(factory, settings, description, origin)
+        if batch_factory is not None and not callable(batch_factory):
+            raise ValueError(f"batch_factory = {batch_factory!r}: expected a callable batch_factory(contexts) or None")
+        self._types[name] = ControllerType(factory, settings, description, origin, batch_factory)
 
     def entry(self, name: str) -> ControllerType:
         """The registered type ``name`` (loading its entry point if need be); KeyError or ValueError."""
@@ -254,7 +258,7 @@ class ControllerRegistry(Mapping):
         _loaded.append(f"controller.type = {name}: {origin}")
         if isinstance(target, ControllerType):
             try:
-                self.register(name, target.factory, target.settings, target.description, origin)
+                self.register(name, target.factory, target.settings, target.description, origin, target.batch_factory)
             except ValueError as err:
                 self._broken[name] = f"{origin}: {err}"
         elif callable(target):
