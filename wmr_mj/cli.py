@@ -99,7 +99,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--record", action="store_true", help="also write each cell's Rerun recording (cells/KEY.rrd)")
     sweep.add_argument("--batch", type=int, default=None, metavar="N",
                        help="most cells stepped together in one batch (default: the cells shared out over the "
-                            "workers when that is 64 or more, at most 256, else 1: cell by cell); see docs/sweeps.md")
+                            "workers when that is 16 or more, at most 256, else 1: cell by cell); see docs/sweeps.md")
     sweep.add_argument("--batch-threads", type=int, default=1, metavar="T",
                        help="threads of each batch's MuJoCo simulations (default 1: the workers take the cores)")
     sweep.add_argument("--smoke", action="store_true", help="use the sweep file's reduced smoke block (CI)")
@@ -750,7 +750,7 @@ def _sweep(args) -> int:
         batch_note = "batch 1 (--record: each cell's recording comes from its single run)"
     else:
         batch_note = f"batch {batch}" + ("" if args.batch is not None else
-                                         " (default: cells / workers when that is 64 or more, at most 256; else 1)")
+                                         " (default: cells / workers when that is 16 or more, at most 256; else 1)")
         if batch > 1:
             batch_note += f", {args.batch_threads} thread(s) each"
     print(f"== sweep {sweep.name}: {len(sweep.cells)} cells, {type(executor).__name__} of {executor.workers} worker(s), "

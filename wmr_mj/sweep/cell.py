@@ -125,11 +125,10 @@ def batches(scenarios: Sequence[dict[str, Any]], size: int, workers: int) -> lis
     return out
 
 
-# Measured (docs/speed.md, "Scaling over a batch"): with controllers called cell by cell a batch costs
-# less per robot-step than single runs only from about 64 cells (the runner's numpy calls per step are
-# shared by the cells; below that they cost more than a single run's scalar loop), and little changes
-# above 256.
-SMALLEST_USEFUL_BATCH = 64
+# Measured (docs/sweeps.md, "Batches"): the full friction_robustness sweep on 2 workers ran 1.5-2.2x
+# faster in batches of 16 than cell by cell, its smoke block 1.8x slower in batches of 2 (the batch
+# runner's numpy calls per step are shared by the cells: a few cells pay them nearly in full).
+SMALLEST_USEFUL_BATCH = 16
 LARGEST_DEFAULT_BATCH = 256
 
 
