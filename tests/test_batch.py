@@ -268,8 +268,15 @@ def test_the_fixture_covers_every_shipped_scenario_and_names_the_chaotic_ones():
     assert 0 < len(chaotic) < len(SHIPPED)
 
 
+# CI's slow run takes these (about 3 min: reference, completed and learning IRL+DO, patches, payload, a
+# replayed slip); the other scenarios are marked exhaustive (all 31 take ~15 min on 2 cores):
+# ``python -m pytest -m slow`` runs every one, ``.ci/run`` deselects ``exhaustive``.
+IN_CI = ("circle", "paper_curve_lookahead", "ice_patch", "paper_curve_learning", "payload_step", "slip_replay")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", [name if name in IN_CI else pytest.param(name, marks=pytest.mark.exhaustive)
+                                  for name in SHIPPED])
 def test_a_shipped_scenario_in_a_batch_of_7_mixed_cells_gives_the_summaries_of_before(name):
     """Metrics to 1e-9 relative where the scenario is not chaotic (its metrics move < 1e-6 relative
     when the start moves by 1e-9 m, fixture's ``chaotic``), check verdicts equal everywhere. The six
