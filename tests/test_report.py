@@ -110,6 +110,21 @@ def test_the_slip_figure_shows_lift_and_tilt_of_the_plant_that_reports_them(look
         assert labels and all(label.startswith("mujoco") for label in labels), (name, labels)
 
 
+def test_a_figure_that_makes_its_own_panels_is_as_tall_as_the_panels_it_drew(lookahead_run, tmp_path):
+    """slip_contact draws six panels with MuJoCo and two (slip) for a planar plant alone: each panel keeps
+    one height, so the planar figure is the shorter one (sized for six, its two panels were 3x as tall)."""
+    rrd = tmp_path / "planar.rrd"
+    assert main(["run", "paper_curve_lookahead", "--set", "plants=[analytic]", "--set", "duration=2",
+                 "--set", "expect={after: 1.0}", "--out", str(rrd)]) == 0
+    heights = {}
+    for name, path in (("planar", rrd), ("mujoco", lookahead_run)):
+        (figure,) = [figure for spec, figure in run_figures(load_run(path)) if spec.stem == "slip_contact"]
+        heights[name] = (len(figure.axes), figure.get_size_inches()[1])
+    (planar_panels, planar_height), (mujoco_panels, mujoco_height) = heights["planar"], heights["mujoco"]
+    assert (planar_panels, mujoco_panels) == (2, 6)
+    assert planar_height < 0.5 * mujoco_height  # 0.45 rows each plus a margin: 1.1 of 2.9 figure heights
+
+
 def test_every_axis_says_its_unit_and_every_plot_of_several_lines_has_a_legend(lookahead_run):
     """What a still image must show: a unit on each value axis (in [...]), and a legend (or, for the
     weights, a legend per plant column) wherever several lines share an axis; both plants named."""

@@ -139,8 +139,19 @@ def _shades(plant: str, count: int) -> list[tuple[float, ...]]:
 
 def _sized_figure(rows: int = 1):
     """An empty figure as tall as ``rows`` subplot rows need."""
-    return require_matplotlib()(figsize=(FIGURE_SIZE[0], FIGURE_SIZE[1] * (1 if rows == 1 else 0.45 * rows + 0.2)),
-                                dpi=DPI, layout="constrained")
+    return require_matplotlib()(figsize=(FIGURE_SIZE[0], _figure_height(rows)), dpi=DPI, layout="constrained")
+
+
+def _figure_height(rows: int) -> float:
+    """Height [in] of a figure of ``rows`` subplot rows."""
+    return FIGURE_SIZE[1] * (1 if rows == 1 else 0.45 * rows + 0.2)
+
+
+def _fit_height(figure) -> None:
+    """Resize a drawing that made its own subplots to the rows it made (slip_contact draws two panels for
+    the planar plants, six for MuJoCo: sized for six, two panels would each be three rows tall)."""
+    rows = max(axis.get_subplotspec().get_gridspec().nrows for axis in figure.axes if axis.get_subplotspec())
+    figure.set_size_inches(FIGURE_SIZE[0], _figure_height(rows))
 
 
 def _new_figure(rows: int = 1, columns: int = 1, sharex: bool = True):
@@ -442,7 +453,8 @@ def _figure_slip_contact(run: RunRecording, figure) -> None:
 @dataclass(frozen=True)
 class RunFigure:
     """One PNG of a run report: its file stem, caption, height in subplot rows, drawing, the entities it
-    needs and whether the drawing makes its own subplots (else one column of ``rows`` is given)."""
+    needs and whether the drawing makes its own subplots (else one column of ``rows`` is given; a drawing
+    that makes its own is sized for ``rows`` and then fitted to the rows it made)."""
 
     stem: str
     caption: str
@@ -519,6 +531,8 @@ def run_figures(run: RunRecording) -> Iterator[tuple[RunFigure, object]]:
             continue
         figure = _sized_figure(spec.rows) if spec.makes_axes else _new_figure(spec.rows, sharex=spec.stem != "path")[0]
         spec.draw(run, figure)
+        if spec.makes_axes:
+            _fit_height(figure)
         yield spec, figure
 
 
