@@ -1,4 +1,4 @@
-"""Scenario files: what to run, read with ``yaml.safe_load`` into frozen, fully typed dataclasses.
+"""Scenario files: what to run, read with PyYAML's safe loader (``limits.parse_yaml``) into frozen, fully typed dataclasses.
 
 A scenario names its plants, robot, terrain, disturbance, reference, initial pose, controller and
 the bounds its run must meet (``expect``). Sections with a ``type`` key (trajectory, disturbance,
@@ -375,7 +375,8 @@ def read_data(name_or_path: str) -> tuple[dict[str, Any], Path]:
 
 
 def read_mapping(path: Path, expected: str) -> dict[str, Any]:
-    """A YAML file that must hold a mapping (``expected`` says of what), read with ``yaml.safe_load``.
+    """A YAML file that must hold a mapping (``expected`` says of what), read with ``limits.parse_yaml``
+    (``yaml.SafeLoader``, as ``yaml.safe_load``, plus YAML 1.2 floats and the structure and repeated-key checks).
 
     Raises
     ------

@@ -1,9 +1,9 @@
 """Sweep files: a base scenario, fixed overrides and axes over any field path, expanded into checked cells.
 
-A sweep (``sweeps/*.yaml``, read with ``yaml.safe_load``) names a ``base`` scenario, ``set``
-overrides applied to every cell, and axes: ``product`` (the full grid), ``zip`` (aligned lists
-walked together) and ``samples`` (seeded random draws in linear or log ranges); the three
-combine as a product. An axis is a scenario field path as ``--set`` takes it, list items
+A sweep (``sweeps/*.yaml``, read with the scenarios' safe loader, ``wmr_mj.checks.limits.parse_yaml``)
+names a ``base`` scenario, ``set`` overrides applied to every cell, and axes: ``product`` (the full
+grid), ``zip`` (aligned lists walked together) and ``samples`` (seeded random draws in linear or log
+ranges); the three combine as a product. An axis is a scenario field path as ``--set`` takes it, list items
 indexed (``terrain.patches[0].friction``); its values may be whole sections
 (``controller: [{type: reference}, {type: kanayama}]``). ``maps`` asks for robustness maps of
 the results and ``expect`` for checks on them; ``smoke`` replaces any of these blocks for a
