@@ -19,7 +19,9 @@ plant's ``Truth.lift``) or, if its chassis stays within ``LEVEL`` of level, a no
 ``PEAK_LOAD_FACTOR`` times the static wheel load; the failing runs are counted per friction level
 and listed with what lifted them (driven again with diagnostics: the largest rise of M, the time the
 caster spent off the floor), and the tip-overs (runs with tipping wheel-steps) are listed with
-their peak roll and roll moment against the tipping moment.
+their peak roll and roll moment against the tipping moment. Tipping wheel-steps that only the
+plant's rebound rule makes tipping (a wheel leaving the floor again within ``TIP_REBOUND_WINDOW`` of
+landing from a tip, ``MujocoPlant.rebounding``) are counted apart, as "of which rebound".
 
 Printed per load and mu (a markdown table): airborne fraction of wheel-steps (all runs, and the
 worst run), peak normal force, mean and max |longitudinal slip|, mean and max |lateral slip| of M,
@@ -52,7 +54,7 @@ import numpy as np
 
 from wmr_mj.params import RobotParams, disc_wheels
 from wmr_mj.plants.base import HOPPING, TIPPING
-from wmr_mj.plants.mujoco import SETTLE_TIME, SLIP_REFERENCE_CAP, MujocoPlant
+from wmr_mj.plants.mujoco import SETTLE_TIME, SLIP_REFERENCE_CAP, TIP_LIFT_WINDOW, MujocoPlant
 from wmr_mj.plants.terrain import Terrain
 
 ROBOTS = {"table1": RobotParams(), "disc": disc_wheels()}
@@ -103,8 +105,10 @@ class Log:
     slip_before: np.ndarray  # (N, 2)
     lateral_before: np.ndarray  # (N,)
     lift: np.ndarray  # (N, 2) Truth.lift of each wheel over the step: on the floor, tipping, hopping
+    rebound: np.ndarray  # (N, 2) 1.0 where the step is tipping only as a tip's rebound (MujocoPlant.rebounding)
     tilt: np.ndarray  # (N, 2) roll, pitch of the chassis after the step [rad]
     lifting_moment: np.ndarray  # (N, 2) MujocoPlant.lifting_moments over the step [N m]
+    rotation_moment: np.ndarray  # (N, 2) MujocoPlant.rotation_moments over the step [N m]
     # Diagnostics (NaN unless ``drive(..., diagnose=True)``):
     rise: np.ndarray  # (N,) height of M above its height at rest [m]
     caster: np.ndarray  # (N,) 1.0 while the caster touches the floor (0: a wheelie)
@@ -119,6 +123,7 @@ class Row:
     friction: float
     airborne_fraction: float  # of all wheel-steps of all runs
     tipping_fraction: float  # of all wheel-steps: airborne and tipping
+    rebound_fraction: float  # of all wheel-steps: tipping as a tip's rebound (part of tipping_fraction)
     hopping_fraction: float  # of all wheel-steps: airborne and hopping
     worst_run_airborne: float  # of the run with the most
     peak_normal_force: float
@@ -144,12 +149,15 @@ class Verdict:
     seed: int
     airborne_fraction: float
     tipping_fraction: float  # of the run's wheel-steps
+    rebound_fraction: float  # of the run's wheel-steps (part of tipping_fraction)
     hopping_fraction: float
     peak_load_ratio: float  # peak normal force / static wheel load
     peak_roll: float  # [rad] largest |roll| of the chassis
     peak_pitch: float  # [rad]
     moment_ratio: float  # max lifting moment (about a wheel-caster line) / tipping moment
     failed: bool
+    hop_moment_ratio: float  # the classification's moment (with the rotation's part where it lifts) / tipping
+    # moment: its largest over TIP_LIFT_WINDOW before and during the first hopping step (NaN: no hop)
     max_rise: float = np.nan  # [m] of M above its height at rest (failing runs, driven again)
     wheelie_fraction: float = np.nan  # of the run's steps with the caster off the floor (failing runs)
 
@@ -201,8 +209,9 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
     n = len(commands)
     slip, lateral = np.empty((n + 1, 2)), np.empty(n + 1)  # row k: the state after k steps
     normal, tangent, contact = (np.empty((n, 2)) for _ in range(3))  # row k: the contact of step k
-    lift, tilt = np.empty((n, 2)), np.empty((n, 2))
-    lifting_moment, rise, caster = np.empty((n, 2)), np.full(n, np.nan), np.full(n, np.nan)
+    lift, rebound, tilt = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+    lifting_moment, rotation_moment = np.empty((n, 2)), np.empty((n, 2))
+    rise, caster = np.full(n, np.nan), np.full(n, np.nan)
     data = plant.data
     caster_geom = plant.model.geom("caster").id
     obs = plant.reset(np.zeros(3))
@@ -215,13 +224,15 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
         normal[k], contact[k] = obs.truth.normal_force, obs.truth.wheel_contact
         tangent[k] = np.hypot(forces[:, 1], forces[:, 2])
         lift[k], tilt[k], lifting_moment[k] = obs.truth.lift, obs.truth.tilt, plant.lifting_moments
+        rebound[k], rotation_moment[k] = plant.rebounding, plant.rotation_moments
         if diagnose:
             rise[k] = data.qpos[2] - height
             caster[k] = float(any(caster_geom in (c.geom1, c.geom2) for c in data.contact))
     first = int(round(steady_after / plant.dt))
     return Log(slip=slip[first + 1:], lateral=lateral[first + 1:], normal=normal[first:], tangent=tangent[first:],
                contact=contact[first:], slip_before=slip[first:-1], lateral_before=lateral[first:-1],
-               lift=lift[first:], tilt=tilt[first:], lifting_moment=lifting_moment[first:], rise=rise[first:],
+               lift=lift[first:], rebound=rebound[first:], tilt=tilt[first:], lifting_moment=lifting_moment[first:],
+               rotation_moment=rotation_moment[first:], rise=rise[first:],
                caster=caster[first:])
 
 
@@ -238,7 +249,8 @@ def summarise(robot: str, name: str, friction: float, runs: list[Log], static_lo
     return Row(
         robot=robot, load=name, friction=friction,
         airborne_fraction=float(airborne(log).mean()),
-        tipping_fraction=float(np.mean(log.lift == TIPPING)), hopping_fraction=float(np.mean(log.lift == HOPPING)),
+        tipping_fraction=float(np.mean(log.lift == TIPPING)), rebound_fraction=float(log.rebound.mean()),
+        hopping_fraction=float(np.mean(log.lift == HOPPING)),
         worst_run_airborne=max(float(airborne(run).mean()) for run in runs),
         peak_normal_force=float(log.normal.max()),
         mean_slip=float(np.abs(log.slip).mean()), max_slip=float(np.abs(log.slip).max()),
@@ -269,6 +281,17 @@ def study(plants: dict[tuple[str, float], MujocoPlant], seed: int, random_runs: 
     return rows, verdicts
 
 
+def hop_moment(plant: MujocoPlant, run: Log) -> float:
+    """``Verdict.hop_moment_ratio`` of ``run``."""
+    hops = np.argwhere(run.lift == HOPPING)
+    if hops.size == 0:
+        return np.nan
+    step, wheel = hops[0]
+    start = max(0, step - int(round(TIP_LIFT_WINDOW / plant.dt)))
+    moment = run.lifting_moment[start:step + 1, wheel] + np.maximum(run.rotation_moment[start:step + 1, wheel], 0.0)
+    return float(moment.max()) / plant.tipping_moment
+
+
 def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.ndarray, run: Log,
             static_load: float) -> Verdict:
     """The figures of a random run that tipped or failed; a failing one is driven again with the diagnostics
@@ -277,20 +300,23 @@ def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.n
     detail = drive(plant, commands, 0.0, diagnose=True) if failed else None
     peak_roll, peak_pitch = np.abs(run.tilt).max(axis=0)
     return Verdict(robot, mu, seed, float(airborne(run).mean()), float(np.mean(run.lift == TIPPING)),
-                   float(np.mean(run.lift == HOPPING)), float(run.normal.max()) / static_load, float(peak_roll),
+                   float(run.rebound.mean()), float(np.mean(run.lift == HOPPING)), float(run.normal.max()) / static_load, float(peak_roll),
                    float(peak_pitch), float(run.lifting_moment.max()) / plant.tipping_moment, failed,
+                   hop_moment(plant, run),
                    np.nan if detail is None else float(detail.rise.max()),
                    np.nan if detail is None else float(1.0 - detail.caster.mean()))
 
 
 def verdict_table(verdicts: list[Verdict]) -> str:
     """``verdicts`` as a markdown table."""
-    lines = ["| robot | mu | seed | fails | airborne: tipping / hopping | peak F_n / static load | peak roll / pitch [deg] "
-             "| max lifting moment / tipping moment | max rise of M [mm] | caster off the floor |",
-             "|" + "---|" * 10]
+    lines = ["| robot | mu | seed | fails | airborne: tipping (of which rebound) / hopping | peak F_n / static load | peak roll / pitch [deg] "
+             "| max lifting moment / tipping moment | with the rotation, at the first hop | max rise of M [mm] "
+             "| caster off the floor |",
+             "|" + "---|" * 11]
     lines += [f"| {v.robot} | {v.friction:g} | {v.seed} | {'yes' if v.failed else 'no'} "
-              f"| {100 * v.tipping_fraction:.2f} % / {100 * v.hopping_fraction:.2f} % | {v.peak_load_ratio:.1f} "
+              f"| {100 * v.tipping_fraction:.2f} % ({100 * v.rebound_fraction:.2f} %) / {100 * v.hopping_fraction:.2f} % | {v.peak_load_ratio:.1f} "
               f"| {np.degrees(v.peak_roll):.2f} / {np.degrees(v.peak_pitch):.2f} | {v.moment_ratio:.2f} "
+              f"| {'-' if np.isnan(v.hop_moment_ratio) else f'{v.hop_moment_ratio:.3f}'} "
               f"| {'-' if np.isnan(v.max_rise) else f'{1e3 * v.max_rise:.2f}'} "
               f"| {'-' if np.isnan(v.wheelie_fraction) else f'{100 * v.wheelie_fraction:.1f} %'} |" for v in verdicts]
     return "\n".join(lines)
@@ -325,7 +351,7 @@ def settings(plant: MujocoPlant) -> str:
 def table(rows: list[Row]) -> str:
     """``rows`` as a markdown table."""
     lines = [
-        "| robot | load | mu | airborne: all (worst run) | tipping / hopping | peak F_n [N] "
+        "| robot | load | mu | airborne: all (worst run) | tipping (of which rebound) / hopping | peak F_n [N] "
         "| \\|long. slip\\| mean / max [m/s] | \\|lateral slip\\| mean / max [m/s] | sliding "
         "| F_t / F_n sliding: mean (min-max) | runs tipping | runs failing |",
         "|" + "---|" * 12,
@@ -335,7 +361,7 @@ def table(rows: list[Row]) -> str:
         lines.append(
             f"| {row.robot} | {row.load} | {row.friction:g} "
             f"| {100 * row.airborne_fraction:.1f} % ({100 * row.worst_run_airborne:.1f} %) "
-            f"| {100 * row.tipping_fraction:.2f} % / {100 * row.hopping_fraction:.2f} % | {row.peak_normal_force:.0f} "
+            f"| {100 * row.tipping_fraction:.2f} % ({100 * row.rebound_fraction:.3f} %) / {100 * row.hopping_fraction:.3f} % | {row.peak_normal_force:.0f} "
             f"| {row.mean_slip:.4f} / {row.max_slip:.4f} | {row.mean_lateral:.4f} / {row.max_lateral:.4f} "
             f"| {100 * row.sliding_fraction:.1f} % | {ratio} | {row.tipping_runs} / {row.runs} | {row.failing_runs} / {row.runs} |")
     return "\n".join(lines)

@@ -184,10 +184,72 @@ def test_a_robot_dropped_onto_the_floor_hops_and_its_tilt_is_reported():
     obs = plant.reset(np.zeros(3))
     # at rest the chassis pitches 0.8 mrad nose up: the wheels sag 0.50 mm, the caster 0.15 mm, 0.45 m ahead
     assert np.all(obs.truth.lift == ON_FLOOR) and np.abs(obs.truth.tilt).max() < 1e-3
-    plant.data.qpos[2] += 0.002  # 2 mm up, no moment anywhere: its wheels leave the floor unexplained
-    lifts = [plant.step((0.0, 0.0)).truth.lift.copy() for _ in range(300)]
+    plant.data.qpos[2] += 0.002  # 2 mm up, level, no moment anywhere: its wheels leave the floor unexplained
+    lifts, rebounds = [], []
+    for _ in range(300):
+        lifts.append(plant.step((0.0, 0.0)).truth.lift.copy())
+        rebounds.append(list(plant.rebounding))
+    lifts = np.array(lifts)
     assert np.all(lifts[0] == HOPPING)
     assert np.all(lifts[-1] == ON_FLOOR)
+    # neither the chassis' rotation (it falls level) nor the rebound rule (no tip before) explains a lift
+    assert not np.any(lifts == TIPPING) and not np.any(rebounds)
+
+
+def test_a_chassis_turning_about_a_wheel_caster_line_lifts_the_other_wheel_as_a_tip():
+    # No torque, no friction moment: only the chassis' own rotation explains the lift (issue 23)
+    plant = plant_at(1.0)
+    plant.reset(np.zeros(3))
+    along, across = plant._tip_line  # the right wheel-caster line, (ahead, b) / |.|
+    plant.data.qvel[3:5] = (0.3 * along, 0.3 * across)  # 0.3 rad/s about it: the left wheel rises
+    lifts, moments = [], []
+    for _ in range(120):
+        lifts.append(plant.step((0.0, 0.0)).truth.lift.copy())
+        moments.append(plant.lifting_moments[1] + plant.rotation_moments[1])
+    lifts, moments = np.array(lifts), np.array(moments)
+    off = lifts[:, 1] != ON_FLOOR
+    assert np.count_nonzero(off) > 30 and np.all(lifts[:, 0] == ON_FLOOR)
+    # the first step sees the set rate of turn as a jump from rest; from then on the lift is a tip
+    assert np.all(lifts[1:][off[1:], 1] == TIPPING)
+    # in flight the d'Alembert moment of the rotation is what the weight's moment about the line is
+    assert np.median(moments[off]) == pytest.approx(plant.tipping_moment, rel=0.05)
+
+
+def _lift_classes(plant: MujocoPlant, steps: list[tuple[bool, float]]) -> list[tuple[float, bool]]:
+    """``_classify_lift`` of the left wheel over ``steps`` = (airborne, lifting moment / tipping moment) in
+    turn, with the right wheel and the caster on the floor: (class, rebounding) per step."""
+    plant.reset(np.zeros(3))
+    out = []
+    for k, (airborne, moment) in enumerate(steps, start=1):
+        plant._steps = k
+        out.append((plant._classify_lift(1, airborne, moment * plant.tipping_moment), plant.rebounding[1]))
+    return out
+
+
+@pytest.mark.parametrize("gap, expected", [(20, (TIPPING, True)), (76, (TIPPING, True)), (77, (HOPPING, False))])
+def test_a_wheel_leaving_the_floor_within_76_ms_of_landing_from_a_tip_rebounds(gap, expected):
+    plant = plant_at(1.0)
+    tip = [(True, 1.0)] + [(True, 0.5)] * 59  # steps 1-60: a tip, the moment at the tipping moment at step 1
+    landed = [(False, 0.5)] * gap  # on the floor from step 61
+    again = [(True, 0.5)] * 5  # off again, the moment well below the tipping moment
+    classes = _lift_classes(plant, tip + landed + again)
+    assert classes[0] == (TIPPING, False) and classes[59] == (TIPPING, False) and classes[60] == (ON_FLOOR, False)
+    assert classes[60 + gap:] == [expected] * 5
+    # a hop's landing is no tip's: the same lift after a hop stays a hop
+    hop = [(True, 0.5)] * 60
+    assert _lift_classes(plant, hop + landed + again)[60 + gap:] == [(HOPPING, False)] * 5
+    # the batched plant's twin (wmr_mj/plants/mujoco_batch.py) classes both wheels of a cell the same
+    from wmr_mj.plants.mujoco_batch import MujocoBatchPlant, classify_lifts
+
+    batch = MujocoBatchPlant([plant])
+    batch.reset(np.zeros((1, 3)))
+    twin = []
+    for k, (airborne, moment) in enumerate(tip + landed + again, start=1):
+        batch._steps[:] = k
+        lift = classify_lifts(batch, np.array([[False], [airborne]]), np.array([[0.0], [moment * plant.tipping_moment]]))
+        twin.append((float(lift[1, 0]), bool(batch.rebounding[1, 0])))
+        assert lift[0, 0] == ON_FLOOR
+    assert twin == classes
 
 
 # Stress runs of benchmarks/contact_study.py (mujoco 4.2.0): the three whose chassis stayed level while
@@ -217,8 +279,7 @@ def test_stress_runs_land_below_five_times_the_load_and_their_lifts_are_tips(rob
     lifts = np.array(lifts)
     assert max(tilt) < math.radians(5.0)
     assert max(normal) < 5.0 * static  # issue 14's contact: 5.4-5.7x in LEVEL_LANDINGS, 13.1x and 16.4x in TIP_LANDINGS
-    if (robot, mu, seed) != ("table1", 1.0, 37):  # its tip's landing rebounds (docs/mujoco_plant.md)
-        assert not np.any(lifts == HOPPING)
+    assert not np.any(lifts == HOPPING)  # seed 37's tip lands and rebounds 27 ms later: a rebound, tipping
     if (robot, mu, seed) in TIPS + TIP_LANDINGS:
         assert np.count_nonzero(lifts == TIPPING) > 10
         assert max(moments) >= plant.tipping_moment

@@ -94,8 +94,9 @@ class Truth:
     tilt : (2,) roll (about the body x axis, + lifts the left side) and pitch (about the body y axis,
         + lowers the nose) of the chassis relative to the floor [rad]; NaN on the planar plants.
     lift : (2,) right, left: ``ON_FLOOR`` when the wheel carried load over the last step, else
-        ``TIPPING`` (the roll moment lifting it reached the tipping moment) or ``HOPPING`` (a lift
-        that moment does not explain); NaN on the planar plants.
+        ``TIPPING`` (the moment lifting it, the chassis' rotation included, reached the tipping
+        moment, or the lift is a tip's rebound) or ``HOPPING`` (a lift neither explains: the robot's
+        heave); NaN on the planar plants.
 
     Like ``Sensed.applied_torque``, normal force, contact, disturbance and lift describe the step
     just taken (MuJoCo solves the contact at the state the step starts from); the tilt is the new

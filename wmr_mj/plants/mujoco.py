@@ -67,6 +67,13 @@ SLIP_REFERENCE_CAP = 0.5
 # neither explains is a hop.
 TIP_LIFT_WINDOW = 0.05
 
+# A wheel that leaves the floor within this time [s] after it landed from a tipping lift is the tip's
+# rebound, still tipping: one damped period 2 pi / (omega sqrt(1 - zeta^2)) of the wheel-floor pairs'
+# tyre (models/scene.xml: solref -9000 -95, omega = 95 rad/s, zeta = 0.50), after which the landing's
+# oscillation is down to exp(-2 pi zeta / sqrt(1 - zeta^2)) = 2.7 % of its first swing. A free
+# landing on that tyre leaves it after 2 pi / (3 omega_d) = 25 ms (docs/mujoco_plant.md, "Tips and hops").
+TIP_REBOUND_WINDOW = 0.076
+
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
 _TWO_PI = 2.0 * math.pi
 _STATE_FIELDS = ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "qacc_warmstart", "sensordata")
@@ -206,6 +213,23 @@ def _wheel_pairs(model: mujoco.MjModel, wheel_geoms: tuple[int, ...]) -> tuple[i
     return tuple(pairs)
 
 
+def _chassis_inertia(model: mujoco.MjModel, base: int) -> tuple[tuple[float, float, float], ...]:
+    """Inertia [kg m^2] of the whole robot (``base`` and the bodies under it, wheels held still) about its
+    centre of mass, in the base frame, at ``model``'s qpos0."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    bodies = [b for b in range(model.nbody) if model.body_rootid[b] == model.body_rootid[base]]
+    masses = model.body_mass[bodies]
+    centre = masses @ data.xipos[bodies] / masses.sum()
+    inertia = np.zeros((3, 3))
+    for body, mass in zip(bodies, masses):
+        frame = data.ximat[body].reshape(3, 3)
+        arm = data.xipos[body] - centre
+        inertia += frame @ np.diag(model.body_inertia[body]) @ frame.T + mass * (arm @ arm * np.eye(3) - np.outer(arm, arm))
+    to_base = data.xmat[base].reshape(3, 3)
+    return tuple(tuple(float(v) for v in row) for row in to_base.T @ inertia @ to_base)
+
+
 def platform_with_payload(params: RobotParams, payload: Payload) -> tuple[float, tuple, tuple]:
     """Mass, centre (base frame) and principal inertia of the base body with ``payload`` on the platform
     (``combined_platform``; roll and pitch inertia at the platform's ratios, pitch by parallel axes)."""
@@ -245,6 +269,11 @@ class MujocoPlant:
         the roll moment towards it and the moment about the line from the other wheel's contact to the
         caster's (roll and pitch moment, the latter from the longitudinal friction and the motors'
         reaction, projected on it); a wheel tips at ``tipping_moment``.
+    rotation_moments : (right, left) the chassis' rotation's part of the moment lifting each wheel over
+        the last step [N m] (the d'Alembert moment of its angular acceleration about the wheel-caster
+        line); a lift is also a tip when ``lifting_moments`` plus a positive one reaches ``tipping_moment``.
+    rebounding : (right, left) the current lift of each wheel is tipping only as a tip's rebound
+        (``TIP_REBOUND_WINDOW``).
     model, data : the compiled ``MjModel`` and its ``MjData``, for audits (mass matrix, contacts);
         stepping ``data`` by hand bypasses the friction rule and the observation.
 
@@ -389,15 +418,24 @@ class MujocoPlant:
         self.tipping_moment = self._tipping_moment()
         self.roll_moment = 0.0
         self.lifting_moments = (0.0, 0.0)
+        self.rotation_moments = (0.0, 0.0)
         self._previous_rates = (0.0, 0.0)
         line = math.hypot(self._caster_place[0], params.half_track)
         self._tip_line = (self._caster_place[0] / line, params.half_track / line)  # wheel-caster line: along x, y
         self._tangents = self._floor_tangents()
         self._spin_inertia = params.i_wheel_spin
         self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))
+        self._rebound_window = int(round(TIP_REBOUND_WINDOW / self.dt))
+        # The chassis' rotation in the moment lifting a wheel (_observe): its inertia about the centre of
+        # mass and m d^2, d = tipping moment / weight the centre's distance from a wheel-caster line.
+        self._chassis_inertia = _chassis_inertia(model, self._base)
+        self._rise_inertia = self.tipping_moment**2 / (params.total_mass * float(np.linalg.norm(self._gravity)) ** 2)
+        self._previous_body_rates = (0.0, 0.0, 0.0)
         self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
         self._tipping = [False, False]  # the current lift of each wheel is a tip
         self._last_caster_off = -self._tip_window - 1  # step at which the caster was last off the floor
+        self._last_tip_landing = [-self._rebound_window - 1] * 2  # step at which each wheel last landed from a tip
+        self.rebounding = [False, False]
         self.reset(np.zeros(3))
 
     # ------------------------------------------------------------------ setup helpers
@@ -467,16 +505,23 @@ class MujocoPlant:
         raise ValueError("model: no wheel touches the floor after settling (expected the robot at rest on it)")
 
     def _classify_lift(self, wheel: int, airborne: bool, lifting_moment: float) -> float:
-        """ON_FLOOR, TIPPING or HOPPING for wheel ``wheel`` over the step just taken (``Truth.lift``)."""
+        """ON_FLOOR, TIPPING or HOPPING for wheel ``wheel`` over the step just taken (``Truth.lift``); a lift
+        that only the rebound rule makes tipping is also flagged in ``rebounding``."""
+        steps = self._steps
         if lifting_moment >= self.tipping_moment:
-            self._last_tip_moment[wheel] = self._steps
+            self._last_tip_moment[wheel] = steps
         if not airborne:
+            if self._tipping[wheel]:
+                self._last_tip_landing[wheel] = steps
             self._tipping[wheel] = False
+            self.rebounding[wheel] = False
             return ON_FLOOR
         window = self._tip_window
-        tipped = self._steps - self._last_tip_moment[wheel] <= window or (
-            self._last_caster_off != self._steps and self._steps - self._last_caster_off <= window)
-        self._tipping[wheel] = self._tipping[wheel] or tipped
+        tipped = steps - self._last_tip_moment[wheel] <= window or (
+            self._last_caster_off != steps and steps - self._last_caster_off <= window)
+        rebound = not self._tipping[wheel] and steps - self._last_tip_landing[wheel] <= self._rebound_window
+        self.rebounding[wheel] = not tipped and (self.rebounding[wheel] or rebound)
+        self._tipping[wheel] = self._tipping[wheel] or tipped or rebound
         return TIPPING if self._tipping[wheel] else HOPPING
 
     def _set_friction(self, wheel: int, value: float) -> None:
@@ -514,9 +559,12 @@ class MujocoPlant:
         self._qpos[3:7] = _quaternion_product(self._floor, _quaternion_product(_yaw_quaternion(theta), self._settled_tilt))
         self._steps = 0
         self._previous_rates = (0.0, 0.0)
+        self._previous_body_rates = (0.0, 0.0, 0.0)
         self._last_tip_moment = [-self._tip_window - 1] * 2
         self._tipping = [False, False]
         self._last_caster_off = -self._tip_window - 1
+        self._last_tip_landing = [-self._rebound_window - 1] * 2
+        self.rebounding = [False, False]
         self._theta = theta
         self._torque = (0.0, 0.0)
         self._tau_d = (0.0, 0.0)
@@ -673,23 +721,39 @@ class MujocoPlant:
         # mass and the wheels' spin acceleration (the motors' reaction on the chassis), both with the sign
         # of the d'Alembert moment; a tip turns the robot about the line from one wheel's contact to
         # the caster's, (ahead, +-b) / |.|. The moment lifting a wheel is the larger of the roll moment
-        # (issue 23's definition) and the moment about that line: each leaves out terms (the chassis'
-        # own angular acceleration), and each alone misses tips the other catches (contact_study).
+        # (issue 23's definition) and the moment about that line: each alone misses tips the other
+        # catches (contact_study). The chassis' rotation about that line adds the d'Alembert moment
+        # -(I_C alpha + w x I_C w) of the robot turning about its centre of mass C and m d^2 alpha of C
+        # rising with the turn (its lateral motion is the friction term's already); it explains a lift
+        # where it adds to the moment (a rocking chassis' overshoot), and a tip in progress, whose
+        # excess moment turns the chassis, must not be explained away by it. What neither explains is
+        # the robot's heave on its tyres, a hop (docs/mujoco_plant.md, "Tips and hops").
         (x1, y1, z1), (x2, y2, z2) = self._tangents
         longitudinal_friction = (t1_r + t1_l) * (x1 * r00 + y1 * r10 + z1 * r20) + (t2_r + t2_l) * (x2 * r00 + y2 * r10 + z2 * r20)
         previous_r, previous_l = self._previous_rates
         self._previous_rates = (rate_r, rate_l)
         spin_acceleration = (rate_r - previous_r + rate_l - previous_l) / self.dt
         pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
+        previous_x, previous_y, previous_z = self._previous_body_rates
+        self._previous_body_rates = (bx, by, bz)
+        ax, ay, az = (bx - previous_x) / self.dt, (by - previous_y) / self.dt, (bz - previous_z) / self.dt
+        (ixx, ixy, ixz), (_, iyy, iyz), (_, _, izz) = self._chassis_inertia
+        lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, ixz * bx + iyz * by + izz * bz
+        rise = self._rise_inertia
+        turn_x = ixx * ax + ixy * ay + ixz * az + by * lz - bz * ly + rise * ax
+        turn_y = ixy * ax + iyy * ay + iyz * az + bz * lx - bx * lz + rise * ay
         along, across = self._tip_line
-        self.lifting_moments = (max(across * pitch_moment - along * moment, -moment),
-                                max(along * moment + across * pitch_moment, moment))
+        rotation_r, rotation_l = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
+        self.rotation_moments = (rotation_r, rotation_l)
+        lifting_r = max(across * pitch_moment - along * moment, -moment)
+        lifting_l = max(along * moment + across * pitch_moment, moment)
+        self.lifting_moments = (lifting_r, lifting_l)
         ahead, below, caster_radius = self._caster_place
         if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
             self._last_caster_off = self._steps
         airborne_r, airborne_l = not (found_r > 0.0 and normal_r > 0.0), not (found_l > 0.0 and normal_l > 0.0)
-        lift_r = self._classify_lift(0, airborne_r, self.lifting_moments[0])
-        lift_l = self._classify_lift(1, airborne_l, self.lifting_moments[1])
+        lift_r = self._classify_lift(0, airborne_r, lifting_r + max(rotation_r, 0.0))
+        lift_l = self._classify_lift(1, airborne_l, lifting_l + max(rotation_l, 0.0))
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque

@@ -233,6 +233,10 @@ class MujocoBatchPlant:
         self._tip_line = np.array([p._tip_line for p in cells])
         self._tangents = np.array([p._tangents for p in cells])  # (N, 2, 3)
         self._tip_window = np.array([p._tip_window for p in cells])
+        self._rebound_window = np.array([p._rebound_window for p in cells])
+        inertia = np.array([p._chassis_inertia for p in cells])  # (N, 3, 3)
+        self._chassis_inertia = tuple(tuple(inertia[:, i, j].copy() for j in range(3)) for i in range(3))
+        self._rise_inertia = per_cell(lambda p: p._rise_inertia)
         self._settled = [(p._settled_height, p._settled_tilt) for p in cells]
         self._floor = first._floor
         self._into_floor = _conjugate(self._floor)
@@ -268,6 +272,7 @@ class MujocoBatchPlant:
         self._last_caster_off = np.zeros(n, dtype=np.int64)
         self.roll_moment = np.zeros(n)
         self.lifting_moments = np.zeros((n, 2))
+        self.rotation_moments = np.zeros((n, 2))
         # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
         self._sides = np.array([[-1.0], [1.0]])
         self._tangent_rows = tuple(tuple(self._tangents[:, axis, k].copy() for k in range(3)) for axis in range(2))
@@ -278,7 +283,10 @@ class MujocoBatchPlant:
         self._capped = np.zeros((2, n), dtype=bool)
         self._tipping = np.zeros((2, n), dtype=bool)
         self._last_tip_moment = np.zeros((2, n), dtype=np.int64)
+        self._last_tip_landing = np.zeros((2, n), dtype=np.int64)
+        self.rebounding = np.zeros((2, n), dtype=bool)
         self._previous_rates = np.zeros((2, n))
+        self._previous_body_rates = np.zeros((3, n))
 
     @staticmethod
     def _collision_geoms(plant: MujocoPlant) -> int:
@@ -303,9 +311,12 @@ class MujocoBatchPlant:
                 self._set_platform(i, None)
         self._steps[:] = 0
         self._previous_rates[:] = 0.0
+        self._previous_body_rates[:] = 0.0
         self._last_tip_moment[:] = -self._tip_window - 1
         self._tipping[:] = False
         self._last_caster_off[:] = -self._tip_window - 1
+        self._last_tip_landing[:] = -self._rebound_window - 1
+        self.rebounding[:] = False
         self._theta[:] = poses[:, 2]
         self._torque[:] = 0.0
         self._tau_d[:] = 0.0
@@ -466,7 +477,18 @@ class MujocoBatchPlant:
         spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self.dt
         self._previous_rates = rates
         pitch_moment = -(self._radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
+        previous = self._previous_body_rates
+        ax, ay, az = (bx - previous[0]) / self.dt, (by - previous[1]) / self.dt, (bz - previous[2]) / self.dt
+        self._previous_body_rates = np.stack((bx, by, bz))
+        (ixx, ixy, ixz), (_, iyy, iyz), (_, _, izz) = self._chassis_inertia
+        lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, ixz * bx + iyz * by + izz * bz
+        rise = self._rise_inertia
+        turn_x = ixx * ax + ixy * ay + ixz * az + by * lz - bz * ly + rise * ax
+        turn_y = ixy * ax + iyy * ay + iyz * az + bz * lx - bx * lz + rise * ay
         along, across = self._tip_along, self._tip_across
+        rotation = np.empty((2, self.n))
+        rotation[0], rotation[1] = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
+        self.rotation_moments = rotation.T
         lifting = np.empty((2, self.n))
         lifting[0] = np.maximum(across * pitch_moment - along * moment, -moment)
         lifting[1] = np.maximum(along * moment + across * pitch_moment, moment)
@@ -474,7 +496,7 @@ class MujocoBatchPlant:
         caster_off = pz + self._caster_ahead * r20 + self._caster_below * r22 > self._caster_radius
         self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
         airborne = ~((found > 0.0) & (normal > 0.0))
-        lift = classify_lifts(self, airborne, lifting)
+        lift = classify_lifts(self, airborne, lifting + np.maximum(rotation, 0.0))
 
         rows = self._rows  # the observation as rows, written into the cells' values at once
         rows[0], rows[1], rows[2] = px, py, theta
@@ -524,11 +546,15 @@ def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi,
 
 
 def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
-    """``MujocoPlant._classify_lift`` for both wheels of every cell: (2, N) ON_FLOOR, TIPPING or HOPPING."""
+    """``MujocoPlant._classify_lift`` for both wheels of every cell: (2, N) ON_FLOOR, TIPPING or HOPPING
+    (and ``rebounding``)."""
     steps = plant._steps
     plant._last_tip_moment = np.where(lifting >= plant._tipping_moment, steps, plant._last_tip_moment)
+    plant._last_tip_landing = np.where(~airborne & plant._tipping, steps, plant._last_tip_landing)
     window = plant._tip_window
     caster_off = plant._last_caster_off
     tipped = (steps - plant._last_tip_moment <= window) | ((caster_off != steps) & (steps - caster_off <= window))
-    plant._tipping = np.where(airborne, plant._tipping | tipped, False)
+    rebound = ~plant._tipping & (steps - plant._last_tip_landing <= plant._rebound_window)
+    plant.rebounding = airborne & ~tipped & (plant.rebounding | rebound)
+    plant._tipping = airborne & (plant._tipping | tipped | rebound)
     return np.where(airborne, np.where(plant._tipping, TIPPING, HOPPING), ON_FLOOR)

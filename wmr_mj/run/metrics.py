@@ -36,10 +36,10 @@ class WholeRun:
     min_normal_force : smallest wheel normal force over the steps [N] (NaN where not modelled).
     airborne_fraction : fraction of wheel-steps (each wheel in each step) in which the wheel had no
         contact or a contact carrying no load (``wheel_contact`` 0 or normal force <= 0).
-    airborne_tipping, airborne_hopping : the airborne wheel-steps the plant classed as tipping (the roll
-        moment lifting the wheel reached the tipping moment) and as hopping (a lift that moment does not
-        explain), as fractions of all wheel-steps (``wmr_mj.plants.base.Truth.lift``; NaN on the planar
-        plants).
+    airborne_tipping, airborne_hopping : the airborne wheel-steps the plant classed as tipping (the
+        moment lifting the wheel, the chassis' rotation included, reached the tipping moment; a tip's
+        rebound counts as tipping) and as hopping (a lift neither explains), as fractions of all
+        wheel-steps (``wmr_mj.plants.base.Truth.lift``; NaN on the planar plants).
     peak_roll, peak_pitch : largest |roll| and |pitch| of the chassis [rad] (NaN on the planar plants).
     worst_lateral_deviation : largest cross-track error of P: |(p_P - p_T) . n_T| with n_T the unit
         normal to the reference velocity at T [m] (instants where the reference is at rest are left
