@@ -24,7 +24,8 @@ expect:
   # 3.0 (20 m off at 5.5 s; at 2.0 it tracks to 1.1 mm), analytic 2.0 (10 s at the torque limit,
   # 11.7 s); observer off, 0.0 on both plants: without the observer the completed controller
   # tracks 1.05 m (MuJoCo) / 0.54 m (analytic) off even with no disturbance (the observer carries
-  # the lumped terms of (14), README). Bounds: the grid values.
+  # the lumped terms of (14), README). Bounds: the grid values. Re-run with issue 23's tyre-like pairs
+  # (2026-12-22, mujoco 4.2.0): the same first failures; MuJoCo with the observer 1.04 mm RMS at 2.0.
   - {threshold: disturbance.bias, where: {plant: mujoco, controller.disturbance_observer: true}, first_failure: [3.0, 3.0]}
   - {threshold: disturbance.bias, where: {plant: analytic, controller.disturbance_observer: true}, first_failure: [2.0, 2.0]}
   - {threshold: disturbance.bias, where: {controller.disturbance_observer: false}, first_failure: [0.0, 0.0]}

@@ -33,6 +33,9 @@ expect:
   # wheels' gyroscopic moment tips the robot (22 deg of roll, 3.7 % of wheel-steps airborne, 3.6 %
   # tipping), which completes but is 54.9 mm RMS over 30-40 s (> 5 cm); at 0.4249 20 m behind at 14.3 s
   # (before, 10 s at the limit at 10.0 s); 1.0 unchanged (0.90 mm). Kanayama (smoke, seed 0) still 0.277.
+  # The full sweep re-run with the tyre pairs (2026-12-22, mujoco 4.2.0, 96 cells): irl_do 1.0 on all 4
+  # seeds (1.08 m RMS at friction 1, 0.336 m at 0.6518, saturated at 10.0 s at 0.4249), Kanayama 0.277
+  # on all 4 (0.38 mm down to 0.4249, saturated at 23.1 s at 0.277): the bounds hold unchanged.
   - {threshold: terrain.floor_friction, where: {controller.type: irl_do}, first_failure: [1.0, 1.0]}
   - {threshold: terrain.floor_friction, where: {controller.type: reference}, first_failure: [0.6518, 0.6518]}
   - {threshold: terrain.floor_friction, where: {controller.type: kanayama}, first_failure: [0.277, 0.277]}

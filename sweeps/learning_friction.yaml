@@ -26,7 +26,9 @@ expect:
   # accepted (10 s at the torque limit or 20 m behind at 9.9-23.4 s): first failure 0.5 for all 8.
   # The analytic plant with friction slip: 8 of 8 at 0.7, 5 of 8 at 1 (seeds 1, 2, 4 sit at the
   # torque limit from t = 0 and end at 10.0 s, which MuJoCo and the no-slip plant do not), none
-  # from 0.5: first failure 1.0 (seeds 1, 2, 4) or 0.5.
+  # from 0.5: first failure 1.0 (seeds 1, 2, 4) or 0.5. Re-run with issue 23's tyre-like pairs
+  # (2026-12-22, mujoco 4.2.0): the same; MuJoCo 8 of 8 at 1 and 0.7 (1.1-3.0%, 13.9-16.4 mm), every
+  # seed lost from 0.5 (at the torque limit at 10.0-19.6 s).
   - {threshold: terrain.floor_friction, where: {plant: mujoco}, first_failure: [0.5, 0.5]}
   - {threshold: terrain.floor_friction, where: {plant: analytic}, first_failure: [0.5, 1.0]}
 smoke:
