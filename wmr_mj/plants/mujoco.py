@@ -427,7 +427,8 @@ class MujocoPlant:
         self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))
         self._rebound_window = int(round(TIP_REBOUND_WINDOW / self.dt))
         # The chassis' rotation in the moment lifting a wheel (_observe): its inertia about the centre of
-        # mass and m d^2, d = tipping moment / weight the centre's distance from a wheel-caster line.
+        # mass and m d^2, d = tipping moment / weight the centre's distance from a wheel-caster line
+        # (both, like the tipping moment, of the robot as built: a payload leaves them).
         self._chassis_inertia = _chassis_inertia(model, self._base)
         self._rise_inertia = self.tipping_moment**2 / (params.total_mass * float(np.linalg.norm(self._gravity)) ** 2)
         self._previous_body_rates = (0.0, 0.0, 0.0)
