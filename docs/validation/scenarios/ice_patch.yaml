@@ -6,8 +6,9 @@ description: |
   slides off the curve by up to 2.8 m and the wheels spin (up to 18 m/s). When the spinning right
   wheel regains grip at the band's edge (42 s) the robot yaws hard and the gyroscopic roll moment of
   the spinning wheels lifts one wheel: airborne in 0.95% of the run's wheel-steps (mujoco 4.2.0,
-  issue 23's tyre-like wheel-floor pairs), 0.944% tipping: the robot rolls onto its right wheel
-  after 42.8 s, up to 25.4 deg of roll and 18.0 deg of pitch, and falls back; 0.003% hopping (the
+  issue 23's tyre-like wheel-floor pairs), all of it tipping: the robot rolls onto its right wheel
+  after 42.8 s, up to 25.4 deg of roll and 18.0 deg of pitch, and falls back (0.944% tipping and
+  0.003% hopping before the classification counted the chassis' rotation and a tip's rebound; the
   widened-ramp contact before it: 1.28% airborne, 1.05% tipping, 0.22% hopping, the rebounds of the
   landing and of the sliding left wheel). It recovers 20.0 s after the band (25.1 s before).
 duration: 80.0
