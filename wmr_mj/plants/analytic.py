@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -35,31 +35,60 @@ from wmr_mj.plants.terrain import Slope
 Rates = tuple[float, float, float, float, float]
 
 
-def _make_equations(
-    dynamics: WheelDynamics, params: RobotParams, slope: Slope, row1_uses_displacement: bool
-) -> tuple[Callable[..., tuple[float, float, float]], Callable[..., Rates]]:
-    """The kinematics (1)-(3) and the full right-hand side with (4), as closures over plain floats.
+class EquationConstants(NamedTuple):
+    """The constants of eqs (1)-(4) as the right-hand side uses them (``_make_equations``; the batch
+    plant ``wmr_mj.plants.analytic_batch`` takes them per cell, so both evaluate the same numbers)."""
 
-    The per-step path evaluates the right-hand side four times per step, 60,000 times per
-    simulated minute: constants are bound once here and the 2x2 solve of (4) is written out with
-    the precomputed inverse of the constant M.
-    """
+    half_r: float  # r / 2 (eq 2)
+    r_over_2b: float  # r / 2b (eq 3)
+    inv_2b: float
+    inverse: tuple[float, float, float, float]  # M^-1 (rows), the constant M of eq (4)
+    c_b: float  # B(w) = c_B w [[0, 1], [-1, 0]]
+    c_slip: float
+    q: tuple[float, float, float, float]  # Q (rows)
+    c_c: float
+    g: tuple[float, float]
+    downhill: tuple[float, float]  # the slope's in-plane gravity, floor frame
+    slope_axial: float
+    slope_yaw: float
+
+
+def equation_constants(dynamics: WheelDynamics, params: RobotParams, slope: Slope) -> EquationConstants:
+    """Every constant of the right-hand side, bound once: the 2x2 solve of (4) uses the precomputed
+    inverse of the constant M."""
     r, b = params.wheel_radius, params.half_track
-    half_r, r_over_2b, inv_2b = 0.5 * r, r / (2.0 * b), 1.0 / (2.0 * b)
     (m11, m12), (m21, m22) = dynamics.inertia.tolist()
     det = m11 * m22 - m12 * m21
-    inv11, inv12, inv21, inv22 = m22 / det, -m12 / det, -m21 / det, m11 / det
-    c_b = dynamics.coriolis_coefficient
-    c_slip = dynamics.slip.slip_coriolis * c_b / r
     (q11, q12), (q21, q22) = dynamics.slip.q.tolist()
-    c_c = dynamics.slip.c_coefficient
     g_r, g_l = dynamics.slip.g.tolist()
     gx, gy = slope.downhill_acceleration().tolist()
     # Generalized wheel torques of the in-plane gravity (virtual work through eqs 2-3): the
     # platform at G = (a, 0) moves by (r/2, +-r a/(2b)) per unit phi_R,L', each wheel centre by
     # (r, 0) for its own wheel and not at all for the other's.
-    slope_axial = r * (0.5 * params.m_platform + params.m_wheel)
-    slope_yaw = r * params.m_platform * params.com_offset / (2.0 * b)
+    return EquationConstants(
+        half_r=0.5 * r, r_over_2b=r / (2.0 * b), inv_2b=1.0 / (2.0 * b),
+        inverse=(m22 / det, -m12 / det, -m21 / det, m11 / det),
+        c_b=dynamics.coriolis_coefficient, c_slip=dynamics.slip.slip_coriolis * dynamics.coriolis_coefficient / r,
+        q=(q11, q12, q21, q22), c_c=dynamics.slip.c_coefficient, g=(g_r, g_l), downhill=(gx, gy),
+        slope_axial=r * (0.5 * params.m_platform + params.m_wheel),
+        slope_yaw=r * params.m_platform * params.com_offset / (2.0 * b))
+
+
+def _make_equations(
+    constants: EquationConstants, row1_uses_displacement: bool
+) -> tuple[Callable[..., tuple[float, float, float]], Callable[..., Rates]]:
+    """The kinematics (1)-(3) and the full right-hand side with (4), as closures over plain floats.
+
+    The per-step path evaluates the right-hand side four times per step, 60,000 times per
+    simulated minute: the constants are plain floats of the closures.
+    """
+    half_r, r_over_2b, inv_2b = constants.half_r, constants.r_over_2b, constants.inv_2b
+    inv11, inv12, inv21, inv22 = constants.inverse
+    c_b, c_slip, c_c = constants.c_b, constants.c_slip, constants.c_c
+    q11, q12, q21, q22 = constants.q
+    g_r, g_l = constants.g
+    gx, gy = constants.downhill
+    slope_axial, slope_yaw = constants.slope_axial, constants.slope_yaw
 
     def kinematics(c: float, s: float, nu_r: float, nu_l: float, slip: SlipSample) -> tuple[float, float, float]:
         """World velocity (x_M', y_M', theta') of eqs (1)-(3) at heading cos, sin = ``c``, ``s``."""
@@ -165,7 +194,8 @@ class AnalyticPlant(TakesPayload):
         """Every mass-dependent term of eqs (1)-(4) from ``params`` (the state is kept)."""
         self.params = params
         self.dynamics = wheel_dynamics(params, self.variant)
-        self._kinematics, self._rates = _make_equations(self.dynamics, params, self.slope, self.variant == "printed")
+        self.constants = equation_constants(self.dynamics, params, self.slope)
+        self._kinematics, self._rates = _make_equations(self.constants, self.variant == "printed")
 
     def reset(self, pose: np.ndarray) -> Observation:
         """Place M at ``pose`` = (x, y, theta) with the wheels at rest, time 0."""

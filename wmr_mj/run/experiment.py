@@ -342,7 +342,9 @@ def _batch_group(cell: _Cell) -> tuple:
 
         plant_key = batch_key(vectorised[0])
     else:
-        plant_key = ("cells", cell.plant.name)
+        from wmr_mj.plants.analytic_batch import batch_key as analytic_key
+
+        plant_key = ("cells", cell.plant.name, analytic_key(cell.plant))
     return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
             tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key,
             _batchable(cell), controller_batch_key(cell.controller))
@@ -377,7 +379,7 @@ def _batch_controller(cells: Sequence[_Cell]):
 
 def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
-    from wmr_mj.plants.cells import PlantCells
+    from wmr_mj.plants.analytic_batch import batch_plant
     from wmr_mj.run.batch import simulate_batch
 
     vectorised = [_vectorised_mujoco(c.plant) for c in cells]
@@ -389,7 +391,7 @@ def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
         else:
             plant = MujocoCells([c.plant for c in cells], nthread)
     else:
-        plant = PlantCells([c.plant for c in cells])
+        plant = batch_plant([c.plant for c in cells])
     scenarios = [c.scenario for c in cells]
     controller = _batch_controller(cells)
     return simulate_batch(
