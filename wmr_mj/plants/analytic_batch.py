@@ -43,6 +43,7 @@ _ANGLE, _RATE, _TORQUE, _DISTURBANCE = (LAYOUT[k] for k in ("wheel_angle", "whee
                                                             "disturbance"))
 _THETA = 2
 _INTEGRATED = slice(0, _RATE.stop)  # pose, (velocity: rewritten after the step), wheel angle, wheel rate
+_CONSTANTS = ("half_r", "r_over_2b", "c_b", "inv11", "inv12", "inv21", "inv22", "gx", "gy", "slope_axial", "slope_yaw")
 
 
 def batch_key(plant) -> tuple | None:
@@ -92,23 +93,19 @@ class AnalyticBatchPlant:
         self.cells: list[AnalyticPlant] = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
         self.dt = self.cells[0].dt
         self.torque_limit = np.array([p.torque_limit for p in self.cells])
-        self._upper = self.torque_limit.copy()
-        self._lower = -self.torque_limit
+        self._upper = np.array([self.torque_limit] * 2)  # (2, N): a numpy call on equal shapes costs less
+        self._lower = -self._upper
         self._payload_steps = np.array([-1 if s is None else s._step_at for s in self.schedules], dtype=np.int64)
         self._has_payload = bool(np.any(self._payload_steps >= 0))
         # The step's constants as 0-d arrays: numpy takes them faster than Python floats, with the same values.
         h = self.dt
         self._h, self._half_h, self._sixth_h, self._two = (np.array(v) for v in (h, 0.5 * h, h / 6.0, 2.0))
-        # Per-cell constants (equation_constants), as rows over the cells
-        self._wheel_to_body = np.empty((2, n))  # (r/2, r/2b): (beta, omega) of (nu_R + nu_L, nu_R - nu_L)
-        self._coriolis = np.empty(n)
-        self._inverse_right, self._inverse_left = np.empty((2, n)), np.empty((2, n))  # columns of M^-1
-        self._downhill = np.empty((2, n))
-        self._slope_axial = np.empty(n)
-        self._slope_yaw = np.empty((2, n))  # (+, -) slope_yaw: it adds to the right wheel, subtracts from the left
+        # Per-cell constants (equation_constants), one row over the cells each (_CONSTANTS)
+        self._constants = np.empty((len(_CONSTANTS), n))
         for i in range(n):
             self._load_constants(i)
-        self._inclined = bool(np.any(self._downhill != 0.0))
+        self._inclined = bool(np.any(self._constants[_CONSTANTS.index("gx"):_CONSTANTS.index("gy") + 1] != 0.0))
+        self._rows = tuple(self._constants)
 
         self.observations = CellObservations(n)
         self._values = self.observations.values
@@ -117,14 +114,14 @@ class AnalyticBatchPlant:
         defaults = self._values[:, :_ROWS].T
         self._now, self._next = defaults.copy(), defaults.copy()
         self._stages = [np.zeros((_RATE.stop, n)) for _ in range(4)]
-        self._cos_sin = np.empty((2, n))
-        self._sum_difference = np.empty((2, n))
-        self._coriolis_rate = np.empty(n)
-        self._coupling = np.empty((2, n))
-        self._rhs, self._part = np.empty((2, n)), np.empty((2, n))
-        self._slope = np.empty((4, n))
         self._combination = np.empty((_RATE.stop, n))
         self._steps = np.zeros(n, dtype=np.int64)
+        # Every row the step reads or writes, as views made once (a view costs about a third of a
+        # numpy call on 64 cells, and a call broadcasting a row over two costs four: the calls are on rows).
+        self._scratch = tuple(np.empty(n) for _ in range(10))
+        self._net = np.empty((2, n))
+        self._state_views = {id(b): self._views_of(b) for b in (self._now, self._next)}
+        self._stage_views = [self._views_of_stage(k) for k in self._stages]
 
         disturbances = [p._disturbance for p in self.cells]
         shared: dict = {}
@@ -139,17 +136,34 @@ class AnalyticBatchPlant:
                 shared.setdefault(d, []).append(i)
         self._shared_disturbance = [(d, slice(None) if len(ids) == n else np.array(ids)) for d, ids in shared.items()]
 
+    @staticmethod
+    def _views_of(state: np.ndarray) -> tuple:
+        """(rates inputs, velocity outputs, rows of the step) of a state buffer: theta, nu_R, nu_L; beta (in
+        y's row, read before y' is written), x', y', theta' (no nu'); the rows the step writes."""
+        v, rate = _VELOCITY.start, _RATE.start
+        inputs = (state[_THETA], state[rate], state[rate + 1])
+        outputs = (state[v + 1], state[v], state[v + 1], state[v + 2], None, None)
+        d = _DISTURBANCE.start
+        return inputs, outputs, (state[_RATE], state[_TORQUE], state[_DISTURBANCE], state[_INTEGRATED],
+                                 state[d], state[d + 1])
+
+    @staticmethod
+    def _views_of_stage(stage: np.ndarray) -> tuple:
+        """(rates inputs, rates outputs, stage state) of one stage buffer: its theta (in the first velocity
+        row) and nu (in the wheel-angle rows: phi' = nu); beta (in y's row), x', y', theta', nu'; its
+        theta and nu rows."""
+        a, rate = _ANGLE.start, _RATE.start
+        inputs = (stage[_VELOCITY.start], stage[a], stage[a + 1])
+        outputs = (stage[1], stage[0], stage[1], stage[_THETA], stage[rate], stage[rate + 1])
+        return inputs, outputs, (stage[_VELOCITY.start], stage[_ANGLE], stage[_RATE])
+
     def _load_constants(self, i: int) -> None:
-        """Cell ``i``'s row of every per-cell constant, from its plant's current parameters."""
+        """Cell ``i``'s column of the per-cell constants, from its plant's current parameters."""
         k = self.cells[i].constants
-        self._wheel_to_body[:, i] = k.half_r, k.r_over_2b
-        self._coriolis[i] = k.c_b
         inv11, inv12, inv21, inv22 = k.inverse
-        self._inverse_right[:, i] = inv11, inv21
-        self._inverse_left[:, i] = inv12, inv22
-        self._downhill[:, i] = k.downhill
-        self._slope_axial[i] = k.slope_axial
-        self._slope_yaw[:, i] = k.slope_yaw, -k.slope_yaw
+        gx, gy = k.downhill
+        self._constants[:, i] = (k.half_r, k.r_over_2b, k.c_b, inv11, inv12, inv21, inv22, gx, gy,
+                                 k.slope_axial, k.slope_yaw)
 
     def reset(self, poses: np.ndarray) -> np.ndarray:
         """Place each cell's M at ``poses[i]`` = (x, y, theta) with the wheels at rest, time 0, without
@@ -165,7 +179,8 @@ class AnalyticBatchPlant:
         state[_DISTURBANCE] = 0.0
         state[_POSE] = poses.T
         self._steps[:] = 0
-        self._observe(state)
+        inputs, outputs, _ = self._state_views[id(state)]
+        self._rates(inputs, outputs, None, None)
         self._values[:, :_ROWS] = state.T
         self.observations.set_time([0.0] * self.n, range(self.n))
         return self._values
@@ -180,99 +195,103 @@ class AnalyticBatchPlant:
                 cell = int(ids[i])
                 self.cells[cell].add_payload(self.schedules[cell].payload)
                 self._load_constants(cell)
-        tau = new[_TORQUE]
+        now_views, new_views = self._state_views[id(now)], self._state_views[id(new)]
+        _, tau, disturbance, _, right, left = new_views[2]
         np.maximum(torque.T, self._lower, out=tau)
         np.minimum(tau, self._upper, out=tau)
         # tau_d(t) of eq (4) at the start of the step; the cells stepped together have taken the same
         # number of steps (ended cells are not stepped again): one t.
         t = int(steps[ids[0]]) * self.dt
-        disturbance = new[_DISTURBANCE]
         for signal, cells in self._shared_disturbance:
             value = signal(t)
-            disturbance[0, cells], disturbance[1, cells] = float(value[0]), float(value[1])
+            right[cells], left[cells] = float(value[0]), float(value[1])
         if self._own_disturbance:
             active = set(ids.tolist())
             for i, signal in self._own_disturbance:
                 if i in active:
                     value = signal(t)
                     disturbance[0, i], disturbance[1, i] = float(value[0]), float(value[1])
+        net = np.subtract(tau, disturbance, out=self._net)
         with np.errstate(all="ignore"):  # a diverged cell's state (the runner stops it)
-            self._integrate(now, new, np.subtract(tau, disturbance, out=self._part))
-            self._observe(new)
-        steps[ids] += 1
+            self._integrate(now_views, new_views[2][3], net)
+            self._rates(new_views[0], new_views[1], None, None)
         if every:
+            steps += 1
             self._now, self._next = new, now
             self._values[:, :_ROWS] = new.T
         else:
+            steps[ids] += 1
             now[:, ids] = new[:, ids]
             self._values[ids, :_ROWS] = new.T[ids]
         self.observations.set_time((steps * self.dt).tolist(), ids.tolist())
 
-    def _integrate(self, now: np.ndarray, new: np.ndarray, net_torque: np.ndarray) -> None:
-        """One RK4 step of ``AnalyticPlant.step`` from ``now`` into ``new``'s integrated rows, the net
-        torque tau - tau_d held. Each stage's rates are rows of the state's layout (x', y', theta'
-        and, in the velocity rows, the stage's theta; phi' = the stage's nu; nu'), so that the final
-        combination is one call per operation over every state."""
+    def _integrate(self, now_views: tuple, new_integrated: np.ndarray, net: np.ndarray) -> None:
+        """One RK4 step of ``AnalyticPlant.step`` from the state of ``now_views`` into ``new_integrated``, the
+        net torque tau - tau_d held. Each stage's rates are rows of the state's layout (x', y', theta'; phi' =
+        the stage's nu; nu'), so that the final combination is one call per operation over every state."""
         k1, k2, k3, k4 = self._stages
-        np.copyto(k1[_ANGLE], now[_RATE])
-        self._rates(k1, now[_THETA], now[_RATE], net_torque)
-        for stage, previous, step in ((k2, k1, self._half_h), (k3, k2, self._half_h), (k4, k3, self._h)):
+        views = self._stage_views
+        state_inputs, _, (state_rate, _, _, state_integrated, _, _) = now_views
+        theta = state_inputs[0]
+        np.copyto(views[0][2][1], state_rate)
+        net_right, net_left = net
+        self._rates(state_inputs, views[0][1], net_right, net_left)
+        for (inputs, outputs, (stage_theta, stage_rate, _)), (_, previous, (_, _, previous_rates)), step in zip(
+                views[1:], views[:3], (self._half_h, self._half_h, self._h)):
             # th + h w, nu + h nu' of the previous stage (h / 2 for the middle stages)
-            theta, rate = stage[_VELOCITY.start], stage[_ANGLE]
-            np.multiply(previous[_THETA], step, out=theta)
-            np.add(now[_THETA], theta, out=theta)
-            np.multiply(previous[_RATE], step, out=rate)
-            np.add(now[_RATE], rate, out=rate)
-            self._rates(stage, theta, rate, net_torque)
+            np.multiply(previous[3], step, out=stage_theta)
+            np.add(theta, stage_theta, out=stage_theta)
+            np.multiply(previous_rates, step, out=stage_rate)
+            np.add(state_rate, stage_rate, out=stage_rate)
+            self._rates(inputs, outputs, net_right, net_left)
         total = self._combination
         np.add(k2, k3, out=total)
         np.multiply(total, self._two, out=total)
         np.add(k1, total, out=total)
         np.add(total, k4, out=total)
         np.multiply(total, self._sixth_h, out=total)
-        np.add(now[_INTEGRATED], total, out=new[_INTEGRATED])
+        np.add(state_integrated, total, out=new_integrated)
 
-    def _rates(self, stage: np.ndarray, theta: np.ndarray, rate: np.ndarray, net_torque: np.ndarray) -> None:
-        """``_make_equations``' rates at (theta, nu) into ``stage``'s rows x', y', theta' (the pose's) and nu'."""
-        cos_sin = self._kinematics(stage[0:3], theta, rate)
-        omega = stage[_THETA]
-        rhs = self._rhs
+    def _rates(self, inputs: tuple, outputs: tuple, net_right, net_left) -> None:
+        """``_make_equations``' rates at (theta, nu) of ``inputs`` into the rows ``outputs``, the net torque
+        held; with ``net_right`` None the kinematics alone (``AnalyticPlant._publish``)."""
+        theta, rate_right, rate_left = inputs
+        beta, x_dot, y_dot, omega, acc_right, acc_left = outputs
+        c, s, wheel_sum, wheel_difference, coriolis_rate, coupling, rhs_right, rhs_left, first, second = self._scratch
+        half_r, r_over_2b, c_b, inv11, inv12, inv21, inv22, gx, gy, slope_axial, slope_yaw = self._rows
+        np.cos(theta, out=c)
+        np.sin(theta, out=s)
+        np.add(rate_right, rate_left, out=wheel_sum)
+        np.multiply(half_r, wheel_sum, out=beta)
+        np.subtract(rate_right, rate_left, out=wheel_difference)
+        np.multiply(r_over_2b, wheel_difference, out=omega)
+        np.multiply(beta, c, out=x_dot)
+        np.multiply(beta, s, out=y_dot)  # y_dot is beta's row
+        if net_right is None:
+            return
         if self._inclined:
-            c, s = cos_sin
-            gx, gy = self._downhill
-            slope = self._slope
-            np.multiply(gx, c, out=slope[0])
-            np.multiply(gy, s, out=slope[1])
-            np.add(slope[0], slope[1], out=slope[0])  # g_fwd
-            np.multiply(gy, c, out=slope[2])
-            np.multiply(gx, s, out=slope[3])
-            np.subtract(slope[2], slope[3], out=slope[2])  # g_lat
-            np.multiply(self._slope_axial, slope[0], out=slope[0])
-            np.add(net_torque, slope[0], out=rhs)
-            np.multiply(self._slope_yaw, slope[2], out=slope[0:2])
-            net_torque = np.add(rhs, slope[0:2], out=rhs)
+            np.multiply(gx, c, out=first)
+            np.multiply(gy, s, out=second)
+            np.add(first, second, out=first)  # g_fwd
+            np.multiply(slope_axial, first, out=first)
+            np.add(net_right, first, out=rhs_right)
+            np.add(net_left, first, out=rhs_left)
+            np.multiply(gy, c, out=first)
+            np.multiply(gx, s, out=second)
+            np.subtract(first, second, out=first)  # g_lat
+            np.multiply(slope_yaw, first, out=first)
+            np.add(rhs_right, first, out=rhs_right)
+            np.subtract(rhs_left, first, out=rhs_left)
+            net_right, net_left = rhs_right, rhs_left
         # - B(w) nu: right - c_B w nu_L, left + c_B w nu_R
-        coupling = self._coupling
-        np.multiply(self._coriolis, omega, out=self._coriolis_rate)
-        np.multiply(self._coriolis_rate, rate[::-1], out=coupling)
-        np.subtract(net_torque[0], coupling[0], out=rhs[0])
-        np.add(net_torque[1], coupling[1], out=rhs[1])
-        acceleration = stage[_RATE]
-        np.multiply(self._inverse_right, rhs[0], out=acceleration)
-        np.multiply(self._inverse_left, rhs[1], out=coupling)
-        np.add(acceleration, coupling, out=acceleration)
-
-    def _kinematics(self, out: np.ndarray, theta: np.ndarray, rate: np.ndarray) -> np.ndarray:
-        """(x_M', y_M', theta') of eqs (1)-(3) into the 3 rows ``out``; returns (cos, sin) of ``theta``."""
-        cos_sin, both = self._cos_sin, self._sum_difference
-        np.cos(theta, out=cos_sin[0])
-        np.sin(theta, out=cos_sin[1])
-        np.add(rate[0], rate[1], out=both[0])
-        np.subtract(rate[0], rate[1], out=both[1])
-        np.multiply(self._wheel_to_body, both, out=out[1:3])  # beta (into y's row, read next), omega
-        np.multiply(out[1], cos_sin, out=out[0:2])
-        return cos_sin
-
-    def _observe(self, state: np.ndarray) -> None:
-        """The velocity rows of ``state`` from its pose and wheel rates (``AnalyticPlant._publish``)."""
-        self._kinematics(state[_VELOCITY], state[_THETA], state[_RATE])
+        np.multiply(c_b, omega, out=coriolis_rate)
+        np.multiply(coriolis_rate, rate_left, out=coupling)
+        np.subtract(net_right, coupling, out=rhs_right)
+        np.multiply(coriolis_rate, rate_right, out=coupling)
+        np.add(net_left, coupling, out=rhs_left)
+        np.multiply(inv11, rhs_right, out=acc_right)
+        np.multiply(inv12, rhs_left, out=coupling)
+        np.add(acc_right, coupling, out=acc_right)
+        np.multiply(inv21, rhs_right, out=acc_left)
+        np.multiply(inv22, rhs_left, out=coupling)
+        np.add(acc_left, coupling, out=acc_left)
