@@ -6,7 +6,7 @@ schedule included) as one batch plant: every per-cell constant of the right-hand
 once added) is an (N,) row, the state an array of cells along its last axis, and each floating-point
 operation of ``AnalyticPlant.step`` is one numpy call over the cells, in the same order. numpy's
 elementwise +, -, *, / are IEEE operations as Python's, and its float64 ``cos`` and ``sin`` call the
-same libm as ``math`` on this project's machines (x86-64 with AVX2, no AVX-512: numpy dispatches no
+same libm as ``math`` on this project's machine (x86-64 with AVX2, no AVX-512: numpy dispatches no
 SIMD kernel for them; ``tests/test_analytic_batch.py`` holds a cell equal to the single run bit for
 bit, at every batch size). Nothing reduces across cells, so a cell's numbers do not depend on its
 batch. The terms that are zero in the cells taken (the slip terms of eq (4), which need no slip
@@ -22,7 +22,6 @@ per step; the lumped d of eq (14) reads each cell's observation and is called ce
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import numpy as np
@@ -35,7 +34,7 @@ from wmr_mj.plants.slip import NoSlip
 
 # Batch size from which AnalyticBatchPlant costs less per robot-step than each cell's AnalyticPlant
 # (PlantCells), measured with benchmarks/analytic_batch.py (docs/speed.md).
-VECTORISED_FROM = 4
+VECTORISED_FROM = 8
 # Rows of the observation the plant writes (pose to disturbance, LAYOUT); the rest stay at their defaults.
 _ROWS = LAYOUT["disturbance"].stop
 _POSE, _VELOCITY = LAYOUT["pose"], LAYOUT["velocity"]

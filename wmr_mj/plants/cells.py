@@ -34,6 +34,10 @@ class CellObservations:
 class PlantCells:
     """N single plants as one batch plant: each steps alone, its observation copied into the batch's row.
 
+    The batch plant of the plants no vectorised one takes: the friction-slip plant, an analytic plant
+    with a slip source, a plant behind motors, and analytic batches below
+    ``wmr_mj.plants.analytic_batch.VECTORISED_FROM`` cells (``analytic_batch.batch_plant`` chooses).
+
     Parameters
     ----------
     plants : one ``Plant`` per cell, of one name and time step.
