@@ -114,6 +114,7 @@ def test_batch_plant_takes_the_analytic_cells_it_vectorises_and_leaves_the_other
 @pytest.mark.parametrize("name, overrides", [("circle", {}), ("payload_step", {"payload.time": 0.5}),
                                              ("lumped_disturbance", {}), ("baseline_curve", {}), ("paper_curve", {})])
 def test_a_shipped_analytic_scenario_in_a_batch_of_7_is_its_single_run(name, overrides, monkeypatch):
+    monkeypatch.setattr(analytic_batch, "VECTORISED_FROM", 1)  # run_batch's choice below 8 cells is PlantCells
     chosen = []
     monkeypatch.setattr(analytic_batch, "AnalyticBatchPlant", lambda plants: chosen.append(len(plants))
                         or AnalyticBatchPlant(plants))
@@ -128,7 +129,8 @@ def test_a_shipped_analytic_scenario_in_a_batch_of_7_is_its_single_run(name, ove
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["circle", "figure_eight", "payload_step", "lumped_disturbance", "model_mismatch",
                                   "baseline_curve", "paper_curve", "paper_curve_learning_frozen", "odometry_curve"])
-def test_a_shipped_analytic_scenario_whole_in_a_batch_of_7_gives_its_single_run(name):
+def test_a_shipped_analytic_scenario_whole_in_a_batch_of_7_gives_its_single_run(name, monkeypatch):
+    monkeypatch.setattr(analytic_batch, "VECTORISED_FROM", 1)
     cells = mixed(name, 7, plants=["analytic"])
     batched = run_batch(cells)
     assert outcome_differences(run_scenario(cells[0]), batched[0]) == []
