@@ -16,8 +16,7 @@ of a zero.
 Taken: an ``AnalyticPlant`` without a slip source, or a ``PayloadSchedule`` of one (``batch_key``).
 Not taken, and stepped by ``PlantCells`` one after the other: a slip source (prescribed or replayed),
 the friction-slip plant (``wmr_mj.plants.friction``) and a plant behind motors (``ActuatedPlant``).
-``batch_plant`` chooses. Cells with equal disturbances (frozen dataclasses of d(t)) share one call
-per step; the lumped d of eq (14) reads each cell's observation and is called cell by cell.
+``batch_plant`` chooses. The disturbances are sampled by ``wmr_mj.plants.cell_disturbances``.
 """
 
 from __future__ import annotations
@@ -28,6 +27,7 @@ import numpy as np
 
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.base import LAYOUT, checked_pose
+from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations, PlantCells
 from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip
@@ -122,18 +122,7 @@ class AnalyticBatchPlant:
         self._state_views = {id(b): self._views_of(b) for b in (self._now, self._next)}
         self._stage_views = [self._views_of_stage(k) for k in self._stages]
 
-        disturbances = [p._disturbance for p in self.cells]
-        shared: dict = {}
-        self._own_disturbance: list[tuple[int, object]] = []
-        for i, d in enumerate(disturbances):
-            if d is None:
-                continue
-            if hasattr(d, "bind"):  # the lumped d of eq (14) reads the state each step starts from
-                d.bind(self.observations.cells[i].sensed)
-                self._own_disturbance.append((i, d))
-            else:
-                shared.setdefault(d, []).append(i)
-        self._shared_disturbance = [(d, slice(None) if len(ids) == n else np.array(ids)) for d, ids in shared.items()]
+        self._disturbances = CellDisturbances([p._disturbance for p in self.cells], self.observations)
 
     @staticmethod
     def _views_of(state: np.ndarray) -> tuple:
@@ -200,16 +189,7 @@ class AnalyticBatchPlant:
         np.minimum(tau, self._upper, out=tau)
         # tau_d(t) of eq (4) at the start of the step; the cells stepped together have taken the same
         # number of steps (ended cells are not stepped again): one t.
-        t = int(steps[ids[0]]) * self.dt
-        for signal, cells in self._shared_disturbance:
-            value = signal(t)
-            right[cells], left[cells] = float(value[0]), float(value[1])
-        if self._own_disturbance:
-            active = set(ids.tolist())
-            for i, signal in self._own_disturbance:
-                if i in active:
-                    value = signal(t)
-                    disturbance[0, i], disturbance[1, i] = float(value[0]), float(value[1])
+        self._disturbances.write(int(steps[ids[0]]) * self.dt, ids, right, left)
         net = np.subtract(tau, disturbance, out=self._net)
         with np.errstate(all="ignore"):  # a diverged cell's state (the runner stops it)
             self._integrate(now_views, new_views[2][3], net)
