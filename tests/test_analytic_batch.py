@@ -1,6 +1,6 @@
-"""The analytic plant over a batch of cells (``wmr_mj.plants.analytic_batch``, issue 20): each cell is its
-``AnalyticPlant`` bit for bit, in any batch, and the batched runs of the shipped analytic scenarios are
-their single runs."""
+"""The analytic plants over a batch of cells (``wmr_mj.plants.analytic_batch``, ``friction_batch``, issue 20):
+each cell is its ``AnalyticPlant`` or ``FrictionPlant`` bit for bit, in any batch, and the batched runs of
+shipped analytic scenarios are their single runs."""
 
 from __future__ import annotations
 
@@ -14,14 +14,15 @@ from test_batch import mixed, outcome_differences
 from wmr_mj.compose import build
 from wmr_mj.disturbances import PaperSinusoid, SeededNoise, StepDisturbance
 from wmr_mj.params import RobotParams
-from wmr_mj.plants import analytic_batch
+from wmr_mj.plants import analytic_batch, friction_batch
 from wmr_mj.plants.analytic import AnalyticPlant
 from wmr_mj.plants.analytic_batch import AnalyticBatchPlant, batch_plant
 from wmr_mj.plants.cells import PlantCells
 from wmr_mj.plants.friction import FrictionPlant
+from wmr_mj.plants.friction_batch import FrictionBatchPlant
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 from wmr_mj.plants.slip import PrescribedSlip, RateProfile
-from wmr_mj.plants.terrain import Slope
+from wmr_mj.plants.terrain import FrictionPatch, Slope, Terrain
 from wmr_mj.run.experiment import run_batch, run_scenario
 from wmr_mj.scenario.definition import load
 
@@ -134,3 +135,52 @@ def test_a_shipped_analytic_scenario_whole_in_a_batch_of_7_gives_its_single_run(
     cells = mixed(name, 7, plants=["analytic"])
     batched = run_batch(cells)
     assert outcome_differences(run_scenario(cells[0]), batched[0]) == []
+
+
+def friction_plant(k: int):
+    """Cell ``k`` of a batch of friction-slip plants differing in terrain (patches), slope, creep, limit,
+    disturbance and payload."""
+    patches = [FrictionPatch((-0.5, 0.5), (-1.0, 1.0), 0.1), FrictionPatch((0.2, 3.0), (-0.3, 0.3), 0.3)][:k % 3]
+    plant = FrictionPlant(
+        terrain=Terrain(floor_friction=1.0 - 0.05 * k, wheel_friction=(1.0, 0.8 + 0.01 * k), patches=patches,
+                        slope=Slope(0.05 * (k % 2), 0.3 * k)),
+        torque_limit=(5.0, 2.0, math.inf)[k % 3], input_disturbance=PaperSinusoid(bias=0.1 * k) if k % 4 else None,
+        creep_speed=0.01 + 0.002 * k)
+    return PayloadSchedule(plant, Payload(mass=5.0, time=0.2 * k)) if k % 5 == 1 else plant
+
+
+def test_each_cell_of_the_friction_batch_plant_is_its_friction_plant_bit_for_bit():
+    n, steps = 9, 700
+    rng = np.random.default_rng(6)
+    poses = rng.normal(scale=0.3, size=(n, 3))
+    torques = rng.uniform(-6.0, 6.0, size=(steps, n, 2))
+    stop = {3: 250}
+    alone = drive(PlantCells([friction_plant(k) for k in range(n)]), poses, torques, stop)
+    together = drive(FrictionBatchPlant([friction_plant(k) for k in range(n)]), poses, torques, stop)
+    for k, (a, b) in enumerate(zip(alone, together)):
+        assert np.array_equal(a, b, equal_nan=True), k
+    final = together[-1]
+    assert len({tuple(row) for row in final[:, :17].tolist()}) == n
+    assert np.any(np.abs(final[:, 12:15]) > 1e-4)  # the cells slip
+
+
+def test_batch_plant_takes_friction_cells_from_its_own_size(monkeypatch):
+    cells = [FrictionPlant() for _ in range(friction_batch.VECTORISED_FROM)]
+    assert isinstance(batch_plant(cells), FrictionBatchPlant)
+    assert isinstance(batch_plant(cells[:-1]), PlantCells)
+    assert isinstance(batch_plant(cells + [AnalyticPlant()]), PlantCells)
+    with pytest.raises(ValueError, match="plants: expected FrictionPlant cells"):
+        FrictionBatchPlant(cells + [FrictionPlant(load_transfer=False)])
+
+
+def test_a_shipped_friction_scenario_in_a_batch_of_7_is_its_single_run(monkeypatch):
+    monkeypatch.setattr(friction_batch, "VECTORISED_FROM", 1)
+    chosen = []
+    monkeypatch.setattr(friction_batch, "FrictionBatchPlant", lambda plants: chosen.append(len(plants))
+                        or FrictionBatchPlant(plants))
+    cells = mixed("paper_curve_learning_ice_patch", 7, duration=1.0, expect={}, plants=["analytic"],
+                  **{"terrain.patches[0].x_range": [0.0, 2.0]})
+    batched = run_batch(cells)
+    assert chosen == [7]
+    for cell, outcome in zip(cells[:2], batched):
+        assert outcome_differences(run_scenario(cell), outcome) == []

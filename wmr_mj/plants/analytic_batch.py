@@ -14,9 +14,9 @@ source; the slope terms when no cell is inclined) are left out: adding a zero ch
 of a zero.
 
 Taken: an ``AnalyticPlant`` without a slip source, or a ``PayloadSchedule`` of one (``batch_key``).
-Not taken, and stepped by ``PlantCells`` one after the other: a slip source (prescribed or replayed),
-the friction-slip plant (``wmr_mj.plants.friction``) and a plant behind motors (``ActuatedPlant``).
-``batch_plant`` chooses. The disturbances are sampled by ``wmr_mj.plants.cell_disturbances``.
+Not taken: a slip source (prescribed or replayed) and a plant behind motors (``ActuatedPlant``),
+stepped by ``PlantCells`` one after the other; the friction-slip plant has its own
+(``wmr_mj.plants.friction_batch``). ``batch_plant`` chooses. The disturbances are sampled by ``wmr_mj.plants.cell_disturbances``.
 """
 
 from __future__ import annotations
@@ -53,12 +53,26 @@ def batch_key(plant) -> tuple | None:
     return None
 
 
+def cells_key(plant) -> tuple | None:
+    """What non-MuJoCo cells must share to be stepped by one vectorised plant (this ``batch_key``, or
+    ``friction_batch.batch_key`` for the friction-slip plant), None for the plants ``PlantCells`` steps."""
+    from wmr_mj.plants import friction_batch
+
+    return batch_key(plant) or friction_batch.batch_key(plant)
+
+
 def batch_plant(plants: Sequence):
-    """The batch plant of non-MuJoCo cells: an ``AnalyticBatchPlant`` when it takes every cell
-    (one ``batch_key``) and there are at least ``VECTORISED_FROM``, else ``PlantCells``."""
-    keys = {batch_key(p) for p in plants}
-    if len(plants) >= VECTORISED_FROM and len(keys) == 1 and None not in keys:
+    """The batch plant of non-MuJoCo cells: ``AnalyticBatchPlant`` (from ``VECTORISED_FROM`` cells) or
+    ``FrictionBatchPlant`` (from ``friction_batch.VECTORISED_FROM``) when it takes every cell (one
+    ``cells_key``), else ``PlantCells``."""
+    from wmr_mj.plants import friction_batch
+
+    keys = {cells_key(p) for p in plants}
+    kind = next(iter(keys))[0] if len(keys) == 1 and None not in keys else None
+    if kind == "analytic" and len(plants) >= VECTORISED_FROM:
         return AnalyticBatchPlant(plants)
+    if kind == "friction" and len(plants) >= friction_batch.VECTORISED_FROM:
+        return friction_batch.FrictionBatchPlant(plants)
     return PlantCells(plants)
 
 

@@ -49,7 +49,7 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -161,7 +161,8 @@ class FrictionPlant(TakesPayload):
         # Creep relaxation of one wheel's longitudinal slip: 1/m_eff = r^2/IW + 1/m + b^2/I_M.
         self._stiffest = MAX_RELAXATION_STEP / (self.dt * (r * r / params.i_wheel_spin + 1.0 / m + b * b / i_m))  # mu N / v_c
         downhill = self.terrain.slope.downhill_acceleration(STANDARD_GRAVITY).tolist()
-        self._rates, self._coulomb = _make_rates(params, com_ahead, downhill)
+        self.rate_constants = rate_constants(params, com_ahead, downhill)
+        self._rates, self._coulomb = _make_rates(self.rate_constants)
 
     def reset(self, pose: np.ndarray) -> Observation:
         """Place M at ``pose`` = (x, y, theta) at rest, time 0."""
@@ -240,22 +241,47 @@ class FrictionPlant(TakesPayload):
         self._observation.sensed.time = self._steps * self.dt
 
 
-def _make_rates(params: RobotParams, com_ahead: float, downhill: list[float]) -> tuple[Callable[..., tuple[float, ...]], Callable[..., tuple[float, float]]]:
-    """The state derivative of ``FrictionPlant`` and its friction law, closures over plain floats."""
+class RateConstants(NamedTuple):
+    """The constants of ``FrictionPlant``'s state derivative from one ``RobotParams`` and slope (``_make_rates``;
+    the batch plant ``wmr_mj.plants.friction_batch`` takes them per cell, so both use the same numbers)."""
+
+    m: float  # total mass
+    c: float  # centre of mass ahead of M
+    i_m: float  # yaw inertia about M
+    i_w: float  # wheel spin inertia
+    r: float
+    b: float
+    mc: float
+    det: float  # of [[m, m c], [m c, I_M]] (lateral and yaw rows)
+    gx: float
+    gy: float
+
+
+def rate_constants(params: RobotParams, com_ahead: float, downhill: list[float]) -> RateConstants:
+    """``RateConstants`` of ``params`` with the slope's in-plane gravity ``downhill`` (floor frame)."""
     m, c = params.total_mass, com_ahead
-    i_m, i_w = params.yaw_inertia_about_m, params.i_wheel_spin
-    r, b = params.wheel_radius, params.half_track
+    i_m = params.yaw_inertia_about_m
     mc = m * c
-    det = m * i_m - mc * mc  # of [[m, m c], [m c, I_M]] (lateral and yaw rows)
-    gx, gy = downhill
-    tanh, hypot = math.tanh, math.hypot
+    return RateConstants(m, c, i_m, params.i_wheel_spin, params.wheel_radius, params.half_track, mc,
+                         m * i_m - mc * mc, downhill[0], downhill[1])
+
+
+def creep_ratio(slip: float, lateral: float, inverse_creep: float) -> float:
+    """tanh(|sigma| / v_c) / |sigma| of the regularised Coulomb law at the slide (slip, lateral); its limit
+    1/v_c (the viscous creep mu N / v_c) at |sigma| -> 0. Scalar ``math`` here and, cell by cell, in the
+    batch plant: numpy's tanh and hypot round differently."""
+    speed = math.hypot(slip, lateral)
+    q = speed * inverse_creep
+    return math.tanh(q) / speed if q > 1e-9 else inverse_creep
+
+
+def _make_rates(constants: RateConstants) -> tuple[Callable[..., tuple[float, ...]], Callable[..., tuple[float, float]]]:
+    """The state derivative of ``FrictionPlant`` and its friction law, closures over plain floats."""
+    m, c, i_m, i_w, r, b, mc, det, gx, gy = constants
 
     def coulomb(limit: float, inv_creep: float, slip: float, lateral: float) -> tuple[float, float]:
         """(F, S) of a contact sliding at (slip, lateral), friction limit mu N = ``limit``, 1/v_c = ``inv_creep``."""
-        speed = hypot(slip, lateral)
-        q = speed * inv_creep
-        # tanh(q)/q -> 1 at q = 0: the viscous creep limit mu N / v_c
-        gain = limit * (tanh(q) / speed if q > 1e-9 else inv_creep)
+        gain = limit * creep_ratio(slip, lateral, inv_creep)
         return -gain * slip, -gain * lateral
 
     def rates(state: tuple[float, ...], f_r: float, f_l: float, lim_r: float, lim_l: float,

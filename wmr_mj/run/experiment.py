@@ -342,9 +342,9 @@ def _batch_group(cell: _Cell) -> tuple:
 
         plant_key = batch_key(vectorised[0])
     else:
-        from wmr_mj.plants.analytic_batch import batch_key as analytic_key
+        from wmr_mj.plants.analytic_batch import cells_key
 
-        plant_key = ("cells", cell.plant.name, analytic_key(cell.plant))
+        plant_key = ("cells", cell.plant.name, cells_key(cell.plant))
     return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
             tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key,
             _batchable(cell), controller_batch_key(cell.controller))

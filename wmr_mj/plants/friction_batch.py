@@ -1,0 +1,224 @@
+"""The friction-slip plant over a batch of cells: ``FrictionPlant.step`` elementwise over N cells in numpy (issue 20).
+
+Each cell is built as for a single run (its ``FrictionPlant``, its payload schedule); its constants
+(``wmr_mj.plants.friction.rate_constants``, the static load, the stiffest stable creep, the creep
+speed, the caster) are (N,) rows, its terrain a padded table of patches, and the step is the scalar
+step's expressions written over arrays of cells (numpy evaluates ``a + b * c - d`` in Python's order,
+with the same IEEE operations). The friction law's ``creep_ratio`` (``math.hypot`` and ``math.tanh``,
+which numpy rounds differently) is evaluated cell by cell with the scalar function itself, so each
+cell is its ``FrictionPlant`` bit for bit (``tests/test_analytic_batch.py``). Nothing reduces across
+cells. Taken: a ``FrictionPlant`` (or a ``PayloadSchedule`` of one); cells must share the time step
+and ``load_transfer`` (``batch_key``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from wmr_mj.plants.base import LAYOUT, checked_pose
+from wmr_mj.plants.cell_disturbances import CellDisturbances
+from wmr_mj.plants.cells import CellObservations
+from wmr_mj.plants.friction import FrictionPlant, creep_ratio
+from wmr_mj.plants.payload import PayloadSchedule
+
+# Batch size from which FrictionBatchPlant costs less per robot-step than each cell's FrictionPlant: its step
+# costs ~970 us + 12 us per cell (the creep ratio cell by cell), FrictionPlant's ~65 us (docs/speed.md).
+VECTORISED_FROM = 24
+_ROWS = LAYOUT["disturbance"].stop
+_CONSTANTS = ("m", "c", "i_m", "i_w", "r", "b", "mc", "det", "gx", "gy", "stiffest", "wheel_load", "weight",
+              "caster_ahead", "creep_speed", "inverse_creep")
+
+
+def batch_key(plant) -> tuple | None:
+    """What cells of ``FrictionBatchPlant`` must share, or None for a plant it does not take."""
+    core = plant.plant if isinstance(plant, PayloadSchedule) else plant
+    if type(core) is FrictionPlant:
+        return ("friction", core.dt, core.load_transfer)
+    return None
+
+
+def _creep_ratios(slip: np.ndarray, lateral: np.ndarray, inverse_creep: np.ndarray) -> np.ndarray:
+    """``creep_ratio`` of each cell, by the scalar function (bit for bit the single plant's)."""
+    return np.fromiter(map(creep_ratio, slip.tolist(), lateral.tolist(), inverse_creep.tolist()), float, slip.size)
+
+
+class FrictionBatchPlant:
+    """N friction-slip plants (``batch_key``) stepped together, each cell bit for bit its ``FrictionPlant``.
+
+    Parameters
+    ----------
+    plants : one plant per cell, a ``FrictionPlant`` or a ``PayloadSchedule`` of one, of one time step
+        and one ``load_transfer``.
+
+    Attributes
+    ----------
+    name : "analytic" (as ``FrictionPlant``).
+    dt : physics step [s].
+    torque_limit : (N,) each cell's symmetric wheel-torque limit [N m].
+    observations : the cells' observations (``CellObservations``).
+    """
+
+    name = "analytic"
+
+    def __init__(self, plants: Sequence) -> None:
+        if not plants:
+            raise ValueError("plants: expected at least one plant")
+        keys = {batch_key(p) for p in plants}
+        if None in keys or len(keys) != 1:
+            raise ValueError("plants: expected FrictionPlant cells (or PayloadSchedule of one) of one time step "
+                             "and load_transfer")
+        n = self.n = len(plants)
+        self.schedules = [p if isinstance(p, PayloadSchedule) else None for p in plants]
+        self.cells: list[FrictionPlant] = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
+        first = self.cells[0]
+        self.dt, self.load_transfer = first.dt, first.load_transfer
+        self.torque_limit = np.array([p.torque_limit for p in self.cells])
+        self._payload_steps = np.array([-1 if s is None else s._step_at for s in self.schedules], dtype=np.int64)
+        self._constants = np.empty((len(_CONSTANTS), n))
+        for i in range(n):
+            self._load_constants(i)
+        # The terrain: floor and tyre friction, and the patches padded to the most of any cell (an empty
+        # patch contains no point)
+        terrains = [p.terrain for p in self.cells]
+        self._floor = np.array([t.floor_friction for t in terrains])
+        self._tyres = np.array([t.wheel_friction for t in terrains]).T  # (2, N)
+        most = max(len(t.patches) for t in terrains)
+        self._patches = np.empty((most, 5, n))
+        self._patches[:] = np.array([math.inf, -math.inf, math.inf, -math.inf, 0.0])[None, :, None]
+        for i, terrain in enumerate(terrains):
+            for k, patch in enumerate(terrain.patches):
+                self._patches[k, :, i] = (*patch.x_range, *patch.y_range, patch.friction)
+        self.observations = CellObservations(n)
+        self._values = self.observations.values
+        self._observed = self._values[:, :_ROWS].T.copy()  # the observation's rows over the cells
+        self._state = np.zeros((10, n))  # x, y, theta, v, u, w, phi_R, phi_L, phi_R', phi_L' (FrictionPlant)
+        self._loads = np.zeros((2, n))
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._disturbances = CellDisturbances([p._disturbance for p in self.cells], self.observations)
+
+    def _load_constants(self, i: int) -> None:
+        """Cell ``i``'s column of the per-cell constants, from its plant's current parameters."""
+        plant = self.cells[i]
+        self._constants[:, i] = (*plant.rate_constants, plant._stiffest, plant.wheel_load,
+                                 plant.params.total_mass * plant._normal_gravity, plant.caster_ahead,
+                                 plant.creep_speed, 1.0 / plant.creep_speed)
+
+    def reset(self, poses: np.ndarray) -> np.ndarray:
+        """Place each cell's M at ``poses[i]`` = (x, y, theta) at rest, time 0, without its payload
+        (``FrictionPlant.reset``, ``PayloadSchedule.reset``); returns the (N, SIZE) values."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        for i, pose in enumerate(poses):
+            checked_pose("FrictionBatchPlant.reset", pose)
+            if self.schedules[i] is not None:
+                self.cells[i].remove_payload()
+                self._load_constants(i)
+        self._state[:] = 0.0
+        self._state[0:3] = poses.T
+        wheel_load = self._constants[_CONSTANTS.index("wheel_load")]
+        self._loads[:] = wheel_load
+        self._steps[:] = 0
+        self._observed[LAYOUT["disturbance"]] = 0.0
+        self._publish(self._state, np.zeros((2, self.n)), self._observed)
+        self._values[:, :_ROWS] = self._observed.T
+        self.observations.set_time([0.0] * self.n, range(self.n))
+        return self._values
+
+    def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
+        """Apply (N, 2) wheel torques (saturated per cell) for one ``dt`` to the cells ``ids`` (sorted, finite
+        torques: the runner stops a cell before a non-finite one); the others keep their state."""
+        steps, h = self._steps, self.dt
+        for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
+            cell = int(ids[i])
+            self.cells[cell].add_payload(self.schedules[cell].payload)
+            self._load_constants(cell)
+        limit = self.torque_limit
+        tau = np.minimum(np.maximum(torque.T, -limit), limit)
+        observed = self._observed.copy()
+        disturbance = observed[LAYOUT["disturbance"]]
+        self._disturbances.write(int(steps[ids[0]]) * h, ids, disturbance[0], disturbance[1])
+        f_r, f_l = tau - disturbance
+        (m, c, i_m, i_w, r, b, mc, det, gx, gy, stiffest, wheel_load, weight, caster_ahead, creep,
+         inverse_creep) = self._constants
+        with np.errstate(all="ignore"):  # a diverged cell's state (the runner stops it)
+            mu_r, mu_l = self._friction(self._state)
+            s0 = self._state
+            loads = self._transferred_loads(s0, f_r + f_l, mu_r, mu_l) if self.load_transfer else self._loads
+            # the friction limits mu N of the step, and their creep speeds (never stiffer than stable)
+            lim_r, lim_l = mu_r * loads[0], mu_l * loads[1]
+            ic_r = 1.0 / np.maximum(creep, lim_r / stiffest)
+            ic_l = 1.0 / np.maximum(creep, lim_l / stiffest)
+            held = (f_r, f_l, lim_r, lim_l, ic_r, ic_l)
+            k1 = self._rates(s0, *held)
+            k2 = self._rates(s0 + 0.5 * h * k1, *held)
+            k3 = self._rates(s0 + 0.5 * h * k2, *held)
+            k4 = self._rates(s0 + h * k3, *held)
+            h6 = h / 6.0
+            state = s0 + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+            self._publish(state, tau, observed, loads)
+        steps[ids] += 1
+        self._state[:, ids] = state[:, ids]
+        self._loads[:, ids] = loads[:, ids]
+        self._observed[:, ids] = observed[:, ids]
+        self._values[ids, :_ROWS] = observed.T[ids]
+        self.observations.set_time((steps * h).tolist(), ids.tolist())
+
+    def _friction(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``FrictionPlant.friction``: each wheel's friction at its ground point (right, left)."""
+        x, y, theta = state[0:3]
+        b = self._constants[_CONSTANTS.index("b")]
+        dx, dy = -b * np.sin(theta), b * np.cos(theta)  # b y_b in the floor plane
+        return (np.minimum(self._tyres[0], self._surface(x - dx, y - dy)),
+                np.minimum(self._tyres[1], self._surface(x + dx, y + dy)))
+
+    def _surface(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``Terrain.surface_friction`` per cell: the first listed patch containing the point, else the floor."""
+        surface = self._floor
+        for x0, x1, y0, y1, friction in self._patches[::-1]:
+            surface = np.where((x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1), friction, surface)
+        return surface
+
+    def _coulomb(self, limit, inverse_creep, slip, lateral) -> tuple[np.ndarray, np.ndarray]:
+        """``_make_rates``' coulomb over cells."""
+        gain = limit * _creep_ratios(slip, lateral, inverse_creep)
+        return -gain * slip, -gain * lateral
+
+    def _transferred_loads(self, state, net_torque, mu_r, mu_l) -> np.ndarray:
+        """``FrictionPlant._transferred_loads`` over cells: (2, N) N_R, N_L."""
+        (m, com_ahead, i_m, i_w, r, b, mc, det, gx, gy, stiffest, wheel_load, weight, caster_ahead, creep,
+         inverse_creep) = self._constants
+        caster = np.maximum(0.0, (com_ahead * weight - net_torque) / caster_ahead)
+        wheels = weight - caster
+        _, _, _, v, u, w, _, _, nu_r, nu_l = state
+        lateral = (self._coulomb(mu_r * self._loads[0], inverse_creep, v + b * w - r * nu_r, u)[1]
+                   + self._coulomb(mu_l * self._loads[1], inverse_creep, v - b * w - r * nu_l, u)[1])
+        shift = -(r * lateral + w * i_w * (nu_r + nu_l)) / b  # N_L - N_R
+        shift = np.minimum(np.maximum(shift, -wheels), wheels)
+        return np.array([0.5 * (wheels - shift), 0.5 * (wheels + shift)])
+
+    def _rates(self, state, f_r, f_l, lim_r, lim_l, ic_r, ic_l) -> np.ndarray:
+        """``_make_rates``' state derivative over cells, (10, N)."""
+        m, c, i_m, i_w, r, b, mc, det, gx, gy = self._constants[:10]
+        _, _, th, v, u, w, _, _, nu_r, nu_l = state
+        cs, sn = np.cos(th), np.sin(th)
+        fr, sr = self._coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
+        fl, sl = self._coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
+        g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
+        v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
+        lateral = sr + sl - m * w * v + m * g_lat
+        yaw = b * (fr - fl) - mc * v * w + mc * g_lat
+        u_dot = (i_m * lateral - mc * yaw) / det
+        w_dot = (m * yaw - mc * lateral) / det
+        return np.array([v * cs - u * sn, v * sn + u * cs, w, v_dot, u_dot, w_dot, nu_r, nu_l,
+                         (f_r - r * fr) / i_w, (f_l - r * fl) / i_w])
+
+    def _publish(self, state: np.ndarray, tau: np.ndarray, observed: np.ndarray, loads: np.ndarray | None = None) -> None:
+        """``FrictionPlant._publish`` into the observation rows ``observed``."""
+        x, y, th, v, u, w, ph_r, ph_l, nu_r, nu_l = state
+        c, s = np.cos(th), np.sin(th)
+        r, b = self._constants[_CONSTANTS.index("r")], self._constants[_CONSTANTS.index("b")]
+        load_r, load_l = self._loads if loads is None else loads
+        observed[0:17] = (x, y, th, v * c - u * s, v * s + u * c, w, ph_r, ph_l, nu_r, nu_l, tau[0], tau[1],
+                          v + b * w - r * nu_r, v - b * w - r * nu_l, u, load_r, load_l)
