@@ -4,9 +4,10 @@ Each cell is built as for a single run (its ``FrictionPlant``, its payload sched
 (``wmr_mj.plants.friction.rate_constants``, the static load, the stiffest stable creep, the creep
 speed, the caster) are (N,) rows, its terrain a padded table of patches, and the step is the scalar
 step's expressions written over arrays of cells (numpy evaluates ``a + b * c - d`` in Python's order,
-with the same IEEE operations). The friction law's ``creep_ratio`` (``math.hypot`` and ``math.tanh``,
-which numpy rounds differently) is evaluated cell by cell with the scalar function itself, so each
-cell is its ``FrictionPlant`` bit for bit (``tests/test_analytic_batch.py``). Nothing reduces across
+with the same IEEE operations). In the friction law's ``creep_ratio``, ``math.hypot`` and
+``math.tanh`` (which numpy rounds differently: ``np.tanh`` dispatches a SIMD kernel here) are called
+element by element, so each cell is its ``FrictionPlant`` bit for bit (``tests/test_analytic_batch.py``;
+a change to ``creep_ratio`` must be made in ``_creep_ratios`` too, and that test fails until it is). Nothing reduces across
 cells. Taken: a ``FrictionPlant`` (or a ``PayloadSchedule`` of one); cells must share the time step
 and ``load_transfer`` (``batch_key``).
 """
@@ -21,7 +22,7 @@ import numpy as np
 from wmr_mj.plants.base import LAYOUT, checked_pose
 from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations
-from wmr_mj.plants.friction import FrictionPlant, creep_ratio
+from wmr_mj.plants.friction import FrictionPlant
 from wmr_mj.plants.payload import PayloadSchedule
 
 # Batch size from which FrictionBatchPlant costs less per robot-step than each cell's FrictionPlant: its step
@@ -41,8 +42,12 @@ def batch_key(plant) -> tuple | None:
 
 
 def _creep_ratios(slip: np.ndarray, lateral: np.ndarray, inverse_creep: np.ndarray) -> np.ndarray:
-    """``creep_ratio`` of each cell, by the scalar function (bit for bit the single plant's)."""
-    return np.fromiter(map(creep_ratio, slip.tolist(), lateral.tolist(), inverse_creep.tolist()), float, slip.size)
+    """``creep_ratio`` of each cell: its ``math.hypot`` and ``math.tanh`` element by element (numpy's round
+    differently), its products, quotient and branch in numpy (the same IEEE operations)."""
+    n = slip.size
+    speed = np.fromiter(map(math.hypot, slip.tolist(), lateral.tolist()), float, n)
+    q = speed * inverse_creep
+    return np.where(q > 1e-9, np.fromiter(map(math.tanh, q.tolist()), float, n) / speed, inverse_creep)
 
 
 class FrictionBatchPlant:
