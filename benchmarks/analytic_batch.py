@@ -2,6 +2,7 @@
 
     python benchmarks/analytic_batch.py [--sizes 1 2 4 8 16 64 256] [--robot-steps 32000] [--repeats 7]
     python benchmarks/analytic_batch.py --profile 64
+    python benchmarks/analytic_batch.py --friction [--sizes 8 16 32 64 256]
 
 The plant alone, driven with a fixed torque sequence (the scenario's default: the paper's sinusoidal
 disturbance, 5 N m limit): each cell's ``AnalyticPlant`` one after the other (``PlantCells``) against
@@ -11,7 +12,9 @@ robot-steps per case (N cells of robot-steps / N steps each); and the batched re
 the case ``benchmarks/step_cost.py --batch`` times on ``PlantCells``. Rounds interleave the cases
 (``step_cost.round_times``); the median of each case is printed with the spread (smallest-largest)
 of its ratio to the bare ``mj_step`` of the same round. ``--profile N`` prints the top entries of a
-cProfile of the batched reference loop at N cells instead: the plant's share of the loop.
+cProfile of the batched reference loop at N cells instead: the plant's share of the loop. ``--friction``
+times the friction-slip plant alone instead (``slip: {type: friction}``; ``FrictionBatchPlant`` against
+``PlantCells``).
 """
 
 from __future__ import annotations
@@ -32,19 +35,21 @@ from controllers.wmr.batch import batch_of
 from wmr_mj.compose import build
 from wmr_mj.plants.analytic_batch import AnalyticBatchPlant
 from wmr_mj.plants.cells import PlantCells
+from wmr_mj.plants.friction_batch import FrictionBatchPlant
 from wmr_mj.run.batch import simulate_batch
 from wmr_mj.scenario.definition import parse
 
 
-def scenario_of(seconds: float):
+def scenario_of(seconds: float, friction: bool = False):
     return parse({"name": "benchmark", "duration": seconds, "controller": {"type": "reference"},
-                  "expect": {"after": 0.0}}, "benchmark")
+                  "expect": {"after": 0.0}, **({"slip": {"type": "friction"}} if friction else {})}, "benchmark")
 
 
-def plant_case(kind, n: int, robot_steps: int):
-    """``kind`` (``PlantCells`` or ``AnalyticBatchPlant``) of n cells stepped robot_steps / n times."""
+def plant_case(kind, n: int, robot_steps: int, friction: bool = False):
+    """``kind`` (``PlantCells``, ``AnalyticBatchPlant`` or ``FrictionBatchPlant``) of n cells stepped
+    robot_steps / n times (the friction-slip plant with ``friction``)."""
     steps = max(1, robot_steps // n)
-    scenario = scenario_of(steps * 0.001)
+    scenario = scenario_of(steps * 0.001, friction)
     torques = np.random.default_rng(0).uniform(-6.0, 6.0, size=(64, n, 2))
 
     def prepare():
@@ -103,6 +108,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu")
     parser.add_argument("--profile", type=int, metavar="N", help="profile the batched reference loop of N cells")
+    parser.add_argument("--friction", action="store_true",
+                        help="the friction-slip plant instead (PlantCells against FrictionBatchPlant, no loop)")
     args = parser.parse_args()
     if args.profile:
         profiler = cProfile.Profile()
@@ -113,6 +120,10 @@ def main() -> None:
         return
     cases = {"bare mj_step": bare_case(args.robot_steps)}
     for n in args.sizes:
+        if args.friction:
+            cases[f"N={n:<3} PlantCells (FrictionPlant each)"] = plant_case(PlantCells, n, args.robot_steps, True)
+            cases[f"N={n:<3} FrictionBatchPlant"] = plant_case(FrictionBatchPlant, n, args.robot_steps, True)
+            continue
         cases[f"N={n:<3} PlantCells (AnalyticPlant each)"] = plant_case(PlantCells, n, args.robot_steps)
         cases[f"N={n:<3} AnalyticBatchPlant"] = plant_case(AnalyticBatchPlant, n, args.robot_steps)
         cases[f"N={n:<3} reference loop, AnalyticBatchPlant"] = loop_case(n, args.robot_steps)
