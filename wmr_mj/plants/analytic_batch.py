@@ -26,9 +26,9 @@ from typing import Sequence
 import numpy as np
 
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.plants.base import LAYOUT, checked_pose
+from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
-from wmr_mj.plants.cells import CellObservations, PlantCells
+from wmr_mj.plants.cells import CellObservations, PlantCells, ScheduledCells
 from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip
 
@@ -76,7 +76,7 @@ def batch_plant(plants: Sequence):
     return PlantCells(plants)
 
 
-class AnalyticBatchPlant:
+class AnalyticBatchPlant(ScheduledCells):
     """N analytic plants (``batch_key``) stepped together, each cell bit for bit its ``AnalyticPlant``.
 
     Parameters
@@ -95,21 +95,12 @@ class AnalyticBatchPlant:
     name = "analytic"
 
     def __init__(self, plants: Sequence) -> None:
-        if not plants:
-            raise ValueError("plants: expected at least one plant")
-        keys = {batch_key(p) for p in plants}
-        if None in keys or len(keys) != 1:
-            raise ValueError("plants: expected AnalyticPlant cells without slip source (or PayloadSchedule of one) "
-                             "of one time step")
-        n = self.n = len(plants)
-        self.schedules = [p if isinstance(p, PayloadSchedule) else None for p in plants]
-        self.cells: list[AnalyticPlant] = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
-        self.dt = self.cells[0].dt
-        self.torque_limit = np.array([p.torque_limit for p in self.cells])
+        super().__init__(plants, batch_key, "AnalyticPlant cells without slip source (or PayloadSchedule of one) "
+                                            "of one time step")
+        n = self.n
         self._upper = np.array([self.torque_limit] * 2)  # (2, N): a numpy call on equal shapes costs less
         self._lower = -self._upper
-        self._payload_steps = np.array([-1 if s is None else s._step_at for s in self.schedules], dtype=np.int64)
-        self._has_payload = bool(np.any(self._payload_steps >= 0))
+        self._steps = np.zeros(n, dtype=np.int64)
         # The step's constants as 0-d arrays: numpy takes them faster than Python floats, with the same values.
         h = self.dt
         self._h, self._half_h, self._sixth_h, self._two = (np.array(v) for v in (h, 0.5 * h, h / 6.0, 2.0))
@@ -128,7 +119,6 @@ class AnalyticBatchPlant:
         self._now, self._next = defaults.copy(), defaults.copy()
         self._stages = [np.zeros((_RATE.stop, n)) for _ in range(4)]
         self._combination = np.empty((_RATE.stop, n))
-        self._steps = np.zeros(n, dtype=np.int64)
         # Every row the step reads or writes, as views made once (a view costs about a third of a
         # numpy call on 64 cells, and a call broadcasting a row over two costs four: the calls are on rows).
         self._scratch = tuple(np.empty(n) for _ in range(10))
@@ -170,12 +160,7 @@ class AnalyticBatchPlant:
     def reset(self, poses: np.ndarray) -> np.ndarray:
         """Place each cell's M at ``poses[i]`` = (x, y, theta) with the wheels at rest, time 0, without
         its payload (``AnalyticPlant.reset``, ``PayloadSchedule.reset``); returns the (N, SIZE) values."""
-        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
-        for i, pose in enumerate(poses):
-            checked_pose("AnalyticBatchPlant.reset", pose)
-            if self.schedules[i] is not None:
-                self.cells[i].remove_payload()
-                self._load_constants(i)
+        poses = self._reset_cells("AnalyticBatchPlant.reset", poses)
         state = self._now
         state[:_TORQUE.stop] = 0.0
         state[_DISTURBANCE] = 0.0
@@ -192,11 +177,7 @@ class AnalyticBatchPlant:
         torques: the runner stops a cell before a non-finite one); the others keep their state."""
         now, new, steps = self._now, self._next, self._steps
         every = len(ids) == self.n
-        if self._has_payload:
-            for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
-                cell = int(ids[i])
-                self.cells[cell].add_payload(self.schedules[cell].payload)
-                self._load_constants(cell)
+        self._add_payloads(ids)
         now_views, new_views = self._state_views[id(now)], self._state_views[id(new)]
         _, tau, disturbance, _, right, left = new_views[2]
         np.maximum(torque.T, self._lower, out=tau)

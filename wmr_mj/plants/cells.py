@@ -13,7 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from wmr_mj.plants.base import SIZE, Observation, Plant
+from wmr_mj.plants.base import SIZE, Observation, Plant, checked_pose
+from wmr_mj.plants.payload import PayloadSchedule
 
 
 class CellObservations:
@@ -74,3 +75,53 @@ class PlantCells:
         for i in ids:
             values[i] = own[i].values
             cells[i].sensed.time = own[i].sensed.time
+
+
+class ScheduledCells:
+    """What the vectorised analytic plants share: their cells (each a single plant, or the plant of a
+    ``PayloadSchedule``) checked to share one ``key``, and the payloads added at their steps.
+
+    A subclass defines ``_load_constants(i)`` (cell i's per-cell constants from its plant's current
+    parameters) and keeps ``_steps`` (each cell's steps since reset).
+
+    Parameters
+    ----------
+    plants : one plant per cell.
+    key : plant -> what cells must share, None for a plant the subclass does not take.
+    expected : the one-line description of the plants taken, for the error.
+    """
+
+    def __init__(self, plants: Sequence, key, expected: str) -> None:
+        if not plants:
+            raise ValueError("plants: expected at least one plant")
+        keys = {key(p) for p in plants}
+        if None in keys or len(keys) != 1:
+            raise ValueError(f"plants: expected {expected}")
+        self.n = len(plants)
+        self.schedules = [p if isinstance(p, PayloadSchedule) else None for p in plants]
+        self.cells = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
+        self.dt = self.cells[0].dt
+        self.torque_limit = np.array([p.torque_limit for p in self.cells])
+        self._payload_steps = np.array([-1 if s is None else s._step_at for s in self.schedules], dtype=np.int64)
+        self._has_payload = bool(np.any(self._payload_steps >= 0))
+
+    def _load_constants(self, i: int) -> None:
+        raise NotImplementedError
+
+    def _reset_cells(self, owner: str, poses: np.ndarray) -> np.ndarray:
+        """``poses`` as (N, 3), each checked (ValueError naming ``owner``), each cell without its payload."""
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        for i, pose in enumerate(poses):
+            checked_pose(owner, pose)
+            if self.schedules[i] is not None:
+                self.cells[i].remove_payload()
+                self._load_constants(i)
+        return poses
+
+    def _add_payloads(self, ids: np.ndarray) -> None:
+        """Add the payloads of the cells ``ids`` whose step has come (``PayloadSchedule.step``)."""
+        if self._has_payload:
+            for i in np.flatnonzero(self._payload_steps[ids] == self._steps[ids]).tolist():
+                cell = int(ids[i])
+                self.cells[cell].add_payload(self.schedules[cell].payload)
+                self._load_constants(cell)

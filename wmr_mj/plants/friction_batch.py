@@ -19,9 +19,9 @@ from typing import Sequence
 
 import numpy as np
 
-from wmr_mj.plants.base import LAYOUT, checked_pose
+from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
-from wmr_mj.plants.cells import CellObservations
+from wmr_mj.plants.cells import CellObservations, ScheduledCells
 from wmr_mj.plants.friction import FrictionPlant
 from wmr_mj.plants.payload import PayloadSchedule
 
@@ -50,7 +50,7 @@ def _creep_ratios(slip: np.ndarray, lateral: np.ndarray, inverse_creep: np.ndarr
     return np.where(q > 1e-9, np.fromiter(map(math.tanh, q.tolist()), float, n) / speed, inverse_creep)
 
 
-class FrictionBatchPlant:
+class FrictionBatchPlant(ScheduledCells):
     """N friction-slip plants (``batch_key``) stepped together, each cell bit for bit its ``FrictionPlant``.
 
     Parameters
@@ -69,19 +69,11 @@ class FrictionBatchPlant:
     name = "analytic"
 
     def __init__(self, plants: Sequence) -> None:
-        if not plants:
-            raise ValueError("plants: expected at least one plant")
-        keys = {batch_key(p) for p in plants}
-        if None in keys or len(keys) != 1:
-            raise ValueError("plants: expected FrictionPlant cells (or PayloadSchedule of one) of one time step "
-                             "and load_transfer")
-        n = self.n = len(plants)
-        self.schedules = [p if isinstance(p, PayloadSchedule) else None for p in plants]
-        self.cells: list[FrictionPlant] = [p.plant if isinstance(p, PayloadSchedule) else p for p in plants]
-        first = self.cells[0]
-        self.dt, self.load_transfer = first.dt, first.load_transfer
-        self.torque_limit = np.array([p.torque_limit for p in self.cells])
-        self._payload_steps = np.array([-1 if s is None else s._step_at for s in self.schedules], dtype=np.int64)
+        super().__init__(plants, batch_key, "FrictionPlant cells (or PayloadSchedule of one) of one time step "
+                                            "and load_transfer")
+        n = self.n
+        self.load_transfer = self.cells[0].load_transfer
+        self._steps = np.zeros(n, dtype=np.int64)
         self._constants = np.empty((len(_CONSTANTS), n))
         for i in range(n):
             self._load_constants(i)
@@ -101,7 +93,6 @@ class FrictionBatchPlant:
         self._observed = self._values[:, :_ROWS].T.copy()  # the observation's rows over the cells
         self._state = np.zeros((10, n))  # x, y, theta, v, u, w, phi_R, phi_L, phi_R', phi_L' (FrictionPlant)
         self._loads = np.zeros((2, n))
-        self._steps = np.zeros(n, dtype=np.int64)
         self._disturbances = CellDisturbances([p._disturbance for p in self.cells], self.observations)
 
     def _load_constants(self, i: int) -> None:
@@ -114,12 +105,7 @@ class FrictionBatchPlant:
     def reset(self, poses: np.ndarray) -> np.ndarray:
         """Place each cell's M at ``poses[i]`` = (x, y, theta) at rest, time 0, without its payload
         (``FrictionPlant.reset``, ``PayloadSchedule.reset``); returns the (N, SIZE) values."""
-        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
-        for i, pose in enumerate(poses):
-            checked_pose("FrictionBatchPlant.reset", pose)
-            if self.schedules[i] is not None:
-                self.cells[i].remove_payload()
-                self._load_constants(i)
+        poses = self._reset_cells("FrictionBatchPlant.reset", poses)
         self._state[:] = 0.0
         self._state[0:3] = poses.T
         wheel_load = self._constants[_CONSTANTS.index("wheel_load")]
@@ -135,10 +121,7 @@ class FrictionBatchPlant:
         """Apply (N, 2) wheel torques (saturated per cell) for one ``dt`` to the cells ``ids`` (sorted, finite
         torques: the runner stops a cell before a non-finite one); the others keep their state."""
         steps, h = self._steps, self.dt
-        for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
-            cell = int(ids[i])
-            self.cells[cell].add_payload(self.schedules[cell].payload)
-            self._load_constants(cell)
+        self._add_payloads(ids)
         limit = self.torque_limit
         tau = np.minimum(np.maximum(torque.T, -limit), limit)
         observed = self._observed.copy()
