@@ -131,7 +131,7 @@ def main() -> None:
         ratios = np.array(times) / bare_times
         print(f"{label:36s} {np.median(times) * 1e6:18.2f} {np.median(ratios):10.2f} "
               f"{ratios.min():6.2f}-{ratios.max():<6.2f}")
-    for kind in builders:
+    for kind in builders if 1 in args.sizes else ():
         ratio = np.array(per_step[f"{kind}: batch 1"]) / np.array(per_step[f"{kind}: single"])
         print(f"{kind}: batch of one / single = {np.median(ratio):.2f} ({ratio.min():.2f}-{ratio.max():.2f})")
 

@@ -254,6 +254,12 @@ class _BatchLearner:
         self._half = 0
         self._started = False
 
+    def hand_back(self, cells) -> None:
+        """Write the learning state of ``cells`` (indices) into their per-robot learners: W1, W2 (what
+        ``weights`` and a ``controllers.weights_io.WeightSet`` of the cell read), as its run alone leaves them."""
+        for i in cells:
+            self.learners[i].weights[:] = self.weights[i]
+
     def _features(self, x: np.ndarray, input_matrix: np.ndarray):
         """grad(phi) at x, (grad(phi) G)^T into the current half of the pair, u_actor (30) and the
         state cost: the opening of ``IRLActorCritic.advance``; returns (grad, grad_g_t, u_actor, state_cost)."""
@@ -454,12 +460,23 @@ class BatchLeastSquaresLearner(_BatchLearner):
         if self.supervisor is not None:
             self.supervisor.reset()
         self.gram.fill(0.0)
+        self._windows = 0
         self._accepted = np.zeros(self.size, dtype=np.int64)
         self._rejected = np.zeros(self.size, dtype=np.int64)
         self._eigenvalues = np.full((self.size, 2), math.nan)
         self._actor_on = np.zeros(self.size, dtype=bool)
         self._critic_gate = np.zeros(self.size)
         self._publish()
+
+    def hand_back(self, cells) -> None:
+        """W1, W2 and the Gram of every recorded window with its counts into the per-robot learners of
+        ``cells``: what ``IRLActorCritic.least_squares_fixed_point`` reads, as the run alone leaves them."""
+        super().hand_back(cells)
+        for i in cells:
+            gram = self.learners[i]._gram
+            gram.gram[:] = self.gram[i]
+            gram.windows, gram.accepted, gram.rejected = self._windows, int(self._accepted[i]), int(self._rejected[i])
+            gram.eigenvalues[:] = self._eigenvalues[i]
 
     def _publish(self) -> None:
         block = self.least_squares_signals
@@ -590,6 +607,7 @@ class BatchLeastSquaresLearner(_BatchLearner):
         weight = 1.0 / np.square(1.0 + _dot(a, a))
         self.gram *= self._forgetting[:, None, None]
         self.gram += weight[:, None, None] * (r[:, :, None] * r[:, None, :])
+        self._windows += 1
         evaluating = self.critic_gain > 0.0
         accepted = np.zeros(self.size, dtype=bool)
         if np.count_nonzero(evaluating):

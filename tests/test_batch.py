@@ -200,9 +200,10 @@ def test_a_registered_batch_factory_takes_the_whole_batch(monkeypatch):
 
 
 def test_mixed_cells_with_the_batched_built_in_controllers_are_the_runs_alone(tmp_path, monkeypatch):
-    """Reference, frozen IRL+DO and Kanayama cells run on their vectorised batches (controllers.wmr.batch),
-    the others (sensing on, learning, a plug-in) cell by cell, all in one ``run_batch``: every cell is its
-    single run bit for bit, a cell that diverges and one that fails included."""
+    """Reference, frozen and learning IRL+DO and Kanayama cells run on their vectorised batches
+    (controllers.wmr.batch), the others (sensing on, initial weights from a learning stage, a plug-in)
+    cell by cell, all in one ``run_batch``: every cell is its single run bit for bit, a cell that
+    diverges and one that fails included."""
     import dataclasses
 
     from controllers.batch import PerCellBatch
@@ -224,15 +225,17 @@ def test_mixed_cells_with_the_batched_built_in_controllers_are_the_runs_alone(tm
     cells = [short("paper_curve_lookahead", 0.4, **mujoco), short("paper_curve_lookahead", 0.4, seed=4, **mujoco),
              short("paper_curve_lookahead", 0.4, **{"limits.max_saturation_time": 0.02}, **mujoco),  # diverges
              short("ice_patch", 0.4, **{"terrain.patches[0].x_range": [0.0, 2.0]}, **mujoco),
-             short("paper_curve_learning_frozen", 0.4, **mujoco),
+             short("paper_curve_learning_frozen", 0.4, **mujoco),                               # its stage learns
              short("baseline_curve", 0.4, **mujoco), short("baseline_curve", 0.4, seed=2, **mujoco),
              short("odometry_curve", 0.4, **mujoco),                                            # sensing: per cell
-             short("learning_friction_05", 0.4, **mujoco),                                      # learning: per cell
+             short("learning_friction_05", 0.4, **mujoco),                                      # learning
              load(str(tmp_path / "late_raise.yaml"))]                                           # fails at 0.05 s
     batched = run_batch(cells)
-    # ice_patch (a patch: another compiled model) batches apart; the learning preset with learning off
-    # keeps the learner's path (no fast frozen form): per cell, as learning_friction_05
-    assert sorted(used) == [("FrozenIrlDoBatch", 1), ("FrozenIrlDoBatch", 3), ("KanayamaBatch", 2)]
+    # ice_patch (a patch: another compiled model) batches apart; paper_curve_learning_frozen's learning
+    # stage (paper_curve_learning) and learning_friction_05 (another learner structure) learn batched,
+    # and the first then runs per cell (its initial weights are the stage's)
+    assert sorted(used) == [("FrozenIrlDoBatch", 1), ("FrozenIrlDoBatch", 3), ("KanayamaBatch", 2),
+                            ("LearningIrlDoBatch", 1), ("LearningIrlDoBatch", 1)]
     monkeypatch.undo()
     for scenario, outcome in zip(cells, batched):
         assert outcome_differences(run_scenario(scenario), outcome) == [], scenario.name
@@ -340,3 +343,79 @@ def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resum
     report = run_sweep(load_sweep(path), tmp_path / "many", again, progress=None, batch=4)
     assert (report.skipped, report.ran, again.sizes) == (11, 1, [1])
     assert (tmp_path / "one" / "results.csv").read_text() == (tmp_path / "many" / "results.csv").read_text()
+
+
+# ---- learning cells on the batched learner ----------------------------------------------------------
+
+def _written(outcome, folder: Path) -> tuple[dict, dict]:
+    """The summary and the weights files ``outcome`` writes (``scenario_outputs``) into ``folder``."""
+    from controllers.weights_io import load_weights
+    from wmr_mj.outputs.summary import scenario_outputs, summary_dict
+    from wmr_mj.run.experiment import weights_paths
+
+    folder.mkdir()
+    paths = {plant: folder / path.name for plant, path in weights_paths(outcome.scenario).items()}
+    with scenario_outputs(outcome.scenario, None, folder / "summary.json", paths) as outputs:
+        outputs.summarise(outcome)
+    files = {plant: load_weights(path) for plant, path in paths.items()}
+    return summary_dict(outcome), {plant: (w.critic.tolist(), w.actor.tolist(), w.labels, w.metadata)
+                                   for plant, w in files.items()}
+
+
+def _assert_learning_cells_are_their_runs_alone(cells, tmp_path: Path, monkeypatch) -> list:
+    """``run_batch(cells)`` against each cell's ``run_scenario``: the Results bit for bit, the summaries,
+    the final weights and the weights files equal; returns the batched outcomes."""
+    from controllers.batch import PerCellBatch
+    from wmr_mj.run import experiment
+
+    built = []
+    original = experiment._batch_controller
+
+    def spy(group):
+        batch = original(group)
+        built.append(type(batch).__name__)
+        return batch
+    monkeypatch.setattr(experiment, "_batch_controller", spy)
+    batched = run_batch(cells)
+    monkeypatch.undo()
+    assert PerCellBatch.__name__ not in built and "LearningIrlDoBatch" in built
+    for k, (scenario, outcome) in enumerate(zip(cells, batched)):
+        alone = run_scenario(scenario)
+        assert outcome_differences(alone, outcome) == [], scenario.name
+        assert set(outcome.weights) == set(alone.weights) == set(scenario.plants) - {
+            p for p, r in alone.results.items() if r.status == "failed"}
+        for plant, weights in alone.weights.items():
+            assert np.array_equal(outcome.weights[plant].critic, weights.critic), (k, plant)
+            assert np.array_equal(outcome.weights[plant].actor, weights.actor), (k, plant)
+        assert _written(outcome, tmp_path / f"batch{k}") == _written(alone, tmp_path / f"alone{k}"), k
+    return batched
+
+
+def test_learning_cells_learn_on_the_batched_learner_with_the_weights_of_their_runs_alone(tmp_path, monkeypatch):
+    """Learning IRL+DO cells run on ``LearningIrlDoBatch`` in ``run_batch`` (least squares with the
+    behaviour input and the supervisor, least squares direct, the gradient law), cells ending at their
+    own steps (shorter runs, a divergence), both plants: each cell's summary, final weights and weights
+    file are its run's alone."""
+    saved = {"controller.save_weights": str(tmp_path / "w.npz")}
+    cells = [short("paper_curve_learning", 1.5, **saved), short("paper_curve_learning", 0.9, seed=3, **saved),
+             short("paper_curve_learning", 1.5, **{"limits.max_saturation_time": 0.05}, **saved),   # diverges
+             short("learning_friction_05", 1.2, seed=2, **saved),
+             short("paper_curve_learning_gradient", 1.2, **saved),
+             short("paper_curve_learning_gradient", 0.7, seed=5, **saved)]
+    batched = _assert_learning_cells_are_their_runs_alone(cells, tmp_path, monkeypatch)
+    ends = [(o.results["mujoco"].status, o.results["mujoco"].end_time) for o in batched]
+    assert ends[2][0] == "diverged" and ends[2][1] < 0.9 and ends[1] == ("completed", 0.9)
+    moved = [not np.array_equal(o.weights["mujoco"].actor, batched[0].weights["mujoco"].actor) for o in batched[4:]]
+    assert all(moved)    # the gradient law moved the weights (their seeds' W2(0) differ as well)
+
+
+@pytest.mark.slow
+def test_a_learning_run_to_its_fixed_point_in_a_batch_concludes_as_alone(tmp_path, monkeypatch):
+    """paper_curve_learning, 60 s on both plants, in a batch with a shorter seed: the fixed-point metrics
+    (``least_squares_fixed_point`` of the handed-back Gram) are defined and those of the runs alone."""
+    saved = {"controller.save_weights": str(tmp_path / "w.npz")}
+    cells = [load("paper_curve_learning", saved),
+             load("paper_curve_learning", {"seed": 1, "duration": 40.0, **saved})]
+    batched = _assert_learning_cells_are_their_runs_alone(cells, tmp_path, monkeypatch)
+    assert np.isfinite(batched[0].metrics["mujoco"].fixed_point_distance)
+    assert np.isfinite(batched[0].metrics["analytic"].weight_distance_to_fixed_point)

@@ -470,6 +470,10 @@ class LearningIrlDoBatch(_IrlDoBatch):
     every form, or the off-policy least-squares critic (policy iteration; a behaviour input and the
     hand-over supervisor or not); any probe.
 
+    A cell's per-robot controller (``cells[i]``) gets its learning state back when the cell retires
+    (``hand_back``): its ``weight_set()`` and its learner's ``least_squares_fixed_point()`` are then
+    those of its run alone (what ``wmr_mj.run.experiment`` concludes a run with).
+
     Parameters
     ----------
     controllers : per-robot ``IrlDoController`` s with equal ``batch_key`` whose learner
@@ -501,10 +505,27 @@ class LearningIrlDoBatch(_IrlDoBatch):
         self.learner.reset()
         self._ud_then.fill(0.0)
         self._bellman = self.learner.bellman_residual
+        self._handed_back = np.zeros(self.size, dtype=bool)
+
+    def hand_back(self, cells) -> None:
+        """Write the learning state of ``cells`` (indices; those handed back before are skipped) into
+        their per-robot controllers' learners (``controllers.batch_irl``'s ``hand_back``)."""
+        fresh = [i for i in np.asarray(cells, dtype=np.int64).reshape(-1).tolist() if not self._handed_back[i]]
+        self.learner.hand_back(fresh)
+        self._handed_back[fresh] = True
+
+    def retire(self, cells) -> None:
+        """``CellEnds.retire``, the retired cells' learning state handed back (``hand_back``)."""
+        super().retire(cells)
+        self.hand_back(np.flatnonzero(~self.active))
 
     def _regulate(self, t: float, v: np.ndarray, applied: np.ndarray, h: float | None) -> np.ndarray:
         """u_r from the batched learner on zeta / s0 with G = [0; Z] / s0 (``IrlDoController.__call__``)."""
         learner = self.learner
+        meeting = self.layer.singular & self.active
+        if np.count_nonzero(meeting):
+            # alone, a cell meeting the singular line returns before its learner steps: its end state is this one
+            self.hand_back(np.flatnonzero(meeting))
         starting = ~self._learning_on & (t >= self._learn_after)
         if np.count_nonzero(starting):
             self._learning_on |= starting

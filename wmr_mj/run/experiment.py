@@ -262,9 +262,9 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     analytic ones (and MuJoCo cells behind motors, ``actuation``) step their single plants cell by
     cell inside the batch. Cells are further grouped by ``controllers.wmr.batch.batch_key``: a group that
     its type's registered ``batch_factory`` can take runs on that one batch controller (the built-in
-    reference, Kanayama and frozen IRL+DO: vectorised over the cells); the others (plug-ins without
-    one, sensing on, learning IRL+DO, initial weights from a learning stage) call each cell's own
-    controller (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
+    reference, Kanayama and IRL+DO, frozen or learning: vectorised over the cells); the others (plug-ins
+    without one, sensing on, initial weights from a learning stage) call each cell's own controller
+    (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
     their slip and measures its gap to them); learning stages (``controller.initial_weights_from``)
     run as a batch of their own before.
 
@@ -350,11 +350,11 @@ def _batch_group(cell: _Cell) -> tuple:
 
 def _batchable(cell: _Cell) -> bool:
     """Whether the type's ``batch_factory`` may take the cell: not with sensing on (the sensing loop is
-    per robot), initial weights from a learning stage (handed to the per-cell factory as a file), or a
-    learning IRL+DO (``conclude`` reads the final weights and the least-squares record from the
-    per-robot learner, which the batched learner does not hand back)."""
-    return not (cell.scenario.sensing.active or cell.initial is not None
-                or controller_batch_key(cell.controller)[0] == "irl_do_learning")
+    per robot) or initial weights from a learning stage (handed to the per-cell factory as a file). A
+    learning IRL+DO cell is concluded from the per-robot controller its batch was built from, which
+    gets the final weights and the least-squares record back as the cell ends
+    (``controllers.wmr.batch.LearningIrlDoBatch.hand_back``)."""
+    return not (cell.scenario.sensing.active or cell.initial is not None)
 
 
 def _batch_controller(cells: Sequence[_Cell]):
