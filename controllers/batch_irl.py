@@ -604,7 +604,9 @@ class BatchLeastSquaresLearner(_BatchLearner):
         self._build_maps()
         sigma = np.matmul(self._map, r[:, :, None])[:, :, 0]
         self.bellman_residual[:] = _dot(self._cost_map, r) + _dot(self.critic_weights, sigma)
-        weight = 1.0 / np.square(1.0 + _dot(a, a))
+        # (1 + a^T a) ** 2 as the per-robot learner rounds it: Python's float power (libm's pow), which
+        # differs in the last bit from the product x x (numpy's square and power) on ~0.1% of arguments
+        weight = 1.0 / np.array([(1.0 + dot) ** 2 for dot in _dot(a, a).tolist()])
         self.gram *= self._forgetting[:, None, None]
         self.gram += weight[:, None, None] * (r[:, :, None] * r[:, None, :])
         self._windows += 1
