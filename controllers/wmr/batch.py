@@ -104,6 +104,10 @@ class BatchTrackingLayer:
         self._z_t_left = np.concatenate((m_inv[_RIGHT_LEFT], m_inv_j[_RIGHT_LEFT]))
         self._z_t_right = np.concatenate((m_inv[_RIGHT_RIGHT], m_inv_j[_RIGHT_RIGHT]))
         self._minus_plus_one = np.array([-1.0, 1.0])[:, None]
+        # kappa's rows as (. 0.5) r, signs folded in: x 0.5 is exact (no argument here is subnormal), so
+        # (x 0.5) r = x (0.5 r) and -((x 0.5) r) = x (-0.5 r), bit for bit
+        self._half_r_plus_minus = np.array([self._half_r, -self._half_r])
+        self._half_r_minus_plus = np.array([-self._half_r, self._half_r])
         self._rotation = np.zeros((2, 2, n))
         self._vectors = np.zeros((2, 3, n))
         # the gathered entries of kappa, kappa^-1 for the 2x2 products (``take`` into these), and the
@@ -151,7 +155,6 @@ class BatchTrackingLayer:
         vectors[:, 0] -= L * rotation[:, 0]
         vectors[:, 1] = ref_velocity.T
         nu_r, nu_l = wheel_rate.T
-        speed = self._half_r * (nu_r + nu_l)
         w = np.multiply(self._half_r_over_b, nu_r - nu_l, out=v[_W])
         pose_motion = self.velocity_source != "wheels"
         if pose_motion:
@@ -173,18 +176,18 @@ class BatchTrackingLayer:
             ed += y_terms[:, 2]
         else:
             # eq (6) without slip: (w e2 - v) + xi1, -w (e1 + L) + xi2
+            speed = self._half_r * (nu_r + nu_l)
             np.add(w * e[1] - speed, v[_XI], out=ed[0])
             np.add((-w) * (e[0] + L), v[_XI + 1], out=ed[1])
         v[_ZETA:_ZETA + 2] = e
         np.add(ed, lam * e, out=v[_ZETA + 2:_ZETA + 4])
-        # kappa of (6) with the look-ahead: ((e2/b -+ 1) 0.5) r with the second negated, then row 2
+        # kappa of (6) with the look-ahead: ((e2/b - 1) 0.5) r, (-(e2/b + 1) 0.5) r, then
+        # ((-(e1 + L)) 0.5) r / b and its negation (the per-robot layer's expressions, signs folded in)
         kappa = v[_K:_K + 4]
         np.add(e[1] / self._b, self._minus_plus_one, out=kappa[0:2])
-        np.negative(kappa[1], out=kappa[1])
-        kappa[0:2] *= 0.5
-        kappa[0:2] *= self._r
-        np.divide(((-(e[0] + L)) * 0.5) * self._r, self._b, out=kappa[2])
-        np.negative(kappa[2], out=kappa[3])
+        kappa[0:2] *= self._half_r_plus_minus
+        np.multiply(e[0] + L, self._half_r_minus_plus, out=kappa[2:4])
+        kappa[2:4] /= self._b
         pairs = kappa[0:2] * kappa[3:1:-1]            # k11 k22, k12 k21
         det = np.subtract(pairs[0], pairs[1], out=self.kappa_det)
         near = np.abs(det) < self._threshold
@@ -196,7 +199,8 @@ class BatchTrackingLayer:
         np.divide(adjugate, det, out=inverse)
         if np.count_nonzero(near):
             self._near_inverse(near, kappa, det, inverse)
-        self._inv[:] = inverse
+        if self.singularity == "none":
+            self._inv[:] = inverse      # the last regular inverse, which a singular cell keeps
         # Z = kappa M^-1 and T = kappa M^-1 J in one product; then Z^-1 = M kappa^-1 and
         # E = g T kappa^-1 (g = -c_B w) in one: the per-robot layer's sums, term by term
         kappa_left = kappa.take(_LEFT2, axis=0, out=gathered[0], mode="wrap")
@@ -213,8 +217,8 @@ class BatchTrackingLayer:
         zi_e += right * inverse_right
         g = np.multiply(self._neg_coriolis, w, out=v[_G])
         zi_e[4:] *= g
-        v[_C], v[_S] = c, s
-        v[_NU], v[_NU + 1] = nu_r, nu_l
+        v[_C:_S + 1] = rotation[:, 0]
+        v[_NU:_NU + 2] = wheel_rate.T
 
     def _near_inverse(self, near: np.ndarray, kappa: np.ndarray, det: np.ndarray, inverse: np.ndarray) -> None:
         """The inverse of the near-singular cells: frozen at its last regular value (a fault) with
