@@ -345,7 +345,8 @@ class _IrlDoBatch(CellEnds):
                 np.negative(ud, out=ud)
             ur = self._regulate(t, v, sensed.applied_torque, h)
             tau = np.add(ur, out[4:6], out=out[8:10])
-            finite = np.isfinite(tau).all(axis=0)
+            finite = np.isfinite(tau)
+            finite = finite[0] & finite[1]
             scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
         ended = ~finite | layer.singular
         if np.count_nonzero(ended):
@@ -591,19 +592,22 @@ class KanayamaBatch(CellEnds):
         self._b = _per_cell(m.half_track for m in models)
         m = np.array([c._m for c in self.cells]).T
         self._m_left, self._m_right = m[0::2], m[1::2]     # (m11, m21) and (m12, m22): tau = M a + B nu
-        self._rotation = np.zeros((2, 2, n))
+        self._b_plus_minus = np.array([self._b, -self._b])        # (b w_c) (-1) = (-b) w_c, bit for bit
+        self._cos_sin = np.zeros((2, n))
         self._coriolis_rate = _per_cell(m.coriolis_coefficient * 0.5 * m.wheel_radius / m.half_track
                                         for m in models)
         self._k_x, self._k_y, self._k_theta, self._k_p, self._k_i = (
             _per_cell(getattr(c, name) for c in self.cells) for name in ("k_x", "k_y", "k_theta", "k_p", "k_i"))
         self._limit = _per_cell(c.torque_limit for c in self.cells)
+        # e_x, e_y, e_theta, v_c, w_c, the wheel commands, the integrals, the torques (the per-robot
+        # signals): the integrals and the torque of the last call are kept in their rows
         self._signals = np.zeros((11, n))
         self.torque = np.zeros((n, 2))
         self._peak, self._scale, self._saturated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
-        self._integral = np.zeros((2, n))
+        self._integral = self._signals[7:9]
         self._previous_command = np.zeros((2, n))
         self._previous_rate = np.zeros((2, n))
-        self._last_torque = np.zeros((2, n))
+        self._last_torque = self._signals[9:11]
         self._heading_ref = np.zeros(n)
         self.reset(range(n))
 
@@ -611,10 +615,8 @@ class KanayamaBatch(CellEnds):
         """Zero the integrators and the command history (Kanayama draws no random numbers)."""
         if len(list(seeds)) != self.size:
             raise ValueError(f"seeds: expected {self.size} seeds")
-        self._integral.fill(0.0)
         self._started = False
         self._previous_time = 0.0
-        self._last_torque.fill(0.0)
         self._saturated.fill(False)
         self._signals.fill(0.0)
         self.torque.fill(0.0)
@@ -643,18 +645,22 @@ class KanayamaBatch(CellEnds):
             theta_r = np.where(moving, theta_r, held)
             w_r = np.where(moving, w_r, 0.0)
         self._heading_ref = theta_r
-        rotation = self._rotation                        # [[c, -s], [s, c]] as the factors of dx and dy
-        c, s = np.cos(th, out=rotation[0, 0]), np.sin(th, out=rotation[1, 0])
-        rotation[1, 1] = c
-        np.negative(s, out=rotation[0, 1])
+        cos_sin = self._cos_sin
+        np.cos(th, out=cos_sin[0])
+        np.sin(th, out=cos_sin[1])
         d = (reference.position - sensed.pose[:, :2]).T
-        error = np.add(rotation[0] * d[0], rotation[1] * d[1], out=sig[0:2])   # e_x, e_y in the robot frame
+        # e_x, e_y in the robot frame: c dx + s dy, and (-s dx) + c dy as c dy - s dx
+        along = cos_sin * d
+        np.add(along[0], along[1], out=sig[0])
+        across = cos_sin * d[::-1]
+        np.subtract(across[0], across[1], out=sig[1])
+        error = sig[0:2]
         turn = theta_r - th
         eth = np.arctan2(np.sin(turn), np.cos(turn), out=sig[2])
         v_c = np.add(v_r * np.cos(eth), self._k_x * error[0], out=sig[3])
         w_c = np.add(w_r, v_r * (self._k_y * error[1] + self._k_theta * np.sin(eth)), out=sig[4])
         # eqs (2)-(3) inverted without slip: (v_c +- b w_c) / r
-        command = np.add(v_c, (self._b * w_c) * _PLUS_MINUS, out=sig[5:7])
+        command = np.add(v_c, self._b_plus_minus * w_c, out=sig[5:7])
         command /= self._r
         rate = sensed.wheel_rate.T
         integral = self._integral
@@ -664,7 +670,8 @@ class KanayamaBatch(CellEnds):
             h = t - self._previous_time
             acc = (command - self._previous_command) / h
             # integrate the rate error over the last period unless the last command was saturated
-            unchanged = (np.abs(sensed.applied_torque.T - self._last_torque) < 1e-9).all(axis=0)
+            steady = np.abs(sensed.applied_torque.T - self._last_torque) < 1e-9
+            unchanged = steady[0] & steady[1]
             np.add(integral, h * (self._previous_command - self._previous_rate), out=integral,
                    where=unchanged & ~self._saturated)
         self._previous_command[:] = command
@@ -677,8 +684,6 @@ class KanayamaBatch(CellEnds):
         tau = np.add(self._m_left * a[0], self._m_right * a[1], out=sig[9:11])
         tau += cw * (rate[::-1] * _PLUS_MINUS)
         scaled_to_limit_batch(tau[0], tau[1], self._limit, self._peak, self._scale, self._saturated)
-        self._last_torque[:] = tau
-        sig[7:9] = integral
         self.torque[:] = tau.T
         if self.retired:
             self.torque[~self.active] = 0.0
