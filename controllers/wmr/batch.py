@@ -298,6 +298,8 @@ class _IrlDoBatch(CellEnds):
         self._compensation = np.zeros((n, 2, 1))
         self._beta = np.zeros((n, 2, 2))
         self._carried = np.zeros((2, n))
+        self._ud_terms = np.zeros((2, 2, n))
+        self._estimate_rows = np.zeros((2, n))
         # d_hat, u_r, u_d, probe, torque: the per-robot ``_outputs``, one row each entry (10, N)
         self._outputs = np.zeros((10, n))
         self.torque = np.zeros((n, 2))
@@ -340,17 +342,16 @@ class _IrlDoBatch(CellEnds):
             if self._observer:
                 d = self._observe(v, sensed.applied_torque, reference.acceleration, h)
                 # u_d = -Z^-1 d_hat (37): -(zi11 d1 + zi12 d2), -(zi21 d1 + zi22 d2)
-                zi, ud = v[_ZI:_ZI + 4], out[4:6]
-                np.add(zi[0::2] * d[0], zi[1::2] * d[1], out=ud)
+                terms = np.multiply(v[_ZI:_ZI + 4].reshape(2, 2, self.size), d, out=self._ud_terms)
+                ud = np.add(terms[:, 0], terms[:, 1], out=out[4:6])
                 np.negative(ud, out=ud)
             ur = self._regulate(t, v, sensed.applied_torque, h)
             tau = np.add(ur, out[4:6], out=out[8:10])
             finite = np.isfinite(tau)
             finite = finite[0] & finite[1]
             scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
-        ended = ~finite | layer.singular
-        if np.count_nonzero(ended):
-            self._end(ended, finite, before)
+        if np.count_nonzero(finite) < self.size or np.count_nonzero(layer.singular):
+            self._end(~finite | layer.singular, finite, before)
         self.torque[:] = tau.T
         if self.retired:
             self.torque[~self.active] = 0.0
@@ -384,6 +385,9 @@ class _IrlDoBatch(CellEnds):
         self._input_pair[:, 4 * half + 2:4 * half + 4] = v[_Z:_Z + 4].T.reshape(self.size, 2, 2)
         half_drift = 0.5 * drift
         gain, eta = self._observer_gain, self._eta
+        # d_hat is the estimate, or with the known terms of d the estimate plus them
+        d = self._outputs[0:2]
+        estimate = self._estimate_rows if self._known_terms else d
         if self._started:
             self._held[:, :, 0] = self._compensation[:, :, 0] if self._compensation_only else applied
             products = np.matmul(self._input_pair, self._held, out=self._products)[:, :, 0].T
@@ -396,12 +400,12 @@ class _IrlDoBatch(CellEnds):
             bracket *= gain
             bracket *= h
             eta -= bracket
-            estimate = gain * zeta[2:4]
+            estimate = np.multiply(gain, zeta[2:4], out=estimate)
             estimate += eta
         else:
             # eta such that d_hat = 0 (the initial estimate) at the first state
             np.subtract(0.0, gain * zeta[2:4], out=eta)
-            estimate = np.zeros_like(eta)
+            estimate.fill(0.0)
             self._started = True
         if self._compensation_only:
             self._estimate[:, :, 0] = estimate.T
@@ -409,11 +413,8 @@ class _IrlDoBatch(CellEnds):
             np.matmul(self._beta, self._estimate, out=self._compensation)
         # G_d d_hat + F / 2 on the picked rows
         np.add(half_drift, estimate, out=self._carried)
-        d = self._outputs[0:2]
         if self._known_terms:
             np.add(estimate, known, out=d)
-        else:
-            d[:] = estimate
         return d
 
     def write_signals(self, out: np.ndarray) -> None:
