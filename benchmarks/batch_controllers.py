@@ -8,7 +8,8 @@ For each batch size N and controller (the frozen reference, Kanayama, IRL+DO lea
 a circle with per-cell offsets, and the time per call is divided by N: what the controller adds
 to one robot-step of a batched run. The per-robot controller (``single``) is timed on the same
 inputs: ``batch 1 / single`` is the cost of running a single run as a batch of one. The cases take
-turns in each of ``--repeats`` rounds; the median of the rounds is printed with the spread
+turns in each of ``--repeats`` rounds, each built and reset anew outside the timed calls; the
+median of the rounds is printed with the spread
 (smallest-largest) of its ratio to the bare ``mj_step`` (models/scene.xml, constant torque) of
 the same round.
 """
@@ -84,10 +85,10 @@ def main() -> None:
     def batched(kind: str, n: int, inputs):
         def prepare():
             controller = batch_of([builders[kind]() for _ in range(n)])
+            controller.reset(list(range(n)))
             out = np.zeros((n, sum(controller.signal_sizes.values())))
 
             def run():
-                controller.reset(list(range(n)))
                 for k, (sensed, reference) in enumerate(inputs):
                     controller(k * DT, sensed, reference)
                     controller.write_signals(out)
@@ -99,9 +100,9 @@ def main() -> None:
             controller = builders[kind]()
             out = np.zeros(sum(controller.signal_sizes.values()))
             cells = [(sensed.cell(0), reference.cell(0)) for sensed, reference in inputs]
+            controller.reset(0)
 
             def run():
-                controller.reset(0)
                 for k, (sensed, reference) in enumerate(cells):
                     controller(k * DT, sensed, reference)
                     controller.write_signals(out)
