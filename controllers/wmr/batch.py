@@ -104,6 +104,10 @@ class BatchTrackingLayer:
         self._z_t_left = np.concatenate((m_inv[_RIGHT_LEFT], m_inv_j[_RIGHT_LEFT]))
         self._z_t_right = np.concatenate((m_inv[_RIGHT_RIGHT], m_inv_j[_RIGHT_RIGHT]))
         self._minus_plus_one = np.array([-1.0, 1.0])[:, None]
+        # kappa's rows as (. 0.5) r, signs folded in: x 0.5 is exact (no argument here is subnormal), so
+        # (x 0.5) r = x (0.5 r) and -((x 0.5) r) = x (-0.5 r), bit for bit
+        self._half_r_plus_minus = np.array([self._half_r, -self._half_r])
+        self._half_r_minus_plus = np.array([-self._half_r, self._half_r])
         self._rotation = np.zeros((2, 2, n))
         self._vectors = np.zeros((2, 3, n))
         # the gathered entries of kappa, kappa^-1 for the 2x2 products (``take`` into these), and the
@@ -151,7 +155,6 @@ class BatchTrackingLayer:
         vectors[:, 0] -= L * rotation[:, 0]
         vectors[:, 1] = ref_velocity.T
         nu_r, nu_l = wheel_rate.T
-        speed = self._half_r * (nu_r + nu_l)
         w = np.multiply(self._half_r_over_b, nu_r - nu_l, out=v[_W])
         pose_motion = self.velocity_source != "wheels"
         if pose_motion:
@@ -173,18 +176,18 @@ class BatchTrackingLayer:
             ed += y_terms[:, 2]
         else:
             # eq (6) without slip: (w e2 - v) + xi1, -w (e1 + L) + xi2
+            speed = self._half_r * (nu_r + nu_l)
             np.add(w * e[1] - speed, v[_XI], out=ed[0])
             np.add((-w) * (e[0] + L), v[_XI + 1], out=ed[1])
         v[_ZETA:_ZETA + 2] = e
         np.add(ed, lam * e, out=v[_ZETA + 2:_ZETA + 4])
-        # kappa of (6) with the look-ahead: ((e2/b -+ 1) 0.5) r with the second negated, then row 2
+        # kappa of (6) with the look-ahead: ((e2/b - 1) 0.5) r, (-(e2/b + 1) 0.5) r, then
+        # ((-(e1 + L)) 0.5) r / b and its negation (the per-robot layer's expressions, signs folded in)
         kappa = v[_K:_K + 4]
         np.add(e[1] / self._b, self._minus_plus_one, out=kappa[0:2])
-        np.negative(kappa[1], out=kappa[1])
-        kappa[0:2] *= 0.5
-        kappa[0:2] *= self._r
-        np.divide(((-(e[0] + L)) * 0.5) * self._r, self._b, out=kappa[2])
-        np.negative(kappa[2], out=kappa[3])
+        kappa[0:2] *= self._half_r_plus_minus
+        np.multiply(e[0] + L, self._half_r_minus_plus, out=kappa[2:4])
+        kappa[2:4] /= self._b
         pairs = kappa[0:2] * kappa[3:1:-1]            # k11 k22, k12 k21
         det = np.subtract(pairs[0], pairs[1], out=self.kappa_det)
         near = np.abs(det) < self._threshold
@@ -196,7 +199,8 @@ class BatchTrackingLayer:
         np.divide(adjugate, det, out=inverse)
         if np.count_nonzero(near):
             self._near_inverse(near, kappa, det, inverse)
-        self._inv[:] = inverse
+        if self.singularity == "none":
+            self._inv[:] = inverse      # the last regular inverse, which a singular cell keeps
         # Z = kappa M^-1 and T = kappa M^-1 J in one product; then Z^-1 = M kappa^-1 and
         # E = g T kappa^-1 (g = -c_B w) in one: the per-robot layer's sums, term by term
         kappa_left = kappa.take(_LEFT2, axis=0, out=gathered[0], mode="wrap")
@@ -213,8 +217,8 @@ class BatchTrackingLayer:
         zi_e += right * inverse_right
         g = np.multiply(self._neg_coriolis, w, out=v[_G])
         zi_e[4:] *= g
-        v[_C], v[_S] = c, s
-        v[_NU], v[_NU + 1] = nu_r, nu_l
+        v[_C:_S + 1] = rotation[:, 0]
+        v[_NU:_NU + 2] = wheel_rate.T
 
     def _near_inverse(self, near: np.ndarray, kappa: np.ndarray, det: np.ndarray, inverse: np.ndarray) -> None:
         """The inverse of the near-singular cells: frozen at its last regular value (a fault) with
@@ -294,6 +298,8 @@ class _IrlDoBatch(CellEnds):
         self._compensation = np.zeros((n, 2, 1))
         self._beta = np.zeros((n, 2, 2))
         self._carried = np.zeros((2, n))
+        self._ud_terms = np.zeros((2, 2, n))
+        self._estimate_rows = np.zeros((2, n))
         # d_hat, u_r, u_d, probe, torque: the per-robot ``_outputs``, one row each entry (10, N)
         self._outputs = np.zeros((10, n))
         self.torque = np.zeros((n, 2))
@@ -336,16 +342,16 @@ class _IrlDoBatch(CellEnds):
             if self._observer:
                 d = self._observe(v, sensed.applied_torque, reference.acceleration, h)
                 # u_d = -Z^-1 d_hat (37): -(zi11 d1 + zi12 d2), -(zi21 d1 + zi22 d2)
-                zi, ud = v[_ZI:_ZI + 4], out[4:6]
-                np.add(zi[0::2] * d[0], zi[1::2] * d[1], out=ud)
+                terms = np.multiply(v[_ZI:_ZI + 4].reshape(2, 2, self.size), d, out=self._ud_terms)
+                ud = np.add(terms[:, 0], terms[:, 1], out=out[4:6])
                 np.negative(ud, out=ud)
             ur = self._regulate(t, v, sensed.applied_torque, h)
             tau = np.add(ur, out[4:6], out=out[8:10])
-            finite = np.isfinite(tau).all(axis=0)
+            finite = np.isfinite(tau)
+            finite = finite[0] & finite[1]
             scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
-        ended = ~finite | layer.singular
-        if np.count_nonzero(ended):
-            self._end(ended, finite, before)
+        if np.count_nonzero(finite) < self.size or np.count_nonzero(layer.singular):
+            self._end(~finite | layer.singular, finite, before)
         self.torque[:] = tau.T
         if self.retired:
             self.torque[~self.active] = 0.0
@@ -379,6 +385,9 @@ class _IrlDoBatch(CellEnds):
         self._input_pair[:, 4 * half + 2:4 * half + 4] = v[_Z:_Z + 4].T.reshape(self.size, 2, 2)
         half_drift = 0.5 * drift
         gain, eta = self._observer_gain, self._eta
+        # d_hat is the estimate, or with the known terms of d the estimate plus them
+        d = self._outputs[0:2]
+        estimate = self._estimate_rows if self._known_terms else d
         if self._started:
             self._held[:, :, 0] = self._compensation[:, :, 0] if self._compensation_only else applied
             products = np.matmul(self._input_pair, self._held, out=self._products)[:, :, 0].T
@@ -391,12 +400,12 @@ class _IrlDoBatch(CellEnds):
             bracket *= gain
             bracket *= h
             eta -= bracket
-            estimate = gain * zeta[2:4]
+            estimate = np.multiply(gain, zeta[2:4], out=estimate)
             estimate += eta
         else:
             # eta such that d_hat = 0 (the initial estimate) at the first state
             np.subtract(0.0, gain * zeta[2:4], out=eta)
-            estimate = np.zeros_like(eta)
+            estimate.fill(0.0)
             self._started = True
         if self._compensation_only:
             self._estimate[:, :, 0] = estimate.T
@@ -404,11 +413,8 @@ class _IrlDoBatch(CellEnds):
             np.matmul(self._beta, self._estimate, out=self._compensation)
         # G_d d_hat + F / 2 on the picked rows
         np.add(half_drift, estimate, out=self._carried)
-        d = self._outputs[0:2]
         if self._known_terms:
             np.add(estimate, known, out=d)
-        else:
-            d[:] = estimate
         return d
 
     def write_signals(self, out: np.ndarray) -> None:
@@ -470,6 +476,10 @@ class LearningIrlDoBatch(_IrlDoBatch):
     every form, or the off-policy least-squares critic (policy iteration; a behaviour input and the
     hand-over supervisor or not); any probe.
 
+    A cell's per-robot controller (``cells[i]``) gets its learning state back when the cell retires
+    (``hand_back``): its ``weight_set()`` and its learner's ``least_squares_fixed_point()`` are then
+    those of its run alone (what ``wmr_mj.run.experiment`` concludes a run with).
+
     Parameters
     ----------
     controllers : per-robot ``IrlDoController`` s with equal ``batch_key`` whose learner
@@ -501,10 +511,27 @@ class LearningIrlDoBatch(_IrlDoBatch):
         self.learner.reset()
         self._ud_then.fill(0.0)
         self._bellman = self.learner.bellman_residual
+        self._handed_back = np.zeros(self.size, dtype=bool)
+
+    def hand_back(self, cells) -> None:
+        """Write the learning state of ``cells`` (indices; those handed back before are skipped) into
+        their per-robot controllers' learners (``controllers.batch_irl``'s ``hand_back``)."""
+        fresh = [i for i in np.asarray(cells, dtype=np.int64).reshape(-1).tolist() if not self._handed_back[i]]
+        self.learner.hand_back(fresh)
+        self._handed_back[fresh] = True
+
+    def retire(self, cells) -> None:
+        """``CellEnds.retire``, the retired cells' learning state handed back (``hand_back``)."""
+        super().retire(cells)
+        self.hand_back(np.flatnonzero(~self.active))
 
     def _regulate(self, t: float, v: np.ndarray, applied: np.ndarray, h: float | None) -> np.ndarray:
         """u_r from the batched learner on zeta / s0 with G = [0; Z] / s0 (``IrlDoController.__call__``)."""
         learner = self.learner
+        meeting = self.layer.singular & self.active
+        if np.count_nonzero(meeting):
+            # alone, a cell meeting the singular line returns before its learner steps: its end state is this one
+            self.hand_back(np.flatnonzero(meeting))
         starting = ~self._learning_on & (t >= self._learn_after)
         if np.count_nonzero(starting):
             self._learning_on |= starting
@@ -566,19 +593,22 @@ class KanayamaBatch(CellEnds):
         self._b = _per_cell(m.half_track for m in models)
         m = np.array([c._m for c in self.cells]).T
         self._m_left, self._m_right = m[0::2], m[1::2]     # (m11, m21) and (m12, m22): tau = M a + B nu
-        self._rotation = np.zeros((2, 2, n))
+        self._b_plus_minus = np.array([self._b, -self._b])        # (b w_c) (-1) = (-b) w_c, bit for bit
+        self._cos_sin = np.zeros((2, n))
         self._coriolis_rate = _per_cell(m.coriolis_coefficient * 0.5 * m.wheel_radius / m.half_track
                                         for m in models)
         self._k_x, self._k_y, self._k_theta, self._k_p, self._k_i = (
             _per_cell(getattr(c, name) for c in self.cells) for name in ("k_x", "k_y", "k_theta", "k_p", "k_i"))
         self._limit = _per_cell(c.torque_limit for c in self.cells)
+        # e_x, e_y, e_theta, v_c, w_c, the wheel commands, the integrals, the torques (the per-robot
+        # signals): the integrals and the torque of the last call are kept in their rows
         self._signals = np.zeros((11, n))
         self.torque = np.zeros((n, 2))
         self._peak, self._scale, self._saturated = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
-        self._integral = np.zeros((2, n))
+        self._integral = self._signals[7:9]
         self._previous_command = np.zeros((2, n))
         self._previous_rate = np.zeros((2, n))
-        self._last_torque = np.zeros((2, n))
+        self._last_torque = self._signals[9:11]
         self._heading_ref = np.zeros(n)
         self.reset(range(n))
 
@@ -586,10 +616,8 @@ class KanayamaBatch(CellEnds):
         """Zero the integrators and the command history (Kanayama draws no random numbers)."""
         if len(list(seeds)) != self.size:
             raise ValueError(f"seeds: expected {self.size} seeds")
-        self._integral.fill(0.0)
         self._started = False
         self._previous_time = 0.0
-        self._last_torque.fill(0.0)
         self._saturated.fill(False)
         self._signals.fill(0.0)
         self.torque.fill(0.0)
@@ -618,18 +646,22 @@ class KanayamaBatch(CellEnds):
             theta_r = np.where(moving, theta_r, held)
             w_r = np.where(moving, w_r, 0.0)
         self._heading_ref = theta_r
-        rotation = self._rotation                        # [[c, -s], [s, c]] as the factors of dx and dy
-        c, s = np.cos(th, out=rotation[0, 0]), np.sin(th, out=rotation[1, 0])
-        rotation[1, 1] = c
-        np.negative(s, out=rotation[0, 1])
+        cos_sin = self._cos_sin
+        np.cos(th, out=cos_sin[0])
+        np.sin(th, out=cos_sin[1])
         d = (reference.position - sensed.pose[:, :2]).T
-        error = np.add(rotation[0] * d[0], rotation[1] * d[1], out=sig[0:2])   # e_x, e_y in the robot frame
+        # e_x, e_y in the robot frame: c dx + s dy, and (-s dx) + c dy as c dy - s dx
+        along = cos_sin * d
+        np.add(along[0], along[1], out=sig[0])
+        across = cos_sin * d[::-1]
+        np.subtract(across[0], across[1], out=sig[1])
+        error = sig[0:2]
         turn = theta_r - th
         eth = np.arctan2(np.sin(turn), np.cos(turn), out=sig[2])
         v_c = np.add(v_r * np.cos(eth), self._k_x * error[0], out=sig[3])
         w_c = np.add(w_r, v_r * (self._k_y * error[1] + self._k_theta * np.sin(eth)), out=sig[4])
         # eqs (2)-(3) inverted without slip: (v_c +- b w_c) / r
-        command = np.add(v_c, (self._b * w_c) * _PLUS_MINUS, out=sig[5:7])
+        command = np.add(v_c, self._b_plus_minus * w_c, out=sig[5:7])
         command /= self._r
         rate = sensed.wheel_rate.T
         integral = self._integral
@@ -639,7 +671,8 @@ class KanayamaBatch(CellEnds):
             h = t - self._previous_time
             acc = (command - self._previous_command) / h
             # integrate the rate error over the last period unless the last command was saturated
-            unchanged = (np.abs(sensed.applied_torque.T - self._last_torque) < 1e-9).all(axis=0)
+            steady = np.abs(sensed.applied_torque.T - self._last_torque) < 1e-9
+            unchanged = steady[0] & steady[1]
             np.add(integral, h * (self._previous_command - self._previous_rate), out=integral,
                    where=unchanged & ~self._saturated)
         self._previous_command[:] = command
@@ -652,8 +685,6 @@ class KanayamaBatch(CellEnds):
         tau = np.add(self._m_left * a[0], self._m_right * a[1], out=sig[9:11])
         tau += cw * (rate[::-1] * _PLUS_MINUS)
         scaled_to_limit_batch(tau[0], tau[1], self._limit, self._peak, self._scale, self._saturated)
-        self._last_torque[:] = tau
-        sig[7:9] = integral
         self.torque[:] = tau.T
         if self.retired:
             self.torque[~self.active] = 0.0
