@@ -297,30 +297,7 @@ def test_a_shipped_scenario_in_a_batch_of_7_mixed_cells_gives_the_summaries_of_b
 
 # ---- sweeps in batches ------------------------------------------------------------------------------
 
-class _InlineBatches:
-    """An executor that runs the payloads (cells or batches) in this process and notes their sizes."""
-
-    workers, running = 2, 0
-
-    def __init__(self):
-        self.sizes = []
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
-
-    def run(self, payloads):
-        from wmr_mj.sweep.cell import run_cell
-        from wmr_mj.sweep.executors import Done
-
-        for i, payload in enumerate(payloads):
-            self.sizes.append(len(payload.get("scenarios", [None])))
-            yield Done(i, run_cell(payload))
-
-
-def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resumes_per_cell(tmp_path):
+def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resumes_per_cell(tmp_path, inline_executor):
     from wmr_mj.sweep.sweep import load_sweep
     from wmr_mj.sweep.sweep_job import run_sweep
 
@@ -328,15 +305,15 @@ def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resum
     path.write_text("name: s\nbase: circle\nset: {duration: 0.25, plants: [mujoco, analytic], expect: {after: 0.1}}\n"
                     "product:\n  terrain.floor_friction: [1.0, 0.4, 0.1]\n"
                     "  controller: [{type: reference}, {type: kanayama}]\n  seed: [0, 1]\n")
-    alone, batched = _InlineBatches(), _InlineBatches()
+    alone, batched = inline_executor(workers=2), inline_executor(workers=2)
     run_sweep(load_sweep(path), tmp_path / "one", alone, progress=None, batch=1)
     run_sweep(load_sweep(path), tmp_path / "many", batched, progress=None, batch=4)
-    assert alone.sizes == [1] * 12
-    assert sorted(batched.sizes) == [3, 3, 3, 3]  # two groups (the controller types) of 6, split for 2 workers
+    assert alone.batch_sizes == [1] * 12
+    assert sorted(batched.batch_sizes) == [3, 3, 3, 3]  # two groups (the controller types) of 6, split for 2 workers
     assert (tmp_path / "one" / "results.csv").read_text() == (tmp_path / "many" / "results.csv").read_text()
     cells = sorted((tmp_path / "many" / "cells").glob("*.json"))
     cells[0].unlink()
-    again = _InlineBatches()
+    again = inline_executor(workers=2)
     report = run_sweep(load_sweep(path), tmp_path / "many", again, progress=None, batch=4)
-    assert (report.skipped, report.ran, again.sizes) == (11, 1, [1])
+    assert (report.skipped, report.ran, again.batch_sizes) == (11, 1, [1])
     assert (tmp_path / "one" / "results.csv").read_text() == (tmp_path / "many" / "results.csv").read_text()

@@ -15,7 +15,6 @@ import pytest
 from wmr_mj.cli import main
 from wmr_mj.sweep import maps
 from wmr_mj.outputs.results_table import cell_rows
-from wmr_mj.sweep.executors import Done
 from wmr_mj.sweep.sweep import (START_PERTURBATION, Failure, GridMap, ThresholdMap, load_sweep, start_perturbation)
 from wmr_mj.sweep.sweep_job import run_sweep
 from wmr_mj.scenario.definition import ScenarioError
@@ -195,30 +194,9 @@ def test_maps_of_synthetic_rows():
     assert (low["completed"], low["diverged"], low["error"], low["value"]) == (2, 1, 0, 2 / 3)
 
 
-class _Inline:
-    """An executor that runs cells in this process (and can pretend one raised)."""
-
-    workers = 1
-    running = 0
-
-    def __init__(self, fail: set[int] = frozenset()):
-        self.fail, self.ran = fail, []
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
-
-    def run(self, payloads):
-        from wmr_mj.sweep.cell import run_cell
-
-        for i, payload in enumerate(payloads):
-            self.ran.append(payload["scenario"]["terrain"]["floor_friction"])
-            if payload["scenario"]["terrain"]["floor_friction"] in self.fail:
-                yield Done(i, lost="RuntimeError: boom")
-            else:
-                yield Done(i, run_cell(payload))
+def frictions(executor) -> list[float]:
+    """The floor friction of each cell ``executor`` ran, in order."""
+    return [payload["scenario"]["terrain"]["floor_friction"] for payload in executor.payloads]
 
 
 SWEEP = """
@@ -236,10 +214,10 @@ expect:
 """
 
 
-def test_table_maps_expectations_and_resume(tmp_path):
+def test_table_maps_expectations_and_resume(tmp_path, inline_executor):
     path = write(tmp_path, SWEEP)
     out = tmp_path / "out"
-    executor = _Inline(fail={0.5})
+    executor = inline_executor(lost=lambda payload: payload["scenario"]["terrain"]["floor_friction"] == 0.5)
     report = run_sweep(load_sweep(path), out, executor, progress=None)
     assert report.ran == 2 and set(report.errors) == {1} and "boom" in report.errors[1]
     with open(out / "results.csv") as handle:
@@ -268,16 +246,16 @@ def test_table_maps_expectations_and_resume(tmp_path):
         assert parquet.column("rms_error").to_pylist()[0] == float(rows[0]["rms_error"])
         assert parquet.column("status").to_pylist() == [r["status"] for r in rows]
 
-    again = _Inline()
+    again = inline_executor()
     report = run_sweep(load_sweep(path), out, again, progress=None)
-    assert again.ran == [0.5] and report.skipped == 2 and report.ran == 1 and not report.errors
+    assert frictions(again) == [0.5] and report.skipped == 2 and report.ran == 1 and not report.errors
     assert not list((out / "cells").glob("*.error.txt"))
     assert [c.passed for c in report.checks] == [True, False]  # mujoco never fails in 0.3 s
 
-    changed = _Inline()
+    changed = inline_executor()
     run_sweep(load_sweep(write(tmp_path, SWEEP.replace("[1.0, 0.5, 0.2]", "[1.0, 0.5, 0.25]"))), out, changed,
               progress=None)
-    assert changed.ran == [0.25]
+    assert frictions(changed) == [0.25]
 
 
 def test_a_cell_that_raises_is_an_error_row_and_exit_1(tmp_path):
@@ -307,15 +285,15 @@ def test_shipped_sweeps_and_their_smoke_blocks_load(name):
     assert len(smoke.cells) < len(full.cells) and full.expect and smoke.expect
 
 
-def test_recordings_only_when_asked_and_resume_wants_them(tmp_path):
+def test_recordings_only_when_asked_and_resume_wants_them(tmp_path, inline_executor):
     path = write(tmp_path, SWEEP.replace("[1.0, 0.5, 0.2]", "[1.0]").split("maps:")[0])
     out = tmp_path / "out"
-    run_sweep(load_sweep(path), out, _Inline(), progress=None)
+    run_sweep(load_sweep(path), out, inline_executor(), progress=None)
     assert not list((out / "cells").glob("*.rrd"))
-    again = _Inline()
+    again = inline_executor()
     run_sweep(load_sweep(path), out, again, record=True, progress=None)
     (recording,) = (out / "cells").glob("*.rrd")
-    assert again.ran == [1.0] and recording.stat().st_size > 1000
+    assert frictions(again) == [1.0] and recording.stat().st_size > 1000
     assert recording.name == f"{load_sweep(path).cells[0].key}.rrd"
 
 
