@@ -103,6 +103,29 @@ class ConstantTorque:
         pass
 
 
+class ConstantTorqueBatch:
+    """``ConstantTorque`` for N cells as one batch controller: the batched loop and plant alone."""
+
+    name, signal_sizes = "constant", {}
+
+    def __init__(self, n: int):
+        self.size, self.tracking_offset = n, np.full(n, ConstantTorque.tracking_offset)
+        self.torque = np.tile(ConstantTorque().torque, (n, 1))
+        self.faults, self.errors, self.active = [None] * n, [None] * n, np.ones(n, dtype=bool)
+
+    def reset(self, seeds):
+        pass
+
+    def __call__(self, t, sensed, reference):
+        return self.torque
+
+    def write_signals(self, out):
+        pass
+
+    def retire(self, cells):
+        self.active[cells] = False
+
+
 class _Replayed:
     """Rows of a recorded run presented as a plant's sensed signals."""
 
@@ -331,9 +354,11 @@ def batched_table(args) -> None:
         def prepare():
             plants = [build.plant(scenario, plant_name) for _ in range(n)]
             plant = MujocoBatchPlant(plants, None, threads) if plant_name == "mujoco" else PlantCells(plants)
-            controllers = [ConstantTorque() if kind == "constant" else build.controller(scenario, plant_name)
-                           for _ in range(n)]
-            controller = batch_of(controllers) if batched and kind != "constant" else per_cell(controllers)
+            if kind == "constant":
+                controller = ConstantTorqueBatch(n)
+            else:
+                controllers = [build.controller(scenario, plant_name) for _ in range(n)]
+                controller = batch_of(controllers) if batched else per_cell(controllers)
             trajectory = build.trajectory(scenario)
 
             def run() -> None:

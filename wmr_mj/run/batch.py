@@ -16,17 +16,18 @@ run's one-line error and traceback.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import traceback
 from types import SimpleNamespace
-from typing import Callable, Sequence
+from typing import Callable, Generator, Sequence
 
 import numpy as np
 
 from controllers.batch import BatchController, BatchReference, BatchSensed, NotATorque, PerCellBatch
 from controllers.interface import Controller
 from wmr_mj.plants.base import LAYOUT
-from wmr_mj.run.record import CHUNK_STEPS, Consumer, DerivedSignal, RowKeeper
+from wmr_mj.run.record import CHUNK_STEPS, Consumer, DerivedSignal
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
 from wmr_mj.run.runner import _OBS, _Layout, _interrupts_held, torque_problem
 from wmr_mj.scenario.run_sections import DivergenceLimits, step_count
@@ -94,7 +95,8 @@ def simulate_batch(
     loop = BatchLoop(plant, trajectories, initial_poses, durations, control_period, controller.tracking_offset,
                      limits, controller.signal_sizes, progress, controller_name=controller.name,
                      record_strides=record_strides, derived=derived, consumers=consumers,
-                     chunk_steps=batch_chunk_steps(n) if chunk_steps is None else chunk_steps)
+                     chunk_steps=batch_chunk_steps(n) if chunk_steps is None else chunk_steps,
+                     retire=getattr(controller, "retire", None))
     loop.run(controller, details)
     results = loop.results()
     for result, text in zip(results, details):
@@ -105,7 +107,25 @@ def simulate_batch(
 class BatchLoop:
     """The physics side of N closed loops in lockstep (``runner.ClosedLoop`` over cells).
 
-    Parameters are those of ``simulate_batch``, per cell where that says so; ``tracking_offset`` (N,).
+    ``steps()`` is a generator that records every physics step of the running cells, checks each
+    cell's divergence criteria and yields the index k of each control instant t_k = k dt at which a
+    cell runs; the caller writes the cells' signals into ``signals[:, k - base]``, may end cells at
+    that instant (``stop``: a controller's failure or fault) and sends back the (N, 2) torques to
+    hold for the next ``control_period`` steps (the rows of the running cells, ``active``, are read).
+    ``run`` drives it with a ``BatchController``; ``wmr_mj.gym_vector.TrackingVectorEnv`` with an
+    agent's actions. When the generator ends, ``results()`` holds each cell's rows.
+
+    Parameters are those of ``simulate_batch``, per cell where that says so; ``tracking_offset`` (N,);
+    ``chunk_steps`` None keeps the whole run in the buffer (``base`` stays 0, as ``ClosedLoop``'s).
+
+    Attributes
+    ----------
+    sensed, reference : what a batch controller reads at the yielded instant (updated in place).
+    record : the buffer, (N, rows, columns); its row j of cell i is row ``base + j`` of cell i's run.
+    base : run row of the buffer's row 0.
+    signals : view of ``record`` where the caller writes the cells' signals at row k - base.
+    active : indices of the cells still running (sorted).
+    status, cause, error, last_row : per cell, how and where its run ended (set as it ends).
     """
 
     def __init__(self, plant, trajectories: Sequence[Trajectory], initial_poses, durations: Sequence[float],
@@ -113,11 +133,12 @@ class BatchLoop:
                  signal_sizes: dict[str, int], progress: Callable[[float], None] | None = None, *,
                  controller_name: str = "", record_strides: Sequence[int] | None = None,
                  derived: Sequence[Sequence[DerivedSignal]] | None = None,
-                 consumers: Sequence[Sequence[Consumer]] | None = None, chunk_steps: int = CHUNK_STEPS):
+                 consumers: Sequence[Sequence[Consumer]] | None = None, chunk_steps: int | None = CHUNK_STEPS,
+                 retire: Callable[[np.ndarray], None] | None = None):
         n = plant.n
         if control_period < 1 or int(control_period) != control_period:
             raise ValueError(f"control_period = {control_period!r}: expected a whole number >= 1")
-        if chunk_steps < 1:
+        if chunk_steps is not None and chunk_steps < 1:
             raise ValueError(f"chunk_steps = {chunk_steps!r}: expected a whole number >= 1")
         if len(trajectories) != n or len(durations) != n:
             raise ValueError(f"trajectories, durations: expected {n} (one per cell)")
@@ -139,26 +160,33 @@ class BatchLoop:
         if any(lay.width != layout.width for lay in self._layouts):
             raise ValueError("derived: expected the same derived signals in every cell")
         self.slices = layout.slices
-        self._keepers = [RowKeeper(strides[i], int(self.n_steps[i]) + 1) for i in range(n)]
-        self._consumers = [(*consumers[i], self._keepers[i]) for i in range(n)]
+        self._keepers = [lay.keeper(stride, int(steps) + 1) for lay, stride, steps in zip(self._layouts, strides, self.n_steps)]
+        self._consumers = [tuple(c) for c in consumers]
+        self._retire = retire
         longest = int(self.n_steps.max())
-        whole = min(chunk_steps + 2, longest + 1)
+        # The buffer's rows as ClosedLoop's (its comment): flush_at rows, then three for the ends
+        whole = longest + 1 if chunk_steps is None else min(chunk_steps + 2, longest + 1)
         self._flush_at = whole
         self.record = np.full((n, whole + 3, layout.width), np.nan)
         self.signals = self.record[:, :, layout.signals]
+        self.base, self._first, self._k = 0, 0, 0
         self.reference_values = np.zeros((n, 6))  # position, velocity, acceleration of each cell's target
         values = self.reference_values
         self.reference = BatchReference(values[:, 0:2], values[:, 2:4], values[:, 4:6])
-        # Cells that follow one trajectory share its sample (trajectories are frozen dataclasses)
+        # Cells that follow one trajectory share its sample (trajectories are frozen dataclasses); a
+        # group of every cell writes through a slice (a view, not an index array's copy)
         groups: dict = {}
         for i, trajectory in enumerate(trajectories):
             groups.setdefault(trajectory, []).append(i)
-        self._trajectory_groups = [(trajectory, np.array(ids)) for trajectory, ids in groups.items()]
+        self._trajectory_groups = [(trajectory, slice(None) if len(ids) == n else np.array(ids))
+                                   for trajectory, ids in groups.items()]
         self._sample = np.zeros(6)
         plant.reset(np.asarray(initial_poses, dtype=float).reshape(n, 3))
         observed = plant.observations.values
         self.sensed = BatchSensed(0.0, *(observed[:, LAYOUT[name]] for name in
                                          ("pose", "velocity", "wheel_angle", "wheel_rate", "applied_torque")))
+        self.active = np.arange(n)
+        self._ended = np.zeros(n, dtype=bool)  # not in active: their error is not checked any more
         self.status = [INTERRUPTED] * n
         self.cause = ["interrupted"] * n
         self.error = [""] * n
@@ -169,148 +197,205 @@ class BatchLoop:
         sample, values = self._sample, self.reference_values
         for trajectory, cells in self._trajectory_groups:
             if ids is not None:
-                cells = np.intersect1d(cells, ids)
+                cells = np.intersect1d(np.arange(self.n)[cells], ids)
                 if not cells.size:
                     continue
             trajectory.sample_into(t, sample)
             values[cells] = sample
 
-    def run(self, controller: BatchController, details: list[str]) -> None:
-        """Step every cell until it ends (its ``n_steps``, a divergence or a failure)."""
-        plant, buffer, dt, control_period = self.plant, self.record, self.dt, self.control_period
-        values = plant.observations.values
-        reference = self.reference_values
+    def stop(self, ids: np.ndarray, status: str, cause: str, errors: Sequence[str] | None = None) -> None:
+        """End the running cells ``ids`` at the instant ``steps`` yielded last (their row k has its
+        observation, reference and signals, no command), with ``status``, ``cause`` and one-line ``errors``."""
+        self._end(np.asarray(ids, dtype=np.int64), status, cause, self._k, errors)
+
+    def _end(self, ids: np.ndarray, status: str, cause: str, row: int, errors: Sequence[str] | None = None) -> None:
+        """End the cells ``ids`` at their row ``row`` (the last complete one) and hand their last rows on."""
+        if not len(ids):
+            return
+        buffer, base, first = self.record, self.base, self._first
+        last = max(row, 0) - base
+        self._ended[ids] = True
+        buffer[ids, last + 1] = np.nan  # the last row starts no step
+        for position, i in enumerate(ids.tolist()):
+            self.status[i], self.cause[i] = status, cause
+            if errors is not None:
+                self.error[i] = errors[position]
+            self.last_row[i] = max(row, 0)
+            with _interrupts_held(run_ended=True):
+                self._layouts[i].hand_on(buffer[i], 0, last + 1, first, base, True, self._consumers[i],
+                                         self._keepers[i], status, cause, self.error[i])
+        self.active = np.setdiff1d(self.active, ids)
+        if self._retire is not None:
+            self._retire(ids)
+
+    def _flush(self, k: int, j: int) -> None:
+        """Hand the running cells' rows before row ``j`` on and move the last two to the front (``ClosedLoop``)."""
+        buffer = self.record
+        with _interrupts_held():
+            for i in self.active.tolist():
+                self._layouts[i].hand_on(buffer[i], 0, j, self._first, self.base, False, self._consumers[i],
+                                         self._keepers[i])
+            buffer[:, :2] = buffer[:, j - 2:j]
+            buffer[:, 2:] = np.nan
+            self.base, self._first = k - 2, 1
+
+    def steps(self) -> Generator[int, np.ndarray | None, None]:
+        """Record and step the running cells; yield each control index k, receive the (N, 2) torques.
+
+        One generator per ``BatchLoop`` (the plant was reset for it at construction). The checks are
+        elementwise over the cells (no reduction across them decides a cell's numbers), screened by
+        one test of the whole batch per step, so that a step of running cells costs a fixed number of
+        numpy calls whatever N.
+        """
+        n, plant, buffer, dt, control_period = self.n, self.plant, self.record, self.dt, self.control_period
+        values, reference, signal_view = plant.observations.values, self.reference_values, self.signals
         s_cmd, s_ref, s_obs = self.slices["commanded"], self.slices["reference"], _OBS
-        signal_view = self.signals
-        layouts, consumers, flush_at, n = self._layouts, self._consumers, self._flush_at, self.n
-        offset, max_error, n_steps = self.offset, self.max_error, self.n_steps
-        at_limit = plant.torque_limit * (1.0 - 1e-12)
+        flush_at, n_steps, max_error, saturation_limit = self._flush_at, self.n_steps, self.max_error, self.saturation_limit
+        offset = self.offset[:, None]
+        at_limit = (plant.torque_limit * (1.0 - 1e-12))[:, None]
         applied = LAYOUT["applied_torque"]
-        tau = np.zeros((n, 2))
-        saturated_steps = np.zeros(n, dtype=np.int64)
-        complete = np.full(n, -1, dtype=np.int64)
-        active = np.arange(n)
-        errors = getattr(controller, "errors", None)
-        faults = controller.faults
-        retire = getattr(controller, "retire", None)
+        ending_steps = set(n_steps.tolist())
         longest = int(n_steps.max())
         progress, progress_every = self.progress, max(1, longest // 100)
-        state = SimpleNamespace(base=0, first=0)
-
-        def end(ids: np.ndarray, status: str, cause: str, rows: np.ndarray | int, error: list[str] | None = None) -> None:
-            """End the cells ``ids`` with ``status`` and ``cause``, their last complete rows ``rows``."""
-            nonlocal active
-            if not len(ids):
-                return
-            rows = np.broadcast_to(rows, (len(ids),))
-            base, first = state.base, state.first
-            for position, (i, row) in enumerate(zip(ids.tolist(), rows.tolist())):
-                self.status[i], self.cause[i] = status, cause
-                if error is not None:
-                    self.error[i] = error[position]
-                self.last_row[i] = max(row, 0)
-                last = int(self.last_row[i]) - base
-                buffer[i, last + 1] = np.nan  # the last row starts no step
-                with _interrupts_held(run_ended=True):
-                    layouts[i].hand_on(buffer[i], 0, last + 1, first, base, True, consumers[i], status, cause,
-                                       self.error[i])
-            active = np.setdiff1d(active, ids)
-            if retire is not None:
-                retire(ids)
-
+        tau = np.zeros((n, 2))
+        heading, lever, gap = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+        error, within = np.empty(n), np.empty(n, dtype=bool)
+        magnitude, saturated = np.empty((n, 2)), np.empty((n, 2), dtype=bool)
+        saturated_steps = np.zeros(n, dtype=np.int64)
+        counting = False  # whether any cell's saturated_steps is nonzero
+        complete = -1  # last row of the running cells whose observation, reference and command are written
         try:
             for k in range(longest + 1):
-                if not active.size:
-                    break
-                j = k - state.base
+                j = k - self.base
                 if j == flush_at:
-                    with _interrupts_held():
-                        for i in active.tolist():
-                            layouts[i].hand_on(buffer[i], 0, j, state.first, state.base, False, consumers[i])
-                        buffer[:, :2] = buffer[:, j - 2:j]
-                        buffer[:, 2:] = np.nan
-                        state.base, state.first, j = k - 2, 1, 2
+                    self._flush(k, j)
+                    j = 2
                 t = k * dt
                 row = buffer[:, j]
                 row[:, s_obs] = values
                 self._sample_into(t)
                 row[:, s_ref] = reference
-                # The tracked point's error (runner.ClosedLoop.steps, elementwise over the active cells)
-                # (a slice while every cell runs: views, not the copies of an index array)
-                cells, sel = active, (slice(None) if len(active) == n else active)
-                theta, cell_offset = values[sel, 2], offset[sel]
-                with np.errstate(all="ignore"):
-                    ex = reference[sel, 0] - values[sel, 0] - cell_offset * np.cos(theta)
-                    ey = reference[sel, 1] - values[sel, 1] - cell_offset * np.sin(theta)
-                    error = np.sqrt(ex * ex + ey * ey)
-                bad = ~np.isfinite(error)
-                far = ~bad & (error > max_error[sel])
-                done = ~bad & ~far & (n_steps[sel] == k)
-                if bad.any() or far.any() or done.any():
-                    end(cells[bad], DIVERGED, "non_finite", k)
-                    end(cells[far], DIVERGED, "position_error", k)
-                    end(cells[done], COMPLETED, "", k)
-                    if not active.size:
+                # The tracked point's error (runner.ClosedLoop.steps, elementwise over the cells); a
+                # cell that ended counts as within its limit
+                with np.errstate(all="ignore"):  # a diverged cell's state is NaN or infinite
+                    np.cos(values[:, 2], out=heading[:, 0])
+                    np.sin(values[:, 2], out=heading[:, 1])
+                    np.multiply(offset, heading, out=lever)
+                    np.subtract(reference[:, 0:2], values[:, 0:2], out=gap)
+                    gap -= lever
+                    np.hypot(gap[:, 0], gap[:, 1], out=error)
+                if len(self.active) != n:
+                    error[self._ended] = 0.0
+                np.less_equal(error, max_error, out=within)
+                if k in ending_steps or not within.all():
+                    cells = self.active
+                    bad = ~np.isfinite(error[cells])
+                    far = ~bad & ~within[cells]
+                    done = ~bad & ~far & (n_steps[cells] == k)
+                    self._end(cells[bad], DIVERGED, "non_finite", k)
+                    self._end(cells[far], DIVERGED, "position_error", k)
+                    self._end(cells[done], COMPLETED, "", k)
+                    if not self.active.size:
                         break
-                    sel = slice(None) if len(active) == n else active
                 if k % control_period == 0:
+                    self._k = k
                     self.sensed.time = t
-                    try:
-                        command = controller(t, self.sensed, self.reference)
-                        controller.write_signals(signal_view[:, j])
-                    except (Exception, SystemExit) as err:  # noqa: BLE001 - a batch controller's bug fails its cells
-                        signal_view[active, j] = np.nan
-                        line, text = describe_error(err), "".join(traceback.format_exception(err))
-                        for i in active.tolist():
-                            details[i] = text
-                        end(active, FAILED, "controller_error", k, [line] * len(active))
+                    command = yield k
+                    cells = self.active
+                    if not cells.size:
                         break
-                    if errors is not None:
-                        failed = [i for i in active.tolist() if errors[i] is not None]
-                        lines = []
-                        for i in failed:
-                            line, details[i] = cell_error(errors[i])
-                            lines.append(line)
-                        end(np.array(failed, dtype=np.int64), FAILED, "controller_error", k, lines)
-                    by_cause: dict[str, list[int]] = {}
-                    for i in active.tolist():
-                        if faults[i] is not None:
-                            by_cause.setdefault(str(faults[i]), []).append(i)
-                    for cause, ids in by_cause.items():
-                        end(np.array(ids, dtype=np.int64), DIVERGED, cause, k)
-                    if not active.size:
-                        break
-                    sel = slice(None) if len(active) == n else active
-                    tau[sel] = command[sel]
+                    if len(cells) == n:
+                        np.copyto(tau, command)
+                        total = tau.sum()
+                    else:
+                        tau[cells] = command[cells]
+                        total = tau[cells].sum()
+                    row[:, s_cmd] = tau
+                    if not math.isfinite(total):  # a non-finite torque (or a sum that overflowed)
+                        wrong = cells[~np.isfinite(tau[cells]).all(axis=1)]
+                        self._end(wrong, DIVERGED, "non_finite", k)
+                        if not self.active.size:
+                            break
                 else:
-                    signal_view[sel, j] = signal_view[sel, j - 1]
-                row[:, s_cmd] = tau
-                finite = np.isfinite(tau[sel]).all(axis=1)
-                if not finite.all():
-                    end(active[~finite], DIVERGED, "non_finite", k)
-                    if not active.size:
-                        break
-                cells, sel = active, (slice(None) if len(active) == n else active)
-                complete[sel] = k
-                plant.step(tau, active)
-                torque = values[sel, applied]
-                limit = at_limit[sel]
-                saturated = (np.abs(torque[:, 0]) >= limit) | (np.abs(torque[:, 1]) >= limit)
-                counts = np.where(saturated, saturated_steps[sel] + 1, 0)
-                saturated_steps[sel] = counts
-                over = cells[counts > self.saturation_limit[sel]]
-                if over.size:
-                    buffer[over, j + 1, s_obs] = values[over]
-                    self._sample_into(t + dt, over)
-                    buffer[over, j + 1, s_ref] = reference[over]
-                    end(over, DIVERGED, "saturation", k + 1)
+                    if control_period > 1:
+                        signal_view[:, j] = signal_view[:, j - 1]
+                    row[:, s_cmd] = tau
+                cells = self.active
+                complete = k
+                plant.step(tau, cells)
+                np.abs(values[:, applied], out=magnitude)
+                np.greater_equal(magnitude, at_limit, out=saturated)
+                if saturated.any():
+                    counting = True
+                    saturated_steps = np.where(saturated.any(axis=1), saturated_steps + 1, 0)
+                    over = cells[saturated_steps[cells] > saturation_limit[cells]]
+                    if over.size:
+                        buffer[over, j + 1, s_obs] = values[over]
+                        self._sample_into(t + dt, over)
+                        buffer[over, j + 1, s_ref] = reference[over]
+                        self._end(over, DIVERGED, "saturation", k + 1)
+                        if not self.active.size:
+                            break
+                elif counting:
+                    saturated_steps[:] = 0
+                    counting = False
                 if progress is not None and k % progress_every == 0:
                     progress(k / longest)
-        except KeyboardInterrupt:
-            end(active, INTERRUPTED, "interrupted", complete[active])
+        except (KeyboardInterrupt, GeneratorExit):
+            self._end(self.active, INTERRUPTED, "interrupted", complete)
         if progress is not None:
             progress(1.0)
 
+    def interrupt(self, steps: Generator) -> None:
+        """End ``steps`` with its running cells interrupted (a Ctrl-C that reached the caller)."""
+        with contextlib.suppress(StopIteration, KeyboardInterrupt):
+            steps.throw(KeyboardInterrupt())
+
+    def run(self, controller: BatchController, details: list[str]) -> None:
+        """Step every cell with ``controller`` until it ends (its ``n_steps``, a divergence or a
+        failure); ``details[i]``: the traceback of cell i's failure."""
+        steps = self.steps()
+        send, signal_view, dt = steps.send, self.signals, self.dt
+        errors = getattr(controller, "errors", None)
+        faults = controller.faults
+        # A cell's error or fault appears as one more non-None entry: counted in C, scanned when it grows
+        seen_errors = seen_faults = 0
+        try:
+            k = next(steps)
+            while True:
+                try:
+                    command = controller(k * dt, self.sensed, self.reference)
+                    controller.write_signals(signal_view[:, k - self.base])
+                except (Exception, SystemExit) as err:  # noqa: BLE001 - a batch controller's bug fails its cells
+                    signal_view[self.active, k - self.base] = np.nan
+                    line, text = describe_error(err), "".join(traceback.format_exception(err))
+                    for i in self.active.tolist():
+                        details[i] = text
+                    self.stop(self.active, FAILED, "controller_error", [line] * len(self.active))
+                    k = send(None)
+                    continue
+                if errors is not None and len(errors) - errors.count(None) != seen_errors:
+                    seen_errors = len(errors) - errors.count(None)
+                    failed = [i for i in self.active.tolist() if errors[i] is not None]
+                    lines = []
+                    for i in failed:
+                        line, details[i] = cell_error(errors[i])
+                        lines.append(line)
+                    self.stop(np.array(failed, dtype=np.int64), FAILED, "controller_error", lines)
+                if len(faults) - faults.count(None) != seen_faults:
+                    seen_faults = len(faults) - faults.count(None)
+                    by_cause: dict[str, list[int]] = {}
+                    for i in self.active.tolist():
+                        if faults[i] is not None:
+                            by_cause.setdefault(str(faults[i]), []).append(i)
+                    for cause, ids in by_cause.items():
+                        self.stop(np.array(ids, dtype=np.int64), DIVERGED, cause)
+                k = send(command)
+        except StopIteration:
+            pass
+        except KeyboardInterrupt:
+            self.interrupt(steps)
+
     def results(self) -> list[Result]:
-        """Each cell's rows kept at its record stride (once ``run`` has returned)."""
+        """Each cell's rows kept at its record stride (once ``steps`` has ended)."""
         return [keeper.result() for keeper in self._keepers]

@@ -11,7 +11,7 @@ last) for the ``Result`` the runner returns.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -92,56 +92,60 @@ def selected(start: int, count: int, every: int, final: bool) -> np.ndarray:
 
 
 class RowKeeper:
-    """Keeps every ``stride``-th row of a run (and its last) in preallocated arrays; ``result()`` returns them.
+    """Keeps every ``stride``-th row of a run (and its last) in one preallocated block; ``result()`` returns them.
+
+    The runner hands it the rows of its buffer (``keep``) as it hands chunks on: each kept row is
+    copied whole, its per-step entries (``step_columns``, read one row down: ``runner._Layout.view``)
+    from the row after it, so that a chunk costs a few block copies whatever the columns.
 
     Parameters
     ----------
     stride : keep rows 0, stride, 2 stride, ... and the last.
     capacity : most rows the run can have.
+    width : columns of the runner's buffer.
+    step_columns : slices of the columns that describe the step after a row, read from the next row.
+    view : ``view(rows, time)``: the kept rows (shifted) with their times as a ``Result``.
     """
 
-    def __init__(self, stride: int, capacity: int) -> None:
+    def __init__(self, stride: int, capacity: int, width: int, step_columns: Sequence[slice],
+                 view: Callable[[np.ndarray, np.ndarray], Result]) -> None:
         if stride < 1:
             raise ValueError(f"stride = {stride!r}: expected a whole number >= 1")
         self.stride = int(stride)
-        self._capacity = capacity // self.stride + 2
-        self._kept: Result | None = None
+        rows = capacity // self.stride + 2
+        self._rows = np.full((rows, width), np.nan)
+        self._time = np.full(rows, np.nan)
+        self._step_columns, self._view = tuple(step_columns), view
         self._count = 0
+        self._ending: tuple | None = None
 
-    def __call__(self, chunk: Chunk) -> None:
-        rows = selected(chunk.start, len(chunk.rows.time), self.stride, chunk.final)
-        # every row: views, copied once into the kept arrays below
-        part = take(chunk.rows, slice(None) if self.stride == 1 else rows)
-        if self._kept is None:
-            self._kept = _empty_like(part, self._capacity, self.stride)
-        kept, n, stop = self._kept, self._count, self._count + len(rows)
-        for name in _SERIES:
-            getattr(kept, name)[n:stop] = getattr(part, name)
-        for name, values in part.signals.items():
-            kept.signals[name][n:stop] = values
-        self._count = stop
-        if chunk.final:
-            kept.status, kept.cause, kept.end_time, kept.error = part.status, part.cause, part.end_time, part.error
+    def keep(self, buffer: np.ndarray, first: int, stop: int, start: int, final: bool, dt: float,
+             ending: tuple[str, str, float, str] | None = None) -> None:
+        """Keep the rows of ``buffer[first:stop]`` (run rows from ``start``) that the stride selects;
+        ``buffer[stop]`` completes the last one's step. ``ending``: (status, cause, end_time, error) of
+        the final hand-on."""
+        count = stop - first
+        n = self._count
+        if self.stride == 1:
+            rows, after, stop_kept = slice(first, stop), slice(first + 1, stop + 1), n + count
+            self._time[n:stop_kept] = np.arange(start, start + count) * dt
+        else:
+            picked = selected(start, count, self.stride, final)
+            rows, after, stop_kept = first + picked, first + picked + 1, n + len(picked)
+            self._time[n:stop_kept] = (start + picked) * dt
+        kept = self._rows[n:stop_kept]
+        kept[:] = buffer[rows]
+        for columns in self._step_columns:
+            kept[:, columns] = buffer[after, columns]
+        self._count = stop_kept
+        if final:
+            self._ending = ending
 
     def result(self) -> Result:
-        """The kept rows (views of the preallocated arrays, cut at the last kept row)."""
-        if self._kept is None:
-            raise ValueError("RowKeeper: no chunk was kept")
-        return take(self._kept, slice(0, self._count))
-
-
-_SERIES = ("time", "states", "inputs", "commanded", "velocity", "reference", "reference_acceleration",
-           "slip_longitudinal", "slip_lateral", "normal_force", "wheel_contact", "disturbance",
-           "tilt", "lift")
-
-
-def _empty_like(part: Result, rows: int, stride: int) -> Result:
-    def empty(values: np.ndarray) -> np.ndarray:
-        return np.full((rows,) + values.shape[1:], np.nan)
-
-    return Result(
-        plant=part.plant, controller=part.controller, dt=part.dt, control_period=part.control_period,
-        tracking_offset=part.tracking_offset, torque_limit=part.torque_limit,
-        **{name: empty(getattr(part, name)) for name in _SERIES},
-        signals={name: empty(values) for name, values in part.signals.items()}, stride=stride,
-    )
+        """The kept rows (views of the preallocated block, cut at the last kept row)."""
+        if self._ending is None:
+            raise ValueError("RowKeeper: the run's last rows were not kept")
+        result = self._view(self._rows[:self._count], self._time[:self._count])
+        result.status, result.cause, result.end_time, result.error = self._ending
+        result.stride = self.stride
+        return result

@@ -29,6 +29,9 @@ from wmr_mj.trajectories import Trajectory, sample_views
 # these, then the controller's and the derived signals (_Layout).
 _OBS = slice(0, SIZE)
 _RUNNER_COLUMNS = (("commanded", 2), ("reference", 6))
+# Observation entries that report what acted over the step before their row: a Result reads them
+# one row down, so that its row k describes the step from t_k to t_k+1 (_Layout.view)
+STEP_COLUMNS = ("applied_torque", "normal_force", "wheel_contact", "disturbance", "lift")
 _PAIR = (2,)
 _EXPECTED_TORQUE = "(expected a torque of shape (2,): right, left [N m], real numbers)"
 
@@ -192,8 +195,8 @@ class ClosedLoop:
         self._layout = _Layout(plant, controller_name, self.tracking_offset, dict(signal_sizes or {}),
                                self.control_period, derived)
         self.slices = self._layout.slices
-        self._keeper = RowKeeper(record_stride, self.n_steps + 1)
-        self._consumers = (*consumers, self._keeper)
+        self._keeper = self._layout.keeper(record_stride, self.n_steps + 1)
+        self._consumers = tuple(consumers)
         # Rows are recorded into a bounded buffer. At the top of a step at local row flush_at, rows
         # first .. flush_at-2 are handed on (row flush_at-1 completes their per-step entries and is
         # their finite-difference look-ahead); the last two rows move to the front (row 0: context of
@@ -245,7 +248,7 @@ class ClosedLoop:
                 j = k - base
                 if j == flush_at:
                     with _interrupts_held():
-                        layout.hand_on(buffer, 0, j, first, base, False, consumers)
+                        layout.hand_on(buffer, 0, j, first, base, False, consumers, self._keeper)
                         buffer[:2] = buffer[j - 2:j]
                         buffer[2:] = np.nan
                         base, first, j = k - 2, 1, 2
@@ -318,7 +321,7 @@ class ClosedLoop:
         # partly written step).
         buffer[last + 1] = np.nan
         with _interrupts_held(run_ended=True):
-            layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, status, cause, self.error)
+            layout.hand_on(buffer, 0, last + 1, first, base, True, consumers, self._keeper, status, cause, self.error)
         self._ended = True
         if progress is not None:
             progress(1.0)
@@ -378,6 +381,17 @@ def _interrupts_held(run_ended: bool = False) -> Iterator[None]:
         raise KeyboardInterrupt
 
 
+def _merged(parts: Sequence[slice]) -> list[slice]:
+    """``parts`` (sorted, disjoint slices) with adjacent ones joined: fewer, larger copies."""
+    merged: list[slice] = []
+    for part in parts:
+        if merged and merged[-1].stop == part.start:
+            merged[-1] = slice(merged[-1].start, part.stop)
+        else:
+            merged.append(part)
+    return merged
+
+
 class _Layout:
     """Columns of the runner's buffer: the plant's observation (``plants.base.LAYOUT``), the
     runner's own columns, the controller's signals, the derived signals; and the ``Result`` view of rows."""
@@ -397,27 +411,38 @@ class _Layout:
         self.signals = slice(own, own + sum(signal_sizes.values()))
         self.signal_names = (*signal_sizes, *(d.name for d in derived))
         self.derived = tuple(derived)
+        self.step_columns = _merged([LAYOUT[name] for name in STEP_COLUMNS])
         self.meta = dict(plant=plant.name, controller=controller_name, dt=plant.dt,
                          control_period=int(control_period), tracking_offset=tracking_offset,
                          torque_limit=plant.torque_limit)
 
+    def keeper(self, stride: int, capacity: int) -> RowKeeper:
+        """A ``RowKeeper`` of this buffer's rows (``hand_on`` feeds it)."""
+        return RowKeeper(stride, capacity, self.width, self.step_columns,
+                         lambda rows, time: self.result_of(rows, rows, time))
+
     def hand_on(self, buffer: np.ndarray, span_start: int, span_stop: int, first: int, base: int, final: bool,
-                consumers: Sequence[Consumer], status: str = COMPLETED, cause: str = "", error: str = "") -> None:
+                consumers: Sequence[Consumer], keeper: RowKeeper, status: str = COMPLETED, cause: str = "",
+                error: str = "") -> None:
         """Fill the derived signals over buffer rows [span_start, span_stop) and hand rows
-        [first, span_stop) (or [first, span_stop - 1) with a look-ahead row, unless ``final``) on."""
-        span = self.view(buffer, span_start, span_stop, base + span_start)
-        for signal in self.derived:
-            signal.fill(span, first - span_start, final, buffer[span_start:span_stop, self.slices[signal.name]])
+        [first, span_stop) (or [first, span_stop - 1) with a look-ahead row, unless ``final``) on to
+        the consumers and the keeper."""
+        if self.derived:
+            span = self.view(buffer, span_start, span_stop, base + span_start)
+            for signal in self.derived:
+                signal.fill(span, first - span_start, final, buffer[span_start:span_stop, self.slices[signal.name]])
         stop = span_stop if final else span_stop - 1
         if stop <= first:
             return
-        rows = self.view(buffer, first, stop, base + first)
-        if final:
-            rows.status, rows.cause, rows.error = status, cause, error
-            rows.end_time = float((base + stop - 1) * rows.dt)
-        chunk = Chunk(rows, base + first, final)
-        for consume in consumers:
-            consume(chunk)
+        end_time = float((base + stop - 1) * self.meta["dt"])
+        if consumers:
+            rows = self.view(buffer, first, stop, base + first)
+            if final:
+                rows.status, rows.cause, rows.error, rows.end_time = status, cause, error, end_time
+            chunk = Chunk(rows, base + first, final)
+            for consume in consumers:
+                consume(chunk)
+        keeper.keep(buffer, first, stop, base + first, final, self.meta["dt"], (status, cause, end_time, error))
 
     def view(self, buffer: np.ndarray, lo: int, hi: int, start: int) -> Result:
         """Buffer rows [lo, hi) as a ``Result`` whose first row is row ``start`` of the run.
@@ -425,18 +450,22 @@ class _Layout:
         The observation in row k+1 reports what acted over the step before it; those entries are
         read one row down, so that row k describes the step from t_k to t_k+1.
         """
-        rows, after, columns = buffer[lo:hi], buffer[lo + 1:hi + 1], self.slices
+        return self.result_of(buffer[lo:hi], buffer[lo + 1:hi + 1], np.arange(start, start + hi - lo) * self.meta["dt"])
+
+    def result_of(self, rows: np.ndarray, after: np.ndarray, time: np.ndarray) -> Result:
+        """``rows`` at ``time`` as a ``Result``, the entries of ``STEP_COLUMNS`` read from ``after``."""
+        columns = self.slices
 
         def cols(name: str) -> np.ndarray:
             return rows[:, columns[name]]
 
         def step(name: str) -> np.ndarray:
-            return after[:, columns[name]]
+            return after[:, columns[name]]  # one of STEP_COLUMNS
 
         reference = columns["reference"].start
         return Result(
             **self.meta,
-            time=np.arange(start, start + hi - lo) * self.meta["dt"],
+            time=time,
             states=np.hstack((cols("pose"), cols("wheel_angle"), cols("wheel_rate"))),
             inputs=step("applied_torque"),
             commanded=cols("commanded"),
