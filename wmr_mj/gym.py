@@ -85,6 +85,46 @@ class Segment:
     dt: float
 
 
+def resolved_scenario(scenario: Scenario | str | Path, plant: str, overrides: dict[str, Any] | None) -> Scenario:
+    """The ``Scenario`` an environment runs (``TrackingEnv``'s parameters), checked for ``plant``."""
+    if not isinstance(scenario, Scenario):
+        scenario = load(str(scenario), overrides, "overrides")
+    elif overrides:
+        raise ValueError("overrides: apply them when loading (expected a scenario file or name with overrides)")
+    if plant not in scenario.plants:
+        raise ValueError(f"plant = {plant!r}: expected one of the scenario's plants {list(scenario.plants)}")
+    if plant == "analytic" and scenario.slip.type == "replay":
+        raise ValueError("plant = 'analytic': the scenario replays MuJoCo's slip (expected slip: none or prescribed)")
+    return scenario
+
+
+def check_seed(seed) -> None:
+    """ValueError unless ``seed`` is None or a whole number in the range of a scenario's ``seed``."""
+    low, high = range_of("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                             or not low <= seed <= high):
+        raise ValueError(f"seed = {seed!r}: expected a whole number in [{low}, {high}] (the seeds of a scenario)")
+
+
+def next_episode_seed(seed: int | None, scenario: Scenario, episodes: int, rng: np.random.Generator) -> int:
+    """The scenario seed of an episode: ``seed`` if given, else the scenario's first, then drawn from ``rng``."""
+    if seed is not None:
+        return int(seed)
+    return scenario.seed if episodes == 0 else int(rng.integers(2**31 - 1))
+
+
+def observation_layout(sensed: Any, reference: Any) -> list[tuple[bool, str, slice]]:
+    """(is a reference field, field name, slice of the observation) of each observed field, in order:
+    the numeric fields of ``sensed`` (as ``SensedSignals``), then of ``reference`` (``ReferenceSample``)."""
+    parts, width = [], 0
+    for is_reference, obj, protocol in ((False, sensed, SensedSignals), (True, reference, ReferenceSample)):
+        for name in _fields(obj, protocol):
+            size = int(np.size(getattr(obj, name)))
+            parts.append((is_reference, name, slice(width, width + size)))
+            width += size
+    return parts
+
+
 def _fields(obj: Any, protocol: type) -> list[str]:
     """The public numeric fields of ``obj`` (a dataclass or named tuple), else those of ``protocol``, in order."""
     if dataclasses.is_dataclass(obj):
@@ -114,14 +154,7 @@ class TrackingEnv(gymnasium.Env):
 
     def __init__(self, scenario: Scenario | str | Path = DEFAULT_SCENARIO, plant: str = "mujoco",
                  reward: Callable[[Segment], float] | None = None, overrides: dict[str, Any] | None = None):
-        if not isinstance(scenario, Scenario):
-            scenario = load(str(scenario), overrides, "overrides")
-        elif overrides:
-            raise ValueError("overrides: apply them when loading (expected a scenario file or name with overrides)")
-        if plant not in scenario.plants:
-            raise ValueError(f"plant = {plant!r}: expected one of the scenario's plants {list(scenario.plants)}")
-        if plant == "analytic" and scenario.slip.type == "replay":
-            raise ValueError("plant = 'analytic': the scenario replays MuJoCo's slip (expected slip: none or prescribed)")
+        scenario = resolved_scenario(scenario, plant, overrides)
         self.scenario, self.plant_name, self._reward_function = scenario, plant, reward
         self.look_ahead, self.torque_weight = scenario.gym.look_ahead, scenario.gym.torque_weight
         self._trajectory = build.trajectory(scenario)
@@ -133,16 +166,10 @@ class TrackingEnv(gymnasium.Env):
         self._start()
         # A plant that does not model normal forces reports NaN: left out of info (NaN != NaN).
         self._normal_forces = bool(np.all(np.isfinite(self._loop.observation.truth.normal_force)))
-        self.observation_layout: dict[str, slice] = {}
-        width = 0
-        self._parts = []
-        for owner, obj, protocol in (("", self._loop.sensed, SensedSignals),
-                                     ("reference.", self._loop.reference, ReferenceSample)):
-            for name in _fields(obj, protocol):
-                size = int(np.size(getattr(obj, name)))
-                self.observation_layout[owner + name] = part = slice(width, width + size)
-                self._parts.append((obj is self._loop.reference, name, part))
-                width += size
+        self._parts = observation_layout(self._loop.sensed, self._loop.reference)
+        self.observation_layout = {("reference." if is_reference else "") + name: part
+                                   for is_reference, name, part in self._parts}
+        width = self._parts[-1][2].stop
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(width,), dtype=np.float64)
         self._done = True
 
@@ -151,13 +178,9 @@ class TrackingEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode at the scenario's initial pose; ``seed`` reseeds every random stream
         (a whole number in the range of a scenario's ``seed``, else ValueError)."""
-        low, high = range_of("seed")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
-                                 or not low <= seed <= high):
-            raise ValueError(f"seed = {seed!r}: expected a whole number in [{low}, {high}] (the seeds of a scenario)")
+        check_seed(seed)
         super().reset(seed=seed)
-        episode_seed = seed if seed is not None else (
-            self.scenario.seed if self._episodes == 0 else int(self.np_random.integers(2**31 - 1)))
+        episode_seed = next_episode_seed(seed, self.scenario, self._episodes, self.np_random)
         if episode_seed != self._seed:
             self._plant = build.plant(dataclasses.replace(self.scenario, seed=episode_seed), self.plant_name)
             self._seed = episode_seed
@@ -268,4 +291,5 @@ class TrackingEnv(gymnasium.Env):
 
 
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="wmr_mj.gym:TrackingEnv")
+    gymnasium.register(id=ENV_ID, entry_point="wmr_mj.gym:TrackingEnv",
+                       vector_entry_point="wmr_mj.gym_vector:TrackingVectorEnv")

@@ -113,8 +113,8 @@ class RowKeeper:
             raise ValueError(f"stride = {stride!r}: expected a whole number >= 1")
         self.stride = int(stride)
         rows = capacity // self.stride + 2
-        self._rows = np.full((rows, width), np.nan)
-        self._time = np.full(rows, np.nan)
+        self._rows = np.empty((rows, width))  # every row is written before result() reads it
+        self._time = np.empty(rows)
         self._step_columns, self._view = tuple(step_columns), view
         self._count = 0
         self._ending: tuple | None = None
