@@ -28,6 +28,9 @@ reference controller, Kanayama and the learning IRL+DO controller on their batch
 (``controllers.wmr.batch.batch_of``, as ``run_batch`` builds them), the reference controller driven
 cell by cell (``wmr_mj.run.batch.per_cell``) for comparison, and the analytic plant's batched
 reference loop. ``--kinds`` picks the controller cases.
+``--vector N`` times the Gymnasium vector environment (``wmr_mj.gym.vector``, N sub-environments on
+one batch plant, MuJoCo) against N separate ``TrackingEnv`` s stepped in turn, constant actions,
+``--seconds`` of episode each: sub-environment steps per second and their ratio, per round.
 ``--clock cpu`` (the default) counts this process's CPU time, steady on a shared machine but the sum
 of both threads with t=2; ``--clock wall`` the elapsed time, which shows what a second thread gains.
 """
@@ -152,7 +155,12 @@ def main() -> None:
     parser.add_argument("--robot-steps", type=int, default=32000, help="robot-steps per case (--batch)")
     parser.add_argument("--kinds", nargs="+", default=["reference", "kanayama", "learning"],
                         choices=["reference", "kanayama", "learning"], help="controller cases (--batch)")
+    parser.add_argument("--vector", type=int, default=None, metavar="N",
+                        help="time the vector environment of N sub-environments against N single ones instead")
     args = parser.parse_args()
+    if args.vector is not None:
+        vector_table(args)
+        return
     if args.batch:
         batched_table(args)
         return
@@ -392,6 +400,47 @@ def batched_table(args) -> None:
         ratios = per_step / bare_rounds
         print(f"{label:<36} {np.median(per_step) * 1e6:14.2f} {np.median(ratios):15.2f} "
               f"{ratios.min():7.2f}-{ratios.max():<7.2f}")
+
+
+def vector_table(args) -> None:
+    """Sub-environment steps per second of the vector environment and of N single ones (``--vector N``)."""
+    from wmr_mj.gym import TrackingEnv
+    from wmr_mj.gym.vector import TrackingVectorEnv
+
+    n = args.vector
+    scenario = parse({"name": "benchmark", "duration": args.seconds, "expect": {"after": 0.0}}, "benchmark")
+    steps = int(round(args.seconds / scenario.dt / scenario.control_period))
+    action = np.array([1.0, 0.9])
+    vector, singles = TrackingVectorEnv(n, scenario), [TrackingEnv(scenario) for _ in range(n)]
+
+    def vector_steps():
+        vector.reset(seed=scenario.seed)
+        actions = np.tile(action, (n, 1))
+
+        def run() -> None:
+            for _ in range(steps):
+                vector.step(actions)
+        return run
+
+    def single_steps():
+        for env in singles:
+            env.reset(seed=scenario.seed)
+
+        def run() -> None:
+            for _ in range(steps):
+                for env in singles:
+                    env.step(action)
+        return run
+
+    rounds = round_times(args.repeats, {"vector": vector_steps, "single": single_steps}, CLOCKS[args.clock])
+    vector_rate, single_rate = (n * steps / np.array(rounds[name]) for name in ("vector", "single"))
+    ratios = vector_rate / single_rate
+    print(f"{n} sub-environments x {steps} steps of {scenario.dt * 1e3:g} ms (MuJoCo, constant action), median of "
+          f"{args.repeats} interleaved rounds ({args.clock} time)")
+    print(f"{'case':<44} {'sub-env steps/s':>16}")
+    print(f"{f'TrackingVectorEnv, num_envs={n}':<44} {np.median(vector_rate):16.0f}")
+    print(f"{f'{n} x TrackingEnv':<44} {np.median(single_rate):16.0f}")
+    print(f"vector / single: {np.median(ratios):.2f} (spread {ratios.min():.2f}-{ratios.max():.2f})")
 
 
 if __name__ == "__main__":

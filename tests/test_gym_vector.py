@@ -1,6 +1,6 @@
 """The vector environment: each sub-environment is the single ``TrackingEnv`` bit for bit, on the batch.
 
-Needs the extra ``[gym]``; .ci/run fails if any test here is skipped.
+Needs the extra ``[gym]``.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ gymnasium = pytest.importorskip("gymnasium")
 
 from gymnasium.vector import AutoresetMode  # noqa: E402
 
-import wmr_mj.gym_vector as gym_vector  # noqa: E402
+import wmr_mj.gym.vector as gym_vector  # noqa: E402
 from wmr_mj.gym import ENV_ID, TrackingEnv  # noqa: E402
-from wmr_mj.gym_vector import TrackingVectorEnv  # noqa: E402
+from wmr_mj.gym.vector import TrackingVectorEnv  # noqa: E402
 
 # Noise disturbances draw from the seed
 OVERRIDES = {"duration": 0.6, "expect": {"after": 0.1}, "disturbance": {"type": "noise"}}

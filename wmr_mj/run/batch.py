@@ -135,7 +135,7 @@ class BatchLoop:
     cell runs; the caller writes the cells' signals into ``signals[:, k - base]``, may end cells at
     that instant (``stop``: a controller's failure or fault) and sends back the (N, 2) torques to
     hold for the next ``control_period`` steps (the rows of the running cells, ``active``, are read).
-    ``run`` drives it with a ``BatchController``; ``wmr_mj.gym_vector.TrackingVectorEnv`` with an
+    ``run`` drives it with a ``BatchController``; ``wmr_mj.gym.vector.TrackingVectorEnv`` with an
     agent's actions. When the generator ends, ``results()`` holds each cell's rows.
 
     Parameters are those of ``simulate_batch``, per cell where that says so; ``tracking_offset`` (N,);

@@ -2,7 +2,9 @@
 
 ``TrackingEnv(scenario="circle", plant="mujoco")``, registered as ``wmr_mj/Tracking-v0`` when this
 module is imported (``gymnasium.make("wmr_mj.gym:wmr_mj/Tracking-v0")`` imports it; pass
-``scenario=`` for another). The default, ``DEFAULT_SCENARIO``, is the shipped ``circle``: a 2 m
+``scenario=`` for another), with a vector entry point: ``gymnasium.make_vec(ENV_ID, num_envs=N,
+vectorization_mode="vector_entry_point")`` makes N of these on one batch plant
+(``wmr_mj.gym.vector.TrackingVectorEnv``). The default, ``DEFAULT_SCENARIO``, is the shipped ``circle``: a 2 m
 circle at 0.5 m/s for 60 s, starting on it, so an untrained agent starts with a small error. The
 physics is the runner's own stepping code (``wmr_mj.run.runner.ClosedLoop``), so an episode is a run
 of the scenario in which the agent's action is the torque: the same plant, reference, disturbance,
@@ -292,4 +294,4 @@ class TrackingEnv(gymnasium.Env):
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="wmr_mj.gym:TrackingEnv",
-                       vector_entry_point="wmr_mj.gym_vector:TrackingVectorEnv")
+                       vector_entry_point="wmr_mj.gym.vector:TrackingVectorEnv")
