@@ -16,7 +16,8 @@ from wmr_mj.disturbances import PaperSinusoid, SeededNoise, StepDisturbance
 from wmr_mj.params import RobotParams
 from wmr_mj.plants import analytic_batch, friction_batch
 from wmr_mj.plants.analytic import AnalyticPlant
-from wmr_mj.plants.analytic_batch import AnalyticBatchPlant, batch_plant
+from wmr_mj.plants.analytic_batch import AnalyticBatchPlant
+from wmr_mj.plants.batching import batch_plant
 from wmr_mj.plants.cells import PlantCells
 from wmr_mj.plants.friction import FrictionPlant
 from wmr_mj.plants.friction_batch import FrictionBatchPlant

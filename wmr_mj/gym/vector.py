@@ -2,7 +2,7 @@
 
 ``gymnasium.make_vec("wmr_mj/Tracking-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 (after ``import wmr_mj.gym``, which registers both) makes a ``TrackingVectorEnv``: N sub-environments
-of one scenario whose robots are the cells of one batch plant (``wmr_mj.run.batch.batch_plant``:
+of one scenario whose robots are the cells of one batch plant (``wmr_mj.plants.batching.batch_plant``:
 MuJoCo on ``mujoco.batch``, the analytic plant cell by cell), stepped in lockstep by the batched
 loop (``wmr_mj.run.batch.BatchLoop.steps``) instead of N closed loops. Sub-environment i is
 ``TrackingEnv`` under the same seeds and actions, bit for bit: observation, reward, terminated,
@@ -35,7 +35,8 @@ from gymnasium.vector.utils import batch_space
 from wmr_mj.compose import build
 from wmr_mj.gym import DEFAULT_SCENARIO, Segment, check_seed, next_episode_seed, observation_layout, resolved_scenario
 from wmr_mj.plants.base import LAYOUT
-from wmr_mj.run.batch import BatchLoop, batch_plant
+from wmr_mj.plants.batching import batch_plant
+from wmr_mj.run.batch import BatchLoop
 from wmr_mj.run.result import COMPLETED, DIVERGED, INTERRUPTED
 from wmr_mj.scenario.definition import Scenario
 

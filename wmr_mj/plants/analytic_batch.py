@@ -16,7 +16,8 @@ of a zero.
 Taken: an ``AnalyticPlant`` without a slip source, or a ``PayloadSchedule`` of one (``batch_key``).
 Not taken: a slip source (prescribed or replayed) and a plant behind motors (``ActuatedPlant``),
 stepped by ``PlantCells`` one after the other; the friction-slip plant has its own
-(``wmr_mj.plants.friction_batch``). ``batch_plant`` chooses. The disturbances are sampled by ``wmr_mj.plants.cell_disturbances``.
+(``wmr_mj.plants.friction_batch``); ``wmr_mj.plants.batching.batch_plant`` chooses. The disturbances
+are sampled by ``wmr_mj.plants.cell_disturbances``.
 """
 
 from __future__ import annotations
@@ -51,29 +52,6 @@ def batch_key(plant) -> tuple | None:
     if type(core) is AnalyticPlant and isinstance(core._slip, NoSlip):
         return ("analytic", core.dt)
     return None
-
-
-def cells_key(plant) -> tuple | None:
-    """What non-MuJoCo cells must share to be stepped by one vectorised plant (this ``batch_key``, or
-    ``friction_batch.batch_key`` for the friction-slip plant), None for the plants ``PlantCells`` steps."""
-    from wmr_mj.plants import friction_batch
-
-    return batch_key(plant) or friction_batch.batch_key(plant)
-
-
-def batch_plant(plants: Sequence):
-    """The batch plant of non-MuJoCo cells: ``AnalyticBatchPlant`` (from ``VECTORISED_FROM`` cells) or
-    ``FrictionBatchPlant`` (from ``friction_batch.VECTORISED_FROM``) when it takes every cell (one
-    ``cells_key``), else ``PlantCells``."""
-    from wmr_mj.plants import friction_batch
-
-    keys = {cells_key(p) for p in plants}
-    kind = next(iter(keys))[0] if len(keys) == 1 and None not in keys else None
-    if kind == "analytic" and len(plants) >= VECTORISED_FROM:
-        return AnalyticBatchPlant(plants)
-    if kind == "friction" and len(plants) >= friction_batch.VECTORISED_FROM:
-        return friction_batch.FrictionBatchPlant(plants)
-    return PlantCells(plants)
 
 
 class AnalyticBatchPlant(ScheduledCells):

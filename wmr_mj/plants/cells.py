@@ -37,7 +37,7 @@ class PlantCells:
 
     The batch plant of the plants no vectorised one takes: the friction-slip plant, an analytic plant
     with a slip source, a plant behind motors, and analytic batches below
-    ``wmr_mj.plants.analytic_batch.VECTORISED_FROM`` cells (``analytic_batch.batch_plant`` chooses).
+    ``wmr_mj.plants.analytic_batch.VECTORISED_FROM`` cells (``wmr_mj.plants.batching.batch_plant`` chooses).
 
     Parameters
     ----------

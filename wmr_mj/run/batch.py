@@ -44,29 +44,6 @@ def per_cell(controllers: Sequence[Controller]) -> PerCellBatch:
     return PerCellBatch(controllers, torque_problem)
 
 
-def batch_plant(plants: Sequence, nthread: int = 1):
-    """The batch plant of N single plants (one kind, built as for single runs): MuJoCo plants (or a
-    ``PayloadSchedule`` of one) on one ``mujoco.batch.Batch`` (``MujocoBatchPlant`` from
-    ``VECTORISED_FROM`` cells, ``MujocoCells`` below), any other plant stepped alone (``PlantCells``)."""
-    from wmr_mj.plants.cells import PlantCells
-    from wmr_mj.plants.mujoco import MujocoPlant
-    from wmr_mj.plants.payload import PayloadSchedule
-
-    def vectorised(plant) -> tuple | None:
-        if isinstance(plant, PayloadSchedule) and isinstance(plant.plant, MujocoPlant):
-            return plant.plant, plant.payload
-        return (plant, None) if isinstance(plant, MujocoPlant) else None
-
-    cells = [vectorised(p) for p in plants]
-    if not all(cell is not None for cell in cells):
-        return PlantCells(plants)
-    from wmr_mj.plants.mujoco_batch import VECTORISED_FROM, MujocoBatchPlant, MujocoCells
-
-    if len(cells) >= VECTORISED_FROM:
-        return MujocoBatchPlant([cell[0] for cell in cells], [cell[1] for cell in cells], nthread)
-    return MujocoCells(plants, nthread)
-
-
 def cell_error(err: BaseException) -> tuple[str, str]:
     """(one-line error, traceback) of a cell's failure as a single run reports it (``errors[i]`` of a
     ``BatchController``): a returned non-torque has its line and no traceback."""

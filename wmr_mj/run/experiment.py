@@ -323,30 +323,13 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     return outcomes
 
 
-def _vectorised_mujoco(plant) -> tuple | None:
-    """(MujocoPlant, payload or None) of a plant ``MujocoBatchPlant`` can take, else None (behind motors)."""
-    from wmr_mj.plants.mujoco import MujocoPlant
-    from wmr_mj.plants.payload import PayloadSchedule
-
-    if isinstance(plant, PayloadSchedule) and isinstance(plant.plant, MujocoPlant):
-        return plant.plant, plant.payload
-    return (plant, None) if isinstance(plant, MujocoPlant) else None
-
-
 def _batch_group(cell: _Cell) -> tuple:
     """What cells must share to run in one batch (``run_batch``)."""
+    from wmr_mj.plants.batching import group_key
+
     scenario = cell.scenario
-    vectorised = _vectorised_mujoco(cell.plant)
-    if vectorised is not None:
-        from wmr_mj.plants.mujoco_batch import batch_key
-
-        plant_key = batch_key(vectorised[0])
-    else:
-        from wmr_mj.plants.analytic_batch import cells_key
-
-        plant_key = ("cells", cell.plant.name, cells_key(cell.plant))
     return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
-            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), plant_key,
+            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), group_key(cell.plant),
             _batchable(cell), controller_batch_key(cell.controller))
 
 
@@ -379,19 +362,10 @@ def _batch_controller(cells: Sequence[_Cell]):
 
 def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
-    from wmr_mj.plants.analytic_batch import batch_plant
+    from wmr_mj.plants.batching import batch_plant
     from wmr_mj.run.batch import simulate_batch
 
-    vectorised = [_vectorised_mujoco(c.plant) for c in cells]
-    if all(v is not None for v in vectorised):
-        from wmr_mj.plants.mujoco_batch import VECTORISED_FROM, MujocoBatchPlant, MujocoCells
-
-        if len(cells) >= VECTORISED_FROM:
-            plant = MujocoBatchPlant([v[0] for v in vectorised], [v[1] for v in vectorised], nthread)
-        else:
-            plant = MujocoCells([c.plant for c in cells], nthread)
-    else:
-        plant = batch_plant([c.plant for c in cells])
+    plant = batch_plant([c.plant for c in cells], nthread)
     scenarios = [c.scenario for c in cells]
     controller = _batch_controller(cells)
     return simulate_batch(
