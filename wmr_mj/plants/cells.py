@@ -23,12 +23,18 @@ class CellObservations:
         self.values = np.zeros((n, SIZE))
         self.cells = [Observation(self.values[i]) for i in range(n)]
         self.values[:] = Observation().values  # a new Observation's defaults (NaN normal force, contact 1, ...)
+        self._sensed = [cell.sensed for cell in self.cells]
 
-    def set_time(self, times: Sequence[float], ids: Sequence[int]) -> None:
-        """Write the ``sensed.time`` of the cells ``ids`` (a float attribute, not in ``values``)."""
-        cells = self.cells
-        for i in ids:
-            cells[i].sensed.time = times[i]
+    def set_time(self, time: float, ids: Sequence[int] | None = None) -> None:
+        """Write ``time`` as the ``sensed.time`` of the cells ``ids`` (None: every cell; a float attribute,
+        not in ``values``)."""
+        if ids is None:
+            for sensed in self._sensed:
+                sensed.time = time
+        else:
+            sensed = self._sensed
+            for i in ids:
+                sensed[i].time = time
 
 
 class PlantCells:

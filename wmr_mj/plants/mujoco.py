@@ -112,6 +112,32 @@ def _quaternion_product(p, q) -> tuple[float, float, float, float]:
     )
 
 
+def into_floor_frame(into_floor, position, velocity, orientation):
+    """Position, velocity and orientation quaternion of the base rotated by ``into_floor`` (the floor
+    frame's conjugate) into the floor frame; the angular velocity, body-frame, needs no rotation.
+    Pure arithmetic: floats (``MujocoPlant``) or (N,) arrays over cells (``MujocoBatchPlant``)."""
+    return (_rotate(into_floor, position), _rotate(into_floor, velocity),
+            _quaternion_product(into_floor, orientation))
+
+
+def rotation_entries(qw, qx, qy, qz):
+    """Entries (r00, r10, r20, r21, r22, r01, r11) of the rotation R (columns x_b, y_b, z_b) of the unit
+    quaternion (w, x, y, z): those the observation reads. Pure arithmetic, as ``into_floor_frame``."""
+    xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
+    yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz
+    return (1.0 - 2.0 * (yy + zz), 2.0 * (xy + wz), 2.0 * (xz - wy), 2.0 * (yz + wx),
+            1.0 - 2.0 * (xx + yy), 2.0 * (xy - wz), 1.0 - 2.0 * (xx + zz))
+
+
+def continuous_heading(angle, previous):
+    """The heading ``angle`` in [-pi, pi] (atan2 of the body x axis on the floor) plus the whole turns
+    that bring it within pi of ``previous``: theta kept continuous. Pure arithmetic, as
+    ``into_floor_frame`` (a comparison counts 0 or 1)."""
+    turn = angle - previous
+    # +-2 pi where the turn leaves [-pi, pi], else 0 (turn + 0 is turn but for -0, which previous + turn absorbs)
+    return previous + (turn + (_TWO_PI * (turn < -math.pi) - _TWO_PI * (turn > math.pi)))
+
+
 def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
     """Write Table 1 (with overrides) into ``spec``; return the caster's distance ahead of M.
 
@@ -605,31 +631,18 @@ class MujocoPlant:
         """Fill the observation from qpos/qvel (new state) and the contact sensors (last step)."""
         px, py, pz, qw, qx, qy, qz, phi_r, phi_l = self._qpos.tolist()
         vx, vy, vz, bx, by, bz, rate_r, rate_l = self._qvel.tolist()
-        if self._inclined:  # into the floor frame (the angular velocity is body-frame: unchanged)
-            into_floor = self._into_floor
-            px, py, pz = _rotate(into_floor, (px, py, pz))
-            vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
-            qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
+        if self._inclined:
+            (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz) = into_floor_frame(
+                self._into_floor, (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz))
         found_r, normal_r, t1_r, t2_r, found_l, normal_l, t1_l, t2_l = self._contact_block.tolist()
         b = self._half_track
 
-        # Entries of the base rotation R (columns x_b, y_b, z_b) from the quaternion (w, x, y, z);
-        # only those used below.
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        r00, r10, r20, r21, r22, r01, r11 = rotation_entries(qw, qx, qy, qz)
 
         # Heading theta: the body x axis e = x_b projected on the floor, kept continuous.
         planar = r00 * r00 + r10 * r10  # |e_xy|^2
         norm = math.sqrt(planar)
-        turn = math.atan2(r10, r00) - self._theta
-        if turn > math.pi:
-            turn -= _TWO_PI
-        elif turn < -math.pi:
-            turn += _TWO_PI
-        theta = self._theta + turn
+        theta = continuous_heading(math.atan2(r10, r00), self._theta)
         self._theta = theta
         # The free joint's angular velocity (bx, by, bz) is in the body frame, w = R (bx, by, bz).
         # theta' = (e_x e_y' - e_y e_x') / |e_xy|^2 with e' = w x e; using w . e = bx and |e| = 1 this is
@@ -646,8 +659,6 @@ class MujocoPlant:
         slip_r = forward - b * spin_forward - radius * rate_r
         slip_l = forward + b * spin_forward - radius * rate_l
         lateral = vy * hx - vx * hy
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         if self._has_patches:  # only the friction rule reads the ground points (wheels at M -+ b y_b)
             self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
         # The state just read is the one the next step's contact is solved at: cap its friction reference.

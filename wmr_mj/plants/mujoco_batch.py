@@ -32,15 +32,16 @@ import numpy as np
 
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
-from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant,
-                                  _conjugate, _quaternion_product, _rotate, _yaw_quaternion, platform_with_payload)
+from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant, _conjugate,
+                                  _quaternion_product, _rotate, _yaw_quaternion, continuous_heading, into_floor_frame,
+                                  platform_with_payload, rotation_entries)
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7
 # Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs less
 # than each cell's own (``MujocoCells``), measured with benchmarks/step_cost.py --batch (docs/speed.md).
 VECTORISED_FROM = 32
-_TWO_PI = 2.0 * math.pi
+_CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 # Model fields that must be equal in every cell of a batch (the rest of the structure follows from
 # the scene file, which is part of the key): compared at construction.
 _SHARED_FIELDS = ("body_pos", "body_mass", "body_ipos", "body_inertia", "geom_size", "geom_pos",
@@ -188,19 +189,25 @@ class MujocoBatchPlant:
         self.n = n
         self.dt = first.dt
         self.torque_limit = np.array([p.torque_limit for p in cells])
+        self._limits = self.torque_limit[:, None]
+        self._negative_limits = -self._limits
         self._payloads = list(payloads) if payloads is not None else [None] * n
         self._payload_steps = np.array([-1 if pl is None or pl.mass <= 0.0 else
                                         int(math.ceil(pl.time / first.dt - 1e-9)) for pl in self._payloads])
+        self._arrivals: dict[int, list[int]] = {}  # step -> the cells whose payload arrives before it
+        for i, at in enumerate(self._payload_steps.tolist()):
+            if at >= 0:
+                self._arrivals.setdefault(at, []).append(i)
         model = first.model  # flg_surfacevel is set on it (MujocoPlant): the batch copies it now
         self.batch = mujoco.batch.Batch(model, n, nthread)
         batch = self.batch
         self._qpos, self._qvel = batch.bind("qpos"), batch.bind("qvel")
         self._ctrl, self._qfrc = batch.bind("ctrl"), batch.bind("qfrc_applied")
         adr = int(model.sensor(CONTACT_SENSORS[0]).adr[0])
-        self._sensors = batch.bind("sensordata")
-        self._contact_slice = slice(adr, adr + 2 * CONTACT_SENSOR_SIZE)
-        self._warnings = batch.warning
-        self._bad_acceleration = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._contact = batch.bind("sensordata")[:, adr:adr + 2 * CONTACT_SENSOR_SIZE]
+        # MuJoCo's count of state resets per cell (mjWARN_BADQACC), and its value before the step
+        self._resets = batch.warning[:, int(mujoco.mjtWarning.mjWARN_BADQACC), 1]
+        self._resets_before = self._resets.copy()
         self._wheel_geoms = first._wheel_geoms
         # The friction rule's target per wheel (MujocoPlant._set_friction): its pair's friction (both
         # tangent directions) or, without a wheel-floor pair, its geom's
@@ -251,7 +258,8 @@ class MujocoBatchPlant:
                 self._own_disturbance.append(i)
             else:
                 shared.setdefault(d, []).append(i)
-        self._shared_disturbance = [(d, np.array(ids)) for d, ids in shared.items()]
+        # (a group of every cell as a slice: a view, not the copies of an index array)
+        self._shared_disturbance = [(d, slice(None) if len(ids) == n else np.array(ids)) for d, ids in shared.items()]
 
         self.observations = CellObservations(n)
         for disturbance, cell in zip(self._disturbances, self.observations.cells):
@@ -270,11 +278,12 @@ class MujocoBatchPlant:
         self.lifting_moments = np.zeros((n, 2))
         # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
         self._sides = np.array([[-1.0], [1.0]])
-        self._tangent_rows = tuple(tuple(self._tangents[:, axis, k].copy() for k in range(3)) for axis in range(2))
+        self._tangent_rows = self._tangents.transpose(2, 1, 0).copy()  # (3, 2, N): component, tangent axis, cell
         self._tip_along, self._tip_across = self._tip_line[:, 0].copy(), self._tip_line[:, 1].copy()
         self._caster_ahead, self._caster_below, self._caster_radius = (self._caster_place[:, k].copy() for k in range(3))
         self._wheel_geom_list = list(self._wheel_geoms)
         self._rows = np.empty((SIZE, n))
+        self._state = np.empty((9 + 8 + 2 * CONTACT_SENSOR_SIZE, n))  # qpos, qvel, contact sensors as rows
         self._capped = np.zeros((2, n), dtype=bool)
         self._tipping = np.zeros((2, n), dtype=bool)
         self._last_tip_moment = np.zeros((2, n), dtype=np.int64)
@@ -316,28 +325,29 @@ class MujocoBatchPlant:
         if self._has_patches:
             self._update_friction(np.arange(self.n))
         batch.forward()
-        self._observe(self._sensors[:, self._contact_slice])
-        self.observations.set_time([0.0] * self.n, range(self.n))
+        self._observe(self._contact)
+        self.observations.set_time(0.0)
         return self._values
 
     def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
         """Apply (N, 2) wheel torques (saturated per cell) for one ``dt`` to the cells ``ids`` (sorted);
         the others keep their state. Updates ``observations``."""
-        limit = self.torque_limit[ids, None]
-        tau = torque[ids]
-        tau = np.where(tau > limit, limit, np.where(tau < -limit, -limit, tau))
-        self._ctrl[ids] = tau
-        self._torque[ids] = tau
+        every = len(ids) == self.n
+        cells = slice(None) if every else ids  # while every cell runs: views, not the copies of an index array
+        tau = np.minimum(np.maximum(torque[cells], self._negative_limits[cells]), self._limits[cells])
+        self._ctrl[cells] = tau
+        self._torque[cells] = tau
         steps, dt = self._steps, self.dt
         qfrc, tau_d = self._qfrc, self._tau_d
         # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d. The cells
         # stepped together have taken the same number of steps (ended cells are not stepped): one t.
-        t = int(steps[ids[0]]) * dt
-        for disturbance, cells in self._shared_disturbance:
+        step = int(steps[ids[0]])
+        t = step * dt
+        for disturbance, group in self._shared_disturbance:
             value = disturbance(t)
-            tau_d[cells, 0], tau_d[cells, 1] = float(value[0]), float(value[1])
-            qfrc[cells, _RIGHT_DOF] = -tau_d[cells, 0]
-            qfrc[cells, _LEFT_DOF] = -tau_d[cells, 1]
+            d_r, d_l = float(value[0]), float(value[1])
+            tau_d[group] = (d_r, d_l)
+            qfrc[group, _RIGHT_DOF:_LEFT_DOF + 1] = (-d_r, -d_l)
         if self._own_disturbance:
             active = set(ids.tolist())
             disturbances = self._disturbances
@@ -348,18 +358,22 @@ class MujocoBatchPlant:
                     qfrc[i, _RIGHT_DOF] = -d_r
                     qfrc[i, _LEFT_DOF] = -d_l
                     tau_d[i, 0], tau_d[i, 1] = d_r, d_l
-        for i in np.flatnonzero(self._payload_steps[ids] == steps[ids]).tolist():
-            self._set_platform(int(ids[i]), self._payloads[int(ids[i])])
+        arriving = self._arrivals.get(step)
+        if arriving:
+            active = set(ids.tolist())
+            for i in arriving:
+                if i in active:
+                    self._set_platform(i, self._payloads[i])
         if self._has_patches:
             self._update_friction(ids)
-        resets = self._warnings[ids, self._bad_acceleration, 1].copy()
-        self.batch.step(ids if len(ids) != self.n else None)
-        steps[ids] += 1
-        self._observe(self._sensors[:, self._contact_slice])
-        reset = ids[self._warnings[ids, self._bad_acceleration, 1] != resets]
-        if reset.size:
-            self._values[reset, 0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
-        self.observations.set_time((steps * dt).tolist(), ids.tolist())
+        resets, before = self._resets, self._resets_before
+        before[:] = resets
+        self.batch.step(None if every else ids)
+        steps[cells] += 1
+        self._observe(self._contact)
+        if (resets != before).any():
+            self._values[resets != before, 0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
+        self.observations.set_time((step + 1) * dt, None if every else ids.tolist())
 
     # ------------------------------------------------------------------ per-cell parts of the model
 
@@ -409,34 +423,26 @@ class MujocoBatchPlant:
             self._observe_cells(contact)
 
     def _observe_cells(self, contact: np.ndarray) -> None:
-        # Rows of contiguous copies (a numpy call on a strided column costs twice one on a row): the
-        # scalars of a cell as (N,) arrays, the two wheels as (2, N) arrays (right, left)
-        q, v, sensed = self._qpos.T.copy(), self._qvel.T.copy(), contact.T.copy()
-        px, py, pz, qw, qx, qy, qz = q[0], q[1], q[2], q[3], q[4], q[5], q[6]
-        phi = q[7:9]
-        vx, vy, vz, bx, by, bz = v[0], v[1], v[2], v[3], v[4], v[5]
-        rates = v[6:8]
-        rate_r, rate_l = v[6], v[7]
+        # One contiguous copy of the state read (a numpy call on a strided column costs twice one on a
+        # row): a cell's scalars as (N,) rows, the two wheels' as (2, N) arrays (right, left)
+        state = self._state
+        state[0:9] = self._qpos.T
+        state[9:17] = self._qvel.T
+        state[17:] = contact.T
+        px, py, pz, qw, qx, qy, qz = state[0:7]
+        vx, vy, vz, bx, by, bz = state[9:15]
+        phi, rates = state[7:9], state[15:17]
+        rate_r, rate_l = rates
+        sensed = state[17:]
         if self._inclined:
-            into_floor = self._into_floor
-            px, py, pz = _rotate(into_floor, (px, py, pz))
-            vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
-            qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
-        found, normal = sensed[0::CONTACT_SENSOR_SIZE], sensed[1::CONTACT_SENSOR_SIZE]
-        t1, t2 = sensed[2::CONTACT_SENSOR_SIZE], sensed[3::CONTACT_SENSOR_SIZE]
+            (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz) = into_floor_frame(
+                self._into_floor, (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz))
         b = self._half_track
 
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-
+        r00, r10, r20, r21, r22, r01, r11 = rotation_entries(qw, qx, qy, qz)
         planar = r00 * r00 + r10 * r10
         norm = np.sqrt(planar)
-        turn = np.arctan2(r10, r00) - self._theta
-        turn = np.where(turn > math.pi, turn - _TWO_PI, np.where(turn < -math.pi, turn + _TWO_PI, turn))
-        theta = self._theta + turn
+        theta = continuous_heading(np.arctan2(r10, r00), self._theta)
         self._theta = theta
         yaw_rate = (r21 * by + r22 * bz) / planar
         hx, hy = r00 / norm, r10 / norm
@@ -446,34 +452,36 @@ class MujocoBatchPlant:
         # forward -+ b spin_forward - r rate: the sign (-1, +1) multiplies exactly, a + (-x) is a - x
         slip = forward + self._sides * (b * spin_forward) - self._radius * rates
         lateral = vy * hx - vx * hy
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         if self._has_patches:
             self._ground = np.stack((px - b * r01, py - b * r11, px + b * r01, py + b * r11), axis=1)
-        speed_squared = slip * slip + lateral * lateral
         cap_friction_references(self, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
-                                self._capped | (speed_squared > SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP))
+                                self._capped | (slip * slip + lateral * lateral > _CAP_SQUARED))
 
         roll = np.arctan2(r21, r22)
         pitch = np.arcsin(np.maximum(-1.0, np.minimum(1.0, -r20)))
-        (a1, b1, c1), (a2, b2, c2) = self._tangent_rows
-        t1_sum, t2_sum = t1[0] + t1[1], t2[0] + t2[1]
-        lateral_friction = t1_sum * (a1 * r01 + b1 * r11 + c1 * r21) + t2_sum * (a2 * r01 + b2 * r11 + c2 * r21)
-        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + self._radius * lateral_friction
+        # Both tangent axes at once, (2, N): y_b . t and x_b . t, times the summed wheels' tangent forces
+        first, second, third = self._tangent_rows
+        tangent_forces = sensed[2:4] + sensed[6:8]
+        lateral_parts = tangent_forces * (first * r01 + second * r11 + third * r21)
+        longitudinal_parts = tangent_forces * (first * r00 + second * r10 + third * r20)
+        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + self._radius * (lateral_parts[0] + lateral_parts[1])
         self.roll_moment = moment
-        longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous = self._previous_rates
         spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self.dt
-        self._previous_rates = rates
-        pitch_moment = -(self._radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
-        along, across = self._tip_along, self._tip_across
+        previous[:] = rates
+        pitch_moment = -(self._radius * (longitudinal_parts[0] + longitudinal_parts[1])
+                         + self._spin_inertia * spin_acceleration)
+        along_moment, across_pitch = self._tip_along * moment, self._tip_across * pitch_moment
         lifting = np.empty((2, self.n))
-        lifting[0] = np.maximum(across * pitch_moment - along * moment, -moment)
-        lifting[1] = np.maximum(along * moment + across * pitch_moment, moment)
+        lifting[0] = across_pitch - along_moment
+        lifting[1] = along_moment + across_pitch
+        lifting = np.maximum(lifting, self._sides * moment)
         self.lifting_moments = lifting.T
         caster_off = pz + self._caster_ahead * r20 + self._caster_below * r22 > self._caster_radius
         self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
-        airborne = ~((found > 0.0) & (normal > 0.0))
+        positive = sensed > 0.0
+        found = positive[0::CONTACT_SENSOR_SIZE]
+        airborne = ~(found & positive[1::CONTACT_SENSOR_SIZE])
         lift = classify_lifts(self, airborne, lifting)
 
         rows = self._rows  # the observation as rows, written into the cells' values at once
@@ -484,8 +492,8 @@ class MujocoBatchPlant:
         rows[10:12] = self._torque.T
         rows[12:14] = slip
         rows[14] = lateral
-        rows[15:17] = normal
-        rows[17:19] = found > 0.0
+        rows[15:17] = sensed[1::CONTACT_SENSOR_SIZE]
+        rows[17:19] = found
         rows[19:21] = self._tau_d.T
         rows[21], rows[22] = roll, pitch
         rows[23:25] = lift
