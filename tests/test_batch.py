@@ -340,3 +340,25 @@ def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resum
     report = run_sweep(load_sweep(path), tmp_path / "many", again, progress=None, batch=4)
     assert (report.skipped, report.ran, again.sizes) == (11, 1, [1])
     assert (tmp_path / "one" / "results.csv").read_text() == (tmp_path / "many" / "results.csv").read_text()
+
+
+# ---- the plant code over cells on what the tests above leave out ------------------------------------
+
+def test_the_plant_code_over_cells_is_each_cell_s_own_on_a_slope_with_cells_that_end_apart(monkeypatch):
+    """``MujocoBatchPlant`` against ``MujocoCells`` on an inclined floor (the floor-frame rotation of
+    every state), with cells that end at different steps (the steps of some cells, not all) and one
+    that diverges: every cell bit for bit."""
+    import wmr_mj.plants.mujoco_batch as mujoco_batch
+
+    slope = {"plants": ["mujoco"], "terrain.slope": {"angle": 0.08, "downhill_heading": 0.6}}
+    cells = [short("paper_curve", 0.5, **slope), short("paper_curve", 0.2, seed=1, **slope),
+             short("paper_curve", 0.5, **{"limits.max_saturation_time": 0.02}, **slope),  # diverges
+             short("paper_curve", 0.35, seed=2, **{"initial_pose": [0.76, 0.98, 0.05]}, **slope)]
+    each = run_batch(cells)  # 4 cells: below VECTORISED_FROM, each cell's MujocoPlant code
+    monkeypatch.setattr(mujoco_batch, "VECTORISED_FROM", 1)
+    over_cells = run_batch(cells)
+    ends = [(o.results["mujoco"].status, o.results["mujoco"].end_time) for o in over_cells]
+    assert [status for status, _ in ends] == ["completed", "completed", "diverged", "completed"]
+    assert [end for _, end in ends] == pytest.approx([0.5, 0.2, 0.025, 0.35])
+    for a, b in zip(each, over_cells):
+        assert outcome_differences(a, b) == []

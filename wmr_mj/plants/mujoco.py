@@ -125,8 +125,10 @@ def rotation_entries(qw, qx, qy, qz):
     quaternion (w, x, y, z): those the observation reads. Pure arithmetic, as ``into_floor_frame``."""
     xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
     yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz
-    return (1.0 - 2.0 * (yy + zz), 2.0 * (xy + wz), 2.0 * (xz - wy), 2.0 * (yz + wx),
-            1.0 - 2.0 * (xx + yy), 2.0 * (xy - wz), 1.0 - 2.0 * (xx + zz))
+    # 2 s as s + s: the same double (both exact), and on arrays an add costs half a product by a scalar
+    s00, s10, s20, s21 = yy + zz, xy + wz, xz - wy, yz + wx
+    s22, s01, s11 = xx + yy, xy - wz, xx + zz
+    return (1.0 - (s00 + s00), s10 + s10, s20 + s20, s21 + s21, 1.0 - (s22 + s22), s01 + s01, 1.0 - (s11 + s11))
 
 
 def continuous_heading(angle, previous):

@@ -277,7 +277,8 @@ class MujocoBatchPlant:
         self.roll_moment = np.zeros(n)
         self.lifting_moments = np.zeros((n, 2))
         # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
-        self._sides = np.array([[-1.0], [1.0]])
+        self._ones, self._minus_ones = np.ones(n), -np.ones(n)
+        self._dt = np.full(n, self.dt)
         self._tangent_rows = self._tangents.transpose(2, 1, 0).copy()  # (3, 2, N): component, tangent axis, cell
         self._tip_along, self._tip_across = self._tip_line[:, 0].copy(), self._tip_line[:, 1].copy()
         self._caster_ahead, self._caster_below, self._caster_radius = (self._caster_place[:, k].copy() for k in range(3))
@@ -371,7 +372,7 @@ class MujocoBatchPlant:
         self.batch.step(None if every else ids)
         steps[cells] += 1
         self._observe(self._contact)
-        if (resets != before).any():
+        if np.count_nonzero(resets != before):
             self._values[resets != before, 0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
         self.observations.set_time((step + 1) * dt, None if every else ids.tolist())
 
@@ -423,59 +424,63 @@ class MujocoBatchPlant:
             self._observe_cells(contact)
 
     def _observe_cells(self, contact: np.ndarray) -> None:
-        # One contiguous copy of the state read (a numpy call on a strided column costs twice one on a
-        # row): a cell's scalars as (N,) rows, the two wheels' as (2, N) arrays (right, left)
+        # Numpy's cost per call, not per cell, sets the pace here (about 0.5 us at N = 64, measured): one
+        # contiguous copy of the state read (a call on a strided column costs twice one on a row), views
+        # by index (unpacking an array iterates it), operands of equal shape (a broadcast or a Python
+        # float operand costs up to twice), np.count_nonzero for "any" (ndarray.any: 4x).
         state = self._state
         state[0:9] = self._qpos.T
         state[9:17] = self._qvel.T
         state[17:] = contact.T
-        px, py, pz, qw, qx, qy, qz = state[0:7]
-        vx, vy, vz, bx, by, bz = state[9:15]
-        phi, rates = state[7:9], state[15:17]
-        rate_r, rate_l = rates
+        px, py, pz, qw, qx, qy, qz = state[0], state[1], state[2], state[3], state[4], state[5], state[6]
+        vx, vy, vz, bx, by, bz = state[9], state[10], state[11], state[12], state[13], state[14]
+        phi, rates, rate_r, rate_l = state[7:9], state[15:17], state[15], state[16]
         sensed = state[17:]
         if self._inclined:
             (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz) = into_floor_frame(
                 self._into_floor, (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz))
-        b = self._half_track
+        b, radius, spin_inertia = self._half_track, self._radius, self._spin_inertia
+        rows = self._rows  # the observation as rows (some written by the ufuncs), copied into the cells' values at once
 
         r00, r10, r20, r21, r22, r01, r11 = rotation_entries(qw, qx, qy, qz)
         planar = r00 * r00 + r10 * r10
         norm = np.sqrt(planar)
         theta = continuous_heading(np.arctan2(r10, r00), self._theta)
         self._theta = theta
-        yaw_rate = (r21 * by + r22 * bz) / planar
+        yaw_rate = np.divide(r21 * by + r22 * bz, planar, out=rows[5])
         hx, hy = r00 / norm, r10 / norm
 
         forward = vx * hx + vy * hy
         spin_forward = -(bz * planar + bx * r20 * r22) / norm
-        # forward -+ b spin_forward - r rate: the sign (-1, +1) multiplies exactly, a + (-x) is a - x
-        slip = forward + self._sides * (b * spin_forward) - self._radius * rates
-        lateral = vy * hx - vx * hy
+        turning = b * spin_forward
+        slip = rows[12:14]
+        np.subtract(forward - turning, radius * rate_r, out=rows[12])
+        np.subtract(forward + turning, radius * rate_l, out=rows[13])
+        lateral = np.subtract(vy * hx, vx * hy, out=rows[14])
         if self._has_patches:
             self._ground = np.stack((px - b * r01, py - b * r11, px + b * r01, py + b * r11), axis=1)
-        cap_friction_references(self, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
-                                self._capped | (slip * slip + lateral * lateral > _CAP_SQUARED))
+        over = slip * slip + lateral * lateral > _CAP_SQUARED
+        if np.count_nonzero(over) or np.count_nonzero(self._capped):
+            cap_friction_references(self, slip, lateral, hx, hy, phi, r00, r01, r10, r11, qw, qx, qy, qz,
+                                    self._capped | over)
 
-        roll = np.arctan2(r21, r22)
-        pitch = np.arcsin(np.maximum(-1.0, np.minimum(1.0, -r20)))
+        np.arctan2(r21, r22, out=rows[21])  # roll
+        np.arcsin(np.maximum(self._minus_ones, np.minimum(self._ones, -r20)), out=rows[22])  # pitch
         # Both tangent axes at once, (2, N): y_b . t and x_b . t, times the summed wheels' tangent forces
-        first, second, third = self._tangent_rows
+        first, second, third = self._tangent_rows[0], self._tangent_rows[1], self._tangent_rows[2]
         tangent_forces = sensed[2:4] + sensed[6:8]
         lateral_parts = tangent_forces * (first * r01 + second * r11 + third * r21)
         longitudinal_parts = tangent_forces * (first * r00 + second * r10 + third * r20)
-        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + self._radius * (lateral_parts[0] + lateral_parts[1])
+        moment = spin_inertia * (rate_r + rate_l) * yaw_rate + radius * (lateral_parts[0] + lateral_parts[1])
         self.roll_moment = moment
         previous = self._previous_rates
-        spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self.dt
+        spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self._dt
         previous[:] = rates
-        pitch_moment = -(self._radius * (longitudinal_parts[0] + longitudinal_parts[1])
-                         + self._spin_inertia * spin_acceleration)
+        pitch_moment = -(radius * (longitudinal_parts[0] + longitudinal_parts[1]) + spin_inertia * spin_acceleration)
         along_moment, across_pitch = self._tip_along * moment, self._tip_across * pitch_moment
         lifting = np.empty((2, self.n))
-        lifting[0] = across_pitch - along_moment
-        lifting[1] = along_moment + across_pitch
-        lifting = np.maximum(lifting, self._sides * moment)
+        np.maximum(across_pitch - along_moment, -moment, out=lifting[0])
+        np.maximum(along_moment + across_pitch, moment, out=lifting[1])
         self.lifting_moments = lifting.T
         caster_off = pz + self._caster_ahead * r20 + self._caster_below * r22 > self._caster_radius
         self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
@@ -484,18 +489,14 @@ class MujocoBatchPlant:
         airborne = ~(found & positive[1::CONTACT_SENSOR_SIZE])
         lift = classify_lifts(self, airborne, lifting)
 
-        rows = self._rows  # the observation as rows, written into the cells' values at once
         rows[0], rows[1], rows[2] = px, py, theta
-        rows[3], rows[4], rows[5] = vx, vy, yaw_rate
+        rows[3], rows[4] = vx, vy
         rows[6:8] = phi
         rows[8:10] = rates
         rows[10:12] = self._torque.T
-        rows[12:14] = slip
-        rows[14] = lateral
         rows[15:17] = sensed[1::CONTACT_SENSOR_SIZE]
         rows[17:19] = found
         rows[19:21] = self._tau_d.T
-        rows[21], rows[22] = roll, pitch
         rows[23:25] = lift
         self._values[:] = rows.T
 
@@ -507,11 +508,9 @@ class MujocoBatchPlant:
 
 def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi, r00, r01, r10, r11,
                             qw, qx, qy, qz, where: np.ndarray) -> None:
-    """``MujocoPlant._cap_friction_reference`` of the wheels ``where``: each wheel geom's surface velocity
+    """``MujocoPlant._cap_friction_reference`` of the wheels ``where`` (some): each wheel geom's surface velocity
     that caps its contact's slip at ``SLIP_REFERENCE_CAP`` (zero below it). ``slip``, ``phi`` (2, N),
     the rest (N,)."""
-    if not where.any():
-        return
     speed = np.sqrt(slip * slip + lateral * lateral)
     capped = speed > SLIP_REFERENCE_CAP
     scale = SLIP_REFERENCE_CAP / speed - 1.0
