@@ -68,7 +68,8 @@ SLIP_REFERENCE_CAP = 0.5
 TIP_LIFT_WINDOW = 0.05
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
-_TWO_PI = 2.0 * math.pi
+_PI, _MINUS_PI, _TWO_PI = math.pi, -math.pi, 2.0 * math.pi
+_CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 _STATE_FIELDS = ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "qacc_warmstart", "sensordata")
 _INF = math.inf
 
@@ -120,24 +121,24 @@ def into_floor_frame(into_floor, position, velocity, orientation):
             _quaternion_product(into_floor, orientation))
 
 
-def rotation_entries(qw, qx, qy, qz):
-    """Entries (r00, r10, r20, r21, r22, r01, r11) of the rotation R (columns x_b, y_b, z_b) of the unit
-    quaternion (w, x, y, z): those the observation reads. Pure arithmetic, as ``into_floor_frame``."""
+def rotation_and_heading(qw, qx, qy, qz, previous, atan2):
+    """The heading theta and the entries (r00, r10, r20, r21, r22, r01, r11) of the base rotation R
+    (columns x_b, y_b, z_b) of the unit quaternion (w, x, y, z), those the observation reads.
+
+    Theta is the angle ``atan2`` of the body x axis projected on the floor plus the whole turns that
+    bring it within pi of ``previous`` (kept continuous). Pure arithmetic, as ``into_floor_frame``:
+    floats with ``math.atan2`` or arrays with ``np.arctan2``, the same bits (a comparison counts 0 or 1).
+    """
     xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
     yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz
     # 2 s as s + s: the same double (both exact), and on arrays an add costs half a product by a scalar
     s00, s10, s20, s21 = yy + zz, xy + wz, xz - wy, yz + wx
     s22, s01, s11 = xx + yy, xy - wz, xx + zz
-    return (1.0 - (s00 + s00), s10 + s10, s20 + s20, s21 + s21, 1.0 - (s22 + s22), s01 + s01, 1.0 - (s11 + s11))
-
-
-def continuous_heading(angle, previous):
-    """The heading ``angle`` in [-pi, pi] (atan2 of the body x axis on the floor) plus the whole turns
-    that bring it within pi of ``previous``: theta kept continuous. Pure arithmetic, as
-    ``into_floor_frame`` (a comparison counts 0 or 1)."""
-    turn = angle - previous
+    r00, r10 = 1.0 - (s00 + s00), s10 + s10
+    turn = atan2(r10, r00) - previous
     # +-2 pi where the turn leaves [-pi, pi], else 0 (turn + 0 is turn but for -0, which previous + turn absorbs)
-    return previous + (turn + (_TWO_PI * (turn < -math.pi) - _TWO_PI * (turn > math.pi)))
+    theta = previous + (turn + (_TWO_PI * (turn < _MINUS_PI) - _TWO_PI * (turn > _PI)))
+    return theta, r00, r10, s20 + s20, s21 + s21, 1.0 - (s22 + s22), s01 + s01, 1.0 - (s11 + s11)
 
 
 def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
@@ -639,13 +640,11 @@ class MujocoPlant:
         found_r, normal_r, t1_r, t2_r, found_l, normal_l, t1_l, t2_l = self._contact_block.tolist()
         b = self._half_track
 
-        r00, r10, r20, r21, r22, r01, r11 = rotation_entries(qw, qx, qy, qz)
-
         # Heading theta: the body x axis e = x_b projected on the floor, kept continuous.
+        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, math.atan2)
+        self._theta = theta
         planar = r00 * r00 + r10 * r10  # |e_xy|^2
         norm = math.sqrt(planar)
-        theta = continuous_heading(math.atan2(r10, r00), self._theta)
-        self._theta = theta
         # The free joint's angular velocity (bx, by, bz) is in the body frame, w = R (bx, by, bz).
         # theta' = (e_x e_y' - e_y e_x') / |e_xy|^2 with e' = w x e; using w . e = bx and |e| = 1 this is
         # (r21 by + r22 bz) / |e_xy|^2 (= bz on level ground).
@@ -664,11 +663,10 @@ class MujocoPlant:
         if self._has_patches:  # only the friction rule reads the ground points (wheels at M -+ b y_b)
             self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
         # The state just read is the one the next step's contact is solved at: cap its friction reference.
-        cap_squared = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
         lateral_squared = lateral * lateral
-        if slip_r * slip_r + lateral_squared > cap_squared or self._capped[0]:
+        if slip_r * slip_r + lateral_squared > _CAP_SQUARED or self._capped[0]:
             self._cap_friction_reference(0, slip_r, lateral, hx, hy, phi_r, r00, r01, r10, r11, qw, qx, qy, qz)
-        if slip_l * slip_l + lateral_squared > cap_squared or self._capped[1]:
+        if slip_l * slip_l + lateral_squared > _CAP_SQUARED or self._capped[1]:
             self._cap_friction_reference(1, slip_l, lateral, hx, hy, phi_l, r00, r01, r10, r11, qw, qx, qy, qz)
 
         # Tilt and lift. Roll moment about the body x axis (+ lifts the left wheel): the gyroscopic moment
@@ -679,7 +677,8 @@ class MujocoPlant:
         (a1, b1, c1), (a2, b2, c2) = self._tangents
         lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21  # y_b . t1 (floor frame)
         lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
-        lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
+        t1_sum, t2_sum = t1_r + t1_l, t2_r + t2_l
+        lateral_friction = t1_sum * lateral_axis_t1 + t2_sum * lateral_axis_t2
         moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
         self.roll_moment = moment
         # Pitch moment (+ lowers the nose): the longitudinal friction times the height of the centre of
@@ -688,21 +687,21 @@ class MujocoPlant:
         # the caster's, (ahead, +-b) / |.|. The moment lifting a wheel is the larger of the roll moment
         # (issue 23's definition) and the moment about that line: each leaves out terms (the chassis'
         # own angular acceleration), and each alone misses tips the other catches (contact_study).
-        (x1, y1, z1), (x2, y2, z2) = self._tangents
-        longitudinal_friction = (t1_r + t1_l) * (x1 * r00 + y1 * r10 + z1 * r20) + (t2_r + t2_l) * (x2 * r00 + y2 * r10 + z2 * r20)
+        longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous_r, previous_l = self._previous_rates
         self._previous_rates = (rate_r, rate_l)
         spin_acceleration = (rate_r - previous_r + rate_l - previous_l) / self.dt
         pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
         along, across = self._tip_line
-        self.lifting_moments = (max(across * pitch_moment - along * moment, -moment),
-                                max(along * moment + across * pitch_moment, moment))
+        lifting_r = max(across * pitch_moment - along * moment, -moment)
+        lifting_l = max(along * moment + across * pitch_moment, moment)
+        self.lifting_moments = (lifting_r, lifting_l)
         ahead, below, caster_radius = self._caster_place
         if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
             self._last_caster_off = self._steps
         airborne_r, airborne_l = not (found_r > 0.0 and normal_r > 0.0), not (found_l > 0.0 and normal_l > 0.0)
-        lift_r = self._classify_lift(0, airborne_r, self.lifting_moments[0])
-        lift_l = self._classify_lift(1, airborne_l, self.lifting_moments[1])
+        lift_r = self._classify_lift(0, airborne_r, lifting_r)
+        lift_l = self._classify_lift(1, airborne_l, lifting_l)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque

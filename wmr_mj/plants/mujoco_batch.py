@@ -33,8 +33,8 @@ import numpy as np
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant, _conjugate,
-                                  _quaternion_product, _rotate, _yaw_quaternion, continuous_heading, into_floor_frame,
-                                  platform_with_payload, rotation_entries)
+                                  _quaternion_product, _rotate, _yaw_quaternion, into_floor_frame, platform_with_payload,
+                                  rotation_and_heading)
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7
@@ -442,11 +442,10 @@ class MujocoBatchPlant:
         b, radius, spin_inertia = self._half_track, self._radius, self._spin_inertia
         rows = self._rows  # the observation as rows (some written by the ufuncs), copied into the cells' values at once
 
-        r00, r10, r20, r21, r22, r01, r11 = rotation_entries(qw, qx, qy, qz)
+        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, np.arctan2)
+        self._theta = theta
         planar = r00 * r00 + r10 * r10
         norm = np.sqrt(planar)
-        theta = continuous_heading(np.arctan2(r10, r00), self._theta)
-        self._theta = theta
         yaw_rate = np.divide(r21 * by + r22 * bz, planar, out=rows[5])
         hx, hy = r00 / norm, r10 / norm
 
