@@ -40,7 +40,7 @@ from wmr_mj.plants.payload import Payload, PayloadSchedule
 _RIGHT_DOF, _LEFT_DOF = 6, 7
 # Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs less
 # than each cell's own (``MujocoCells``), measured with benchmarks/step_cost.py --batch (docs/speed.md).
-VECTORISED_FROM = 32
+VECTORISED_FROM = 16
 _CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 # Model fields that must be equal in every cell of a batch (the rest of the structure follows from
 # the scene file, which is part of the key): compared at construction.
