@@ -189,7 +189,7 @@ class MujocoBatchPlant:
         self.n = n
         self.dt = first.dt
         self.torque_limit = np.array([p.torque_limit for p in cells])
-        self._limits = self.torque_limit[:, None]
+        self._limits = np.repeat(self.torque_limit[:, None], 2, axis=1)  # (N, 2) as the torques: no broadcast
         self._negative_limits = -self._limits
         self._payloads = list(payloads) if payloads is not None else [None] * n
         self._payload_steps = np.array([-1 if pl is None or pl.mass <= 0.0 else
