@@ -38,8 +38,9 @@ from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REF
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7
-# Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs less
-# than each cell's own (``MujocoCells``), measured with benchmarks/step_cost.py --batch (docs/speed.md).
+# Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs no more
+# than each cell's own (``MujocoCells``): measured on the constant-torque loop of benchmarks/step_cost.py
+# --batch with either plant, a tie at 16 cells and 0.75x at 32 (docs/speed.md).
 VECTORISED_FROM = 16
 _CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 # Model fields that must be equal in every cell of a batch (the rest of the structure follows from
