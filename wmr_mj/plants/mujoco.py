@@ -673,7 +673,10 @@ class MujocoPlant:
         # IW (phi_R' + phi_L') theta' of the yawing wheels plus the lateral friction at the floor times the
         # height of the centre of mass (r: platform and wheels sit on the axle).
         roll = math.atan2(r21, r22)
-        pitch = math.asin(max(-1.0, min(1.0, -r20)))
+        # max(a, b) and min(a, b) as conditionals: b if b > a (b < a) else a, their semantics (NaN included)
+        # without two builtin calls a step (~0.1 us each)
+        sine = -r20 if -r20 < 1.0 else 1.0
+        pitch = math.asin(sine if sine > -1.0 else -1.0)
         (a1, b1, c1), (a2, b2, c2) = self._tangents
         lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21  # y_b . t1 (floor frame)
         lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
@@ -693,8 +696,9 @@ class MujocoPlant:
         spin_acceleration = (rate_r - previous_r + rate_l - previous_l) / self.dt
         pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
         along, across = self._tip_line
-        lifting_r = max(across * pitch_moment - along * moment, -moment)
-        lifting_l = max(along * moment + across * pitch_moment, moment)
+        lifting_r, lifting_l = across * pitch_moment - along * moment, along * moment + across * pitch_moment
+        lifting_r = -moment if -moment > lifting_r else lifting_r
+        lifting_l = moment if moment > lifting_l else lifting_l
         self.lifting_moments = (lifting_r, lifting_l)
         ahead, below, caster_radius = self._caster_place
         if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
