@@ -147,7 +147,7 @@ class AnalyticBatchPlant(ScheduledCells):
         inputs, outputs, _ = self._state_views[id(state)]
         self._rates(inputs, outputs, None, None)
         self._values[:, :_ROWS] = state.T
-        self.observations.set_time([0.0] * self.n, range(self.n))
+        self.observations.set_time(0.0)
         return self._values
 
     def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
@@ -175,7 +175,7 @@ class AnalyticBatchPlant(ScheduledCells):
             steps[ids] += 1
             now[:, ids] = new[:, ids]
             self._values[ids, :_ROWS] = new.T[ids]
-        self.observations.set_time((steps * self.dt).tolist(), ids.tolist())
+        self.observations.set_times((steps * self.dt).tolist(), ids.tolist())
 
     def _integrate(self, now_views: tuple, new_integrated: np.ndarray, net: np.ndarray) -> None:
         """One RK4 step of ``AnalyticPlant.step`` from the state of ``now_views`` into ``new_integrated``, the

@@ -114,7 +114,7 @@ class FrictionBatchPlant(ScheduledCells):
         self._observed[LAYOUT["disturbance"]] = 0.0
         self._publish(self._state, np.zeros((2, self.n)), self._observed)
         self._values[:, :_ROWS] = self._observed.T
-        self.observations.set_time([0.0] * self.n, range(self.n))
+        self.observations.set_time(0.0)
         return self._values
 
     def step(self, torque: np.ndarray, ids: np.ndarray) -> None:
@@ -151,7 +151,7 @@ class FrictionBatchPlant(ScheduledCells):
         self._loads[:, ids] = loads[:, ids]
         self._observed[:, ids] = observed[:, ids]
         self._values[ids, :_ROWS] = observed.T[ids]
-        self.observations.set_time((steps * h).tolist(), ids.tolist())
+        self.observations.set_times((steps * h).tolist(), ids.tolist())
 
     def _friction(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``FrictionPlant.friction``: each wheel's friction at its ground point (right, left)."""

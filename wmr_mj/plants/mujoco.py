@@ -75,7 +75,8 @@ TIP_LIFT_WINDOW = 0.05
 TIP_REBOUND_WINDOW = 0.076
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
-_TWO_PI = 2.0 * math.pi
+_PI, _MINUS_PI, _TWO_PI = math.pi, -math.pi, 2.0 * math.pi
+_CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 _STATE_FIELDS = ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "qacc_warmstart", "sensordata")
 _INF = math.inf
 
@@ -117,6 +118,34 @@ def _quaternion_product(p, q) -> tuple[float, float, float, float]:
         pw * qy - px * qz + py * qw + pz * qx,
         pw * qz + px * qy - py * qx + pz * qw,
     )
+
+
+def into_floor_frame(into_floor, position, velocity, orientation):
+    """Position, velocity and orientation quaternion of the base rotated by ``into_floor`` (the floor
+    frame's conjugate) into the floor frame; the angular velocity, body-frame, needs no rotation.
+    Pure arithmetic: floats (``MujocoPlant``) or (N,) arrays over cells (``MujocoBatchPlant``)."""
+    return (_rotate(into_floor, position), _rotate(into_floor, velocity),
+            _quaternion_product(into_floor, orientation))
+
+
+def rotation_and_heading(qw, qx, qy, qz, previous, atan2):
+    """The heading theta and the entries (r00, r10, r20, r21, r22, r01, r11) of the base rotation R
+    (columns x_b, y_b, z_b) of the unit quaternion (w, x, y, z), those the observation reads.
+
+    Theta is the angle ``atan2`` of the body x axis projected on the floor plus the whole turns that
+    bring it within pi of ``previous`` (kept continuous). Pure arithmetic, as ``into_floor_frame``:
+    floats with ``math.atan2`` or arrays with ``np.arctan2``, the same bits (a comparison counts 0 or 1).
+    """
+    xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
+    yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz
+    # 2 s as s + s: the same double (both exact), and on arrays an add costs half a product by a scalar
+    s00, s10, s20, s21 = yy + zz, xy + wz, xz - wy, yz + wx
+    s22, s01, s11 = xx + yy, xy - wz, xx + zz
+    r00, r10 = 1.0 - (s00 + s00), s10 + s10
+    turn = atan2(r10, r00) - previous
+    # +-2 pi where the turn leaves [-pi, pi], else 0 (turn + 0 is turn but for -0, which previous + turn absorbs)
+    theta = previous + (turn + (_TWO_PI * (turn < _MINUS_PI) - _TWO_PI * (turn > _PI)))
+    return theta, r00, r10, s20 + s20, s21 + s21, 1.0 - (s22 + s22), s01 + s01, 1.0 - (s11 + s11)
 
 
 def _apply_params(spec: mujoco.MjSpec, params: RobotParams) -> float:
@@ -654,32 +683,17 @@ class MujocoPlant:
         """Fill the observation from qpos/qvel (new state) and the contact sensors (last step)."""
         px, py, pz, qw, qx, qy, qz, phi_r, phi_l = self._qpos.tolist()
         vx, vy, vz, bx, by, bz, rate_r, rate_l = self._qvel.tolist()
-        if self._inclined:  # into the floor frame (the angular velocity is body-frame: unchanged)
-            into_floor = self._into_floor
-            px, py, pz = _rotate(into_floor, (px, py, pz))
-            vx, vy, vz = _rotate(into_floor, (vx, vy, vz))
-            qw, qx, qy, qz = _quaternion_product(into_floor, (qw, qx, qy, qz))
+        if self._inclined:
+            (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz) = into_floor_frame(
+                self._into_floor, (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz))
         found_r, normal_r, t1_r, t2_r, found_l, normal_l, t1_l, t2_l = self._contact_block.tolist()
         b = self._half_track
 
-        # Entries of the base rotation R (columns x_b, y_b, z_b) from the quaternion (w, x, y, z);
-        # only those used below.
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-
         # Heading theta: the body x axis e = x_b projected on the floor, kept continuous.
+        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, math.atan2)
+        self._theta = theta
         planar = r00 * r00 + r10 * r10  # |e_xy|^2
         norm = math.sqrt(planar)
-        turn = math.atan2(r10, r00) - self._theta
-        if turn > math.pi:
-            turn -= _TWO_PI
-        elif turn < -math.pi:
-            turn += _TWO_PI
-        theta = self._theta + turn
-        self._theta = theta
         # The free joint's angular velocity (bx, by, bz) is in the body frame, w = R (bx, by, bz).
         # theta' = (e_x e_y' - e_y e_x') / |e_xy|^2 with e' = w x e; using w . e = bx and |e| = 1 this is
         # (r21 by + r22 bz) / |e_xy|^2 (= bz on level ground).
@@ -695,27 +709,28 @@ class MujocoPlant:
         slip_r = forward - b * spin_forward - radius * rate_r
         slip_l = forward + b * spin_forward - radius * rate_l
         lateral = vy * hx - vx * hy
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
         if self._has_patches:  # only the friction rule reads the ground points (wheels at M -+ b y_b)
             self._ground = (px - b * r01, py - b * r11, px + b * r01, py + b * r11)
         # The state just read is the one the next step's contact is solved at: cap its friction reference.
-        cap_squared = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
         lateral_squared = lateral * lateral
-        if slip_r * slip_r + lateral_squared > cap_squared or self._capped[0]:
+        if slip_r * slip_r + lateral_squared > _CAP_SQUARED or self._capped[0]:
             self._cap_friction_reference(0, slip_r, lateral, hx, hy, phi_r, r00, r01, r10, r11, qw, qx, qy, qz)
-        if slip_l * slip_l + lateral_squared > cap_squared or self._capped[1]:
+        if slip_l * slip_l + lateral_squared > _CAP_SQUARED or self._capped[1]:
             self._cap_friction_reference(1, slip_l, lateral, hx, hy, phi_l, r00, r01, r10, r11, qw, qx, qy, qz)
 
         # Tilt and lift. Roll moment about the body x axis (+ lifts the left wheel): the gyroscopic moment
         # IW (phi_R' + phi_L') theta' of the yawing wheels plus the lateral friction at the floor times the
         # height of the centre of mass (r: platform and wheels sit on the axle).
         roll = math.atan2(r21, r22)
-        pitch = math.asin(max(-1.0, min(1.0, -r20)))
+        # max(a, b) and min(a, b) as conditionals: b if b > a (b < a) else a, their semantics (NaN included)
+        # without two builtin calls a step (~0.1 us each)
+        sine = -r20 if -r20 < 1.0 else 1.0
+        pitch = math.asin(sine if sine > -1.0 else -1.0)
         (a1, b1, c1), (a2, b2, c2) = self._tangents
         lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21  # y_b . t1 (floor frame)
         lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
-        lateral_friction = (t1_r + t1_l) * lateral_axis_t1 + (t2_r + t2_l) * lateral_axis_t2
+        t1_sum, t2_sum = t1_r + t1_l, t2_r + t2_l
+        lateral_friction = t1_sum * lateral_axis_t1 + t2_sum * lateral_axis_t2
         moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
         self.roll_moment = moment
         # Pitch moment (+ lowers the nose): the longitudinal friction times the height of the centre of
@@ -729,8 +744,7 @@ class MujocoPlant:
         # where it adds to the moment (a rocking chassis' overshoot), and a tip in progress, whose
         # excess moment turns the chassis, must not be explained away by it. What neither explains is
         # the robot's heave on its tyres, a hop (docs/mujoco_plant.md, "Tips and hops").
-        (x1, y1, z1), (x2, y2, z2) = self._tangents
-        longitudinal_friction = (t1_r + t1_l) * (x1 * r00 + y1 * r10 + z1 * r20) + (t2_r + t2_l) * (x2 * r00 + y2 * r10 + z2 * r20)
+        longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous_r, previous_l = self._previous_rates
         self._previous_rates = (rate_r, rate_l)
         spin_acceleration = (rate_r - previous_r + rate_l - previous_l) / self.dt
@@ -746,8 +760,9 @@ class MujocoPlant:
         along, across = self._tip_line
         rotation_r, rotation_l = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
         self.rotation_moments = (rotation_r, rotation_l)
-        lifting_r = max(across * pitch_moment - along * moment, -moment)
-        lifting_l = max(along * moment + across * pitch_moment, moment)
+        lifting_r, lifting_l = across * pitch_moment - along * moment, along * moment + across * pitch_moment
+        lifting_r = -moment if -moment > lifting_r else lifting_r
+        lifting_l = moment if moment > lifting_l else lifting_l
         self.lifting_moments = (lifting_r, lifting_l)
         ahead, below, caster_radius = self._caster_place
         if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
