@@ -75,7 +75,7 @@ TIP_LIFT_WINDOW = 0.05
 TIP_REBOUND_WINDOW = 0.076
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7  # wheel joints in qvel / qfrc_applied (checked at construction)
-_PI, _MINUS_PI, _TWO_PI = math.pi, -math.pi, 2.0 * math.pi
+_TWO_PI = 2.0 * math.pi
 _CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 _STATE_FIELDS = ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "qacc_warmstart", "sensordata")
 _INF = math.inf
@@ -128,13 +128,14 @@ def into_floor_frame(into_floor, position, velocity, orientation):
             _quaternion_product(into_floor, orientation))
 
 
-def rotation_and_heading(qw, qx, qy, qz, previous, atan2):
+def rotation_and_heading(qw, qx, qy, qz, previous, atan2, nearest):
     """The heading theta and the entries (r00, r10, r20, r21, r22, r01, r11) of the base rotation R
     (columns x_b, y_b, z_b) of the unit quaternion (w, x, y, z), those the observation reads.
 
     Theta is the angle ``atan2`` of the body x axis projected on the floor plus the whole turns that
-    bring it within pi of ``previous`` (kept continuous). Pure arithmetic, as ``into_floor_frame``:
-    floats with ``math.atan2`` or arrays with ``np.arctan2``, the same bits (a comparison counts 0 or 1).
+    bring it within pi of ``previous`` (kept continuous over any number of turns). Pure arithmetic, as
+    ``into_floor_frame``: floats with ``math.atan2`` and ``round``, or arrays with ``np.arctan2`` and
+    ``np.rint`` (both round half to even), the same bits.
     """
     xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
     yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz
@@ -143,8 +144,10 @@ def rotation_and_heading(qw, qx, qy, qz, previous, atan2):
     s22, s01, s11 = xx + yy, xy - wz, xx + zz
     r00, r10 = 1.0 - (s00 + s00), s10 + s10
     turn = atan2(r10, r00) - previous
-    # +-2 pi where the turn leaves [-pi, pi], else 0 (turn + 0 is turn but for -0, which previous + turn absorbs)
-    theta = previous + (turn + (_TWO_PI * (turn < _MINUS_PI) - _TWO_PI * (turn > _PI)))
+    # Less the whole turns nearest to it: previous holds every turn made so far, so past 1.5 turns the
+    # angle is more than one turn from it (one +-2 pi made 3 pi + e into pi + e). 0.0 - k: exactly the
+    # single wrap's +-2 pi and +0 within [-pi, pi] (turn + 0 is turn but for -0, which previous absorbs).
+    theta = previous + (turn + _TWO_PI * (0.0 - nearest(turn / _TWO_PI)))
     return theta, r00, r10, s20 + s20, s21 + s21, 1.0 - (s22 + s22), s01 + s01, 1.0 - (s11 + s11)
 
 
@@ -690,7 +693,7 @@ class MujocoPlant:
         b = self._half_track
 
         # Heading theta: the body x axis e = x_b projected on the floor, kept continuous.
-        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, math.atan2)
+        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, math.atan2, round)
         self._theta = theta
         planar = r00 * r00 + r10 * r10  # |e_xy|^2
         norm = math.sqrt(planar)

@@ -454,7 +454,7 @@ class MujocoBatchPlant:
         b, radius, spin_inertia = self._half_track, self._radius, self._spin_inertia
         rows = self._rows  # the observation as rows (some written by the ufuncs), copied into the cells' values at once
 
-        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, np.arctan2)
+        theta, r00, r10, r20, r21, r22, r01, r11 = rotation_and_heading(qw, qx, qy, qz, self._theta, np.arctan2, np.rint)
         self._theta = theta
         planar = r00 * r00 + r10 * r10
         norm = np.sqrt(planar)
