@@ -316,16 +316,18 @@ def main() -> None:
 
 def batched_table(args) -> None:
     """Per robot-step cost of the batched loop at each N and thread count (``--batch``)."""
-    from wmr_mj.plants.cells import PlantCells
-    from wmr_mj.plants.mujoco_batch import MujocoBatchPlant
+    from wmr_mj.plants.batching import batch_plant
     from controllers.wmr.batch import batch_of
     from wmr_mj.run.batch import per_cell, simulate_batch
 
     import mujoco.batch
 
     def scenario_of(kind: str, seconds: float):
-        controller = {"type": kind} if kind != "learning" else {"type": "irl_do", "preset": "learning"}
-        return parse({"name": "benchmark", "duration": seconds, "controller": controller,
+        # "constant": the reference scenario driven by a constant torque, far from its path
+        controller = {"learning": {"type": "irl_do", "preset": "learning"},
+                      "constant": {"type": "reference"}}.get(kind, {"type": kind})
+        limits = {"max_position_error": 1e6} if kind == "constant" else {}
+        return parse({"name": "benchmark", "duration": seconds, "controller": controller, "limits": limits,
                       "expect": {"after": 0.0}}, "benchmark")
 
     model = mujoco.MjModel.from_xml_path(str(model_path()))
@@ -357,11 +359,12 @@ def batched_table(args) -> None:
 
     def loop(n: int, threads: int, kind: str, plant_name: str = "mujoco", batched: bool = True):
         steps = max(1, args.robot_steps // n)
-        scenario = scenario_of("reference" if kind == "constant" else kind, steps * 0.001)
+        scenario = scenario_of(kind, steps * 0.001)
 
         def prepare():
-            plants = [build.plant(scenario, plant_name) for _ in range(n)]
-            plant = MujocoBatchPlant(plants, None, threads) if plant_name == "mujoco" else PlantCells(plants)
+            # The batch plant run_batch takes for these cells (MujocoCells below VECTORISED_FROM cells,
+            # AnalyticBatchPlant from its own)
+            plant = batch_plant([build.plant(scenario, plant_name) for _ in range(n)], threads)
             if kind == "constant":
                 controller = ConstantTorqueBatch(n)
             else:

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from controllers.wmr.tracking import (LumpedInputDisturbance, NominalModel, TrackingLayer, coordinates_along_run,
-                                  lumped_disturbance_along_run)
+from controllers.wmr.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, LumpedInputDisturbance, NominalModel,
+                                      TrackingLayer, coordinates_along_run, lumped_disturbance_along_run)
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
@@ -230,3 +230,35 @@ def test_lumped_reading_of_the_disturbance_appears_additively_in_zeta2():
     assert np.abs(injected - expected[:-1]).max() < 0.02 * np.abs(expected).max()
     with pytest.raises(ValueError, match="bind"):
         LumpedInputDisturbance(MODEL, paper, trajectory.sample)(0.0)
+
+
+def _sample_by_sample(layer: TrackingLayer, run: dict, part: slice) -> dict:
+    """The oracle of ``coordinates_along_run``: ``layer.update`` on each sample in turn."""
+    out = {name: [] for name in ("zeta", "e_matrix", "z", "kappa", "kappa_det")}
+    for k in range(*part.indices(len(run["time"]))):
+        layer.update(run["pose"][k], run["velocity"][k], run["wheel_rate"][k], run["ref_position"][k],
+                     run["ref_velocity"][k])
+        for name in out:
+            out[name].append(np.copy(getattr(layer, name)))
+    return {name: np.array(values) for name, values in out.items()}
+
+
+@pytest.mark.parametrize("singularity", SINGULARITY_HANDLINGS)
+@pytest.mark.parametrize("velocity_source", VELOCITY_SOURCES)
+def test_coordinates_along_a_run_are_the_sample_by_sample_updates_bit_for_bit(open_loop_run, singularity,
+                                                                               velocity_source):
+    """All samples at once (one BatchTrackingLayer over the samples) or, where a near-singular sample
+    needs the last regular inverse (singularity "none"), one by one: the numbers of ``update`` on each
+    sample in turn, in two parts as a run's chunks come (the second goes on from the first), and the
+    layer left as they leave it. The run passes the axle line, so both paths are taken."""
+    options = {"look_ahead": 0.3, "singularity": singularity, "velocity_source": velocity_source}
+    along, oracle = TrackingLayer(MODEL, **options), TrackingLayer(MODEL, **options)
+    names = ("pose", "velocity", "wheel_rate", "ref_position", "ref_velocity")
+    for part, reset in ((slice(0, 1700), True), (slice(1699, None), False)):
+        got = coordinates_along_run(along, *(open_loop_run[name][part] for name in names), reset=reset)
+        expected = _sample_by_sample(oracle, open_loop_run, part)
+        for name, values in expected.items():
+            assert np.array_equal(getattr(got, name), values), (part, name)
+        assert np.array_equal(along.values, oracle.values) and along._inv == oracle._inv
+        assert (along.near_singular_steps, along.fault) == (oracle.near_singular_steps, oracle.fault)
+    assert oracle.near_singular_steps > 0  # the run crossed the band of the singular line

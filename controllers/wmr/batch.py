@@ -58,6 +58,11 @@ _ADJUGATE_SIGN = np.array([1.0, -1.0, -1.0, 1.0])[:, None]
 _PLUS_MINUS = np.array([1.0, -1.0])[:, None]
 
 
+def batch_values_layout() -> tuple[slice, slice, slice, slice]:
+    """Rows of ``BatchTrackingLayer.values`` holding zeta, kappa, Z and E (entries row-major)."""
+    return slice(_ZETA, _ZETA + 4), slice(_K, _K + 4), slice(_Z, _Z + 4), slice(_EM, _EM + 4)
+
+
 def _per_cell(values) -> np.ndarray:
     return np.array([float(v) for v in values])
 
@@ -85,21 +90,31 @@ class BatchTrackingLayer:
                 raise ValueError("layers: expected one singularity handling and velocity source for the batch")
         self.singularity, self.velocity_source = first.singularity, first.velocity_source
         n = self.size = len(layers)
-        models = [layer.model for layer in layers]
-        self._r = _per_cell(m.wheel_radius for m in models)
-        self._b = _per_cell(m.half_track for m in models)
-        self._look_ahead = _per_cell(layer.look_ahead for layer in layers)
-        self.lam = _per_cell(layer.lam for layer in layers)
-        self._threshold = _per_cell(layer.det_threshold for layer in layers)
-        self._damping = _per_cell(layer.damping for layer in layers)
-        self._neg_coriolis = _per_cell(-m.coriolis_coefficient for m in models)
+        # One layer for every cell (a recorded run's samples as cells, coordinates_along_run): its
+        # numbers filled, not gathered cell by cell; the same arrays either way.
+        alike = all(layer is first for layer in layers)
+
+        def per_cell(get) -> np.ndarray:
+            return np.full(n, float(get(first))) if alike else _per_cell(get(layer) for layer in layers)
+
+        def per_cell_entries(get) -> np.ndarray:
+            return np.repeat(np.array(get(first), dtype=float)[:, None], n, axis=1) if alike else (
+                np.array([get(layer) for layer in layers]).T)
+
+        self._r = per_cell(lambda layer: layer.model.wheel_radius)
+        self._b = per_cell(lambda layer: layer.model.half_track)
+        self._look_ahead = per_cell(lambda layer: layer.look_ahead)
+        self.lam = per_cell(lambda layer: layer.lam)
+        self._threshold = per_cell(lambda layer: layer.det_threshold)
+        self._damping = per_cell(lambda layer: layer.damping)
+        self._neg_coriolis = per_cell(lambda layer: -layer.model.coriolis_coefficient)
         self._half_r = 0.5 * self._r
         self._half_r_over_b = 0.5 * self._r / self._b
         # M, M^-1 and M^-1 J entries per cell: (4, N), as the per-robot layer's tuples
         # M, M^-1 and M^-1 J entries per cell, gathered as the 2x2 products use them (_LEFT ...)
-        m = np.array([layer._m for layer in layers]).T
-        m_inv = np.array([layer._m_inv for layer in layers]).T
-        m_inv_j = np.array([layer._m_inv_j for layer in layers]).T
+        m = per_cell_entries(lambda layer: layer._m)
+        m_inv = per_cell_entries(lambda layer: layer._m_inv)
+        m_inv_j = per_cell_entries(lambda layer: layer._m_inv_j)
         # [M^-1; M^-1 J] as the right factors of (Z | T) = kappa (M^-1 | M^-1 J)
         self._z_t_left = np.concatenate((m_inv[_RIGHT_LEFT], m_inv_j[_RIGHT_LEFT]))
         self._z_t_right = np.concatenate((m_inv[_RIGHT_RIGHT], m_inv_j[_RIGHT_RIGHT]))

@@ -359,10 +359,13 @@ def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.n
                              ("ref_position", ref_position, 2), ("ref_velocity", ref_velocity, 2)):
         if arr.shape != (n, width):
             raise ValueError(f"{name}: expected shape ({n}, {width}), got {arr.shape}")
-    zeta, e_matrix = np.empty((n, 4)), np.empty((n, 2, 2))
-    z, kappa, det = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty(n)
     if reset:
         layer.reset()
+    rows = _coordinates_over_rows(layer, pose, velocity, wheel_rate, ref_position, ref_velocity)
+    if rows is not None:
+        return rows
+    zeta, e_matrix = np.empty((n, 4)), np.empty((n, 2, 2))
+    z, kappa, det = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty(n)
     for k in range(n):
         layer.update(pose[k], velocity[k], wheel_rate[k], ref_position[k], ref_velocity[k])
         zeta[k] = layer.zeta
@@ -371,6 +374,30 @@ def coordinates_along_run(layer: TrackingLayer, pose: np.ndarray, velocity: np.n
         kappa[k] = layer.kappa
         det[k] = layer.kappa_det
     return RunCoordinates(zeta, e_matrix, z, kappa, det)
+
+
+def _coordinates_over_rows(layer: TrackingLayer, pose, velocity, wheel_rate, ref_position,
+                           ref_velocity) -> RunCoordinates | None:
+    """``coordinates_along_run`` with every sample a cell of one ``BatchTrackingLayer`` (the per-robot
+    update's operations elementwise, the same bits), None where a sample needs the one before it: the
+    only memory of ``update`` is the last regular inverse, which a near-singular sample reads under
+    ``singularity="none"`` (then the caller goes sample by sample). ``layer`` is left as the samples
+    leave it (its last update made again, the near-singular count of all of them)."""
+    from controllers.wmr.batch import batch_values_layout, BatchTrackingLayer
+
+    n = pose.shape[0]
+    if n < 2:
+        return None
+    rows = BatchTrackingLayer([layer] * n)
+    rows.update(pose, velocity, wheel_rate, ref_position, ref_velocity)
+    if layer.singularity == "none" and np.count_nonzero(rows.singular):
+        return None
+    zeta, kappa, z, e_matrix = (rows.values[part].T.copy() for part in batch_values_layout())
+    near = int(np.count_nonzero(rows.near_singular_steps))
+    layer.update(pose[-1], velocity[-1], wheel_rate[-1], ref_position[-1], ref_velocity[-1])
+    layer.near_singular_steps += near - int(layer.near_singular)
+    return RunCoordinates(zeta, e_matrix.reshape(n, 2, 2), z.reshape(n, 2, 2), kappa.reshape(n, 2, 2),
+                          rows.kappa_det.copy())
 
 
 def lumped_disturbance_along_run(layer: TrackingLayer, time: np.ndarray, pose: np.ndarray, velocity: np.ndarray,
