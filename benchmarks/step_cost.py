@@ -374,7 +374,8 @@ def batched_table(args) -> None:
 
             def run() -> None:
                 results = simulate_batch(plant, controller, [trajectory] * n, np.array([scenario.initial_pose] * n),
-                                         [scenario.duration] * n, seeds=[scenario.seed] * n)
+                                         [scenario.duration] * n, seeds=[scenario.seed] * n,
+                                         limits=[scenario.limits] * n)
                 if results[0].status != "completed":
                     raise SystemExit(f"{kind} N={n}: the cell ended {results[0].status} ({results[0].cause})")
             return run
