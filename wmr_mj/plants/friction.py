@@ -275,10 +275,28 @@ def creep_ratio(slip: float, lateral: float, inverse_creep: float) -> float:
     return math.tanh(q) / speed if q > 1e-9 else inverse_creep
 
 
+def state_rates(constants, coulomb, cos, sin, state, f_r, f_l, lim_r, lim_l, ic_r, ic_l) -> tuple:
+    """``FrictionPlant``'s state derivative (x, y, theta, v, u, w, phi_R, phi_L, nu_R, nu_L)' for wheel
+    forces ``f_r``, ``f_l`` (torque over r), friction limits and inverse creeps: pure arithmetic on floats
+    (``math.cos``, ``math.sin``, one plant) or on (N,) arrays (``np.cos``, ``np.sin``, the batch plant over
+    cells), the same bits; ``coulomb(limit, inverse_creep, slip, lateral) -> (F, S)`` the contact law."""
+    m, c, i_m, i_w, r, b, mc, det, gx, gy = constants
+    _, _, th, v, u, w, _, _, nu_r, nu_l = state
+    cs, sn = cos(th), sin(th)
+    fr, sr = coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
+    fl, sl = coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
+    g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
+    v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
+    lateral = sr + sl - m * w * v + m * g_lat
+    yaw = b * (fr - fl) - mc * v * w + mc * g_lat
+    u_dot = (i_m * lateral - mc * yaw) / det
+    w_dot = (m * yaw - mc * lateral) / det
+    return (v * cs - u * sn, v * sn + u * cs, w, v_dot, u_dot, w_dot, nu_r, nu_l,
+            (f_r - r * fr) / i_w, (f_l - r * fl) / i_w)
+
+
 def _make_rates(constants: RateConstants) -> tuple[Callable[..., tuple[float, ...]], Callable[..., tuple[float, float]]]:
     """The state derivative of ``FrictionPlant`` and its friction law, closures over plain floats."""
-    m, c, i_m, i_w, r, b, mc, det, gx, gy = constants
-
     def coulomb(limit: float, inv_creep: float, slip: float, lateral: float) -> tuple[float, float]:
         """(F, S) of a contact sliding at (slip, lateral), friction limit mu N = ``limit``, 1/v_c = ``inv_creep``."""
         gain = limit * creep_ratio(slip, lateral, inv_creep)
@@ -286,17 +304,6 @@ def _make_rates(constants: RateConstants) -> tuple[Callable[..., tuple[float, ..
 
     def rates(state: tuple[float, ...], f_r: float, f_l: float, lim_r: float, lim_l: float,
               ic_r: float, ic_l: float) -> tuple[float, ...]:
-        _, _, th, v, u, w, _, _, nu_r, nu_l = state
-        cs, sn = math.cos(th), math.sin(th)
-        fr, sr = coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
-        fl, sl = coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
-        g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
-        v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
-        lateral = sr + sl - m * w * v + m * g_lat
-        yaw = b * (fr - fl) - mc * v * w + mc * g_lat
-        u_dot = (i_m * lateral - mc * yaw) / det
-        w_dot = (m * yaw - mc * lateral) / det
-        return (v * cs - u * sn, v * sn + u * cs, w, v_dot, u_dot, w_dot, nu_r, nu_l,
-                (f_r - r * fr) / i_w, (f_l - r * fl) / i_w)
+        return state_rates(constants, coulomb, math.cos, math.sin, state, f_r, f_l, lim_r, lim_l, ic_r, ic_l)
 
     return rates, coulomb

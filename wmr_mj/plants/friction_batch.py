@@ -22,7 +22,7 @@ import numpy as np
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations, ScheduledCells
-from wmr_mj.plants.friction import FrictionPlant
+from wmr_mj.plants.friction import FrictionPlant, state_rates
 from wmr_mj.plants.payload import PayloadSchedule
 
 # Batch size from which FrictionBatchPlant costs less per robot-step than each cell's FrictionPlant: its step
@@ -187,20 +187,9 @@ class FrictionBatchPlant(ScheduledCells):
         return np.array([0.5 * (wheels - shift), 0.5 * (wheels + shift)])
 
     def _rates(self, state, f_r, f_l, lim_r, lim_l, ic_r, ic_l) -> np.ndarray:
-        """``_make_rates``' state derivative over cells, (10, N)."""
-        m, c, i_m, i_w, r, b, mc, det, gx, gy = self._constants[:10]
-        _, _, th, v, u, w, _, _, nu_r, nu_l = state
-        cs, sn = np.cos(th), np.sin(th)
-        fr, sr = self._coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
-        fl, sl = self._coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
-        g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
-        v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
-        lateral = sr + sl - m * w * v + m * g_lat
-        yaw = b * (fr - fl) - mc * v * w + mc * g_lat
-        u_dot = (i_m * lateral - mc * yaw) / det
-        w_dot = (m * yaw - mc * lateral) / det
-        return np.array([v * cs - u * sn, v * sn + u * cs, w, v_dot, u_dot, w_dot, nu_r, nu_l,
-                         (f_r - r * fr) / i_w, (f_l - r * fl) / i_w])
+        """``friction.state_rates`` over cells, (10, N)."""
+        return np.array(state_rates(self._constants[:10], self._coulomb, np.cos, np.sin, state, f_r, f_l,
+                                    lim_r, lim_l, ic_r, ic_l))
 
     def _publish(self, state: np.ndarray, tau: np.ndarray, observed: np.ndarray, loads: np.ndarray | None = None) -> None:
         """``FrictionPlant._publish`` into the observation rows ``observed``."""
