@@ -14,7 +14,8 @@ from controllers.interface import ReferenceSample
 from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gradient_settings, learning_settings,
                                     paper_settings, scale_to_limit, scaled_to_limit)
 from controllers.wmr.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
-from controllers.wmr.tracking import NominalModel, TrackingLayer, lumped_disturbance_along_run
+from controllers.wmr.along_run import lumped_disturbance_along_run
+from controllers.wmr.tracking import NominalModel, TrackingLayer
 from controllers.weights_io import load_weights, save_weights
 from wmr_mj.run import metrics
 from wmr_mj.disturbances import PaperSinusoid

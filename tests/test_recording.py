@@ -15,7 +15,7 @@ import pytest
 
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
-from controllers.wmr.tracking import lumped_disturbance_along_run
+from controllers.wmr.along_run import lumped_disturbance_along_run
 from wmr_mj import cli
 from wmr_mj.outputs.recording.reader import read_series
 from wmr_mj.plants.analytic import AnalyticPlant

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from controllers.wmr.along_run import coordinates_along_run, lumped_disturbance_along_run
 from controllers.wmr.tracking import (SINGULARITY_HANDLINGS, VELOCITY_SOURCES, LumpedInputDisturbance, NominalModel,
-                                      TrackingLayer, coordinates_along_run, lumped_disturbance_along_run)
+                                      TrackingLayer)
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant

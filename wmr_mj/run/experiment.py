@@ -17,7 +17,8 @@ import numpy as np
 from controllers.wmr.batch import batch_key as controller_batch_key
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.lqr_reference import learning_distances
-from controllers.wmr.tracking import TrackingLayer, lumped_disturbance_along_run
+from controllers.wmr.along_run import lumped_disturbance_along_run
+from controllers.wmr.tracking import TrackingLayer
 from controllers.weights_io import WeightSet, weights_path
 from wmr_mj.compose import build
 from wmr_mj.run import metrics, signals
@@ -226,7 +227,7 @@ def _derived_signals(controller) -> list:
 class TrueLumpedDisturbance:
     """Signal ``d_true``: the lumped d of (14) the run really had, for the controller's E and Z.
 
-    It is what the observer's ``d_hat`` estimates (``controllers.wmr.tracking.lumped_disturbance_along_run``,
+    It is what the observer's ``d_hat`` estimates (``controllers.wmr.along_run.lumped_disturbance_along_run``,
     from finite differences of zeta2 at the midpoint of each step), computed chunk by chunk on a
     twin of the controller's tracking layer (a ``wmr_mj.run.record.DerivedSignal``). The run's last
     row repeats the one before; a run of one row has NaN.
