@@ -527,6 +527,8 @@ class LearningIrlDoBatch(_IrlDoBatch):
         self._ud_then.fill(0.0)
         self._bellman = self.learner.bellman_residual
         self._handed_back = np.zeros(self.size, dtype=bool)
+        self._singular_rows = None
+        self._learning_width = sum(self.signal_sizes.values()) - (19 + 2 * self._n_terms)
 
     def hand_back(self, cells) -> None:
         """Write the learning state of ``cells`` (indices; those handed back before are skipped) into
@@ -544,9 +546,15 @@ class LearningIrlDoBatch(_IrlDoBatch):
         """u_r from the batched learner on zeta / s0 with G = [0; Z] / s0 (``IrlDoController.__call__``)."""
         learner = self.learner
         meeting = self.layer.singular & self.active
+        self._singular_rows = None
         if np.count_nonzero(meeting):
-            # alone, a cell meeting the singular line returns before its learner steps: its end state is this one
-            self.hand_back(np.flatnonzero(meeting))
+            # alone, a cell meeting the singular line returns before its learner steps: its end state is
+            # this one, handed back, and so are the learning signals of its last row (write_signals)
+            ids = np.flatnonzero(meeting)
+            self.hand_back(ids)
+            learning = np.empty((self.size, self._learning_width))
+            self._write_learning_signals(learning)
+            self._singular_rows = (ids, self.weights[ids], self._bellman[ids], learning[ids])
         starting = ~self._learning_on & (t >= self._learn_after)
         if np.count_nonzero(starting):
             self._learning_on |= starting
@@ -576,6 +584,15 @@ class LearningIrlDoBatch(_IrlDoBatch):
         ur[:] = command.T
         self._outputs[6:8] = learner.probe_signal.T
         return ur
+
+    def write_signals(self, out: np.ndarray) -> None:
+        """``_IrlDoBatch.write_signals``; a cell that met the singular line this step keeps the learning
+        signals from before the learner's step, as it does alone."""
+        super().write_signals(out)
+        if self._singular_rows is not None:
+            ids, weights, bellman, learning = self._singular_rows
+            i = 8 + 2 * self._n_terms
+            out[ids, 8:i], out[ids, i], out[ids, i + 11:] = weights, bellman, learning
 
     def _write_learning_signals(self, out: np.ndarray) -> None:
         """critic_conditioning, critic_gate, critic_evaluations, and with a supervisor mode,
