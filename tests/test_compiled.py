@@ -1,0 +1,46 @@
+"""controllers.compiled: kernels keep numpy's bits, and the numpy path can always be chosen."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from controllers import compiled
+
+# CI sets WMR_MJ_REQUIRE_EXTRAS=...,jit (.ci/run): there the kernels' equality tests must run, not skip.
+REQUIRED = "jit" in os.environ.get("WMR_MJ_REQUIRE_EXTRAS", "").split(",")
+needs_numba = pytest.mark.skipif(not compiled.AVAILABLE and not REQUIRED, reason="extra [jit] (numba) not installed")
+
+
+def test_the_extra_is_installed_where_ci_requires_it():
+    if REQUIRED:
+        assert compiled.AVAILABLE, "WMR_MJ_REQUIRE_EXTRAS names jit but numba is not importable (pip install '.[jit]')"
+
+
+def _multiply_add_and_turn(a, b, c, out):
+    for i in range(a.shape[0]):
+        out[0, i] = a[i] * b[i] + c[i]
+        out[1, i] = math.atan2(math.sin(a[i]), math.cos(b[i]))
+        out[2, i] = math.sqrt(abs(c[i])) / (1.0 + a[i] * a[i])
+
+
+_KERNEL = compiled.kernel(_multiply_add_and_turn)
+
+
+@needs_numba
+def test_a_kernel_gives_numpys_bits_no_fused_multiply_add():
+    rng = np.random.default_rng(3)
+    a, b, c = rng.normal(size=(3, 50_000)) * np.array([[1e3], [1e-3], [1.0]])
+    out = np.empty((3, a.size))
+    compiled.chosen(_KERNEL)(a, b, c, out)
+    assert np.array_equal(out[0], a * b + c)  # a contracted a*b+c rounds once and differs here
+    assert np.array_equal(out[1], np.arctan2(np.sin(a), np.cos(b)))
+    assert np.array_equal(out[2], np.sqrt(np.abs(c)) / (1.0 + a * a))
+
+
+def test_numpy_only_chooses_no_kernel_and_restores_the_choice():
+    before = compiled.active()
+    with compiled.numpy_only():
+        assert compiled.chosen(_KERNEL) is None and not compiled.active()
+    assert compiled.active() == before
+    assert (compiled.chosen(_KERNEL) is _KERNEL) == (before and _KERNEL is not None)
