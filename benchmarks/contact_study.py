@@ -32,7 +32,8 @@ used unless ``--model`` names another MJCF scene (with the layout ``MujocoPlant`
 compare contact settings. docs/mujoco_plant.md shows the output for the shipped models.
 
 The tipping moment and the moments that lift a wheel are the plant's (``MujocoPlant.tipping_moment``,
-``lifting_moments``); a run tips when a wheel-step is ``TIPPING``.
+``lifting_moments``, and ``tipping_thresholds``: the tipping moment with C's heave while the other wheel
+and the caster carry load); a run tips when a wheel-step is ``TIPPING``.
 
 ``--wheel`` adds the minimal reproduction of the eruption (``rig_model``, ``rig_lifts``): one sphere
 wheel with the model's contact settings in raw MuJoCo (without the plant's friction-reference
@@ -109,6 +110,7 @@ class Log:
     tilt: np.ndarray  # (N, 2) roll, pitch of the chassis after the step [rad]
     lifting_moment: np.ndarray  # (N, 2) MujocoPlant.lifting_moments over the step [N m]
     rotation_moment: np.ndarray  # (N, 2) MujocoPlant.rotation_moments over the step [N m]
+    threshold: np.ndarray  # (N, 2) MujocoPlant.tipping_thresholds over the step [N m]
     # Diagnostics (NaN unless ``drive(..., diagnose=True)``):
     rise: np.ndarray  # (N,) height of M above its height at rest [m]
     caster: np.ndarray  # (N,) 1.0 while the caster touches the floor (0: a wheelie)
@@ -156,8 +158,9 @@ class Verdict:
     peak_pitch: float  # [rad]
     moment_ratio: float  # max lifting moment (about a wheel-caster line) / tipping moment
     failed: bool
-    hop_moment_ratio: float  # the classification's moment (with the rotation's part where it lifts) / tipping
-    # moment: its largest over TIP_LIFT_WINDOW before and during the first hopping step (NaN: no hop)
+    hop_moment_ratio: float  # the classification's moment (with the rotation's part where it lifts) / its
+    # threshold (the tipping moment with C's heave, tipping_thresholds): the largest over TIP_LIFT_WINDOW
+    # before and during the first hopping step (NaN: no hop)
     max_rise: float = np.nan  # [m] of M above its height at rest (failing runs, driven again)
     wheelie_fraction: float = np.nan  # of the run's steps with the caster off the floor (failing runs)
 
@@ -210,7 +213,7 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
     slip, lateral = np.empty((n + 1, 2)), np.empty(n + 1)  # row k: the state after k steps
     normal, tangent, contact = (np.empty((n, 2)) for _ in range(3))  # row k: the contact of step k
     lift, rebound, tilt = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
-    lifting_moment, rotation_moment = np.empty((n, 2)), np.empty((n, 2))
+    lifting_moment, rotation_moment, threshold = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
     rise, caster = np.full(n, np.nan), np.full(n, np.nan)
     data = plant.data
     caster_geom = plant.model.geom("caster").id
@@ -224,7 +227,7 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
         normal[k], contact[k] = obs.truth.normal_force, obs.truth.wheel_contact
         tangent[k] = np.hypot(forces[:, 1], forces[:, 2])
         lift[k], tilt[k], lifting_moment[k] = obs.truth.lift, obs.truth.tilt, plant.lifting_moments
-        rebound[k], rotation_moment[k] = plant.rebounding, plant.rotation_moments
+        rebound[k], rotation_moment[k], threshold[k] = plant.rebounding, plant.rotation_moments, plant.tipping_thresholds
         if diagnose:
             rise[k] = data.qpos[2] - height
             caster[k] = float(any(caster_geom in (c.geom1, c.geom2) for c in data.contact))
@@ -232,7 +235,7 @@ def drive(plant: MujocoPlant, commands: np.ndarray, steady_after: float, diagnos
     return Log(slip=slip[first + 1:], lateral=lateral[first + 1:], normal=normal[first:], tangent=tangent[first:],
                contact=contact[first:], slip_before=slip[first:-1], lateral_before=lateral[first:-1],
                lift=lift[first:], rebound=rebound[first:], tilt=tilt[first:], lifting_moment=lifting_moment[first:],
-               rotation_moment=rotation_moment[first:], rise=rise[first:],
+               rotation_moment=rotation_moment[first:], threshold=threshold[first:], rise=rise[first:],
                caster=caster[first:])
 
 
@@ -289,7 +292,7 @@ def hop_moment(plant: MujocoPlant, run: Log) -> float:
     step, wheel = hops[0]
     start = max(0, step - int(round(TIP_LIFT_WINDOW / plant.dt)))
     moment = run.lifting_moment[start:step + 1, wheel] + np.maximum(run.rotation_moment[start:step + 1, wheel], 0.0)
-    return float(moment.max()) / plant.tipping_moment
+    return float((moment / run.threshold[start:step + 1, wheel]).max())
 
 
 def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.ndarray, run: Log,
@@ -310,7 +313,7 @@ def verdict(plant: MujocoPlant, robot: str, mu: float, seed: int, commands: np.n
 def verdict_table(verdicts: list[Verdict]) -> str:
     """``verdicts`` as a markdown table."""
     lines = ["| robot | mu | seed | fails | airborne: tipping (of which rebound) / hopping | peak F_n / static load | peak roll / pitch [deg] "
-             "| max lifting moment / tipping moment | with the rotation, at the first hop | max rise of M [mm] "
+             "| max lifting moment / tipping moment | with the rotation / threshold, at the first hop | max rise of M [mm] "
              "| caster off the floor |",
              "|" + "---|" * 11]
     lines += [f"| {v.robot} | {v.friction:g} | {v.seed} | {'yes' if v.failed else 'no'} "

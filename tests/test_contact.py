@@ -215,6 +215,103 @@ def test_a_chassis_turning_about_a_wheel_caster_line_lifts_the_other_wheel_as_a_
     assert np.median(moments[off]) == pytest.approx(plant.tipping_moment, rel=0.05)
 
 
+def test_the_free_joint_velocity_is_the_base_origin_s_and_c_s_is_corrected_from_it():
+    # MuJoCo's free-joint qvel[0:3] is the velocity of the base body's origin M, not of the robot's centre
+    # of mass C (0.143 m ahead of M): centre_rise_rate must give C's, here MuJoCo's subtree_linvel
+    from wmr_mj.plants.mujoco import centre_rise_rate
+
+    plant = plant_at(1.0)
+    plant.reset(np.zeros(3))
+    model, data = plant.model, plant.data
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        data.qpos[3:7] = rng.normal(size=4)
+        data.qpos[3:7] /= np.linalg.norm(data.qpos[3:7])
+        data.qvel[:] = rng.normal(size=model.nv)
+        mujoco.mj_forward(model, data)
+        mujoco.mj_subtreeVel(model, data)
+        (_, _, r20), (_, _, r21), (_, _, r22) = data.xmat[plant._base].reshape(3, 3).T
+        vz, (bx, by, bz) = data.qvel[2], data.qvel[3:6]
+        rise = centre_rise_rate(vz, bx, by, bz, r20, r21, r22, plant._centre)
+        assert rise == pytest.approx(data.subtree_linvel[plant._base][2], abs=1e-12)
+        assert abs(rise - vz) > 1e-3  # the origin's vertical velocity is not C's
+
+
+def test_a_robot_thrown_off_the_floor_hops_its_threshold_the_tipping_moment():
+    # Nothing carries load in flight: C falls at g, so m d (g + a) would be ~0 and every lift a "tip";
+    # the heave enters the threshold only with the other wheel and the caster loaded
+    plant = plant_at(1.0)
+    plant.reset(np.zeros(3))
+    plant.data.qvel[2] = 0.3  # thrown up, level: all three contacts leave the floor
+    lifts, thresholds, rises = [], [], []
+    for _ in range(40):
+        lifts.append(plant.step((0.0, 0.0)).truth.lift.copy())
+        thresholds.append(plant.tipping_thresholds)
+        rises.append(plant._previous_rise_rate)
+    lifts, thresholds = np.array(lifts), np.array(thresholds)
+    flight = np.all(lifts != ON_FLOOR, axis=1)
+    assert np.count_nonzero(flight) > 30
+    assert np.all(lifts[flight] == HOPPING)
+    assert np.all(thresholds[flight] == plant.tipping_moment)
+    fall = np.diff(rises)[flight[1:]] / plant.dt  # C's vertical acceleration in flight: free fall
+    assert fall == pytest.approx(-9.81, abs=1e-6)
+
+
+def test_the_heave_moves_the_tipping_threshold_only_while_the_other_wheel_and_the_caster_carry_load():
+    # Pushed down onto its tyres, the robot heaves with all three contacts loaded: each wheel's threshold
+    # is m d (g + a) less the turn's share; a chassis turning about the right wheel-caster line keeps
+    # the tipping moment for the right wheel (the other, left, is off the floor) while the left's moves
+    plant = plant_at(1.0)
+    plant.reset(np.zeros(3))
+    plant.data.qvel[2] = -0.05
+    heave = []
+    for _ in range(60):
+        lift = plant.step((0.0, 0.0)).truth.lift
+        assert np.all(lift == ON_FLOOR)
+        heave.append(np.array(plant.tipping_thresholds) - plant.tipping_moment)
+    heave = np.array(heave)
+    assert np.abs(heave).max() > 0.1 * plant.tipping_moment  # the tyres' rebound: C accelerating at > 1 m/s^2
+    plant.reset(np.zeros(3))
+    along, across = plant._tip_line
+    plant.data.qvel[3:5] = (0.3 * along, 0.3 * across)
+    moved, kept = [], []
+    for _ in range(120):
+        lift = plant.step((0.0, 0.0)).truth.lift
+        if lift[1] != ON_FLOOR and lift[0] == ON_FLOOR:
+            kept.append(plant.tipping_thresholds[0])
+            moved.append(plant.tipping_thresholds[1])
+    assert len(moved) > 30 and np.all(np.array(kept) == plant.tipping_moment)
+    assert np.count_nonzero(np.array(moved) != plant.tipping_moment) == len(moved)
+    # a turn about the support line: C's fall is the turn's, its heave beyond it small
+    assert np.median(moved) == pytest.approx(plant.tipping_moment, rel=0.02)
+
+
+def test_the_batch_plant_takes_the_single_plant_s_tipping_thresholds_and_lifts_bit_for_bit():
+    # stress runs with loaded lifts (table1 friction 0.2 seed 9: the robot heaving on its tyres; friction 1
+    # seed 4: a gyroscopic tip), held equal to the single plants in a batch of the code over cells
+    from wmr_mj.plants.mujoco_batch import MujocoBatchPlant
+
+    runs = [(0.2, 9), (1.0, 4)]
+    steps = 3440
+    torques = np.stack([stress_torques(seed, 4000)[:steps] for _, seed in runs], axis=1)  # (steps, cells, 2)
+    singles = [plant_at(mu) for mu, _ in runs]
+    batch = MujocoBatchPlant([plant_at(mu) for mu, _ in runs])
+    for plant in singles:
+        plant.reset(np.zeros(3))
+    values = batch.reset(np.zeros((len(runs), 3)))
+    ids = np.arange(len(runs))
+    loaded_lifts = 0
+    for k in range(steps):
+        batch.step(torques[k], ids)
+        for i, plant in enumerate(singles):
+            observation = plant.step(torques[k, i])
+            assert np.array_equal(values[i], observation.values), (k, i)
+            assert tuple(batch.tipping_thresholds[i]) == plant.tipping_thresholds, (k, i)
+            loaded_lifts += int(np.any(np.array(plant.tipping_thresholds) != plant.tipping_moment)
+                                and np.any(observation.truth.lift != ON_FLOOR))
+    assert loaded_lifts > 20
+
+
 def _lift_classes(plant: MujocoPlant, steps: list[tuple[bool, float]]) -> list[tuple[float, bool]]:
     """``_classify_lift`` of the left wheel over ``steps`` = (airborne, lifting moment / tipping moment) in
     turn, with the right wheel and the caster on the floor: (class, rebounding) per step."""
@@ -222,7 +319,8 @@ def _lift_classes(plant: MujocoPlant, steps: list[tuple[bool, float]]) -> list[t
     out = []
     for k, (airborne, moment) in enumerate(steps, start=1):
         plant._steps = k
-        out.append((plant._classify_lift(1, airborne, moment * plant.tipping_moment), plant.rebounding[1]))
+        out.append((plant._classify_lift(1, airborne, moment * plant.tipping_moment, plant.tipping_moment),
+                    plant.rebounding[1]))
     return out
 
 
@@ -246,7 +344,8 @@ def test_a_wheel_leaving_the_floor_within_76_ms_of_landing_from_a_tip_rebounds(g
     twin = []
     for k, (airborne, moment) in enumerate(tip + landed + again, start=1):
         batch._steps[:] = k
-        lift = classify_lifts(batch, np.array([[False], [airborne]]), np.array([[0.0], [moment * plant.tipping_moment]]))
+        lift = classify_lifts(batch, np.array([[False], [airborne]]), np.array([[0.0], [moment * plant.tipping_moment]]),
+                              np.full((2, 1), plant.tipping_moment))
         twin.append((float(lift[1, 0]), bool(batch.rebounding[1, 0])))
         assert lift[0, 0] == ON_FLOOR
     assert twin == classes

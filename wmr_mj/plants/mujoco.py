@@ -245,14 +245,37 @@ def _wheel_pairs(model: mujoco.MjModel, wheel_geoms: tuple[int, ...]) -> tuple[i
     return tuple(pairs)
 
 
-def _chassis_inertia(model: mujoco.MjModel, base: int) -> tuple[tuple[float, float, float], ...]:
-    """Inertia [kg m^2] of the whole robot (``base`` and the bodies under it, wheels held still) about its
-    centre of mass, in the base frame, at ``model``'s qpos0."""
+def _robot_bodies(model: mujoco.MjModel, base: int) -> tuple[mujoco.MjData, list[int], np.ndarray, np.ndarray]:
+    """The data at ``model``'s qpos0, the robot's bodies (``base`` and those under it), their masses and
+    the robot's centre of mass (world frame)."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     bodies = [b for b in range(model.nbody) if model.body_rootid[b] == model.body_rootid[base]]
     masses = model.body_mass[bodies]
-    centre = masses @ data.xipos[bodies] / masses.sum()
+    return data, bodies, masses, masses @ data.xipos[bodies] / masses.sum()
+
+
+def _robot_centre(model: mujoco.MjModel, base: int) -> tuple[float, float, float]:
+    """The whole robot's centre of mass C in the base frame [m], at ``model``'s qpos0: fixed in the base,
+    since each wheel's centre of mass is on its spin axis."""
+    data, _, _, centre = _robot_bodies(model, base)
+    offset = data.xmat[base].reshape(3, 3).T @ (centre - data.xpos[base])
+    return tuple(float(v) for v in offset)
+
+
+def centre_rise_rate(vz, bx, by, bz, r20, r21, r22, centre):
+    """Floor-normal velocity [m/s] of the robot's centre of mass C, at ``centre`` = (cx, cy, cz) in the base
+    frame: the free joint's linear velocity (``vz`` its floor-normal part) is that of the base origin M,
+    not of C, so v_C = v_M + R (w x c), w = (bx, by, bz) the body-frame rate and (r20, r21, r22) the
+    floor-normal row of R. Pure arithmetic: floats (``MujocoPlant``) or (N,) arrays (``MujocoBatchPlant``)."""
+    cx, cy, cz = centre
+    return vz + r20 * (by * cz - bz * cy) + r21 * (bz * cx - bx * cz) + r22 * (bx * cy - by * cx)
+
+
+def _chassis_inertia(model: mujoco.MjModel, base: int) -> tuple[tuple[float, float, float], ...]:
+    """Inertia [kg m^2] of the whole robot (``base`` and the bodies under it, wheels held still) about its
+    centre of mass, in the base frame, at ``model``'s qpos0."""
+    data, bodies, masses, centre = _robot_bodies(model, base)
     inertia = np.zeros((3, 3))
     for body, mass in zip(bodies, masses):
         frame = data.ximat[body].reshape(3, 3)
@@ -304,6 +327,11 @@ class MujocoPlant:
     rotation_moments : (right, left) the chassis' rotation's part of the moment lifting each wheel over
         the last step [N m] (the d'Alembert moment of its angular acceleration about the wheel-caster
         line); a lift is also a tip when ``lifting_moments`` plus a positive one reaches ``tipping_moment``.
+    tipping_thresholds : (right, left) the moment at which each wheel's lift counted as a tip over the last
+        step [N m]: ``tipping_moment``, or, while the other wheel and the caster carry load (the support
+        line's reaction is m (g + a)), m d (g + a_heave), a_heave C's floor-normal acceleration beyond the
+        turn's (d'Alembert for C's heave, as ``rotation_moments`` is for the rotation; a wheel lifted with
+        nothing loaded, a robot in free fall, keeps ``tipping_moment``: a ballistic lift is a hop).
     rebounding : (right, left) the current lift of each wheel is tipping only as a tip's rebound
         (``TIP_REBOUND_WINDOW``).
     model, data : the compiled ``MjModel`` and its ``MjData``, for audits (mass matrix, contacts);
@@ -464,6 +492,11 @@ class MujocoPlant:
         self._chassis_inertia = _chassis_inertia(model, self._base)
         self._rise_inertia = self.tipping_moment**2 / (params.total_mass * float(np.linalg.norm(self._gravity)) ** 2)
         self._previous_body_rates = (0.0, 0.0, 0.0)
+        # C's heave in the tipping threshold (_observe): m d, and C's place in the base (the robot as built)
+        self._heave_arm = self.tipping_moment / float(np.linalg.norm(self._gravity))
+        self._centre = _robot_centre(model, self._base)
+        self._previous_rise_rate = 0.0
+        self.tipping_thresholds = (self.tipping_moment, self.tipping_moment)
         self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
         self._tipping = [False, False]  # the current lift of each wheel is a tip
         self._last_caster_off = -self._tip_window - 1  # step at which the caster was last off the floor
@@ -537,11 +570,12 @@ class MujocoPlant:
                 return _rotate(into_floor, frame[1].tolist()), tuple(-v for v in _rotate(into_floor, frame[2].tolist()))
         raise ValueError("model: no wheel touches the floor after settling (expected the robot at rest on it)")
 
-    def _classify_lift(self, wheel: int, airborne: bool, lifting_moment: float) -> float:
-        """ON_FLOOR, TIPPING or HOPPING for wheel ``wheel`` over the step just taken (``Truth.lift``); a lift
-        that only the rebound rule makes tipping is also flagged in ``rebounding``."""
+    def _classify_lift(self, wheel: int, airborne: bool, lifting_moment: float, threshold: float) -> float:
+        """ON_FLOOR, TIPPING or HOPPING for wheel ``wheel`` over the step just taken (``Truth.lift``), the
+        lift a tip where ``lifting_moment`` reaches ``threshold`` (``tipping_thresholds``); a lift that only
+        the rebound rule makes tipping is also flagged in ``rebounding``."""
         steps = self._steps
-        if lifting_moment >= self.tipping_moment:
+        if lifting_moment >= threshold:
             self._last_tip_moment[wheel] = steps
         if not airborne:
             if self._tipping[wheel]:
@@ -593,6 +627,7 @@ class MujocoPlant:
         self._steps = 0
         self._previous_rates = (0.0, 0.0)
         self._previous_body_rates = (0.0, 0.0, 0.0)
+        self._previous_rise_rate = 0.0
         self._last_tip_moment = [-self._tip_window - 1] * 2
         self._tipping = [False, False]
         self._last_caster_off = -self._tip_window - 1
@@ -745,8 +780,12 @@ class MujocoPlant:
         # -(I_C alpha + w x I_C w) of the robot turning about its centre of mass C and m d^2 alpha of C
         # rising with the turn (its lateral motion is the friction term's already); it explains a lift
         # where it adds to the moment (a rocking chassis' overshoot), and a tip in progress, whose
-        # excess moment turns the chassis, must not be explained away by it. What neither explains is
-        # the robot's heave on its tyres, a hop (docs/mujoco_plant.md, "Tips and hops").
+        # excess moment turns the chassis, must not be explained away by it. While the other wheel and
+        # the caster carry load, their reaction is m (g + a), a the floor-normal acceleration of C, and
+        # the moment it holds the wheel down with is m (g + a) d: the threshold is the tipping moment plus
+        # m d a less the m d^2 alpha the rotation term holds already (C rising with the turn), m d times
+        # C's heave beyond the turn's. With nothing loaded (a robot in free fall: a = -g) it stays the
+        # tipping moment. A lift none of this explains is a hop (docs/mujoco_plant.md, "Tips and hops").
         longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous_r, previous_l = self._previous_rates
         self._previous_rates = (rate_r, rate_l)
@@ -763,16 +802,25 @@ class MujocoPlant:
         along, across = self._tip_line
         rotation_r, rotation_l = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
         self.rotation_moments = (rotation_r, rotation_l)
+        rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22, self._centre)
+        heave = self._heave_arm * (rise_rate - self._previous_rise_rate) / self.dt
+        self._previous_rise_rate = rise_rate
+        turn_rise_r, turn_rise_l = rise * (along * ax - across * ay), rise * (-along * ax - across * ay)
         lifting_r, lifting_l = across * pitch_moment - along * moment, along * moment + across * pitch_moment
         lifting_r = -moment if -moment > lifting_r else lifting_r
         lifting_l = moment if moment > lifting_l else lifting_l
         self.lifting_moments = (lifting_r, lifting_l)
         ahead, below, caster_radius = self._caster_place
-        if pz + ahead * r20 + below * r22 > caster_radius:  # the caster's lowest point above the floor (floor frame)
+        caster_off = pz + ahead * r20 + below * r22 > caster_radius  # the caster's lowest point above the floor (floor frame)
+        if caster_off:
             self._last_caster_off = self._steps
         airborne_r, airborne_l = not (found_r > 0.0 and normal_r > 0.0), not (found_l > 0.0 and normal_l > 0.0)
-        lift_r = self._classify_lift(0, airborne_r, lifting_r + max(rotation_r, 0.0))
-        lift_l = self._classify_lift(1, airborne_l, lifting_l + max(rotation_l, 0.0))
+        tipping = self.tipping_moment
+        threshold_r = tipping + heave + turn_rise_r if not (airborne_l or caster_off) else tipping
+        threshold_l = tipping + heave + turn_rise_l if not (airborne_r or caster_off) else tipping
+        self.tipping_thresholds = (threshold_r, threshold_l)
+        lift_r = self._classify_lift(0, airborne_r, lifting_r + max(rotation_r, 0.0), threshold_r)
+        lift_l = self._classify_lift(1, airborne_l, lifting_l + max(rotation_l, 0.0), threshold_l)
 
         self._sensed.time = self._steps * self.dt  # counted, not accumulated: no round-off drift
         tau_r, tau_l = self._torque

@@ -33,8 +33,8 @@ import numpy as np
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant, _conjugate,
-                                  _quaternion_product, _rotate, _yaw_quaternion, into_floor_frame, platform_with_payload,
-                                  rotation_and_heading)
+                                  _quaternion_product, _rotate, _yaw_quaternion, centre_rise_rate, into_floor_frame,
+                                  platform_with_payload, rotation_and_heading)
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = 6, 7
@@ -245,6 +245,8 @@ class MujocoBatchPlant:
         inertia = np.array([p._chassis_inertia for p in cells])  # (N, 3, 3)
         self._chassis_inertia = tuple(tuple(inertia[:, i, j].copy() for j in range(3)) for i in range(3))
         self._rise_inertia = per_cell(lambda p: p._rise_inertia)
+        self._heave_arm = per_cell(lambda p: p._heave_arm)
+        self._centre = tuple(per_cell(lambda p: p._centre[k]) for k in range(3))
         self._settled = [(p._settled_height, p._settled_tilt) for p in cells]
         self._floor = first._floor
         self._into_floor = _conjugate(self._floor)
@@ -282,6 +284,7 @@ class MujocoBatchPlant:
         self.roll_moment = np.zeros(n)
         self.lifting_moments = np.zeros((n, 2))
         self.rotation_moments = np.zeros((n, 2))
+        self.tipping_thresholds = np.repeat(self._tipping_moment[:, None], 2, axis=1)
         # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
         self._ones, self._minus_ones = np.ones(n), -np.ones(n)
         self._dt = np.full(n, self.dt)
@@ -298,6 +301,7 @@ class MujocoBatchPlant:
         self.rebounding = np.zeros((2, n), dtype=bool)
         self._previous_rates = np.zeros((2, n))
         self._previous_body_rates = np.zeros((3, n))
+        self._previous_rise_rate = np.zeros(n)
 
     @staticmethod
     def _collision_geoms(plant: MujocoPlant) -> int:
@@ -323,6 +327,7 @@ class MujocoBatchPlant:
         self._steps[:] = 0
         self._previous_rates[:] = 0.0
         self._previous_body_rates[:] = 0.0
+        self._previous_rise_rate[:] = 0.0
         self._last_tip_moment[:] = -self._tip_window - 1
         self._tipping[:] = False
         self._last_caster_off[:] = -self._tip_window - 1
@@ -500,6 +505,11 @@ class MujocoBatchPlant:
         rotation = np.empty((2, self.n))
         rotation[0], rotation[1] = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
         self.rotation_moments = rotation.T
+        rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22, self._centre)
+        heave = self._heave_arm * (rise_rate - self._previous_rise_rate) / dt
+        self._previous_rise_rate = rise_rate
+        turn_rise = np.empty((2, self.n))
+        turn_rise[0], turn_rise[1] = rise * (along * ax - across * ay), rise * (-along * ax - across * ay)
         along_moment, across_pitch = along * moment, across * pitch_moment
         lifting = np.empty((2, self.n))
         np.maximum(across_pitch - along_moment, -moment, out=lifting[0])
@@ -510,7 +520,10 @@ class MujocoBatchPlant:
         positive = sensed > 0.0
         found = positive[0::CONTACT_SENSOR_SIZE]
         airborne = ~(found & positive[1::CONTACT_SENSOR_SIZE])
-        lift = classify_lifts(self, airborne, lifting + np.maximum(rotation, 0.0))
+        tipping = self._tipping_moment
+        threshold = np.where(~(airborne[::-1] | caster_off), tipping + heave + turn_rise, tipping)
+        self.tipping_thresholds = threshold.T
+        lift = classify_lifts(self, airborne, lifting + np.maximum(rotation, 0.0), threshold)
 
         rows[0], rows[1], rows[2] = px, py, theta
         rows[3], rows[4] = vx, vy
@@ -553,11 +566,12 @@ def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi,
     plant._capped = np.where(where, capped, plant._capped)
 
 
-def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
+def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray,
+                   threshold: np.ndarray) -> np.ndarray:
     """``MujocoPlant._classify_lift`` for both wheels of every cell: (2, N) ON_FLOOR, TIPPING or HOPPING
-    (and ``rebounding``)."""
+    (and ``rebounding``), a lift a tip where ``lifting`` reaches ``threshold`` (2, N)."""
     steps = plant._steps
-    plant._last_tip_moment = np.where(lifting >= plant._tipping_moment, steps, plant._last_tip_moment)
+    plant._last_tip_moment = np.where(lifting >= threshold, steps, plant._last_tip_moment)
     plant._last_tip_landing = np.where(~airborne & plant._tipping, steps, plant._last_tip_landing)
     window = plant._tip_window
     caster_off = plant._last_caster_off
