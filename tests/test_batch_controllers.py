@@ -9,6 +9,7 @@ goes NaN. A cell must also give the same bits in batches of 1, 7 and 64.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import traceback
@@ -17,14 +18,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 
+from controllers import compiled
 from controllers.batch import BatchReference, BatchSensed, PerCellBatch
 from controllers.interface import ReferenceSample
-from controllers.wmr.batch import FrozenIrlDoBatch, KanayamaBatch, LearningIrlDoBatch, batch_key, batch_of
+from controllers.wmr.batch import (BatchTrackingLayer, FrozenIrlDoBatch, KanayamaBatch, LearningIrlDoBatch, batch_key,
+                                   batch_of)
 from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_direct_settings,
                                     learning_gradient_settings, learning_settings, paper_settings)
 from controllers.wmr.kanayama import KanayamaController
 from controllers.wmr.lqr_reference import reference_controller
-from controllers.wmr.tracking import NominalModel
+from controllers.wmr.tracking import NominalModel, TrackingLayer
 
 DT = 1e-3
 STEPS = 1500
@@ -457,3 +460,93 @@ def test_the_library_learner_options_no_preset_reaches_batch_bit_for_bit(options
         assert np.array_equal(command, [commands[i][k] for i in range(3)]), f"step {k}"
         assert np.array_equal(batch.weights, [weights[i][k] for i in range(3)]), f"step {k}"
     assert not np.array_equal(weights[0][-1], weights[0][0])
+
+
+# The kernels of controllers.compiled against the numpy paths: each batch built twice, once inside
+# numpy_only(), fed the same inputs; every output and every piece of state a later step reads is ==.
+needs_numba = pytest.mark.skipif(not compiled.AVAILABLE or not compiled.active(),
+                                 reason="extra [jit] (numba) not installed or WMR_MJ_JIT=0")
+
+
+def _built_twice(build):
+    """``build()`` with the kernels and inside ``numpy_only()``."""
+    with_kernels = build()
+    with compiled.numpy_only():
+        numpy_path = build()
+    return with_kernels, numpy_path
+
+
+def _batch_state(batch) -> dict:
+    """What a batch controller carries from one call to the next, by name."""
+    if isinstance(batch, KanayamaBatch):
+        history = batch._history if batch._kernel is not None else np.vstack(
+            (batch._previous_command, batch._previous_rate, batch._heading_ref))
+        return {"signals": batch._signals, "torque": batch.torque, "saturated": batch._saturated,
+                "history": history}
+    layer = batch.layer
+    return {"values": layer.values, "kappa_det": layer.kappa_det, "near": layer.near_singular_steps,
+            "singular": layer.singular, "last_inverse": layer._inv, "outputs": batch._outputs,
+            "eta": batch._eta, "carried": batch._carried, "compensation": batch._compensation,
+            "input_pair": batch._input_pair, "held": batch._held, "torque": batch.torque}
+
+
+@needs_numba
+@pytest.mark.parametrize("cells", [KANAYAMA_CELLS, FROZEN_CELLS, SINGULAR_CELLS, KNOWN_CELLS, NO_OBSERVER,
+                                   GRADIENT_CELLS, PAPER_CELLS],
+                         ids=["kanayama", "reference", "paper_singular", "known_terms", "no_observer",
+                              "learning_gradient", "paper"])
+def test_the_batch_controllers_kernels_give_their_numpy_paths_bits(cells):
+    records = [_drive(cell) for cell in cells]
+    runs = []
+    for batch in _built_twice(lambda: batch_of([cell.build() for cell in cells])):
+        batch.reset([cell.seed for cell in cells])
+        kernels = batch._kernel if isinstance(batch, KanayamaBatch) else batch.layer._kernel
+        runs.append((kernels is not None, *_replay(batch, records), _batch_state(batch)))
+    (on, torques, signals, faults, state), (off, *numpy_path) = runs
+    assert on and not off
+    assert np.array_equal(torques, numpy_path[0], equal_nan=True)
+    assert np.array_equal(signals, numpy_path[1], equal_nan=True)
+    assert faults == numpy_path[2]
+    for name, value in state.items():
+        assert np.array_equal(value, numpy_path[3][name], equal_nan=True), name
+
+
+def _layer_inputs(rng, n: int):
+    """Random samples with every fourth cell on or near the singular line (e1 + L = 0: the target
+    across the axle from M), one exactly on it, one NaN."""
+    pose = np.column_stack((rng.normal(0, 1, n), rng.normal(0, 1, n), rng.uniform(-4, 4, n)))
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    across, along = rng.normal(0, 0.5, n), rng.normal(0, 0.5, n)
+    along[::4] = rng.choice([0.0, 1e-9, 1e-5, 1e-3, -2e-3], size=len(along[::4]))
+    ref_position = pose[:, :2] + np.column_stack((c * along - s * across, s * along + c * across))
+    inputs = [pose, rng.normal(0, 1, (n, 3)), rng.normal(0, 8, (n, 2)), ref_position, rng.normal(0, 1, (n, 2))]
+    inputs[0][n - 1, 0] = np.nan
+    return inputs
+
+
+@needs_numba
+@pytest.mark.parametrize("singularity", ["damped", "none"])
+@pytest.mark.parametrize("velocity_source", ["pose", "wheels"])
+def test_the_tracking_layer_kernel_gives_the_numpy_bits_on_and_near_the_singular_line(singularity, velocity_source):
+    rng = np.random.default_rng(7)
+    n = 101
+    models = [_model(scale) for scale in (0.7, 1.0, 1.6)]
+    layers = [TrackingLayer(models[i % 3], look_ahead=(0.0, 0.1, 0.3)[i % 3], lam=1.0 + 0.5 * (i % 4),
+                            det_threshold=(2e-3, 5e-3)[i % 2], damping=(1e-4, 3e-4)[i % 2],
+                            singularity=singularity, velocity_source=velocity_source) for i in range(n)]
+    with_kernels, numpy_path = _built_twice(lambda: BatchTrackingLayer(layers))
+    assert with_kernels._kernel is not None and numpy_path._kernel is None
+    for step in range(4):   # the plain inverse's singular cells keep the inverse of the steps before
+        inputs = _layer_inputs(rng, n)
+        acceleration = rng.normal(0, 1, (n, 2))
+        with np.errstate(all="ignore"):
+            for layer in (with_kernels, numpy_path):
+                layer.update(*inputs)
+            disturbance = [layer.model_disturbance_of(acceleration) for layer in (with_kernels, numpy_path)]
+        for name in ("values", "kappa_det", "near_singular_steps", "singular", "_inv"):
+            assert np.array_equal(getattr(with_kernels, name), getattr(numpy_path, name), equal_nan=True), (step, name)
+        assert np.array_equal(*disturbance, equal_nan=True), step
+    assert np.count_nonzero(numpy_path.near_singular_steps) > n // 8           # the near-singular rows ran
+    assert np.count_nonzero(~np.isfinite(numpy_path.values[:, :-1])) == 0 or singularity == "none"
+    if singularity == "none":
+        assert np.count_nonzero(numpy_path.singular) > n // 8

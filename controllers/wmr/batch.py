@@ -31,6 +31,7 @@ from typing import Sequence
 
 import numpy as np
 
+from controllers import compiled
 from controllers.basis import QuadraticBasis
 from controllers.batch_irl import BatchLeastSquaresLearner, batch_learner, batch_learner_problem, learner_batch_key
 from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, PerCellBatch, per_cell_batch_key,
@@ -38,6 +39,7 @@ from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, 
 from controllers.interface import Controller
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.kanayama import KanayamaController
+from controllers.wmr import batch_kernels
 from controllers.wmr.tracking import TrackingLayer
 
 # rows of BatchTrackingLayer.values: zeta, e, e', xi1, kappa, kappa^-1, Z, T = kappa M^-1 J, Z^-1, E
@@ -132,10 +134,19 @@ class BatchTrackingLayer:
         self._zi_e_left = np.concatenate((m[_LEFT], np.zeros((4, n))))
         self._zi_e_right = np.concatenate((m[_RIGHT], np.zeros((4, n))))
         self.values = np.zeros((_ROWS, n))
-        self.kappa_det = np.zeros(n)
+        # det kappa, then the last regular inverse (a singular cell keeps it): one block for the kernel
+        self._inverse_state = np.zeros((5, n))
+        self.kappa_det, self._inv = self._inverse_state[0], self._inverse_state[1:5]
         self.near_singular_steps = np.zeros(n, dtype=np.int64)
         self.singular = np.zeros(n, dtype=bool)
-        self._inv = np.zeros((4, n))
+        # the numbers per cell in the rows of batch_kernels' tracking constants
+        self._constants = np.concatenate((np.array([self._r, self._b, self._look_ahead, self.lam, self._threshold,
+                                                    self._damping, self._neg_coriolis, self._half_r,
+                                                    self._half_r_over_b]), m, m_inv, m_inv_j))
+        self._kernel = compiled.chosen(batch_kernels.track)
+        self._disturbance_kernel = compiled.chosen(batch_kernels.model_disturbance)
+        self._flags = ((batch_kernels.POSE_MOTION if self.velocity_source != "wheels" else 0)
+                       | (batch_kernels.PLAIN_INVERSE if self.singularity == "none" else 0))
         self.reset()
 
     def reset(self) -> None:
@@ -158,6 +169,10 @@ class BatchTrackingLayer:
     def update_unchecked(self, pose: np.ndarray, velocity: np.ndarray, wheel_rate: np.ndarray,
                          ref_position: np.ndarray, ref_velocity: np.ndarray) -> None:
         """``update`` for a caller that has silenced numpy's floating-point warnings itself."""
+        if self._kernel is not None:
+            self._kernel(pose, velocity, wheel_rate, ref_position, ref_velocity, self._constants, self.values,
+                         self._inverse_state, self.near_singular_steps, self.singular, self._flags)
+            return
         v = self.values
         L, lam = self._look_ahead, self.lam
         rotation = self._rotation        # (2, 2, N): [[c, -s], [s, c]] as the factors of x and y
@@ -259,6 +274,10 @@ class BatchTrackingLayer:
         d = -Z tau_d - kappa M^-1 B nu + kappa' nu + xi1' + lambda e' - E e' with tau_d = 0 (kept, for its
         signed zeros), the two rows of each term in one call.
         """
+        if self._disturbance_kernel is not None:
+            d = np.empty((2, self.size))
+            self._disturbance_kernel(self.values, self._constants, ref_acceleration, d)
+            return d
         v = self.values
         axt, ayt = ref_acceleration.T
         ed, xi, w, g = v[_ED:_ED + 2], v[_XI:_XI + 2], v[_W], v[_G]
@@ -299,22 +318,28 @@ class _IrlDoBatch(CellEnds):
         self._observer = first.observer is not None
         self._known_terms = first._known_terms
         self._compensation_only = self._observer and first.observer.observer_input == "compensation_only"
+        # the observer's gains, eta, the carried G_d d_hat + F / 2 and the estimate without the known
+        # terms: rows of one block (batch_kernels' observer state)
+        self._observer_state = np.zeros((batch_kernels.OBSERVER_ROWS, n))
+        self._observer_gain, self._eta = self._observer_state[0:2], self._observer_state[2:4]
+        self._carried, self._estimate_rows = self._observer_state[4:6], self._observer_state[6:8]
         if self._observer:
             # rho = l [0 I] zeta: the observer's row gains l P[i, r_i] on the rows it picks (2, 3)
-            self._observer_gain = np.array([c.observer._row_gains for c in self.cells]).T.copy()   # (2, N)
+            self._observer_gain[:] = np.array([c.observer._row_gains for c in self.cells]).T   # (2, N)
         self._n_terms = first.basis.n_terms
         # the observer's G_u at the previous and the current state, per cell, as its (previous |
         # current) block: products of the same BLAS calls as the per-robot observer
         self._input_pair = np.zeros((n, 8, 2))
         self._products = np.zeros((n, 8, 1))
         self._held = np.zeros((n, 2, 1))
-        self._eta = np.zeros((2, n))
         self._estimate = np.zeros((n, 2, 1))
         self._compensation = np.zeros((n, 2, 1))
         self._beta = np.zeros((n, 2, 2))
-        self._carried = np.zeros((2, n))
         self._ud_terms = np.zeros((2, 2, n))
-        self._estimate_rows = np.zeros((2, n))
+        self._observer_kernels = (compiled.chosen(batch_kernels.observer_inputs),
+                                  compiled.chosen(batch_kernels.observer_update))
+        self._torque_kernel = compiled.chosen(batch_kernels.irl_do_torque)
+        self._finite = np.zeros(n, dtype=bool)
         # d_hat, u_r, u_d, probe, torque: the per-robot ``_outputs``, one row each entry (10, N)
         self._outputs = np.zeros((10, n))
         self.torque = np.zeros((n, 2))
@@ -355,16 +380,21 @@ class _IrlDoBatch(CellEnds):
                 raise ValueError(f"t = {t!r}: expected a time after the previous call ({self._t_prev!r})")
             v = layer.values
             if self._observer:
-                d = self._observe(v, sensed.applied_torque, reference.acceleration, h)
-                # u_d = -Z^-1 d_hat (37): -(zi11 d1 + zi12 d2), -(zi21 d1 + zi22 d2)
-                terms = np.multiply(v[_ZI:_ZI + 4].reshape(2, 2, self.size), d, out=self._ud_terms)
-                ud = np.add(terms[:, 0], terms[:, 1], out=out[4:6])
-                np.negative(ud, out=ud)
+                if self._observer_kernels[0] is not None:
+                    self._observe_compiled(v, sensed.applied_torque, reference.acceleration, h)
+                else:
+                    self._observe(v, sensed.applied_torque, reference.acceleration, h)
             ur = self._regulate(t, v, sensed.applied_torque, h)
-            tau = np.add(ur, out[4:6], out=out[8:10])
-            finite = np.isfinite(tau)
-            finite = finite[0] & finite[1]
-            scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale, self._saturated)
+            tau = out[8:10]
+            if self._torque_kernel is not None:
+                finite = self._finite
+                self._torque_kernel(out, self._torque_limit, self._saturated, finite)
+            else:
+                np.add(ur, out[4:6], out=tau)
+                finite = np.isfinite(tau)
+                finite = finite[0] & finite[1]
+                scaled_to_limit_batch(tau[0], tau[1], self._torque_limit, self._peak, self._scale,
+                                      self._saturated)
         if np.count_nonzero(finite) < self.size or np.count_nonzero(layer.singular):
             self._end(~finite | layer.singular, finite, before)
         self.torque[:] = tau.T
@@ -384,9 +414,26 @@ class _IrlDoBatch(CellEnds):
                 self._end_cell(i, "non_finite")
             out[8:10, i] = 0.0
 
-    def _observe(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray, h: float | None) -> np.ndarray:
-        """The observer (32)-(33) on the rows [0 I] picks, as ``DisturbanceObserver._update_selected``;
-        returns d_hat (2, N), the lumped estimate (the known terms added back), in the outputs' rows."""
+    def _observe_compiled(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray,
+                          h: float | None) -> None:
+        """``_observe`` in two kernels around the BLAS product G_u u (``batch_kernels``)."""
+        inputs, update = self._observer_kernels
+        half = self._half = 1 - self._half
+        inputs(v, applied, self._compensation, self._input_pair, self._held, half, self._started,
+               self._compensation_only)
+        if self._started:
+            np.matmul(self._input_pair, self._held, out=self._products)
+        update(v, self.layer._constants, acceleration, self._products, self._observer_state, self._outputs,
+               self._estimate, self._beta, 0.0 if h is None else h, half, self._started, self._known_terms,
+               self._compensation_only)
+        self._started = True
+        if self._compensation_only:
+            np.matmul(self._beta, self._estimate, out=self._compensation)
+
+    def _observe(self, v: np.ndarray, applied: np.ndarray, acceleration: np.ndarray, h: float | None) -> None:
+        """The observer (32)-(33) on the rows [0 I] picks, as ``DisturbanceObserver._update_selected``:
+        d_hat, the lumped estimate (the known terms added back), and u_d = -Z^-1 d_hat (37) into the
+        outputs' rows."""
         zeta = v[_ZETA:_ZETA + 4]
         ed = zeta[2:4] - self.layer.lam * zeta[0:2]          # e' = zeta2 - lambda zeta1
         e_matrix = v[_EM:_EM + 4]
@@ -430,7 +477,10 @@ class _IrlDoBatch(CellEnds):
         np.add(half_drift, estimate, out=self._carried)
         if self._known_terms:
             np.add(estimate, known, out=d)
-        return d
+        # u_d = -Z^-1 d_hat (37): -(zi11 d1 + zi12 d2), -(zi21 d1 + zi22 d2)
+        terms = np.multiply(v[_ZI:_ZI + 4].reshape(2, 2, self.size), d, out=self._ud_terms)
+        ud = np.add(terms[:, 0], terms[:, 1], out=self._outputs[4:6])
+        np.negative(ud, out=ud)
 
     def write_signals(self, out: np.ndarray) -> None:
         """Each cell's ``IrlDoController.write_signals`` into its row of ``out`` (N, width)."""
@@ -464,6 +514,7 @@ class FrozenIrlDoBatch(_IrlDoBatch):
         self.weights = np.zeros((n, 2 * self._n_terms))
         self._policy = np.zeros((2, 4, n))    # rows of P[2:] / R: g = P[2:] zeta / R
         self._bellman = math.nan
+        self._actor_kernel = compiled.chosen(batch_kernels.frozen_actor)
         self.reset(range(n))
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -475,6 +526,9 @@ class FrozenIrlDoBatch(_IrlDoBatch):
 
     def _regulate(self, t: float, v: np.ndarray, applied: np.ndarray, h: float | None) -> np.ndarray:
         """The frozen actor (30): g = P[2:] zeta / R, u_r = -Z^T g, into the outputs' u_r rows."""
+        if self._actor_kernel is not None:
+            self._actor_kernel(v, self._policy, self._outputs)
+            return self._outputs[2:4]
         zeta, z = v[_ZETA:_ZETA + 4], v[_Z:_Z + 4]
         terms = self._policy * zeta
         g = terms[:, 0] + terms[:, 1]
@@ -642,6 +696,11 @@ class KanayamaBatch(CellEnds):
         self._previous_rate = np.zeros((2, n))
         self._last_torque = self._signals[9:11]
         self._heading_ref = np.zeros(n)
+        self._kernel = compiled.chosen(batch_kernels.kanayama)
+        # batch_kernels' Kanayama constants and history: the last command, wheel rates and heading
+        self._constants = np.concatenate((np.array([self._r, self._b, self._coriolis_rate, self._k_x, self._k_y,
+                                                    self._k_theta, self._k_p, self._k_i, self._limit]), m))
+        self._history = np.zeros((5, n))
         self.reset(range(n))
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -657,6 +716,15 @@ class KanayamaBatch(CellEnds):
 
     def __call__(self, t: float, sensed: BatchSensed, reference: BatchReference) -> np.ndarray:
         """(N, 2) torques; ``KanayamaController.__call__`` per cell."""
+        if self._kernel is not None:
+            self._kernel(sensed.pose, sensed.wheel_rate, sensed.applied_torque, reference.position,
+                         reference.velocity, reference.acceleration, self._constants, self._signals, self._history,
+                         self._saturated, self.torque, float(t), self._previous_time, self._started)
+            self._previous_time = float(t)
+            self._started = True
+            if self.retired:
+                self.torque[~self.active] = 0.0
+            return self.torque
         with np.errstate(all="ignore"):
             return self._torques(t, sensed, reference)
 
