@@ -32,7 +32,7 @@ def test_a_kernel_gives_numpys_bits_no_fused_multiply_add():
     rng = np.random.default_rng(3)
     a, b, c = rng.normal(size=(3, 50_000)) * np.array([[1e3], [1e-3], [1.0]])
     out = np.empty((3, a.size))
-    compiled.chosen(_KERNEL)(a, b, c, out)
+    _KERNEL(a, b, c, out)   # the kernel itself: WMR_MJ_JIT=0 switches the callers, not this test
     assert np.array_equal(out[0], a * b + c)  # a contracted a*b+c rounds once and differs here
     assert np.array_equal(out[1], np.arctan2(np.sin(a), np.cos(b)))
     assert np.array_equal(out[2], np.sqrt(np.abs(c)) / (1.0 + a * a))
