@@ -22,6 +22,11 @@ results on every one of 6e5 arguments here (no SIMD libm in this numpy build; wi
 on AVX-512, they may differ by an ulp: the tests would say so). The per-robot observer's BLAS
 products (G_u u over its (previous | current) block) are the same BLAS calls here, once per cell
 through a stacked ``np.matmul``. Nothing reduces over the cell axis.
+
+With the extra ``[jit]`` the per-step arithmetic of the tracking layer, the observer (around that
+``np.matmul``, kept), the frozen actor, the torque and Kanayama runs in the compiled kernels of
+``controllers.wmr.batch_kernels``, chosen at construction (``controllers.compiled``): the same
+expressions per cell, the same bits; the numpy code below is the path without them.
 """
 
 from __future__ import annotations
@@ -37,9 +42,9 @@ from controllers.batch_irl import BatchLeastSquaresLearner, batch_learner, batch
 from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, PerCellBatch, per_cell_batch_key,
                                scaled_to_limit_batch)
 from controllers.interface import Controller
+from controllers.wmr import batch_kernels
 from controllers.wmr.irl_do import IrlDoController
 from controllers.wmr.kanayama import KanayamaController
-from controllers.wmr import batch_kernels
 from controllers.wmr.tracking import TrackingLayer
 
 # rows of BatchTrackingLayer.values: zeta, e, e', xi1, kappa, kappa^-1, Z, T = kappa M^-1 J, Z^-1, E
