@@ -14,31 +14,56 @@ then costs a step nothing, and a test builds the same object twice, once in ``nu
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
+import types
 from typing import Callable, Iterator
 
-try:
-    import numba
-except ImportError:  # the [jit] extra is not installed: every caller runs its numpy path
-    numba = None
-
-AVAILABLE = numba is not None
+# Whether numba is installed, without importing it: the import costs ~0.4 s (more on a loaded
+# machine), paid only by a process that builds an object with a kernel.
+AVAILABLE = importlib.util.find_spec("numba") is not None
 _active = AVAILABLE and os.environ.get("WMR_MJ_JIT", "1") != "0"
 
 
-def kernel(function: Callable) -> Callable | None:
-    """Compile ``function`` lazily as a kernel (numba ``njit``, no fastmath, cached on disk), or None
+class Kernel:
+    """A function to compile with numba at its first use (``chosen`` or a call)."""
+
+    __slots__ = ("function", "_compiled")
+
+    def __init__(self, function: Callable) -> None:
+        self.function = function
+        self._compiled = None
+
+    def compiled(self) -> Callable:
+        """The numba dispatcher (compiled at its first call for the argument types it meets)."""
+        if self._compiled is None:
+            import numba
+            # A kernel that calls another sees that one's dispatcher in place of its Kernel.
+            function = self.function
+            names = {name: value.compiled() for name, value in function.__globals__.items()
+                     if isinstance(value, Kernel) and name in function.__code__.co_names}
+            if names:
+                function = types.FunctionType(function.__code__, {**function.__globals__, **names},
+                                              function.__name__, function.__defaults__, function.__closure__)
+            # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero
+            # gives inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
+            self._compiled = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
+        return self._compiled
+
+    def __call__(self, *args):
+        return self.compiled()(*args)
+
+
+def kernel(function: Callable) -> Kernel | None:
+    """``function`` as a kernel (numba ``njit``, no fastmath, cached on disk, compiled lazily), or None
     without numba. Use as a decorator on a module-level function."""
-    if numba is None:
-        return None
-    # error_model "numpy": a division by zero gives inf or nan as numpy's does, instead of raising.
-    return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
+    return Kernel(function) if AVAILABLE else None
 
 
-def chosen(compiled: Callable | None) -> Callable | None:
-    """``compiled`` where kernels are on (numba installed, ``WMR_MJ_JIT`` not 0, not inside
-    ``numpy_only``), else None: the caller's numpy path."""
-    return compiled if _active else None
+def chosen(compiled: Kernel | None) -> Callable | None:
+    """The compiled ``compiled`` where kernels are on (numba installed, ``WMR_MJ_JIT`` not 0, not
+    inside ``numpy_only``), else None: the caller's numpy path."""
+    return compiled.compiled() if _active and compiled is not None else None
 
 
 def active() -> bool:

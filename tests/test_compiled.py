@@ -43,4 +43,10 @@ def test_numpy_only_chooses_no_kernel_and_restores_the_choice():
     with compiled.numpy_only():
         assert compiled.chosen(_KERNEL) is None and not compiled.active()
     assert compiled.active() == before
-    assert (compiled.chosen(_KERNEL) is _KERNEL) == (before and _KERNEL is not None)
+    assert (compiled.chosen(_KERNEL) is not None) == (before and _KERNEL is not None)
+
+
+def test_numba_is_imported_only_by_a_kernels_first_use():
+    import subprocess, sys
+    code = "import sys, controllers.compiled, controllers.wmr.batch; print('numba' in sys.modules)"
+    assert subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout.strip() == 'False'
