@@ -18,6 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
+from controllers import compiled
 from controllers.basis import QuadraticBasis
 from controllers.irl import _BATCH, IRLActorCritic, record_row
 from controllers.probing import MultiSineProbe, TonePhasors
@@ -31,6 +32,86 @@ def _per_cell(values) -> np.ndarray:
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per-cell a_i . b_i of (N, k) rows: the BLAS dot of each pair, as ``np.dot`` of two vectors."""
     return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0]
+
+
+# A ddot of fewer than 16 terms is one sum from 0 in index order (OpenBLAS's scalar tail: a kernel
+# keeps it, tests/test_batch_learning_kernels.py holds it equal).
+_DDOT_SCALAR_BELOW = 16
+
+
+@compiled.kernel
+def _one_term_map_product_kernel(columns, coefficients, linear_map, x, out):
+    # out_i = M x_i for M with at most one non-zero per row (the Jacobian map of quadratic terms: 1 or
+    # 2 at one column): with x_i finite every other term of the BLAS sum is an exact zero, so the sum is
+    # that one product whatever its order; a non-finite x_i takes the whole sum (NaN from 0 x inf).
+    for i in range(x.shape[0]):
+        finite = True
+        for col in range(x.shape[1]):
+            finite = finite and math.isfinite(x[i, col])
+        for row in range(columns.shape[0]):
+            if finite:
+                out[i, row] = coefficients[row] * x[i, columns[row]]
+            else:
+                total = 0.0
+                for col in range(x.shape[1]):
+                    total += linear_map[row, col] * x[i, col]
+                out[i, row] = total
+
+
+@compiled.kernel
+def _actor_input_and_cost_kernel(neg_half_rinv, actor_products, state_cost_scalar, x, u_actor, state_cost):
+    for i in range(x.shape[0]):
+        for j in range(u_actor.shape[1]):
+            u_actor[i, j] = neg_half_rinv[i, j] * actor_products[i, j, 0]
+        total = 0.0
+        for col in range(x.shape[1]):
+            total += x[i, col] * x[i, col]
+        state_cost[i] = state_cost_scalar[i] * total
+
+
+@compiled.kernel
+def _probe_signal_kernel(products, t, stop, signal):
+    for i in range(signal.shape[0]):
+        stopped = t >= stop[i]
+        for j in range(signal.shape[1]):
+            signal[i, j] = 0.0 if stopped else products[i, j, 0]
+
+
+@compiled.kernel
+def _observe_kernel(error, window_error, mode, fallback_error, fallback_count, held):
+    for i in range(error.shape[0]):
+        e = error[i]
+        if not e <= window_error[i]:   # NaN counts as the largest
+            window_error[i] = e
+        if mode[i] == LEARNED and not e <= fallback_error[i]:
+            mode[i] = FALLBACK
+            fallback_count[i] += 1
+            held[i] = 0
+
+
+@compiled.kernel
+def _record_step_kernel(pair, u_applied, half_h, state_cost, state_cost_prev, window_cost, batch_pairs,
+                        batch_held, step):
+    m = u_applied.shape[1]
+    for i in range(pair.shape[0]):
+        for row in range(pair.shape[1]):
+            for col in range(pair.shape[2]):
+                batch_pairs[i, step, row, col] = pair[i, row, col]
+        for j in range(m):
+            held = u_applied[i, j] * half_h
+            batch_held[i, step, 0, j] = held
+            batch_held[i, step, 0, m + j] = held
+        window_cost[i] += half_h * (state_cost_prev[i] + state_cost[i])
+        state_cost_prev[i] = state_cost[i]
+
+
+@compiled.kernel
+def _pull_actor_kernel(actor_on, actor_gain, metric, h, critic, actor):
+    for i in range(actor.shape[0]):
+        if actor_on[i] and actor_gain[i] > 0.0:
+            decay = -math.expm1(-actor_gain[i] * metric[i] * h)
+            for j in range(actor.shape[1]):
+                actor[i, j] = actor[i, j] - (actor[i, j] - critic[i, j]) * decay
 
 
 def _lowest_eigenvalue(matrices: np.ndarray) -> np.ndarray:
@@ -83,6 +164,7 @@ class BatchProbe:
         self.signal = np.zeros((n, first.n_inputs))
         self._sines = np.zeros((n, first.n_modes * first.n_tones, 1))
         self._out = np.zeros((n, first.n_inputs, 1))
+        self._kernel = compiled.chosen(_probe_signal_kernel)
 
     def reset(self) -> None:
         """Take each cell's frequencies and phases from its probe (reset by the caller, from its seed)."""
@@ -94,6 +176,9 @@ class BatchProbe:
         """``MultiSineProbe.__call__(t)`` per cell, (N, m), written into ``signal``."""
         self._sines[:, :, 0] = self._tones.sines(t)   # contiguous: the BLAS product the per-robot dot makes
         np.matmul(self._gains, self._sines, out=self._out)
+        if self._kernel is not None:
+            self._kernel(self._out, t, self._stop, self.signal)
+            return self.signal
         self.signal[:] = self._out[:, :, 0]
         stopped = t >= self._stop
         if np.count_nonzero(stopped):
@@ -128,6 +213,7 @@ class BatchSupervisor:
         self.handover_time = np.zeros(n)
         self.fallback_count = np.zeros(n, dtype=np.int64)
         self._window_error = np.zeros(n)
+        self._kernel = compiled.chosen(_observe_kernel)
         self.reset()
 
     def reset(self) -> None:
@@ -145,6 +231,9 @@ class BatchSupervisor:
 
     def observe(self, error: np.ndarray) -> None:
         """``HandOverSupervisor.observe`` with each cell's tracking error (N,)."""
+        if self._kernel is not None:
+            self._kernel(error, self._window_error, self.mode, self._fallback_error, self.fallback_count, self._held)
+            return
         np.copyto(self._window_error, error, where=~(error <= self._window_error))   # NaN counts as the largest
         falls = (self.mode == LEARNED) & ~(error <= self._fallback_error)
         if np.count_nonzero(falls):
@@ -239,6 +328,13 @@ class _BatchLearner:
         self._actor_products = np.zeros((n, m, 1))
         self.bellman_residual = np.zeros(n)
         self.command = np.zeros((n, m))
+        one_term_rows = np.count_nonzero(self._jacobian_map, axis=1).max() <= 1
+        self._gradient_kernel = compiled.chosen(_one_term_map_product_kernel) if one_term_rows else None
+        self._gradient_columns = np.argmax(self._jacobian_map != 0.0, axis=1)
+        self._gradient_coefficients = self._jacobian_map[np.arange(len(self._jacobian_map)), self._gradient_columns]
+        self._actor_kernel = (compiled.chosen(_actor_input_and_cost_kernel)
+                              if self.n_states < _DDOT_SCALAR_BELOW else None)
+        self._state_cost_now = np.zeros(n)
 
     def reset(self) -> None:
         """Take W1(0), W2(0), the gains and the probe's draws from the per-robot learners (reset by the
@@ -265,14 +361,24 @@ class _BatchLearner:
         state cost: the opening of ``IRLActorCritic.advance``; returns (grad, grad_g_t, u_actor, state_cost)."""
         m = self.n_inputs
         half = self._half = 1 - self._half if self._started else 0
-        grad = np.matmul(self._jacobian_map, x[:, :, None], out=self._grad).reshape(self.size, self.n_terms, -1)
+        if self._gradient_kernel is None:
+            np.matmul(self._jacobian_map, x[:, :, None], out=self._grad)
+        else:
+            self._gradient_kernel(self._gradient_columns, self._gradient_coefficients, self._jacobian_map, x,
+                                  self._grad[:, :, 0])
+        grad = self._grad.reshape(self.size, self.n_terms, -1)
         grad_g_t = self._pair[:, half * m:(half + 1) * m]
         np.matmul(input_matrix.transpose(0, 2, 1), grad.transpose(0, 2, 1), out=grad_g_t)
         # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2 (G^T grad(phi)^T W2 kept in _actor_products)
         u_actor = self._actor_input[:, half]
         np.matmul(grad_g_t, self.actor_weights[:, :, None], out=self._actor_products)
-        np.multiply(self._neg_half_rinv, self._actor_products[:, :, 0], out=u_actor)
-        return grad, grad_g_t, u_actor, self._state_cost * _dot(x, x)
+        if self._actor_kernel is None:
+            np.multiply(self._neg_half_rinv, self._actor_products[:, :, 0], out=u_actor)
+            return grad, grad_g_t, u_actor, self._state_cost * _dot(x, x)
+        # a buffer of its own each step: the least-squares learner keeps the previous step's
+        state_cost = self._state_cost_now
+        self._actor_kernel(self._neg_half_rinv, self._actor_products, self._state_cost, x, u_actor, state_cost)
+        return grad, grad_g_t, u_actor, state_cost
 
     def _fill_value(self, x: np.ndarray, grad: np.ndarray) -> None:
         """phi = grad(phi) x / 2 (``QuadraticBasis.fill_value``)."""
@@ -454,6 +560,10 @@ class BatchLeastSquaresLearner(_BatchLearner):
         self._sweeps = first.value_iteration_sweeps
         self._phi_prev = np.zeros((n, k))
         self._window_phi_integral = np.zeros((n, k))
+        self._window_cost = np.zeros(n)
+        self._state_cost_prev = np.zeros(n)
+        self._record_kernel = compiled.chosen(_record_step_kernel)
+        self._pull_kernel = compiled.chosen(_pull_actor_kernel)
 
     def reset(self) -> None:
         super().reset()
@@ -491,9 +601,9 @@ class BatchLeastSquaresLearner(_BatchLearner):
         self._window_d.fill(0.0)
         self._steps = 0
         self._half_h: list[float] = []
-        self._window_cost = np.zeros(self.size)
+        self._window_cost.fill(0.0)
         self._window_elapsed = 0.0
-        self._state_cost_prev = state_cost
+        self._state_cost_prev[:] = state_cost
 
     def advance(self, x: np.ndarray, input_matrix: np.ndarray, u_applied: np.ndarray | None, h: float | None,
                 behaviour: np.ndarray | None = None, tracking_error: np.ndarray | None = None) -> np.ndarray:
@@ -537,16 +647,20 @@ class BatchLeastSquaresLearner(_BatchLearner):
         self.time += h
         half_h = 0.5 * h
         n, m = self._steps, self.n_inputs
-        self._batch_pairs[:, n] = self._pair
-        held = u_applied * half_h
-        self._batch_held[:, n, 0, :m] = held
-        self._batch_held[:, n, 0, m:] = held
+        if self._record_kernel is None:
+            self._batch_pairs[:, n] = self._pair
+            held = u_applied * half_h
+            self._batch_held[:, n, 0, :m] = held
+            self._batch_held[:, n, 0, m:] = held
+            self._window_cost += half_h * (self._state_cost_prev + state_cost)
+            self._state_cost_prev[:] = state_cost
+        else:
+            self._record_kernel(self._pair, u_applied, half_h, state_cost, self._state_cost_prev, self._window_cost,
+                                self._batch_pairs, self._batch_held, n)
         self._half_h.append(half_h)
         self._steps = n + 1
         if n + 1 == _BATCH:
             self._sum_batch()
-        self._window_cost += half_h * (self._state_cost_prev + state_cost)
-        self._state_cost_prev = state_cost
         if self._value_iteration:
             # int phi dt by the trapezoid, as the other sums
             trapezoid = self._phi_prev + self._phi[:, :, 0]
@@ -557,6 +671,9 @@ class BatchLeastSquaresLearner(_BatchLearner):
         if self._window_elapsed >= self.window * (1.0 - 1e-9):
             self._fill_value(x, grad)
             self._close_window(state_cost)
+        if self._pull_kernel is not None:
+            self._pull_kernel(self._actor_on, self.actor_gain, self._metric, h, self.critic_weights, self.actor_weights)
+            return
         pulling = self._actor_on & (self.actor_gain > 0.0)
         if np.count_nonzero(pulling):
             # W2' = -alpha2 F2 (W2 - W1) solved exactly over the step (W1 is held between windows)

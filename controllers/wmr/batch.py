@@ -31,6 +31,7 @@ from typing import Sequence
 
 import numpy as np
 
+from controllers import compiled
 from controllers.basis import QuadraticBasis
 from controllers.batch_irl import BatchLeastSquaresLearner, batch_learner, batch_learner_problem, learner_batch_key
 from controllers.batch import (BatchKey, BatchReference, BatchSensed, CellEnds, PerCellBatch, per_cell_batch_key,
@@ -486,6 +487,29 @@ class FrozenIrlDoBatch(_IrlDoBatch):
         return ur
 
 
+@compiled.kernel
+def _learner_inputs_kernel(v, s0_inv, applied, outputs, behaviour_gains, state_scale, x, g, u_applied, ud_then,
+                           behaviour, error):
+    # behaviour, error: (0, 2), (0,) when the learner has no behaviour policy, no supervisor
+    for i in range(x.shape[0]):
+        s0 = s0_inv[i]
+        for r in range(4):
+            x[i, r] = v[_ZETA + r, i] * s0
+        for a in range(2):
+            for b in range(2):
+                g[i, 2 + a, b] = v[_Z + 2 * a + b, i] * s0
+            u_applied[i, a] = applied[i, a] - ud_then[i, a]
+            ud_then[i, a] = outputs[4 + a, i]
+        if behaviour.shape[0]:
+            c1, c2 = behaviour_gains[0, i], behaviour_gains[1, i]
+            gz0 = c1 * v[_ZETA, i] + c2 * v[_ZETA + 2, i]
+            gz1 = c1 * v[_ZETA + 1, i] + c2 * v[_ZETA + 3, i]
+            for r in range(2):
+                behaviour[i, r] = -(v[_ZI + 2 * r, i] * gz0 + v[_ZI + 2 * r + 1, i] * gz1)
+        if error.shape[0]:
+            error[i] = state_scale[i] * np.hypot(x[i, 0], x[i, 1])   # numba's np.hypot is numpy's (libm)
+
+
 class LearningIrlDoBatch(_IrlDoBatch):
     """IRL+DO learning for N cells, ``controllers.batch_irl`` underneath: the gradient law (29) in
     every form, or the off-policy least-squares critic (policy iteration; a behaviour input and the
@@ -517,6 +541,10 @@ class LearningIrlDoBatch(_IrlDoBatch):
         self._x = np.zeros((n, 4))
         self._input_matrix = np.zeros((n, 4, 2))
         self._ud_then = np.zeros((n, 2))
+        self._u_applied = np.zeros((n, 2))
+        self._behaviour = np.zeros((n if self.learner.behaviour else 0, 2))
+        self._error = np.zeros(0 if self.learner.supervisor is None else n)
+        self._inputs_kernel = compiled.chosen(_learner_inputs_kernel)
         self.reset(range(n))
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -559,31 +587,42 @@ class LearningIrlDoBatch(_IrlDoBatch):
         if np.count_nonzero(starting):
             self._learning_on |= starting
             learner.critic_gain[starting], learner.actor_gain[starting] = self._gains[:, starting]
-        s0_inv = self._scale_inverse
-        zeta = v[_ZETA:_ZETA + 4]
-        x = self._x
-        np.multiply(zeta, s0_inv, out=x.T)
-        g = self._input_matrix
-        g[:, 2:4] = (v[_Z:_Z + 4] * s0_inv).T.reshape(self.size, 2, 2)
-        # what reached the u_r channel last step: the applied torque minus the u_d then
-        u_applied = applied - self._ud_then
-        self._ud_then[:] = self._outputs[4:6].T
-        behaviour = error = None
-        if learner.behaviour:
-            # u_r = -Z^-1 (c1 zeta1 + c2 zeta2) through the layer's damped inverse
-            c1, c2 = self._behaviour_gains
-            gz = c1 * zeta[0:2] + c2 * zeta[2:4]
-            zi = v[_ZI:_ZI + 4]
-            behaviour = np.negative(zi[0::2] * gz[0] + zi[1::2] * gz[1]).T
-        if learner.supervisor is not None:
-            # |e| [m] from the learner's x (np.hypot: the per-robot math.hypot can differ in the last
-            # bit; the error is only compared with the supervisor's bounds)
-            error = self._state_scale * np.hypot(x[:, 0], x[:, 1])
+        x, g, u_applied, behaviour, error = self._learner_inputs(v, applied)
         command = learner.advance(x, g, None if h is None else u_applied, h, behaviour, error)
         ur = self._outputs[2:4]
         ur[:] = command.T
         self._outputs[6:8] = learner.probe_signal.T
         return ur
+
+    def _learner_inputs(self, v: np.ndarray, applied: np.ndarray):
+        """The learner's x = zeta / s0, G, the input that reached u_r over the last step, the behaviour
+        input and the supervisor's error (None without either); the u_d of this step kept for the next."""
+        learner = self.learner
+        x, g = self._x, self._input_matrix
+        behaviour = self._behaviour if learner.behaviour else None
+        error = self._error if learner.supervisor is not None else None
+        s0_inv = self._scale_inverse
+        if self._inputs_kernel is not None:
+            self._inputs_kernel(v, s0_inv, applied, self._outputs, self._behaviour_gains, self._state_scale, x, g,
+                                self._u_applied, self._ud_then, self._behaviour, self._error)
+            return x, g, self._u_applied, behaviour, error
+        zeta = v[_ZETA:_ZETA + 4]
+        np.multiply(zeta, s0_inv, out=x.T)
+        g[:, 2:4] = (v[_Z:_Z + 4] * s0_inv).T.reshape(self.size, 2, 2)
+        # what reached the u_r channel last step: the applied torque minus the u_d then
+        u_applied = applied - self._ud_then
+        self._ud_then[:] = self._outputs[4:6].T
+        if behaviour is not None:
+            # u_r = -Z^-1 (c1 zeta1 + c2 zeta2) through the layer's damped inverse
+            c1, c2 = self._behaviour_gains
+            gz = c1 * zeta[0:2] + c2 * zeta[2:4]
+            zi = v[_ZI:_ZI + 4]
+            behaviour = np.negative(zi[0::2] * gz[0] + zi[1::2] * gz[1]).T
+        if error is not None:
+            # |e| [m] from the learner's x (np.hypot: the per-robot math.hypot can differ in the last
+            # bit; the error is only compared with the supervisor's bounds)
+            error = self._state_scale * np.hypot(x[:, 0], x[:, 1])
+        return x, g, u_applied, behaviour, error
 
     def write_signals(self, out: np.ndarray) -> None:
         """``_IrlDoBatch.write_signals``; a cell that met the singular line this step keeps the learning
