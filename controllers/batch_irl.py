@@ -13,6 +13,7 @@ supervisor's thresholds, the probe's tones and amplitudes) is per cell.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Sequence
 
@@ -112,6 +113,88 @@ def _pull_actor_kernel(actor_on, actor_gain, metric, h, critic, actor):
             decay = -math.expm1(-actor_gain[i] * metric[i] * h)
             for j in range(actor.shape[1]):
                 actor[i, j] = actor[i, j] - (actor[i, j] - critic[i, j]) * decay
+
+
+def _add_window_d(window_d: np.ndarray, pairs: np.ndarray, rinv_pair: np.ndarray, half_h: list[float],
+                  terms: np.ndarray) -> None:
+    """D += sum over the steps of ((grad(phi) G)^T pair) (R^-1 pair h/2) (``IRLActorCritic._sum_batch``): the
+    stacked BLAS products of each step, ``terms`` (N, steps + 1, K, K) the buffer of the step sum."""
+    n = pairs.shape[1]
+    weighted = np.matmul(rinv_pair[:, None] * np.array(half_h).reshape(1, n, 1, 1), pairs)
+    terms[:, 0] = window_d
+    np.matmul(pairs.transpose(0, 1, 3, 2), weighted, out=terms[:, 1:n + 1])
+    np.add.reduce(terms[:, :n + 1], axis=1, out=window_d)
+
+
+_fma = compiled.fused_multiply_add
+
+
+def _input_products(input_matrix: np.ndarray, grad: np.ndarray, out: np.ndarray) -> None:
+    """(grad(phi) G)^T = G^T grad(phi)^T of each cell, the stacked BLAS product."""
+    np.matmul(input_matrix.transpose(0, 2, 1), grad.transpose(0, 2, 1), out=out)
+
+
+@compiled.kernel
+def _input_products_kernel(input_matrix, grad, out):
+    # the sums of a dgemm (``_add_window_d_kernel``; ``_gemm_sums_reproduced`` checks)
+    for i in range(grad.shape[0]):
+        for row in range(input_matrix.shape[2]):
+            for col in range(grad.shape[1]):
+                total = 0.0
+                for inner in range(grad.shape[2]):
+                    total = _fma(input_matrix[i, inner, row], grad[i, col, inner], total)
+                out[i, row, col] = total
+
+
+@compiled.kernel
+def _add_window_d_kernel(window_d, pairs, rinv_pair, half_h):
+    # each product's sums as OpenBLAS's dgemm microkernel takes them: one fused multiply-add per term
+    # in index order from 0 (``_gemm_sums_reproduced`` checks it before the kernel is chosen); the
+    # step sum in step order, as numpy's reduce over that (outer) axis
+    two_m, k = pairs.shape[2], pairs.shape[3]
+    scaled = np.empty((two_m, two_m))
+    weighted = np.empty((two_m, k))
+    for i in range(pairs.shape[0]):
+        for step in range(pairs.shape[1]):
+            h = half_h[step]
+            for row in range(two_m):
+                for col in range(two_m):
+                    scaled[row, col] = rinv_pair[i, row, col] * h
+            for row in range(two_m):
+                for col in range(k):
+                    total = 0.0
+                    for inner in range(two_m):
+                        total = _fma(scaled[row, inner], pairs[i, step, inner, col], total)
+                    weighted[row, col] = total
+            for row in range(k):
+                for col in range(k):
+                    total = 0.0
+                    for inner in range(two_m):
+                        total = _fma(pairs[i, step, inner, row], weighted[inner, col], total)
+                    window_d[i, row, col] += total
+
+
+@functools.cache
+def _gemm_sums_reproduced(n_states: int, m: int, k: int) -> bool:
+    """Whether the kernels that take over BLAS dgemm products (``_input_products_kernel``,
+    ``_add_window_d_kernel``) give their bits on this machine's BLAS, for n states, m inputs and K
+    terms (random draws; the order of a BLAS kernel's sums depends on the shapes and the CPU, not on
+    the values)."""
+    rng = np.random.default_rng(0)
+    input_matrix = rng.normal(size=(_BATCH, n_states, m))
+    grad = rng.normal(size=(_BATCH, k, n_states))
+    products, kernel_products = np.zeros((2, _BATCH, 2 * m, k))   # into the current half of a pair
+    _input_products(input_matrix, grad, products[:, m:])
+    _input_products_kernel(input_matrix, grad, kernel_products[:, m:])
+    cells = 4
+    pairs = rng.normal(size=(cells, _BATCH, 2 * m, k)) * 10.0 ** rng.integers(-3, 4, (cells, _BATCH, 2 * m, k))
+    rinv_pair = rng.uniform(0.1, 10.0, (cells, 2 * m, 2 * m))
+    half_h = rng.uniform(1e-4, 1e-2, _BATCH).tolist()
+    start = rng.normal(size=(cells, k, k))
+    window_d, kernel_window_d = start.copy(), start.copy()
+    _add_window_d(window_d, pairs, rinv_pair, half_h, np.zeros((cells, _BATCH + 1, k, k)))
+    _add_window_d_kernel(kernel_window_d, pairs, rinv_pair, np.array(half_h))
+    return bool(np.array_equal(products, kernel_products) and np.array_equal(window_d, kernel_window_d))
 
 
 def _lowest_eigenvalue(matrices: np.ndarray) -> np.ndarray:
@@ -335,6 +418,8 @@ class _BatchLearner:
         self._actor_kernel = (compiled.chosen(_actor_input_and_cost_kernel)
                               if self.n_states < _DDOT_SCALAR_BELOW else None)
         self._state_cost_now = np.zeros(n)
+        self._gemm_kernels = compiled.active() and _gemm_sums_reproduced(self.n_states, m, k)
+        self._products_kernel = compiled.chosen(_input_products_kernel) if self._gemm_kernels else None
 
     def reset(self) -> None:
         """Take W1(0), W2(0), the gains and the probe's draws from the per-robot learners (reset by the
@@ -368,7 +453,7 @@ class _BatchLearner:
                                   self._grad[:, :, 0])
         grad = self._grad.reshape(self.size, self.n_terms, -1)
         grad_g_t = self._pair[:, half * m:(half + 1) * m]
-        np.matmul(input_matrix.transpose(0, 2, 1), grad.transpose(0, 2, 1), out=grad_g_t)
+        (self._products_kernel or _input_products)(input_matrix, grad, grad_g_t)
         # eq (30): u = -1/2 R^-1 G^T grad(phi)^T W2 (G^T grad(phi)^T W2 kept in _actor_products)
         u_actor = self._actor_input[:, half]
         np.matmul(grad_g_t, self.actor_weights[:, :, None], out=self._actor_products)
@@ -563,6 +648,7 @@ class BatchLeastSquaresLearner(_BatchLearner):
         self._window_cost = np.zeros(n)
         self._state_cost_prev = np.zeros(n)
         self._record_kernel = compiled.chosen(_record_step_kernel)
+        self._window_d_kernel = compiled.chosen(_add_window_d_kernel) if self._gemm_kernels else None
         self._pull_kernel = compiled.chosen(_pull_actor_kernel)
 
     def reset(self) -> None:
@@ -692,12 +778,10 @@ class BatchLeastSquaresLearner(_BatchLearner):
         terms[:, 0, 0] = self._window_input
         np.matmul(self._batch_held[:, :n], pairs, out=terms[:, 1:n + 1])
         np.add.reduce(terms[:, :n + 1], axis=1, out=self._window_input[:, None, :])
-        half_h = np.array(self._half_h).reshape(1, n, 1, 1)
-        weighted = np.matmul(self._rinv_pair[:, None] * half_h, pairs)
-        terms = self._batch_d
-        terms[:, 0] = self._window_d
-        np.matmul(pairs.transpose(0, 1, 3, 2), weighted, out=terms[:, 1:n + 1])
-        np.add.reduce(terms[:, :n + 1], axis=1, out=self._window_d)
+        if self._window_d_kernel is None:
+            _add_window_d(self._window_d, pairs, self._rinv_pair, self._half_h, self._batch_d)
+        else:
+            self._window_d_kernel(self._window_d, pairs, self._rinv_pair, np.array(self._half_h))
         self._steps = 0
         self._half_h = []
 

@@ -57,3 +57,25 @@ def numpy_only() -> Iterator[None]:
         yield
     finally:
         _active = before
+
+
+if numba is not None:
+    from llvmlite import ir as _ir
+
+    @numba.extending.intrinsic
+    def fused_multiply_add(typingctx, a, b, c):
+        """a b + c rounded once (LLVM's fma: the instruction, or libm's fma without one), inside a kernel:
+        the sums of OpenBLAS's dgemm microkernels are chains of these, which a plain a * b + c (rounded
+        twice, never contracted here) does not reproduce."""
+        double = numba.types.float64
+        signature = double(double, double, double)
+
+        def codegen(context, builder, sig, args):
+            llvm_double = _ir.DoubleType()
+            function = builder.module.declare_intrinsic(
+                "llvm.fma", [llvm_double], _ir.FunctionType(llvm_double, [llvm_double] * 3))
+            return builder.call(function, [context.cast(builder, v, t, double)
+                                           for v, t in zip(args, sig.args)])
+        return signature, codegen
+else:
+    fused_multiply_add = None

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from controllers import compiled
+from controllers import batch_irl
 from controllers.batch_irl import (BatchLeastSquaresLearner, _actor_input_and_cost_kernel, _dot,
-                                   _one_term_map_product_kernel)
+                                   _gemm_sums_reproduced, _one_term_map_product_kernel)
 from controllers.wmr.batch import LearningIrlDoBatch, batch_of
 from controllers.wmr.irl_do import IrlDoController
 from test_batch_controllers import (BASE, DIRECT_CELLS, GRADIENT_CELLS, LEARNING, LEARNING_CELLS, LEARNING_STEPS,
@@ -39,11 +40,11 @@ MIXES = {
 
 def _chosen_kernels(batch: LearningIrlDoBatch) -> list:
     learner = batch.learner
-    kernels = [batch._inputs_kernel, learner._gradient_kernel, learner._actor_kernel]
+    kernels = [batch._inputs_kernel, learner._gradient_kernel, learner._actor_kernel, learner._products_kernel]
     if learner.probe is not None:
         kernels.append(learner.probe._kernel)
     if isinstance(learner, BatchLeastSquaresLearner):
-        kernels += [learner._record_kernel, learner._pull_kernel]
+        kernels += [learner._record_kernel, learner._pull_kernel, learner._window_d_kernel]
     if learner.supervisor is not None:
         kernels.append(learner.supervisor._kernel)
     return kernels
@@ -149,3 +150,17 @@ def test_the_learners_inputs_equal_the_numpy_path_on_random_layer_values():
         for name, a, b in zip(("x", "G", "u_applied", "behaviour", "error"), got, expected):
             assert np.array_equal(a, b, equal_nan=True), name
         assert np.array_equal(compiled_batch._ud_then, numpy_batch._ud_then, equal_nan=True)
+
+
+@needs_numba
+def test_the_dgemm_kernels_are_checked_against_this_machines_blas_and_the_check_can_refuse(monkeypatch):
+    """The fused chains reproduce OpenBLAS's dgemm here (AVX2 FMA kernels); a 1-input learner's G^T
+    grad(phi)^T is a vector-matrix product (dgemv, other sums): refused, as a sum without fusing."""
+    assert _gemm_sums_reproduced(4, 2, 10)
+    assert not _gemm_sums_reproduced(3, 1, 6)
+
+    def unfused_window_d(window_d, pairs, rinv_pair, half_h):
+        weighted = np.matmul(rinv_pair[:, None] * half_h.reshape(1, -1, 1, 1), pairs)
+        window_d += np.einsum("nsli,nslj->nij", pairs, weighted)
+    monkeypatch.setattr(batch_irl, "_add_window_d_kernel", unfused_window_d)
+    assert not _gemm_sums_reproduced.__wrapped__(4, 2, 10)
