@@ -8,6 +8,7 @@ on their own against the BLAS call, on random values with the edge cases (non-fi
 from __future__ import annotations
 
 from dataclasses import replace
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -150,6 +151,25 @@ def test_the_learners_inputs_equal_the_numpy_path_on_random_layer_values():
         for name, a, b in zip(("x", "G", "u_applied", "behaviour", "error"), got, expected):
             assert np.array_equal(a, b, equal_nan=True), name
         assert np.array_equal(compiled_batch._ud_then, numpy_batch._ud_then, equal_nan=True)
+
+
+def _fused(a, b, c, out):
+    for i in range(a.shape[0]):
+        out[i] = compiled.fused_multiply_add(a[i], b[i], c[i])
+
+
+_FUSED = compiled.kernel(_fused)
+
+
+@needs_numba
+def test_the_fused_multiply_add_rounds_once():
+    rng = np.random.default_rng(14)
+    a, b, c = rng.normal(size=(3, 2000))
+    out = np.zeros(2000)
+    _FUSED(a, b, c, out)
+    exact = [float(Fraction(x) * Fraction(y) + Fraction(z)) for x, y, z in zip(a.tolist(), b.tolist(), c.tolist())]
+    assert np.array_equal(out, exact)
+    assert np.count_nonzero(out != a * b + c) > 0   # rounded twice: not the same
 
 
 @needs_numba
