@@ -35,11 +35,6 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0]
 
 
-# A ddot of fewer than 16 terms is one sum from 0 in index order (OpenBLAS's scalar tail: a kernel
-# keeps it, tests/test_batch_learning_kernels.py holds it equal).
-_DDOT_SCALAR_BELOW = 16
-
-
 @compiled.kernel
 def _one_term_map_product_kernel(columns, coefficients, linear_map, x, out):
     # out_i = M x_i for M with at most one non-zero per row (the Jacobian map of quadratic terms: 1 or
@@ -172,6 +167,19 @@ def _add_window_d_kernel(window_d, pairs, rinv_pair, half_h):
                     for inner in range(two_m):
                         total = _fma(pairs[i, step, inner, row], weighted[inner, col], total)
                     window_d[i, row, col] += total
+
+
+@functools.cache
+def _dot_sums_reproduced(n_states: int) -> bool:
+    """Whether ``_actor_input_and_cost_kernel``'s x.x, one unfused sum from 0 in index order (OpenBLAS's
+    ddot below 16 terms here), gives ``_dot``'s bits on this machine's BLAS for n states (random draws)."""
+    rng = np.random.default_rng(0)
+    cells = 4096
+    x = rng.normal(size=(cells, n_states)) * 10.0 ** rng.integers(-3, 4, (cells, n_states))
+    ones = np.ones(cells)
+    u_actor, state_cost = np.zeros((cells, 1)), np.zeros(cells)
+    _actor_input_and_cost_kernel(np.ones((cells, 1)), np.ones((cells, 1, 1)), ones, x, u_actor, state_cost)
+    return bool(np.array_equal(state_cost, ones * _dot(x, x)))
 
 
 @functools.cache
@@ -416,7 +424,7 @@ class _BatchLearner:
         self._gradient_columns = np.argmax(self._jacobian_map != 0.0, axis=1)
         self._gradient_coefficients = self._jacobian_map[np.arange(len(self._jacobian_map)), self._gradient_columns]
         self._actor_kernel = (compiled.chosen(_actor_input_and_cost_kernel)
-                              if self.n_states < _DDOT_SCALAR_BELOW else None)
+                              if compiled.active() and _dot_sums_reproduced(self.n_states) else None)
         self._state_cost_now = np.zeros(n)
         self._gemm_kernels = compiled.active() and _gemm_sums_reproduced(self.n_states, m, k)
         self._products_kernel = compiled.chosen(_input_products_kernel) if self._gemm_kernels else None

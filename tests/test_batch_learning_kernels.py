@@ -16,7 +16,7 @@ import pytest
 from controllers import compiled
 from controllers import batch_irl
 from controllers.batch_irl import (BatchLeastSquaresLearner, _actor_input_and_cost_kernel, _dot,
-                                   _gemm_sums_reproduced, _one_term_map_product_kernel)
+                                   _dot_sums_reproduced, _gemm_sums_reproduced, _one_term_map_product_kernel)
 from controllers.wmr.batch import LearningIrlDoBatch, batch_of
 from controllers.wmr.irl_do import IrlDoController
 from test_batch_controllers import (BASE, DIRECT_CELLS, GRADIENT_CELLS, LEARNING, LEARNING_CELLS, LEARNING_STEPS,
@@ -39,15 +39,19 @@ MIXES = {
 }
 
 
-def _chosen_kernels(batch: LearningIrlDoBatch) -> list:
+def _chosen_kernels(batch: LearningIrlDoBatch) -> list[tuple[object, bool]]:
+    """Each kernel the batch chose (or None), with whether it is to be chosen where kernels are on: those
+    that take over BLAS sums only where this machine's BLAS gives the same bits."""
     learner = batch.learner
-    kernels = [batch._inputs_kernel, learner._gradient_kernel, learner._actor_kernel, learner._products_kernel]
+    gemm, dot = _gemm_sums_reproduced(4, 2, 10), _dot_sums_reproduced(4)
+    kernels = [(batch._inputs_kernel, True), (learner._gradient_kernel, True), (learner._actor_kernel, dot),
+               (learner._products_kernel, gemm)]
     if learner.probe is not None:
-        kernels.append(learner.probe._kernel)
+        kernels.append((learner.probe._kernel, True))
     if isinstance(learner, BatchLeastSquaresLearner):
-        kernels += [learner._record_kernel, learner._pull_kernel, learner._window_d_kernel]
+        kernels += [(learner._record_kernel, True), (learner._pull_kernel, True), (learner._window_d_kernel, gemm)]
     if learner.supervisor is not None:
-        kernels.append(learner.supervisor._kernel)
+        kernels.append((learner.supervisor._kernel, True))
     return kernels
 
 
@@ -74,8 +78,8 @@ def test_the_kernels_give_every_output_of_the_numpy_path(mix):
     with compiled.numpy_only():
         numpy_batch = batch_of([cell.build() for cell in cells])
     assert isinstance(compiled_batch, LearningIrlDoBatch) and isinstance(numpy_batch, LearningIrlDoBatch)
-    assert all(k is None for k in _chosen_kernels(numpy_batch))
-    assert all((k is not None) == compiled.active() for k in _chosen_kernels(compiled_batch))
+    assert all(k is None for k, _ in _chosen_kernels(numpy_batch))
+    assert all((k is not None) == (compiled.active() and where) for k, where in _chosen_kernels(compiled_batch))
     outputs = []
     for batch in (compiled_batch, numpy_batch):
         batch.reset([cell.seed for cell in cells])
@@ -173,11 +177,14 @@ def test_the_fused_multiply_add_rounds_once():
 
 
 @needs_numba
-def test_the_dgemm_kernels_are_checked_against_this_machines_blas_and_the_check_can_refuse(monkeypatch):
+def test_the_blas_sums_are_checked_against_this_machines_blas_and_the_checks_can_refuse(monkeypatch):
     """The fused chains reproduce OpenBLAS's dgemm here (AVX2 FMA kernels); a 1-input learner's G^T
-    grad(phi)^T is a vector-matrix product (dgemv, other sums): refused, as a sum without fusing."""
-    assert _gemm_sums_reproduced(4, 2, 10)
+    grad(phi)^T is a vector-matrix product (dgemv, other sums): refused, as a sum without fusing. The
+    unfused x.x is a ddot's below 16 terms, not from 16 on (blocked sums)."""
+    if not (_gemm_sums_reproduced(4, 2, 10) and _dot_sums_reproduced(4)):
+        pytest.skip("this machine's BLAS sums differ from the kernels': they are not chosen (the numpy path runs)")
     assert not _gemm_sums_reproduced(3, 1, 6)
+    assert not _dot_sums_reproduced(16)
 
     def unfused_window_d(window_d, pairs, rinv_pair, half_h):
         weighted = np.matmul(rinv_pair[:, None] * half_h.reshape(1, -1, 1, 1), pairs)
