@@ -43,7 +43,8 @@ def _chosen_kernels(batch: LearningIrlDoBatch) -> list[tuple[object, bool]]:
     """Each kernel the batch chose (or None), with whether it is to be chosen where kernels are on: those
     that take over BLAS sums only where this machine's BLAS gives the same bits."""
     learner = batch.learner
-    gemm, dot = _gemm_sums_reproduced(4, 2, 10), _dot_sums_reproduced(4)
+    gemm = compiled.AVAILABLE and _gemm_sums_reproduced(4, 2, 10)
+    dot = compiled.AVAILABLE and _dot_sums_reproduced(4)
     kernels = [(batch._inputs_kernel, True), (learner._gradient_kernel, True), (learner._actor_kernel, dot),
                (learner._products_kernel, gemm)]
     if learner.probe is not None:
