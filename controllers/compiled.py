@@ -25,30 +25,42 @@ AVAILABLE = importlib.util.find_spec("numba") is not None
 _active = AVAILABLE and os.environ.get("WMR_MJ_JIT", "1") != "0"
 
 
-class Kernel:
+class _Lazy:
+    """A numba object built at its first use: its builder is called once, after numba is imported."""
+
+    __slots__ = ("_build", "_built")
+
+    def __init__(self, build: Callable) -> None:
+        self._build = build
+        self._built = None
+
+    def compiled(self):
+        if self._built is None:
+            self._built = self._build()
+        return self._built
+
+
+class Kernel(_Lazy):
     """A function to compile with numba at its first use (``chosen`` or a call)."""
 
-    __slots__ = ("function", "_compiled")
+    __slots__ = ("function",)
 
     def __init__(self, function: Callable) -> None:
+        super().__init__(self._compile)
         self.function = function
-        self._compiled = None
 
-    def compiled(self) -> Callable:
-        """The numba dispatcher (compiled at its first call for the argument types it meets)."""
-        if self._compiled is None:
-            import numba
-            # A kernel that calls another sees that one's dispatcher in place of its Kernel.
-            function = self.function
-            names = {name: value.compiled() for name, value in function.__globals__.items()
-                     if isinstance(value, Kernel) and name in function.__code__.co_names}
-            if names:
-                function = types.FunctionType(function.__code__, {**function.__globals__, **names},
-                                              function.__name__, function.__defaults__, function.__closure__)
-            # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero
-            # gives inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
-            self._compiled = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
-        return self._compiled
+    def _compile(self) -> Callable:
+        import numba
+        # A kernel that calls another kernel (or the fma) sees that one's numba object in its place.
+        function = self.function
+        names = {name: value.compiled() for name, value in function.__globals__.items()
+                 if isinstance(value, _Lazy) and name in function.__code__.co_names}
+        if names:
+            function = types.FunctionType(function.__code__, {**function.__globals__, **names},
+                                          function.__name__, function.__defaults__, function.__closure__)
+        # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero gives
+        # inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
+        return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
 
     def __call__(self, *args):
         return self.compiled()(*args)
@@ -82,3 +94,26 @@ def numpy_only() -> Iterator[None]:
         yield
     finally:
         _active = before
+
+
+def _fused_multiply_add():
+    import numba
+    from llvmlite import ir
+
+    @numba.extending.intrinsic
+    def fused_multiply_add(typingctx, a, b, c):
+        double = numba.types.float64
+
+        def codegen(context, builder, sig, args):
+            llvm_double = ir.DoubleType()
+            function = builder.module.declare_intrinsic(
+                "llvm.fma", [llvm_double], ir.FunctionType(llvm_double, [llvm_double] * 3))
+            return builder.call(function, [context.cast(builder, v, t, double) for v, t in zip(args, sig.args)])
+        return double(double, double, double), codegen
+    return fused_multiply_add
+
+
+# a b + c rounded once (LLVM's fma: the instruction, or libm's fma without one), inside a kernel (bind it
+# to a module-level name there): the sums of OpenBLAS's dgemm microkernels are chains of these, which a
+# plain a * b + c (rounded twice, never contracted here) does not reproduce.
+fused_multiply_add = _Lazy(_fused_multiply_add) if AVAILABLE else None
