@@ -19,6 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
+from controllers import compiled, cpython_hypot
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations, ScheduledCells
@@ -49,6 +50,127 @@ def _creep_ratios(slip: np.ndarray, lateral: np.ndarray, inverse_creep: np.ndarr
     q = speed * inverse_creep
     return np.where(q > 1e-9, np.fromiter(map(math.tanh, q.tolist()), float, n) / speed, inverse_creep)
 
+
+
+def _maximum(a, b):
+    """``np.maximum`` of two floats (a NaN wins, as there)."""
+    return a if a >= b or a != a else b
+
+
+def _minimum(a, b):
+    """``np.minimum`` of two floats (a NaN wins, as there)."""
+    return a if a <= b or a != a else b
+
+
+_maximum_compiled, _minimum_compiled = compiled.kernel(_maximum), compiled.kernel(_minimum)
+
+
+def _coulomb_of(limit, inverse_creep, slip, lateral):
+    """``_make_rates``' coulomb with ``creep_ratio``: (F, S), CPython's hypot (``controllers.cpython_hypot``)."""
+    speed = cpython_hypot.hypot(slip, lateral)
+    q = speed * inverse_creep
+    gain = limit * (math.tanh(q) / speed if q > 1e-9 else inverse_creep)
+    return -gain * slip, -gain * lateral
+
+
+_coulomb_compiled = compiled.kernel(_coulomb_of)
+
+
+def _cell_rates(k, i, state, f_r, f_l, lim_r, lim_l, ic_r, ic_l):
+    """``friction.state_rates`` of cell ``i`` (constants ``k``) at the 10 values ``state``."""
+    coulomb = _coulomb_compiled
+    m, c, i_m, i_w, r, b, mc, det, gx, gy = (k[0, i], k[1, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i],
+                                             k[7, i], k[8, i], k[9, i])
+    th, v, u, w, nu_r, nu_l = state[2], state[3], state[4], state[5], state[8], state[9]
+    cs, sn = math.cos(th), math.sin(th)
+    fr, sr = coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
+    fl, sl = coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
+    g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
+    v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
+    lateral = sr + sl - m * w * v + m * g_lat
+    yaw = b * (fr - fl) - mc * v * w + mc * g_lat
+    u_dot = (i_m * lateral - mc * yaw) / det
+    w_dot = (m * yaw - mc * lateral) / det
+    return (v * cs - u * sn, v * sn + u * cs, w, v_dot, u_dot, w_dot, nu_r, nu_l,
+            (f_r - r * fr) / i_w, (f_l - r * fl) / i_w)
+
+
+_cell_rates_compiled = compiled.kernel(_cell_rates)
+
+
+def _surface_at(floor, patches, i, x, y):
+    """``FrictionBatchPlant._surface`` of cell ``i``: the first listed patch containing (x, y), else the floor."""
+    for p in range(patches.shape[0]):
+        if patches[p, 0, i] <= x and x <= patches[p, 1, i] and patches[p, 2, i] <= y and y <= patches[p, 3, i]:
+            return patches[p, 4, i]
+    return floor[i]
+
+
+_surface_compiled = compiled.kernel(_surface_at)
+
+
+def _step_cells(state, loads, torque, limit, k, floor, tyres, patches, load_transfer, right, left, ids, h,
+                values, steps):
+    """``FrictionBatchPlant.step``'s arithmetic for the cells ``ids`` in one compiled call, each operation
+    in its order: saturation, friction at the wheels, transferred loads, the RK4 step and the observation
+    (``_publish``), from ``state`` and ``loads`` (written back) with tau_d in ``right``, ``left``."""
+    maximum = _maximum_compiled  # one name each (a tuple of them would be numba's experimental function type)
+    minimum = _minimum_compiled
+    coulomb = _coulomb_compiled
+    rates = _cell_rates_compiled
+    surface = _surface_compiled
+    s0 = np.empty(10)
+    stage = np.empty(10)
+    for i in ids:
+        tau_r = minimum(maximum(torque[i, 0], -limit[i]), limit[i])
+        tau_l = minimum(maximum(torque[i, 1], -limit[i]), limit[i])
+        f_r, f_l = tau_r - right[i], tau_l - left[i]
+        for j in range(10):
+            s0[j] = state[j, i]
+        r, b, creep, inverse_creep = k[4, i], k[5, i], k[14, i], k[15, i]
+        dx, dy = -b * math.sin(s0[2]), b * math.cos(s0[2])
+        mu_r = minimum(tyres[0, i], surface(floor, patches, i, s0[0] - dx, s0[1] - dy))
+        mu_l = minimum(tyres[1, i], surface(floor, patches, i, s0[0] + dx, s0[1] + dy))
+        load_r, load_l = loads[0, i], loads[1, i]
+        if load_transfer:  # _transferred_loads
+            weight = k[12, i]
+            caster = maximum(0.0, (k[1, i] * weight - (f_r + f_l)) / k[13, i])
+            wheels = weight - caster
+            v, u, w, nu_r, nu_l = s0[3], s0[4], s0[5], s0[8], s0[9]
+            lateral = (coulomb(mu_r * load_r, inverse_creep, v + b * w - r * nu_r, u)[1]
+                       + coulomb(mu_l * load_l, inverse_creep, v - b * w - r * nu_l, u)[1])
+            shift = -(r * lateral + w * k[3, i] * (nu_r + nu_l)) / b
+            shift = minimum(maximum(shift, -wheels), wheels)
+            load_r, load_l = 0.5 * (wheels - shift), 0.5 * (wheels + shift)
+        lim_r, lim_l = mu_r * load_r, mu_l * load_l
+        ic_r = 1.0 / maximum(creep, lim_r / k[10, i])
+        ic_l = 1.0 / maximum(creep, lim_l / k[10, i])
+        k1 = rates(k, i, s0, f_r, f_l, lim_r, lim_l, ic_r, ic_l)
+        for j in range(10):
+            stage[j] = s0[j] + 0.5 * h * k1[j]
+        k2 = rates(k, i, stage, f_r, f_l, lim_r, lim_l, ic_r, ic_l)
+        for j in range(10):
+            stage[j] = s0[j] + 0.5 * h * k2[j]
+        k3 = rates(k, i, stage, f_r, f_l, lim_r, lim_l, ic_r, ic_l)
+        for j in range(10):
+            stage[j] = s0[j] + h * k3[j]
+        k4 = rates(k, i, stage, f_r, f_l, lim_r, lim_l, ic_r, ic_l)
+        h6 = h / 6.0
+        for j in range(10):
+            state[j, i] = s0[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        loads[0, i], loads[1, i] = load_r, load_l
+        x, y, th, v, u, w = state[0, i], state[1, i], state[2, i], state[3, i], state[4, i], state[5, i]
+        nu_r, nu_l = state[8, i], state[9, i]
+        c, s = math.cos(th), math.sin(th)
+        row = (x, y, th, v * c - u * s, v * s + u * c, w, state[6, i], state[7, i], nu_r, nu_l, tau_r, tau_l,
+               v + b * w - r * nu_r, v - b * w - r * nu_l, u, load_r, load_l)
+        for j in range(17):
+            values[i, j] = row[j]
+        values[i, 19], values[i, 20] = right[i], left[i]
+        steps[i] += 1
+
+
+_STEP_KERNEL = compiled.kernel(_step_cells) if cpython_hypot.MATCHES_THIS_PYTHON else None
 
 class FrictionBatchPlant(ScheduledCells):
     """N friction-slip plants (``batch_key``) stepped together, each cell bit for bit its ``FrictionPlant``.
@@ -94,6 +216,8 @@ class FrictionBatchPlant(ScheduledCells):
         self._state = np.zeros((10, n))  # x, y, theta, v, u, w, phi_R, phi_L, phi_R', phi_L' (FrictionPlant)
         self._loads = np.zeros((2, n))
         self._disturbances = CellDisturbances([p._disturbance for p in self.cells], self.observations)
+        # One compiled call per step (controllers.compiled; None: the numpy path)
+        self._kernel = compiled.chosen(_STEP_KERNEL)
 
     def _load_constants(self, i: int) -> None:
         """Cell ``i``'s column of the per-cell constants, from its plant's current parameters."""
@@ -122,6 +246,13 @@ class FrictionBatchPlant(ScheduledCells):
         torques: the runner stops a cell before a non-finite one); the others keep their state."""
         steps, h = self._steps, self.dt
         self._add_payloads(ids)
+        if self._kernel is not None:  # the state stepped in place, tau_d written first
+            right, left = self._observed[LAYOUT["disturbance"]]
+            self._disturbances.write(int(steps[ids[0]]) * h, ids, right, left)
+            self._kernel(self._state, self._loads, torque, self.torque_limit, self._constants, self._floor,
+                         self._tyres, self._patches, self.load_transfer, right, left, ids, h, self._values, steps)
+            self.observations.set_times((steps * h).tolist(), ids.tolist())
+            return
         limit = self.torque_limit
         tau = np.minimum(np.maximum(torque.T, -limit), limit)
         observed = self._observed.copy()
