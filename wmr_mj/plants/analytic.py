@@ -26,8 +26,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from controllers import compiled
 from wmr_mj.params import MODEL_VARIANTS, RobotParams, WheelDynamics, wheel_dynamics
-from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, checked_pose, saturated_torque
+from wmr_mj.plants import analytic_kernel
+from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, LAYOUT, Observation, checked_pose, saturated_torque
 from wmr_mj.plants.payload import TakesPayload
 from wmr_mj.plants.slip import ZERO_SLIP, NoSlip, SlipSample, SlipSource
 from wmr_mj.plants.terrain import Slope
@@ -180,6 +182,10 @@ class AnalyticPlant(TakesPayload):
         self._disturbance = input_disturbance
         self._slip: SlipSource = slip if slip is not None else NoSlip()
         self._base_params = params
+        # Without slip source, one compiled call per step (analytic_kernel; None: the scalar path below): the
+        # state and its observation as the batch plant's one column, the observation's buffer its one row.
+        self._kernel = compiled.chosen(analytic_kernel.STEP_KERNEL) if isinstance(self._slip, NoSlip) else None
+        self._column = np.empty((len(analytic_kernel.CONSTANTS), 1))
         self._set_params(params)
         # Publishing a step is one write into the observation's flat buffer (its first 15 entries;
         # normal forces stay NaN, contact 1: this model has no vertical dynamics), by struct straight
@@ -188,6 +194,9 @@ class AnalyticPlant(TakesPayload):
         self._buffer = self._observation.values
         self._buffer_memory = memoryview(self._buffer)
         self._pack_state = struct.Struct("15d").pack_into
+        self._cell, self._buffer_row = np.zeros((LAYOUT["disturbance"].stop, 1)), self._buffer[None, :]
+        self._cell_torque, self._cell_limit = np.zeros((1, 2)), np.array([self.torque_limit])
+        self._cell_ids, self._cell_steps = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         self.reset(np.zeros(3))
 
     def _set_params(self, params: RobotParams) -> None:
@@ -196,6 +205,8 @@ class AnalyticPlant(TakesPayload):
         self.dynamics = wheel_dynamics(params, self.variant)
         self.constants = equation_constants(self.dynamics, params, self.slope)
         self._kinematics, self._rates = _make_equations(self.constants, self.variant == "printed")
+        self._column[:, 0] = analytic_kernel.constant_column(self.constants)
+        self._inclined = self.constants.downhill != (0.0, 0.0)
 
     def reset(self, pose: np.ndarray) -> Observation:
         """Place M at ``pose`` = (x, y, theta) with the wheels at rest, time 0."""
@@ -205,11 +216,14 @@ class AnalyticPlant(TakesPayload):
         self._slip_now = self._slip.sample(0.0)
         self._buffer[19:21] = 0.0
         self._publish(0.0, 0.0, 0.0)
+        self._cell[:, 0] = self._buffer[:LAYOUT["disturbance"].stop]
         return self._observation
 
     def step(self, torque: np.ndarray) -> Observation:
         """Apply (right, left) wheel torque, saturated to ``torque_limit``, for one ``dt``."""
         tau_r, tau_l = saturated_torque("AnalyticPlant.step", torque, self.torque_limit)
+        if self._kernel is not None:
+            return self._compiled_step(tau_r, tau_l)
         h = self.dt
         t0 = self._steps * h
         t1 = (self._steps + 1) * h
@@ -247,6 +261,19 @@ class AnalyticPlant(TakesPayload):
         self._steps += 1
         self._slip_now = slip1
         self._publish(t1, tau_r, tau_l)
+        return self._observation
+
+    def _compiled_step(self, tau_r: float, tau_l: float) -> Observation:
+        """``step`` without slip source by the compiled kernel (``analytic_kernel``), the torque saturated."""
+        cell = self._cell
+        if self._disturbance is not None:
+            d = self._disturbance(self._steps * self.dt)
+            cell[19, 0], cell[20, 0] = float(d[0]), float(d[1])
+        self._cell_torque[0, 0], self._cell_torque[0, 1] = tau_r, tau_l
+        self._kernel(cell, self._cell_torque, self._cell_limit, self._column, self._cell_ids, self._inclined, self.dt,
+                     self._buffer_row, self._cell_steps)
+        self._steps += 1
+        self._observation.sensed.time = self._steps * self.dt
         return self._observation
 
     def wheel_acceleration(

@@ -22,13 +22,13 @@ are sampled by ``wmr_mj.plants.cell_disturbances``.
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import numpy as np
 
 from controllers import compiled
 from wmr_mj.plants.analytic import AnalyticPlant
+from wmr_mj.plants.analytic_kernel import CONSTANTS, STEP_KERNEL, constant_column
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations, PlantCells, ScheduledCells
@@ -45,69 +45,7 @@ _ANGLE, _RATE, _TORQUE, _DISTURBANCE = (LAYOUT[k] for k in ("wheel_angle", "whee
                                                             "disturbance"))
 _THETA = 2
 _INTEGRATED = slice(0, _RATE.stop)  # pose, (velocity: rewritten after the step), wheel angle, wheel rate
-_CONSTANTS = ("half_r", "r_over_2b", "c_b", "inv11", "inv12", "inv21", "inv22", "gx", "gy", "slope_axial", "slope_yaw")
 
-
-
-def _cell_rates(k, i, inclined, theta, rate_right, rate_left, net_right, net_left):
-    """``AnalyticBatchPlant._rates`` of cell ``i`` (constants ``k``, (11, N)): (x', y', theta', nu_R', nu_L'),
-    each operation in the numpy path's order."""
-    c, s = math.cos(theta), math.sin(theta)
-    beta = k[0, i] * (rate_right + rate_left)
-    omega = k[1, i] * (rate_right - rate_left)
-    if inclined:
-        axial = k[9, i] * (k[7, i] * c + k[8, i] * s)
-        yaw = k[10, i] * (k[8, i] * c - k[7, i] * s)
-        net_right = net_right + axial + yaw
-        net_left = net_left + axial - yaw
-    coriolis_rate = k[2, i] * omega
-    rhs_right = net_right - coriolis_rate * rate_left
-    rhs_left = net_left + coriolis_rate * rate_right
-    return (beta * c, beta * s, omega, k[3, i] * rhs_right + k[4, i] * rhs_left,
-            k[5, i] * rhs_right + k[6, i] * rhs_left)
-
-
-_cell_rates_compiled = compiled.kernel(_cell_rates)
-
-
-def _step_cells(state, torque, limit, k, ids, inclined, h, values, steps):
-    """``AnalyticBatchPlant.step``'s arithmetic for the cells ``ids`` in one compiled call: saturation, the RK4
-    step of ``_integrate`` from ``state`` (rows of ``LAYOUT``, the disturbance rows written), the kinematics
-    of the new state; writes ``state``'s columns, ``values``' rows and ``steps``."""
-    rates = _cell_rates_compiled
-    half_h, sixth_h = 0.5 * h, h / 6.0
-    for i in ids:
-        tau_right = min(max(torque[i, 0], -limit[i]), limit[i])
-        tau_left = min(max(torque[i, 1], -limit[i]), limit[i])
-        net_right, net_left = tau_right - state[19, i], tau_left - state[20, i]
-        x, y, theta = state[0, i], state[1, i], state[2, i]
-        nu_r, nu_l = state[8, i], state[9, i]
-        x1, y1, w1, a1r, a1l = rates(k, i, inclined, theta, nu_r, nu_l, net_right, net_left)
-        n2r, n2l = nu_r + a1r * half_h, nu_l + a1l * half_h
-        x2, y2, w2, a2r, a2l = rates(k, i, inclined, theta + w1 * half_h, n2r, n2l, net_right, net_left)
-        n3r, n3l = nu_r + a2r * half_h, nu_l + a2l * half_h
-        x3, y3, w3, a3r, a3l = rates(k, i, inclined, theta + w2 * half_h, n3r, n3l, net_right, net_left)
-        n4r, n4l = nu_r + a3r * h, nu_l + a3l * h
-        x4, y4, w4, a4r, a4l = rates(k, i, inclined, theta + w3 * h, n4r, n4l, net_right, net_left)
-        x = x + (x1 + (x2 + x3) * 2.0 + x4) * sixth_h
-        y = y + (y1 + (y2 + y3) * 2.0 + y4) * sixth_h
-        theta = theta + (w1 + (w2 + w3) * 2.0 + w4) * sixth_h
-        phi_r = state[6, i] + (nu_r + (n2r + n3r) * 2.0 + n4r) * sixth_h
-        phi_l = state[7, i] + (nu_l + (n2l + n3l) * 2.0 + n4l) * sixth_h
-        nu_r = nu_r + (a1r + (a2r + a3r) * 2.0 + a4r) * sixth_h
-        nu_l = nu_l + (a1l + (a2l + a3l) * 2.0 + a4l) * sixth_h
-        c, s = math.cos(theta), math.sin(theta)
-        beta = k[0, i] * (nu_r + nu_l)
-        row = (x, y, theta, beta * c, beta * s, k[1, i] * (nu_r - nu_l), phi_r, phi_l, nu_r, nu_l,
-               tau_right, tau_left)
-        for j in range(12):
-            state[j, i] = row[j]
-            values[i, j] = row[j]
-        values[i, 19], values[i, 20] = state[19, i], state[20, i]
-        steps[i] += 1
-
-
-_STEP_KERNEL = compiled.kernel(_step_cells)
 
 def batch_key(plant) -> tuple | None:
     """What cells of ``AnalyticBatchPlant`` must share (its time step), or None for a plant it does not take."""
@@ -145,11 +83,11 @@ class AnalyticBatchPlant(ScheduledCells):
         # The step's constants as 0-d arrays: numpy takes them faster than Python floats, with the same values.
         h = self.dt
         self._h, self._half_h, self._sixth_h, self._two = (np.array(v) for v in (h, 0.5 * h, h / 6.0, 2.0))
-        # Per-cell constants (equation_constants), one row over the cells each (_CONSTANTS)
-        self._constants = np.empty((len(_CONSTANTS), n))
+        # Per-cell constants (equation_constants), one row over the cells each (CONSTANTS)
+        self._constants = np.empty((len(CONSTANTS), n))
         for i in range(n):
             self._load_constants(i)
-        self._inclined = bool(np.any(self._constants[_CONSTANTS.index("gx"):_CONSTANTS.index("gy") + 1] != 0.0))
+        self._inclined = bool(np.any(self._constants[CONSTANTS.index("gx"):CONSTANTS.index("gy") + 1] != 0.0))
         self._rows = tuple(self._constants)
 
         self.observations = CellObservations(n)
@@ -169,7 +107,7 @@ class AnalyticBatchPlant(ScheduledCells):
 
         self._disturbances = CellDisturbances([p._disturbance for p in self.cells], self.observations)
         # One compiled call per step instead of ~110 numpy calls (controllers.compiled; None: the numpy path)
-        self._kernel = compiled.chosen(_STEP_KERNEL)
+        self._kernel = compiled.chosen(STEP_KERNEL)
 
     @staticmethod
     def _views_of(state: np.ndarray) -> tuple:
@@ -194,11 +132,7 @@ class AnalyticBatchPlant(ScheduledCells):
 
     def _load_constants(self, i: int) -> None:
         """Cell ``i``'s column of the per-cell constants, from its plant's current parameters."""
-        k = self.cells[i].constants
-        inv11, inv12, inv21, inv22 = k.inverse
-        gx, gy = k.downhill
-        self._constants[:, i] = (k.half_r, k.r_over_2b, k.c_b, inv11, inv12, inv21, inv22, gx, gy,
-                                 k.slope_axial, k.slope_yaw)
+        self._constants[:, i] = constant_column(self.cells[i].constants)
 
     def reset(self, poses: np.ndarray) -> np.ndarray:
         """Place each cell's M at ``poses[i]`` = (x, y, theta) with the wheels at rest, time 0, without
