@@ -13,6 +13,10 @@ batch. The terms that are zero in the cells taken (the slip terms of eq (4), whi
 source; the slope terms when no cell is inclined) are left out: adding a zero changes at most the sign
 of a zero.
 
+With the extra ``[jit]`` the step is one compiled call instead (``wmr_mj.plants.analytic_kernel``, the same
+operations in the same order; ``controllers.compiled`` chooses at construction), the numpy path below its
+reference.
+
 Taken: an ``AnalyticPlant`` without a slip source, or a ``PayloadSchedule`` of one (``batch_key``).
 Not taken: a slip source (prescribed or replayed) and a plant behind motors (``ActuatedPlant``),
 stepped by ``PlantCells`` one after the other; the friction-slip plant has its own
@@ -36,8 +40,9 @@ from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip
 
 # Batch size from which AnalyticBatchPlant costs less per robot-step than each cell's AnalyticPlant
-# (PlantCells), measured with benchmarks/analytic_batch.py (docs/speed.md).
-VECTORISED_FROM = 8
+# (PlantCells), measured with benchmarks/analytic_batch.py (docs/speed.md): 8 on the numpy path, 2 with
+# the compiled kernels (3.0 against 5.6 us per robot-step at 2 cells).
+VECTORISED_FROM = 2 if compiled.active() else 8
 # Rows of the observation the plant writes (pose to disturbance, LAYOUT); the rest stay at their defaults.
 _ROWS = LAYOUT["disturbance"].stop
 _POSE, _VELOCITY = LAYOUT["pose"], LAYOUT["velocity"]

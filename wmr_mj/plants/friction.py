@@ -269,7 +269,8 @@ def rate_constants(params: RobotParams, com_ahead: float, downhill: list[float])
 def creep_ratio(slip: float, lateral: float, inverse_creep: float) -> float:
     """tanh(|sigma| / v_c) / |sigma| of the regularised Coulomb law at the slide (slip, lateral); its limit
     1/v_c (the viscous creep mu N / v_c) at |sigma| -> 0 (``friction_batch._creep_ratios`` is its twin over
-    cells, with these ``math`` calls element by element: numpy's tanh and hypot round differently)."""
+    cells, with these ``math`` calls element by element: numpy's tanh and hypot round differently; the
+    compiled ``friction_batch._coulomb_of`` another, with CPython's hypot of ``controllers.cpython_hypot``)."""
     speed = math.hypot(slip, lateral)
     q = speed * inverse_creep
     return math.tanh(q) / speed if q > 1e-9 else inverse_creep

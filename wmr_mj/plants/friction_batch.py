@@ -8,7 +8,9 @@ with the same IEEE operations). In the friction law's ``creep_ratio``, ``math.hy
 ``math.tanh`` (which numpy rounds differently: ``np.tanh`` dispatches a SIMD kernel here) are called
 element by element, so each cell is its ``FrictionPlant`` bit for bit (``tests/test_analytic_batch.py``;
 a change to ``creep_ratio`` must be made in ``_creep_ratios`` too, and that test fails until it is). Nothing reduces across
-cells. Taken: a ``FrictionPlant`` (or a ``PayloadSchedule`` of one); cells must share the time step
+cells. With the extra ``[jit]`` the step is one compiled call (``_step_cells``, the same operations in the
+same order, ``math.tanh`` and CPython's hypot transcribed in ``controllers.cpython_hypot``), the numpy path
+its reference. Taken: a ``FrictionPlant`` (or a ``PayloadSchedule`` of one); cells must share the time step
 and ``load_transfer`` (``batch_key``).
 """
 
@@ -26,9 +28,10 @@ from wmr_mj.plants.cells import CellObservations, ScheduledCells
 from wmr_mj.plants.friction import FrictionPlant, state_rates
 from wmr_mj.plants.payload import PayloadSchedule
 
-# Batch size from which FrictionBatchPlant costs less per robot-step than each cell's FrictionPlant: its step
-# costs ~970 us + 12 us per cell (the creep ratio cell by cell), FrictionPlant's ~65 us (docs/speed.md).
-VECTORISED_FROM = 24
+# Batch size from which FrictionBatchPlant costs less per robot-step than each cell's FrictionPlant: on the
+# numpy path its step costs ~970 us + 12 us per cell (the creep ratio cell by cell), FrictionPlant's ~65 us;
+# with the compiled kernel ~7 us + 1.2 us per cell (docs/speed.md).
+VECTORISED_FROM = 2 if compiled.active() and cpython_hypot.MATCHES_THIS_PYTHON else 24
 _ROWS = LAYOUT["disturbance"].stop
 _CONSTANTS = ("m", "c", "i_m", "i_w", "r", "b", "mc", "det", "gx", "gy", "stiffest", "wheel_load", "weight",
               "caster_ahead", "creep_speed", "inverse_creep")
