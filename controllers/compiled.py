@@ -8,6 +8,10 @@ the numpy code beside it, and compiled without fastmath: no reassociation and no
 say so with ``==``). Without numba, or with ``WMR_MJ_JIT=0`` in the environment, or inside
 ``numpy_only()``, ``chosen`` gives None and the caller keeps its numpy path.
 
+A kernel calls another kernel (or ``fused_multiply_add``) by a module-level name bound to it
+(``_hypot = cpython_hypot.hypot``), not as a module's attribute: the name is what is swapped for the
+compiled one when the caller compiles.
+
 Choose at construction (``self._kernel = compiled.chosen(_step_kernel)``), not per step: the choice
 then costs a step nothing, and a test builds the same object twice, once in ``numpy_only()``.
 """
