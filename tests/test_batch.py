@@ -246,6 +246,50 @@ def test_mixed_cells_with_the_batched_built_in_controllers_are_the_runs_alone(tm
     assert PerCellBatch is not None  # the cell-by-cell adapter is the library's (no runner twin)
 
 
+def test_cells_of_different_controllers_share_one_batch_and_are_their_runs_alone(tmp_path, monkeypatch):
+    """Reference, Kanayama, learning IRL+DO and plug-in cells on one compiled model share one batch plant
+    and one loop, the controllers in one sub-batch per kind (``wmr_mj.run.sub_batches``): every cell is
+    its single run bit for bit, its summary ``==``, whatever the other kinds do (a Kanayama cell
+    saturates, a plug-in raises at 0.05 s; its kind's sub-batch is no longer called once every cell of
+    it has ended)."""
+    from wmr_mj.outputs.summary import summary_dict
+    from wmr_mj.plants import batching
+    from wmr_mj.run import sub_batches
+
+    (tmp_path / "late.py").write_text(LATE)
+    late = {"type": "python", "factory": f"{tmp_path / 'late.py'}:make", "params": {"kind": "raise"}}
+    kinds = [({"type": "kanayama"}, {}), ({"type": "irl_do"}, {}), ({"type": "reference"}, {}),
+             ({"type": "kanayama"}, {"limits.max_saturation_time": 0.02}), ({"type": "irl_do"}, {"seed": 3}),
+             (late, {}), ({"type": "reference"}, {"seed": 2, "terrain.floor_friction": 0.5})]
+    cells = [short("paper_curve_lookahead", 0.4, plants=["mujoco"], controller=controller, **more)
+             for controller, more in kinds]
+    plants, parts = [], []
+    build_plant, build_parts = batching.batch_plant, sub_batches.SubBatches.__init__
+
+    def plant_spy(cell_plants, nthread=1):
+        plants.append(len(cell_plants))
+        return build_plant(cell_plants, nthread)
+
+    def parts_spy(self, made):
+        parts.append([(type(part).__name__, part.size) for part in made])
+        build_parts(self, made)
+    monkeypatch.setattr(batching, "batch_plant", plant_spy)
+    monkeypatch.setattr(sub_batches.SubBatches, "__init__", parts_spy)
+    batched = run_batch(cells)
+    monkeypatch.undo()
+    assert plants == [7]
+    assert parts == [[("KanayamaBatch", 2), ("LearningIrlDoBatch", 2), ("FrozenIrlDoBatch", 2), ("PerCellBatch", 1)]]
+    ends = [(o.results["mujoco"].status, o.results["mujoco"].cause) for o in batched]
+    assert ends[3] == ("diverged", "saturation") and ends[5] == ("failed", "controller_error")
+    for scenario, outcome in zip(cells, batched):
+        alone = run_scenario(scenario)
+        assert outcome_differences(alone, outcome) == [], scenario.controller.type
+        summaries = [summary_dict(o) for o in (outcome, alone)]
+        for summary in summaries:  # a failed cell's traceback names the loop it ran in
+            assert bool(summary["runs"]["mujoco"].pop("traceback", None)) == (scenario.controller.type == "python")
+        assert summaries[0] == summaries[1]
+
+
 def test_the_built_in_types_register_their_batch_factory():
     """The built-in types batch their cells (``controllers.wmr.batch.batch_factory``)."""
     assert all(CONTROLLERS.entry(name).batch_factory is not None for name in ("irl_do", "reference", "kanayama"))
@@ -312,7 +356,7 @@ def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resum
     run_sweep(load_sweep(path), tmp_path / "one", alone, progress=None, batch=1)
     run_sweep(load_sweep(path), tmp_path / "many", batched, progress=None, batch=4)
     assert alone.batch_sizes == [1] * 12
-    assert sorted(batched.batch_sizes) == [3, 3, 3, 3]  # two groups (the controller types) of 6, split for 2 workers
+    assert sorted(batched.batch_sizes) == [4, 4, 4]  # one group (the controller types share it) of 12, split for 2 workers
     assert (tmp_path / "one" / "results.csv").read_text() == (tmp_path / "many" / "results.csv").read_text()
     cells = sorted((tmp_path / "many" / "cells").glob("*.json"))
     cells[0].unlink()

@@ -96,12 +96,29 @@ def lqr_solution(model: NominalModel, look_ahead: float, lam: float, state_cost:
         raise ValueError(f"state_cost: expected a symmetric positive semi-definite (4, 4) matrix, got {q!r}")
     if r.shape != (2, 2) or not np.allclose(r, r.T) or np.linalg.eigvalsh(r).min() <= 0.0:
         raise ValueError(f"input_cost: expected a symmetric positive definite (2, 2) matrix, got {r!r}")
-    import scipy.linalg  # on first use: `wmr-mj list` and the scenario catalogs never need it
-
-    p = scipy.linalg.solve_continuous_are(a, b, q, r)
-    p = 0.5 * (p + p.T)
+    p = _are_solution(a, b, q, r)
     gain = np.linalg.solve(r, b.T @ p)
     return LqrSolution(a=a, b=b, p=p, gain=gain, closed_loop_poles=np.linalg.eigvals(a - b @ gain))
+
+
+# The ARE solutions solved in this process, by (A, B, Q, R): the cells of a sweep share the nominal
+# model, and each builds the solution at least twice (its controller, and in a batch again from its
+# context; a learning cell's distances at its end) at ~20 ms of scipy each
+_ARE_SOLUTIONS: dict[bytes, np.ndarray] = {}
+_ARE_KEPT = 64
+
+
+def _are_solution(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The symmetrised solution P of the continuous ARE (scipy), each (A, B, Q, R) solved once (a copy)."""
+    key = b"".join(np.ascontiguousarray(m, dtype=float).tobytes() for m in (a, b, q, r))
+    if key not in _ARE_SOLUTIONS:
+        import scipy.linalg  # on first use: `wmr-mj list` and the scenario catalogs never need it
+
+        if len(_ARE_SOLUTIONS) >= _ARE_KEPT:
+            _ARE_SOLUTIONS.clear()
+        p = scipy.linalg.solve_continuous_are(a, b, q, r)
+        _ARE_SOLUTIONS[key] = 0.5 * (p + p.T)
+    return _ARE_SOLUTIONS[key].copy()
 
 
 def reference_weights(solution: LqrSolution, basis) -> np.ndarray:

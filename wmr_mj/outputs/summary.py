@@ -7,7 +7,9 @@ times, no dates), so that identical runs give identical summaries.
 from __future__ import annotations
 
 import contextlib
+import copy
 import errno
+import functools
 import json
 import math
 import os
@@ -26,7 +28,15 @@ PACKAGES = ("wmr-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pyyaml")
 
 
 def provenance() -> dict[str, Any]:
-    """Package versions, Python version and the git commit of the source tree when there is one."""
+    """Package versions, Python version and the git commit of the source tree when there is one.
+
+    Found once per process (the code it runs was loaded at its start): reading the packages' metadata
+    and asking git cost ~0.1 s of CPU, paid by every cell of a sweep before."""
+    return copy.deepcopy(_provenance())
+
+
+@functools.cache
+def _provenance() -> dict[str, Any]:
     versions = {}
     for name in PACKAGES:
         try:

@@ -92,8 +92,10 @@ def simulate_batch(
     seeds = [0] * n if seeds is None else list(seeds)
     details = [""] * n
     controller.reset(seeds)
+    # A batch of cells of different controllers (wmr_mj.run.sub_batches.SubBatches) names each cell's
+    sizes = getattr(controller, "cell_signal_sizes", controller.signal_sizes)
     loop = BatchLoop(plant, trajectories, initial_poses, durations, control_period, controller.tracking_offset,
-                     limits, controller.signal_sizes, progress, controller_name=controller.name,
+                     limits, sizes, progress, controller_name=getattr(controller, "cell_names", controller.name),
                      record_strides=record_strides, derived=derived, consumers=consumers,
                      chunk_steps=batch_chunk_steps(n) if chunk_steps is None else chunk_steps,
                      retire=getattr(controller, "retire", None))
@@ -116,7 +118,9 @@ class BatchLoop:
     agent's actions. When the generator ends, ``results()`` holds each cell's rows.
 
     Parameters are those of ``simulate_batch``, per cell where that says so; ``tracking_offset`` (N,);
-    ``chunk_steps`` None keeps the whole run in the buffer (``base`` stays 0, as ``ClosedLoop``'s).
+    ``chunk_steps`` None keeps the whole run in the buffer (``base`` stays 0, as ``ClosedLoop``'s);
+    ``signal_sizes`` and ``controller_name`` one for every cell, or one per cell (a batch of cells of
+    different controllers, ``wmr_mj.run.sub_batches``).
 
     Attributes
     ----------
@@ -130,8 +134,8 @@ class BatchLoop:
 
     def __init__(self, plant, trajectories: Sequence[Trajectory], initial_poses, durations: Sequence[float],
                  control_period: int, tracking_offset, limits: Sequence[DivergenceLimits] | None,
-                 signal_sizes: dict[str, int], progress: Callable[[float], None] | None = None, *,
-                 controller_name: str = "", record_strides: Sequence[int] | None = None,
+                 signal_sizes: dict[str, int] | Sequence[dict[str, int]], progress: Callable[[float], None] | None = None,
+                 *, controller_name: str | Sequence[str] = "", record_strides: Sequence[int] | None = None,
                  derived: Sequence[Sequence[DerivedSignal]] | None = None,
                  consumers: Sequence[Sequence[Consumer]] | None = None, chunk_steps: int | None = CHUNK_STEPS,
                  retire: Callable[[np.ndarray], None] | None = None):
@@ -153,12 +157,17 @@ class BatchLoop:
         derived = [()] * n if derived is None else [tuple(d) for d in derived]
         consumers = [()] * n if consumers is None else [tuple(c) for c in consumers]
         strides = [1] * n if record_strides is None else list(record_strides)
+        sizes = [dict(signal_sizes)] * n if isinstance(signal_sizes, dict) else [dict(s) for s in signal_sizes]
+        names = [controller_name] * n if isinstance(controller_name, str) else list(controller_name)
+        if len(sizes) != n or len(names) != n:
+            raise ValueError(f"signal_sizes, controller_name: expected one or {n} (one per cell)")
+        # Cells of different controllers (wmr_mj.run.sub_batches) keep the widest signals' columns, so that
+        # the signals are one (N, columns) view; a cell's derived signals follow them
+        columns = max(sum(s.values()) for s in sizes)
         self._layouts = [_Layout(SimpleNamespace(name=plant.name, dt=plant.dt, torque_limit=float(plant.torque_limit[i])),
-                                 controller_name, float(self.offset[i]), dict(signal_sizes), self.control_period,
-                                 derived[i]) for i in range(n)]
-        layout = self._layouts[0]
-        if any(lay.width != layout.width for lay in self._layouts):
-            raise ValueError("derived: expected the same derived signals in every cell")
+                                 names[i], float(self.offset[i]), sizes[i], self.control_period, derived[i],
+                                 columns) for i in range(n)]
+        layout = max(self._layouts, key=lambda lay: lay.width)
         self.slices = layout.slices
         self._keepers = [lay.keeper(stride, int(steps) + 1) for lay, stride, steps in zip(self._layouts, strides, self.n_steps)]
         self._consumers = [tuple(c) for c in consumers]
@@ -168,6 +177,7 @@ class BatchLoop:
         whole = longest + 1 if chunk_steps is None else min(chunk_steps + 2, longest + 1)
         self._flush_at = whole
         self.record = np.full((n, whole + 3, layout.width), np.nan)
+        self._cell_rows = [self.record[i, :, :lay.width] for i, lay in enumerate(self._layouts)]
         self.signals = self.record[:, :, layout.signals]
         self.base, self._first, self._k = 0, 0, 0
         self.reference_values = np.zeros((n, 6))  # position, velocity, acceleration of each cell's target
@@ -222,7 +232,7 @@ class BatchLoop:
                 self.error[i] = errors[position]
             self.last_row[i] = max(row, 0)
             with _interrupts_held(run_ended=True):
-                self._layouts[i].hand_on(buffer[i], 0, last + 1, first, base, True, self._consumers[i],
+                self._layouts[i].hand_on(self._cell_rows[i], 0, last + 1, first, base, True, self._consumers[i],
                                          self._keepers[i], status, cause, self.error[i])
         self.active = np.setdiff1d(self.active, ids)
         if self._retire is not None:
@@ -233,7 +243,7 @@ class BatchLoop:
         buffer = self.record
         with _interrupts_held():
             for i in self.active.tolist():
-                self._layouts[i].hand_on(buffer[i], 0, j, self._first, self.base, False, self._consumers[i],
+                self._layouts[i].hand_on(self._cell_rows[i], 0, j, self._first, self.base, False, self._consumers[i],
                                          self._keepers[i])
             buffer[:, :2] = buffer[:, j - 2:j]
             buffer[:, 2:] = np.nan

@@ -8,6 +8,7 @@ chunks while it runs. Of the MuJoCo run, M's path and the slip stay at every ste
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -307,8 +308,10 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
                 traces[i] = cell.trace
         groups: dict[tuple, list[int]] = {}
         for i, cell in cells.items():
-            groups.setdefault(_batch_group(cell), []).append(i)
+            groups.setdefault(_plant_group(cell), []).append(i)
+        kinds = list(dict.fromkeys(_controller_group(cell) for cell in cells.values()))
         for ids in groups.values():
+            ids.sort(key=lambda i: kinds.index(_controller_group(cells[i])))  # each kind's cells together
             size = batch_size or len(ids)
             for start in range(0, len(ids), size):
                 part = ids[start:start + size]
@@ -324,13 +327,20 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     return outcomes
 
 
-def _batch_group(cell: _Cell) -> tuple:
-    """What cells must share to run in one batch (``run_batch``)."""
+def _plant_group(cell: _Cell) -> tuple:
+    """What cells must share to run in one batch (``run_batch``): the plant's kind and model, the time
+    step and the control period."""
     from wmr_mj.plants.batching import group_key
 
     scenario = cell.scenario
-    return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
-            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), group_key(cell.plant),
+    return cell.name, scenario.dt, scenario.control_period, group_key(cell.plant)
+
+
+def _controller_group(cell: _Cell) -> tuple:
+    """What the cells of one sub-batch of the controllers (``wmr_mj.run.sub_batches``) must share:
+    the controller's type, name, signals and batched form."""
+    scenario = cell.scenario
+    return (scenario.controller.type, cell.controller.name, tuple(cell.controller.signal_sizes.items()),
             _batchable(cell), controller_batch_key(cell.controller))
 
 
@@ -365,10 +375,12 @@ def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
     from wmr_mj.plants.batching import batch_plant
     from wmr_mj.run.batch import simulate_batch
+    from wmr_mj.run.sub_batches import SubBatches
 
     plant = batch_plant([c.plant for c in cells], nthread)
     scenarios = [c.scenario for c in cells]
-    controller = _batch_controller(cells)
+    parts = [_batch_controller(list(kind)) for _, kind in itertools.groupby(cells, key=_controller_group)]
+    controller = parts[0] if len(parts) == 1 else SubBatches(parts)
     return simulate_batch(
         plant, controller, [build.trajectory(s) for s in scenarios], np.array([s.initial_pose for s in scenarios]),
         [c.duration for c in cells], control_period=scenarios[0].control_period, seeds=[s.seed for s in scenarios],

@@ -397,18 +397,24 @@ class _Layout:
     runner's own columns, the controller's signals, the derived signals; and the ``Result`` view of rows."""
 
     def __init__(self, plant: Plant, controller_name: str, tracking_offset: float, signal_sizes: dict[str, int],
-                 control_period: int, derived: Sequence[DerivedSignal]) -> None:
+                 control_period: int, derived: Sequence[DerivedSignal], signal_columns: int | None = None) -> None:
+        # signal_columns: the columns kept for the controller's signals, at least their total (default);
+        # a batch of cells of different controllers gives every cell the widest (wmr_mj.run.sub_batches)
         self.slices = dict(LAYOUT)
-        width = SIZE
-        sizes = _RUNNER_COLUMNS + tuple(signal_sizes.items())
-        for name, size in sizes + tuple((d.name, d.size) for d in derived):
-            if name in self.slices:
-                raise ValueError(f"derived signal {name!r}: the name is taken (expected a new signal name)")
-            self.slices[name] = slice(width, width + size)
-            width += size
-        self.width = width
         own = SIZE + sum(size for _, size in _RUNNER_COLUMNS)
-        self.signals = slice(own, own + sum(signal_sizes.values()))
+        signal_width = sum(signal_sizes.values())
+        if signal_columns is not None and signal_columns < signal_width:
+            raise ValueError(f"signal_columns = {signal_columns!r}: expected at least the signals' {signal_width}")
+        self.signals = slice(own, own + (signal_width if signal_columns is None else signal_columns))
+        named = [(SIZE, _RUNNER_COLUMNS + tuple(signal_sizes.items())),
+                 (self.signals.stop, tuple((d.name, d.size) for d in derived))]
+        for width, columns in named:
+            for name, size in columns:
+                if name in self.slices:
+                    raise ValueError(f"derived signal {name!r}: the name is taken (expected a new signal name)")
+                self.slices[name] = slice(width, width + size)
+                width += size
+        self.width = width
         self.signal_names = (*signal_sizes, *(d.name for d in derived))
         self.derived = tuple(derived)
         self.step_columns = _merged([LAYOUT[name] for name in STEP_COLUMNS])

@@ -99,12 +99,13 @@ def run_batch_cells(task: dict[str, Any]) -> dict[str, Any]:
 
 def batch_group(scenario: dict[str, Any]) -> str:
     """What cells (resolved scenarios as plain data) must share to run in one batch, as a string
-    (``wmr_mj.run.experiment.run_batch`` groups its cells finer by the models it builds)."""
+    (``wmr_mj.run.experiment.run_batch`` groups its cells finer by the models it builds). The
+    controller is not among them: cells of different controllers share the batch's plant and loop,
+    each kind its own sub-batch of the controllers (``wmr_mj.run.sub_batches``)."""
     terrain = scenario.get("terrain") or {}
-    controller = scenario.get("controller") or {}
     torque_limit = scenario.get("torque_limit")
     return json.dumps([scenario.get("dt"), scenario.get("control_period"), scenario.get("plants"),
-                       controller.get("type"), len(terrain.get("patches") or ()), terrain.get("slope"),
+                       len(terrain.get("patches") or ()), terrain.get("slope"),
                        scenario.get("robot"), scenario.get("actuation"), (scenario.get("slip") or {}).get("type"),
                        isinstance(torque_limit, (int, float)) and math.isfinite(torque_limit)],
                       sort_keys=True, default=str)
@@ -113,15 +114,16 @@ def batch_group(scenario: dict[str, Any]) -> str:
 def batches(scenarios: Sequence[dict[str, Any]], size: int, workers: int) -> list[list[int]]:
     """Indices of ``scenarios`` in batches of at most ``size`` cells that share ``batch_group``, each
     group split into batches of even sizes and into at least as many as there are ``workers`` (while
-    it has cells for them), so that the workers finish together."""
+    it has cells for them), so that the workers finish together. A group is dealt out in turn (cell
+    j to batch j mod count): the axes listed slowest (a friction from easy to hard, the controller
+    type) spread over every batch instead of giving one batch all the long runs."""
     groups: dict[str, list[int]] = {}
     for index, scenario in enumerate(scenarios):
         groups.setdefault(batch_group(scenario), []).append(index)
     out: list[list[int]] = []
     for members in groups.values():
         count = max(math.ceil(len(members) / max(size, 1)), min(workers, len(members)))
-        per = math.ceil(len(members) / count)
-        out.extend(members[start:start + per] for start in range(0, len(members), per))
+        out.extend(members[first::count] for first in range(count))
     return out
 
 
