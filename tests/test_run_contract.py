@@ -160,6 +160,15 @@ def test_the_estimate_grows_with_the_fields_that_drive_it():
     assert memory.estimate_run_bytes(base, recording=False).total < total
 
 
+def test_a_batch_of_mixed_controllers_is_estimated_with_the_widest_signals_in_every_cell():
+    """Every cell of a batch of mixed controllers keeps the widest kind's signal columns (wmr_mj.run.sub_batches)."""
+    kanayama, learning = (load("paper_curve_lookahead", {"controller": {"type": kind}, "plants": ["mujoco"]})
+                          for kind in ("kanayama", "irl_do"))
+    estimate = memory.estimate_batch_bytes([kanayama, learning])
+    assert estimate == memory.estimate_batch_bytes([learning, kanayama])
+    assert estimate.total > memory.estimate_batch_bytes([kanayama, kanayama]).total
+
+
 def test_sizes_read_as_powers_of_1024():
     assert memory.parse_size("4G") == 4 * 2**30 and memory.parse_size("500MiB") == 500 * 2**20
     assert memory.parse_size("123456") == 123456

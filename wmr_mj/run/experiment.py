@@ -259,14 +259,15 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     stepped together in batches (``wmr_mj.run.batch``); one ``Outcome`` per scenario, in order.
 
     Cells (a scenario on one plant) share a batch when they share what must be equal: the plant kind
-    and its compiled model (``wmr_mj.plants.mujoco_batch.batch_key``), the time step, the control
-    period, the controller type and its signals. The MuJoCo cells run on ``mujoco.batch``; the
-    analytic ones (and MuJoCo cells behind motors, ``actuation``) step their single plants cell by
-    cell inside the batch. Cells are further grouped by ``controllers.wmr.batch.batch_key``: a group that
-    its type's registered ``batch_factory`` can take runs on that one batch controller (the built-in
-    reference, Kanayama and IRL+DO, frozen or learning: vectorised over the cells); the others (plug-ins
-    without one, sensing on, initial weights from a learning stage) call each cell's own controller
-    (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
+    and its compiled model (``wmr_mj.plants.mujoco_batch.batch_key``), the time step and the control
+    period. The MuJoCo cells run on ``mujoco.batch``; the analytic ones (and MuJoCo cells behind
+    motors, ``actuation``) step their single plants cell by cell inside the batch. Within a batch the
+    cells of one controller kind (type, name, signals, ``controllers.wmr.batch.batch_key``) are one
+    sub-batch of the controllers (``wmr_mj.run.sub_batches.SubBatches`` when there are several): a
+    kind that its type's registered ``batch_factory`` can take runs on that one batch controller (the
+    built-in reference, Kanayama and IRL+DO, frozen or learning: vectorised over the cells); the others
+    (plug-ins without one, sensing on, initial weights from a learning stage) call each cell's own
+    controller (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
     their slip and measures its gap to them); learning stages (``controller.initial_weights_from``)
     run as a batch of their own before.
 

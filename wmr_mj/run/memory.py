@@ -121,7 +121,8 @@ def estimate_batch_bytes(scenarios: Sequence, signal_width: int | None = None) -
     Parameters
     ----------
     scenarios : resolved ``Scenario`` s of one batch (the outcomes of all of them are kept).
-    signal_width : controller signal columns, if known (else counted on the first scenario's controller).
+    signal_width : controller signal columns, if known (else the widest of the scenarios' controllers:
+        the columns every cell of a batch of mixed controllers keeps, ``wmr_mj.run.sub_batches``).
     """
     from wmr_mj.run.batch import batch_chunk_steps
 
@@ -132,7 +133,11 @@ def estimate_batch_bytes(scenarios: Sequence, signal_width: int | None = None) -
         from wmr_mj.compose.build import controller
         from wmr_mj.run.experiment import plant_order
 
-        signal_width = sum(controller(scenarios[0], plant_order(scenarios[0])[0]).signal_sizes.values())
+        widths: dict[str, int] = {}
+        for scenario in scenarios:
+            widths.setdefault(repr(scenario.controller), sum(
+                controller(scenario, plant_order(scenario)[0]).signal_sizes.values()))
+        signal_width = max(widths.values())
     row_bytes = 8 * (SIZE + _RUNNER_COLUMNS + signal_width)
     record = recorded = noise = 0.0
     longest = 0
