@@ -92,7 +92,8 @@ def simulate_batch(
     seeds = [0] * n if seeds is None else list(seeds)
     details = [""] * n
     controller.reset(seeds)
-    # A batch of cells of different controllers (wmr_mj.run.sub_batches.SubBatches) names each cell's
+    # A batch of cells of different controllers (wmr_mj.run.sub_batches.SubBatches) gives each cell's
+    # signals and controller name
     sizes = getattr(controller, "cell_signal_sizes", controller.signal_sizes)
     loop = BatchLoop(plant, trajectories, initial_poses, durations, control_period, controller.tracking_offset,
                      limits, sizes, progress, controller_name=getattr(controller, "cell_names", controller.name),
