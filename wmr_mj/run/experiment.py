@@ -8,6 +8,7 @@ chunks while it runs. Of the MuJoCo run, M's path and the slip stay at every ste
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -258,14 +259,15 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     stepped together in batches (``wmr_mj.run.batch``); one ``Outcome`` per scenario, in order.
 
     Cells (a scenario on one plant) share a batch when they share what must be equal: the plant kind
-    and its compiled model (``wmr_mj.plants.mujoco_batch.batch_key``), the time step, the control
-    period, the controller type and its signals. The MuJoCo cells run on ``mujoco.batch``; the
-    analytic ones (and MuJoCo cells behind motors, ``actuation``) step their single plants cell by
-    cell inside the batch. Cells are further grouped by ``controllers.wmr.batch.batch_key``: a group that
-    its type's registered ``batch_factory`` can take runs on that one batch controller (the built-in
-    reference, Kanayama and IRL+DO, frozen or learning: vectorised over the cells); the others (plug-ins
-    without one, sensing on, initial weights from a learning stage) call each cell's own controller
-    (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
+    and its compiled model (``wmr_mj.plants.mujoco_batch.batch_key``), the time step and the control
+    period. The MuJoCo cells run on ``mujoco.batch``; the analytic ones (and MuJoCo cells behind
+    motors, ``actuation``) step their single plants cell by cell inside the batch. Within a batch the
+    cells of one controller kind (type, name, signals, ``controllers.wmr.batch.batch_key``) are one
+    sub-batch of the controllers (``wmr_mj.run.sub_batches.SubBatches`` when there are several): a
+    kind that its type's registered ``batch_factory`` can take runs on that one batch controller (the
+    built-in reference, Kanayama and IRL+DO, frozen or learning: vectorised over the cells); the others
+    (plug-ins without one, sensing on, initial weights from a learning stage) call each cell's own
+    controller (``wmr_mj.run.batch.per_cell``). The MuJoCo runs come first (an analytic run may replay
     their slip and measures its gap to them); learning stages (``controller.initial_weights_from``)
     run as a batch of their own before.
 
@@ -307,8 +309,10 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
                 traces[i] = cell.trace
         groups: dict[tuple, list[int]] = {}
         for i, cell in cells.items():
-            groups.setdefault(_batch_group(cell), []).append(i)
+            groups.setdefault(_plant_group(cell), []).append(i)
+        kinds = list(dict.fromkeys(_controller_group(cell) for cell in cells.values()))
         for ids in groups.values():
+            ids.sort(key=lambda i: kinds.index(_controller_group(cells[i])))  # each kind's cells together
             size = batch_size or len(ids)
             for start in range(0, len(ids), size):
                 part = ids[start:start + size]
@@ -324,13 +328,20 @@ def run_batch(scenarios: Sequence[Scenario], batch_size: int | None = None, nthr
     return outcomes
 
 
-def _batch_group(cell: _Cell) -> tuple:
-    """What cells must share to run in one batch (``run_batch``)."""
+def _plant_group(cell: _Cell) -> tuple:
+    """What cells must share to run in one batch (``run_batch``): the plant's kind and model, the time
+    step and the control period."""
     from wmr_mj.plants.batching import group_key
 
     scenario = cell.scenario
-    return (cell.name, scenario.dt, scenario.control_period, scenario.controller.type, cell.controller.name,
-            tuple(cell.controller.signal_sizes.items()), tuple(d.name for d in cell.derived), group_key(cell.plant),
+    return cell.name, scenario.dt, scenario.control_period, group_key(cell.plant)
+
+
+def _controller_group(cell: _Cell) -> tuple:
+    """What the cells of one sub-batch of the controllers (``wmr_mj.run.sub_batches``) must share:
+    the controller's type, name, signals and batched form."""
+    scenario = cell.scenario
+    return (scenario.controller.type, cell.controller.name, tuple(cell.controller.signal_sizes.items()),
             _batchable(cell), controller_batch_key(cell.controller))
 
 
@@ -365,10 +376,12 @@ def _run_cells(cells: Sequence[_Cell], nthread: int) -> list[Result]:
     """The closed loops of ``cells`` (one batch group) stepped together; their Results in order."""
     from wmr_mj.plants.batching import batch_plant
     from wmr_mj.run.batch import simulate_batch
+    from wmr_mj.run.sub_batches import SubBatches
 
     plant = batch_plant([c.plant for c in cells], nthread)
     scenarios = [c.scenario for c in cells]
-    controller = _batch_controller(cells)
+    parts = [_batch_controller(list(kind)) for _, kind in itertools.groupby(cells, key=_controller_group)]
+    controller = parts[0] if len(parts) == 1 else SubBatches(parts)
     return simulate_batch(
         plant, controller, [build.trajectory(s) for s in scenarios], np.array([s.initial_pose for s in scenarios]),
         [c.duration for c in cells], control_period=scenarios[0].control_period, seeds=[s.seed for s in scenarios],
