@@ -33,6 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers import compiled
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, HOPPING, ON_FLOOR, SIZE, TIPPING, Observation
 from wmr_mj.plants.payload import Payload, combined_platform
@@ -90,6 +91,7 @@ def floor_rotation(slope: Slope) -> tuple[float, float, float, float]:
     return (math.cos(half), -math.sin(h) * math.sin(half), math.cos(h) * math.sin(half), 0.0)
 
 
+@compiled.shared
 def _rotate(q, v) -> tuple[float, float, float]:
     """The vector ``v`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
     w, x, y, z = q
@@ -109,6 +111,7 @@ def _yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
     return (math.cos(0.5 * theta), 0.0, 0.0, math.sin(0.5 * theta))
 
 
+@compiled.shared
 def _quaternion_product(p, q) -> tuple[float, float, float, float]:
     pw, px, py, pz = p
     qw, qx, qy, qz = q
@@ -120,6 +123,7 @@ def _quaternion_product(p, q) -> tuple[float, float, float, float]:
     )
 
 
+@compiled.shared
 def into_floor_frame(into_floor, position, velocity, orientation):
     """Position, velocity and orientation quaternion of the base rotated by ``into_floor`` (the floor
     frame's conjugate) into the floor frame; the angular velocity, body-frame, needs no rotation.
@@ -128,6 +132,7 @@ def into_floor_frame(into_floor, position, velocity, orientation):
             _quaternion_product(into_floor, orientation))
 
 
+@compiled.shared
 def rotation_and_heading(qw, qx, qy, qz, previous, atan2, nearest):
     """The heading theta and the entries (r00, r10, r20, r21, r22, r01, r11) of the base rotation R
     (columns x_b, y_b, z_b) of the unit quaternion (w, x, y, z), those the observation reads.

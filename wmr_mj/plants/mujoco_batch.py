@@ -30,6 +30,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from controllers import compiled
+from wmr_mj.plants import mujoco_batch_kernel as kernel
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant, _conjugate,
@@ -37,7 +39,7 @@ from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REF
                                   rotation_and_heading)
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
-_RIGHT_DOF, _LEFT_DOF = 6, 7
+_RIGHT_DOF, _LEFT_DOF = kernel.WHEEL_DOFS
 # Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs no more
 # than each cell's own (``MujocoCells``): measured on the constant-torque loop of benchmarks/step_cost.py
 # --batch with either plant, a tie at 16 cells and 0.75x at 32 (docs/speed.md).
@@ -265,23 +267,40 @@ class MujocoBatchPlant:
                 shared.setdefault(d, []).append(i)
         # (a group of every cell as a slice: a view, not the copies of an index array)
         self._shared_disturbance = [(d, slice(None) if len(ids) == n else np.array(ids)) for d, ids in shared.items()]
+        # the same for the compiled step: each cell's group (-1: none) and the groups' values of d(t)
+        self._shared_group = np.full(n, -1, dtype=np.int64)
+        for g, ids in enumerate(shared.values()):
+            self._shared_group[ids] = g
+        self._shared_values = np.zeros((len(shared), 2))
 
         self.observations = CellObservations(n)
         for disturbance, cell in zip(self._disturbances, self.observations.cells):
             if hasattr(disturbance, "bind"):  # the lumped d of eq (14) reads the state each step starts from
                 disturbance.bind(cell.sensed)
         self._values = self.observations.values
-        # Per-cell state of the observation and the contact treatment (MujocoPlant's scalars)
+        # Per-cell state of the observation and the contact treatment (MujocoPlant's scalars), as views
+        # into the few packed arrays the compiled observation takes (wmr_mj/plants/mujoco_batch_kernel.py)
         self._steps = np.zeros(n, dtype=np.int64)
-        self._theta = np.zeros(n)
         self._torque = np.zeros((n, 2))
         self._tau_d = np.zeros((n, 2))
         self._ground = np.zeros((n, 4))
         self._friction = np.array([p.wheel_friction() for p in cells])  # NaN with patches: the rule sets it
-        self._last_caster_off = np.zeros(n, dtype=np.int64)
-        self.roll_moment = np.zeros(n)
-        self.lifting_moments = np.zeros((n, 2))
-        self.rotation_moments = np.zeros((n, 2))
+        self._float_state = np.zeros((6, n))
+        self._theta = self._float_state[kernel.THETA]
+        self._previous_rates = self._float_state[kernel.PREVIOUS_RATES:kernel.PREVIOUS_RATES + 2]
+        self._previous_body_rates = self._float_state[kernel.PREVIOUS_BODY_RATES:kernel.PREVIOUS_BODY_RATES + 3]
+        self._counters = np.zeros((5, n), dtype=np.int64)
+        self._last_caster_off = self._counters[kernel.LAST_CASTER_OFF]
+        self._last_tip_moment = self._counters[kernel.LAST_TIP_MOMENT:kernel.LAST_TIP_MOMENT + 2]
+        self._last_tip_landing = self._counters[kernel.LAST_TIP_LANDING:kernel.LAST_TIP_LANDING + 2]
+        self._flags = np.zeros((6, n), dtype=bool)
+        self._capped = self._flags[kernel.CAPPED:kernel.CAPPED + 2]
+        self._tipping = self._flags[kernel.TIPPING_FLAGS:kernel.TIPPING_FLAGS + 2]
+        self.rebounding = self._flags[kernel.REBOUNDING:kernel.REBOUNDING + 2]
+        self._moments = np.zeros((5, n))
+        self.roll_moment = self._moments[kernel.ROLL]
+        self.rotation_moments = self._moments[kernel.ROTATION:kernel.ROTATION + 2].T
+        self.lifting_moments = self._moments[kernel.LIFTING:kernel.LIFTING + 2].T
         # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
         self._ones, self._minus_ones = np.ones(n), -np.ones(n)
         self._dt = np.full(n, self.dt)
@@ -291,13 +310,21 @@ class MujocoBatchPlant:
         self._wheel_geom_list = list(self._wheel_geoms)
         self._rows = np.empty((SIZE, n))
         self._state = np.empty((9 + 8 + 2 * CONTACT_SENSOR_SIZE, n))  # qpos, qvel, contact sensors as rows
-        self._capped = np.zeros((2, n), dtype=bool)
-        self._tipping = np.zeros((2, n), dtype=bool)
-        self._last_tip_moment = np.zeros((2, n), dtype=np.int64)
-        self._last_tip_landing = np.zeros((2, n), dtype=np.int64)
-        self.rebounding = np.zeros((2, n), dtype=bool)
-        self._previous_rates = np.zeros((2, n))
-        self._previous_body_rates = np.zeros((3, n))
+        # The compiled observation (None: the numpy code below) and its per-cell constants, (N, ...)
+        self._observe_kernel = compiled.chosen(kernel.observe_cells)
+        self._prepare_kernel = compiled.chosen(kernel.prepare_step)
+        constants = np.empty((n, kernel.CONSTANTS))
+        constants[:, kernel.HALF_TRACK], constants[:, kernel.RADIUS] = self._half_track, self._radius
+        constants[:, kernel.SPIN_INERTIA], constants[:, kernel.DT] = self._spin_inertia, self.dt
+        constants[:, kernel.TANGENTS:kernel.TANGENTS + 6] = self._tangents.reshape(n, 6)
+        constants[:, kernel.TIP_ALONG:kernel.TIP_ACROSS + 1] = self._tip_line[:, 0:2]
+        constants[:, kernel.CASTER_AHEAD:kernel.CASTER_RADIUS + 1] = self._caster_place[:, 0:3]
+        constants[:, kernel.INERTIA:kernel.INERTIA + 6] = inertia[:, (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
+        constants[:, kernel.RISE_INERTIA], constants[:, kernel.TIPPING_MOMENT] = self._rise_inertia, self._tipping_moment
+        self._constants = constants
+        self._windows = np.stack((self._tip_window, self._rebound_window), axis=1).astype(np.int64)
+        self._into_floor_array = np.array(self._into_floor if self._inclined else (), dtype=float)
+        self._wheel_geom_array = np.array(self._wheel_geom_list, dtype=np.int64)
 
     @staticmethod
     def _collision_geoms(plant: MujocoPlant) -> int:
@@ -347,20 +374,29 @@ class MujocoBatchPlant:
         the others keep their state. Updates ``observations``."""
         every = len(ids) == self.n
         cells = slice(None) if every else ids  # while every cell runs: views, not the copies of an index array
-        tau = np.minimum(np.maximum(torque[cells], self._negative_limits[cells]), self._limits[cells])
-        self._ctrl[cells] = tau
-        self._torque[cells] = tau
+        resets, before = self._resets, self._resets_before
         steps, dt = self._steps, self.dt
         qfrc, tau_d = self._qfrc, self._tau_d
         # eq (4): M nu' + ... + tau_d = tau, so tau_d acts as the generalized force -tau_d. The cells
         # stepped together have taken the same number of steps (ended cells are not stepped): one t.
         step = int(steps[ids[0]])
         t = step * dt
-        for disturbance, group in self._shared_disturbance:
-            value = disturbance(t)
-            d_r, d_l = float(value[0]), float(value[1])
-            tau_d[group] = (d_r, d_l)
-            qfrc[group, _RIGHT_DOF:_LEFT_DOF + 1] = (-d_r, -d_l)
+        if self._prepare_kernel is not None:
+            shared = self._shared_values
+            for g, (disturbance, _) in enumerate(self._shared_disturbance):
+                shared[g] = disturbance(t)
+            self._prepare_kernel(torque, self._limits, ids, self._ctrl, self._torque, resets, before,
+                                 self._shared_group, shared, tau_d, qfrc)
+        else:
+            tau = np.minimum(np.maximum(torque[cells], self._negative_limits[cells]), self._limits[cells])
+            self._ctrl[cells] = tau
+            self._torque[cells] = tau
+            before[:] = resets
+            for disturbance, group in self._shared_disturbance:
+                value = disturbance(t)
+                d_r, d_l = float(value[0]), float(value[1])
+                tau_d[group] = (d_r, d_l)
+                qfrc[group, _RIGHT_DOF:_LEFT_DOF + 1] = (-d_r, -d_l)
         if self._own_disturbance:
             active = set(ids.tolist())
             disturbances = self._disturbances
@@ -379,13 +415,9 @@ class MujocoBatchPlant:
                     self._set_platform(i, self._payloads[i])
         if self._has_patches:
             self._update_friction(ids)
-        resets, before = self._resets, self._resets_before
-        before[:] = resets
         self.batch.step(None if every else ids)
         steps[cells] += 1
-        self._observe(self._contact)
-        if np.count_nonzero(resets != before):
-            self._values[resets != before, 0:3] = math.nan  # MuJoCo reset the state: this step has no physical outcome
+        self._observe(self._contact, before)
         self.observations.set_time((step + 1) * dt, None if every else ids.tolist())
 
     # ------------------------------------------------------------------ per-cell parts of the model
@@ -430,10 +462,22 @@ class MujocoBatchPlant:
 
     # ------------------------------------------------------------------ observation
 
-    def _observe(self, contact: np.ndarray) -> None:
-        """``MujocoPlant._observe`` elementwise over the cells (each line its scalar twin)."""
+    def _observe(self, contact: np.ndarray, resets_before: np.ndarray | None = None) -> None:
+        """``MujocoPlant._observe`` elementwise over the cells (each line its scalar twin), compiled
+        (``mujoco_batch_kernel.observe_cells``) or in numpy. A cell whose count of MuJoCo's state resets
+        differs from ``resets_before`` (after a step) gets NaN poses: that step has no physical outcome."""
+        resets = self._resets
+        before = resets if resets_before is None else resets_before
+        if self._observe_kernel is not None:
+            self._observe_kernel(self._qpos, self._qvel, contact, self._constants, self._windows, self._into_floor_array,
+                                 self._steps, self._float_state, self._counters, self._flags, self._moments,
+                                 self._ground, self._surface, self._wheel_geom_array, self._torque, self._tau_d,
+                                 resets, before, self._values)
+            return
         with np.errstate(all="ignore"):  # a diverged cell's NaN state; the runner stops it
             self._observe_cells(contact)
+        if np.count_nonzero(resets != before):
+            self._values[resets != before, 0:3] = math.nan
 
     def _observe_cells(self, contact: np.ndarray) -> None:
         # Numpy's cost per call, not per cell, sets the pace here (about 0.5 us at N = 64, measured): one
