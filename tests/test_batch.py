@@ -105,7 +105,8 @@ def test_the_plant_code_elementwise_over_cells_is_the_plant_s_own_bit_for_bit(na
 
 
 def test_a_cell_is_the_same_in_batches_of_1_7_and_64():
-    # batches of 1 and 7 run each cell's MujocoPlant code (MujocoCells), 64 the code over cells (MujocoBatchPlant)
+    # a batch of 1 runs each cell's MujocoPlant code (MujocoCells), 64 the code over cells (MujocoBatchPlant),
+    # 7 either (MujocoBatchPlant where compiled kernels are on: mujoco_batch.VECTORISED_FROM)
     cells = mixed("ice_patch", 64, **{"terrain.patches[0].x_range": [0.0, 2.0], "duration": 0.6, "expect": {},
                                       "plants": ["mujoco"]})
     alone = run_batch(cells[:1])[0].results["mujoco"]
@@ -410,7 +411,8 @@ def test_the_plant_code_over_cells_is_each_cell_s_own_on_a_slope_with_cells_that
     cells = [short("paper_curve", 0.5, **slope), short("paper_curve", 0.2, seed=1, **slope),
              short("paper_curve", 0.5, **{"limits.max_saturation_time": 0.02}, **slope),  # diverges
              short("paper_curve", 0.35, seed=2, **{"initial_pose": [0.76, 0.98, 0.05]}, **slope)]
-    each = run_batch(cells)  # 4 cells: below VECTORISED_FROM, each cell's MujocoPlant code
+    monkeypatch.setattr(mujoco_batch, "VECTORISED_FROM", 1000)
+    each = run_batch(cells)  # each cell's MujocoPlant code
     monkeypatch.setattr(mujoco_batch, "VECTORISED_FROM", 1)
     over_cells = run_batch(cells)
     ends = [(o.results["mujoco"].status, o.results["mujoco"].end_time) for o in over_cells]

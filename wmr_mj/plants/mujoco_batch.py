@@ -41,9 +41,11 @@ from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = kernel.WHEEL_DOFS
 # Batch size from which the per-step code elementwise over cells (``MujocoBatchPlant``) costs no more
-# than each cell's own (``MujocoCells``): measured on the constant-torque loop of benchmarks/step_cost.py
-# --batch with either plant, a tie at 16 cells and 0.75x at 32 (docs/speed.md).
-VECTORISED_FROM = 16
+# than each cell's own (``MujocoCells``): in numpy, measured on the constant-torque loop of
+# benchmarks/step_cost.py --batch with either plant, a tie at 16 cells and 0.75x at 32; compiled, the
+# plant's own Python costs less than MujocoCells' from one cell on (1.5x against 1.9x a bare mj_step at
+# N = 1, 0.19x against 1.7x at 8: docs/speed.md), and a batch of one keeps the single plant's code.
+VECTORISED_FROM = 2 if compiled.active() else 16
 _CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 # Model fields that must be equal in every cell of a batch (the rest of the structure follows from
 # the scene file, which is part of the key): compared at construction.
