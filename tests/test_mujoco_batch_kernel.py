@@ -147,3 +147,20 @@ def test_an_inclined_floor_and_friction_patches_on_the_kernel_as_alone():
     plant, _, capped = _run_both(lambda: _cells(terrain, 3), 800, seed=9, ends=[800, 500, 800])
     assert plant._inclined and plant._has_patches
     assert capped > 0
+
+
+def test_a_cell_whose_state_mujoco_reset_reports_no_pose_on_the_kernel_as_in_numpy():
+    terrain = lambda k: Terrain()
+    plants = [MujocoBatchPlant(_cells(terrain, 3))]
+    with compiled.numpy_only():
+        plants.append(MujocoBatchPlant(_cells(terrain, 3)))
+    for plant in plants:
+        plant.reset(np.zeros((3, 3)))
+        plant.step(np.ones((3, 2)), np.arange(3))
+        before = plant._resets.copy()
+        before[1] -= 1  # as if MuJoCo had reset cell 1's state in the step just observed
+        plant._observe(plant._contact, before)
+    for plant in plants:
+        values = plant.observations.values
+        assert np.all(np.isnan(values[1, 0:3])) and np.all(np.isfinite(values[[0, 2], 0:3]))
+    assert np.array_equal(plants[0].observations.values, plants[1].observations.values, equal_nan=True)

@@ -127,7 +127,8 @@ def _quaternion_product(p, q) -> tuple[float, float, float, float]:
 def into_floor_frame(into_floor, position, velocity, orientation):
     """Position, velocity and orientation quaternion of the base rotated by ``into_floor`` (the floor
     frame's conjugate) into the floor frame; the angular velocity, body-frame, needs no rotation.
-    Pure arithmetic: floats (``MujocoPlant``) or (N,) arrays over cells (``MujocoBatchPlant``)."""
+    Pure arithmetic: floats (``MujocoPlant``), (N,) arrays over cells (``MujocoBatchPlant``'s numpy code)
+    or floats in a kernel (``compiled.shared``: ``mujoco_batch_kernel``)."""
     return (_rotate(into_floor, position), _rotate(into_floor, velocity),
             _quaternion_product(into_floor, orientation))
 
@@ -140,7 +141,7 @@ def rotation_and_heading(qw, qx, qy, qz, previous, atan2, nearest):
     Theta is the angle ``atan2`` of the body x axis projected on the floor plus the whole turns that
     bring it within pi of ``previous`` (kept continuous over any number of turns). Pure arithmetic, as
     ``into_floor_frame``: floats with ``math.atan2`` and ``round``, or arrays with ``np.arctan2`` and
-    ``np.rint`` (both round half to even), the same bits.
+    ``np.rint`` (both round half to even), the same bits; in a kernel with ``math.atan2`` and ``np.rint``.
     """
     xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
     yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz

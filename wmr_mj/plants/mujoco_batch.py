@@ -18,7 +18,11 @@ array that the batch refreshes after every step, one substep behind the state as
 The contact treatment per step (``cap_friction_references``, ``classify_lifts``) is kept in
 separate functions, the vectorised twins of ``MujocoPlant._cap_friction_reference`` and
 ``_classify_lift``: a change there must be made here too
-(``tests/test_batch.py`` holds both to the same numbers).
+(``tests/test_batch.py`` holds both to the same numbers), and in the compiled kernels that do the
+per-step arithmetic where numba is installed (``mujoco_batch_kernel``: the observation, the contact
+treatment, the saturated torques and the shared disturbances' writes, one call each side of the
+batch's step; ``tests/test_mujoco_batch_kernel.py`` holds them to this numpy code and to each cell's
+``MujocoPlant`` bit for bit).
 """
 
 from __future__ import annotations
