@@ -74,6 +74,7 @@ def _outputs(plant: MujocoBatchPlant) -> dict[str, np.ndarray]:
     ground = {"ground": plant._ground.copy()} if plant._has_patches else {}
     return {"values": plant.observations.values.copy(), "roll": np.array(plant.roll_moment),
             "lifting": np.array(plant.lifting_moments), "rotation": np.array(plant.rotation_moments),
+            "thresholds": np.array(plant.tipping_thresholds), "rise_rate": np.array(plant._previous_rise_rate),
             "rebounding": np.array(plant.rebounding), "tipping": np.array(plant._tipping),
             "capped": np.array(plant._capped), "theta": np.array(plant._theta),
             "last_tip_moment": np.array(plant._last_tip_moment), "last_tip_landing": np.array(plant._last_tip_landing),
@@ -129,6 +130,7 @@ def test_hard_and_capped_slip_tips_and_a_payload_on_level_ground():
     plant, lifts, capped = _run_both(lambda: _cells(terrain, 4), 1600, seed=5, payloads=payloads,
                                      ends=[1600, 1600, 1200, 1600])
     assert capped > 500
+    assert np.count_nonzero(plant.tipping_thresholds != plant._tipping_moment[:, None]) > 0  # C's heave in it
     assert np.count_nonzero(lifts == TIPPING) > 10
     assert len(plant._shared_disturbance) == 2 and np.all(plant._tau_d[3] == 0.0) and np.all(plant._tau_d[:3] != 0.0)
 

@@ -39,8 +39,8 @@ from wmr_mj.plants import mujoco_batch_kernel as kernel
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant, _conjugate,
-                                  _quaternion_product, _rotate, _yaw_quaternion, into_floor_frame, platform_with_payload,
-                                  rotation_and_heading)
+                                  _quaternion_product, _rotate, _yaw_quaternion, centre_rise_rate, into_floor_frame,
+                                  platform_with_payload, rotation_and_heading)
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = kernel.WHEEL_DOFS
@@ -253,6 +253,8 @@ class MujocoBatchPlant:
         inertia = np.array([p._chassis_inertia for p in cells])  # (N, 3, 3)
         self._chassis_inertia = tuple(tuple(inertia[:, i, j].copy() for j in range(3)) for i in range(3))
         self._rise_inertia = per_cell(lambda p: p._rise_inertia)
+        self._heave_arm = per_cell(lambda p: p._heave_arm)
+        self._centre = tuple(per_cell(lambda p: p._centre[k]) for k in range(3))
         self._settled = [(p._settled_height, p._settled_tilt) for p in cells]
         self._floor = first._floor
         self._into_floor = _conjugate(self._floor)
@@ -291,10 +293,11 @@ class MujocoBatchPlant:
         self._tau_d = np.zeros((n, 2))
         self._ground = np.zeros((n, 4))
         self._friction = np.array([p.wheel_friction() for p in cells])  # NaN with patches: the rule sets it
-        self._float_state = np.zeros((6, n))
+        self._float_state = np.zeros((7, n))
         self._theta = self._float_state[kernel.THETA]
         self._previous_rates = self._float_state[kernel.PREVIOUS_RATES:kernel.PREVIOUS_RATES + 2]
         self._previous_body_rates = self._float_state[kernel.PREVIOUS_BODY_RATES:kernel.PREVIOUS_BODY_RATES + 3]
+        self._previous_rise_rate = self._float_state[kernel.PREVIOUS_RISE_RATE]
         self._counters = np.zeros((5, n), dtype=np.int64)
         self._last_caster_off = self._counters[kernel.LAST_CASTER_OFF]
         self._last_tip_moment = self._counters[kernel.LAST_TIP_MOMENT:kernel.LAST_TIP_MOMENT + 2]
@@ -303,10 +306,12 @@ class MujocoBatchPlant:
         self._capped = self._flags[kernel.CAPPED:kernel.CAPPED + 2]
         self._tipping = self._flags[kernel.TIPPING_FLAGS:kernel.TIPPING_FLAGS + 2]
         self.rebounding = self._flags[kernel.REBOUNDING:kernel.REBOUNDING + 2]
-        self._moments = np.zeros((5, n))
+        self._moments = np.zeros((7, n))
         self.roll_moment = self._moments[kernel.ROLL]
         self.rotation_moments = self._moments[kernel.ROTATION:kernel.ROTATION + 2].T
         self.lifting_moments = self._moments[kernel.LIFTING:kernel.LIFTING + 2].T
+        self.tipping_thresholds = self._moments[kernel.THRESHOLDS:kernel.THRESHOLDS + 2].T
+        self.tipping_thresholds[:] = self._tipping_moment[:, None]
         # The per-cell constants as contiguous (N,) rows; the wheels' states as (2, N)
         self._ones, self._minus_ones = np.ones(n), -np.ones(n)
         self._dt = np.full(n, self.dt)
@@ -327,6 +332,9 @@ class MujocoBatchPlant:
         constants[:, kernel.CASTER_AHEAD:kernel.CASTER_RADIUS + 1] = self._caster_place[:, 0:3]
         constants[:, kernel.INERTIA:kernel.INERTIA + 6] = inertia[:, (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
         constants[:, kernel.RISE_INERTIA], constants[:, kernel.TIPPING_MOMENT] = self._rise_inertia, self._tipping_moment
+        constants[:, kernel.HEAVE_ARM] = self._heave_arm
+        for k in range(3):
+            constants[:, kernel.CENTRE + k] = self._centre[k]
         self._constants = constants
         self._windows = np.stack((self._tip_window, self._rebound_window), axis=1).astype(np.int64)
         self._into_floor_array = np.array(self._into_floor if self._inclined else (), dtype=float)
@@ -356,6 +364,7 @@ class MujocoBatchPlant:
         self._steps[:] = 0
         self._previous_rates[:] = 0.0
         self._previous_body_rates[:] = 0.0
+        self._previous_rise_rate[:] = 0.0
         self._last_tip_moment[:] = -self._tip_window - 1
         self._tipping[:] = False
         self._last_caster_off[:] = -self._tip_window - 1
@@ -550,6 +559,11 @@ class MujocoBatchPlant:
         rotation = np.empty((2, self.n))
         rotation[0], rotation[1] = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
         self.rotation_moments = rotation.T
+        rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22, self._centre)
+        heave = self._heave_arm * (rise_rate - self._previous_rise_rate) / dt
+        self._previous_rise_rate = rise_rate
+        turn_rise = np.empty((2, self.n))
+        turn_rise[0], turn_rise[1] = rise * (along * ax - across * ay), rise * (-along * ax - across * ay)
         along_moment, across_pitch = along * moment, across * pitch_moment
         lifting = np.empty((2, self.n))
         np.maximum(across_pitch - along_moment, -moment, out=lifting[0])
@@ -560,7 +574,10 @@ class MujocoBatchPlant:
         positive = sensed > 0.0
         found = positive[0::CONTACT_SENSOR_SIZE]
         airborne = ~(found & positive[1::CONTACT_SENSOR_SIZE])
-        lift = classify_lifts(self, airborne, lifting + np.maximum(rotation, 0.0))
+        tipping = self._tipping_moment
+        threshold = np.where(~(airborne[::-1] | caster_off), tipping + heave + turn_rise, tipping)
+        self.tipping_thresholds = threshold.T
+        lift = classify_lifts(self, airborne, lifting + np.maximum(rotation, 0.0), threshold)
 
         rows[0], rows[1], rows[2] = px, py, theta
         rows[3], rows[4] = vx, vy
@@ -603,11 +620,12 @@ def cap_friction_references(plant: MujocoBatchPlant, slip, lateral, hx, hy, phi,
     plant._capped = np.where(where, capped, plant._capped)
 
 
-def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray) -> np.ndarray:
+def classify_lifts(plant: MujocoBatchPlant, airborne: np.ndarray, lifting: np.ndarray,
+                   threshold: np.ndarray) -> np.ndarray:
     """``MujocoPlant._classify_lift`` for both wheels of every cell: (2, N) ON_FLOOR, TIPPING or HOPPING
-    (and ``rebounding``)."""
+    (and ``rebounding``), a lift a tip where ``lifting`` reaches ``threshold`` (2, N)."""
     steps = plant._steps
-    plant._last_tip_moment = np.where(lifting >= plant._tipping_moment, steps, plant._last_tip_moment)
+    plant._last_tip_moment = np.where(lifting >= threshold, steps, plant._last_tip_moment)
     plant._last_tip_landing = np.where(~airborne & plant._tipping, steps, plant._last_tip_landing)
     window = plant._tip_window
     caster_off = plant._last_caster_off

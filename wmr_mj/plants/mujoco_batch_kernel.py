@@ -22,7 +22,8 @@ import numpy as np
 
 from controllers import compiled
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, TIPPING
-from wmr_mj.plants.mujoco import CONTACT_SENSOR_SIZE, SLIP_REFERENCE_CAP, into_floor_frame, rotation_and_heading
+from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, SLIP_REFERENCE_CAP, centre_rise_rate, into_floor_frame,
+                                  rotation_and_heading)
 
 _CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 WHEEL_DOFS = (6, 7)  # the right and left wheels' joints in qvel
@@ -32,18 +33,19 @@ HALF_TRACK, RADIUS, SPIN_INERTIA, DT = 0, 1, 2, 3
 TANGENTS = 4  # 4-9: the two floor tangents t1, t2 (3 components each)
 TIP_ALONG, TIP_ACROSS, CASTER_AHEAD, CASTER_BELOW, CASTER_RADIUS = 10, 11, 12, 13, 14
 INERTIA = 15  # 15-20: the chassis inertia's ixx, ixy, ixz, iyy, iyz, izz
-RISE_INERTIA, TIPPING_MOMENT = 21, 22
-CONSTANTS = 23
+RISE_INERTIA, TIPPING_MOMENT, HEAVE_ARM = 21, 22, 23
+CENTRE = 24  # 24-26: the robot's centre of mass C in the base frame
+CONSTANTS = 27
 # Columns of the per-cell windows, (N, 2) integers
 TIP_WINDOW, REBOUND_WINDOW = 0, 1
-# Rows of the float state (6, N): heading, last wheel rates, last body rates
-THETA, PREVIOUS_RATES, PREVIOUS_BODY_RATES = 0, 1, 3
+# Rows of the float state (7, N): heading, last wheel rates, last body rates, C's last rise rate
+THETA, PREVIOUS_RATES, PREVIOUS_BODY_RATES, PREVIOUS_RISE_RATE = 0, 1, 3, 6
 # Rows of the step counters (5, N): the last caster-off step, the last tip moment's and tip landing's per wheel
 LAST_CASTER_OFF, LAST_TIP_MOMENT, LAST_TIP_LANDING = 0, 1, 3
 # Rows of the flags (6, N) per wheel: capped, tipping, rebounding
 CAPPED, TIPPING_FLAGS, REBOUNDING = 0, 2, 4
-# Rows of the moments (5, N): roll, rotation per wheel, lifting per wheel
-ROLL, ROTATION, LIFTING = 0, 1, 3
+# Rows of the moments (7, N): roll, rotation per wheel, lifting per wheel, tipping threshold per wheel
+ROLL, ROTATION, LIFTING, THRESHOLDS = 0, 1, 3, 5
 
 
 @compiled.shared
@@ -124,22 +126,33 @@ def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, s
         turn_y = ixy * ax + iyy * ay + iyz * az + bz * lx - bx * lz + rise * ay
         along, across = constants[i, TIP_ALONG], constants[i, TIP_ACROSS]
         rotation = (along * turn_x - across * turn_y, -along * turn_x - across * turn_y)
+        rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22,
+                                     (constants[i, CENTRE], constants[i, CENTRE + 1], constants[i, CENTRE + 2]))
+        heave = constants[i, HEAVE_ARM] * (rise_rate - state[PREVIOUS_RISE_RATE, i]) / dt
+        state[PREVIOUS_RISE_RATE, i] = rise_rate
+        turn_rise = (rise * (along * ax - across * ay), rise * (-along * ax - across * ay))
         along_moment, across_pitch = along * moment, across * pitch_moment
         lifting = (_maximum(across_pitch - along_moment, -moment), _maximum(along_moment + across_pitch, moment))
         moments[ROLL, i] = moment
         moments[ROTATION, i], moments[ROTATION + 1, i] = rotation
         moments[LIFTING, i], moments[LIFTING + 1, i] = lifting
         step = steps[i]
-        if pz + constants[i, CASTER_AHEAD] * r20 + constants[i, CASTER_BELOW] * r22 > constants[i, CASTER_RADIUS]:
+        caster_off = pz + constants[i, CASTER_AHEAD] * r20 + constants[i, CASTER_BELOW] * r22 > constants[i, CASTER_RADIUS]
+        if caster_off:
             counters[LAST_CASTER_OFF, i] = step
+        airborne = (not (contact[i, 0] > 0.0 and contact[i, 1] > 0.0),
+                    not (contact[i, CONTACT_SENSOR_SIZE] > 0.0 and contact[i, CONTACT_SENSOR_SIZE + 1] > 0.0))
 
         row = values[i]
         for wheel in range(2):
             sensors = wheel * CONTACT_SENSOR_SIZE
+            # the tipping moment, or with the other wheel and the caster loaded C's heave added (MujocoPlant._observe)
+            tipping = constants[i, TIPPING_MOMENT]
+            threshold = tipping + heave + turn_rise[wheel] if not (airborne[1 - wheel] or caster_off) else tipping
+            moments[THRESHOLDS + wheel, i] = threshold
+            lift = _classify_lift(windows, step, counters, flags, i, wheel, airborne[wheel],
+                                  lifting[wheel] + _maximum(rotation[wheel], 0.0), threshold)
             found = contact[i, sensors] > 0.0
-            airborne = not (found and contact[i, sensors + 1] > 0.0)
-            lift = _classify_lift(constants, windows, step, counters, flags, i, wheel, airborne,
-                                  lifting[wheel] + _maximum(rotation[wheel], 0.0))
             row[6 + wheel] = phi_r if wheel == 0 else phi_l
             row[8 + wheel] = rate_r if wheel == 0 else rate_l
             row[10 + wheel] = torque[i, wheel]
@@ -177,9 +190,9 @@ def _cap_friction_reference(surface, i, geom, flags, wheel, slip, lateral, hx, h
 
 
 @compiled.shared
-def _classify_lift(constants, windows, step, counters, flags, i, wheel, airborne, lifting):
+def _classify_lift(windows, step, counters, flags, i, wheel, airborne, lifting, threshold):
     # mujoco_batch.classify_lifts for one wheel of one cell
-    if lifting >= constants[i, TIPPING_MOMENT]:
+    if lifting >= threshold:
         counters[LAST_TIP_MOMENT + wheel, i] = step
     tipping = flags[TIPPING_FLAGS + wheel, i]
     if not airborne and tipping:
