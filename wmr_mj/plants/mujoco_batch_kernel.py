@@ -1,4 +1,4 @@
-"""The per-step observation of ``MujocoBatchPlant`` as one compiled kernel over cells (issue 20).
+"""The per-step arithmetic of ``MujocoBatchPlant`` as two compiled kernels over cells (issue 20).
 
 ``MujocoBatchPlant._observe_cells`` writes ``MujocoPlant._observe`` elementwise over cells in numpy,
 about a hundred numpy calls a step whose cost per call, not per cell, set the plant's pace (~0.4x a
@@ -6,7 +6,8 @@ bare ``mj_step`` per robot-step at N = 64). ``observe_cells`` below is the same 
 cell in one compiled call (``controllers.compiled``: no fastmath, libm's functions), each line in the
 numpy code's order of operations, so that every cell's observation, moments, classification state and
 capped surface velocities are those of the numpy path bit for bit (``tests/test_mujoco_batch_kernel.py``
-holds the two equal). The heading and the floor-frame rotation are ``MujocoPlant``'s own functions
+holds the two equal). ``prepare_step`` does the step's writes before the batch steps (the saturated
+torques, the shared disturbances' tau_d, the reset counts). The heading and the floor-frame rotation are ``MujocoPlant``'s own functions
 (``compiled.shared``); ``np.minimum`` and ``np.maximum`` are written out as numpy gives them (NaN
 propagating, the second operand on a tie of signed zeros).
 
@@ -61,6 +62,10 @@ def _maximum(a: float, b: float) -> float:
 
 def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, state, counters, flags, moments,
                    ground, surface, wheel_geoms, torque, tau_d, resets, resets_before, values):
+    """``MujocoBatchPlant._observe_cells`` (and the NaN pose of a cell whose ``resets`` count differs from
+    ``resets_before``) for every cell: writes ``values`` (N, SIZE), the packed ``state``, ``counters``,
+    ``flags`` and ``moments`` (rows named above), ``ground`` (N, 4) and the capped wheels' ``surface``
+    velocities."""
     inclined = into_floor.shape[0] == 4
     for i in range(qpos.shape[0]):
         px, py, pz = qpos[i, 0], qpos[i, 1], qpos[i, 2]
@@ -212,9 +217,11 @@ def _classify_lift(windows, step, counters, flags, i, wheel, airborne, lifting, 
 
 def _prepare_step(torque, limits, ids, ctrl, applied, resets, resets_before, shared_group, shared_values, tau_d,
                   qfrc):
-    # MujocoBatchPlant.step before the batch's step: the torques of the cells ids saturated into ctrl,
-    # the reset counts, and the shared disturbances' values d(t) (of every cell of a group, stepped or
-    # not, as the numpy code's group-wide writes) as tau_d and the generalized force -tau_d of eq (4)
+    """``MujocoBatchPlant.step`` before the batch's step: the torques of the cells ``ids`` saturated at
+    ``limits`` into ``ctrl`` and ``applied``, ``resets`` copied to ``resets_before``, and each shared
+    disturbance's d(t) (``shared_values``, row ``shared_group[i]`` of cell i, -1: none) as ``tau_d`` and
+    the generalized force -tau_d of eq (4), for every cell of a group, stepped or not, as the numpy code's
+    group-wide writes."""
     for i in ids:
         for wheel in range(2):
             value = _minimum(_maximum(torque[i, wheel], -limits[i, wheel]), limits[i, wheel])
