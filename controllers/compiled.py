@@ -8,46 +8,114 @@ the numpy code beside it, and compiled without fastmath: no reassociation and no
 say so with ``==``). Without numba, or with ``WMR_MJ_JIT=0`` in the environment, or inside
 ``numpy_only()``, ``chosen`` gives None and the caller keeps its numpy path.
 
+A kernel calls another kernel (or ``fused_multiply_add``) by a module-level name bound to it
+(``_hypot = cpython_hypot.hypot``), not as a module's attribute: the name is what is swapped for the
+compiled one when the caller compiles.
+
 Choose at construction (``self._kernel = compiled.chosen(_step_kernel)``), not per step: the choice
 then costs a step nothing, and a test builds the same object twice, once in ``numpy_only()``.
 """
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import inspect
 import os
+import types
 from typing import Callable, Iterator
 
-try:
-    import numba
-    import numba.extending
-except ImportError:  # the [jit] extra is not installed: every caller runs its numpy path
-    numba = None
-
-AVAILABLE = numba is not None
+# Whether numba is installed, without importing it: the import costs ~0.4 s (more on a loaded
+# machine), paid only by a process that builds an object with a kernel.
+AVAILABLE = importlib.util.find_spec("numba") is not None
 _active = AVAILABLE and os.environ.get("WMR_MJ_JIT", "1") != "0"
 
 
-# The source files of the shared functions (``shared``) and the kernels' own functions: numba stamps a
+class _Lazy:
+    """A numba object built at its first use: its builder is called once, after numba is imported."""
+
+    __slots__ = ("_build", "_built")
+
+    def __init__(self, build: Callable) -> None:
+        self._build = build
+        self._built = None
+
+    def compiled(self):
+        if self._built is None:
+            self._built = self._build()
+        return self._built
+
+
+class Kernel(_Lazy):
+    """A function to compile with numba at its first use (``chosen`` or a call)."""
+
+    __slots__ = ("function",)
+
+    def __init__(self, function: Callable) -> None:
+        super().__init__(self._compile)
+        self.function = function
+
+    def _compile(self) -> Callable:
+        import numba
+        # A kernel that calls another kernel (or the fma) sees that one's numba object in its place.
+        function = self.function
+        names = {name: value.compiled() for name, value in function.__globals__.items()
+                 if isinstance(value, _Lazy) and name in function.__code__.co_names}
+        if names:
+            function = types.FunctionType(function.__code__, {**function.__globals__, **names},
+                                          function.__name__, function.__defaults__, function.__closure__)
+        _prepare_numba()
+        _kernel_functions.add(function)
+        # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero gives
+        # inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
+        return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
+
+    def __call__(self, *args):
+        return self.compiled()(*args)
+
+
+# Functions a kernel and Python code share (``shared``), and the kernels' own functions. numba stamps a
 # cached kernel with its own file only, so a kernel calling a shared function of another module would
-# keep its old bits after that module changed. The kernels' cache stamp covers every shared file.
-_shared_files: set[str] = set()
+# keep its old bits after that module changed: the kernels' cache stamp covers every shared file.
+_shared_functions: list[Callable] = []
+_registered: set = set()
 _kernel_functions: set = set()
+
+
+def shared(function: Callable) -> Callable:
+    """``function`` itself, also callable from kernels (registered with numba's ``register_jitable`` when
+    the first kernel compiles): pure arithmetic that a kernel and Python code share, one source for
+    both. A kernel's disk cache is stamped with the files of every shared function (a change to one
+    recompiles the kernels)."""
+    if AVAILABLE:
+        _shared_functions.append(function)
+    return function
 
 
 def _source_stamps() -> tuple:
     stamps = []
-    for path in sorted(_shared_files):
+    for path in sorted({os.path.abspath(inspect.getsourcefile(f)) for f in _shared_functions}):
         status = os.stat(path)
         stamps.append((path, status.st_mtime_ns, status.st_size))
     return tuple(stamps)
 
 
-if numba is not None:
+def _prepare_numba() -> None:
+    """Register the shared functions with numba and, once, the kernels' cache locators."""
     import numba.core.caching
+    import numba.extending
 
-    def _stamped(locator: type) -> type:
+    for function in _shared_functions:
+        if function not in _registered:
+            numba.extending.register_jitable(fastmath=False, error_model="numpy")(function)
+            _registered.add(function)
+    locators = numba.core.caching.CacheImpl._locator_classes
+    if getattr(locators[0], "stamps_shared_files", False):
+        return
+
+    def stamped(locator: type) -> type:
         class KernelLocator(locator):
+            stamps_shared_files = True
+
             @classmethod
             def from_function(cls, py_func, py_file):
                 return super().from_function(py_func, py_file) if py_func in _kernel_functions else None
@@ -58,35 +126,20 @@ if numba is not None:
         KernelLocator.__name__ = f"Kernel{locator.__name__}"
         return KernelLocator
 
-    numba.core.caching.CacheImpl._locator_classes[0:0] = [
-        _stamped(numba.core.caching.InTreeCacheLocator), _stamped(numba.core.caching.UserWideCacheLocator)]
+    locators[0:0] = [stamped(numba.core.caching.InTreeCacheLocator),
+                     stamped(numba.core.caching.UserWideCacheLocator)]
 
 
-def kernel(function: Callable) -> Callable | None:
-    """Compile ``function`` lazily as a kernel (numba ``njit``, no fastmath, cached on disk), or None
+def kernel(function: Callable) -> Kernel | None:
+    """``function`` as a kernel (numba ``njit``, no fastmath, cached on disk, compiled lazily), or None
     without numba. Use as a decorator on a module-level function."""
-    if numba is None:
-        return None
-    _kernel_functions.add(function)
-    # error_model "numpy": a division by zero gives inf or nan as numpy's does, instead of raising.
-    return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
+    return Kernel(function) if AVAILABLE else None
 
 
-def shared(function: Callable) -> Callable:
-    """``function`` itself, also callable from kernels where numba is installed (numba's
-    ``register_jitable``): pure arithmetic that a kernel and Python code share, one source for both.
-    A kernel's disk cache is stamped with the files of every shared function (a change to one
-    recompiles the kernels)."""
-    if numba is None:
-        return function
-    _shared_files.add(os.path.abspath(inspect.getsourcefile(function)))
-    return numba.extending.register_jitable(fastmath=False, error_model="numpy")(function)
-
-
-def chosen(compiled: Callable | None) -> Callable | None:
-    """``compiled`` where kernels are on (numba installed, ``WMR_MJ_JIT`` not 0, not inside
-    ``numpy_only``), else None: the caller's numpy path."""
-    return compiled if _active else None
+def chosen(compiled: Kernel | None) -> Callable | None:
+    """The compiled ``compiled`` where kernels are on (numba installed, ``WMR_MJ_JIT`` not 0, not
+    inside ``numpy_only``), else None: the caller's numpy path."""
+    return compiled.compiled() if _active and compiled is not None else None
 
 
 def active() -> bool:
@@ -105,3 +158,26 @@ def numpy_only() -> Iterator[None]:
         yield
     finally:
         _active = before
+
+
+def _fused_multiply_add():
+    import numba
+    from llvmlite import ir
+
+    @numba.extending.intrinsic
+    def fused_multiply_add(typingctx, a, b, c):
+        double = numba.types.float64
+
+        def codegen(context, builder, sig, args):
+            llvm_double = ir.DoubleType()
+            function = builder.module.declare_intrinsic(
+                "llvm.fma", [llvm_double], ir.FunctionType(llvm_double, [llvm_double] * 3))
+            return builder.call(function, [context.cast(builder, v, t, double) for v, t in zip(args, sig.args)])
+        return double(double, double, double), codegen
+    return fused_multiply_add
+
+
+# a b + c rounded once (LLVM's fma: the instruction, or libm's fma without one), inside a kernel (bind it
+# to a module-level name there): the sums of OpenBLAS's dgemm microkernels are chains of these, which a
+# plain a * b + c (rounded twice, never contracted here) does not reproduce.
+fused_multiply_add = _Lazy(_fused_multiply_add) if AVAILABLE else None

@@ -32,7 +32,7 @@ def test_a_kernel_gives_numpys_bits_no_fused_multiply_add():
     rng = np.random.default_rng(3)
     a, b, c = rng.normal(size=(3, 50_000)) * np.array([[1e3], [1e-3], [1.0]])
     out = np.empty((3, a.size))
-    compiled.chosen(_KERNEL)(a, b, c, out)
+    _KERNEL(a, b, c, out)   # the kernel itself: WMR_MJ_JIT=0 switches the callers, not this test
     assert np.array_equal(out[0], a * b + c)  # a contracted a*b+c rounds once and differs here
     assert np.array_equal(out[1], np.arctan2(np.sin(a), np.cos(b)))
     assert np.array_equal(out[2], np.sqrt(np.abs(c)) / (1.0 + a * a))
@@ -43,4 +43,10 @@ def test_numpy_only_chooses_no_kernel_and_restores_the_choice():
     with compiled.numpy_only():
         assert compiled.chosen(_KERNEL) is None and not compiled.active()
     assert compiled.active() == before
-    assert (compiled.chosen(_KERNEL) is _KERNEL) == (before and _KERNEL is not None)
+    assert (compiled.chosen(_KERNEL) is not None) == (before and _KERNEL is not None)
+
+
+def test_numba_is_imported_only_by_a_kernels_first_use():
+    import subprocess, sys
+    code = "import sys, controllers.compiled, controllers.wmr.batch; print('numba' in sys.modules)"
+    assert subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout.strip() == 'False'
