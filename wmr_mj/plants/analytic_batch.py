@@ -13,6 +13,10 @@ batch. The terms that are zero in the cells taken (the slip terms of eq (4), whi
 source; the slope terms when no cell is inclined) are left out: adding a zero changes at most the sign
 of a zero.
 
+With the extra ``[jit]`` the step is one compiled call instead (``wmr_mj.plants.analytic_kernel``, the same
+operations in the same order; ``controllers.compiled`` chooses at construction), the numpy path below its
+reference.
+
 Taken: an ``AnalyticPlant`` without a slip source, or a ``PayloadSchedule`` of one (``batch_key``).
 Not taken: a slip source (prescribed or replayed) and a plant behind motors (``ActuatedPlant``),
 stepped by ``PlantCells`` one after the other; the friction-slip plant has its own
@@ -26,7 +30,9 @@ from typing import Sequence
 
 import numpy as np
 
+from controllers import compiled
 from wmr_mj.plants.analytic import AnalyticPlant
+from wmr_mj.plants.analytic_kernel import CONSTANTS, STEP_KERNEL, constant_column
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations, PlantCells, ScheduledCells
@@ -34,8 +40,9 @@ from wmr_mj.plants.payload import PayloadSchedule
 from wmr_mj.plants.slip import NoSlip
 
 # Batch size from which AnalyticBatchPlant costs less per robot-step than each cell's AnalyticPlant
-# (PlantCells), measured with benchmarks/analytic_batch.py (docs/speed.md).
-VECTORISED_FROM = 8
+# (PlantCells), measured with benchmarks/analytic_batch.py (docs/speed.md): 8 on the numpy path, 2 with
+# the compiled kernels (3.0 against 5.6 us per robot-step at 2 cells).
+VECTORISED_FROM = 2 if compiled.active() else 8
 # Rows of the observation the plant writes (pose to disturbance, LAYOUT); the rest stay at their defaults.
 _ROWS = LAYOUT["disturbance"].stop
 _POSE, _VELOCITY = LAYOUT["pose"], LAYOUT["velocity"]
@@ -43,7 +50,6 @@ _ANGLE, _RATE, _TORQUE, _DISTURBANCE = (LAYOUT[k] for k in ("wheel_angle", "whee
                                                             "disturbance"))
 _THETA = 2
 _INTEGRATED = slice(0, _RATE.stop)  # pose, (velocity: rewritten after the step), wheel angle, wheel rate
-_CONSTANTS = ("half_r", "r_over_2b", "c_b", "inv11", "inv12", "inv21", "inv22", "gx", "gy", "slope_axial", "slope_yaw")
 
 
 def batch_key(plant) -> tuple | None:
@@ -82,11 +88,11 @@ class AnalyticBatchPlant(ScheduledCells):
         # The step's constants as 0-d arrays: numpy takes them faster than Python floats, with the same values.
         h = self.dt
         self._h, self._half_h, self._sixth_h, self._two = (np.array(v) for v in (h, 0.5 * h, h / 6.0, 2.0))
-        # Per-cell constants (equation_constants), one row over the cells each (_CONSTANTS)
-        self._constants = np.empty((len(_CONSTANTS), n))
+        # Per-cell constants (equation_constants), one row over the cells each (CONSTANTS)
+        self._constants = np.empty((len(CONSTANTS), n))
         for i in range(n):
             self._load_constants(i)
-        self._inclined = bool(np.any(self._constants[_CONSTANTS.index("gx"):_CONSTANTS.index("gy") + 1] != 0.0))
+        self._inclined = bool(np.any(self._constants[CONSTANTS.index("gx"):CONSTANTS.index("gy") + 1] != 0.0))
         self._rows = tuple(self._constants)
 
         self.observations = CellObservations(n)
@@ -105,6 +111,8 @@ class AnalyticBatchPlant(ScheduledCells):
         self._stage_views = [self._views_of_stage(k) for k in self._stages]
 
         self._disturbances = CellDisturbances([p._disturbance for p in self.cells], self.observations)
+        # One compiled call per step instead of ~110 numpy calls (controllers.compiled; None: the numpy path)
+        self._kernel = compiled.chosen(STEP_KERNEL)
 
     @staticmethod
     def _views_of(state: np.ndarray) -> tuple:
@@ -129,11 +137,7 @@ class AnalyticBatchPlant(ScheduledCells):
 
     def _load_constants(self, i: int) -> None:
         """Cell ``i``'s column of the per-cell constants, from its plant's current parameters."""
-        k = self.cells[i].constants
-        inv11, inv12, inv21, inv22 = k.inverse
-        gx, gy = k.downhill
-        self._constants[:, i] = (k.half_r, k.r_over_2b, k.c_b, inv11, inv12, inv21, inv22, gx, gy,
-                                 k.slope_axial, k.slope_yaw)
+        self._constants[:, i] = constant_column(self.cells[i].constants)
 
     def reset(self, poses: np.ndarray) -> np.ndarray:
         """Place each cell's M at ``poses[i]`` = (x, y, theta) with the wheels at rest, time 0, without
@@ -154,8 +158,15 @@ class AnalyticBatchPlant(ScheduledCells):
         """Apply (N, 2) wheel torques (saturated per cell) for one ``dt`` to the cells ``ids`` (sorted, finite
         torques: the runner stops a cell before a non-finite one); the others keep their state."""
         now, new, steps = self._now, self._next, self._steps
-        every = len(ids) == self.n
         self._add_payloads(ids)
+        if self._kernel is not None:  # the state stepped in place, its disturbance rows written first
+            t = int(steps[ids[0]]) * self.dt
+            self._disturbances.write(t, ids, now[_DISTURBANCE.start], now[_DISTURBANCE.start + 1])
+            self._kernel(now, torque, self.torque_limit, self._constants, ids, self._inclined, self.dt,
+                         self._values, steps)
+            self.observations.set_times((steps * self.dt).tolist(), ids.tolist())
+            return
+        every = len(ids) == self.n
         now_views, new_views = self._state_views[id(now)], self._state_views[id(new)]
         _, tau, disturbance, _, right, left = new_views[2]
         np.maximum(torque.T, self._lower, out=tau)
