@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import inspect
 import os
 import types
 from typing import Callable, Iterator
@@ -62,12 +63,71 @@ class Kernel(_Lazy):
         if names:
             function = types.FunctionType(function.__code__, {**function.__globals__, **names},
                                           function.__name__, function.__defaults__, function.__closure__)
+        _prepare_numba()
+        _kernel_functions.add(function)
         # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero gives
         # inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
         return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
 
     def __call__(self, *args):
         return self.compiled()(*args)
+
+
+# Functions a kernel and Python code share (``shared``), and the kernels' own functions. numba stamps a
+# cached kernel with its own file only, so a kernel calling a shared function of another module would
+# keep its old bits after that module changed: the kernels' cache stamp covers every shared file.
+_shared_functions: list[Callable] = []
+_registered: set = set()
+_kernel_functions: set = set()
+
+
+def shared(function: Callable) -> Callable:
+    """``function`` itself, also callable from kernels (registered with numba's ``register_jitable`` when
+    the first kernel compiles): pure arithmetic that a kernel and Python code share, one source for
+    both. A kernel's disk cache is stamped with the files of every shared function (a change to one
+    recompiles the kernels)."""
+    if AVAILABLE:
+        _shared_functions.append(function)
+    return function
+
+
+def _source_stamps() -> tuple:
+    stamps = []
+    for path in sorted({os.path.abspath(inspect.getsourcefile(f)) for f in _shared_functions}):
+        status = os.stat(path)
+        stamps.append((path, status.st_mtime_ns, status.st_size))
+    return tuple(stamps)
+
+
+def _prepare_numba() -> None:
+    """Register the shared functions with numba and, once, the kernels' cache locators."""
+    import numba.core.caching
+    import numba.extending
+
+    for function in _shared_functions:
+        if function not in _registered:
+            numba.extending.register_jitable(fastmath=False, error_model="numpy")(function)
+            _registered.add(function)
+    locators = numba.core.caching.CacheImpl._locator_classes
+    if getattr(locators[0], "stamps_shared_files", False):
+        return
+
+    def stamped(locator: type) -> type:
+        class KernelLocator(locator):
+            stamps_shared_files = True
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                return super().from_function(py_func, py_file) if py_func in _kernel_functions else None
+
+            def get_source_stamp(self):
+                return (super().get_source_stamp(), _source_stamps())
+
+        KernelLocator.__name__ = f"Kernel{locator.__name__}"
+        return KernelLocator
+
+    locators[0:0] = [stamped(numba.core.caching.InTreeCacheLocator),
+                     stamped(numba.core.caching.UserWideCacheLocator)]
 
 
 def kernel(function: Callable) -> Kernel | None:

@@ -33,6 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers import compiled
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, HOPPING, ON_FLOOR, SIZE, TIPPING, Observation
 from wmr_mj.plants.payload import Payload, combined_platform
@@ -90,6 +91,7 @@ def floor_rotation(slope: Slope) -> tuple[float, float, float, float]:
     return (math.cos(half), -math.sin(h) * math.sin(half), math.cos(h) * math.sin(half), 0.0)
 
 
+@compiled.shared
 def _rotate(q, v) -> tuple[float, float, float]:
     """The vector ``v`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
     w, x, y, z = q
@@ -109,6 +111,7 @@ def _yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
     return (math.cos(0.5 * theta), 0.0, 0.0, math.sin(0.5 * theta))
 
 
+@compiled.shared
 def _quaternion_product(p, q) -> tuple[float, float, float, float]:
     pw, px, py, pz = p
     qw, qx, qy, qz = q
@@ -120,14 +123,17 @@ def _quaternion_product(p, q) -> tuple[float, float, float, float]:
     )
 
 
+@compiled.shared
 def into_floor_frame(into_floor, position, velocity, orientation):
     """Position, velocity and orientation quaternion of the base rotated by ``into_floor`` (the floor
     frame's conjugate) into the floor frame; the angular velocity, body-frame, needs no rotation.
-    Pure arithmetic: floats (``MujocoPlant``) or (N,) arrays over cells (``MujocoBatchPlant``)."""
+    Pure arithmetic: floats (``MujocoPlant``), (N,) arrays over cells (``MujocoBatchPlant``'s numpy code)
+    or floats in a kernel (``compiled.shared``: ``mujoco_batch_kernel``)."""
     return (_rotate(into_floor, position), _rotate(into_floor, velocity),
             _quaternion_product(into_floor, orientation))
 
 
+@compiled.shared
 def rotation_and_heading(qw, qx, qy, qz, previous, atan2, nearest):
     """The heading theta and the entries (r00, r10, r20, r21, r22, r01, r11) of the base rotation R
     (columns x_b, y_b, z_b) of the unit quaternion (w, x, y, z), those the observation reads.
@@ -135,7 +141,7 @@ def rotation_and_heading(qw, qx, qy, qz, previous, atan2, nearest):
     Theta is the angle ``atan2`` of the body x axis projected on the floor plus the whole turns that
     bring it within pi of ``previous`` (kept continuous over any number of turns). Pure arithmetic, as
     ``into_floor_frame``: floats with ``math.atan2`` and ``round``, or arrays with ``np.arctan2`` and
-    ``np.rint`` (both round half to even), the same bits.
+    ``np.rint`` (both round half to even), the same bits; in a kernel with ``math.atan2`` and ``np.rint``.
     """
     xy, wz, xz, wy = qx * qy, qw * qz, qx * qz, qw * qy
     yz, wx, xx, yy, zz = qy * qz, qw * qx, qx * qx, qy * qy, qz * qz
@@ -263,11 +269,13 @@ def _robot_centre(model: mujoco.MjModel, base: int) -> tuple[float, float, float
     return tuple(float(v) for v in offset)
 
 
+@compiled.shared
 def centre_rise_rate(vz, bx, by, bz, r20, r21, r22, centre):
     """Floor-normal velocity [m/s] of the robot's centre of mass C, at ``centre`` = (cx, cy, cz) in the base
     frame: the free joint's linear velocity (``vz`` its floor-normal part) is that of the base origin M,
     not of C, so v_C = v_M + R (w x c), w = (bx, by, bz) the body-frame rate and (r20, r21, r22) the
-    floor-normal row of R. Pure arithmetic: floats (``MujocoPlant``) or (N,) arrays (``MujocoBatchPlant``)."""
+    floor-normal row of R. Pure arithmetic: floats (``MujocoPlant``), (N,) arrays (``MujocoBatchPlant``)
+    or floats in a kernel (``compiled.shared``)."""
     cx, cy, cz = centre
     return vz + r20 * (by * cz - bz * cy) + r21 * (bz * cx - bx * cz) + r22 * (bx * cy - by * cx)
 
