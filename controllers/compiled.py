@@ -64,7 +64,7 @@ class Kernel(_Lazy):
             function = types.FunctionType(function.__code__, {**function.__globals__, **names},
                                           function.__name__, function.__defaults__, function.__closure__)
         _prepare_numba()
-        _kernel_functions.add(function)
+        _dependencies[function] = tuple(sorted(_source_files(self.function, set())))
         # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero gives
         # inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
         return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
@@ -73,30 +73,42 @@ class Kernel(_Lazy):
         return self.compiled()(*args)
 
 
-# Functions a kernel and Python code share (``shared``), and the kernels' own functions. numba stamps a
-# cached kernel with its own file only, so a kernel calling a shared function of another module would
-# keep its old bits after that module changed: the kernels' cache stamp covers every shared file.
+# Functions a kernel and Python code share (``shared``), and for each function handed to numba the
+# source files whose change must recompile it: numba stamps a cached kernel with its own file only, so
+# a kernel calling a kernel or shared function of another module would keep its old bits after that
+# module changed. The files are the kernel's calls followed transitively (the same in every process,
+# whatever it imported: a stamp that differed between processes would recompile at every start).
 _shared_functions: list[Callable] = []
 _registered: set = set()
-_kernel_functions: set = set()
+_dependencies: dict = {}
+
+
+def _source_files(function: Callable, seen: set) -> set:
+    """The file of ``function`` and of every kernel, shared function and lazy numba object it calls."""
+    files = {os.path.abspath(inspect.getsourcefile(function))}
+    for name in function.__code__.co_names:
+        value = function.__globals__.get(name)
+        if isinstance(value, Kernel):
+            value = value.function
+        elif isinstance(value, _Lazy):
+            files.add(os.path.abspath(__file__))
+            continue
+        elif not any(value is f for f in _shared_functions):
+            continue
+        if value not in seen:
+            seen.add(value)
+            files |= _source_files(value, seen)
+    return files
 
 
 def shared(function: Callable) -> Callable:
     """``function`` itself, also callable from kernels (registered with numba's ``register_jitable`` when
     the first kernel compiles): pure arithmetic that a kernel and Python code share, one source for
-    both. A kernel's disk cache is stamped with the files of every shared function (a change to one
-    recompiles the kernels)."""
+    both. The disk cache of a kernel that calls it is stamped with its file (a change to it recompiles
+    that kernel)."""
     if AVAILABLE:
         _shared_functions.append(function)
     return function
-
-
-def _source_stamps() -> tuple:
-    stamps = []
-    for path in sorted({os.path.abspath(inspect.getsourcefile(f)) for f in _shared_functions}):
-        status = os.stat(path)
-        stamps.append((path, status.st_mtime_ns, status.st_size))
-    return tuple(stamps)
 
 
 def _prepare_numba() -> None:
@@ -118,10 +130,15 @@ def _prepare_numba() -> None:
 
             @classmethod
             def from_function(cls, py_func, py_file):
-                return super().from_function(py_func, py_file) if py_func in _kernel_functions else None
+                files = _dependencies.get(py_func)
+                located = None if files is None else super().from_function(py_func, py_file)
+                if located is not None:
+                    located.dependency_files = files
+                return located
 
             def get_source_stamp(self):
-                return (super().get_source_stamp(), _source_stamps())
+                stamps = tuple((path, os.stat(path).st_mtime_ns, os.stat(path).st_size) for path in self.dependency_files)
+                return (super().get_source_stamp(), stamps)
 
         KernelLocator.__name__ = f"Kernel{locator.__name__}"
         return KernelLocator

@@ -50,3 +50,25 @@ def test_numba_is_imported_only_by_a_kernels_first_use():
     import subprocess, sys
     code = "import sys, controllers.compiled, controllers.wmr.batch; print('numba' in sys.modules)"
     assert subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout.strip() == 'False'
+
+
+@needs_numba
+def test_a_cached_kernel_recompiles_when_a_kernel_it_calls_changes_in_another_file(tmp_path):
+    import subprocess
+    import sys
+    import time
+    inner = tmp_path / "inner_kernels.py"
+    (tmp_path / "outer_kernels.py").write_text(
+        "from controllers import compiled\nfrom inner_kernels import scaled\n\n\n"
+        "def _twice_scaled(x):\n    return 2.0 * scaled(x)\n\n\ntwice_scaled = compiled.kernel(_twice_scaled)\n")
+    run = [sys.executable, "-c", "import outer_kernels; print(outer_kernels.twice_scaled(1.5))"]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.getcwd()])}
+    answers = []
+    for factor in (3.0, 5.0, None):  # None: run again unchanged
+        if factor is not None:
+            inner.write_text(f"from controllers import compiled\n\n\ndef _scaled(x):\n    return {factor} * x\n\n\n"
+                             "scaled = compiled.kernel(_scaled)\n")
+            time.sleep(0.01)  # a new modification time even on a coarse clock
+        answers.append(subprocess.run(run, capture_output=True, text=True, check=True, env=env).stdout.strip())
+    assert answers == ["9.0", "15.0", "15.0"]  # the third from the cache of the second
+    assert list(tmp_path.glob("__pycache__/outer_kernels*.nbi"))
