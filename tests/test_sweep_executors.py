@@ -18,9 +18,15 @@ from pathlib import Path
 
 import pytest
 
+from controllers import compiled
 from wmr_mj.sweep.executors import ProcessPool, dask_available
 
 SWEEP = Path(__file__).parent / "sweeps" / "pair.yaml"
+# A worker's peak RSS: under 300 MB on the numpy paths. With the kernels on (extra [jit]) a worker also
+# holds numba's LLVM and the compiled kernels: measured 2026-12-22 on this pair, 246 MB against 146 MB
+# with WMR_MJ_JIT=0 (kernels loaded from numba's cache), 336 and 374 MB (pool, Dask) on a fresh clone,
+# where the workers compile them.
+WORKER_RSS_MB = 300 + (200 if compiled.active() else 0)
 
 
 def _require_dask() -> None:
@@ -94,7 +100,7 @@ def test_two_workers_give_the_table_of_one(folder, one_worker):
     assert one_worker.count("\n") == 1 + 6 * 2
     assert proc.stderr == ""  # no progress line where stderr is not a terminal
     record = json.loads((folder / "two" / "sweep.json").read_text())
-    assert record["ran"] == 6 and 0 < record["peak_worker_rss_mb"] < 300
+    assert record["ran"] == 6 and 0 < record["peak_worker_rss_mb"] < WORKER_RSS_MB
 
 
 def test_a_dask_local_cluster_gives_the_table_of_the_pool(folder, one_worker):
@@ -104,7 +110,7 @@ def test_a_dask_local_cluster_gives_the_table_of_the_pool(folder, one_worker):
     assert (folder / "dask" / "results.csv").read_text() == one_worker
     assert proc.stderr == ""
     record = json.loads((folder / "dask" / "sweep.json").read_text())
-    assert record["executor"] == "DaskCluster local" and 0 < record["peak_worker_rss_mb"] < 300
+    assert record["executor"] == "DaskCluster local" and 0 < record["peak_worker_rss_mb"] < WORKER_RSS_MB
 
 
 @pytest.mark.slow
