@@ -66,7 +66,7 @@ class Kernel(_Lazy):
         _prepare_numba()
         _dependencies[function] = tuple(sorted(_source_files(self.function, set())))
         # No fastmath: IEEE order, no FMA contraction. error_model "numpy": a division by zero gives
-        # inf or nan as numpy's does, instead of raising. cache: compiled once per machine.
+        # inf or nan as numpy's does, instead of raising. cache: compiled once per machine (_prepare_numba).
         return numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(function)
 
     def __call__(self, *args):
@@ -143,8 +143,11 @@ def _prepare_numba() -> None:
         KernelLocator.__name__ = f"Kernel{locator.__name__}"
         return KernelLocator
 
-    locators[0:0] = [stamped(numba.core.caching.InTreeCacheLocator),
-                     stamped(numba.core.caching.UserWideCacheLocator)]
+    # NUMBA_CACHE_DIR, else the user's cache (~/.cache/numba): never the installation's folders, which a
+    # run must leave as they were (tests/test_run_contract.py); in the source tree only where neither is writable.
+    caching = numba.core.caching
+    locators[0:0] = [stamped(caching.UserProvidedCacheLocator), stamped(caching.UserWideCacheLocator),
+                     stamped(caching.InTreeCacheLocator)]
 
 
 def kernel(function: Callable) -> Kernel | None:

@@ -62,7 +62,8 @@ def test_a_cached_kernel_recompiles_when_a_kernel_it_calls_changes_in_another_fi
         "from controllers import compiled\nfrom inner_kernels import scaled\n\n\n"
         "def _twice_scaled(x):\n    return 2.0 * scaled(x)\n\n\ntwice_scaled = compiled.kernel(_twice_scaled)\n")
     run = [sys.executable, "-c", "import outer_kernels; print(outer_kernels.twice_scaled(1.5))"]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.getcwd()])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.getcwd()]),
+           "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     answers = []
     for factor in (3.0, 5.0, None):  # None: run again unchanged
         if factor is not None:
@@ -71,4 +72,5 @@ def test_a_cached_kernel_recompiles_when_a_kernel_it_calls_changes_in_another_fi
             time.sleep(0.01)  # a new modification time even on a coarse clock
         answers.append(subprocess.run(run, capture_output=True, text=True, check=True, env=env).stdout.strip())
     assert answers == ["9.0", "15.0", "15.0"]  # the third from the cache of the second
-    assert list(tmp_path.glob("__pycache__/outer_kernels*.nbi"))
+    assert list((tmp_path / "cache").rglob("outer_kernels*.nbi"))  # NUMBA_CACHE_DIR, not beside the source
+    assert not list(tmp_path.glob("__pycache__/*.nb*"))
