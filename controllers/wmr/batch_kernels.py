@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 from controllers import compiled
+from controllers.wmr.kanayama import inner_loop, outer_loop
 
 # values rows, as controllers.wmr.batch's
 _ZETA, _E, _ED, _XI, _K, _KI, _Z, _T, _ZI, _EM = 0, 4, 6, 8, 10, 14, 18, 22, 26, 30
@@ -286,29 +287,14 @@ def _kanayama(pose, wheel_rate, applied, ref_position, ref_velocity, ref_acceler
     h = t - previous_time
     for i in range(pose.shape[0]):
         r, b = constants[0, i], constants[1, i]
-        vx, vy = ref_velocity[i, 0], ref_velocity[i, 1]
-        ax, ay = ref_acceleration[i, 0], ref_acceleration[i, 1]
         th = pose[i, 2]
-        speed2 = vx * vx + vy * vy
-        v_r = math.sqrt(speed2)
-        if v_r > 1e-6:
-            theta_r = math.atan2(vy, vx)
-            w_r = (vx * ay - vy * ax) / speed2
-        else:
-            # a reference at rest has no heading: keep the last one (the robot's at the start)
-            theta_r = history[4, i] if started else th
-            w_r = 0.0
+        # a reference at rest has no heading: keep the last one (the robot's at the start)
+        held = history[4, i] if started else th
+        theta_r, ex, ey, eth, v_c, w_c, command_r, command_l = outer_loop(
+            pose[i, 0], pose[i, 1], th, ref_position[i, 0], ref_position[i, 1], ref_velocity[i, 0],
+            ref_velocity[i, 1], ref_acceleration[i, 0], ref_acceleration[i, 1], held, constants[3, i],
+            constants[4, i], constants[5, i], r, b)
         history[4, i] = theta_r
-        c, s = math.cos(th), math.sin(th)
-        dx, dy = ref_position[i, 0] - pose[i, 0], ref_position[i, 1] - pose[i, 1]
-        ex = c * dx + s * dy
-        ey = c * dy - s * dx
-        turn = theta_r - th
-        eth = math.atan2(math.sin(turn), math.cos(turn))
-        v_c = v_r * math.cos(eth) + constants[3, i] * ex
-        w_c = w_r + v_r * (constants[4, i] * ey + constants[5, i] * math.sin(eth))
-        command_r = (v_c + b * w_c) / r
-        command_l = (v_c + (-b) * w_c) / r
         rate_r, rate_l = wheel_rate[i, 0], wheel_rate[i, 1]
         acc_r = acc_l = 0.0
         if integrate:
@@ -320,13 +306,9 @@ def _kanayama(pose, wheel_rate, applied, ref_position, ref_velocity, ref_acceler
                 signals[7, i] += h * (history[0, i] - history[2, i])
                 signals[8, i] += h * (history[1, i] - history[3, i])
         history[0, i], history[1, i], history[2, i], history[3, i] = command_r, command_l, rate_r, rate_l
-        k_p, k_i = constants[6, i], constants[7, i]
-        a_r = (acc_r + k_p * (command_r - rate_r)) + k_i * signals[7, i]
-        a_l = (acc_l + k_p * (command_l - rate_l)) + k_i * signals[8, i]
-        # B(w) nu = c_B w [nu_l, -nu_r] with w from the measured wheel rates (eq 3)
-        cw = constants[2, i] * (rate_r - rate_l)
-        tau_r = (constants[9, i] * a_r + constants[10, i] * a_l) + cw * rate_l
-        tau_l = (constants[11, i] * a_r + constants[12, i] * a_l) + cw * (-rate_r)
+        tau_r, tau_l = inner_loop(acc_r, acc_l, command_r, command_l, rate_r, rate_l, signals[7, i], signals[8, i],
+                                  constants[6, i], constants[7, i], constants[9, i], constants[10, i],
+                                  constants[11, i], constants[12, i], constants[2, i])
         tau_r, tau_l, saturated[i] = _scaled_to_limit_compiled(tau_r, tau_l, constants[8, i])
         signals[0, i], signals[1, i], signals[2, i], signals[3, i], signals[4, i] = ex, ey, eth, v_c, w_c
         signals[5, i], signals[6, i], signals[9, i], signals[10, i] = command_r, command_l, tau_r, tau_l

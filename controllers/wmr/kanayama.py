@@ -28,6 +28,7 @@ from collections import OrderedDict
 
 import numpy as np
 
+from controllers import compiled
 from controllers.interface import ReferenceSample, SensedSignals
 from controllers.wmr.irl_do import scale_to_limit
 from controllers.wmr.tracking import NominalModel
@@ -97,26 +98,11 @@ class KanayamaController:
         xt, yt = reference.position.tolist()
         vxt, vyt = reference.velocity.tolist()
         axt, ayt = reference.acceleration.tolist()
-        speed2 = vxt * vxt + vyt * vyt
-        v_r = math.sqrt(speed2)
-        if v_r > 1e-6:
-            theta_r = math.atan2(vyt, vxt)
-            w_r = (vxt * ayt - vyt * axt) / speed2
-        else:
-            # A reference at rest has no heading: keep the last one (or the robot's at the start).
-            theta_r = th if self._heading_ref is None else self._heading_ref
-            w_r = 0.0
+        # a reference at rest has no heading: keep the last one (or the robot's at the start)
+        held = th if self._heading_ref is None else self._heading_ref
+        theta_r, ex, ey, eth, v_c, w_c, nu_cr, nu_cl = outer_loop(x, y, th, xt, yt, vxt, vyt, axt, ayt, held,
+                                                                  self.k_x, self.k_y, self.k_theta, r, b)
         self._heading_ref = theta_r
-        c, s = math.cos(th), math.sin(th)
-        dx, dy = xt - x, yt - y
-        ex = c * dx + s * dy
-        ey = -s * dx + c * dy
-        eth = math.atan2(math.sin(theta_r - th), math.cos(theta_r - th))
-        v_c = v_r * math.cos(eth) + self.k_x * ex
-        w_c = w_r + v_r * (self.k_y * ey + self.k_theta * math.sin(eth))
-        # Eqs (2)-(3) inverted without slip.
-        nu_cr = (v_c + b * w_c) / r
-        nu_cl = (v_c - b * w_c) / r
         if self._previous_command is None or t <= self._previous_time:
             acc_r = acc_l = 0.0
         else:
@@ -132,13 +118,9 @@ class KanayamaController:
         self._previous_command = (nu_cr, nu_cl)
         self._previous_rate = (nu_r, nu_l)
         self._previous_time = t
-        a_r = acc_r + self.k_p * (nu_cr - nu_r) + self.k_i * self._integral[0]
-        a_l = acc_l + self.k_p * (nu_cl - nu_l) + self.k_i * self._integral[1]
-        m11, m12, m21, m22 = self._m
-        # B(w) nu = c_B w [nu_l, -nu_r] with w from the measured wheel rates (eq 3).
-        cw = self.model.coriolis_coefficient * 0.5 * r / b * (nu_r - nu_l)
-        tau_r = m11 * a_r + m12 * a_l + cw * nu_l
-        tau_l = m21 * a_r + m22 * a_l - cw * nu_r
+        coriolis_rate = self.model.coriolis_coefficient * 0.5 * r / b
+        tau_r, tau_l = inner_loop(acc_r, acc_l, nu_cr, nu_cl, nu_r, nu_l, self._integral[0], self._integral[1],
+                                  self.k_p, self.k_i, *self._m, coriolis_rate)
         self._torque[0] = tau_r
         self._torque[1] = tau_l
         self._saturated = scale_to_limit(self._torque, self.torque_limit)
@@ -150,3 +132,39 @@ class KanayamaController:
     def write_signals(self, out: np.ndarray) -> None:
         """Write e_p, heading error, (v_c, w_c), nu_c, the rate integral and the torque into ``out``."""
         out[:11] = self._signals
+
+
+@compiled.shared
+def outer_loop(x, y, th, xt, yt, vx, vy, ax, ay, held_heading, k_x, k_y, k_theta, r, b):
+    """Kanayama's law (module docstring) at one instant: (theta_r, e_x, e_y, e_theta, v_c, w_c, nu_c,R,
+    nu_c,L); a reference at rest has no heading and keeps ``held_heading``. One source for the controller
+    and the batch's kernel (``controllers.wmr.batch_kernels``)."""
+    speed2 = vx * vx + vy * vy
+    v_r = math.sqrt(speed2)
+    if v_r > 1e-6:
+        theta_r = math.atan2(vy, vx)
+        w_r = (vx * ay - vy * ax) / speed2
+    else:
+        theta_r = held_heading
+        w_r = 0.0
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = xt - x, yt - y
+    ex = c * dx + s * dy
+    ey = c * dy - s * dx
+    turn = theta_r - th
+    eth = math.atan2(math.sin(turn), math.cos(turn))
+    v_c = v_r * math.cos(eth) + k_x * ex
+    w_c = w_r + v_r * (k_y * ey + k_theta * math.sin(eth))
+    # eqs (2)-(3) inverted without slip
+    return theta_r, ex, ey, eth, v_c, w_c, (v_c + b * w_c) / r, (v_c - b * w_c) / r
+
+
+@compiled.shared
+def inner_loop(acc_r, acc_l, command_r, command_l, rate_r, rate_l, integral_r, integral_l, k_p, k_i,
+               m11, m12, m21, m22, coriolis_rate):
+    """The computed torque M (nu_c' + k_p (nu_c - nu) + k_i integral) + B(w) nu (module docstring), B(w) nu =
+    c_B w [nu_l, -nu_r] with w = ``coriolis_rate`` / c_B (nu_r - nu_l) from the measured wheel rates (eq 3)."""
+    a_r = acc_r + k_p * (command_r - rate_r) + k_i * integral_r
+    a_l = acc_l + k_p * (command_l - rate_l) + k_i * integral_l
+    cw = coriolis_rate * (rate_r - rate_l)
+    return m11 * a_r + m12 * a_l + cw * rate_l, m21 * a_r + m22 * a_l - cw * rate_r

@@ -53,6 +53,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from controllers import compiled
 from wmr_mj.params import RobotParams
 from wmr_mj.plants.base import DEFAULT_TORQUE_LIMIT, Observation, checked_pose, saturated_torque
 from wmr_mj.plants.payload import TakesPayload
@@ -283,9 +284,16 @@ def state_rates(constants, coulomb, cos, sin, state, f_r, f_l, lim_r, lim_l, ic_
     cells), the same bits; ``coulomb(limit, inverse_creep, slip, lateral) -> (F, S)`` the contact law."""
     m, c, i_m, i_w, r, b, mc, det, gx, gy = constants
     _, _, th, v, u, w, _, _, nu_r, nu_l = state
-    cs, sn = cos(th), sin(th)
     fr, sr = coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
     fl, sl = coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
+    return rates_under_forces(m, c, i_m, i_w, r, b, mc, det, gx, gy, cos(th), sin(th), v, u, w, nu_r, nu_l,
+                              fr, sr, fl, sl, f_r, f_l)
+
+
+@compiled.shared
+def rates_under_forces(m, c, i_m, i_w, r, b, mc, det, gx, gy, cs, sn, v, u, w, nu_r, nu_l, fr, sr, fl, sl, f_r, f_l):
+    """``state_rates`` once the ground forces (F, S) of each wheel are known: the rigid-body equations of the
+    module's docstring, one source for Python (floats or (N,) arrays) and the batch plant's kernel."""
     g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
     v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
     lateral = sr + sl - m * w * v + m * g_lat

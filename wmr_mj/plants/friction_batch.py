@@ -25,7 +25,7 @@ from controllers import compiled, cpython_hypot
 from wmr_mj.plants.base import LAYOUT
 from wmr_mj.plants.cell_disturbances import CellDisturbances
 from wmr_mj.plants.cells import CellObservations, ScheduledCells
-from wmr_mj.plants.friction import FrictionPlant, state_rates
+from wmr_mj.plants.friction import FrictionPlant, rates_under_forces, state_rates
 from wmr_mj.plants.payload import PayloadSchedule
 
 # Batch size from which FrictionBatchPlant costs less per robot-step than each cell's FrictionPlant: on the
@@ -85,20 +85,12 @@ _coulomb_compiled = compiled.kernel(_coulomb_of)
 def _cell_rates(k, i, state, f_r, f_l, lim_r, lim_l, ic_r, ic_l):
     """``friction.state_rates`` of cell ``i`` (constants ``k``) at the 10 values ``state``."""
     coulomb = _coulomb_compiled
-    m, c, i_m, i_w, r, b, mc, det, gx, gy = (k[0, i], k[1, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i],
-                                             k[7, i], k[8, i], k[9, i])
+    r, b = k[4, i], k[5, i]
     th, v, u, w, nu_r, nu_l = state[2], state[3], state[4], state[5], state[8], state[9]
-    cs, sn = math.cos(th), math.sin(th)
     fr, sr = coulomb(lim_r, ic_r, v + b * w - r * nu_r, u)
     fl, sl = coulomb(lim_l, ic_l, v - b * w - r * nu_l, u)
-    g_fwd, g_lat = gx * cs + gy * sn, gy * cs - gx * sn
-    v_dot = (fr + fl) / m + w * u + c * w * w + g_fwd
-    lateral = sr + sl - m * w * v + m * g_lat
-    yaw = b * (fr - fl) - mc * v * w + mc * g_lat
-    u_dot = (i_m * lateral - mc * yaw) / det
-    w_dot = (m * yaw - mc * lateral) / det
-    return (v * cs - u * sn, v * sn + u * cs, w, v_dot, u_dot, w_dot, nu_r, nu_l,
-            (f_r - r * fr) / i_w, (f_l - r * fl) / i_w)
+    return rates_under_forces(k[0, i], k[1, i], k[2, i], k[3, i], r, b, k[6, i], k[7, i], k[8, i], k[9, i],
+                              math.cos(th), math.sin(th), v, u, w, nu_r, nu_l, fr, sr, fl, sl, f_r, f_l)
 
 
 _cell_rates_compiled = compiled.kernel(_cell_rates)
