@@ -146,21 +146,71 @@ def test_the_wheel_floor_contact_is_the_pairs_tyre_law():
 
 
 def test_roll_moment_is_gyroscopic_plus_lateral_friction_times_the_axle_height():
+    # at the state the step started from, the one its contact forces were solved at: the wheels' spin
+    # IW (phi_R' + phi_L') times the base's body-frame yaw rate, its lateral axis
     plant = plant_at(1.0)
     plant.reset(np.zeros(3))
     model, data = plant.model, plant.data
     wrench = np.empty(6)
     for k in range(600):
-        obs = plant.step((8.0, -2.0) if k < 300 else (-6.0, 9.0))
+        spin, yaw_rate = plant.params.i_wheel_spin * data.qvel[6:8].sum(), float(data.qvel[5])
+        plant.step((8.0, -2.0) if k < 300 else (-6.0, 9.0))
         lateral_axis = data.xmat[model.body("base").id].reshape(3, 3)[:, 1]  # the step's start state
         friction = 0.0
         for i, contact in enumerate(data.contact[:data.ncon]):
             if model.geom(contact.geom2).name.startswith("wheel"):
                 mujoco.mj_contactForce(model, data, i, wrench)
-                friction += float((contact.frame.reshape(3, 3).T @ wrench[:3]) @ lateral_axis)
-        gyroscopic = plant.params.i_wheel_spin * obs.sensed.wheel_rate.sum() * obs.sensed.velocity[2]
-        assert plant.roll_moment == pytest.approx(gyroscopic + plant.params.wheel_radius * friction, abs=0.05)
+                friction += float((contact.frame.reshape(3, 3)[1:3].T @ wrench[1:3]) @ lateral_axis)  # the tangent part
+        assert plant.roll_moment == pytest.approx(spin * yaw_rate + plant.params.wheel_radius * friction, abs=1e-9)
     assert plant.tipping_moment == pytest.approx(23.4, abs=0.05)
+
+
+def test_the_support_lines_pass_through_mujoco_s_contact_points_and_c_s_distance_from_them_is_the_weight_s_lever():
+    # a stress run with the chassis rolling and pitching on its tyres: each step's lines (kept from the state
+    # the step started from) against the step's contacts (MuJoCo's points, at that state) and the robot's centre
+    # of mass there (subtree_com); the level geometry's lever is off by up to tenths of a millimetre
+    plant = plant_at(0.2)
+    plant.reset(np.zeros(3))
+    model, data = plant.model, plant.data
+    geoms = [model.geom(name).id for name in ("wheel_right", "wheel_left", "caster")]
+    level = plant.tipping_moment / plant._weight
+    checked, tilted = 0, 0.0
+    for torque in stress_torques(9, 4000)[:3440]:
+        line = plant._support
+        plant.step(torque)
+        points = {c.geom2 if c.geom2 in geoms else c.geom1: c.pos[:2].copy() for c in data.contact[:data.ncon]}
+        if len(points) < 3:
+            continue
+        centre = data.subtree_com[plant._base][:2]
+        caster = points[geoms[2]]
+        for k, other in ((0, geoms[1]), (7, geoms[0])):
+            direction = (caster - points[other]) / np.linalg.norm(caster - points[other])
+            offset = centre - points[other]
+            distance = abs(direction[0] * offset[1] - direction[1] * offset[0])
+            assert line[k + 5] == pytest.approx(distance, abs=1e-9)
+            assert abs(line[k] * direction[0] + line[k + 1] * direction[1]) == pytest.approx(1.0, abs=1e-12)
+            tilted = max(tilted, abs(distance - level))
+        checked += 1
+    assert checked > 3000 and tilted > 1e-5
+
+
+def test_a_loaded_lift_closes_the_moment_balance_about_its_support_line_and_is_a_tip():
+    # table1 friction 0.2 seed 9: the right wheel leaves the floor for 14 steps with the left wheel and the
+    # caster loaded, the chassis turning about their line. Nothing acts on the lifted wheel, so the moment
+    # about the line and the chassis' rotation are m d (g + a) (less the turn's share) to the estimators'
+    # error: 0.024 N m short with the level geometry at the step's end state (a hop), 1e-4 N m now
+    plant = plant_at(0.2)
+    plant.reset(np.zeros(3))
+    lifts, gaps = [], []
+    for torque in stress_torques(9, 4000)[:3440]:
+        lift = plant.step(torque).truth.lift.copy()
+        lifts.append(lift)
+        if lift[0] != ON_FLOOR:
+            assert lift[1] == ON_FLOOR and plant.rotation_moments[0] > 0.0
+            gaps.append(plant.lifting_moments[0] + plant.rotation_moments[0] - plant.tipping_thresholds[0])
+    lifts = np.array(lifts)
+    assert len(gaps) == 14 and np.abs(gaps).max() < 2e-4
+    assert np.all(lifts[lifts[:, 0] != ON_FLOOR, 0] == TIPPING)
 
 
 def test_a_stress_run_that_rolls_the_robot_onto_one_wheel_is_tipping_not_hopping():

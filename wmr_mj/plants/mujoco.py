@@ -280,6 +280,77 @@ def centre_rise_rate(vz, bx, by, bz, r20, r21, r22, centre):
     return vz + r20 * (by * cz - bz * cy) + r21 * (bz * cx - bx * cz) + r22 * (bx * cy - by * cx)
 
 
+@compiled.shared
+def support_lines(qw, qx, qy, qz, r00, r10, r20, r01, r11, r21, r22, pz, shape, sqrt):
+    """The lines a lifting wheel turns about, at the state (floor frame) of quaternion (w, x, y, z), rotation
+    entries r.. (``rotation_and_heading``) and M's height ``pz``: for the right wheel, then the left, the
+    line from the other wheel's contact to the caster's, as the lifting axis f (the line's unit direction in
+    the floor plane, oriented so that a moment along +f lifts the wheel) in the floor plane (fx, fy) and in
+    the base frame (x, y, z), the distance d [m] of the robot's centre of mass C from the line in the floor
+    plane (its weight's moment about the line is m g d) and C's height h [m] above the supporting wheel's
+    contact; then the base's y axis (r01, r11, r21) in the floor frame. ``shape`` = (b, caster ahead of M,
+    caster centre below M (base z), C's x, y, z in the base, wheel sphere radius).
+
+    Both wheels and the caster are spheres: each touches the floor below its centre, at half its
+    penetration (MuJoCo's contact point). Pure arithmetic, as ``into_floor_frame``: floats with
+    ``math.sqrt``, (N,) arrays with ``np.sqrt`` (the same bits), floats in a kernel."""
+    b, ahead, below, cx, cy, cz, radius = shape[0], shape[1], shape[2], shape[3], shape[4], shape[5], shape[6]
+    s02, s12 = qx * qz + qw * qy, qy * qz - qw * qx
+    r02, r12 = s02 + s02, s12 + s12
+    kx, ky = ahead * r00 + below * r02, ahead * r10 + below * r12  # the caster's centre less M
+    wx, wy = b * r01, b * r11  # the left wheel's centre less M (the right's: -)
+    ox, oy = cx * r00 + cy * r01 + cz * r02, cx * r10 + cy * r11 + cz * r12  # C less M
+    oz = pz + (cx * r20 + cy * r21 + cz * r22)
+    ux, uy = kx - wx, ky - wy  # right wheel: from the left wheel's contact to the caster's
+    n = sqrt(ux * ux + uy * uy)
+    fxr, fyr = (0.0 - ux) / n, (0.0 - uy) / n
+    dr = ((ox - wx) * uy - (oy - wy) * ux) / n
+    hr = oz - 0.5 * (pz + b * r21 - radius)
+    vx, vy = kx + wx, ky + wy  # left wheel: from the right wheel's contact to the caster's
+    n = sqrt(vx * vx + vy * vy)
+    fxl, fyl = vx / n, vy / n
+    dl = ((oy + wy) * vx - (ox + wx) * vy) / n
+    hl = oz - 0.5 * (pz - b * r21 - radius)
+    return (fxr, fyr, r00 * fxr + r10 * fyr, r01 * fxr + r11 * fyr, r02 * fxr + r12 * fyr, dr, hr,
+            fxl, fyl, r00 * fxl + r10 * fyl, r01 * fxl + r11 * fyl, r02 * fxl + r12 * fyl, dl, hl,
+            r01, r11, r21)
+
+
+@compiled.shared
+def support_moments(line, force_x, force_y, force_z, spin, spin_acceleration, rates, alpha, inertia, radius, rise):
+    """The moments of a step about the lines of ``support_lines`` (``line``, of the step's start state: the
+    state its contact forces were solved at): the roll moment about the base x axis (+ lifts the left
+    wheel), each wheel's moment about its line (right, left) and each its chassis' rotation part and that
+    part's turn of C, (roll, line_r, line_l, rotation_r, rotation_l, turn_r, turn_l) [N m].
+
+    ``force_*`` the wheels' summed friction (floor frame), ``spin`` IW (phi_R' + phi_L'), ``spin_acceleration``
+    IW (phi_R'' + phi_L''), ``rates`` the base's body-frame rate w (bx, by, bz) at the start state and ``alpha``
+    its change over the step / dt, ``inertia`` (ixx, ixy, ixz, iyy, iyz, izz) the robot's about C (wheels held
+    still), ``radius`` the roll moment's lever, ``rise`` m d^2. About a line f: the friction's d'Alembert moment
+    h f . (F_y, -F_x) (C at h above the contact, m a_C's horizontal part the friction), the spinning wheels'
+    -(IW (phi'' y_b + phi' w x y_b)) and the chassis' -(I_C alpha + w x I_C w) - m d^2 f . alpha (C rising with
+    the turn; -m d^2 f . alpha alone: ``turn_*``). Pure arithmetic (floats, (N,) arrays, a kernel's floats)."""
+    bx, by, bz = rates[0], rates[1], rates[2]
+    ax, ay, az = alpha[0], alpha[1], alpha[2]
+    ixx, ixy, ixz, iyy, iyz, izz = inertia[0], inertia[1], inertia[2], inertia[3], inertia[4], inertia[5]
+    gyro_x, pitch, gyro_z = spin * bz, -spin_acceleration, -spin * bx  # the spinning wheels' d'Alembert moment (base)
+    roll = gyro_x + radius * (force_x * line[14] + force_y * line[15] + force_z * line[16])
+    lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, ixz * bx + iyz * by + izz * bz
+    turn_x = ixx * ax + ixy * ay + ixz * az + (by * lz - bz * ly)  # I_C alpha + w x I_C w
+    turn_y = ixy * ax + iyy * ay + iyz * az + (bz * lx - bx * lz)
+    turn_z = ixz * ax + iyz * ay + izz * az + (bx * ly - by * lx)
+    # about the right wheel's line, line[0:7], then the left's, line[7:14]
+    fx, fy, ex, ey, ez, h = line[0], line[1], line[2], line[3], line[4], line[6]
+    line_r = h * (fx * force_y - fy * force_x) + (ex * gyro_x + ey * pitch + ez * gyro_z)
+    rise_r = -rise * (ex * ax + ey * ay + ez * az)
+    rotation_r = rise_r - (ex * turn_x + ey * turn_y + ez * turn_z)
+    fx, fy, ex, ey, ez, h = line[7], line[8], line[9], line[10], line[11], line[13]
+    line_l = h * (fx * force_y - fy * force_x) + (ex * gyro_x + ey * pitch + ez * gyro_z)
+    rise_l = -rise * (ex * ax + ey * ay + ez * az)
+    rotation_l = rise_l - (ex * turn_x + ey * turn_y + ez * turn_z)
+    return roll, line_r, line_l, rotation_r, rotation_l, rise_r, rise_l
+
+
 def _chassis_inertia(model: mujoco.MjModel, base: int) -> tuple[tuple[float, float, float], ...]:
     """Inertia [kg m^2] of the whole robot (``base`` and the bodies under it, wheels held still) about its
     centre of mass, in the base frame, at ``model``'s qpos0."""
@@ -497,12 +568,20 @@ class MujocoPlant:
         # The chassis' rotation in the moment lifting a wheel (_observe): its inertia about the centre of
         # mass and m d^2, d = tipping moment / weight the centre's distance from a wheel-caster line
         # (both, like the tipping moment, of the robot as built: a payload leaves them).
-        self._chassis_inertia = _chassis_inertia(model, self._base)
+        (ixx, ixy, ixz), (_, iyy, iyz), (_, _, izz) = _chassis_inertia(model, self._base)
+        self._chassis_inertia = (ixx, ixy, ixz, iyy, iyz, izz)
         self._rise_inertia = self.tipping_moment**2 / (params.total_mass * float(np.linalg.norm(self._gravity)) ** 2)
         self._previous_body_rates = (0.0, 0.0, 0.0)
-        # C's heave in the tipping threshold (_observe): m d, and C's place in the base (the robot as built)
-        self._heave_arm = self.tipping_moment / float(np.linalg.norm(self._gravity))
+        # The support lines (support_lines) and C's heave in the tipping threshold (_observe): the weight m g,
+        # m, C's place in the base (the robot as built) and the wheels' sphere radius; the lines at rest, level
+        self._weight = params.total_mass * float(np.linalg.norm(self._gravity))
+        self._mass = params.total_mass
         self._centre = _robot_centre(model, self._base)
+        self._support_shape = (params.half_track, self._caster_place[0], self._caster_place[1], *self._centre,
+                               float(model.geom_size[self._wheel_geoms[0], 0]))
+        self._rest_support = support_lines(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, self._settled_height,
+                                           self._support_shape, math.sqrt)
+        self._support = self._rest_support
         self._previous_rise_rate = 0.0
         self.tipping_thresholds = (self.tipping_moment, self.tipping_moment)
         self._last_tip_moment = [-self._tip_window - 1] * 2  # step at which each wheel's lifting moment last reached it
@@ -636,6 +715,7 @@ class MujocoPlant:
         self._previous_rates = (0.0, 0.0)
         self._previous_body_rates = (0.0, 0.0, 0.0)
         self._previous_rise_rate = 0.0
+        self._support = self._rest_support
         self._last_tip_moment = [-self._tip_window - 1] * 2
         self._tipping = [False, False]
         self._last_caster_off = -self._tip_window - 1
@@ -764,59 +844,52 @@ class MujocoPlant:
         if slip_l * slip_l + lateral_squared > _CAP_SQUARED or self._capped[1]:
             self._cap_friction_reference(1, slip_l, lateral, hx, hy, phi_l, r00, r01, r10, r11, qw, qx, qy, qz)
 
-        # Tilt and lift. Roll moment about the body x axis (+ lifts the left wheel): the gyroscopic moment
-        # IW (phi_R' + phi_L') theta' of the yawing wheels plus the lateral friction at the floor times the
-        # height of the centre of mass (r: platform and wheels sit on the axle).
+        # Tilt and lift. A wheel's contact force of this step was solved at the state the step started from:
+        # its moments are taken about that state's support lines (support_lines, kept from the last
+        # observation) with its rates (the wheels' spin and the base's rate w), the accelerations the
+        # step's changes of rate. About the line from the other wheel's contact to the caster's, the moment
+        # lifting a wheel is the friction's d'Alembert moment (C at h above the contact; the friction is
+        # m a_C's horizontal part) and the spinning wheels' (the motors' reaction IW phi'' and the
+        # gyroscopic IW phi' w x y_b); the lifting moment is the larger of that and the roll moment about
+        # the base's x axis (+ lifts the left wheel: the gyroscopic moment plus the lateral friction times
+        # the axle's height r, issue 23's definition): each alone misses tips the other catches
+        # (contact_study). The chassis' rotation adds the d'Alembert moment -(I_C alpha + w x I_C w) of the
+        # robot turning about its centre of mass C and m d^2 alpha of C rising with the turn; it explains a
+        # lift where it adds to the moment (a rocking chassis' overshoot), and a tip in progress, whose
+        # excess moment turns the chassis, must not be explained away by it. While the other wheel and the
+        # caster carry load, their reaction is m (g + a), a the floor-normal acceleration of C, and the
+        # moment it holds the wheel down with is m (g + a) d (d: C's distance from the line, the chassis'
+        # tilt included): the threshold is that less the m d^2 alpha the rotation term holds already (C
+        # rising with the turn). With nothing loaded (a robot in free fall: a = -g) it stays the tipping
+        # moment. A lift none of this explains is a hop (docs/mujoco_plant.md, "Tips and hops").
         roll = math.atan2(r21, r22)
         # max(a, b) and min(a, b) as conditionals: b if b > a (b < a) else a, their semantics (NaN included)
         # without two builtin calls a step (~0.1 us each)
         sine = -r20 if -r20 < 1.0 else 1.0
         pitch = math.asin(sine if sine > -1.0 else -1.0)
         (a1, b1, c1), (a2, b2, c2) = self._tangents
-        lateral_axis_t1 = a1 * r01 + b1 * r11 + c1 * r21  # y_b . t1 (floor frame)
-        lateral_axis_t2 = a2 * r01 + b2 * r11 + c2 * r21
         t1_sum, t2_sum = t1_r + t1_l, t2_r + t2_l
-        lateral_friction = t1_sum * lateral_axis_t1 + t2_sum * lateral_axis_t2
-        moment = self._spin_inertia * (rate_r + rate_l) * yaw_rate + radius * lateral_friction
-        self.roll_moment = moment
-        # Pitch moment (+ lowers the nose): the longitudinal friction times the height of the centre of
-        # mass and the wheels' spin acceleration (the motors' reaction on the chassis), both with the sign
-        # of the d'Alembert moment; a tip turns the robot about the line from one wheel's contact to
-        # the caster's, (ahead, +-b) / |.|. The moment lifting a wheel is the larger of the roll moment
-        # (issue 23's definition) and the moment about that line: each alone misses tips the other
-        # catches (contact_study). The chassis' rotation about that line adds the d'Alembert moment
-        # -(I_C alpha + w x I_C w) of the robot turning about its centre of mass C and m d^2 alpha of C
-        # rising with the turn (its lateral motion is the friction term's already); it explains a lift
-        # where it adds to the moment (a rocking chassis' overshoot), and a tip in progress, whose
-        # excess moment turns the chassis, must not be explained away by it. While the other wheel and
-        # the caster carry load, their reaction is m (g + a), a the floor-normal acceleration of C, and
-        # the moment it holds the wheel down with is m (g + a) d: the threshold is the tipping moment plus
-        # m d a less the m d^2 alpha the rotation term holds already (C rising with the turn), m d times
-        # C's heave beyond the turn's. With nothing loaded (a robot in free fall: a = -g) it stays the
-        # tipping moment. A lift none of this explains is a hop (docs/mujoco_plant.md, "Tips and hops").
-        longitudinal_friction = t1_sum * (a1 * r00 + b1 * r10 + c1 * r20) + t2_sum * (a2 * r00 + b2 * r10 + c2 * r20)
         previous_r, previous_l = self._previous_rates
         self._previous_rates = (rate_r, rate_l)
-        spin_acceleration = (rate_r - previous_r + rate_l - previous_l) / self.dt
-        pitch_moment = -(radius * longitudinal_friction + self._spin_inertia * spin_acceleration)
-        previous_x, previous_y, previous_z = self._previous_body_rates
+        spin_inertia, dt = self._spin_inertia, self.dt
+        spin_acceleration = spin_inertia * ((rate_r - previous_r + rate_l - previous_l) / dt)
+        previous_x, previous_y, previous_z = start_rates = self._previous_body_rates
         self._previous_body_rates = (bx, by, bz)
-        ax, ay, az = (bx - previous_x) / self.dt, (by - previous_y) / self.dt, (bz - previous_z) / self.dt
-        (ixx, ixy, ixz), (_, iyy, iyz), (_, _, izz) = self._chassis_inertia
-        lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, ixz * bx + iyz * by + izz * bz
-        rise = self._rise_inertia
-        turn_x = ixx * ax + ixy * ay + ixz * az + by * lz - bz * ly + rise * ax
-        turn_y = ixy * ax + iyy * ay + iyz * az + bz * lx - bx * lz + rise * ay
-        along, across = self._tip_line
-        rotation_r, rotation_l = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
+        alpha = ((bx - previous_x) / dt, (by - previous_y) / dt, (bz - previous_z) / dt)
+        line = self._support
+        moment, line_r, line_l, rotation_r, rotation_l, turn_r, turn_l = support_moments(
+            line, t1_sum * a1 + t2_sum * a2, t1_sum * b1 + t2_sum * b2, t1_sum * c1 + t2_sum * c2,
+            spin_inertia * (previous_r + previous_l), spin_acceleration, start_rates, alpha, self._chassis_inertia,
+            radius, self._rise_inertia)
+        self._support = support_lines(qw, qx, qy, qz, r00, r10, r20, r01, r11, r21, r22, pz, self._support_shape,
+                                      math.sqrt)  # the next step's start state
+        self.roll_moment = moment
         self.rotation_moments = (rotation_r, rotation_l)
         rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22, self._centre)
-        heave = self._heave_arm * (rise_rate - self._previous_rise_rate) / self.dt
+        weight = self._weight + self._mass * ((rise_rate - self._previous_rise_rate) / dt)  # m (g + a)
         self._previous_rise_rate = rise_rate
-        turn_rise_r, turn_rise_l = rise * (along * ax - across * ay), rise * (-along * ax - across * ay)
-        lifting_r, lifting_l = across * pitch_moment - along * moment, along * moment + across * pitch_moment
-        lifting_r = -moment if -moment > lifting_r else lifting_r
-        lifting_l = moment if moment > lifting_l else lifting_l
+        lifting_r = -moment if -moment > line_r else line_r
+        lifting_l = moment if moment > line_l else line_l
         self.lifting_moments = (lifting_r, lifting_l)
         ahead, below, caster_radius = self._caster_place
         caster_off = pz + ahead * r20 + below * r22 > caster_radius  # the caster's lowest point above the floor (floor frame)
@@ -824,8 +897,8 @@ class MujocoPlant:
             self._last_caster_off = self._steps
         airborne_r, airborne_l = not (found_r > 0.0 and normal_r > 0.0), not (found_l > 0.0 and normal_l > 0.0)
         tipping = self.tipping_moment
-        threshold_r = tipping + heave + turn_rise_r if not (airborne_l or caster_off) else tipping
-        threshold_l = tipping + heave + turn_rise_l if not (airborne_r or caster_off) else tipping
+        threshold_r = line[5] * weight + turn_r if not (airborne_l or caster_off) else tipping
+        threshold_l = line[12] * weight + turn_l if not (airborne_r or caster_off) else tipping
         self.tipping_thresholds = (threshold_r, threshold_l)
         lift_r = self._classify_lift(0, airborne_r, lifting_r + max(rotation_r, 0.0), threshold_r)
         lift_l = self._classify_lift(1, airborne_l, lifting_l + max(rotation_l, 0.0), threshold_l)

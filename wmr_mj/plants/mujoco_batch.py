@@ -40,7 +40,7 @@ from wmr_mj.plants.base import HOPPING, ON_FLOOR, SIZE, TIPPING
 from wmr_mj.plants.cells import CellObservations
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, CONTACT_SENSORS, SLIP_REFERENCE_CAP, MujocoPlant, _conjugate,
                                   _quaternion_product, _rotate, _yaw_quaternion, centre_rise_rate, into_floor_frame,
-                                  platform_with_payload, rotation_and_heading)
+                                  platform_with_payload, rotation_and_heading, support_lines, support_moments)
 from wmr_mj.plants.payload import Payload, PayloadSchedule
 
 _RIGHT_DOF, _LEFT_DOF = kernel.WHEEL_DOFS
@@ -246,15 +246,19 @@ class MujocoBatchPlant:
         self._spin_inertia = per_cell(lambda p: p._spin_inertia)
         self._tipping_moment = per_cell(lambda p: p.tipping_moment)
         self._caster_place = np.array([p._caster_place for p in cells])
-        self._tip_line = np.array([p._tip_line for p in cells])
         self._tangents = np.array([p._tangents for p in cells])  # (N, 2, 3)
         self._tip_window = np.array([p._tip_window for p in cells])
         self._rebound_window = np.array([p._rebound_window for p in cells])
-        inertia = np.array([p._chassis_inertia for p in cells])  # (N, 3, 3)
-        self._chassis_inertia = tuple(tuple(inertia[:, i, j].copy() for j in range(3)) for i in range(3))
+        inertia = np.array([p._chassis_inertia for p in cells])  # (N, 6): ixx, ixy, ixz, iyy, iyz, izz
+        self._chassis_inertia = tuple(inertia[:, k].copy() for k in range(6))
         self._rise_inertia = per_cell(lambda p: p._rise_inertia)
-        self._heave_arm = per_cell(lambda p: p._heave_arm)
+        self._weight = per_cell(lambda p: p._weight)
+        self._mass = per_cell(lambda p: p._mass)
         self._centre = tuple(per_cell(lambda p: p._centre[k]) for k in range(3))
+        shape = np.array([p._support_shape for p in cells])  # (N, 7)
+        self._support_shape = tuple(shape[:, k].copy() for k in range(shape.shape[1]))
+        self._rest_support = np.array([p._rest_support for p in cells]).T.copy()  # (17, N)
+        self._support = self._rest_support.copy()  # the support lines of the state each cell's next step starts from
         self._settled = [(p._settled_height, p._settled_tilt) for p in cells]
         self._floor = first._floor
         self._into_floor = _conjugate(self._floor)
@@ -316,7 +320,6 @@ class MujocoBatchPlant:
         self._ones, self._minus_ones = np.ones(n), -np.ones(n)
         self._dt = np.full(n, self.dt)
         self._tangent_rows = self._tangents.transpose(2, 1, 0).copy()  # (3, 2, N): component, tangent axis, cell
-        self._tip_along, self._tip_across = self._tip_line[:, 0].copy(), self._tip_line[:, 1].copy()
         self._caster_ahead, self._caster_below, self._caster_radius = (self._caster_place[:, k].copy() for k in range(3))
         self._wheel_geom_list = list(self._wheel_geoms)
         self._rows = np.empty((SIZE, n))
@@ -328,13 +331,13 @@ class MujocoBatchPlant:
         constants[:, kernel.HALF_TRACK], constants[:, kernel.RADIUS] = self._half_track, self._radius
         constants[:, kernel.SPIN_INERTIA], constants[:, kernel.DT] = self._spin_inertia, self.dt
         constants[:, kernel.TANGENTS:kernel.TANGENTS + 6] = self._tangents.reshape(n, 6)
-        constants[:, kernel.TIP_ALONG:kernel.TIP_ACROSS + 1] = self._tip_line[:, 0:2]
         constants[:, kernel.CASTER_AHEAD:kernel.CASTER_RADIUS + 1] = self._caster_place[:, 0:3]
-        constants[:, kernel.INERTIA:kernel.INERTIA + 6] = inertia[:, (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
+        constants[:, kernel.INERTIA:kernel.INERTIA + 6] = inertia
         constants[:, kernel.RISE_INERTIA], constants[:, kernel.TIPPING_MOMENT] = self._rise_inertia, self._tipping_moment
-        constants[:, kernel.HEAVE_ARM] = self._heave_arm
+        constants[:, kernel.WEIGHT], constants[:, kernel.MASS] = self._weight, self._mass
         for k in range(3):
             constants[:, kernel.CENTRE + k] = self._centre[k]
+        constants[:, kernel.SHAPE:kernel.SHAPE + shape.shape[1]] = shape
         self._constants = constants
         self._windows = np.stack((self._tip_window, self._rebound_window), axis=1).astype(np.int64)
         self._into_floor_array = np.array(self._into_floor if self._inclined else (), dtype=float)
@@ -365,6 +368,7 @@ class MujocoBatchPlant:
         self._previous_rates[:] = 0.0
         self._previous_body_rates[:] = 0.0
         self._previous_rise_rate[:] = 0.0
+        self._support[:] = self._rest_support
         self._last_tip_moment[:] = -self._tip_window - 1
         self._tipping[:] = False
         self._last_caster_off[:] = -self._tip_window - 1
@@ -485,7 +489,7 @@ class MujocoBatchPlant:
         before = resets if resets_before is None else resets_before
         if self._observe_kernel is not None:
             self._observe_kernel(self._qpos, self._qvel, contact, self._constants, self._windows, self._into_floor_array,
-                                 self._steps, self._float_state, self._counters, self._flags, self._moments,
+                                 self._steps, self._float_state, self._support, self._counters, self._flags, self._moments,
                                  self._ground, self._surface, self._wheel_geom_array, self._torque, self._tau_d,
                                  resets, before, self._values)
             return
@@ -536,38 +540,30 @@ class MujocoBatchPlant:
 
         np.arctan2(r21, r22, out=rows[21])  # roll
         np.arcsin(np.maximum(self._minus_ones, np.minimum(self._ones, -r20)), out=rows[22])  # pitch
-        # Both tangent axes at once, (2, N): y_b . t and x_b . t, times the summed wheels' tangent forces
-        first, second, third = self._tangent_rows[0], self._tangent_rows[1], self._tangent_rows[2]
+        # The wheels' summed friction in the floor frame, (3, N), as t1_sum t1 + t2_sum t2
         tangent_forces = sensed[2:4] + sensed[6:8]
-        lateral_parts = tangent_forces * (first * r01 + second * r11 + third * r21)
-        longitudinal_parts = tangent_forces * (first * r00 + second * r10 + third * r20)
-        moment = spin_inertia * (rate_r + rate_l) * yaw_rate + radius * (lateral_parts[0] + lateral_parts[1])
-        self.roll_moment = moment
-        previous = self._previous_rates
-        spin_acceleration = (rate_r - previous[0] + rate_l - previous[1]) / self._dt
+        force = tangent_forces[0] * self._tangent_rows[:, 0] + tangent_forces[1] * self._tangent_rows[:, 1]
+        previous, dt, spin_inertia = self._previous_rates, self._dt, self._spin_inertia
+        spin = spin_inertia * (previous[0] + previous[1])
+        spin_acceleration = spin_inertia * ((rate_r - previous[0] + rate_l - previous[1]) / dt)
         previous[:] = rates
-        pitch_moment = -(radius * (longitudinal_parts[0] + longitudinal_parts[1]) + spin_inertia * spin_acceleration)
-        previous, dt = self._previous_body_rates, self._dt
-        ax, ay, az = (bx - previous[0]) / dt, (by - previous[1]) / dt, (bz - previous[2]) / dt
+        previous = self._previous_body_rates
+        alpha = ((bx - previous[0]) / dt, (by - previous[1]) / dt, (bz - previous[2]) / dt)
+        line = self._support
+        moment, line_r, line_l, rotation_r, rotation_l, turn_r, turn_l = support_moments(
+            line, force[0], force[1], force[2], spin, spin_acceleration, previous, alpha, self._chassis_inertia,
+            radius, self._rise_inertia)
         previous[0], previous[1], previous[2] = bx, by, bz
-        (ixx, ixy, ixz), (_, iyy, iyz), (_, _, izz) = self._chassis_inertia
-        lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, ixz * bx + iyz * by + izz * bz
-        rise = self._rise_inertia
-        turn_x = ixx * ax + ixy * ay + ixz * az + by * lz - bz * ly + rise * ax
-        turn_y = ixy * ax + iyy * ay + iyz * az + bz * lx - bx * lz + rise * ay
-        along, across = self._tip_along, self._tip_across
+        self.roll_moment = moment
         rotation = np.empty((2, self.n))
-        rotation[0], rotation[1] = along * turn_x - across * turn_y, -along * turn_x - across * turn_y
+        rotation[0], rotation[1] = rotation_r, rotation_l
         self.rotation_moments = rotation.T
         rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22, self._centre)
-        heave = self._heave_arm * (rise_rate - self._previous_rise_rate) / dt
+        weight = self._weight + self._mass * ((rise_rate - self._previous_rise_rate) / dt)
         self._previous_rise_rate = rise_rate
-        turn_rise = np.empty((2, self.n))
-        turn_rise[0], turn_rise[1] = rise * (along * ax - across * ay), rise * (-along * ax - across * ay)
-        along_moment, across_pitch = along * moment, across * pitch_moment
         lifting = np.empty((2, self.n))
-        np.maximum(across_pitch - along_moment, -moment, out=lifting[0])
-        np.maximum(along_moment + across_pitch, moment, out=lifting[1])
+        np.maximum(line_r, -moment, out=lifting[0])
+        np.maximum(line_l, moment, out=lifting[1])
         self.lifting_moments = lifting.T
         caster_off = pz + self._caster_ahead * r20 + self._caster_below * r22 > self._caster_radius
         self._last_caster_off = np.where(caster_off, self._steps, self._last_caster_off)
@@ -575,7 +571,11 @@ class MujocoBatchPlant:
         found = positive[0::CONTACT_SENSOR_SIZE]
         airborne = ~(found & positive[1::CONTACT_SENSOR_SIZE])
         tipping = self._tipping_moment
-        threshold = np.where(~(airborne[::-1] | caster_off), tipping + heave + turn_rise, tipping)
+        loaded = np.empty((2, self.n))
+        loaded[0], loaded[1] = line[5] * weight + turn_r, line[12] * weight + turn_l
+        threshold = np.where(~(airborne[::-1] | caster_off), loaded, tipping)
+        line[:] = support_lines(qw, qx, qy, qz, r00, r10, r20, r01, r11, r21, r22, pz, self._support_shape,
+                                np.sqrt)  # the next step's start state
         self.tipping_thresholds = threshold.T
         lift = classify_lifts(self, airborne, lifting + np.maximum(rotation, 0.0), threshold)
 

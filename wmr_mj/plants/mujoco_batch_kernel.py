@@ -24,7 +24,7 @@ import numpy as np
 from controllers import compiled
 from wmr_mj.plants.base import HOPPING, ON_FLOOR, TIPPING
 from wmr_mj.plants.mujoco import (CONTACT_SENSOR_SIZE, SLIP_REFERENCE_CAP, centre_rise_rate, into_floor_frame,
-                                  rotation_and_heading)
+                                  rotation_and_heading, support_lines, support_moments)
 
 _CAP_SQUARED = SLIP_REFERENCE_CAP * SLIP_REFERENCE_CAP
 WHEEL_DOFS = (6, 7)  # the right and left wheels' joints in qvel
@@ -32,11 +32,12 @@ WHEEL_DOFS = (6, 7)  # the right and left wheels' joints in qvel
 # Columns of the per-cell constants, (N, CONSTANTS)
 HALF_TRACK, RADIUS, SPIN_INERTIA, DT = 0, 1, 2, 3
 TANGENTS = 4  # 4-9: the two floor tangents t1, t2 (3 components each)
-TIP_ALONG, TIP_ACROSS, CASTER_AHEAD, CASTER_BELOW, CASTER_RADIUS = 10, 11, 12, 13, 14
-INERTIA = 15  # 15-20: the chassis inertia's ixx, ixy, ixz, iyy, iyz, izz
-RISE_INERTIA, TIPPING_MOMENT, HEAVE_ARM = 21, 22, 23
-CENTRE = 24  # 24-26: the robot's centre of mass C in the base frame
-CONSTANTS = 27
+CASTER_AHEAD, CASTER_BELOW, CASTER_RADIUS = 10, 11, 12
+INERTIA = 13  # 13-18: the chassis inertia's ixx, ixy, ixz, iyy, iyz, izz
+RISE_INERTIA, TIPPING_MOMENT, WEIGHT, MASS = 19, 20, 21, 22
+CENTRE = 23  # 23-25: the robot's centre of mass C in the base frame
+SHAPE = 26  # 26-32: MujocoPlant's support_lines shape
+CONSTANTS = 33
 # Columns of the per-cell windows, (N, 2) integers
 TIP_WINDOW, REBOUND_WINDOW = 0, 1
 # Rows of the float state (7, N): heading, last wheel rates, last body rates, C's last rise rate
@@ -60,7 +61,7 @@ def _maximum(a: float, b: float) -> float:
     return a if (a > b or a != a) else b
 
 
-def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, state, counters, flags, moments,
+def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, state, support, counters, flags, moments,
                    ground, surface, wheel_geoms, torque, tau_d, resets, resets_before, values):
     """``MujocoBatchPlant._observe_cells`` (and the NaN pose of a cell whose ``resets`` count differs from
     ``resets_before``) for every cell: writes ``values`` (N, SIZE), the packed ``state``, ``counters``,
@@ -106,38 +107,30 @@ def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, s
         pitch = math.asin(_maximum(-1.0, _minimum(1.0, -r20)))
         force_1 = contact[i, 2] + contact[i, 6]  # both wheels' forces along t1 and along t2
         force_2 = contact[i, 3] + contact[i, 7]
-        lateral_parts = (force_1 * (constants[i, TANGENTS] * r01 + constants[i, TANGENTS + 1] * r11
-                                    + constants[i, TANGENTS + 2] * r21),
-                         force_2 * (constants[i, TANGENTS + 3] * r01 + constants[i, TANGENTS + 4] * r11
-                                    + constants[i, TANGENTS + 5] * r21))
-        longitudinal_parts = (force_1 * (constants[i, TANGENTS] * r00 + constants[i, TANGENTS + 1] * r10
-                                         + constants[i, TANGENTS + 2] * r20),
-                              force_2 * (constants[i, TANGENTS + 3] * r00 + constants[i, TANGENTS + 4] * r10
-                                         + constants[i, TANGENTS + 5] * r20))
-        moment = spin_inertia * (rate_r + rate_l) * yaw_rate + radius * (lateral_parts[0] + lateral_parts[1])
+        force_x = force_1 * constants[i, TANGENTS] + force_2 * constants[i, TANGENTS + 3]
+        force_y = force_1 * constants[i, TANGENTS + 1] + force_2 * constants[i, TANGENTS + 4]
+        force_z = force_1 * constants[i, TANGENTS + 2] + force_2 * constants[i, TANGENTS + 5]
         dt = constants[i, DT]
-        spin_acceleration = (rate_r - state[PREVIOUS_RATES, i] + rate_l - state[PREVIOUS_RATES + 1, i]) / dt
+        previous_r, previous_l = state[PREVIOUS_RATES, i], state[PREVIOUS_RATES + 1, i]
+        spin = spin_inertia * (previous_r + previous_l)
+        spin_acceleration = spin_inertia * ((rate_r - previous_r + rate_l - previous_l) / dt)
         state[PREVIOUS_RATES, i], state[PREVIOUS_RATES + 1, i] = rate_r, rate_l
-        pitch_moment = -(radius * (longitudinal_parts[0] + longitudinal_parts[1]) + spin_inertia * spin_acceleration)
-        ax = (bx - state[PREVIOUS_BODY_RATES, i]) / dt
-        ay = (by - state[PREVIOUS_BODY_RATES + 1, i]) / dt
-        az = (bz - state[PREVIOUS_BODY_RATES + 2, i]) / dt
+        start = (state[PREVIOUS_BODY_RATES, i], state[PREVIOUS_BODY_RATES + 1, i], state[PREVIOUS_BODY_RATES + 2, i])
+        alpha = ((bx - start[0]) / dt, (by - start[1]) / dt, (bz - start[2]) / dt)
         state[PREVIOUS_BODY_RATES, i], state[PREVIOUS_BODY_RATES + 1, i], state[PREVIOUS_BODY_RATES + 2, i] = bx, by, bz
-        ixx, ixy, ixz = constants[i, INERTIA], constants[i, INERTIA + 1], constants[i, INERTIA + 2]
-        iyy, iyz, izz = constants[i, INERTIA + 3], constants[i, INERTIA + 4], constants[i, INERTIA + 5]
-        lx, ly, lz = ixx * bx + ixy * by + ixz * bz, ixy * bx + iyy * by + iyz * bz, ixz * bx + iyz * by + izz * bz
-        rise = constants[i, RISE_INERTIA]
-        turn_x = ixx * ax + ixy * ay + ixz * az + by * lz - bz * ly + rise * ax
-        turn_y = ixy * ax + iyy * ay + iyz * az + bz * lx - bx * lz + rise * ay
-        along, across = constants[i, TIP_ALONG], constants[i, TIP_ACROSS]
-        rotation = (along * turn_x - across * turn_y, -along * turn_x - across * turn_y)
+        inertia = (constants[i, INERTIA], constants[i, INERTIA + 1], constants[i, INERTIA + 2],
+                   constants[i, INERTIA + 3], constants[i, INERTIA + 4], constants[i, INERTIA + 5])
+        line = support[:, i]
+        moment, line_r, line_l, rotation_r, rotation_l, turn_r, turn_l = support_moments(
+            line, force_x, force_y, force_z, spin, spin_acceleration, start, alpha, inertia, radius,
+            constants[i, RISE_INERTIA])
+        rotation = (rotation_r, rotation_l)
         rise_rate = centre_rise_rate(vz, bx, by, bz, r20, r21, r22,
                                      (constants[i, CENTRE], constants[i, CENTRE + 1], constants[i, CENTRE + 2]))
-        heave = constants[i, HEAVE_ARM] * (rise_rate - state[PREVIOUS_RISE_RATE, i]) / dt
+        weight = constants[i, WEIGHT] + constants[i, MASS] * ((rise_rate - state[PREVIOUS_RISE_RATE, i]) / dt)
         state[PREVIOUS_RISE_RATE, i] = rise_rate
-        turn_rise = (rise * (along * ax - across * ay), rise * (-along * ax - across * ay))
-        along_moment, across_pitch = along * moment, across * pitch_moment
-        lifting = (_maximum(across_pitch - along_moment, -moment), _maximum(along_moment + across_pitch, moment))
+        lifting = (_maximum(line_r, -moment), _maximum(line_l, moment))
+        loaded = (line[5] * weight + turn_r, line[12] * weight + turn_l)
         moments[ROLL, i] = moment
         moments[ROTATION, i], moments[ROTATION + 1, i] = rotation
         moments[LIFTING, i], moments[LIFTING + 1, i] = lifting
@@ -153,7 +146,7 @@ def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, s
             sensors = wheel * CONTACT_SENSOR_SIZE
             # the tipping moment, or with the other wheel and the caster loaded C's heave added (MujocoPlant._observe)
             tipping = constants[i, TIPPING_MOMENT]
-            threshold = tipping + heave + turn_rise[wheel] if not (airborne[1 - wheel] or caster_off) else tipping
+            threshold = loaded[wheel] if not (airborne[1 - wheel] or caster_off) else tipping
             moments[THRESHOLDS + wheel, i] = threshold
             lift = _classify_lift(windows, step, counters, flags, i, wheel, airborne[wheel],
                                   lifting[wheel] + _maximum(rotation[wheel], 0.0), threshold)
@@ -166,6 +159,12 @@ def _observe_cells(qpos, qvel, contact, constants, windows, into_floor, steps, s
             row[17 + wheel] = 1.0 if found else 0.0
             row[19 + wheel] = tau_d[i, wheel]
             row[23 + wheel] = lift
+        lines = support_lines(qw, qx, qy, qz, r00, r10, r20, r01, r11, r21, r22, pz,
+                              (constants[i, SHAPE], constants[i, SHAPE + 1], constants[i, SHAPE + 2],
+                               constants[i, SHAPE + 3], constants[i, SHAPE + 4], constants[i, SHAPE + 5],
+                               constants[i, SHAPE + 6]), math.sqrt)  # the next step's start state
+        for k in range(len(lines)):
+            support[k, i] = lines[k]
         row[0], row[1], row[2] = px, py, theta
         row[3], row[4], row[5] = vx, vy, yaw_rate
         row[14] = lateral
