@@ -33,7 +33,12 @@ compare contact settings. docs/mujoco_plant.md shows the output for the shipped 
 
 The tipping moment and the moments that lift a wheel are the plant's (``MujocoPlant.tipping_moment``,
 ``lifting_moments``, and ``tipping_thresholds``: the tipping moment with C's heave while the other wheel
-and the caster carry load); a run tips when a wheel-step is ``TIPPING``.
+and the caster carry load; all about the support line of the step's start state, through the actual
+contacts of the tilted chassis); a run tips when a wheel-step is ``TIPPING``.
+
+Last full run (2026-12-22, mujoco 4.2.0, 348 s on a shared 2-core machine at load 6-9): 0 of 320
+random runs fail (worst level-chassis peak 3.8x the static load, no hopping wheel-step), 15 tip
+(table1: 5 at mu 1, 3 at 0.5, 3 at 0.2; disc: 1, 1, 2); docs/mujoco_plant.md shows the output.
 
 ``--wheel`` adds the minimal reproduction of the eruption (``rig_model``, ``rig_lifts``): one sphere
 wheel with the model's contact settings in raw MuJoCo (without the plant's friction-reference

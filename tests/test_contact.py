@@ -250,7 +250,7 @@ def test_a_chassis_turning_about_a_wheel_caster_line_lifts_the_other_wheel_as_a_
     # No torque, no friction moment: only the chassis' own rotation explains the lift (issue 23)
     plant = plant_at(1.0)
     plant.reset(np.zeros(3))
-    along, across = plant._tip_line  # the right wheel-caster line, (ahead, b) / |.|
+    along, across = plant._rest_support[9:11]  # the right wheel-caster line at rest, (ahead, b) / |.|
     plant.data.qvel[3:5] = (0.3 * along, 0.3 * across)  # 0.3 rad/s about it: the left wheel rises
     lifts, moments = [], []
     for _ in range(120):
@@ -322,7 +322,7 @@ def test_the_heave_moves_the_tipping_threshold_only_while_the_other_wheel_and_th
     heave = np.array(heave)
     assert np.abs(heave).max() > 0.1 * plant.tipping_moment  # the tyres' rebound: C accelerating at > 1 m/s^2
     plant.reset(np.zeros(3))
-    along, across = plant._tip_line
+    along, across = plant._rest_support[9:11]
     plant.data.qvel[3:5] = (0.3 * along, 0.3 * across)
     moved, kept = [], []
     for _ in range(120):

@@ -398,19 +398,21 @@ class MujocoPlant:
     observation : the one ``Observation`` that ``reset`` and ``step`` update and return.
     tipping_moment : moment of the weight about a wheel-caster line [N m] (23.4 for Table 1).
     roll_moment : roll moment on the chassis over the last step [N m] (+ lifts the left wheel): the
-        yawing wheels' gyroscopic moment plus the lateral friction times the height of the centre of mass.
+        yawing wheels' gyroscopic moment plus the lateral friction times the axle's height, at the state
+        the step started from (the one its contact forces were solved at).
     lifting_moments : (right, left) moment lifting each wheel over the last step [N m]: the larger of
         the roll moment towards it and the moment about the line from the other wheel's contact to the
-        caster's (roll and pitch moment, the latter from the longitudinal friction and the motors'
-        reaction, projected on it); a wheel tips at ``tipping_moment``.
+        caster's at the step's start state, the chassis' tilt included (``support_lines``: the friction's
+        and the spinning wheels' d'Alembert moment, ``support_moments``); a wheel tips at ``tipping_moment``.
     rotation_moments : (right, left) the chassis' rotation's part of the moment lifting each wheel over
-        the last step [N m] (the d'Alembert moment of its angular acceleration about the wheel-caster
-        line); a lift is also a tip when ``lifting_moments`` plus a positive one reaches ``tipping_moment``.
+        the last step [N m] (the d'Alembert moment of its angular acceleration about that line); a lift is
+        also a tip when ``lifting_moments`` plus a positive one reaches ``tipping_thresholds``.
     tipping_thresholds : (right, left) the moment at which each wheel's lift counted as a tip over the last
         step [N m]: ``tipping_moment``, or, while the other wheel and the caster carry load (the support
-        line's reaction is m (g + a)), m d (g + a_heave), a_heave C's floor-normal acceleration beyond the
-        turn's (d'Alembert for C's heave, as ``rotation_moments`` is for the rotation; a wheel lifted with
-        nothing loaded, a robot in free fall, keeps ``tipping_moment``: a ballistic lift is a hop).
+        line's reaction is m (g + a)), m d (g + a) less the turn's share, d C's distance from the line and a
+        C's floor-normal acceleration (d'Alembert for C's heave, as ``rotation_moments`` is for the rotation;
+        a wheel lifted with nothing loaded, a robot in free fall, keeps ``tipping_moment``: a ballistic lift
+        is a hop).
     rebounding : (right, left) the current lift of each wheel is tipping only as a tip's rebound
         (``TIP_REBOUND_WINDOW``).
     model, data : the compiled ``MjModel`` and its ``MjData``, for audits (mass matrix, contacts);
@@ -559,8 +561,6 @@ class MujocoPlant:
         self.lifting_moments = (0.0, 0.0)
         self.rotation_moments = (0.0, 0.0)
         self._previous_rates = (0.0, 0.0)
-        line = math.hypot(self._caster_place[0], params.half_track)
-        self._tip_line = (self._caster_place[0] / line, params.half_track / line)  # wheel-caster line: along x, y
         self._tangents = self._floor_tangents()
         self._spin_inertia = params.i_wheel_spin
         self._tip_window = int(round(TIP_LIFT_WINDOW / self.dt))

@@ -7,8 +7,8 @@ cell in one compiled call (``controllers.compiled``: no fastmath, libm's functio
 numpy code's order of operations, so that every cell's observation, moments, classification state and
 capped surface velocities are those of the numpy path bit for bit (``tests/test_mujoco_batch_kernel.py``
 holds the two equal). ``prepare_step`` does the step's writes before the batch steps (the saturated
-torques, the shared disturbances' tau_d, the reset counts). The heading and the floor-frame rotation are ``MujocoPlant``'s own functions
-(``compiled.shared``); ``np.minimum`` and ``np.maximum`` are written out as numpy gives them (NaN
+torques, the shared disturbances' tau_d, the reset counts). The heading, the floor-frame rotation, C's rise
+rate and the support lines and their moments are ``MujocoPlant``'s own functions (``compiled.shared``); ``np.minimum`` and ``np.maximum`` are written out as numpy gives them (NaN
 propagating, the second operand on a tie of signed zeros).
 
 The state arrays are packed so that the call takes few arguments (a kernel's call costs about 0.1 us
