@@ -367,6 +367,27 @@ def test_a_sweep_in_batches_writes_the_table_of_the_sweep_cell_by_cell_and_resum
     assert (tmp_path / "one" / "results.csv").read_text() == (tmp_path / "many" / "results.csv").read_text()
 
 
+def test_a_group_s_batches_keep_each_controller_kind_in_as_few_batches_as_their_sizes_allow():
+    """``cell.batches``: a group of 3 kinds x 8 cells for 2 workers in batches of 12 is 2 batches of 12,
+    one kind split between them (4 batch-kinds, not the 6 of dealing every cell out in turn), the split
+    kind's cells alternating in the sweep's order; cells of another group never share a batch."""
+    from wmr_mj.sweep.cell import batches
+
+    kinds = ("irl_do", "reference", "kanayama")
+    cells = [{"dt": 0.001, "controller": {"type": kinds[(i // 2) % 3]}, "terrain": {"floor_friction": i}}
+             for i in range(24)]  # kind by kind in pairs, as a product of friction x controller x seed
+    other = [{"dt": 0.002, "controller": {"type": "reference"}} for _ in range(3)]
+    out = batches(cells + other, 12, 2)
+    assert [len(b) for b in out] == [12, 12, 1, 2]
+    first, second = ([cells[i]["controller"]["type"] for i in b] for b in out[:2])
+    assert (first.count("irl_do"), first.count("reference"), second.count("reference"), second.count("kanayama")) \
+        == (8, 4, 4, 8)
+    split = [i for i in range(24) if cells[i]["controller"]["type"] == "reference"]
+    assert [i in out[0] for i in split] == [True, False] * 4
+    assert sorted(i for b in out for i in b) == list(range(27)) and set(out[2] + out[3]) == {24, 25, 26}
+    assert sorted(batches(cells, 1, 2)) == [[i] for i in range(24)]
+
+
 # ---- learning cells on the batched learner ----------------------------------------------------------
 
 def _written(outcome, folder: Path) -> tuple[dict, dict]:

@@ -151,9 +151,6 @@ def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None,
     OutputError
         If a file could not be written; the targets are left as they were.
     """
-    from wmr_mj.outputs.recording.writer import RecordingWriter
-    from wmr_mj.compose.build import reference_weights
-
     weights_paths = dict(weights_paths or {})
     targets = [p for p in (rrd_path, summary_path) if p is not None] + list(weights_paths.values())
     running = False
@@ -162,6 +159,9 @@ def scenario_outputs(scenario, rrd_path: Path | None, summary_path: Path | None,
             partial = dict(zip(targets, temps))
             writer = None
             if rrd_path is not None:
+                from wmr_mj.compose.build import reference_weights
+                from wmr_mj.outputs.recording.writer import RecordingWriter  # Rerun's import: 0.8 s of CPU
+
                 with _writing(rrd_path):
                     _check_room(rrd_path, _plant_steps(scenario))
                     rates = scenario.recording

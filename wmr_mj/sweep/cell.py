@@ -111,20 +111,54 @@ def batch_group(scenario: dict[str, Any]) -> str:
                       sort_keys=True, default=str)
 
 
+def controller_kind(scenario: dict[str, Any]) -> str:
+    """The controller type of a cell (resolved scenario as plain data): what ``run_batch`` splits a
+    batch's controllers into sub-batches by first (``wmr_mj.run.sub_batches``; it may split a type
+    further, e.g. learning from frozen IRL+DO)."""
+    return str((scenario.get("controller") or {}).get("type"))
+
+
 def batches(scenarios: Sequence[dict[str, Any]], size: int, workers: int) -> list[list[int]]:
     """Indices of ``scenarios`` in batches of at most ``size`` cells that share ``batch_group``, each
     group split into batches of even sizes and into at least as many as there are ``workers`` (while
-    it has cells for them), so that the workers finish together. A group is dealt out in turn (cell
-    j to batch j mod count): the axes listed slowest (a friction from easy to hard, the controller
-    type) spread over every batch instead of giving one batch all the long runs."""
+    it has cells for them), so that the workers finish together.
+
+    Each controller kind in a batch pays its per-step calls once per step whatever its number of
+    cells (docs/sweeps.md, "Batches": the learning IRL+DO ~260 us, the reference ~65 us at 16 or 32
+    cells alike), so a group's cells are laid out kind after kind (``controller_kind``, in the order
+    of their first cell) and cut into consecutive batches: a kind is in as few batches as the sizes
+    allow. The cells of a kind that spans several batches are dealt out among them in turn, in the
+    sweep's order (each batch its share of every friction of the grid, not one batch all the long runs).
+    """
     groups: dict[str, list[int]] = {}
     for index, scenario in enumerate(scenarios):
         groups.setdefault(batch_group(scenario), []).append(index)
     out: list[list[int]] = []
     for members in groups.values():
         count = max(math.ceil(len(members) / max(size, 1)), min(workers, len(members)))
-        out.extend(members[first::count] for first in range(count))
+        kinds: dict[str, list[int]] = {}
+        for index in members:
+            kinds.setdefault(controller_kind(scenarios[index]), []).append(index)
+        bounds = [len(members) * b // count for b in range(count + 1)]  # batch b: places bounds[b] to bounds[b + 1]
+        parts: list[list[int]] = [[] for _ in range(count)]
+        start = 0
+        for cells in kinds.values():
+            stop = start + len(cells)
+            shares = [(b, min(stop, bounds[b + 1]) - max(start, bounds[b])) for b in range(count)]
+            _deal(cells, [(b, share) for b, share in shares if share > 0], parts)
+            start = stop
+        out.extend(sorted(part) for part in parts)
     return out
+
+
+def _deal(cells: Sequence[int], shares: Sequence[tuple[int, int]], parts: list[list[int]]) -> None:
+    """Cells in turn to the batches ``(b, share)`` (the shares sum to the cells): each next cell to the
+    batch furthest behind its share of the cells so far (the lower b on a tie)."""
+    given = dict.fromkeys((b for b, _ in shares), 0)
+    for j, index in enumerate(cells):
+        b = max(shares, key=lambda item: (item[1] * (j + 1) / len(cells) - given[item[0]], -item[0]))[0]
+        parts[b].append(index)
+        given[b] += 1
 
 
 # Measured (docs/sweeps.md, "Batches"): the full friction_robustness sweep on 2 workers ran 1.11-1.17x
