@@ -388,6 +388,25 @@ def test_a_group_s_batches_keep_each_controller_kind_in_as_few_batches_as_their_
     assert sorted(batches(cells, 1, 2)) == [[i] for i in range(24)]
 
 
+def test_a_sweep_worker_without_recordings_does_not_import_rerun():
+    """A batch of cells run as a sweep worker runs it, with no recording asked for, leaves Rerun
+    unimported (its import is 0.8 s of each worker's CPU: ``scenario_outputs`` makes it for a recording only)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from wmr_mj.outputs.summary import json_safe\n"
+            "from wmr_mj.scenario.definition import load\n"
+            "from wmr_mj.sweep.cell import run_cell\n"
+            "plain = json_safe(load('circle', {'duration': 0.05, 'plants': ['analytic'], 'expect': {}}).to_dict())\n"
+            "answer = run_cell({'scenarios': [plain, plain], 'nthread': 1})\n"
+            "assert all(cell['error'] is None for cell in answer['cells']), answer\n"
+            "print('rerun' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False"]
+
+
 # ---- learning cells on the batched learner ----------------------------------------------------------
 
 def _written(outcome, folder: Path) -> tuple[dict, dict]:
