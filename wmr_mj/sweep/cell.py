@@ -163,7 +163,7 @@ def _deal(cells: Sequence[int], shares: Sequence[tuple[int, int]], parts: list[l
 
 # Measured (docs/sweeps.md, "Batches"): the full friction_robustness sweep on 2 workers ran 1.11-1.17x
 # faster in batches of 16 than cell by cell; with the kernels, as 2 batches of 48 with the controller kinds
-# kept together, 2.70-4.02x wall (2.77-3.10x CPU); its smoke block 1.8x slower in batches of 2 (the batch
+# kept together, 2.70-4.02x wall (2.54-3.10x CPU, 3 rounds); its smoke block 1.8x slower in batches of 2 (the batch
 # runner's numpy calls per step are shared by the cells: a few cells pay them nearly in full).
 SMALLEST_USEFUL_BATCH = 16
 LARGEST_DEFAULT_BATCH = 256
