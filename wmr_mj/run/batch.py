@@ -18,15 +18,18 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 import traceback
 from types import SimpleNamespace
 from typing import Callable, Generator, Sequence
 
 import numpy as np
 
+from controllers import compiled
 from controllers.batch import BatchController, BatchReference, BatchSensed, NotATorque, PerCellBatch
 from controllers.interface import Controller
-from wmr_mj.plants.base import LAYOUT
+from wmr_mj.plants.base import LAYOUT, SIZE
+from wmr_mj.run import batch_kernel
 from wmr_mj.run.record import CHUNK_STEPS, Consumer, DerivedSignal
 from wmr_mj.run.result import COMPLETED, DIVERGED, FAILED, INTERRUPTED, Result, describe_error
 from wmr_mj.run.runner import _OBS, _Layout, _interrupts_held, torque_problem
@@ -177,9 +180,13 @@ class BatchLoop:
         # The buffer's rows as ClosedLoop's (its comment): flush_at rows, then three for the ends
         whole = longest + 1 if chunk_steps is None else min(chunk_steps + 2, longest + 1)
         self._flush_at = whole
-        self.record = np.full((n, whole + 3, layout.width), np.nan)
+        # A row's columns are written as its step goes (the observation and reference first, the rest NaN
+        # until the command and signals come): no fill of the whole buffer, at its start or its flushes
+        self.record = np.empty((n, whole + 3, layout.width))
+        self.record[:, 0:2] = np.nan  # read by an interruption before the first row is complete
         self._cell_rows = [self.record[i, :, :lay.width] for i, lay in enumerate(self._layouts)]
         self.signals = self.record[:, :, layout.signals]
+        self._signal_columns = layout.signals
         self.base, self._first, self._k = 0, 0, 0
         self.reference_values = np.zeros((n, 6))  # position, velocity, acceleration of each cell's target
         values = self.reference_values
@@ -192,6 +199,20 @@ class BatchLoop:
         self._trajectory_groups = [(trajectory, slice(None) if len(ids) == n else np.array(ids))
                                    for trajectory, ids in groups.items()]
         self._sample = np.zeros(6)
+        # The compiled path's samples: one row per trajectory, each cell's row index
+        self._group_samples = np.zeros((len(groups), 6))
+        self._cell_groups = np.zeros(n, dtype=np.int64)
+        for g, ids in enumerate(groups.values()):
+            self._cell_groups[ids] = g
+        self._sample_rows = [(trajectory, self._group_samples[g]) for g, trajectory in enumerate(groups)]
+        self._kernels = tuple(compiled.chosen(k) for k in (batch_kernel.record_observation,
+                                                            batch_kernel.record_command,
+                                                            batch_kernel.count_saturation))
+        # The screen of the position error: np.hypot (libm's, also the kernel's) and the single run's
+        # math.hypot (CPython's own) differ in the last bits, so a cell whose libm norm comes within
+        # 2**-46 of its limit (or is not finite) is decided with math.hypot (``_check_positions``)
+        self._screen = np.minimum(self.max_error * (1.0 - 2.0 ** -46), sys.float_info.max)
+        self._gap = np.empty((n, 2))
         plant.reset(np.asarray(initial_poses, dtype=float).reshape(n, 3))
         observed = plant.observations.values
         self.sensed = BatchSensed(0.0, *(observed[:, LAYOUT[name]] for name in
@@ -243,37 +264,70 @@ class BatchLoop:
         """Hand the running cells' rows before row ``j`` on and move the last two to the front (``ClosedLoop``)."""
         buffer = self.record
         with _interrupts_held():
+            buffer[:, j] = np.nan  # the look-ahead of the derived signals' last row, unwritten as ClosedLoop's
             for i in self.active.tolist():
                 self._layouts[i].hand_on(self._cell_rows[i], 0, j, self._first, self.base, False, self._consumers[i],
                                          self._keepers[i])
             buffer[:, :2] = buffer[:, j - 2:j]
-            buffer[:, 2:] = np.nan
             self.base, self._first = k - 2, 1
+
+    def _check_positions(self, cells: np.ndarray, k: int) -> None:
+        """End those of the running ``cells`` (the screen's) whose tracked point's error (``math.hypot`` of
+        their gap, as the single run's) is not finite or beyond their limit, or whose run ends at ``k``."""
+        gap, max_error, n_steps = self._gap.tolist(), self.max_error.tolist(), self.n_steps
+        bad, far, done = [], [], []
+        for i in cells.tolist():
+            error = math.hypot(gap[i][0], gap[i][1])
+            if not math.isfinite(error):
+                bad.append(i)
+            elif error > max_error[i]:
+                far.append(i)
+            elif n_steps[i] == k:
+                done.append(i)
+        for ids, status, cause in ((bad, DIVERGED, "non_finite"), (far, DIVERGED, "position_error"),
+                                   (done, COMPLETED, "")):
+            self._end(np.array(ids, dtype=np.int64), status, cause, k)
+
+    def _stop_saturated(self, over: np.ndarray, j: int, t: float, k: int) -> None:
+        """End the cells ``over`` for a torque held at its limit too long, their row ``j + 1`` the
+        observation after step ``k`` (as ``ClosedLoop``'s)."""
+        buffer, reference = self.record, self.reference_values
+        buffer[over, j + 1] = np.nan
+        buffer[over, j + 1, _OBS] = self.plant.observations.values[over]
+        self._sample_into(t + self.dt, over)
+        buffer[over, j + 1, self.slices["reference"]] = reference[over]
+        self._end(over, DIVERGED, "saturation", k + 1)
 
     def steps(self) -> Generator[int, np.ndarray | None, None]:
         """Record and step the running cells; yield each control index k, receive the (N, 2) torques.
 
-        One generator per ``BatchLoop`` (the plant was reset for it at construction). The checks are
-        elementwise over the cells (no reduction across them decides a cell's numbers), screened by
-        one test of the whole batch per step, so that a step of running cells costs a fixed number of
-        numpy calls whatever N.
+        One generator per ``BatchLoop`` (the plant was reset for it at construction). The row copies
+        and the checks' screens are compiled kernels (``wmr_mj.run.batch_kernel``) or numpy calls
+        elementwise over the cells (no reduction across them decides a cell's numbers, a cell's
+        outcome is decided by the single run's arithmetic), so that a step of running cells costs a
+        fixed number of calls whatever N.
         """
         n, plant, buffer, dt, control_period = self.n, self.plant, self.record, self.dt, self.control_period
         values, reference, signal_view = plant.observations.values, self.reference_values, self.signals
-        s_cmd, s_ref, s_obs = self.slices["commanded"], self.slices["reference"], _OBS
-        flush_at, n_steps, max_error, saturation_limit = self._flush_at, self.n_steps, self.max_error, self.saturation_limit
-        offset = self.offset[:, None]
-        at_limit = (plant.torque_limit * (1.0 - 1e-12))[:, None]
+        s_cmd, s_ref, s_obs, s_signals = self.slices["commanded"], self.slices["reference"], _OBS, self._signal_columns
+        flush_at, n_steps, screen, saturation_limit = self._flush_at, self.n_steps, self._screen, self.saturation_limit
+        offset, gap, ended = self.offset, self._gap, self._ended
+        offset_column = offset[:, None]
+        at_limit = plant.torque_limit * (1.0 - 1e-12)
+        at_limit_column = at_limit[:, None]
         applied = LAYOUT["applied_torque"]
         ending_steps = set(n_steps.tolist())
         longest = int(n_steps.max())
         progress, progress_every = self.progress, max(1, longest // 100)
+        record_observation, record_command, count_saturation = self._kernels
+        samples, cell_groups, sample_rows = self._group_samples, self._cell_groups, self._sample_rows
+        marked = np.zeros(n, dtype=bool)
         tau = np.zeros((n, 2))
-        heading, lever, gap = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+        heading, lever = np.empty((n, 2)), np.empty((n, 2))
         error, within = np.empty(n), np.empty(n, dtype=bool)
         magnitude, saturated = np.empty((n, 2)), np.empty((n, 2), dtype=bool)
         saturated_steps = np.zeros(n, dtype=np.int64)
-        counting = False  # whether any cell's saturated_steps is nonzero
+        counting = False  # whether any cell's saturated_steps is nonzero (numpy path)
         complete = -1  # last row of the running cells whose observation, reference and command are written
         try:
             for k in range(longest + 1):
@@ -282,32 +336,38 @@ class BatchLoop:
                     self._flush(k, j)
                     j = 2
                 t = k * dt
-                row = buffer[:, j]
-                row[:, s_obs] = values
-                self._sample_into(t)
-                row[:, s_ref] = reference
-                # The tracked point's error (runner.ClosedLoop.steps, elementwise over the cells); a
-                # cell that ended counts as within its limit
-                with np.errstate(all="ignore"):  # a diverged cell's state is NaN or infinite
-                    np.cos(values[:, 2], out=heading[:, 0])
-                    np.sin(values[:, 2], out=heading[:, 1])
-                    np.multiply(offset, heading, out=lever)
-                    np.subtract(reference[:, 0:2], values[:, 0:2], out=gap)
-                    gap -= lever
-                    np.hypot(gap[:, 0], gap[:, 1], out=error)
-                if len(self.active) != n:
-                    error[self._ended] = 0.0
-                np.less_equal(error, max_error, out=within)
-                if k in ending_steps or not within.all():
-                    cells = self.active
-                    bad = ~np.isfinite(error[cells])
-                    far = ~bad & ~within[cells]
-                    done = ~bad & ~far & (n_steps[cells] == k)
-                    self._end(cells[bad], DIVERGED, "non_finite", k)
-                    self._end(cells[far], DIVERGED, "position_error", k)
-                    self._end(cells[done], COMPLETED, "", k)
-                    if not self.active.size:
-                        break
+                if record_observation is not None:
+                    for trajectory, sample in sample_rows:
+                        trajectory.sample_into(t, sample)
+                    marked_count = record_observation(buffer, j, values, samples, cell_groups, reference, s_ref.start,
+                                                      SIZE, offset, ended, screen, n_steps, k, gap, marked)
+                    if marked_count:
+                        self._check_positions(np.flatnonzero(marked), k)
+                        if not self.active.size:
+                            break
+                else:
+                    row = buffer[:, j]
+                    row[:, s_obs] = values
+                    row[:, SIZE:] = np.nan
+                    self._sample_into(t)
+                    row[:, s_ref] = reference
+                    # The tracked point's gap (runner.ClosedLoop.steps, elementwise over the cells) and its
+                    # screen; a cell that ended counts as within its limit
+                    with np.errstate(all="ignore"):  # a diverged cell's state is NaN or infinite
+                        np.cos(values[:, 2], out=heading[:, 0])
+                        np.sin(values[:, 2], out=heading[:, 1])
+                        np.multiply(offset_column, heading, out=lever)
+                        np.subtract(reference[:, 0:2], values[:, 0:2], out=gap)
+                        gap -= lever
+                        np.hypot(gap[:, 0], gap[:, 1], out=error)
+                    if len(self.active) != n:
+                        error[ended] = 0.0
+                    np.less_equal(error, screen, out=within)
+                    if k in ending_steps or not within.all():
+                        cells = self.active
+                        self._check_positions(cells[~within[cells] | (n_steps[cells] == k)], k)
+                        if not self.active.size:
+                            break
                 if k % control_period == 0:
                     self._k = k
                     self.sensed.time = t
@@ -315,41 +375,54 @@ class BatchLoop:
                     cells = self.active
                     if not cells.size:
                         break
-                    if len(cells) == n:
-                        np.copyto(tau, command)
-                        total = tau.sum()
+                    if (record_command is not None and command.__class__ is np.ndarray and command.dtype.char == "d"
+                            and command.shape == tau.shape):
+                        if record_command(buffer, j, tau, command, ended, True, s_cmd.start, 0, 0, marked):
+                            self._end(np.flatnonzero(marked), DIVERGED, "non_finite", k)
+                            if not self.active.size:
+                                break
                     else:
-                        tau[cells] = command[cells]
-                        total = tau[cells].sum()
-                    row[:, s_cmd] = tau
-                    if not math.isfinite(total):  # a non-finite torque (or a sum that overflowed)
-                        wrong = cells[~np.isfinite(tau[cells]).all(axis=1)]
-                        self._end(wrong, DIVERGED, "non_finite", k)
-                        if not self.active.size:
-                            break
+                        if len(cells) == n:
+                            np.copyto(tau, command)
+                            total = tau.sum()
+                        else:
+                            tau[cells] = command[cells]
+                            total = tau[cells].sum()
+                        buffer[:, j, s_cmd] = tau
+                        if not math.isfinite(total):  # a non-finite torque (or a sum that overflowed)
+                            wrong = cells[~np.isfinite(tau[cells]).all(axis=1)]
+                            self._end(wrong, DIVERGED, "non_finite", k)
+                            if not self.active.size:
+                                break
+                elif record_command is not None:
+                    record_command(buffer, j, tau, tau, ended, False, s_cmd.start, s_signals.start, s_signals.stop,
+                                   marked)
                 else:
-                    if control_period > 1:
-                        signal_view[:, j] = signal_view[:, j - 1]
-                    row[:, s_cmd] = tau
+                    signal_view[:, j] = signal_view[:, j - 1]
+                    buffer[:, j, s_cmd] = tau
                 cells = self.active
                 complete = k
                 plant.step(tau, cells)
-                np.abs(values[:, applied], out=magnitude)
-                np.greater_equal(magnitude, at_limit, out=saturated)
-                if saturated.any():
-                    counting = True
-                    saturated_steps = np.where(saturated.any(axis=1), saturated_steps + 1, 0)
-                    over = cells[saturated_steps[cells] > saturation_limit[cells]]
-                    if over.size:
-                        buffer[over, j + 1, s_obs] = values[over]
-                        self._sample_into(t + dt, over)
-                        buffer[over, j + 1, s_ref] = reference[over]
-                        self._end(over, DIVERGED, "saturation", k + 1)
+                if count_saturation is not None:
+                    if count_saturation(values, applied.start, at_limit, ended, saturated_steps, saturation_limit,
+                                        marked):
+                        self._stop_saturated(np.flatnonzero(marked), j, t, k)
                         if not self.active.size:
                             break
-                elif counting:
-                    saturated_steps[:] = 0
-                    counting = False
+                else:
+                    np.abs(values[:, applied], out=magnitude)
+                    np.greater_equal(magnitude, at_limit_column, out=saturated)
+                    if saturated.any():
+                        counting = True
+                        saturated_steps = np.where(saturated.any(axis=1), saturated_steps + 1, 0)
+                        over = cells[saturated_steps[cells] > saturation_limit[cells]]
+                        if over.size:
+                            self._stop_saturated(over, j, t, k)
+                            if not self.active.size:
+                                break
+                    elif counting:
+                        saturated_steps[:] = 0
+                        counting = False
                 if progress is not None and k % progress_every == 0:
                     progress(k / longest)
         except (KeyboardInterrupt, GeneratorExit):
