@@ -36,9 +36,12 @@ from wmr_mj.run.runner import _OBS, _Layout, _interrupts_held, torque_problem
 from wmr_mj.scenario.run_sections import DivergenceLimits, step_count
 from wmr_mj.trajectories import Trajectory
 
-# Rows of the batch's buffer per cell: a chunk of this many cell-rows in all (about 240 MB at 60
-# columns), at most CHUNK_STEPS per cell, so that a batch of 256 cells stays far below 2 GB.
-_BATCH_BUFFER_ROWS = 500_000
+# Rows of the batch's buffer per cell: a chunk of this many cell-rows in all (about 15 MB at 60
+# columns), at least _MIN_CHUNK_STEPS and at most CHUNK_STEPS per cell. A buffer rewritten chunk after
+# chunk stays in the caches and has its pages faulted in once; one that held whole runs (500,000
+# cell-rows before) paid the kernel's zeroing of fresh pages for every row: the reference loop at
+# N = 64, 5 s cells, 635 -> 582 us a batch step (CPU time, medians of 4 interleaved rounds, load 12).
+_BATCH_BUFFER_ROWS = 32_000
 _MIN_CHUNK_STEPS = 500
 
 
