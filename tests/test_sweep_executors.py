@@ -193,9 +193,6 @@ def test_a_task_whose_dask_worker_dies_twice_is_lost_and_the_rest_runs():
     with DaskCluster(_dies_on_negative, "local", 2) as cluster:
         done = {d.index: d for d in cluster.run([1, -1, 2, 3])}
     assert done[1].lost.startswith("KilledWorker"), done[1].lost
-    # Dask counts a worker's death against every task that worker held, so a task queued beside the
-    # poisoned one can be lost with it (seen once under load): lost only that way, the rest computed
-    lost = {i for i, d in done.items() if d.lost is not None}
-    assert len(lost) < 4 and all(done[i].lost.startswith("KilledWorker") for i in lost)
-    assert {i: d.value for i, d in done.items() if d.lost is None} == {i: v for i, v in {0: 10, 2: 20, 3: 30}.items()
-                                                                        if i not in lost}
+    # the neighbours computed, however the deaths fell: neither lost with the cell that killed their
+    # worker (queued behind it) nor for a result that worker held (recomputed)
+    assert {i: (d.value, d.lost) for i, d in done.items() if i != 1} == {0: (10, None), 2: (20, None), 3: (30, None)}

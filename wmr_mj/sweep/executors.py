@@ -5,7 +5,8 @@ finishes, in completion order. A worker that dies (killed, out of memory, a cras
 costs only the payload it was running: the pool starts a replacement and runs that payload once
 more; if it dies again the payload is ``lost`` and the sweep goes on. On Dask the nannies restart
 dead workers and the scheduler retries the task (``allowed-failures``: 1 on a cluster started
-here; an existing cluster keeps its own setting, Dask's default being 3).
+here; an existing cluster keeps its own setting, Dask's default being 3); tasks are submitted one
+per worker thread, so that a worker's death counts against the payload it was running only.
 
 The pool has its own worker bookkeeping instead of ``concurrent.futures.ProcessPoolExecutor``,
 which breaks as a whole when one worker dies and cannot say whose payload was lost.
@@ -209,13 +210,13 @@ class DaskCluster(_Started):
     def __init__(self, function: Callable[[Any], Any], address: str, workers: int):
         self.function, self.address, self.workers = function, address, workers
         self._client = self._cluster = None
-        self._pending = 0
+        self._in_flight: dict[Any, int] = {}  # submitted and not yet yielded: future -> payload index
         self._threads = workers
 
     @property
     def running(self) -> int:
-        """Payloads being run now (at most one per worker thread)."""
-        return min(self._pending, self._threads)
+        """Payloads submitted and not finished (at most one per worker thread)."""
+        return len(self._in_flight)
 
     @property
     def client(self):
@@ -248,27 +249,43 @@ class DaskCluster(_Started):
         self.workers, self._threads = len(threads), max(1, sum(threads.values()))
 
     def run(self, payloads: Sequence[Any]) -> Iterator[Done]:
-        """Submit every payload; yield each ``Done`` as it finishes."""
+        """Submit the payloads, as many at a time as the cluster has worker threads; yield each
+        ``Done`` as it finishes."""
         from distributed import as_completed
 
         token = os.urandom(4).hex()
-        futures = {self._client.submit(self.function, payload, key=f"wmr-mj-cell-{token}-{i}", pure=False): i
-                   for i, payload in enumerate(payloads)}
-        self._pending = len(futures)
+        waiting = deque(range(len(payloads)))
+        completed = as_completed()
+
+        # The scheduler counts a worker's death against every task assigned to that worker, queued
+        # or running: with all payloads submitted at once, a cell queued behind one that kills its
+        # worker twice was lost with it (KilledWorker). One task per thread holds only the one running.
+        def submit_to_free_threads() -> None:
+            while waiting and len(self._in_flight) < self._threads:
+                index = waiting.popleft()
+                future = self._client.submit(self.function, payloads[index], key=f"wmr-mj-cell-{token}-{index}",
+                                             pure=False)
+                self._in_flight[future] = index
+                completed.add(future)
+
+        submit_to_free_threads()
         try:
-            for future in as_completed(futures):
-                self._pending -= 1
-                index = futures[future]
-                if future.status == "finished":
-                    yield Done(index, future.result())
-                else:
-                    error = future.exception()
-                    yield Done(index, lost=f"{type(error).__name__}: {error}")
+            for future in completed:
+                index = self._in_flight.pop(future)
+                try:
+                    # not status == "finished": a result held by a worker that died since is
+                    # recomputed, and result() waits for it
+                    done = Done(index, future.result())
+                except Exception as error:  # noqa: BLE001 - the task raised, or Dask gave it up
+                    done = Done(index, lost=f"{type(error).__name__}: {error}")
                 future.release()
+                self._threads = max(1, sum(self._client.nthreads().values()))  # workers come and go
+                submit_to_free_threads()
+                yield done
         finally:
-            pending = [f for f in futures if not f.done()]
-            if pending:
-                self._client.cancel(pending)
+            if self._in_flight:
+                self._client.cancel(list(self._in_flight))
+                self._in_flight.clear()
 
     def close(self) -> None:
         """Disconnect (and stop the local cluster)."""
