@@ -15,12 +15,15 @@ from controllers.wmr.irl_do import (IrlDoController, IrlDoSettings, learning_gra
                                     paper_settings, scale_to_limit, scaled_to_limit)
 from controllers.wmr.lqr_reference import lqr_solution, reference_controller, reference_weights, relative_distance
 from controllers.wmr.along_run import lumped_disturbance_along_run
+from controllers.wmr.batch import batch_of
 from controllers.wmr.tracking import NominalModel, TrackingLayer
 from controllers.weights_io import load_weights, save_weights
 from wmr_mj.run import metrics
 from wmr_mj.disturbances import PaperSinusoid
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.plants.analytic import AnalyticPlant
+from wmr_mj.plants.batching import batch_plant
+from wmr_mj.run.batch import simulate_batch
 from wmr_mj.run.runner import simulate
 from wmr_mj.trajectories import Circle, PaperCurve
 
@@ -35,9 +38,12 @@ def sensed(pose, velocity=(0.0, 0.0, 0.0), wheel_rate=(0.0, 0.0), applied=(0.0, 
                            applied_torque=np.array(applied, float))
 
 
+def paper_plant(plant_limit=math.inf):
+    return AnalyticPlant(PARAMS, "derived", torque_limit=plant_limit, input_disturbance=PaperSinusoid())
+
+
 def paper_run(controller, duration=60.0, plant_limit=math.inf, pose=PAPER_POSE):
-    plant = AnalyticPlant(PARAMS, "derived", torque_limit=plant_limit, input_disturbance=PaperSinusoid())
-    return simulate(plant, controller, PaperCurve(), pose, duration)
+    return simulate(paper_plant(plant_limit), controller, PaperCurve(), pose, duration)
 
 
 def aligned_pose(look_ahead):
@@ -242,17 +248,25 @@ def test_learning_sweep_of_starts_20_to_50_percent_away():
     10% on all nine weights and 11 of 12 on the seven that set the control (docs/wmr_controllers.md);
     every run tracks within 2 cm. Held with a margin of one start each, as a regression guard."""
     control = [i for i, label in enumerate(paper_basis().labels) if "z2" in label]  # terms with a zeta2 gradient
+    settings = learning_gradient_settings()
+    starts = [perturbed_reference(settings, fraction, seed) for fraction in (0.2, 0.35, 0.5) for seed in range(4)]
+    pose = aligned_pose(settings.look_ahead)
+    controllers = [IrlDoController(MODEL, settings, start, start) for _, start in starts]
+    # the 12 runs in one batch; no other test holds this configuration's 60 s in a batch to its run
+    # alone (tests/test_batch_learning.py replays the gradient law for 1500 steps): the first start here
+    n = len(starts)
+    results = simulate_batch(batch_plant([paper_plant() for _ in starts]), batch_of(controllers), [PaperCurve()] * n,
+                             np.array([pose] * n), [60.0] * n)
+    alone = paper_run(IrlDoController(MODEL, settings, starts[0][1], starts[0][1]), pose=pose)
+    assert np.array_equal(results[0].states, alone.states)
+    assert np.array_equal(results[0].signals["actor_weights"], alone.signals["actor_weights"], equal_nan=True)
     within_all, within_control = 0, 0
-    for fraction in (0.2, 0.35, 0.5):
-        for seed in range(4):
-            settings = learning_gradient_settings()
-            reference, start = perturbed_reference(settings, fraction, seed)
-            result = paper_run(IrlDoController(MODEL, settings, start, start), pose=aligned_pose(settings.look_ahead))
-            assert result.status == "completed"
-            assert metrics.compute(result, after=30.0).rms_error <= 0.02
-            w2 = final(result.signals["actor_weights"])
-            within_all += relative_distance(w2, reference) <= 0.10
-            within_control += relative_distance(w2[control], reference[control]) <= 0.10
+    for (reference, _), result in zip(starts, results):
+        assert result.status == "completed"
+        assert metrics.compute(result, after=30.0).rms_error <= 0.02
+        w2 = final(result.signals["actor_weights"])
+        within_all += relative_distance(w2, reference) <= 0.10
+        within_control += relative_distance(w2[control], reference[control]) <= 0.10
     assert within_all >= 6, within_all
     assert within_control >= 10, within_control
 

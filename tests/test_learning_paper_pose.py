@@ -1,6 +1,7 @@
 """Learning from the paper's own start on both plants (issue 19): the seed study, the frozen evaluation
 and the position-gain study, sharing one set of runs (module-scoped: 8 seeds x 2 plants learn, each
-learned W frozen from the paper's pose, one frozen LQR per plant). Slow: ~35 runs of 60 s.
+learned W frozen from the paper's pose, one frozen LQR per plant; two batches). Slow: ~35 runs of
+60 s.
 
 The ``learning`` preset: the behaviour input u_r = -Z^-1 zeta2 drives until the supervisor hands over
 to the learned policy (docs/wmr_controllers.md, "Learning from the paper's pose").
@@ -20,7 +21,7 @@ from controllers.wmr.lqr_reference import lqr_solution
 from controllers.wmr.tracking import NominalModel
 from wmr_mj.params import RobotParams, wheel_dynamics
 from wmr_mj.run import metrics
-from wmr_mj.run.experiment import run_scenario
+from wmr_mj.run.experiment import run_batch, run_scenario
 from wmr_mj.scenario.definition import load
 
 pytestmark = pytest.mark.slow
@@ -50,25 +51,31 @@ def last_backing(result) -> float:
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
+    """The runs in two batches (``run_batch``: each cell its single run bit for bit, on these learning
+    cells ``tests/test_batch.py::test_a_learning_run_to_its_fixed_point_in_a_batch_concludes_as_alone``):
+    the LQRs and the 16 learning runs, then the 16 frozen runs of the weights those learned."""
     folder = tmp_path_factory.mktemp("paper_pose")
-    runs = {}
-    for plant in PLANTS:
-        lqr = run_scenario(load("paper_curve_learning_frozen", {
-            "plants": [plant], "controller": {"type": "reference", "preset": "learning"}, **FULL_RATE}))
-        runs[plant, "lqr"] = lqr.results[plant]
-        for seed in SEEDS:
-            learned = run_scenario(load("paper_curve_learning", {
-                "plants": [plant], "seed": seed, "controller.save_weights": str(folder / "kept.npz"),
-                "recording.series_rate": 10.0}))
-            result = learned.results[plant]
-            runs[plant, seed] = {"metrics": learned.metrics[plant], "handover": last_finite(result.signals["handover_time"]),
-                                 "fallbacks": last_finite(result.signals["fallback_count"]),
-                                 "mode": last_finite(result.signals["mode"]), "weights": learned.weights[plant]}
-            path = save_weights(folder / f"learned_{seed}_{plant}.npz", learned.weights[plant])
-            frozen = run_scenario(load("paper_curve_learning_frozen", {
-                "plants": [plant], "seed": seed, "controller.initial_weights": str(path),
-                "controller.initial_weights_from": None, **FULL_RATE}))  # the weights of the run above
-            runs[plant, seed]["frozen"] = frozen.results[plant]
+    lqrs = [load("paper_curve_learning_frozen", {
+        "plants": [plant], "controller": {"type": "reference", "preset": "learning"}, **FULL_RATE})
+        for plant in PLANTS]
+    learning = [load("paper_curve_learning", {
+        "plants": [plant], "seed": seed, "controller.save_weights": str(folder / "kept.npz"),
+        "recording.series_rate": 10.0}) for plant in PLANTS for seed in SEEDS]
+    outcomes = run_batch(lqrs + learning)
+    runs = {(plant, "lqr"): outcome.results[plant] for plant, outcome in zip(PLANTS, outcomes)}
+    frozen = []
+    for scenario, learned in zip(learning, outcomes[len(lqrs):]):
+        plant, seed = scenario.plants[0], scenario.seed
+        result = learned.results[plant]
+        runs[plant, seed] = {"metrics": learned.metrics[plant], "handover": last_finite(result.signals["handover_time"]),
+                             "fallbacks": last_finite(result.signals["fallback_count"]),
+                             "mode": last_finite(result.signals["mode"]), "weights": learned.weights[plant]}
+        path = save_weights(folder / f"learned_{seed}_{plant}.npz", learned.weights[plant])
+        frozen.append(load("paper_curve_learning_frozen", {
+            "plants": [plant], "seed": seed, "controller.initial_weights": str(path),
+            "controller.initial_weights_from": None, **FULL_RATE}))  # the weights of the run above
+    for scenario, outcome in zip(frozen, run_batch(frozen)):
+        runs[scenario.plants[0], scenario.seed]["frozen"] = outcome.results[scenario.plants[0]]
     return runs
 
 
