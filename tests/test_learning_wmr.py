@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from wmr_mj.run import metrics
-from wmr_mj.run.experiment import run_scenario
+from wmr_mj.run.experiment import run_batch, run_scenario
 from wmr_mj.scenario.definition import load
 
 # The acceptance of issue 8 for paper_curve_learning, after 30 s.
@@ -94,15 +94,16 @@ def test_from_the_paper_pose_every_paper_policy_stays_reversed_and_only_the_lqr_
     only the LQR's gains turn the robot round; each rand(9) keeps the tracked point 0.5 m or more
     from the target over 30-60 s, where the learner sees only the probe's local excursions."""
     every_10_ms = {"recording.series_rate": 100.0, "controller.save_weights": None}
-    lqr = run_scenario(load("paper_curve_learning", {
-        "plants": [plant], "controller": {"type": "reference", "preset": "learning"}, **every_10_ms}))
+    # one batch (run_batch: each cell its run alone, tests/test_batch.py)
+    lqr, *policies = run_batch([load("paper_curve_learning", {
+        "plants": [plant], "controller": {"type": "reference", "preset": "learning"}, **every_10_ms})] + [
+        load("paper_curve_learning", {"plants": [plant], "seed": seed, "controller.learning": False, **every_10_ms})
+        for seed in range(8)])
     result = lqr.results[plant]
     backing = forward_speed(result) < -0.2
     assert backing.any() and result.time[np.argmax(backing)] < 1.0
     assert lqr.metrics[plant].rms_error <= 0.001
-    for seed in range(8):
-        frozen = run_scenario(load("paper_curve_learning", {
-            "plants": [plant], "seed": seed, "controller.learning": False, **every_10_ms}))
+    for seed, frozen in enumerate(policies):
         result = frozen.results[plant]
         backing = forward_speed(result) < -0.2
         assert backing.any() and result.time[np.argmax(backing)] < 1.0
