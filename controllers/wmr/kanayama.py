@@ -71,6 +71,7 @@ class KanayamaController:
         self.k_x, self.k_y, self.k_theta, self.k_p, self.k_i = k_x, k_y, k_theta, k_p, k_i
         (m11, m12), (m21, m22) = model.inertia
         self._m = (m11, m12, m21, m22)
+        self._coriolis_rate = model.coriolis_coefficient * 0.5 * model.wheel_radius / model.half_track
         self.signal_sizes: dict[str, int] = OrderedDict(
             (("e_p", 2), ("heading_error", 1), ("velocity_command", 2), ("wheel_rate_command", 2),
              ("rate_integral", 2), ("torque", 2)))
@@ -118,9 +119,8 @@ class KanayamaController:
         self._previous_command = (nu_cr, nu_cl)
         self._previous_rate = (nu_r, nu_l)
         self._previous_time = t
-        coriolis_rate = self.model.coriolis_coefficient * 0.5 * r / b
         tau_r, tau_l = inner_loop(acc_r, acc_l, nu_cr, nu_cl, nu_r, nu_l, self._integral[0], self._integral[1],
-                                  self.k_p, self.k_i, *self._m, coriolis_rate)
+                                  self.k_p, self.k_i, *self._m, self._coriolis_rate)
         self._torque[0] = tau_r
         self._torque[1] = tau_l
         self._saturated = scale_to_limit(self._torque, self.torque_limit)
